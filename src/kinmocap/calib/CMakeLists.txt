@@ -1,0 +1,6 @@
+# Every .cc in this folder belongs to kinmocap_calib.
+file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
+kinmocap_add_library(NAME calib
+  SRCS ${sources}
+  PUBLIC_LINK_LIBS kinmocap::camera kinmocap::sync
+  PRIVATE_LINK_LIBS ${OpenCV_LIBS})

@@ -1,0 +1,51 @@
+// File: rig_calibration.h
+// -----------------------------------------------------------------------------
+// RigCalibration: the extrinsics of every device of a rig relative to the
+// master's depth camera, with quality figures — what `kinmocap calibrate` writes
+// (io/calibration_file.h, documented in docs/formats.md) and `kinmocap fuse`
+// reads. Produced by the joint-based (calib/joint_calibration.h) and later the
+// target-based calibration.
+//
+// Example:
+//   const Rigid3d master_color_from_device_depth =
+//       rig.master_color_from_master_depth * rig.devices[d].master_depth_from_device_depth;
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "kinmocap/camera/device.h"
+#include "kinmocap/skeleton/rigid.h"
+
+namespace kinmocap {
+
+struct DeviceExtrinsics {
+  std::string serial;
+  DeviceRole role = DeviceRole::kSubordinate;
+  Rigid3d master_depth_from_device_depth;  // identity for the master
+  // Quality over the inlier joint pairs used (mm); 0 for the master.
+  double residual_rms_mm = 0.0;
+  double residual_median_mm = 0.0;
+  int frames_used = 0;        // synchronized sets that contributed at least one pair
+  int joint_pairs_used = 0;   // inlier pairs in the final fit
+  int joint_pairs_rejected = 0;  // pairs rejected as outliers (incl. left/right-swapped frames)
+  std::string method;         // "joints", "chessboard", "charuco", "identity" (master)
+};
+
+struct RigCalibration {
+  std::vector<DeviceExtrinsics> devices;  // session order, devices[0] is the master
+  // The master's factory depth -> colour extrinsic (mm); fused output lives in master colour space.
+  Rigid3d master_color_from_master_depth;
+  std::optional<FactoryCalibration> master_factory;  // the master's factory calibration, when known
+
+  // Index of the device with this serial, or nullopt.
+  std::optional<int> FindSerial(const std::string& serial) const {
+    for (std::size_t i = 0; i < devices.size(); ++i) {
+      if (devices[i].serial == serial) return static_cast<int>(i);
+    }
+    return std::nullopt;
+  }
+};
+
+}  // namespace kinmocap

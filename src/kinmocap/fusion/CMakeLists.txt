@@ -1,0 +1,6 @@
+# Every .cc in this folder belongs to kinmocap_fusion.
+file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
+kinmocap_add_library(NAME fusion
+  SRCS ${sources}
+  PUBLIC_LINK_LIBS kinmocap::camera kinmocap::calib kinmocap::sync
+  PRIVATE_LINK_LIBS )

@@ -1,0 +1,6 @@
+# Every .cc in this folder belongs to kinmocap_sync.
+file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
+kinmocap_add_library(NAME sync
+  SRCS ${sources}
+  PUBLIC_LINK_LIBS kinmocap::skeleton kinmocap::camera
+  PRIVATE_LINK_LIBS )

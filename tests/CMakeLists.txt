@@ -1,0 +1,32 @@
+# One test executable per tests/<module>/<file>_test.cc, linked against kinmocap::<module>.
+# CTest names are <module>/<file>_test. Module folders may add extra links in tests/<module>/links.cmake
+# (a file that sets KINMOCAP_TEST_EXTRA_LIBS).
+foreach(module IN LISTS KINMOCAP_MODULES)
+  if(NOT TARGET kinmocap_${module})
+    continue()
+  endif()
+  file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cc")
+  set(KINMOCAP_TEST_EXTRA_LIBS "")
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/links.cmake")
+    include("${CMAKE_CURRENT_SOURCE_DIR}/${module}/links.cmake")
+  endif()
+  foreach(source IN LISTS test_sources)
+    get_filename_component(stem ${source} NAME_WE)
+    kinmocap_add_test(NAME ${module}/${stem} SRCS ${source}
+                      LINK_LIBS kinmocap::${module} ${KINMOCAP_TEST_EXTRA_LIBS})
+  endforeach()
+endforeach()
+
+# End-to-end tests: simulator -> full pipeline -> ground truth.
+if(TARGET kinmocap_pipeline)
+  file(GLOB integration_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/integration/*_test.cc")
+  foreach(source IN LISTS integration_sources)
+    get_filename_component(stem ${source} NAME_WE)
+    kinmocap_add_test(NAME integration/${stem} SRCS ${source}
+                      LINK_LIBS kinmocap::pipeline LABELS INTEGRATION)
+  endforeach()
+endif()
+# CLI tests drive the built binary.
+if(TARGET kinmocap AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt")
+  add_subdirectory(cli)
+endif()
