@@ -6,6 +6,17 @@
 // k4a_calibration_get_from_raw() does (azure-kinect.md §4.3), and the
 // color_from_depth extrinsic in mm.
 //
+// Conventions (all checked against the SDK sources cited in azure-kinect.md §4):
+// - The raw file stores ModelParameters as cx, cy, fx, fy, k1..k6, codx, cody, p2, p1
+//   [, metric_radius]; RawCameraCalibration/CameraIntrinsics hold p1, p2 in OpenCV order.
+// - Validity radius: the camera's MetricRadius field, as the SDK's parser uses it (a value
+//   <= 0.0001 becomes 1.7). A 15th model parameter is used only when the MetricRadius field
+//   is absent (the SDK ignores it; the SDK's own 15-parameter test file has colour
+//   15th = 1.4 but MetricRadius = 0 -> 1.7).
+// - Each camera's Rt maps world -> camera with world = the depth camera;
+//   color_from_depth = Rt_PV0 * Rt_D0^-1 (= Rt_PV0, D0 is the identity), translation in mm.
+// - Pixel intrinsics are computed in double (the SDK uses float; differences ~1e-5 px).
+//
 // Example:
 //   StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(text);
 //   CameraIntrinsics depth = calibration->DepthIntrinsics(DepthMode::kNfovUnbinned);
@@ -63,7 +74,8 @@ struct DepthRange {
   double max_mm = 0.0;
 };
 DepthRange DepthModeRange(DepthMode mode);
-// Nominal field of view, degrees (horizontal, vertical): NFOV 75x65, WFOV 120x120.
+// Nominal field of view, degrees (horizontal, vertical): NFOV 75x65, WFOV 120x120;
+// PASSIVE_IR/OFF (no depth): {0, 0}.
 struct FieldOfView {
   double horizontal_deg = 0.0;
   double vertical_deg = 0.0;
@@ -93,6 +105,10 @@ struct CameraIntrinsics {
   double p2 = 0.0;
   double metric_radius = 1.7; // normalized radius validity limit
   DistortionModel model = DistortionModel::kBrownConrady;
+  // Centre of distortion on the Z = 1 plane (normalized; 0 on retail Brown-Conrady devices,
+  // used by early Rational6KT units). Not representable in OpenCV's model.
+  double codx = 0.0;
+  double cody = 0.0;
 
   // OpenCV distCoeffs {k1, k2, p1, p2, k3, k4, k5, k6} (CALIB_RATIONAL_MODEL).
   std::array<double, 8> OpenCvDistortion() const;
@@ -119,18 +135,33 @@ struct FactoryCalibration {
   RawCameraCalibration color;
   Rigid3d color_from_depth;  // extrinsics[DEPTH][COLOR], mm
 
-  // Pixel intrinsics for a mode; throws std::invalid_argument for kOff.
+  // Pixel intrinsics for a mode (the SDK's mode table: binned size, crop, -0.5 shift to the
+  // pixel-centre origin). Legacy 16:9 colour calibrations (sensor 4096x2304) are first remapped
+  // to 4:3 as the SDK does (cy' = 0.75 cy + 0.125, fy' = 0.75 fy). Throws std::invalid_argument
+  // for kOff or for raw sensor sizes the SDK rejects (depth not 1024x1024; colour neither 4:3
+  // nor 16:9).
   CameraIntrinsics DepthIntrinsics(DepthMode mode) const;
   CameraIntrinsics ColorIntrinsics(ColorResolution resolution) const;
 };
 
+// Model type names of the raw blob, e.g. "CALIBRATION_LensDistortionModelBrownConrady".
+std::string_view DistortionModelName(DistortionModel model);
+std::optional<DistortionModel> DistortionModelFromName(std::string_view name);
+
 // Parses the raw calibration blob (UTF-8 BOM allowed, 14 or 15 model parameters,
-// metres in Rt, trailing NUL allowed). Errors name the JSON field, e.g.
-// "CalibrationInformation.Cameras[1].Intrinsics.ModelParameters: expected 14 or 15 numbers, got 9".
+// metres in Rt, trailing NUL allowed). Cameras are found by Location
+// (CALIBRATION_CameraLocationD0 / PV0); InertialSensors are ignored. All failures are
+// InvalidArgument statuses (never exceptions) whose message names the JSON field, e.g.
+// "CalibrationInformation.Cameras[1].Intrinsics.ModelParameters: expected 14 or 15 numbers, got 9",
+// or the byte position of a JSON syntax error.
 StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text);
 
 // Serializes to the same raw-blob schema (so the simulator can write per-device
-// factory files that ParseFactoryCalibrationJson reads back exactly).
+// factory files that ParseFactoryCalibrationJson reads back exactly): ModelParameters in
+// file order (p2 before p1), ModelParameterCount 14 + MetricRadius, Rt translation in metres,
+// Metadata.SerialId. color_from_depth is authoritative: the PV0 Rt is written as
+// color_from_depth * depth.camera_from_depth, so Parse(ToJson(c)).color_from_depth ==
+// c.color_from_depth even if c.color.camera_from_depth was not kept consistent.
 std::string FactoryCalibrationToJson(const FactoryCalibration& calibration);
 
 }  // namespace kinmocap

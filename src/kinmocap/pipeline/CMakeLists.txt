@@ -2,5 +2,6 @@
 file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 kinmocap_add_library(NAME pipeline
   SRCS ${sources}
-  PUBLIC_LINK_LIBS kinmocap::io kinmocap::sync kinmocap::calib kinmocap::fusion kinmocap::filter kinmocap::kinematics kinmocap::eval kinmocap::sim
-  PRIVATE_LINK_LIBS nlohmann_json::nlohmann_json)
+  PUBLIC_LINK_LIBS kinmocap::io kinmocap::sync kinmocap::calib kinmocap::fusion kinmocap::filter
+                   kinmocap::kinematics kinmocap::eval kinmocap::sim nlohmann_json::nlohmann_json
+  PRIVATE_LINK_LIBS spdlog::spdlog)

@@ -2,5 +2,5 @@
 file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 kinmocap_add_library(NAME sim
   SRCS ${sources}
-  PUBLIC_LINK_LIBS kinmocap::camera
+  PUBLIC_LINK_LIBS kinmocap::camera ${OpenCV_LIBS}
   PRIVATE_LINK_LIBS )
