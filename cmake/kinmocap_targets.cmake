@@ -59,5 +59,9 @@ function(kinmocap_add_benchmark)
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LINK_LIBS" ${ARGN})
   add_executable(${ARG_NAME} ${ARG_SRCS})
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS} benchmark::benchmark benchmark::benchmark_main)
+  target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${ARG_NAME} PRIVATE
+      KINMOCAP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+      KINMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   kinmocap_set_flags(${ARG_NAME})
 endfunction()

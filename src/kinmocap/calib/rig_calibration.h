@@ -31,6 +31,15 @@ struct DeviceExtrinsics {
   int joint_pairs_used = 0;   // inlier pairs in the final fit
   int joint_pairs_rejected = 0;  // pairs rejected as outliers (incl. left/right-swapped frames)
   std::string method;         // "joints", "chessboard", "charuco", "identity" (master)
+  // Target-based calibration ("chessboard"/"charuco", calib/target_calibration.h); 0 otherwise.
+  double reprojection_rms_px = 0.0;  // board-corner reprojection RMS over the views used (px)
+  int views_used = 0;                // board views of this device in the final fit
+  int views_rejected = 0;            // detected views left out (high reprojection error, inconsistent)
+  // 1-sigma uncertainty of master_depth_from_device_depth from the fit's covariance
+  // (sqrt of the trace of the 3x3 rotation / translation block); 0 for the master or when
+  // not estimated.
+  double rotation_sigma_deg = 0.0;
+  double translation_sigma_mm = 0.0;
 };
 
 struct RigCalibration {

@@ -48,8 +48,8 @@ inline std::string CheckMessage(const char* expr, const std::string& message) {
 
 #define KINMOCAP_THROW_CHECK_OP(op, a, b, ...)                                             \
   do {                                                                                     \
-    const auto& kinmocap_a_ = (a);                                                         \
-    const auto& kinmocap_b_ = (b);                                                         \
+    const auto kinmocap_a_ = (a);                                                          \
+    const auto kinmocap_b_ = (b);                                                          \
     if (!(kinmocap_a_ op kinmocap_b_)) {                                                   \
       ::kinmocap::internal::ThrowCheckFailure(                                             \
           __FILE__, __LINE__,                                                              \

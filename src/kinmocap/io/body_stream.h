@@ -1,0 +1,88 @@
+// File: body_stream.h
+// -----------------------------------------------------------------------------
+// The per-device body stream file (".kmbs"): one device's metadata and every
+// body frame it produced, as written by `kinmocap simulate` (and later the
+// recording/import commands) and read by `calibrate`, `fuse` and `demo`.
+// Binary, little-endian, fixed-size joint records, so a 10-minute 3-device
+// session (54,000 frames) parses in a few tens of milliseconds.
+//
+// Layout (all integers little-endian, floats IEEE-754 binary32 little-endian;
+// docs/formats.md has the full table):
+//   offset  size  field
+//   0       4     magic "KMBS"
+//   4       4     u32 format version (1)
+//   8       8     u64 frame count F
+//   16      4     u32 header length N
+//   20      N     header: UTF-8 JSON object (device serial, role, delays, modes,
+//                 fps, source, notes, factory calibration as the raw-blob object)
+//   20+N    4     u32 CRC-32 (IEEE) of bytes [0, 20+N)
+//   then F frame records, each:
+//           8     i64 device_timestamp_us
+//           4     u32 body count B (0..32)
+//           B x 932  body: u32 id, then 32 joints in SDK order, each
+//                 f32 x, y, z (mm, device depth frame), f32 w, x, y, z
+//                 (orientation), u8 confidence (0 NONE .. 3 HIGH)
+//           4     u32 CRC-32 of the frame record's bytes before it
+//   end     4     end marker "KMBE" (nothing may follow)
+//
+// The reader validates everything (magic, version, checksums, body count <= 32,
+// confidence 0..3, finite numbers, non-decreasing timestamps, the end marker)
+// and names the file, the byte offset and the 0-based frame index in errors,
+// e.g. "s1.kmbs: truncated at byte 12345 in frame 17 of 1800". Unknown header
+// keys are ignored (a later writer may add informational keys). The reader never
+// trusts the frame count for allocation beyond what the bytes can hold.
+//
+// BodyFrame::device_index is not stored: it is the device's position in a
+// session, which the caller assigns; the reader sets it to 0.
+//
+// Example:
+//   KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(out_dir / "000123.kmbs", stream));
+//   KINMOCAP_ASSIGN_OR_RETURN(DeviceStream back, ReadBodyStream(out_dir / "000123.kmbs"));
+//   for (BodyFrame& frame : back.frames) frame.device_index = d;
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+inline constexpr std::string_view kBodyStreamExtension = ".kmbs";
+inline constexpr std::uint32_t kBodyStreamFormatVersion = 1;
+inline constexpr int kBodyStreamMaxBodiesPerFrame = 32;
+// Bytes of one body record: u32 id + 32 x (7 x f32 + u8).
+inline constexpr std::size_t kBodyStreamBodyBytes = 4 + 32 * (7 * 4 + 1);
+
+// OK when `stream` can be written and read back: fps finite and > 0, serial/source/notes
+// valid UTF-8, per frame at most 32 bodies, confidences 0..3, finite positions and
+// orientations, device timestamps non-decreasing. kInvalidArgument naming the frame,
+// body and joint otherwise.
+Status ValidateBodyStream(const DeviceStream& stream);
+
+// Encodes `stream` in the format above. Precondition: ValidateBodyStream(stream).ok();
+// throws std::invalid_argument (with that status' message) otherwise.
+std::string SerializeBodyStream(const DeviceStream& stream);
+
+// Decodes a whole file's bytes. `name_for_errors` (usually the path) starts every error
+// message. Codes: kInvalidArgument (not a body stream, bad header or values),
+// kUnimplemented (other format version), kOutOfRange (truncated), kDataLoss (checksum
+// mismatch, missing end marker, trailing bytes). Frames get device_index 0.
+StatusOr<DeviceStream> ParseBodyStream(std::string_view bytes, std::string_view name_for_errors);
+
+// ValidateBodyStream, then SerializeBodyStream, written atomically (io/file_util.h).
+Status WriteBodyStream(const std::filesystem::path& path, const DeviceStream& stream);
+
+// MappedFile::Open + ParseBodyStream (errors start with the path).
+StatusOr<DeviceStream> ReadBodyStream(const std::filesystem::path& path);
+
+namespace internal {
+// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, init and final xor 0xFFFFFFFF), the
+// checksum used above; Crc32("123456789") == 0xCBF43926.
+std::uint32_t Crc32(std::string_view bytes);
+}  // namespace internal
+
+}  // namespace kinmocap

@@ -1,0 +1,100 @@
+// File: file_util.h
+// -----------------------------------------------------------------------------
+// Whole-file reads and crash-safe writes for every io/ format. A write never
+// leaves a half-written output: the bytes go to a temporary file in the same
+// directory ("<name>.tmp-<pid>-<n>"), which is flushed to disk (fsync), closed
+// and renamed over the target; on any failure the temporary file is removed and
+// the target is untouched. Errors name the path and the operating-system error.
+//
+// Example:
+//   KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(out_dir));
+//   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out_dir / "calib.json", text));
+//   KINMOCAP_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(out_dir / "calib.json"));
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+// Writes `bytes` to `path` atomically (temporary file + fsync + rename; the directory is
+// fsynced too). Replaces an existing file. The parent directory must exist. The new
+// file gets the usual permissions (0666 minus the umask).
+// Errors (kUnavailable, kInvalidArgument for an empty path), e.g.
+// "cannot write 'out/sub/calib.json': cannot create a temporary file in 'out/sub': Not a directory".
+Status WriteFileAtomically(const std::filesystem::path& path, std::string_view bytes);
+
+// The same, streamed: Open() creates the temporary file, Append() adds bytes, Commit() does
+// fsync + close + rename. Destroying (or moving over) a writer that was not committed removes
+// the temporary file, so an error anywhere between Open and Commit leaves nothing behind. After
+// a failed Append or Commit the writer is closed (its temporary file already removed).
+//
+//   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter writer, AtomicFileWriter::Open(path));
+//   for (...) KINMOCAP_RETURN_IF_ERROR(writer.Append(chunk));
+//   KINMOCAP_RETURN_IF_ERROR(writer.Commit());
+class AtomicFileWriter {
+ public:
+  static StatusOr<AtomicFileWriter> Open(const std::filesystem::path& path);
+
+  AtomicFileWriter(AtomicFileWriter&& other) noexcept;
+  AtomicFileWriter& operator=(AtomicFileWriter&& other) noexcept;
+  AtomicFileWriter(const AtomicFileWriter&) = delete;
+  AtomicFileWriter& operator=(const AtomicFileWriter&) = delete;
+  ~AtomicFileWriter();
+
+  Status Append(std::string_view bytes);
+  Status Commit();
+
+  const std::filesystem::path& path() const { return path_; }
+  const std::filesystem::path& temp_path() const { return temp_path_; }
+
+ private:
+  AtomicFileWriter() = default;
+  void Abandon();
+  Status Fail(const std::string& what, int error);
+
+  std::filesystem::path path_;
+  std::filesystem::path temp_path_;
+  int fd_ = -1;
+};
+
+// The whole file as bytes. kNotFound when it does not exist; kUnavailable when it cannot be
+// read (permissions, a directory, an I/O error). Messages name the path and the OS error.
+StatusOr<std::string> ReadFileToString(const std::filesystem::path& path);
+
+// A whole file mapped read-only into memory (mmap, pages populated up front): no copy, for
+// large binary inputs (body streams). Falls back to reading into memory for files that cannot
+// be mapped (empty files, pipes). The bytes stay valid while the MappedFile lives; kinmocap's
+// writers replace files by rename, which leaves a mapped old file intact (another program
+// truncating the file while it is mapped would fault the reader). Errors as ReadFileToString.
+class MappedFile {
+ public:
+  static StatusOr<MappedFile> Open(const std::filesystem::path& path);
+
+  MappedFile(MappedFile&& other) noexcept;
+  MappedFile& operator=(MappedFile&& other) noexcept;
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  ~MappedFile();
+
+  std::string_view bytes() const { return mapped_ ? std::string_view(static_cast<const char*>(mapped_), size_) : copy_; }
+
+ private:
+  MappedFile() = default;
+  void Release();
+
+  void* mapped_ = nullptr;  // mmap'ed region, or nullptr when copy_ holds the bytes
+  std::size_t size_ = 0;
+  std::string copy_;
+};
+
+// Creates `path` and its missing parents, then checks that a file can be created in it (by
+// creating and removing a probe file, so it also works for root and read-only mounts).
+// kUnavailable with a message naming the path, e.g.
+// "output folder 'a.txt/out' cannot be created: Not a directory".
+Status EnsureDirectory(const std::filesystem::path& path);
+
+}  // namespace kinmocap

@@ -1,0 +1,95 @@
+#include "kinmocap/io/tables.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+
+namespace kinmocap {
+namespace {
+
+void AppendNumber(std::string* out, double value, int decimals) {
+  char buffer[64];
+  const int n = std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
+  out->append(buffer, static_cast<std::size_t>(n));
+}
+
+}  // namespace
+
+std::string AnglesToCsv(const std::vector<AngleRow>& rows) {
+  std::string out = "timestamp_us,person_id";
+  for (const JointAngleDefinition& definition : JointAngleDefinitions()) {
+    out += ',';
+    out += definition.letter;
+    out += '_';
+    out += definition.name;
+  }
+  out += '\n';
+  for (const AngleRow& row : rows) {
+    out += std::to_string(row.timestamp.count());
+    out += ',';
+    out += std::to_string(row.person_id);
+    for (const std::optional<double>& value : row.angles_deg) {
+      out += ',';
+      if (value) AppendNumber(&out, *value, 3);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_distortion) {
+  std::string out = "# kinmocap projections v1: master colour image pixels (origin = centre of the top-left pixel), ";
+  out += zero_distortion ? "zero distortion (paper s = 1)\n" : "factory distortion model\n";
+  out += "timestamp_us,person_id";
+  for (JointId joint : AllJoints()) {
+    out += ',';
+    out += JointName(joint);
+    out += "_u,";
+    out += JointName(joint);
+    out += "_v";
+  }
+  out += '\n';
+  for (const ProjectionRow& row : rows) {
+    out += std::to_string(row.timestamp.count());
+    out += ',';
+    out += std::to_string(row.person_id);
+    for (const std::optional<Eigen::Vector2d>& pixel : row.pixel) {
+      out += ',';
+      if (pixel) AppendNumber(&out, pixel->x(), 2);
+      out += ',';
+      if (pixel) AppendNumber(&out, pixel->y(), 2);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+std::string SyncReportToJson(const SyncReport& report,
+                             const std::vector<std::string>& serials,
+                             const ClockAlignmentReport& clock) {
+  nlohmann::ordered_json j;
+  j["format"] = "kinmocap-sync-report";
+  j["version"] = 1;
+  j["sets_made"] = report.sets_made;
+  j["sets_with_all_devices"] = report.sets_with_all_devices;
+  j["max_residual_us"] = report.max_residual_us;
+  nlohmann::ordered_json devices = nlohmann::ordered_json::array();
+  for (std::size_t d = 0; d < serials.size(); ++d) {
+    auto at = [&](const std::vector<int>& v) { return d < v.size() ? v[d] : 0; };
+    nlohmann::ordered_json device;
+    device["serial"] = serials[d];
+    device["frames"] = at(report.frames_per_device);
+    device["frames_matched"] = at(report.frames_matched_per_device);
+    device["frames_dropped"] = at(report.frames_dropped_per_device);
+    device["frames_unmatched"] = at(report.frames_unmatched_per_device);
+    device["frames_out_of_order"] = at(report.frames_out_of_order_per_device);
+    device["clock_offset_us"] = d < clock.clock_offset_us.size() ? clock.clock_offset_us[d] : 0;
+    devices.push_back(device);
+  }
+  j["devices"] = devices;
+  j["clock_alignment"] = {{"method", clock.method}, {"lines", clock.lines}};
+  j["warnings"] = report.warnings;
+  return j.dump(2) + "\n";
+}
+
+}  // namespace kinmocap

@@ -1,0 +1,51 @@
+// File: tables.h
+// -----------------------------------------------------------------------------
+// Small tabular outputs of `kinmocap fuse` / `kinmocap angles` (docs/formats.md):
+//   angles.csv       timestamp_us, person_id, one column per paper angle A..L (degrees; empty = undefined)
+//   projections.csv  timestamp_us, person_id, NAME_u, NAME_v per joint (master colour pixels; empty = not
+//                    projected: NONE joint, behind the camera or outside the lens' valid radius)
+//   sync_report.json the synchronizer's per-run report with the clock-alignment lines
+//
+// Example:
+//   std::vector<AngleRow> rows = ...;
+//   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "angles.csv", AnglesToCsv(rows)));
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <chrono>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/sync/synchronizer.h"
+
+namespace kinmocap {
+
+struct AngleRow {
+  std::chrono::microseconds timestamp{0};
+  std::uint32_t person_id = 0;
+  JointAngles angles_deg{};
+};
+// Header: "timestamp_us,person_id,A_right_elbow,...,L_left_ankle"; values with 3 decimals.
+std::string AnglesToCsv(const std::vector<AngleRow>& rows);
+
+struct ProjectionRow {
+  std::chrono::microseconds timestamp{0};
+  std::uint32_t person_id = 0;
+  std::array<std::optional<Eigen::Vector2d>, kNumJoints> pixel{};
+};
+std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_distortion);
+
+struct ClockAlignmentReport {
+  std::string method;                        // "device", "constant_offset", "motion"
+  std::vector<std::int64_t> clock_offset_us; // per device (empty: none applied)
+  std::vector<std::string> lines;            // one line per device, human-readable
+};
+std::string SyncReportToJson(const SyncReport& report,
+                             const std::vector<std::string>& serials,
+                             const ClockAlignmentReport& clock);
+
+}  // namespace kinmocap

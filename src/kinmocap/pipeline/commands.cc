@@ -1,0 +1,538 @@
+#include "kinmocap/pipeline/commands.h"
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/io/body_stream.h"
+#include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/ground_truth_file.h"
+#include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/overlay_renderer.h"
+#include "kinmocap/io/scenario_reader.h"
+#include "kinmocap/io/tables.h"
+#include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/pipeline/evaluation.h"
+#include "kinmocap/pipeline/session.h"
+#include "kinmocap/sim/simulator.h"
+
+namespace kinmocap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+namespace fs = std::filesystem;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+std::string Fixed(double value, int decimals) {
+  char buffer[64];
+  std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
+  return buffer;
+}
+
+// Runs `body`, turning precondition violations (THROW_CHECK in options' Check()) into a Status.
+template <typename F>
+Status Guard(std::string_view context, F&& body) {
+  try {
+    return body();
+  } catch (const std::invalid_argument& e) {
+    return InvalidArgumentError(std::string(context) + ": " + e.what());
+  }
+}
+
+StatusOr<SessionSyncOptions> MakeSyncOptions(const SyncCommandOptions& command) {
+  SessionSyncOptions options;
+  options.sync.match_tolerance_us = command.match_tolerance_us;
+  const std::optional<ClockMode> mode = ClockModeFromName(command.mode);
+  if (!mode) return InvalidArgumentError("--sync: unknown mode '" + command.mode + "' (device, auto, motion)");
+  options.clock = *mode;
+  return options;
+}
+
+std::function<void(double)> ProgressLogger(std::string what) {
+  auto next = std::make_shared<double>(0.1);
+  return [what = std::move(what), next](double fraction) {
+    if (fraction + 1e-9 >= *next) {
+      spdlog::info("{}: {:.0f}%", what, fraction * 100.0);
+      while (*next <= fraction + 1e-9) *next += 0.1;
+    }
+  };
+}
+
+std::string DeviceFileStem(int index, const DeviceStream& stream) {
+  return "device" + std::to_string(index) + "_" + stream.info.serial;
+}
+
+// Writes a simulation's per-device streams, factory calibrations, truth and options into `dir`.
+StatusOr<std::vector<fs::path>> WriteSimulation(const fs::path& dir,
+                                                const SimulatorOptions& options,
+                                                const SimulationResult& result) {
+  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir));
+  std::vector<fs::path> written;
+  for (std::size_t d = 0; d < result.streams.size(); ++d) {
+    const DeviceStream& stream = result.streams[d];
+    const fs::path stream_path = dir / (DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
+    KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(stream_path, stream));
+    written.push_back(stream_path);
+    if (stream.info.calibration) {
+      const fs::path calibration_path = dir / (DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
+      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(calibration_path, FactoryCalibrationToJson(*stream.info.calibration)));
+      written.push_back(calibration_path);
+    }
+  }
+  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir / "truth"));
+  KINMOCAP_RETURN_IF_ERROR(WriteGroundTruth(dir / "truth", result.truth));
+  written.push_back(dir / "truth" / kGroundTruthJsonName);
+  written.push_back(dir / "truth" / kGroundTruthJointsName);
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "options.json", SimulatorOptionsToJson(options)));
+  written.push_back(dir / "options.json");
+  return written;
+}
+
+nlohmann::ordered_json SyncOptionsJson(const SessionSyncOptions& options) {
+  return {{"match_tolerance_us", options.sync.match_tolerance_us}, {"clock", ClockModeName(options.clock)}};
+}
+
+nlohmann::ordered_json JointCalibrationOptionsJson(const JointCalibrationOptions& o) {
+  return {{"min_confidence", ConfidenceName(o.min_confidence)},
+          {"inlier_threshold_mm", o.inlier_threshold_mm},
+          {"min_frame_inlier_fraction", o.min_frame_inlier_fraction},
+          {"ransac_min_iterations", o.ransac_min_iterations},
+          {"ransac_max_iterations", o.ransac_max_iterations},
+          {"ransac_confidence", o.ransac_confidence},
+          {"refit_iterations", o.refit_iterations},
+          {"min_joint_pairs", o.min_joint_pairs},
+          {"min_frames", o.min_frames},
+          {"consider_mirrored_labelings", o.consider_mirrored_labelings},
+          {"random_seed", o.random_seed}};
+}
+
+std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
+  std::string out;
+  char buffer[512];
+  std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s\n", "device", "role", "frames",
+                "pairs", "rejected", "mirrored", "RMS mm", "median mm", "held-out mm");
+  out += buffer;
+  for (std::size_t d = 0; d < result.rig.devices.size(); ++d) {
+    const DeviceExtrinsics& device = result.rig.devices[d];
+    const JointCalibrationDeviceSummary* summary =
+        d < result.summary.devices.size() ? &result.summary.devices[d] : nullptr;
+    std::string holdout = "-";
+    for (const HoldoutResidual& h : result.holdout) {
+      if (h.serial == device.serial && h.pairs > 0) holdout = Fixed(h.rms_mm, 1) + " (" + std::to_string(h.pairs) + ")";
+    }
+    if (device.role == DeviceRole::kMaster || d == 0) {
+      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s\n", device.serial.c_str(),
+                    std::string(DeviceRoleName(device.role)).c_str(), "(reference)");
+    } else {
+      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7d %8d %8d %8d %9.1f %10.1f %12s\n", device.serial.c_str(),
+                    std::string(DeviceRoleName(device.role)).c_str(), device.frames_used, device.joint_pairs_used,
+                    device.joint_pairs_rejected, summary ? summary->frames_mirrored : 0, device.residual_rms_mm,
+                    device.residual_median_mm, holdout.c_str());
+    }
+    out += buffer;
+  }
+  for (const std::string& warning : result.summary.warnings) out += "warning: " + warning + "\n";
+  return out;
+}
+
+struct FuseOutputs {
+  fs::path fused_jsonl, fused_csv, angles_csv, projections_csv, sync_report, options;
+};
+
+StatusOr<FuseOutputs> WriteFuseOutputs(const fs::path& dir,
+                                       const FuseSessionResult& result,
+                                       const FuseSessionOptions& options,
+                                       const nlohmann::ordered_json& extra_options) {
+  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir));
+  FuseOutputs out{dir / "fused.jsonl", dir / "fused.csv", dir / "angles.csv",
+                  dir / "projections.csv", dir / "sync_report.json", dir / "options.json"};
+  KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(out.fused_jsonl, result.fused));
+  KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(out.fused_csv, result.fused));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.angles_csv, AnglesToCsv(result.angles)));
+  KINMOCAP_RETURN_IF_ERROR(
+      WriteFileAtomically(out.projections_csv, ProjectionsToCsv(result.projections, options.zero_distortion)));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(
+      out.sync_report, SyncReportToJson(result.sync.result.report, result.fused.device_serials, result.sync.clock)));
+  nlohmann::ordered_json effective = extra_options;
+  effective["sync"] = SyncOptionsJson(options.sync);
+  effective["fusion"] = {{"method", FusionMethodName(options.fusion.method)},
+                         {"min_confidence", ConfidenceName(options.fusion.min_confidence)}};
+  effective["zero_distortion"] = options.zero_distortion;
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.options, effective.dump(2) + "\n"));
+  return out;
+}
+
+std::string FormatFuseSummary(const FuseSessionResult& result) {
+  std::string out;
+  const SyncReport& report = result.sync.result.report;
+  out += "synchronized sets: " + std::to_string(report.sets_made) + " (" +
+         std::to_string(report.sets_with_all_devices) + " with every device), largest residual " +
+         std::to_string(report.max_residual_us) + " us, clock alignment: " + result.sync.clock.method + "\n";
+  for (std::size_t d = 0; d < result.fused.device_serials.size(); ++d) {
+    auto at = [&](const std::vector<int>& v) { return d < v.size() ? v[d] : 0; };
+    auto at64 = [&](const std::vector<std::int64_t>& v) { return d < v.size() ? v[d] : 0; };
+    out += "  " + result.fused.device_serials[d] + ": " + std::to_string(at(report.frames_per_device)) +
+           " frames, " + std::to_string(at(report.frames_dropped_per_device)) + " dropped, " +
+           std::to_string(at64(result.stats.num_joints_contributed)) + " joints contributed\n";
+  }
+  for (const std::string& line : result.sync.clock.lines) out += "  clock: " + line + "\n";
+  const auto& by_level = result.stats.num_joints_by_confidence;
+  const std::int64_t total = by_level[0] + by_level[1] + by_level[2] + by_level[3];
+  if (total > 0) {
+    out += "fused joints: MEDIUM " + Fixed(100.0 * by_level[2] / total, 1) + "%, LOW " +
+           Fixed(100.0 * by_level[1] / total, 1) + "%, NONE " + Fixed(100.0 * by_level[0] / total, 1) + "%\n";
+  }
+  for (const std::string& warning : report.warnings) out += "warning: " + warning + "\n";
+  for (const std::string& warning : result.warnings) out += "warning: " + warning + "\n";
+  return out;
+}
+
+// The overlay for one set: every device's selected body and the fused body.
+cv::Mat RenderSetOverlay(const std::vector<DeviceStream>& streams,
+                         const SyncedSet& set,
+                         const FusedFrame& fused,
+                         const std::vector<Rigid3d>& transforms,
+                         const CameraIntrinsics& intrinsics,
+                         const std::optional<FloorPlane>& floor,
+                         const std::string& caption) {
+  OverlayInput input;
+  input.master_color = intrinsics;
+  for (std::size_t d = 0; d < streams.size(); ++d) {
+    std::optional<OverlaySkeleton> skeleton;
+    if (set.Has(static_cast<int>(d))) {
+      const BodyFrame& frame = streams[d].frames[*set.frame_index[d]];
+      if (!frame.bodies.empty()) {
+        skeleton = OverlaySkeletonFromBody(d == 0 ? "master" : "sub " + std::to_string(d), frame.bodies.front(),
+                                           transforms[d]);
+      }
+    }
+    input.device_skeletons.push_back(skeleton);
+  }
+  if (!fused.bodies.empty()) input.fused = OverlaySkeletonFromFused("fused", fused.bodies.front());
+  input.floor = floor;
+  input.caption = caption;
+  return RenderOverlay(input, OverlayOptions());
+}
+
+}  // namespace
+
+std::string VersionString() { return "0.1.0"; }
+
+Status RunSimulateImpl(const SimulateCommandOptions& command, std::ostream& out) {
+  if (command.list_presets) {
+    for (const std::string& name : PresetNames()) out << name << "\n";
+    return Status::Ok();
+  }
+  SimulatorOptions options;
+  if (!command.scenario_path.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(options, ReadScenarioFile(command.scenario_path));
+  } else {
+    StatusOr<SimulatorOptions> preset = PresetByName(command.preset);
+    if (!preset.ok()) return preset.status();
+    options = *preset;
+  }
+  if (command.seed) options.seed = *command.seed;
+  if (command.duration_s) {
+    const double scale = *command.duration_s / options.duration_s;
+    options.duration_s = *command.duration_s;
+    for (PhaseOptions& phase : options.phases) {  // keep the phases' proportions
+      phase.start_s *= scale;
+      phase.end_s *= scale;
+    }
+  }
+  return Guard(command.scenario_path.empty() ? "preset " + command.preset : command.scenario_path.string(), [&] {
+    options.Check();
+    const Clock::time_point start = Clock::now();
+    spdlog::info("simulating {} devices, {} people, {:.1f} s at {:.0f} fps (seed {})", options.rig.num_devices,
+                 options.people.size(), options.duration_s, options.rig.fps, options.seed);
+    const SimulationResult result = Simulate(options, ProgressLogger("simulate"));
+    StatusOr<std::vector<fs::path>> written = WriteSimulation(command.out_dir, options, result);
+    if (!written.ok()) return written.status();
+    out << "simulated " << result.streams.size() << " devices, " << result.truth.samples.size()
+        << " captures each, in " << Fixed(SecondsSince(start), 2) << " s; wrote:\n";
+    for (const fs::path& path : *written) out << "  " << path.string() << "\n";
+    return Status::Ok();
+  });
+}
+
+Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
+  CalibrateSessionOptions options;
+  options.sync = sync;
+  options.joints.random_seed = command.random_seed;
+  return Guard("calibrate", [&]() -> Status {
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSession(streams, options));
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(command.out, result.rig));
+    fs::path options_path = command.out;
+    options_path.replace_extension(".options.json");
+    nlohmann::ordered_json effective = {{"command", "calibrate"},
+                                        {"sync", SyncOptionsJson(options.sync)},
+                                        {"joints", JointCalibrationOptionsJson(options.joints)},
+                                        {"holdout_every_n_sets", options.holdout_every_n_sets}};
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(options_path, effective.dump(2) + "\n"));
+    out << FormatCalibrationSummary(result);
+    out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";
+    return Status::Ok();
+  });
+}
+
+Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+  KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
+  FuseSessionOptions options;
+  options.sync = sync;
+  const std::optional<FusionMethod> method = FusionMethodFromName(command.fusion_method);
+  if (!method) return InvalidArgumentError("--fusion: unknown method '" + command.fusion_method + "'");
+  options.fusion.method = *method;
+  options.zero_distortion = command.zero_distortion;
+  return Guard("fuse", [&]() -> Status {
+    const Clock::time_point start = Clock::now();
+    StatusOr<FuseSessionResult> result = FuseSession(streams, rig, options);
+    if (!result.ok()) return result.status().WithPrefix(command.calib.string());
+    const double seconds = SecondsSince(start);
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs files,
+                              WriteFuseOutputs(command.out_dir, *result, options, {{"command", "fuse"}}));
+    out << FormatFuseSummary(*result);
+    out << "fused " << result->fused.frames.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
+    for (const fs::path& path : {files.fused_jsonl, files.fused_csv, files.angles_csv, files.projections_csv,
+                                 files.sync_report, files.options}) {
+      out << "  " << path.string() << "\n";
+    }
+    return Status::Ok();
+  });
+}
+
+Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(command.fused));
+  std::vector<AngleRow> rows;
+  for (const FusedFrame& frame : session.frames) {
+    for (const FusedBody& body : frame.bodies) rows.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
+  }
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.out, AnglesToCsv(rows)));
+  out << "wrote " << rows.size() << " rows of angles A-L to " << command.out.string() << "\n";
+  return Status::Ok();
+}
+
+Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(GroundTruth truth, ReadGroundTruth(command.truth_dir));
+  fs::path fused_path = command.fused;
+  if (fs::is_directory(fused_path)) fused_path /= "fused.jsonl";
+  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(fused_path));
+  EvaluationInputs inputs;
+  inputs.truth = &truth;
+  if (!command.streams.empty()) {
+    if (command.calib.empty()) return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+    KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
+    inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
+    KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, SessionSyncOptions()));
+    for (std::size_t d = 0; d < streams.size(); ++d) {
+      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), streams[d],
+                                           static_cast<int>(d), sync.result.sets, transforms[d]));
+    }
+    inputs.calibration = rig;
+  } else if (!command.calib.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
+    inputs.calibration = rig;
+  }
+  inputs.sources.push_back(FusedPoses("fused", session.frames));
+  return Guard("eval", [&]() -> Status {
+    const SessionEvaluation evaluation = EvaluateSession(inputs, EvaluationOptions());
+    out << FormatEvaluationTable(evaluation);
+    if (!evaluation.calibration.empty()) out << "calibration error vs truth:\n" << FormatCalibrationTable(evaluation);
+    nlohmann::ordered_json report = {{"format", "kinmocap-report"}, {"version", 1}, {"command", "eval"}};
+    report["evaluation"] = EvaluationToJson(evaluation);
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.report, report.dump(2) + "\n"));
+    out << "wrote " << command.report.string() << "\n";
+    return Status::Ok();
+  });
+}
+
+Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
+  return Guard("demo", [&]() -> Status {
+    const Clock::time_point start = Clock::now();
+    SimulatorOptions sim_options = DefaultPreset();
+    if (command.seed) sim_options.seed = *command.seed;
+    sim_options.Check();
+    out << "kinmocap demo: " << sim_options.rig.num_devices << " simulated Azure Kinects, "
+        << Fixed(sim_options.duration_s, 0) << " s, phases:";
+    for (const PhaseOptions& phase : sim_options.phases) out << " " << phase.name;
+    out << std::endl;
+    spdlog::info("simulating (seed {})", sim_options.seed);
+    const SimulationResult sim = Simulate(sim_options, ProgressLogger("simulate"));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files, WriteSimulation(command.out_dir / "sim", sim_options, sim));
+    const std::vector<DeviceStream>& streams = sim.streams;
+
+    spdlog::info("calibrating from body joints");
+    CalibrateSessionOptions calibrate_options;
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(streams, calibrate_options));
+    const fs::path calibration_path = command.out_dir / "calibration.json";
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(calibration_path, calibration.rig));
+
+    spdlog::info("fusing");
+    FuseSessionOptions fuse_options;
+    KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, fuse_options));
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs fuse_files, WriteFuseOutputs(command.out_dir / "fused", fused, fuse_options,
+                                                                      {{"command", "demo"}}));
+
+    spdlog::info("evaluating against ground truth");
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, calibration.rig));
+    EvaluationInputs inputs;
+    inputs.truth = &sim.truth;
+    inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
+    inputs.calibration = calibration.rig;
+    for (std::size_t d = 0; d < streams.size(); ++d) {
+      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), streams[d],
+                                           static_cast<int>(d), fused.sync.result.sets, transforms[d]));
+    }
+    inputs.sources.push_back(FusedPoses("fused(paper)", fused.fused.frames));
+    const SessionEvaluation evaluation = EvaluateSession(inputs, EvaluationOptions());
+
+    // One overlay per phase, at the phase's middle.
+    std::vector<fs::path> overlays;
+    const std::optional<CameraIntrinsics> intrinsics = MasterColorIntrinsics(streams, calibration.rig);
+    if (intrinsics) {
+      const Rigid3d master_color_from_world =
+          sim.truth.master_color_from_master_depth * sim.truth.devices[0].world_from_device_depth.Inverse();
+      const FloorPlane floor = FloorPlaneFromRigid(master_color_from_world);
+      for (const PhaseWindow& phase : evaluation.phases) {
+        const std::chrono::microseconds middle = (phase.start + phase.end) / 2;
+        std::size_t best = 0;
+        for (std::size_t i = 0; i < fused.sync.result.sets.size(); ++i) {
+          if (std::abs((fused.sync.result.sets[i].timestamp - middle).count()) <
+              std::abs((fused.sync.result.sets[best].timestamp - middle).count())) {
+            best = i;
+          }
+        }
+        if (fused.sync.result.sets.empty()) break;
+        const cv::Mat image = RenderSetOverlay(streams, fused.sync.result.sets[best], fused.fused.frames[best],
+                                               transforms, *intrinsics, floor,
+                                               "phase " + phase.name + ", t = " +
+                                                   Fixed(fused.sync.result.sets[best].timestamp.count() * 1e-6, 2) +
+                                                   " s, master colour camera");
+        const fs::path path = command.out_dir / ("overlay_" + phase.name + ".png");
+        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(path, image));
+        overlays.push_back(path);
+      }
+    }
+
+    nlohmann::ordered_json report = {{"format", "kinmocap-report"}, {"version", 1}, {"command", "demo"}};
+    report["seed"] = sim_options.seed;
+    report["evaluation"] = EvaluationToJson(evaluation);
+    nlohmann::ordered_json holdout = nlohmann::ordered_json::array();
+    for (const HoldoutResidual& h : calibration.holdout) {
+      holdout.push_back({{"serial", h.serial}, {"pairs", h.pairs}, {"rms_mm", h.rms_mm}, {"median_mm", h.median_mm}});
+    }
+    report["calibration_holdout_residual"] = holdout;
+    report["sync"] = {{"sets_made", fused.sync.result.report.sets_made},
+                      {"sets_with_all_devices", fused.sync.result.report.sets_with_all_devices},
+                      {"max_residual_us", fused.sync.result.report.max_residual_us}};
+    const fs::path report_path = command.out_dir / "report.json";
+    report["elapsed_s"] = SecondsSince(start);
+
+    out << "\ncalibration from joints (" << calibration.rig.devices.size() - 1 << " subordinates), error vs truth:\n"
+        << FormatCalibrationTable(evaluation);
+    out << "\naccuracy per phase (master colour frame):\n" << FormatEvaluationTable(evaluation);
+    out << "\nsynchronized sets: " << fused.sync.result.report.sets_made << ", largest residual "
+        << fused.sync.result.report.max_residual_us << " us\n";
+    report["outputs"] = {{"simulation", (command.out_dir / "sim").string()},
+                         {"calibration", calibration_path.string()},
+                         {"fused", fuse_files.fused_jsonl.string()},
+                         {"fused_csv", fuse_files.fused_csv.string()},
+                         {"angles", fuse_files.angles_csv.string()},
+                         {"projections", fuse_files.projections_csv.string()},
+                         {"sync_report", fuse_files.sync_report.string()}};
+    nlohmann::ordered_json overlay_list = nlohmann::ordered_json::array();
+    for (const fs::path& path : overlays) overlay_list.push_back(path.string());
+    report["outputs"]["overlays"] = overlay_list;
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(report_path, report.dump(2) + "\n"));
+
+    out << "\noutputs:\n";
+    out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size() << " files)\n";
+    out << "  calibration  " << calibration_path.string() << "\n";
+    out << "  fused        " << fuse_files.fused_jsonl.string() << ", " << fuse_files.fused_csv.string() << "\n";
+    out << "  angles       " << fuse_files.angles_csv.string() << "\n";
+    out << "  projections  " << fuse_files.projections_csv.string() << "\n";
+    out << "  sync report  " << fuse_files.sync_report.string() << "\n";
+    for (const fs::path& path : overlays) out << "  overlay      " << path.string() << "\n";
+    out << "  report       " << report_path.string() << "\n";
+    out << "done in " << Fixed(SecondsSince(start), 1) << " s\n";
+    return Status::Ok();
+  });
+}
+
+Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
+  std::string extension = command.file.extension().string();
+  for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (extension == ".mkv") {
+    KINMOCAP_ASSIGN_OR_RETURN(RecordingSummary summary, SummarizeRecording(command.file));
+    out << (command.json ? RecordingSummaryToJson(summary) + "\n" : FormatRecordingSummary(summary));
+    return Status::Ok();
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.file));
+  std::int64_t bodies = 0;
+  std::array<std::int64_t, kNumConfidenceLevels> by_level{};
+  for (const BodyFrame& frame : stream.frames) {
+    bodies += static_cast<std::int64_t>(frame.bodies.size());
+    for (const Body& body : frame.bodies) {
+      for (const Joint& joint : body.joints) ++by_level[static_cast<int>(joint.confidence)];
+    }
+  }
+  const std::int64_t first = stream.frames.empty() ? 0 : stream.frames.front().device_timestamp.count();
+  const std::int64_t last = stream.frames.empty() ? 0 : stream.frames.back().device_timestamp.count();
+  if (command.json) {
+    nlohmann::ordered_json j = {{"file", command.file.string()},
+                                {"serial", stream.info.serial},
+                                {"role", DeviceRoleName(stream.info.role)},
+                                {"subordinate_delay_off_master_us", stream.info.subordinate_delay_off_master_us},
+                                {"depth_delay_off_color_us", stream.info.depth_delay_off_color_us},
+                                {"depth_mode", DepthModeName(stream.info.depth_mode)},
+                                {"color_resolution", ColorResolutionName(stream.info.color_resolution)},
+                                {"fps", stream.info.fps},
+                                {"frames", stream.frames.size()},
+                                {"bodies", bodies},
+                                {"first_timestamp_us", first},
+                                {"last_timestamp_us", last},
+                                {"joints_by_confidence",
+                                 {{"NONE", by_level[0]}, {"LOW", by_level[1]}, {"MEDIUM", by_level[2]}, {"HIGH", by_level[3]}}},
+                                {"has_factory_calibration", stream.info.calibration.has_value()},
+                                {"notes", stream.info.notes}};
+    out << j.dump(2) << "\n";
+    return Status::Ok();
+  }
+  out << command.file.string() << "\n";
+  out << "  device       " << stream.info.serial << " (" << DeviceRoleName(stream.info.role) << ")\n";
+  out << "  delays       subordinate " << stream.info.subordinate_delay_off_master_us << " us, depth off colour "
+      << stream.info.depth_delay_off_color_us << " us\n";
+  out << "  modes        depth " << DepthModeName(stream.info.depth_mode) << ", colour "
+      << ColorResolutionName(stream.info.color_resolution) << ", " << Fixed(stream.info.fps, 1) << " fps\n";
+  out << "  frames       " << stream.frames.size() << " (" << bodies << " bodies), " << first << " .. " << last
+      << " us (" << Fixed((last - first) * 1e-6, 2) << " s)\n";
+  out << "  joints       MEDIUM " << by_level[2] << ", LOW " << by_level[1] << ", NONE " << by_level[0] << ", HIGH "
+      << by_level[3] << "\n";
+  if (stream.info.calibration) {
+    const CameraIntrinsics depth = stream.info.calibration->DepthIntrinsics(stream.info.depth_mode == DepthMode::kOff
+                                                                                ? DepthMode::kNfovUnbinned
+                                                                                : stream.info.depth_mode);
+    out << "  depth intr.  fx " << Fixed(depth.fx, 2) << " fy " << Fixed(depth.fy, 2) << " cx " << Fixed(depth.cx, 2)
+        << " cy " << Fixed(depth.cy, 2) << " (" << depth.width << "x" << depth.height << ")\n";
+  } else {
+    out << "  calibration  none\n";
+  }
+  for (const std::string& note : stream.info.notes) out << "  note         " << note << "\n";
+  return Status::Ok();
+}
+
+}  // namespace kinmocap

@@ -1,0 +1,88 @@
+// File: commands.h
+// -----------------------------------------------------------------------------
+// The typed implementation of every `kinmocap` subcommand. apps/kinmocap only
+// parses arguments into these structs and calls Run<Command>Impl; tests call
+// them directly. Each writes human-readable results to `out`, progress to the
+// spdlog logger (stderr), files atomically, and returns a Status whose message
+// is the one error line the CLI prints.
+//
+// Example:
+//   DemoCommandOptions options;
+//   options.out_dir = "kinmocap-demo";
+//   Status status = RunDemoImpl(options, std::cout);
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+std::string VersionString();
+
+struct SyncCommandOptions {
+  std::int64_t match_tolerance_us = 100;  // µs, after removing configured delays
+  std::string mode = "auto";              // "device", "auto", "motion"
+};
+
+struct SimulateCommandOptions {
+  std::filesystem::path scenario_path;     // empty: use `preset`
+  std::string preset = "default";
+  bool list_presets = false;
+  std::filesystem::path out_dir = "kinmocap-sim";
+  std::optional<int> seed;
+  std::optional<double> duration_s;
+};
+Status RunSimulateImpl(const SimulateCommandOptions& options, std::ostream& out);
+
+struct CalibrateCommandOptions {
+  std::vector<std::filesystem::path> streams;  // master first
+  std::filesystem::path out;
+  int random_seed = 1;
+  SyncCommandOptions sync;
+};
+Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);
+
+struct FuseCommandOptions {
+  std::vector<std::filesystem::path> streams;
+  std::filesystem::path calib;
+  std::filesystem::path out_dir;
+  std::string fusion_method = "paper";
+  bool zero_distortion = false;
+  SyncCommandOptions sync;
+};
+Status RunFuseImpl(const FuseCommandOptions& options, std::ostream& out);
+
+struct AnglesCommandOptions {
+  std::filesystem::path fused;
+  std::filesystem::path out;
+};
+Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
+
+struct EvalCommandOptions {
+  std::filesystem::path truth_dir;
+  std::filesystem::path fused;
+  std::vector<std::filesystem::path> streams;
+  std::filesystem::path calib;
+  std::filesystem::path report = "report.json";
+};
+Status RunEvalImpl(const EvalCommandOptions& options, std::ostream& out);
+
+struct DemoCommandOptions {
+  std::filesystem::path out_dir = "kinmocap-demo";
+  std::optional<int> seed;
+};
+Status RunDemoImpl(const DemoCommandOptions& options, std::ostream& out);
+
+struct InfoCommandOptions {
+  std::filesystem::path file;
+  bool json = false;
+};
+Status RunInfoImpl(const InfoCommandOptions& options, std::ostream& out);
+
+}  // namespace kinmocap

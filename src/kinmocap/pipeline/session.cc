@@ -1,0 +1,344 @@
+#include "kinmocap/pipeline/session.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/fusion/body_selection.h"
+#include "kinmocap/io/body_stream.h"
+#include "kinmocap/io/device_sidecar.h"
+#include "kinmocap/io/k4abt_csv_reader.h"
+#include "kinmocap/io/offline_processor_reader.h"
+#include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/util/check.h"
+
+namespace kinmocap {
+namespace {
+
+std::string Lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const std::size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  return values[mid];
+}
+
+}  // namespace
+
+StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path) {
+  const std::string extension = Lower(path.extension().string());
+  StatusOr<DeviceStream> stream = InvalidArgumentError(
+      path.string() + ": unknown body-stream type '" + extension +
+      "' (expected .kmbs, a k4abt .csv or an offline_processor .json)");
+  bool is_import = false;
+  if (extension == ".kmbs") {
+    stream = ReadBodyStream(path);
+  } else if (extension == ".csv") {
+    stream = ReadK4abtCsv(path);
+    is_import = true;
+  } else if (extension == ".json") {
+    stream = ReadOfflineProcessorJson(path);
+    is_import = true;
+  }
+  if (!stream.ok()) return stream.status();
+  if (is_import) {
+    StatusOr<bool> applied = ApplySidecarIfPresent(path, &stream->info);
+    if (!applied.ok()) return applied.status();
+    if (*applied) spdlog::info("{}: device metadata from {}", path.string(), DeviceSidecarPathFor(path).string());
+  }
+  if (stream->info.serial.empty()) stream->info.serial = path.stem().string();
+  if (stream->info.source.empty()) stream->info.source = path.string();
+  return stream;
+}
+
+void OrderSessionStreams(std::vector<DeviceStream>* streams) {
+  std::stable_partition(streams->begin(), streams->end(),
+                        [](const DeviceStream& s) { return s.info.role == DeviceRole::kMaster; });
+  for (std::size_t d = 0; d < streams->size(); ++d) {
+    for (BodyFrame& frame : (*streams)[d].frames) frame.device_index = static_cast<int>(d);
+  }
+}
+
+StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths) {
+  if (paths.empty()) return InvalidArgumentError("no body streams given");
+  std::vector<DeviceStream> streams;
+  std::set<std::string> serials;
+  int masters = 0;
+  for (const std::filesystem::path& path : paths) {
+    KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path));
+    if (!serials.insert(stream.info.serial).second) {
+      return InvalidArgumentError(path.string() + ": device serial '" + stream.info.serial +
+                                  "' appears in two streams; give each device once");
+    }
+    masters += stream.info.role == DeviceRole::kMaster ? 1 : 0;
+    spdlog::info("{}: device {} ({}), {} frames", path.string(), stream.info.serial,
+                 DeviceRoleName(stream.info.role), stream.frames.size());
+    streams.push_back(std::move(stream));
+  }
+  if (masters > 1) return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
+  OrderSessionStreams(&streams);
+  return streams;
+}
+
+std::string_view ClockModeName(ClockMode mode) {
+  switch (mode) {
+    case ClockMode::kDevice: return "device";
+    case ClockMode::kAuto: return "auto";
+    case ClockMode::kMotion: return "motion";
+  }
+  return "auto";
+}
+
+std::optional<ClockMode> ClockModeFromName(std::string_view name) {
+  if (name == "device") return ClockMode::kDevice;
+  if (name == "auto") return ClockMode::kAuto;
+  if (name == "motion") return ClockMode::kMotion;
+  return std::nullopt;
+}
+
+void SessionSyncOptions::Check() const {
+  sync.Check();
+  motion.Check();
+}
+
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options) {
+  options.Check();
+  SessionSync out;
+  out.clock.method = "device";
+  SyncOptions sync = options.sync;
+  const int num_devices = static_cast<int>(streams.size());
+
+  auto use_motion = [&]() {
+    const MotionOffsetSummary motion = EstimateMotionClockOffsets(streams, options.motion);
+    out.clock.method = "motion";
+    out.clock.clock_offset_us = motion.clock_offset_us;
+    out.clock.lines = motion.report;
+    for (const std::string& warning : motion.warnings) out.clock.lines.push_back("warning: " + warning);
+    sync.clock_offset_us = motion.clock_offset_us;
+    // Devices on unrelated clocks capture at unrelated instants: after a motion-based offset the best
+    // match can be up to half a frame away. Widen the tolerance to 45 % of the shortest frame period.
+    double fps = 0.0;
+    for (const DeviceStream& stream : streams) fps = std::max(fps, stream.info.fps);
+    if (fps > 0.0) {
+      const auto widened = static_cast<std::int64_t>(0.45 * 1e6 / fps);
+      if (widened > sync.match_tolerance_us) {
+        out.clock.lines.push_back("match tolerance widened to " + std::to_string(widened) +
+                                  " us for motion-aligned clocks");
+        sync.match_tolerance_us = widened;
+      }
+    }
+    return motion.all_confident;
+  };
+
+  if (num_devices > 1 && options.clock == ClockMode::kMotion) {
+    if (!use_motion()) spdlog::warn("motion-based clock offsets are not confident for every device (see sync report)");
+  } else if (num_devices > 1 && options.clock == ClockMode::kAuto) {
+    ConstantOffsetOptions constant;
+    constant.match_tolerance_us = options.sync.match_tolerance_us;
+    const ConstantOffsetSummary summary = DetectConstantClockOffsets(streams, constant);
+    bool any_offset = false;
+    for (const DeviceConstantOffset& device : summary.devices) {
+      any_offset = any_offset || device.outcome == ConstantOffsetOutcome::kConstantOffset;
+    }
+    if (summary.motion_sync_recommended) {
+      spdlog::warn("device clocks do not line up; estimating clock offsets from the motion");
+      for (const std::string& line : summary.report) out.clock.lines.push_back(line);
+      const std::vector<std::string> constant_lines = out.clock.lines;
+      const bool confident = use_motion();
+      out.clock.lines.insert(out.clock.lines.begin(), constant_lines.begin(), constant_lines.end());
+      if (!confident) spdlog::warn("motion-based clock offsets are not confident for every device");
+    } else if (any_offset) {
+      out.clock.method = "constant_offset";
+      out.clock.clock_offset_us = summary.clock_offset_us;
+      out.clock.lines = summary.report;
+      sync.clock_offset_us = summary.clock_offset_us;
+      for (const std::string& line : summary.report) spdlog::info("clock: {}", line);
+    } else {
+      out.clock.lines = summary.report;
+    }
+  }
+
+  out.result = Synchronize(streams, sync);
+  if (num_devices > 1) {
+    int multi = 0;
+    for (const SyncedSet& set : out.result.sets) multi += set.NumPresent() > 1 ? 1 : 0;
+    if (multi == 0) {
+      std::string serials;
+      for (const DeviceStream& s : streams) serials += (serials.empty() ? "" : ", ") + s.info.serial;
+      return FailedPreconditionError(
+          "the streams of devices " + serials +
+          " share no synchronized frames (no timestamps within " + std::to_string(sync.match_tolerance_us) +
+          " us after delays and offsets): are they from different sessions? Try --sync motion");
+    }
+  }
+  return out;
+}
+
+void CalibrateSessionOptions::Check() const {
+  sync.Check();
+  joints.Check();
+  THROW_CHECK_GE(holdout_every_n_sets, 0, "holdout_every_n_sets");
+  THROW_CHECK_NE(holdout_every_n_sets, 1, "holding out every set leaves nothing to calibrate with");
+}
+
+namespace {
+
+// Cross-device residuals of MEDIUM joint pairs on the given sets, with the better of the two labelings
+// of the subordinate's skeleton per frame (a device that sees the person from behind is mirrored).
+HoldoutResidual ComputeHoldoutResidual(const std::vector<DeviceStream>& streams,
+                                       const std::vector<SyncedSet>& sets,
+                                       const std::vector<Rigid3d>& master_depth_from_device_depth,
+                                       int device) {
+  HoldoutResidual out;
+  out.serial = streams[device].info.serial;
+  std::vector<double> distances;
+  for (const SyncedSet& set : sets) {
+    if (!set.Has(0) || !set.Has(device)) continue;
+    const BodyFrame& master = streams[0].frames[*set.frame_index[0]];
+    const BodyFrame& sub = streams[device].frames[*set.frame_index[device]];
+    const std::optional<std::size_t> m = SelectMostConfidentBody(master.bodies, Confidence::kMedium);
+    if (!m) continue;
+    const std::optional<Eigen::Vector3f> anchor = BodyAnchor(master.bodies[*m], Confidence::kMedium);
+    if (!anchor) continue;
+    const std::optional<std::size_t> s =
+        SelectNearestBody(sub.bodies, master_depth_from_device_depth[device], *anchor, Confidence::kMedium);
+    if (!s) continue;
+    const Body sub_in_master = TransformBody(master_depth_from_device_depth[device], sub.bodies[*s]);
+    std::vector<double> best;
+    for (const Body& candidate : {sub_in_master, MirrorSwapBody(sub_in_master)}) {
+      std::vector<double> d;
+      for (JointId j : AllJoints()) {
+        const Joint& a = master.bodies[*m].joint(j);
+        const Joint& b = candidate.joint(j);
+        if (a.confidence >= Confidence::kMedium && b.confidence >= Confidence::kMedium) {
+          d.push_back((a.position_mm - b.position_mm).cast<double>().norm());
+        }
+      }
+      if (best.empty() || (!d.empty() && Median(d) < Median(best))) best = d;
+    }
+    distances.insert(distances.end(), best.begin(), best.end());
+  }
+  out.pairs = static_cast<int>(distances.size());
+  if (!distances.empty()) {
+    double sum_sq = 0.0;
+    for (double d : distances) sum_sq += d * d;
+    out.rms_mm = std::sqrt(sum_sq / distances.size());
+    out.median_mm = Median(distances);
+  }
+  return out;
+}
+
+}  // namespace
+
+StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
+                                                  const CalibrateSessionOptions& options) {
+  options.Check();
+  if (streams.size() < 2) {
+    return InvalidArgumentError("calibration needs at least two device streams (master and a subordinate), got " +
+                                std::to_string(streams.size()));
+  }
+  CalibrateSessionResult out;
+  KINMOCAP_ASSIGN_OR_RETURN(out.sync, SynchronizeSession(streams, options.sync));
+  std::vector<SyncedSet> fit_sets;
+  std::vector<SyncedSet> holdout_sets;
+  for (std::size_t i = 0; i < out.sync.result.sets.size(); ++i) {
+    const bool holdout = options.holdout_every_n_sets > 0 && i % options.holdout_every_n_sets == 0;
+    (holdout ? holdout_sets : fit_sets).push_back(out.sync.result.sets[i]);
+  }
+  spdlog::info("calibrating {} devices from joints over {} synchronized sets ({} held out)", streams.size(),
+               fit_sets.size(), holdout_sets.size());
+  StatusOr<RigCalibration> rig = CalibrateFromJoints(streams, fit_sets, options.joints, &out.summary);
+  if (!rig.ok()) return rig.status();
+  out.rig = std::move(rig).value();
+  std::vector<Rigid3d> transforms;
+  for (const DeviceExtrinsics& device : out.rig.devices) transforms.push_back(device.master_depth_from_device_depth);
+  for (std::size_t d = 1; d < streams.size() && d < transforms.size(); ++d) {
+    out.holdout.push_back(ComputeHoldoutResidual(streams, holdout_sets, transforms, static_cast<int>(d)));
+  }
+  return out;
+}
+
+void FuseSessionOptions::Check() const {
+  sync.Check();
+  fusion.Check();
+}
+
+StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams,
+                                                 const RigCalibration& rig) {
+  std::vector<Rigid3d> out;
+  for (const DeviceStream& stream : streams) {
+    const std::optional<int> index = rig.FindSerial(stream.info.serial);
+    if (!index) {
+      return InvalidArgumentError("device '" + stream.info.serial + "' (" + stream.info.source +
+                                  ") is not in the calibration file; calibrate this rig again");
+    }
+    out.push_back(rig.master_color_from_master_depth * rig.devices[*index].master_depth_from_device_depth);
+  }
+  for (const DeviceExtrinsics& device : rig.devices) {
+    const bool present = std::any_of(streams.begin(), streams.end(),
+                                     [&](const DeviceStream& s) { return s.info.serial == device.serial; });
+    if (!present) {
+      return InvalidArgumentError("the calibration names device '" + device.serial +
+                                  "', which is not among the given streams; give its stream or recalibrate");
+    }
+  }
+  return out;
+}
+
+std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceStream>& streams,
+                                                      const RigCalibration& rig) {
+  std::optional<FactoryCalibration> factory = rig.master_factory;
+  ColorResolution resolution = ColorResolution::k720p;
+  if (!streams.empty()) {
+    if (!factory) factory = streams[0].info.calibration;
+    resolution = streams[0].info.color_resolution;
+  }
+  if (!factory || resolution == ColorResolution::kOff) return std::nullopt;
+  return factory->ColorIntrinsics(resolution);
+}
+
+StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
+                                        const RigCalibration& rig,
+                                        const FuseSessionOptions& options) {
+  options.Check();
+  if (streams.empty()) return InvalidArgumentError("no body streams to fuse");
+  if (streams.size() > kMaxDevices) {
+    return InvalidArgumentError("at most " + std::to_string(kMaxDevices) + " devices can be fused");
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
+  FuseSessionResult out;
+  KINMOCAP_ASSIGN_OR_RETURN(out.sync, SynchronizeSession(streams, options.sync));
+  for (const DeviceStream& stream : streams) out.fused.device_serials.push_back(stream.info.serial);
+  out.fused.frames.reserve(out.sync.result.sets.size());
+  for (const SyncedSet& set : out.sync.result.sets) {
+    out.fused.frames.push_back(
+        Fuse(FramesOfSet(set, streams), transforms, set.timestamp, options.fusion, &out.stats));
+  }
+
+  std::optional<CameraIntrinsics> intrinsics = MasterColorIntrinsics(streams, rig);
+  if (!intrinsics) out.warnings.push_back("no master colour calibration: 2-D projections not written");
+  if (intrinsics && options.zero_distortion) intrinsics = intrinsics->WithoutDistortion();
+  for (const FusedFrame& frame : out.fused.frames) {
+    for (const FusedBody& body : frame.bodies) {
+      out.angles.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
+      if (!intrinsics) continue;
+      ProjectionRow row{frame.timestamp, body.person_id, {}};
+      for (JointId j : AllJoints()) {
+        const FusedJoint& joint = body.joint(j);
+        if (joint.confidence == Confidence::kNone) continue;
+        row.pixel[Index(j)] = Project(*intrinsics, joint.position_mm.cast<double>());
+      }
+      out.projections.push_back(row);
+    }
+  }
+  return out;
+}
+
+}  // namespace kinmocap

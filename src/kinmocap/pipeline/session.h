@@ -1,0 +1,122 @@
+// File: session.h
+// -----------------------------------------------------------------------------
+// The pipeline wiring shared by every command: load per-device body streams
+// from any supported source, synchronize them (with clock-offset detection),
+// calibrate from joints, fuse, compute angles and 2-D projections. Pure
+// in-memory stages; only LoadDeviceStream(s) touches files (through io/).
+//
+// Example:
+//   KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(paths));
+//   KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(streams, {}));
+//   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, {}));
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "kinmocap/calib/joint_calibration.h"
+#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/camera/device.h"
+#include "kinmocap/fusion/paper_fusion.h"
+#include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/tables.h"
+#include "kinmocap/sync/clock_offset.h"
+#include "kinmocap/sync/synchronizer.h"
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+// Reads one device's body stream: .kmbs (kinmocap body stream), .csv (k4abt semicolon CSV with its
+// sibling orientations file), .json (Azure Kinect Samples offline_processor). Metadata for imports
+// comes from a sidecar `<file>.device.json` when present. An empty serial becomes the file stem.
+StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path);
+// Loads every stream; the one MASTER (if any role is known) is moved first, others keep their order;
+// device_index of every frame is set to the session order. Two streams with the same serial are an error.
+StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths);
+// Puts the MASTER first (stable) and renumbers BodyFrame::device_index.
+void OrderSessionStreams(std::vector<DeviceStream>* streams);
+
+enum class ClockMode {
+  kDevice,  // trust device timestamps and the configured delays (hardware-synced rig)
+  kAuto,    // also detect a constant sub-frame offset (imports without delay metadata); if clocks do
+            // not overlap, fall back to motion-based offsets
+  kMotion,  // estimate every subordinate's clock offset from the motion itself
+};
+std::string_view ClockModeName(ClockMode mode);
+std::optional<ClockMode> ClockModeFromName(std::string_view name);
+
+struct SessionSyncOptions {
+  SyncOptions sync;                  // tolerance (µs) etc.
+  ClockMode clock = ClockMode::kAuto;
+  MotionOffsetOptions motion;        // used by kMotion and the kAuto fallback
+
+  void Check() const;
+};
+
+struct SessionSync {
+  SyncResult result;
+  ClockAlignmentReport clock;
+};
+
+// Synchronizes the session; FailedPrecondition when several devices share no synchronized set
+// (streams from different sessions), naming the devices.
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options);
+
+struct CalibrateSessionOptions {
+  SessionSyncOptions sync;
+  JointCalibrationOptions joints;
+  // Every n-th synchronized set is held out of the fit and used to report the cross-device residual
+  // on frames not used to estimate it; 0 = no hold-out. >= 0.
+  int holdout_every_n_sets = 5;
+
+  void Check() const;
+};
+
+struct HoldoutResidual {
+  std::string serial;
+  int pairs = 0;                  // MEDIUM-on-both joint pairs on held-out sets
+  double rms_mm = 0.0;
+  double median_mm = 0.0;
+};
+
+struct CalibrateSessionResult {
+  RigCalibration rig;
+  JointCalibrationSummary summary;
+  SessionSync sync;
+  std::vector<HoldoutResidual> holdout;  // per subordinate
+};
+
+StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
+                                                  const CalibrateSessionOptions& options);
+
+struct FuseSessionOptions {
+  SessionSyncOptions sync;
+  FusionOptions fusion;
+  bool zero_distortion = false;  // projections with the paper's s = 1 instead of the factory model
+
+  void Check() const;
+};
+
+struct FuseSessionResult {
+  SessionSync sync;
+  FusedSession fused;
+  FusionStats stats;
+  std::vector<AngleRow> angles;            // one row per fused body
+  std::vector<ProjectionRow> projections;  // one row per fused body (empty without master intrinsics)
+  std::vector<std::string> warnings;
+};
+
+// Transforms per stream (by serial) into the master colour frame. InvalidArgument when a stream has
+// no entry in the calibration or the calibration names a device that is not in the session.
+StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
+
+StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
+                                        const RigCalibration& rig,
+                                        const FuseSessionOptions& options);
+
+// Master colour intrinsics of the session (master's factory calibration and colour resolution), if known.
+std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceStream>& streams,
+                                                      const RigCalibration& rig);
+
+}  // namespace kinmocap

@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# Usage: commands_test.sh KINMOCAP_BINARY SHARED_DATA_DIR
+# Every check prints "ok - ..." or "not ok - ..."; the script exits non-zero if any failed.
+set -uo pipefail
+kinmocap="$1"
+data="$2"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+failures=0
+passes=0
+
+pass() { echo "ok - $1"; passes=$((passes + 1)); }
+fail() { echo "not ok - $1"; failures=$((failures + 1)); }
+
+# expect_ok NAME CMD...: exit 0
+expect_ok() {
+  local name="$1"; shift
+  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then pass "$name"; else fail "$name (exit $?)"; cat "$work/err.txt"; fi
+}
+# expect_error NAME PATTERN CMD...: non-zero exit, exactly one 'kinmocap: error:' line matching PATTERN, no crash
+expect_error() {
+  local name="$1" pattern="$2"; shift 2
+  "$@" > "$work/out.txt" 2> "$work/err.txt"
+  local rc=$?
+  local lines
+  lines=$(grep -c "^kinmocap: error:" "$work/err.txt")
+  if [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && [ "$lines" -eq 1 ] && grep -q -- "$pattern" "$work/err.txt"; then
+    pass "$name"
+  else
+    fail "$name (exit $rc, $lines error lines)"; cat "$work/err.txt"
+  fi
+}
+
+expect_ok "version" "$kinmocap" version
+grep -q "kinmocap 0" "$work/out.txt" || fail "version prints the version"
+
+# A short simulated session, then the whole command chain on its files.
+expect_ok "simulate" "$kinmocap" -q simulate --preset default --duration 8 --seed 3 --out "$work/sim"
+streams=("$work"/sim/device0_*.kmbs "$work"/sim/device1_*.kmbs "$work"/sim/device2_*.kmbs)
+[ -f "${streams[0]}" ] && [ -f "$work/sim/truth/ground_truth.json" ] && [ -f "$work/sim/options.json" ] \
+  && pass "simulate wrote streams, truth and options" || fail "simulate outputs"
+expect_ok "simulate is deterministic" "$kinmocap" -q simulate --preset default --duration 8 --seed 3 --out "$work/sim2"
+cmp -s "${streams[1]}" "$work/sim2/$(basename "${streams[1]}")" && pass "same seed, same bytes" || fail "same seed, same bytes"
+
+expect_ok "info on a body stream" "$kinmocap" info "${streams[0]}"
+grep -q "MASTER" "$work/out.txt" && pass "info names the master" || fail "info names the master"
+expect_ok "info --json" "$kinmocap" info --json "${streams[1]}"
+grep -q '"role": "SUBORDINATE"' "$work/out.txt" && pass "info --json role" || fail "info --json role"
+
+expect_ok "calibrate" "$kinmocap" -q calibrate "${streams[@]}" --out "$work/calib.json"
+grep -q "master_depth_from_device_depth" "$work/calib.json" && pass "calibration file content" || fail "calibration file content"
+
+expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"
+for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json; do
+  [ -s "$work/fused/$f" ] && pass "fuse wrote $f" || fail "fuse wrote $f"
+done
+expect_ok "angles" "$kinmocap" -q angles "$work/fused/fused.jsonl" --out "$work/angles.csv"
+head -1 "$work/angles.csv" | grep -q "A_right_elbow" && pass "angles header" || fail "angles header"
+expect_ok "eval" "$kinmocap" -q eval --truth "$work/sim/truth" "$work/fused" --streams "${streams[@]}" \
+  --calib "$work/calib.json" --out "$work/report.json"
+grep -q '"calibration"' "$work/report.json" && pass "eval report" || fail "eval report"
+
+if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
+  expect_ok "info on a real recording" "$kinmocap" info "$data/pyk4a-recording/recording.mkv"
+  grep -q "001514394512" "$work/out.txt" && pass "recording serial" || fail "recording serial"
+fi
+
+# Bad input: one clear line, non-zero exit, nothing half-written.
+expect_error "missing stream file" "does-not-exist" "$kinmocap" info "$work/does-not-exist.kmbs"
+head -c 3000 "${streams[1]}" > "$work/truncated.kmbs"
+expect_error "truncated stream" "truncated.kmbs" "$kinmocap" calibrate "${streams[0]}" "$work/truncated.kmbs" --out "$work/c2.json"
+[ ! -e "$work/c2.json" ] && pass "no calibration written on error" || fail "no calibration written on error"
+echo '{"format": "kinmocap-rig-calibration", "devices": [' > "$work/broken.json"
+expect_error "corrupt calibration" "broken.json" "$kinmocap" fuse "${streams[@]}" --calib "$work/broken.json" --out "$work/f2"
+expect_error "calibration with unknown devices" "not among the given streams\|not in the calibration" \
+  "$kinmocap" fuse "${streams[0]}" "${streams[1]}" --calib "$work/calib.json" --out "$work/f3"
+touch "$work/a-file"
+expect_error "unwritable output folder" "a-file" "$kinmocap" simulate --duration 2 --out "$work/a-file/sub"
+echo '{"rig": {"num_devices": 0}}' > "$work/zero.json"
+expect_error "scenario with zero devices" "num_devices" "$kinmocap" simulate --scenario "$work/zero.json" --out "$work/s3"
+echo '{"durashun_s": 5}' > "$work/unknown.json"
+expect_error "scenario with an unknown key" "durashun_s" "$kinmocap" simulate --scenario "$work/unknown.json" --out "$work/s4"
+expect_ok "simulate a very short take" "$kinmocap" -q simulate --duration 0.3 --out "$work/short"
+expect_error "calibrate with too few joint pairs" "need" "$kinmocap" calibrate "$work"/short/device0_*.kmbs "$work"/short/device1_*.kmbs --out "$work/c3.json"
+"$kinmocap" frobnicate > /dev/null 2>&1; rc=$?
+[ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && pass "unknown command exits non-zero" || fail "unknown command"
+
+echo "$passes passed, $failures failed"
+[ "$failures" -eq 0 ]

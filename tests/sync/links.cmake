@@ -1,0 +1,2 @@
+# clock_offset_test builds its streams from the real k4abt CSV (io/k4abt_csv_reader.h).
+list(APPEND KINMOCAP_TEST_EXTRA_LIBS kinmocap::io)
