@@ -142,6 +142,18 @@ int main(int argc, char** argv) {
   demo->add_option("--out", demo_options.out_dir, "Output folder")->capture_default_str();
   demo->add_option("--seed", demo_options.seed, "Override the simulator seed");
 
+  // import
+  kinmocap::ImportCommandOptions import_options;
+  CLI::App* import_command = app.add_subcommand(
+      "import", "Convert a body-tracking export (k4abt semicolon CSV, offline_processor JSON) into a body stream");
+  import_command->add_option("input", import_options.input, "positions CSV (its orientations sibling is found) or JSON")
+      ->required()
+      ->check(CLI::ExistingFile);
+  import_command->add_option("--sidecar", import_options.sidecar,
+                     "Device metadata JSON (serial, role, delays, calibration); default <input>.device.json")
+      ->check(CLI::ExistingFile);
+  import_command->add_option("--out", import_options.out, ".kmbs body stream to write")->required();
+
   // info
   kinmocap::InfoCommandOptions info_options;
   CLI::App* info = app.add_subcommand("info", "Summarize a recording (.mkv), body stream (.kmbs) or calibration");
@@ -173,6 +185,7 @@ int main(int argc, char** argv) {
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
+    if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));
     if (*info) return Finish(kinmocap::RunInfoImpl(info_options, std::cout));
   } catch (const std::exception& e) {
     // Precondition violations (THROW_CHECK) and anything unexpected: one line, non-zero exit.

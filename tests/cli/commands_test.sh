@@ -65,6 +65,15 @@ if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
   grep -q "001514394512" "$work/out.txt" && pass "recording serial" || fail "recording serial"
 fi
 
+if [ -f "$data/pymocapviewer-azure-vicon/azure_positions.csv" ]; then
+  expect_ok "import the real k4abt CSV" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" --out "$work/real.kmbs"
+  expect_ok "info on the import" "$kinmocap" info --json "$work/real.kmbs"
+  grep -q '"frames": 1105' "$work/out.txt" && pass "imported 1105 frames" || fail "imported 1105 frames"
+  printf 'timestamp;body_idx;PELVIS (c)\n1;2;x\n' > "$work/bad.csv"
+  expect_error "CSV with missing columns" "bad.csv" "$kinmocap" import "$work/bad.csv" --out "$work/bad.kmbs"
+  [ ! -e "$work/bad.kmbs" ] && pass "no stream written on error" || fail "no stream written on error"
+fi
+
 # Bad input: one clear line, non-zero exit, nothing half-written.
 expect_error "missing stream file" "does-not-exist" "$kinmocap" info "$work/does-not-exist.kmbs"
 head -c 3000 "${streams[1]}" > "$work/truncated.kmbs"

@@ -10,6 +10,7 @@
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/device_sidecar.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/ground_truth_file.h"
@@ -471,6 +472,18 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     out << "done in " << Fixed(SecondsSince(start), 1) << " s\n";
     return Status::Ok();
   });
+}
+
+Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input));
+  if (!command.sidecar.empty()) KINMOCAP_RETURN_IF_ERROR(ApplySidecar(command.sidecar, &stream.info));
+  for (BodyFrame& frame : stream.frames) frame.device_index = 0;
+  KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(command.out, stream));
+  out << "imported " << stream.frames.size() << " frames of device " << stream.info.serial << " ("
+      << DeviceRoleName(stream.info.role) << ") from " << command.input.string() << " to " << command.out.string()
+      << "\n";
+  for (const std::string& note : stream.info.notes) out << "  note: " << note << "\n";
+  return Status::Ok();
 }
 
 Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {

@@ -103,6 +103,10 @@ std::optional<ClockMode> ClockModeFromName(std::string_view name) {
   return std::nullopt;
 }
 
+namespace {
+constexpr std::int64_t kMaxPlausibleDelayUs = 2000;
+}  // namespace
+
 void SessionSyncOptions::Check() const {
   sync.Check();
   motion.Check();
@@ -126,7 +130,7 @@ StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& stream
     // match can be up to half a frame away. Widen the tolerance to 45 % of the shortest frame period.
     double fps = 0.0;
     for (const DeviceStream& stream : streams) fps = std::max(fps, stream.info.fps);
-    if (fps > 0.0) {
+    if (fps > 0.0 && motion.all_confident) {
       const auto widened = static_cast<std::int64_t>(0.45 * 1e6 / fps);
       if (widened > sync.match_tolerance_us) {
         out.clock.lines.push_back("match tolerance widened to " + std::to_string(widened) +
@@ -144,15 +148,33 @@ StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& stream
     constant.match_tolerance_us = options.sync.match_tolerance_us;
     const ConstantOffsetSummary summary = DetectConstantClockOffsets(streams, constant);
     bool any_offset = false;
+    bool implausible = false;
     for (const DeviceConstantOffset& device : summary.devices) {
-      any_offset = any_offset || device.outcome == ConstantOffsetOutcome::kConstantOffset;
+      if (device.outcome != ConstantOffsetOutcome::kConstantOffset) continue;
+      any_offset = true;
+      // Configured subordinate + depth delays are a few hundred µs up to about a millisecond; a larger
+      // constant nearest-frame offset means clocks that do not share a base (a whole number of frames
+      // may hide in it), which only the motion can resolve.
+      implausible = implausible || std::abs(device.median_offset_us) > kMaxPlausibleDelayUs;
     }
-    if (summary.motion_sync_recommended) {
+    if (summary.motion_sync_recommended || implausible) {
       spdlog::warn("device clocks do not line up; estimating clock offsets from the motion");
       for (const std::string& line : summary.report) out.clock.lines.push_back(line);
       const std::vector<std::string> constant_lines = out.clock.lines;
       const bool confident = use_motion();
       out.clock.lines.insert(out.clock.lines.begin(), constant_lines.begin(), constant_lines.end());
+      // Devices whose timestamps already line up (or carry a plausible constant offset) keep that;
+      // only the others take the motion estimate.
+      for (std::size_t d = 0; d < summary.devices.size() && d < sync.clock_offset_us.size(); ++d) {
+        const DeviceConstantOffset& device = summary.devices[d];
+        if (device.outcome == ConstantOffsetOutcome::kReference || device.outcome == ConstantOffsetOutcome::kAligned) {
+          sync.clock_offset_us[d] = 0;
+        } else if (device.outcome == ConstantOffsetOutcome::kConstantOffset &&
+                   std::abs(device.median_offset_us) <= kMaxPlausibleDelayUs) {
+          sync.clock_offset_us[d] = summary.clock_offset_us[d];
+        }
+      }
+      out.clock.clock_offset_us = sync.clock_offset_us;
       if (!confident) spdlog::warn("motion-based clock offsets are not confident for every device");
     } else if (any_offset) {
       out.clock.method = "constant_offset";
