@@ -152,6 +152,10 @@ int main(int argc, char** argv) {
   import_command->add_option("--sidecar", import_options.sidecar,
                      "Device metadata JSON (serial, role, delays, calibration); default <input>.device.json")
       ->check(CLI::ExistingFile);
+  import_command->add_option("--recording", import_options.recording,
+                             "k4arecorder .mkv of the same device: takes its serial, role, delays, modes and "
+                             "factory calibration (a --sidecar, applied after, can override)")
+      ->check(CLI::ExistingFile);
   import_command->add_option("--out", import_options.out, ".kmbs body stream to write")->required();
 
   // info

@@ -51,9 +51,10 @@ expect_ok "calibrate" "$kinmocap" -q calibrate "${streams[@]}" --out "$work/cali
 grep -q "master_depth_from_device_depth" "$work/calib.json" && pass "calibration file content" || fail "calibration file content"
 
 expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"
-for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json; do
+for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt; do
   [ -s "$work/fused/$f" ] && pass "fuse wrote $f" || fail "fuse wrote $f"
 done
+grep -q "bone-length CV" "$work/fused/quality.txt" && pass "fuse reports quality without truth" || fail "quality report"
 expect_ok "angles" "$kinmocap" -q angles "$work/fused/fused.jsonl" --out "$work/angles.csv"
 head -1 "$work/angles.csv" | grep -q "A_right_elbow" && pass "angles header" || fail "angles header"
 expect_ok "eval" "$kinmocap" -q eval --truth "$work/sim/truth" "$work/fused" --streams "${streams[@]}" \
@@ -69,6 +70,13 @@ if [ -f "$data/pymocapviewer-azure-vicon/azure_positions.csv" ]; then
   expect_ok "import the real k4abt CSV" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" --out "$work/real.kmbs"
   expect_ok "info on the import" "$kinmocap" info --json "$work/real.kmbs"
   grep -q '"frames": 1105' "$work/out.txt" && pass "imported 1105 frames" || fail "imported 1105 frames"
+  if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
+    expect_ok "import with metadata from a recording" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" \
+      --recording "$data/pyk4a-recording/recording.mkv" --out "$work/real2.kmbs"
+    expect_ok "info on it" "$kinmocap" info --json "$work/real2.kmbs"
+    grep -q '"serial": "001514394512"' "$work/out.txt" && grep -q '"has_factory_calibration": true' "$work/out.txt" \
+      && pass "recording metadata applied" || fail "recording metadata applied"
+  fi
   printf 'timestamp;body_idx;PELVIS (c)\n1;2;x\n' > "$work/bad.csv"
   expect_error "CSV with missing columns" "bad.csv" "$kinmocap" import "$work/bad.csv" --out "$work/bad.kmbs"
   [ ! -e "$work/bad.kmbs" ] && pass "no stream written on error" || fail "no stream written on error"

@@ -169,6 +169,9 @@ StatusOr<FuseOutputs> WriteFuseOutputs(const fs::path& dir,
                          {"min_confidence", ConfidenceName(options.fusion.min_confidence)}};
   effective["zero_distortion"] = options.zero_distortion;
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.options, effective.dump(2) + "\n"));
+  std::string quality;
+  for (const std::string& line : result.quality) quality += line + "\n";
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "quality.txt", quality));
   return out;
 }
 
@@ -192,6 +195,8 @@ std::string FormatFuseSummary(const FuseSessionResult& result) {
     out += "fused joints: MEDIUM " + Fixed(100.0 * by_level[2] / total, 1) + "%, LOW " +
            Fixed(100.0 * by_level[1] / total, 1) + "%, NONE " + Fixed(100.0 * by_level[0] / total, 1) + "%\n";
   }
+  if (!result.quality.empty()) out += "quality without ground truth:\n";
+  for (const std::string& line : result.quality) out += "  " + line + "\n";
   for (const std::string& warning : report.warnings) out += "warning: " + warning + "\n";
   for (const std::string& warning : result.warnings) out += "warning: " + warning + "\n";
   return out;
@@ -307,7 +312,7 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
     out << FormatFuseSummary(*result);
     out << "fused " << result->fused.frames.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
     for (const fs::path& path : {files.fused_jsonl, files.fused_csv, files.angles_csv, files.projections_csv,
-                                 files.sync_report, files.options}) {
+                                 files.sync_report, files.options, command.out_dir / "quality.txt"}) {
       out << "  " << path.string() << "\n";
     }
     return Status::Ok();
@@ -476,6 +481,18 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 
 Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input));
+  if (!command.recording.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader> reader, MkvReader::Open(command.recording));
+    const DeviceInfo recorded = ToDeviceInfo(reader->info());
+    stream.info.serial = recorded.serial.empty() ? stream.info.serial : recorded.serial;
+    stream.info.role = recorded.role;
+    stream.info.subordinate_delay_off_master_us = recorded.subordinate_delay_off_master_us;
+    stream.info.depth_delay_off_color_us = recorded.depth_delay_off_color_us;
+    stream.info.depth_mode = recorded.depth_mode;
+    stream.info.color_resolution = recorded.color_resolution;
+    if (recorded.calibration) stream.info.calibration = recorded.calibration;
+    stream.info.notes.push_back("device metadata from " + command.recording.string());
+  }
   if (!command.sidecar.empty()) KINMOCAP_RETURN_IF_ERROR(ApplySidecar(command.sidecar, &stream.info));
   for (BodyFrame& frame : stream.frames) frame.device_index = 0;
   KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(command.out, stream));

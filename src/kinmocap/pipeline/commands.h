@@ -82,6 +82,7 @@ Status RunDemoImpl(const DemoCommandOptions& options, std::ostream& out);
 struct ImportCommandOptions {
   std::filesystem::path input;   // k4abt CSV, offline_processor JSON (or a .kmbs to re-validate)
   std::filesystem::path sidecar; // optional device metadata (default: <input>.device.json if present)
+  std::filesystem::path recording; // optional k4arecorder .mkv of the same device: serial, role, delays, calibration
   std::filesystem::path out;     // .kmbs to write
 };
 Status RunImportImpl(const ImportCommandOptions& options, std::ostream& out);

@@ -7,6 +7,7 @@
 #include <set>
 
 #include "kinmocap/camera/projection.h"
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/fusion/body_selection.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/device_sidecar.h"
@@ -343,6 +344,12 @@ StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams
     out.fused.frames.push_back(
         Fuse(FramesOfSet(set, streams), transforms, set.timestamp, options.fusion, &out.stats));
   }
+
+  std::vector<std::size_t> all_sets(out.sync.result.sets.size());
+  for (std::size_t i = 0; i < all_sets.size(); ++i) all_sets[i] = i;
+  const QualityReport quality = EvaluateQuality(streams, out.sync.result.sets, transforms, all_sets,
+                                                &out.fused.frames, QualityOptions());
+  out.quality = FormatQualityReport(quality);
 
   std::optional<CameraIntrinsics> intrinsics = MasterColorIntrinsics(streams, rig);
   if (!intrinsics) out.warnings.push_back("no master colour calibration: 2-D projections not written");

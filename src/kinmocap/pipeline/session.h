@@ -105,6 +105,9 @@ struct FuseSessionResult {
   std::vector<AngleRow> angles;            // one row per fused body
   std::vector<ProjectionRow> projections;  // one row per fused body (empty without master intrinsics)
   std::vector<std::string> warnings;
+  // Quality without ground truth (eval/quality.h) over every set: cross-device residual, bone-length
+  // variation, fraction of MEDIUM joints and jitter, per device and fused; one line each.
+  std::vector<std::string> quality;
 };
 
 // Transforms per stream (by serial) into the master colour frame. InvalidArgument when a stream has
