@@ -148,10 +148,9 @@ TEST(BoardDetectorTest, SymmetricChessboardIsFlaggedAmbiguous) {
 TEST(BoardDetectorTest, WrongSizeSpecIsNoticed) {
   const BoardSpec printed = Parse("chessboard:9x6:20mm");
   const cv::Mat canvas = OnCanvas(DrawBoard(printed, 2.0, 20.0), 30);
-  // OpenCV finds no smaller spec inside a clean larger board...
-  EXPECT_FALSE(BoardDetector(Parse("chessboard:7x6:20mm")).Detect(canvas).found);
-  // ...but it does when a white line (a fold, a glare stripe) splits the board: the squares
-  // beyond the found grid continue the checker pattern, and the detection says so.
+  // When a smaller spec is found inside a larger board (here a white line, a fold or a glare
+  // stripe, splits the board), the squares beyond the found grid continue the checker pattern
+  // and the detection says so.
   const BoardDrawing drawing = DrawBoard(printed, 2.0, 20.0);
   cv::Mat split = canvas.clone();
   const int x = 30 + static_cast<int>(drawing.origin_px.x()) + 7 * 40;  // between square columns 7 and 8

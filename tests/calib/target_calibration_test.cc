@@ -3,6 +3,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <map>
+#include <memory>
+
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -36,9 +39,10 @@ void ExpectRigNear(const TargetCalibrationResult& result, const BoardRig& rig, d
 }
 
 std::vector<Rigid3d> Poses(const BoardRig& rig, const BoardSpec& spec, int views, double min_fraction,
-                           std::uint64_t seed) {
+                           std::uint64_t seed, double max_obliquity_deg = 65.0) {
   BoardMotionOptions motion;
   motion.min_visible_fraction = min_fraction;
+  motion.max_obliquity_deg = max_obliquity_deg;
   motion.random_seed = seed;
   const StatusOr<std::vector<Rigid3d>> poses = GenerateBoardPoses(rig.render_cameras, spec.CornerPositions(), views, motion);
   EXPECT_TRUE(poses.ok()) << poses.status().ToString();
@@ -188,6 +192,7 @@ TEST(TargetCalibrationTest, TooFewViewsIsACleanError) {
   EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_THAT(result.status().message(),
               AllOf(HasSubstr("device 'sub1'"), HasSubstr("at least 3"), HasSubstr("record more views")));
+  EXPECT_EQ(CalibrateRigFromDetections(spec, rig.cameras, {}).status().code(), StatusCode::kFailedPrecondition);
 }
 
 TEST(TargetCalibrationTest, DeviceWithoutPathToTheMasterIsNamed) {
@@ -279,25 +284,35 @@ struct RenderedRig {
   BoardSequence sequence;
 };
 
+// One renderer per board spec for the whole test program (its ray tables cost one undistortion
+// per pixel corner and camera). ChArUco boards get occluders in 15 % of the images.
+const BoardRenderer& RendererFor(const BoardRig& rig, const BoardSpec& spec) {
+  static std::map<std::string, std::unique_ptr<BoardRenderer>> renderers;
+  std::unique_ptr<BoardRenderer>& renderer = renderers[spec.ToString()];
+  if (!renderer) {
+    BoardRendererOptions options;
+    options.occlusion_probability = spec.type == BoardType::kCharuco ? 0.15 : 0.0;
+    renderer = std::make_unique<BoardRenderer>(testing::BoardTextureFor(spec), rig.render_cameras, options);
+  }
+  return *renderer;
+}
+
 RenderedRig Render(const std::string& spec_text, int views, double min_fraction, std::uint64_t seed,
-                   double occlusion_probability = 0.0) {
+                   double max_obliquity_deg = 65.0) {
   RenderedRig r;
   r.rig = MakeBoardRig({});
   r.spec = Spec(spec_text);
-  r.poses = Poses(r.rig, r.spec, views, min_fraction, seed);
-  BoardRendererOptions options;
-  options.occlusion_probability = occlusion_probability;
-  const BoardRenderer renderer(testing::BoardTextureFor(r.spec), r.rig.render_cameras, options);
+  r.poses = Poses(r.rig, r.spec, views, min_fraction, seed, max_obliquity_deg);
   BoardSequenceOptions sequence_options;
   sequence_options.noise_seed = seed;
-  r.sequence = RenderBoardSequence(renderer, r.poses, sequence_options);
+  r.sequence = RenderBoardSequence(RendererFor(r.rig, r.spec), r.poses, sequence_options);
   return r;
 }
 
 // The goal: 30 views on the default rig, < 2 mm and < 0.1° per device. A ChArUco board
 // (A0 poster: 5x7 squares of 150 mm) may be partly out of view or occluded.
 TEST(TargetCalibrationRenderedTest, CharucoThirtyViewsWithin2mmAnd0p1deg) {
-  const RenderedRig r = Render("charuco:5x7:150mm:90mm:DICT_4X4_50", 30, 0.6, 21, 0.15);
+  const RenderedRig r = Render("charuco:5x7:150mm:90mm:DICT_4X4_50", 30, 0.6, 21);
   const BoardDetector detector(r.spec);
   const StatusOr<TargetCalibrationResult> result =
       CalibrateRigFromImages(detector, r.rig.cameras, 30, testing::LoaderFor(r.sequence, r.rig));
@@ -315,13 +330,35 @@ TEST(TargetCalibrationRenderedTest, CharucoThirtyViewsWithin2mmAnd0p1deg) {
   }
   EXPECT_EQ(result->rig.devices[1].method, "charuco");
   EXPECT_LT(result->summary.reprojection_rms_px, 0.3);
+  // Previews: the detections come back with the result, and the refined board poses reproject
+  // onto them.
+  ASSERT_EQ(result->detections.size(), 30u);
+  int previewed = 0;
+  for (int v = 0; v < 30; ++v) {
+    for (int d = 0; d < 3; ++d) {
+      const BoardDetection& detection = result->detections[v][d];
+      const std::optional<Rigid3d> pose = result->DeviceColorFromBoard(v, d);
+      if (!detection.found || !pose) continue;
+      const auto reprojected = ProjectBoardCorners(r.spec, r.rig.cameras[d].intrinsics, *pose);
+      for (std::size_t i = 0; i < detection.corner_ids.size(); ++i) {
+        EXPECT_LT((*reprojected[detection.corner_ids[i]] - detection.corners_px[i]).norm(), 1.0);
+      }
+      const cv::Mat preview = DrawBoardDetection(r.sequence.images[d][v], detection, reprojected);
+      EXPECT_EQ(preview.type(), CV_8UC3);
+      ++previewed;
+    }
+  }
+  EXPECT_GT(previewed, 40);
 }
 
+// The paper's board type (9x6 inner corners, here with 80 mm squares to be seen from 2.5 m). Fewer
+// and less oblique views (<= 55 deg) than the ChArUco test keep it fast: oblique chessboards need
+// the slower detector stages (~0.3 s per image; exercised by the benchmark with 100 views).
 TEST(TargetCalibrationRenderedTest, ChessboardWithin2mmAnd0p1deg) {
-  const RenderedRig r = Render("chessboard:9x6:80mm", 30, 1.0, 22);
+  const RenderedRig r = Render("chessboard:9x6:80mm", 12, 1.0, 22, 55.0);
   const BoardDetector detector(r.spec);
   const StatusOr<TargetCalibrationResult> result =
-      CalibrateRigFromImages(detector, r.rig.cameras, 30, testing::LoaderFor(r.sequence, r.rig));
+      CalibrateRigFromImages(detector, r.rig.cameras, 12, testing::LoaderFor(r.sequence, r.rig));
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   std::cout << result->summary.Report();
   for (std::size_t d = 1; d < r.rig.cameras.size(); ++d) {
@@ -334,6 +371,184 @@ TEST(TargetCalibrationRenderedTest, ChessboardWithin2mmAnd0p1deg) {
               << " deg\n";
   }
   ExpectRigNear(*result, r.rig, 2.0, 0.1);
+}
+
+}  // namespace
+}  // namespace kinmocap
+
+namespace kinmocap {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(TargetCalibrationRenderedTest, WrongCornerCountIsAClearError) {
+  // A printed 9x6 board, calibrated as 8x6. Small frontal images keep the failed searches cheap
+  // (~1 s per 720P image with a board in view).
+  const BoardSpec printed = Spec("chessboard:9x6:80mm");
+  const BoardDrawing drawing = DrawBoard(printed, 0.3, 80.0);  // 24 px squares
+  cv::Mat image(480, 640, CV_8U, cv::Scalar(120));
+  drawing.image.copyTo(image(cv::Rect(100, 80, drawing.image.cols, drawing.image.rows)));
+  std::vector<TargetCamera> cameras = MakeBoardRig({}).cameras;
+  for (TargetCamera& camera : cameras) {
+    camera.intrinsics = CameraIntrinsics();
+    camera.intrinsics.width = 640;
+    camera.intrinsics.height = 480;
+    camera.intrinsics.fx = camera.intrinsics.fy = 500.0;
+    camera.intrinsics.cx = 319.5;
+    camera.intrinsics.cy = 239.5;
+  }
+  const cv::Mat blank(480, 640, CV_8U, cv::Scalar(120));
+  const ViewImageLoader loader = [&](int view, int device) -> StatusOr<ViewImage> {
+    return ViewImage{device == 0 ? image : blank, testing::ImageName(cameras[device].name, view)};
+  };
+  const StatusOr<TargetCalibrationResult> result =
+      CalibrateRigFromImages(BoardDetector(Spec("chessboard:8x6:80mm")), cameras, 1, loader);
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(result.status().message(),
+              AllOf(HasSubstr("does not match"), HasSubstr("device 'master'"), HasSubstr("a 9x6 chessboard"),
+                    HasSubstr("master/0000.png"), HasSubstr("chessboard:9x6:80mm")));
+}
+
+TEST(TargetCalibrationRenderedTest, NoBoardInAnyImageOfADeviceNamesIt) {
+  const RenderedRig r = Render("charuco:5x7:150mm:90mm:DICT_4X4_50", 4, 0.6, 24);
+  const cv::Mat blank(720, 1280, CV_8U, cv::Scalar(120));
+  const ViewImageLoader loader = [&](int view, int device) -> StatusOr<ViewImage> {
+    if (device == 2) return ViewImage{blank, testing::ImageName("sub2", view)};
+    return ViewImage{r.sequence.images[device][view], testing::ImageName(r.rig.cameras[device].name, view)};
+  };
+  const StatusOr<TargetCalibrationResult> result =
+      CalibrateRigFromImages(BoardDetector(r.spec), r.rig.cameras, 4, loader);
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(result.status().message(),
+              AllOf(HasSubstr("device 'sub2'"), HasSubstr("sub2/0000.png"), HasSubstr("DICT_4X4_50"),
+                    HasSubstr("X x Y counts SQUARES")));
+}
+
+TEST(TargetCalibrationRenderedTest, ImageOfAnotherSizeNamesTheFile) {
+  const RenderedRig r = Render("charuco:5x7:150mm:90mm:DICT_4X4_50", 3, 0.6, 25);
+  const cv::Mat small(1080, 1920, CV_8U, cv::Scalar(120));
+  const ViewImageLoader loader = [&](int view, int device) -> StatusOr<ViewImage> {
+    if (device == 1 && view == 2) return ViewImage{small, "sub1/0002.png"};
+    return ViewImage{r.sequence.images[device][view], testing::ImageName(r.rig.cameras[device].name, view)};
+  };
+  const StatusOr<BoardDetectionTable> table = DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, loader);
+  ASSERT_FALSE(table.ok());
+  EXPECT_EQ(table.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(table.status().message(),
+              AllOf(HasSubstr("device 'sub1'"), HasSubstr("'sub1/0002.png' is 1920x1080"),
+                    HasSubstr("expects 1280x720")));
+  // A loader failure (an unreadable file) is passed on with the device and view.
+  const ViewImageLoader failing = [&](int view, int device) -> StatusOr<ViewImage> {
+    if (device == 2 && view == 1) return DataLossError("cannot decode 'sub2/0001.png'");
+    return ViewImage{r.sequence.images[device][view], ""};
+  };
+  const StatusOr<BoardDetectionTable> failed = DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, failing);
+  ASSERT_FALSE(failed.ok());
+  EXPECT_EQ(failed.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(failed.status().message(), AllOf(HasSubstr("device 'sub2', view 1"), HasSubstr("sub2/0001.png")));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real images: OpenCV's stereo sample pairs (640x480, 9x6 corners, unknown square size).
+
+double AngleBetweenDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
+  const BoardSpec spec = Spec("chessboard:9x6:25mm");  // square size unknown: translation up to scale
+  const BoardDetector detector(spec);
+  const std::vector<std::string> numbers = {"01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"};
+  BoardDetectionTable table;
+  const std::string folder = std::string(KINMOCAP_SHARED_DATA_DIR) + "/opencv-stereo-chessboard/";
+  for (const std::string& n : numbers) {
+    std::vector<BoardDetection> view;
+    for (const std::string side : {"left", "right"}) {
+      const cv::Mat image = cv::imread(folder + side + n + ".jpg", cv::IMREAD_GRAYSCALE);
+      ASSERT_FALSE(image.empty()) << side << n;
+      ASSERT_EQ(image.size(), cv::Size(640, 480));
+      view.push_back(detector.Detect(image));
+      view.back().source = side + n + ".jpg";
+    }
+    table.push_back(view);
+  }
+  std::vector<IntrinsicsCalibrationResult> intrinsics;
+  const StatusOr<TargetCalibrationResult> result =
+      CalibrateRigWithIntrinsics(spec, {"left", "right"}, {ImageSize{640, 480}, ImageSize{640, 480}}, table, {}, {},
+                                 &intrinsics);
+  ASSERT_TRUE(result.ok()) << result.status().ToString();
+  ASSERT_EQ(intrinsics.size(), 2u);
+  std::cout << result->summary.Report();
+  for (const IntrinsicsCalibrationResult& in : intrinsics) {
+    std::cout << "intrinsics fx " << in.intrinsics.fx << " fy " << in.intrinsics.fy << " cx " << in.intrinsics.cx
+              << " cy " << in.intrinsics.cy << " k1 " << in.intrinsics.k[0] << " rms " << in.rms_px << " px, views "
+              << in.views_used << "\n";
+    EXPECT_LT(in.rms_px, 0.5);
+    EXPECT_GE(in.views_used, 10);
+    EXPECT_GT(in.intrinsics.fx, 400.0);
+    EXPECT_LT(in.intrinsics.fx, 700.0);
+  }
+  EXPECT_LT(result->summary.reprojection_rms_px, 0.5);
+
+  // OpenCV on the same corners: views where both cameras found the board.
+  std::vector<std::vector<cv::Point3f>> object;
+  std::vector<std::vector<cv::Point2f>> left, right;
+  const std::vector<Eigen::Vector3d> corners = spec.CornerPositions();
+  for (const auto& view : table) {
+    if (!view[0].found || !view[1].found) continue;
+    std::vector<cv::Point3f> o;
+    std::vector<cv::Point2f> l, r;
+    for (int i = 0; i < spec.NumCorners(); ++i) {
+      o.emplace_back(static_cast<float>(corners[i].x()), static_cast<float>(corners[i].y()), 0.f);
+      l.emplace_back(static_cast<float>(view[0].corners_px[i].x()), static_cast<float>(view[0].corners_px[i].y()));
+      r.emplace_back(static_cast<float>(view[1].corners_px[i].x()), static_cast<float>(view[1].corners_px[i].y()));
+    }
+    object.push_back(o);
+    left.push_back(l);
+    right.push_back(r);
+  }
+  ASSERT_GE(object.size(), 10u);
+  auto matrices = [](const CameraIntrinsics& in) {
+    cv::Mat k = (cv::Mat_<double>(3, 3) << in.fx, 0, in.cx, 0, in.fy, in.cy, 0, 0, 1);
+    cv::Mat d = (cv::Mat_<double>(1, 5) << in.k[0], in.k[1], in.p1, in.p2, in.k[2]);
+    return std::make_pair(k, d);
+  };
+  // right_from_left from our calibration (master = left).
+  const Rigid3d right_from_left = result->master_color_from_device_color[1].Inverse();
+  for (const bool fix_intrinsics : {true, false}) {
+    auto [k1, d1] = matrices(intrinsics[0].intrinsics);
+    auto [k2, d2] = matrices(intrinsics[1].intrinsics);
+    cv::Mat r, t, e, f;
+    const double rms = cv::stereoCalibrate(
+        object, left, right, k1, d1, k2, d2, cv::Size(640, 480), r, t, e, f,
+        fix_intrinsics ? cv::CALIB_FIX_INTRINSIC : cv::CALIB_USE_INTRINSIC_GUESS,
+        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-12));
+    Eigen::Matrix3d rotation;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) rotation(i, j) = r.at<double>(i, j);
+    }
+    const Eigen::Vector3d translation(t.at<double>(0), t.at<double>(1), t.at<double>(2));
+    const Rigid3d opencv = Rigid3d::FromRotationMatrix(rotation, translation);
+    const double rotation_deg = RotationDistanceDeg(opencv, right_from_left);
+    const double direction_deg = AngleBetweenDeg(opencv.translation_mm, right_from_left.translation_mm);
+    std::cout << (fix_intrinsics ? "stereoCalibrate (fixed intrinsics)" : "stereoCalibrate (intrinsics refined)")
+              << ": RMS " << rms << " px, rotation differs by " << rotation_deg << " deg, translation direction by "
+              << direction_deg << " deg, baseline " << translation.norm() << " vs " << right_from_left.translation_mm.norm()
+              << " (25 mm squares)\n";
+    EXPECT_LT(rotation_deg, 0.1) << fix_intrinsics;
+    EXPECT_LT(direction_deg, 0.5) << fix_intrinsics;
+  }
+}
+
+TEST(TargetCalibrationRealTest, TooFewViewsForIntrinsicsNamesTheCamera) {
+  const BoardSpec spec = Spec("chessboard:9x6:25mm");
+  std::vector<BoardDetection> detections(5);  // nothing found
+  const StatusOr<IntrinsicsCalibrationResult> result = EstimateIntrinsics(spec, "left", ImageSize{640, 480}, detections);
+  ASSERT_FALSE(result.ok());
+  EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(result.status().message(), AllOf(HasSubstr("camera 'left'"), HasSubstr("at least 3")));
 }
 
 }  // namespace

@@ -679,33 +679,25 @@ BoardDetection BoardDetector::Detect(const cv::Mat& image, const CameraIntrinsic
 std::optional<BoardSpec> GuessChessboardSize(const cv::Mat& image, const BoardSpec& spec) {
   if (spec.type != BoardType::kChessboard) return std::nullopt;
   const cv::Mat grey = ToGrey(image);
-  std::vector<std::pair<int, int>> candidates;
-  for (int dw = -2; dw <= 2; ++dw) {
-    for (int dh = -2; dh <= 2; ++dh) {
-      const int w = spec.columns + dw;
-      const int h = spec.rows + dh;
-      if ((dw == 0 && dh == 0) || w < 3 || h < 3 || w == h) continue;
-      candidates.emplace_back(w, h);
-    }
-  }
-  std::stable_sort(candidates.begin(), candidates.end(), [&](const auto& a, const auto& b) {
-    return std::abs(a.first - spec.columns) + std::abs(a.second - spec.rows) <
-           std::abs(b.first - spec.columns) + std::abs(b.second - spec.rows);
-  });
-  // Prefer the largest board that is found: a smaller pattern can be found inside a larger board.
-  // The cheap global threshold first for all candidates, the adaptive one only if that finds none.
+  // The sector-based detector with CALIB_CB_LARGER grows a small seed pattern to the whole board
+  // and reports its size in `meta` (columns x rows). Two seeds; the larger result wins.
   std::optional<BoardSpec> best;
-  for (int flags : {static_cast<int>(cv::CALIB_CB_FAST_CHECK), cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_FAST_CHECK}) {
-    for (const auto& [w, h] : candidates) {
-      std::vector<cv::Point2f> corners;
-      if (cv::findChessboardCorners(grey, cv::Size(w, h), corners, flags)) {
-        BoardSpec guess = spec;
-        guess.columns = w;
-        guess.rows = h;
-        if (!best || w * h > best->columns * best->rows) best = guess;
-      }
+  for (const cv::Size seed : {cv::Size(5, 4), cv::Size(4, 3)}) {
+    std::vector<cv::Point2f> corners;
+    cv::Mat meta;
+    try {
+      if (!cv::findChessboardCornersSB(grey, seed, corners, cv::CALIB_CB_LARGER, meta) || meta.empty()) continue;
+    } catch (const cv::Exception&) {
+      continue;
     }
-    if (best) break;
+    int w = meta.cols, h = meta.rows;
+    if ((w > h) != (spec.columns > spec.rows)) std::swap(w, h);  // keep the spec's orientation
+    if (w < 3 || h < 3 || w == h) continue;
+    if (!best || w * h > best->columns * best->rows) {
+      best = spec;
+      best->columns = w;
+      best->rows = h;
+    }
   }
   return best;
 }

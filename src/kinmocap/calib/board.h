@@ -176,10 +176,10 @@ class BoardDetector {
   std::shared_ptr<const Impl> impl_;
 };
 
-// For an image in which the spec's chessboard was not found: tries the nearby inner-corner
-// counts (W ± 2, H ± 2, W != H) and returns the first spec that is found (same square size),
-// or nullopt. Meant for error messages ("found 9x6, the spec says 8x6"); costs up to ~24
-// detections. Chessboards only (nullopt for ChArUco specs).
+// For an image in which the spec's chessboard was not found: the inner-corner counts of the
+// largest chessboard in the image (cv::findChessboardCornersSB with CALIB_CB_LARGER, grown from a
+// small seed pattern; ~0.5 s at 720P) as a spec with the same square size, or nullopt. Meant for
+// error messages ("found 9x6, the spec says 8x6"). Chessboards only (nullopt for ChArUco specs).
 std::optional<BoardSpec> GuessChessboardSize(const cv::Mat& image, const BoardSpec& spec);
 
 // A front view of the board: board x to the right, y down, as a camera facing the printed

@@ -526,6 +526,7 @@ Status ValidateInputs(const BoardSpec& board, const std::vector<TargetCamera>& c
 void TargetCalibrationOptions::Check() const {
   THROW_CHECK(max_view_rms_px > 0.0, "max_view_rms_px must be positive");
   THROW_CHECK_GE(min_corners, 4, "min_corners must be >= 4");
+  THROW_CHECK(max_corner_error_px > 0.0, "max_corner_error_px must be positive");
   THROW_CHECK_GE(min_shared_views, 1, "min_shared_views must be >= 1");
   THROW_CHECK(pair_rotation_outlier_deg > 0.0, "pair_rotation_outlier_deg must be positive");
   THROW_CHECK(pair_translation_outlier_mm > 0.0, "pair_translation_outlier_mm must be positive");
@@ -548,8 +549,9 @@ std::string TargetCalibrationSummary::Report() const {
   for (std::size_t d = 0; d < devices.size(); ++d) {
     const TargetDeviceSummary& s = devices[d];
     out << "  device " << Quote(s.name) << (d == 0 ? " (master)" : "") << ": views detected " << s.views_detected
-        << "/" << s.views_total << ", used " << s.views_used << ", rejected " << s.views_rejected << ", RMS "
-        << Format("%.3f", s.reprojection_rms_px) << " px";
+        << "/" << s.views_total << ", used " << s.views_used << ", rejected " << s.views_rejected;
+    if (s.corners_rejected > 0) out << " (+" << s.corners_rejected << " single corners)";
+    out << ", RMS " << Format("%.3f", s.reprojection_rms_px) << " px";
     if (d > 0) {
       if (std::isfinite(s.rotation_sigma_deg)) {
         out << ", sigma " << Format("%.4f", s.rotation_sigma_deg) << " deg / " << Format("%.2f", s.translation_sigma_mm)
@@ -693,6 +695,11 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& bo
     summary.devices[d].translation_sigma_mm = d == 0 ? 0.0 : std::numeric_limits<double>::quiet_NaN();
   }
 
+  if (num_views == 0) {
+    return FailedPreconditionError("target calibration: no views (at least " + std::to_string(options.min_shared_views) +
+                                   " views shared by each device with another camera are needed)");
+  }
+
   // 1. Detections -> observations; board found everywhere; spec sanity.
   std::vector<Observation> observations;
   for (int d = 0; d < num_devices; ++d) {
@@ -739,7 +746,32 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& bo
   // 2. PnP per observation, rejecting high reprojection errors.
   std::vector<std::vector<double>> pnp_rms(num_devices);
   for (Observation& obs : observations) {
-    const std::optional<Rigid3d> pose = SolveBoardPose(corners, obs, matrices[obs.device]);
+    std::optional<Rigid3d> pose = SolveBoardPose(corners, obs, matrices[obs.device]);
+    if (pose) {
+      // Single corners that a refinement sent astray: drop them and solve again.
+      Observation kept = obs;
+      kept.ids.clear();
+      kept.pixels.clear();
+      for (std::size_t i = 0; i < obs.ids.size(); ++i) {
+        const Eigen::Vector3d p = *pose * corners[obs.ids[i]];
+        double pixel[2];
+        if (models[obs.device].Project(p.data(), pixel) &&
+            (Eigen::Vector2d(pixel[0], pixel[1]) - obs.pixels[i]).norm() <= options.max_corner_error_px) {
+          kept.ids.push_back(obs.ids[i]);
+          kept.pixels.push_back(obs.pixels[i]);
+        }
+      }
+      const int dropped = static_cast<int>(obs.ids.size() - kept.ids.size());
+      if (dropped > 0 && static_cast<int>(kept.ids.size()) >= options.min_corners) {
+        const std::optional<Rigid3d> again = SolveBoardPose(corners, kept, matrices[obs.device]);
+        if (again) {
+          obs.ids = std::move(kept.ids);
+          obs.pixels = std::move(kept.pixels);
+          pose = again;
+          summary.devices[obs.device].corners_rejected += dropped;
+        }
+      }
+    }
     if (!pose) {
       obs.used = false;
       obs.pnp_rms_px = std::numeric_limits<double>::infinity();
@@ -1106,7 +1138,9 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromImages(const BoardDetector& de
       }
     }
   }
-  return CalibrateRigFromDetections(board, cameras, table, options);
+  KINMOCAP_ASSIGN_OR_RETURN(TargetCalibrationResult result, CalibrateRigFromDetections(board, cameras, table, options));
+  result.detections = std::move(table);
+  return result;
 }
 
 StatusOr<RigDisagreement> CompareRigCalibrations(const RigCalibration& a, const RigCalibration& b) {

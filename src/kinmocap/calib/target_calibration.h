@@ -8,7 +8,8 @@
 //
 // Steps (CalibrateRigFromDetections):
 //  1. Per (view, device): board pose by PnP (cv::solvePnPGeneric IPPE, Collins & Bartoli,
-//     IJCV 2014, then Levenberg-Marquardt) with the fixed intrinsics and distortion; a
+//     IJCV 2014, then Levenberg-Marquardt) with the fixed intrinsics and distortion; single
+//     corners off by more than max_corner_error_px are dropped and the pose solved again; a
 //     pose whose corner reprojection RMS exceeds max_view_rms_px is rejected and counted.
 //  2. Per device pair: relative-pose samples a_from_b = a_from_board * (b_from_board)^-1
 //     from simultaneous views; rotation averaged robustly (medoid start, Weiszfeld L1
@@ -82,7 +83,10 @@ struct ViewImage {
 // Called from worker threads, concurrently for different (view, device): must be thread-safe.
 using ViewImageLoader = std::function<StatusOr<ViewImage>(int view, int device)>;
 
-// Detects the board in every (view, device) image on `num_threads` threads (>= 1). Errors:
+// Detects the board in every (view, device) image on `num_threads` threads (>= 1). Each
+// camera's intrinsics give the expected image size; with fx = fy = 0 (unknown, for
+// CalibrateRigWithIntrinsics) only the size is used, else they also guide the ChArUco corner
+// interpolation. Errors:
 // the loader's status (prefixed with the device and view), or InvalidArgument naming the
 // device and file when an image's size differs from the device's intrinsics
 // ("device 'sub1': image 'sub1/0003.png' is 1920x1080 but the calibration expects 1280x720").
@@ -97,6 +101,9 @@ struct TargetCalibrationOptions {
   double max_view_rms_px = 1.0;
   // Detections with fewer corners are ignored (>= 4).
   int min_corners = 6;
+  // Single corners farther than this from the view's PnP reprojection are dropped before the
+  // view is judged (a corner refinement gone astray; px, > 0).
+  double max_corner_error_px = 2.0;
   // Two devices are linked when at least this many of their simultaneous views agree (>= 1);
   // a device needs this many shared views with a linked device.
   int min_shared_views = 3;
@@ -124,6 +131,7 @@ struct TargetDeviceSummary {
   int views_detected = 0;   // board found with >= min_corners corners
   int views_used = 0;       // observations in the final fit (shared with another device)
   int views_rejected = 0;   // detected but left out: reprojection RMS too high or inconsistent pose
+  int corners_rejected = 0; // single corners dropped (max_corner_error_px) from views that were kept
   double reprojection_rms_px = 0.0;  // over the corners of the used views, after refinement
   double median_pnp_rms_px = 0.0;    // median single-view PnP RMS of the detected views
   int parent = -1;              // device it was linked through (spanning tree); -1 for the master
@@ -155,6 +163,9 @@ struct TargetCalibrationResult {
   std::vector<Rigid3d> master_color_from_device_color;  // per device (identity for the master)
   std::vector<std::optional<Rigid3d>> master_color_from_board;  // per view; nullopt if unused
   TargetCalibrationSummary summary;
+  // CalibrateRigFromImages: the detections it made, table[view][device] (for previews with
+  // DrawBoardDetection); empty from CalibrateRigFromDetections.
+  BoardDetectionTable detections;
 
   // device_from_board for previews (nullopt where the view was not used).
   std::optional<Rigid3d> DeviceColorFromBoard(int view, int device) const;

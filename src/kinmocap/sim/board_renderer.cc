@@ -93,10 +93,52 @@ BoardRenderer::BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera
     table->x.assign(static_cast<std::size_t>(table->columns) * table->rows, kNaN);
     table->y.assign(table->x.size(), kNaN);
     RayTable* t = table.get();
-    ParallelFor(table->rows, options_.num_threads, [&](int r) {
+    // Exact undistortion on a coarse grid of pixel corners, then per corner a bilinear start and
+    // Newton steps on the distortion model (machine precision after one or two steps); the full
+    // iterative Undistort only where that does not converge.
+    constexpr int kStep = 8;
+    const int coarse_columns = (t->columns - 1 + kStep - 1) / kStep + 1;
+    const int coarse_rows = (t->rows - 1 + kStep - 1) / kStep + 1;
+    auto coarse_pixel = [&](int index, int limit) { return std::min(index * kStep, limit - 1); };
+    std::vector<std::optional<Eigen::Vector2d>> coarse(static_cast<std::size_t>(coarse_columns) * coarse_rows);
+    auto distorted_of = [&](double c, double r) {
+      return Eigen::Vector2d((c - 0.5 - in.cx) / in.fx, (r - 0.5 - in.cy) / in.fy);
+    };
+    ParallelFor(coarse_rows, options_.num_threads, [&](int gr) {
+      for (int gc = 0; gc < coarse_columns; ++gc) {
+        coarse[static_cast<std::size_t>(gr) * coarse_columns + gc] =
+            Undistort(in, distorted_of(coarse_pixel(gc, t->columns), coarse_pixel(gr, t->rows)));
+      }
+    });
+    ParallelFor(t->rows, options_.num_threads, [&](int r) {
+      const int gr = std::min(r / kStep, coarse_rows - 2);
+      const int r0 = coarse_pixel(gr, t->rows), r1 = coarse_pixel(gr + 1, t->rows);
+      const double fr = r1 > r0 ? static_cast<double>(r - r0) / (r1 - r0) : 0.0;
       for (int c = 0; c < t->columns; ++c) {
-        const Eigen::Vector2d distorted((c - 0.5 - in.cx) / in.fx, (r - 0.5 - in.cy) / in.fy);
-        const std::optional<Eigen::Vector2d> ray = Undistort(in, distorted);
+        const int gc = std::min(c / kStep, coarse_columns - 2);
+        const int c0 = coarse_pixel(gc, t->columns), c1 = coarse_pixel(gc + 1, t->columns);
+        const double fc = c1 > c0 ? static_cast<double>(c - c0) / (c1 - c0) : 0.0;
+        const auto& q00 = coarse[static_cast<std::size_t>(gr) * coarse_columns + gc];
+        const auto& q10 = coarse[static_cast<std::size_t>(gr) * coarse_columns + gc + 1];
+        const auto& q01 = coarse[static_cast<std::size_t>(gr + 1) * coarse_columns + gc];
+        const auto& q11 = coarse[static_cast<std::size_t>(gr + 1) * coarse_columns + gc + 1];
+        const Eigen::Vector2d target = distorted_of(c, r);
+        std::optional<Eigen::Vector2d> ray;
+        if (q00 && q10 && q01 && q11) {
+          Eigen::Vector2d x = (1 - fr) * ((1 - fc) * *q00 + fc * *q10) + fr * ((1 - fc) * *q01 + fc * *q11);
+          for (int iteration = 0; iteration < 4; ++iteration) {
+            Eigen::Matrix2d jacobian;
+            const std::optional<Eigen::Vector2d> value = DistortWithJacobian(in, x, &jacobian);
+            if (!value || !(jacobian.determinant() > 0.0)) break;
+            const Eigen::Vector2d residual = target - *value;
+            if (residual.norm() < 1e-12) {
+              ray = x;
+              break;
+            }
+            x += jacobian.inverse() * residual;
+          }
+        }
+        if (!ray) ray = Undistort(in, target);
         if (!ray) continue;
         const std::size_t i = static_cast<std::size_t>(r) * t->columns + c;
         t->x[i] = static_cast<float>(ray->x());
@@ -260,10 +302,11 @@ cv::Mat BoardRenderer::Render(int camera_index, const Rigid3d& world_from_board,
   }
   if (options_.blur_sigma_px > 0.0) cv::GaussianBlur(image, image, cv::Size(0, 0), options_.blur_sigma_px);
   if (options_.noise_sigma > 0.0) {
-    for (int row = 0; row < image.rows; ++row) {
-      float* p = image.ptr<float>(row);
-      for (int col = 0; col < image.cols; ++col) p[col] += static_cast<float>(options_.noise_sigma * rng.Normal());
-    }
+    // OpenCV's generator (vectorized; deterministic per seed for a given OpenCV version).
+    cv::Mat noise(image.size(), CV_32F);
+    cv::RNG noise_rng(rng.Next());
+    noise_rng.fill(noise, cv::RNG::NORMAL, 0.0, options_.noise_sigma);
+    image += noise;
   }
   cv::Mat out;
   image.convertTo(out, CV_8U);

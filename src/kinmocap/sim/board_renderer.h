@@ -6,8 +6,8 @@
 // ground-truth fixture of the target calibration (calib/target_calibration.h).
 //
 // Rendering is an inverse map per pixel: the four corners of each pixel are undistorted
-// (camera/projection.h, Newton), turned into rays, intersected with the board plane and
-// mapped into the texture; the pixel value is the exact mean of the (piecewise-constant)
+// (camera/projection.h model; Newton steps from an interpolated start, once per camera),
+// turned into rays, intersected with the board plane and mapped into the texture; the pixel value is the exact mean of the (piecewise-constant)
 // texture over the axis-aligned box around those four points, read from a summed-area
 // table (Crow, "Summed-area tables for texture mapping", SIGGRAPH 1984) — so edges are
 // anti-aliased without supersampling and the box is centred on the pixel, which keeps the
