@@ -1,0 +1,2 @@
+# The robust fusion tests simulate takes with ground truth.
+set(KINMOCAP_TEST_EXTRA_LIBS kinmocap::sim)
