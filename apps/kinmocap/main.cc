@@ -11,6 +11,7 @@
 #include <optional>
 #include <string>
 
+#include "kinmocap/pipeline/board_commands.h"
 #include "kinmocap/pipeline/commands.h"
 
 namespace {
@@ -77,17 +78,104 @@ int main(int argc, char** argv) {
 
   // calibrate
   kinmocap::CalibrateCommandOptions calibrate_options;
+  kinmocap::CalibrateBoardCommandOptions calibrate_board_options;
   CLI::App* calibrate = app.add_subcommand(
       "calibrate",
-      "Estimate every device's extrinsics relative to the master from the body joints seen by several devices "
-      "at once (one robust least-squares fit per device over the whole take)");
+      "Estimate every device's extrinsics relative to the master, either from the body joints seen by several "
+      "devices at once (one robust least-squares fit per device over the whole take), or with --board from a "
+      "printed chessboard / ChArUco board seen by the colour cameras:\n"
+      "  kinmocap calibrate dev0.kmbs dev1.kmbs dev2.kmbs --out calib.json\n"
+      "  kinmocap calibrate --board charuco:5x7:150mm:90mm:DICT_4X4_50 --images master/ sub1/ sub2/ "
+      "--device-calibration master.json sub1.json sub2.json --out calib.json\n"
+      "  kinmocap calibrate --board chessboard:9x6:80mm master.mkv sub1.mkv sub2.mkv --out calib.json");
   calibrate->add_option("streams", calibrate_options.streams,
-                        "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON)")
-      ->required()
+                        "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON); with "
+                        "--board: k4arecorder recordings (.mkv), one per device")
       ->check(CLI::ExistingFile);
   calibrate->add_option("--out", calibrate_options.out, "Calibration file to write (JSON)")->required();
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
   AddSyncOptions(calibrate, &calibrate_options.sync);
+  auto* board_option = calibrate->add_option(
+      "--board", calibrate_board_options.board,
+      "Calibrate from a board instead of body joints: chessboard:<W>x<H>:<square> (W x H INNER corners, e.g. "
+      "chessboard:9x6:80mm) or charuco:<X>x<Y>:<square>:<marker>[:<dictionary>] (X x Y squares, e.g. "
+      "charuco:5x7:150mm:90mm:DICT_4X4_50); inputs: --images or --recordings (or positional .mkv files)");
+  auto* images_option =
+      calibrate->add_option("--images", calibrate_board_options.image_folders,
+                            "With --board: one folder of colour images per device, master first (images matched "
+                            "by file name or the timestamp in it)")
+          ->needs(board_option);
+  calibrate->add_option("--recordings", calibrate_board_options.recordings,
+                        "With --board: k4arecorder recordings (.mkv), one per device (the MASTER file is the master)")
+      ->needs(board_option)
+      ->excludes(images_option)
+      ->check(CLI::ExistingFile);
+  calibrate->add_option("--device-calibration", calibrate_board_options.device_calibrations,
+                        "With --board: factory calibration.json per device, in input order (default: a "
+                        "recording's attachment; DIR.calibration.json or DIR/calibration.json for a folder DIR)")
+      ->needs(board_option)
+      ->check(CLI::ExistingFile);
+  calibrate->add_flag("--estimate-intrinsics", calibrate_board_options.estimate_intrinsics,
+                      "With --board: non-Kinect cameras: estimate each camera's intrinsics from its views too")
+      ->needs(board_option);
+  calibrate->add_option("--preview", calibrate_board_options.preview_dir,
+                        "With --board: write PNGs of the detected (green) and reprojected (blue) corners per device "
+                        "into this folder")
+      ->needs(board_option);
+  calibrate->add_option("--compare", calibrate_board_options.compare,
+                        "With --board: report the disagreement (mm, degrees per device) with another calibration "
+                        "file, e.g. the joint-based one or the truth")
+      ->needs(board_option)
+      ->check(CLI::ExistingFile);
+  calibrate->add_option("--threads", calibrate_board_options.num_threads,
+                        "With --board: threads for board detection and the solver")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
+  calibrate->callback([&] {
+    if (calibrate_board_options.board.empty()) {
+      if (calibrate_options.streams.empty()) {
+        throw CLI::RequiredError("calibrate: the body streams (positional), or --board with --images or recordings");
+      }
+      return;
+    }
+    for (const auto& path : calibrate_options.streams) {
+      if (path.extension() != ".mkv" && path.extension() != ".MKV") {
+        throw CLI::ValidationError("calibrate --board",
+                                   "positional inputs must be k4arecorder recordings (.mkv), got '" + path.string() +
+                                       "'; use --images DIR... for image folders");
+      }
+      calibrate_board_options.recordings.push_back(path);
+    }
+    if (calibrate_board_options.recordings.empty() && calibrate_board_options.image_folders.empty()) {
+      throw CLI::RequiredError("calibrate --board: --images DIR... or recordings (.mkv), one per device");
+    }
+    if (!calibrate_board_options.recordings.empty() && !calibrate_board_options.image_folders.empty()) {
+      throw CLI::ValidationError("calibrate --board", "give either --images or recordings, not both");
+    }
+  });
+
+  // simulate-board
+  kinmocap::SimulateBoardCommandOptions simulate_board_options;
+  CLI::App* simulate_board = app.add_subcommand(
+      "simulate-board",
+      "Render a calibration board moved through the simulated rig (real Kinect intrinsics and distortion, blur, "
+      "noise, partial views) into one image folder per device (OUT/<device>/<timestamp>.png), write each device's "
+      "factory calibration (OUT/<device>.calibration.json) and the true rig (OUT/truth_calibration.json), and print "
+      "the `kinmocap calibrate --board` command to run next");
+  simulate_board->add_option("--board", simulate_board_options.board, "Board spec (see calibrate --board)")
+      ->capture_default_str();
+  simulate_board->add_option("--views", simulate_board_options.views, "Board poses (synchronized views)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10000));
+  simulate_board->add_option("--out", simulate_board_options.out_dir, "Output folder")->capture_default_str();
+  simulate_board->add_option("--seed", simulate_board_options.seed, "Random seed (rig units, poses, noise)")
+      ->capture_default_str();
+  simulate_board->add_option("--preset", simulate_board_options.preset,
+                             "Simulator preset whose rig is used (see simulate --list-presets)")
+      ->capture_default_str();
+  simulate_board->add_option("--threads", simulate_board_options.num_threads, "Rendering threads")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
 
   // fuse
   kinmocap::FuseCommandOptions fuse_options;
@@ -102,9 +190,14 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
   fuse->add_option("--out", fuse_options.out_dir, "Output folder")->required();
-  fuse->add_option("--fusion", fuse_options.fusion_method, "Fusion rule")
+  fuse->add_option("--fusion", fuse_options.fusion_method,
+                   "Fusion rule: kinmocap (people associated across devices with stable ids, left/right flips "
+                   "undone, joints weighted by their expected error with outliers rejected, then the temporal "
+                   "filter) or paper (Jeong et al. 2020: highest confidence level wins, one person, no filter)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"paper"}));
+      ->check(CLI::IsMember({"kinmocap", "paper"}));
+  fuse->add_flag("--no-filter", fuse_options.no_filter,
+                 "kinmocap fusion without the temporal filter (no smoothing, gap filling or bone lengths)");
   fuse->add_flag("--no-distortion", fuse_options.zero_distortion,
                  "Project with zero distortion (the paper's s = 1) instead of the factory model");
   AddSyncOptions(fuse, &fuse_options.sync);
@@ -164,6 +257,22 @@ int main(int argc, char** argv) {
   info->add_option("file", info_options.file, "File to describe")->required()->check(CLI::ExistingFile);
   info->add_flag("--json", info_options.json, "Machine-readable JSON instead of text");
 
+  // bench-accuracy
+  kinmocap::BenchAccuracyCommandOptions bench_options;
+  CLI::App* bench = app.add_subcommand(
+      "bench-accuracy",
+      "Run the simulated scenario suite (paper phases, turning, back view, walking, two people crossing, range "
+      "limit, frame drops, clock offset, standing, CMU motion) and compare the best single device, the paper's "
+      "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
+  bench->add_flag("--small", bench_options.small, "Short takes (the CI form, ~2 min under sanitizers)");
+  bench->add_option("--scenario", bench_options.scenarios, "Run only these scenarios (see --list)");
+  bench->add_option("--cmu-scenario", bench_options.cmu_scenario,
+                    "Scenario file with the CMU BVH motion (default: scenarios/cmu_walk.json if present)")
+      ->check(CLI::ExistingFile);
+  bench->add_option("--json", bench_options.json, "Also write every figure as JSON to this file");
+  bench->add_option("--seed", bench_options.seed, "Base random seed")->capture_default_str();
+  bench->add_flag("--list", bench_options.list, "List the scenarios and exit");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -184,13 +293,19 @@ int main(int argc, char** argv) {
       return EXIT_SUCCESS;
     }
     if (*simulate) return Finish(kinmocap::RunSimulateImpl(simulate_options, std::cout));
+    if (*calibrate && !calibrate_board_options.board.empty()) {
+      calibrate_board_options.out = calibrate_options.out;
+      return Finish(kinmocap::RunCalibrateBoardImpl(calibrate_board_options, std::cout));
+    }
     if (*calibrate) return Finish(kinmocap::RunCalibrateImpl(calibrate_options, std::cout));
+    if (*simulate_board) return Finish(kinmocap::RunSimulateBoardImpl(simulate_board_options, std::cout));
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
     if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));
     if (*info) return Finish(kinmocap::RunInfoImpl(info_options, std::cout));
+    if (*bench) return Finish(kinmocap::RunBenchAccuracyImpl(bench_options, std::cout));
   } catch (const std::exception& e) {
     // Precondition violations (THROW_CHECK) and anything unexpected: one line, non-zero exit.
     std::cerr << "kinmocap: error: " << e.what() << "\n";

@@ -3,3 +3,19 @@ add_test(NAME cli/commands_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/commands_test.sh $<TARGET_FILE:kinmocap>
                  ${PROJECT_SOURCE_DIR}/../shared/data)
 set_tests_properties(cli/commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+
+# The board calibration commands (issue 5): simulate-board -> calibrate --board against the truth, real
+# stereo images, a real recording, bad input.
+add_test(NAME cli/board_commands_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/board_commands_test.sh $<TARGET_FILE:kinmocap>
+                 ${PROJECT_SOURCE_DIR}/../shared/data)
+set_tests_properties(cli/board_commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+
+# The accuracy scenario suite (issue 6) in its small form: exits non-zero when any goal (kinmocap's fusion
+# never worse than the paper's rule or the best device, half the paper's error when turning, no identity
+# switch when two people cross, no duplicate, the filter's jitter and lag) is not met.
+add_test(NAME cli/bench_accuracy_small
+         COMMAND $<TARGET_FILE:kinmocap> -q bench-accuracy --small
+                 --cmu-scenario ${PROJECT_SOURCE_DIR}/scenarios/cmu_walk.json
+                 --json ${CMAKE_CURRENT_BINARY_DIR}/bench_accuracy_small.json)
+set_tests_properties(cli/bench_accuracy_small PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)

@@ -99,6 +99,19 @@ echo '{"durashun_s": 5}' > "$work/unknown.json"
 expect_error "scenario with an unknown key" "durashun_s" "$kinmocap" simulate --scenario "$work/unknown.json" --out "$work/s4"
 expect_ok "simulate a very short take" "$kinmocap" -q simulate --duration 0.3 --out "$work/short"
 expect_error "calibrate with too few joint pairs" "need" "$kinmocap" calibrate "$work"/short/device0_*.kmbs "$work"/short/device1_*.kmbs --out "$work/c3.json"
+# bench-accuracy: one scenario, JSON with every figure; fuse with both rules.
+expect_ok "bench-accuracy one scenario" "$kinmocap" -q bench-accuracy --small --scenario back_view --json "$work/bench.json"
+grep -q '"all_goals_met": true' "$work/bench.json" && grep -q '"name": "kinmocap"' "$work/bench.json" \
+  && grep -q "swaps undone per device" "$work/out.txt" && pass "bench-accuracy JSON and table" || fail "bench-accuracy JSON and table"
+expect_ok "bench-accuracy --list" "$kinmocap" bench-accuracy --list
+grep -q "^crossing:" "$work/out.txt" && pass "bench-accuracy lists the scenarios" || fail "bench-accuracy lists the scenarios"
+expect_error "bench-accuracy unknown scenario" "unknown scenario 'nope'" "$kinmocap" bench-accuracy --small --scenario nope
+expect_ok "fuse --fusion paper" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --fusion paper --out "$work/fused_paper"
+grep -q '"method": "paper"' "$work/fused_paper/options.json" && pass "paper rule recorded" || fail "paper rule recorded"
+expect_ok "fuse --no-filter" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --no-filter --out "$work/fused_raw"
+grep -q "flips undone" "$work/out.txt" && pass "kinmocap fuse summary" || fail "kinmocap fuse summary"
+expect_error "fuse unknown rule" "fusion" "$kinmocap" fuse "${streams[@]}" --calib "$work/calib.json" --fusion best --out "$work/f9"
+
 "$kinmocap" frobnicate > /dev/null 2>&1; rc=$?
 [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && pass "unknown command exits non-zero" || fail "unknown command"
 

@@ -163,7 +163,7 @@ TEST(BoneLengthVariation, RigidMotionHasNoVariationAndScalingIsMeasured) {
     scaled.push_back(body);
   }
   rigid[7].joint(JointId::kKneeLeft).confidence = Confidence::kLow;  // drops two bones' samples
-  const BoneLengthReport r = BoneLengthVariation(StreamOf(rigid), QualityOptions{});
+  const BoneLengthReport r = MeasureBoneLengthVariation(StreamOf(rigid), QualityOptions{});
   EXPECT_EQ(r.bones_used, 31);
   EXPECT_LT(r.mean_cv, 1e-5);
   for (const BoneLengthStats& bone : r.bones) {
@@ -173,15 +173,15 @@ TEST(BoneLengthVariation, RigidMotionHasNoVariationAndScalingIsMeasured) {
         (BaseBody().joint(bone.bone.parent).position_mm - BaseBody().joint(bone.bone.child).position_mm).norm();
     EXPECT_NEAR(bone.mean_mm, expected, 1e-3);
   }
-  const BoneLengthReport s = BoneLengthVariation(StreamOf(scaled), QualityOptions{});
+  const BoneLengthReport s = MeasureBoneLengthVariation(StreamOf(scaled), QualityOptions{});
   EXPECT_NEAR(s.mean_cv, 0.1, 1e-5);
   EXPECT_NEAR(s.median_cv, 0.1, 1e-5);
   // The fused-stream overload gives the same answer.
-  EXPECT_NEAR(BoneLengthVariation(FusedOf(StreamOf(scaled)), QualityOptions{}).mean_cv, 0.1, 1e-5);
+  EXPECT_NEAR(MeasureBoneLengthVariation(FusedOf(StreamOf(scaled)), QualityOptions{}).mean_cv, 0.1, 1e-5);
   // Too few samples: bones not counted.
   QualityOptions options;
   options.min_bone_samples = 61;
-  EXPECT_EQ(BoneLengthVariation(StreamOf(scaled), options).bones_used, 0);
+  EXPECT_EQ(MeasureBoneLengthVariation(StreamOf(scaled), options).bones_used, 0);
 }
 
 TEST(ConfidenceFractions, CountsLevelsOverFramesWithABody) {

@@ -3,7 +3,7 @@
 // Calibration targets: chessboard and ChArUco board specs, their corner positions
 // in the board frame, detection in images (sub-pixel corners, explicit orientation
 // handling, spec-mismatch hints) and a front-view drawing of the board (printing,
-// simulation, previews). Spec strings (docs/formats_board.md):
+// simulation, previews). Spec strings (docs/formats.md, "Calibration boards"):
 //
 //   chessboard:<W>x<H>:<square>            e.g. chessboard:9x6:15mm   (W x H INNER corners)
 //   charuco:<X>x<Y>:<square>:<marker>[:<dictionary>]

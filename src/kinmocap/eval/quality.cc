@@ -310,12 +310,12 @@ CalibrationResidualReport CalibrationResidual(const std::vector<DeviceStream>& s
   return report;
 }
 
-BoneLengthReport BoneLengthVariation(const DeviceStream& stream, const QualityOptions& options) {
+BoneLengthReport MeasureBoneLengthVariation(const DeviceStream& stream, const QualityOptions& options) {
   options.Check();
   return BonesOfTrack(TrackFromStream(stream, options.min_confidence), options);
 }
 
-BoneLengthReport BoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
+BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
   options.Check();
   return BonesOfTrack(TrackFromFused(frames, options.min_confidence), options);
 }

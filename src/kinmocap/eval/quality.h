@@ -10,7 +10,7 @@
 //    |common_from_device[0] * p_0 - common_from_device[d] * p_d| (mm). Reported per device and
 //    joint and overall: RMS, mean, median, max. With allow_mirror_swap, a set in which the
 //    left/right-swapped body of device d fits better (azure-kinect.md P12) is scored swapped.
-// 2. Bone-length variation (BoneLengthVariation): per bone (the SDK's 31), lengths over the
+// 2. Bone-length variation (MeasureBoneLengthVariation): per bone (the SDK's 31), lengths over the
 //    frames where both ends are >= min_confidence; coefficient of variation = population
 //    standard deviation / mean. A rigid skeleton has CV 0; the tracker's own noise and any
 //    fusion error raise it. Mean and median CV over the bones with >= min_bone_samples.
@@ -139,8 +139,8 @@ struct StreamQuality {
   JitterStats jitter;
 };
 
-BoneLengthReport BoneLengthVariation(const DeviceStream& stream, const QualityOptions& options);
-BoneLengthReport BoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options);
+BoneLengthReport MeasureBoneLengthVariation(const DeviceStream& stream, const QualityOptions& options);
+BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options);
 ConfidenceStats ConfidenceFractions(const DeviceStream& stream, const QualityOptions& options);
 ConfidenceStats ConfidenceFractions(const std::vector<FusedFrame>& frames, const QualityOptions& options);
 JitterStats Jitter(const DeviceStream& stream, const QualityOptions& options);

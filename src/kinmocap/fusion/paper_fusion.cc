@@ -20,17 +20,19 @@ void ResizeStats(std::size_t num_devices, FusionStats& stats) {
 std::string_view FusionMethodName(FusionMethod method) {
   switch (method) {
     case FusionMethod::kPaper: return "paper";
+    case FusionMethod::kKinmocap: return "kinmocap";
   }
   return "invalid";
 }
 
 std::optional<FusionMethod> FusionMethodFromName(std::string_view name) {
   if (name == "paper") return FusionMethod::kPaper;
+  if (name == "kinmocap") return FusionMethod::kKinmocap;
   return std::nullopt;
 }
 
 void FusionOptions::Check() const {
-  THROW_CHECK(method == FusionMethod::kPaper, "unknown fusion method");
+  THROW_CHECK(method == FusionMethod::kPaper || method == FusionMethod::kKinmocap, "unknown fusion method");
   THROW_CHECK_GE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kLow),
                  "min_confidence must be LOW, MEDIUM or HIGH");
   THROW_CHECK_LE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kHigh),
@@ -171,6 +173,8 @@ FusedFrame Fuse(const std::vector<const BodyFrame*>& frames,
   switch (options.method) {
     case FusionMethod::kPaper:
       return FusePaper(frames, master_color_from_device_depth, timestamp, options, stats);
+    case FusionMethod::kKinmocap:
+      THROW_CHECK(false, "FusionMethod::kKinmocap keeps state across sets: use RobustFuser (fusion/robust_fusion.h)");
   }
   THROW_CHECK(false, "unknown fusion method");
   return FusedFrame();

@@ -21,9 +21,10 @@
 //      at the origin with identity orientation and zero provenance.
 //   4. Every fused joint records contributing_devices (bit d = device d).
 //
-// FusionOptions::method selects the rule; only FusionMethod::kPaper exists so far.
-// A later, robust fusion (association, flip handling, weighting; issue 6) is
-// added as another FusionMethod beside it, and Fuse() dispatches on it.
+// FusionOptions::method selects the rule: kPaper (this file, stateless, per set) or
+// kKinmocap, the robust multi-person fusion of fusion/robust_fusion.h (association,
+// flip handling, weighting), which keeps tracks across sets and so runs through
+// RobustFuser, not Fuse(); pipeline/session.h FuseSession picks the right one.
 //
 // Example:
 //   const std::vector<Rigid3d> transforms = MasterColorFromDeviceDepth(rig);
@@ -52,9 +53,10 @@
 namespace kinmocap {
 
 enum class FusionMethod {
-  kPaper,  // highest confidence level wins, ties averaged (Jeong et al. 2020)
+  kPaper,     // highest confidence level wins, ties averaged (Jeong et al. 2020)
+  kKinmocap,  // robust multi-person fusion (fusion/robust_fusion.h) + temporal filter (filter/)
 };
-std::string_view FusionMethodName(FusionMethod method);  // "paper"
+std::string_view FusionMethodName(FusionMethod method);  // "paper", "kinmocap"
 std::optional<FusionMethod> FusionMethodFromName(std::string_view name);
 
 struct FusionOptions {
@@ -105,7 +107,8 @@ FusedFrame FusePaper(const std::vector<const BodyFrame*>& frames,
                      const FusionOptions& options,
                      FusionStats* stats = nullptr);
 
-// Dispatches on options.method (only kPaper so far); same contract as FusePaper.
+// Dispatches on options.method; same contract as FusePaper. kKinmocap is stateful and throws
+// std::invalid_argument here (use RobustFuser).
 FusedFrame Fuse(const std::vector<const BodyFrame*>& frames,
                 const std::vector<Rigid3d>& master_color_from_device_depth,
                 std::chrono::microseconds timestamp,

@@ -2,7 +2,7 @@
 // -----------------------------------------------------------------------------
 // Folders of still images, one folder per device (master first), matched into
 // synchronized views — the `kinmocap calibrate --images DIR...` input of the
-// target calibration (calib/target_calibration.h). docs/formats_board.md.
+// target calibration (calib/target_calibration.h). docs/formats.md, "Calibration boards and image folders".
 //
 // Matching (ImageMatching):
 // - kName: the same file stem in every folder ("0007.png" with "0007.jpg").

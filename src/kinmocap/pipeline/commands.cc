@@ -19,6 +19,7 @@
 #include "kinmocap/io/scenario_reader.h"
 #include "kinmocap/io/tables.h"
 #include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/pipeline/accuracy_suite.h"
 #include "kinmocap/pipeline/evaluation.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
@@ -167,6 +168,25 @@ StatusOr<FuseOutputs> WriteFuseOutputs(const fs::path& dir,
   effective["sync"] = SyncOptionsJson(options.sync);
   effective["fusion"] = {{"method", FusionMethodName(options.fusion.method)},
                          {"min_confidence", ConfidenceName(options.fusion.min_confidence)}};
+  if (options.fusion.method == FusionMethod::kKinmocap) {
+    const RobustFusionOptions& r = options.robust;
+    effective["robust"] = {{"association_gate_mm", r.association_gate_mm},
+                           {"max_lost_s", r.max_lost_s},
+                           {"flip_hysteresis_mm", r.flip_hysteresis_mm},
+                           {"lateral_base_mm", r.lateral_base_mm},
+                           {"lateral_per_m_mm", r.lateral_per_m_mm},
+                           {"axial_factor", r.axial_factor},
+                           {"low_sigma_factor", r.low_sigma_factor},
+                           {"outlier_mahalanobis", r.outlier_mahalanobis}};
+    const TemporalFilterOptions& f = options.filter;
+    effective["filter"] = {{"enabled", f.enabled},
+                           {"position_min_cutoff_hz", f.position.min_cutoff_hz},
+                           {"position_beta", f.position.beta},
+                           {"position_noise_deadband_factor", f.position.noise_deadband_factor},
+                           {"filter_orientations", f.filter_orientations},
+                           {"max_gap_ms", std::chrono::duration<double, std::milli>(f.gap.max_gap).count()},
+                           {"bone_lengths", f.bones.enabled}};
+  }
   effective["zero_distortion"] = options.zero_distortion;
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.options, effective.dump(2) + "\n"));
   std::string quality;
@@ -185,11 +205,34 @@ std::string FormatFuseSummary(const FuseSessionResult& result) {
     auto at = [&](const std::vector<int>& v) { return d < v.size() ? v[d] : 0; };
     auto at64 = [&](const std::vector<std::int64_t>& v) { return d < v.size() ? v[d] : 0; };
     out += "  " + result.fused.device_serials[d] + ": " + std::to_string(at(report.frames_per_device)) +
-           " frames, " + std::to_string(at(report.frames_dropped_per_device)) + " dropped, " +
-           std::to_string(at64(result.stats.num_joints_contributed)) + " joints contributed\n";
+           " frames, " + std::to_string(at(report.frames_dropped_per_device)) + " dropped" +
+           (result.stats.num_sets > 0 ? ", " + std::to_string(at64(result.stats.num_joints_contributed)) +
+                                            " joints contributed"
+                                      : std::string()) +
+           "\n";
   }
   for (const std::string& line : result.sync.clock.lines) out += "  clock: " + line + "\n";
-  const auto& by_level = result.stats.num_joints_by_confidence;
+  const bool robust = result.robust_stats.num_sets > 0;
+  if (robust) {
+    const RobustFusionStats& r = result.robust_stats;
+    out += "people: " + std::to_string(r.num_people_created) + " ids issued, " + std::to_string(r.num_output_bodies) +
+           " fused bodies, " + std::to_string(r.num_duplicate_merges) + " duplicate tracks merged\n";
+    for (std::size_t d = 0; d < result.fused.device_serials.size(); ++d) {
+      auto at64 = [&](const std::vector<std::int64_t>& v) { return d < v.size() ? v[d] : 0; };
+      out += "  " + result.fused.device_serials[d] + ": " + std::to_string(at64(r.num_bodies)) + " bodies, " +
+             std::to_string(at64(r.num_swapped)) + " left/right flips undone, " +
+             std::to_string(at64(r.num_joints_contributed)) + " joints contributed, " +
+             std::to_string(at64(r.num_joints_rejected)) + " rejected as outliers\n";
+    }
+    const TemporalFilterSummary& f = result.filter_summary;
+    if (f.num_frames > 0) {
+      out += "filter: " + std::to_string(f.gaps.num_joints_filled) + " joint samples filled in " +
+             std::to_string(f.gaps.num_gaps_filled) + " short gaps (" + std::to_string(f.gaps.num_gaps_left) +
+             " longer gaps left empty), bone-length CV " + Fixed(f.bones.mean_cv_before, 4) + " -> " +
+             Fixed(f.bones.mean_cv_after, 4) + "\n";
+    }
+  }
+  const auto& by_level = robust ? result.robust_stats.num_joints_by_confidence : result.stats.num_joints_by_confidence;
   const std::int64_t total = by_level[0] + by_level[1] + by_level[2] + by_level[3];
   if (total > 0) {
     out += "fused joints: MEDIUM " + Fixed(100.0 * by_level[2] / total, 1) + "%, LOW " +
@@ -301,6 +344,7 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   const std::optional<FusionMethod> method = FusionMethodFromName(command.fusion_method);
   if (!method) return InvalidArgumentError("--fusion: unknown method '" + command.fusion_method + "'");
   options.fusion.method = *method;
+  options.filter.enabled = !command.no_filter;
   options.zero_distortion = command.zero_distortion;
   return Guard("fuse", [&]() -> Status {
     const Clock::time_point start = Clock::now();
@@ -387,11 +431,17 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     const fs::path calibration_path = command.out_dir / "calibration.json";
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(calibration_path, calibration.rig));
 
-    spdlog::info("fusing");
+    spdlog::info("fusing (kinmocap, and the paper's rule for comparison)");
     FuseSessionOptions fuse_options;
+    fuse_options.fusion.method = FusionMethod::kKinmocap;
     KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, fuse_options));
     KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs fuse_files, WriteFuseOutputs(command.out_dir / "fused", fused, fuse_options,
                                                                       {{"command", "demo"}}));
+    FuseSessionOptions paper_options;
+    paper_options.fusion.method = FusionMethod::kPaper;
+    KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult paper, FuseSession(streams, calibration.rig, paper_options));
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs paper_files, WriteFuseOutputs(command.out_dir / "fused_paper", paper,
+                                                                       paper_options, {{"command", "demo"}}));
 
     spdlog::info("evaluating against ground truth");
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, calibration.rig));
@@ -403,7 +453,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
       inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), streams[d],
                                            static_cast<int>(d), fused.sync.result.sets, transforms[d]));
     }
-    inputs.sources.push_back(FusedPoses("fused(paper)", fused.fused.frames));
+    inputs.sources.push_back(FusedPoses("fused(paper)", paper.fused.frames));
+    inputs.sources.push_back(FusedPoses("fused(kinmocap)", fused.fused.frames));
     const SessionEvaluation evaluation = EvaluateSession(inputs, EvaluationOptions());
 
     // One overlay per phase, at the phase's middle.
@@ -456,6 +507,7 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     report["outputs"] = {{"simulation", (command.out_dir / "sim").string()},
                          {"calibration", calibration_path.string()},
                          {"fused", fuse_files.fused_jsonl.string()},
+                         {"fused_paper", paper_files.fused_jsonl.string()},
                          {"fused_csv", fuse_files.fused_csv.string()},
                          {"angles", fuse_files.angles_csv.string()},
                          {"projections", fuse_files.projections_csv.string()},
@@ -469,6 +521,7 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size() << " files)\n";
     out << "  calibration  " << calibration_path.string() << "\n";
     out << "  fused        " << fuse_files.fused_jsonl.string() << ", " << fuse_files.fused_csv.string() << "\n";
+    out << "  paper's rule " << paper_files.fused_jsonl.string() << ", " << paper_files.fused_csv.string() << "\n";
     out << "  angles       " << fuse_files.angles_csv.string() << "\n";
     out << "  projections  " << fuse_files.projections_csv.string() << "\n";
     out << "  sync report  " << fuse_files.sync_report.string() << "\n";
@@ -563,6 +616,52 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
   }
   for (const std::string& note : stream.info.notes) out << "  note         " << note << "\n";
   return Status::Ok();
+}
+
+Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& command, std::ostream& out) {
+  AccuracySuiteOptions options;
+  options.small = command.small;
+  options.only = command.scenarios;
+  options.seed = command.seed;
+  std::filesystem::path cmu_path = command.cmu_scenario;
+  if (cmu_path.empty() && fs::exists("scenarios/cmu_walk.json")) cmu_path = "scenarios/cmu_walk.json";
+  if (!cmu_path.empty()) {
+    StatusOr<SimulatorOptions> cmu = ReadScenarioFile(cmu_path);
+    if (!cmu.ok()) return cmu.status().WithPrefix("--cmu-scenario " + cmu_path.string());
+    options.cmu = *cmu;
+  }
+  if (command.list) {
+    for (const AccuracyScenario& s : AccuracyScenarios(command.small, options.cmu, command.seed)) {
+      out << s.name << ": " << s.description << " (" << Fixed(s.simulation.duration_s, 0) << " s)\n";
+    }
+    return Status::Ok();
+  }
+  return Guard("bench-accuracy", [&]() -> Status {
+    const Clock::time_point start = Clock::now();
+    KINMOCAP_ASSIGN_OR_RETURN(
+        AccuracySuiteResult result,
+        RunAccuracySuite(options, [](const std::string& name, int index, int count) {
+          spdlog::info("scenario {}/{}: {}", index + 1, count, name);
+        }));
+    out << FormatAccuracySuite(result);
+    out << "ran " << result.scenarios.size() << " scenarios in " << Fixed(SecondsSince(start), 1) << " s\n";
+    if (!command.json.empty()) {
+      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.json, AccuracySuiteToJson(result).dump(2) + "\n"));
+      out << "wrote " << command.json.string() << "\n";
+    }
+    if (!result.AllGoalsMet()) {
+      int failed = 0, total = 0;
+      for (const ScenarioAccuracy& s : result.scenarios) {
+        for (const GoalCheck& g : s.goals) {
+          ++total;
+          if (!g.passed) ++failed;
+        }
+      }
+      return FailedPreconditionError(std::to_string(failed) + " of " + std::to_string(total) +
+                                     " accuracy goals not met (see the [FAIL] lines)");
+    }
+    return Status::Ok();
+  });
 }
 
 }  // namespace kinmocap

@@ -52,7 +52,8 @@ struct FuseCommandOptions {
   std::vector<std::filesystem::path> streams;
   std::filesystem::path calib;
   std::filesystem::path out_dir;
-  std::string fusion_method = "paper";
+  std::string fusion_method = "kinmocap";  // "kinmocap" or "paper"
+  bool no_filter = false;                  // kinmocap without the temporal filter
   bool zero_distortion = false;
   SyncCommandOptions sync;
 };
@@ -86,6 +87,18 @@ struct ImportCommandOptions {
   std::filesystem::path out;     // .kmbs to write
 };
 Status RunImportImpl(const ImportCommandOptions& options, std::ostream& out);
+
+struct BenchAccuracyCommandOptions {
+  bool small = false;                        // CI form: short takes
+  std::vector<std::string> scenarios;        // empty = all
+  std::filesystem::path cmu_scenario;        // scenario file with the CMU BVH motion; empty = default search
+  std::filesystem::path json;                // write every figure here (optional)
+  std::int64_t seed = 1;
+  bool list = false;                         // list the scenarios and exit
+};
+// Prints the tables; FailedPrecondition ("N of M goals not met") when a goal fails, after writing
+// the JSON.
+Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& options, std::ostream& out);
 
 struct InfoCommandOptions {
   std::filesystem::path file;

@@ -288,9 +288,19 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
   return out;
 }
 
+TemporalFilterOptions FusedStreamFilterOptions() {
+  TemporalFilterOptions options;
+  options.position.min_cutoff_hz = 1.0;
+  options.position.beta = 0.2;
+  options.position.noise_deadband_factor = 0.3;
+  return options;
+}
+
 void FuseSessionOptions::Check() const {
   sync.Check();
   fusion.Check();
+  robust.Check();
+  filter.Check();
 }
 
 StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams,
@@ -340,9 +350,21 @@ StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams
   KINMOCAP_ASSIGN_OR_RETURN(out.sync, SynchronizeSession(streams, options.sync));
   for (const DeviceStream& stream : streams) out.fused.device_serials.push_back(stream.info.serial);
   out.fused.frames.reserve(out.sync.result.sets.size());
-  for (const SyncedSet& set : out.sync.result.sets) {
-    out.fused.frames.push_back(
-        Fuse(FramesOfSet(set, streams), transforms, set.timestamp, options.fusion, &out.stats));
+  if (options.fusion.method == FusionMethod::kKinmocap) {
+    std::vector<DeviceGeometry> devices;
+    for (std::size_t d = 0; d < streams.size(); ++d) devices.push_back({transforms[d], streams[d].info.depth_mode});
+    RobustFuser fuser(std::move(devices), options.robust);
+    TemporalFilter filter(options.filter);
+    for (const SyncedSet& set : out.sync.result.sets) {
+      out.fused.frames.push_back(filter.Process(fuser.Fuse(FramesOfSet(set, streams), set.timestamp)));
+    }
+    out.robust_stats = fuser.stats();
+    out.filter_summary = filter.summary();
+  } else {
+    for (const SyncedSet& set : out.sync.result.sets) {
+      out.fused.frames.push_back(
+          Fuse(FramesOfSet(set, streams), transforms, set.timestamp, options.fusion, &out.stats));
+    }
   }
 
   std::vector<std::size_t> all_sets(out.sync.result.sets.size());

@@ -18,7 +18,9 @@
 #include "kinmocap/calib/joint_calibration.h"
 #include "kinmocap/calib/rig_calibration.h"
 #include "kinmocap/camera/device.h"
+#include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
+#include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/tables.h"
 #include "kinmocap/sync/clock_offset.h"
@@ -90,9 +92,22 @@ struct CalibrateSessionResult {
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
                                                   const CalibrateSessionOptions& options);
 
+// The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
+// filter at min_cutoff 1.0 Hz, beta 0.2 Hz per mm/s (noise dead band factor 0.3). The filter module's
+// own defaults (0.15 Hz, 0.05) were tuned on a lone noisy joint and smooth the already averaged fused
+// joints so hard that slow motion lags (turning on the spot: MPJPE 27.5 -> 32.9 mm, CMU walking hands
+// 16.1 -> 26.9 mm). On the bench-accuracy suite (small form) these settings never raise MPJPE over the
+// unfiltered fusion on any scenario (mean 20.3 -> 18.5 mm) and still lower jitter at rest 8.5x
+// (goal 3x); grid in docs/results.md.
+TemporalFilterOptions FusedStreamFilterOptions();
+
 struct FuseSessionOptions {
   SessionSyncOptions sync;
+  // fusion.method: kPaper (the paper's rule, one person, no filter) or kKinmocap (robust, then the
+  // temporal filter below).
   FusionOptions fusion;
+  RobustFusionOptions robust;    // kKinmocap only
+  TemporalFilterOptions filter = FusedStreamFilterOptions();  // kKinmocap only (enabled = false: unfiltered)
   bool zero_distortion = false;  // projections with the paper's s = 1 instead of the factory model
 
   void Check() const;
@@ -101,7 +116,9 @@ struct FuseSessionOptions {
 struct FuseSessionResult {
   SessionSync sync;
   FusedSession fused;
-  FusionStats stats;
+  FusionStats stats;                    // kPaper
+  RobustFusionStats robust_stats;       // kKinmocap
+  TemporalFilterSummary filter_summary; // kKinmocap
   std::vector<AngleRow> angles;            // one row per fused body
   std::vector<ProjectionRow> projections;  // one row per fused body (empty without master intrinsics)
   std::vector<std::string> warnings;
