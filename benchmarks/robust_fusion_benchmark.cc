@@ -1,11 +1,13 @@
 // Per-synchronized-set cost of the robust multi-person fusion (fusion/robust_fusion.h): association
 // (gated Hungarian per device + grouping of new people), flip check and robust weighted fusion.
-// Issue 6 §7 goal: 4 devices x 2 people < 50 us per set on one core (the filter, filter/, is measured
-// in filter_benchmark). Inputs: a simulated take (sim/, the "two_people" preset: one person walks a
+// Issue 6 §7 goal: 4 devices x 2 people < 50 us per set on one core for association + flip check +
+// robust fusion + temporal filter: BM_RobustFuseAndFilter (the whole per-set path of `kinmocap fuse
+// --fusion kinmocap`, with the pipeline's FusedStreamFilterOptions); BM_RobustFuse without the filter. Inputs: a simulated take (sim/, the "two_people" preset: one person walks a
 // 1.3 m circle around a second who squats, cross-person occlusion, id changes, frame drops) on a ring
 // of N devices, 10 s = 300 sets, fused in order and cycled (the time base moves on by the take's
 // length per cycle, so a cycle restart looks like both people jumping: new tracks, as in a real
 // take). For comparison the paper's rule on the same sets. Items = synchronized sets.
+#include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/sim/simulator.h"
@@ -53,16 +55,22 @@ Take MakeTake(const std::string& preset, int num_devices) {
   return take;
 }
 
-void BM_RobustFuse(benchmark::State& state, const std::string& preset) {
+// filter: run the temporal filter after the fusion (the pipeline's settings, pipeline/session.h).
+void RobustFuse(benchmark::State& state, const std::string& preset, bool filter) {
   const Take take = MakeTake(preset, static_cast<int>(state.range(0)));
   RobustFuser fuser(take.devices);
+  TemporalFilterOptions filter_options;
+  filter_options.position.min_cutoff_hz = 1.0;  // = pipeline FusedStreamFilterOptions()
+  filter_options.position.beta = 0.2;
+  filter_options.enabled = filter;
+  TemporalFilter temporal(filter_options);
   const std::chrono::microseconds length =
       take.timestamps.back() - take.timestamps.front() + std::chrono::microseconds(33'333);
   std::size_t i = 0;
   std::chrono::microseconds base{0};
   std::int64_t bodies = 0;
   for (auto _ : state) {
-    FusedFrame fused = fuser.Fuse(take.frames[i], base + take.timestamps[i]);
+    FusedFrame fused = temporal.Process(fuser.Fuse(take.frames[i], base + take.timestamps[i]));
     bodies += static_cast<std::int64_t>(fused.bodies.size());
     benchmark::DoNotOptimize(fused);
     if (++i == take.frames.size()) {
@@ -74,6 +82,9 @@ void BM_RobustFuse(benchmark::State& state, const std::string& preset) {
   state.counters["people_per_set"] =
       benchmark::Counter(static_cast<double>(bodies) / static_cast<double>(state.iterations()));
 }
+void BM_RobustFuse(benchmark::State& state, const std::string& preset) { RobustFuse(state, preset, false); }
+void BM_RobustFuseAndFilter(benchmark::State& state, const std::string& preset) { RobustFuse(state, preset, true); }
+BENCHMARK_CAPTURE(BM_RobustFuseAndFilter, two_people, std::string("two_people"))->ArgName("devices")->Arg(4)->Arg(3);
 BENCHMARK_CAPTURE(BM_RobustFuse, two_people, std::string("two_people"))->ArgName("devices")->Arg(4)->Arg(3);
 BENCHMARK_CAPTURE(BM_RobustFuse, turning, std::string("turning"))->ArgName("devices")->Arg(3)->Arg(4);
 

@@ -474,7 +474,8 @@ FusedBody SetFusion::FuseMembers(const std::vector<const Body*>& labelled,
 
     // Outlier rejection against the weighted consensus. Only estimates farther than
     // outlier_min_distance_mm from the consensus of all get the (costlier) leave-one-out test.
-    std::vector<char> active(estimates.size(), 1);
+    std::array<char, kMaxDevices> active;  // estimates.size() <= number of devices <= kMaxDevices
+    active.fill(1);
     int num_active = static_cast<int>(estimates.size());
     const double threshold_sq = options_.outlier_mahalanobis * options_.outlier_mahalanobis;
     Eigen::Matrix3d information;
@@ -599,6 +600,9 @@ FusedFrame RobustFuser::Fuse(const std::vector<const BodyFrame*>& frames,
 
   // Every usable body in the master colour frame.
   std::vector<Candidate> candidates;
+  std::size_t num_bodies = 0;
+  for (const BodyFrame* frame : frames) num_bodies += frame != nullptr ? frame->bodies.size() : 0;
+  candidates.reserve(num_bodies);
   std::vector<std::vector<int>> candidates_of_device(num_devices);
   for (int d = 0; d < num_devices; ++d) {
     if (frames[d] == nullptr) continue;

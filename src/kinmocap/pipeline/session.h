@@ -95,10 +95,10 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
 // The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
 // filter at min_cutoff 1.0 Hz, beta 0.2 Hz per mm/s (noise dead band factor 0.3). The filter module's
 // own defaults (0.15 Hz, 0.05) were tuned on a lone noisy joint and smooth the already averaged fused
-// joints so hard that slow motion lags (turning on the spot: MPJPE 27.5 -> 32.9 mm, CMU walking hands
-// 16.1 -> 26.9 mm). On the bench-accuracy suite (small form) these settings never raise MPJPE over the
-// unfiltered fusion on any scenario (mean 20.3 -> 18.5 mm) and still lower jitter at rest 8.5x
-// (goal 3x); grid in docs/results.md.
+// joints so hard that slow motion lags (turning on the spot: MPJPE 27.0 -> 32.5 mm unfiltered ->
+// filtered). On the bench-accuracy suite these settings never raise MPJPE over the unfiltered fusion on
+// any scenario (mean 19.5 -> 17.9 mm) and still lower jitter at rest 8.8x (goal 3x); grid in
+// docs/results.md.
 TemporalFilterOptions FusedStreamFilterOptions();
 
 struct FuseSessionOptions {

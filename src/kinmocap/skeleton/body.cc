@@ -10,9 +10,11 @@ int Body::CountAtLeast(Confidence min_confidence) const {
 
 Body TransformBody(const Rigid3d& target_from_source, const Body& body_in_source) {
   Body out = body_in_source;
+  // The rotation matrix once per body (a quaternion-vector product per joint costs about twice as much).
+  const Eigen::Matrix3d rotation_matrix = target_from_source.rotation.toRotationMatrix();
   const Eigen::Quaternionf rotation = target_from_source.rotation.cast<float>();
   for (Joint& j : out.joints) {
-    j.position_mm = target_from_source * j.position_mm;
+    j.position_mm = (rotation_matrix * j.position_mm.cast<double>() + target_from_source.translation_mm).cast<float>();
     j.orientation = (rotation * j.orientation).normalized();
   }
   return out;
