@@ -7,32 +7,7 @@
 set -uo pipefail
 kinmocap="$1"
 data="$2"
-work="$(mktemp -d)"
-trap 'rm -rf "$work"' EXIT
-failures=0
-passes=0
-
-pass() { echo "ok - $1"; passes=$((passes + 1)); }
-fail() { echo "not ok - $1"; failures=$((failures + 1)); }
-
-# expect_ok NAME CMD...: exit 0
-expect_ok() {
-  local name="$1"; shift
-  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then pass "$name"; else fail "$name (exit $?)"; cat "$work/err.txt"; fi
-}
-# expect_error NAME PATTERN CMD...: non-zero exit, exactly one 'kinmocap: error:' line matching PATTERN, no crash
-expect_error() {
-  local name="$1" pattern="$2"; shift 2
-  "$@" > "$work/out.txt" 2> "$work/err.txt"
-  local rc=$?
-  local lines
-  lines=$(grep -c "^kinmocap: error:" "$work/err.txt")
-  if [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && [ "$lines" -eq 1 ] && grep -q -- "$pattern" "$work/err.txt"; then
-    pass "$name"
-  else
-    fail "$name (exit $rc, $lines error lines)"; cat "$work/err.txt"
-  fi
-}
+source "$(dirname "${BASH_SOURCE[0]}")/cli_lib.sh"
 # lt A B: A < B as numbers
 lt() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 < b + 0) }'; }
 
@@ -154,5 +129,4 @@ expect_error "--board without inputs" "images" "$kinmocap" calibrate --board "$b
 expect_error "--images without --board" "board" "$kinmocap" calibrate --images "${folders[@]}" --out "$work/e11.json"
 expect_error "simulate-board with a bad spec" "board spec" "$kinmocap" simulate-board --board charuco:5x7 --out "$work/s2"
 
-echo "$passes passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

@@ -4,32 +4,7 @@
 set -uo pipefail
 kinmocap="$1"
 data="$2"
-work="$(mktemp -d)"
-trap 'rm -rf "$work"' EXIT
-failures=0
-passes=0
-
-pass() { echo "ok - $1"; passes=$((passes + 1)); }
-fail() { echo "not ok - $1"; failures=$((failures + 1)); }
-
-# expect_ok NAME CMD...: exit 0
-expect_ok() {
-  local name="$1"; shift
-  if "$@" > "$work/out.txt" 2> "$work/err.txt"; then pass "$name"; else fail "$name (exit $?)"; cat "$work/err.txt"; fi
-}
-# expect_error NAME PATTERN CMD...: non-zero exit, exactly one 'kinmocap: error:' line matching PATTERN, no crash
-expect_error() {
-  local name="$1" pattern="$2"; shift 2
-  "$@" > "$work/out.txt" 2> "$work/err.txt"
-  local rc=$?
-  local lines
-  lines=$(grep -c "^kinmocap: error:" "$work/err.txt")
-  if [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && [ "$lines" -eq 1 ] && grep -q -- "$pattern" "$work/err.txt"; then
-    pass "$name"
-  else
-    fail "$name (exit $rc, $lines error lines)"; cat "$work/err.txt"
-  fi
-}
+source "$(dirname "${BASH_SOURCE[0]}")/cli_lib.sh"
 
 expect_ok "version" "$kinmocap" version
 grep -q "kinmocap 0" "$work/out.txt" || fail "version prints the version"
@@ -115,5 +90,4 @@ expect_error "fuse unknown rule" "fusion" "$kinmocap" fuse "${streams[@]}" --cal
 "$kinmocap" frobnicate > /dev/null 2>&1; rc=$?
 [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && pass "unknown command exits non-zero" || fail "unknown command"
 
-echo "$passes passed, $failures failed"
-[ "$failures" -eq 0 ]
+finish

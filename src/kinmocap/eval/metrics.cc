@@ -56,35 +56,9 @@ void CheckWindow(const std::optional<PhaseWindow>& window) {
   if (window) THROW_CHECK_GE(window->end.count(), window->start.count(), "phase window '" + window->name + "'");
 }
 
-// Running sums of one error population.
-struct ErrorAccumulator {
-  std::int64_t num_truth = 0;
-  std::int64_t num_evaluated = 0;
-  double sum = 0.0;
-  double sum_sq = 0.0;
-  double max = 0.0;
+using ErrorAccumulator = ErrorSums;
 
-  void Add(double error) {
-    ++num_evaluated;
-    sum += error;
-    sum_sq += error * error;
-    max = std::max(max, error);
-  }
-};
-
-PositionErrorStats ToPositionStats(const ErrorAccumulator& a) {
-  PositionErrorStats out;
-  out.num_truth = a.num_truth;
-  out.num_evaluated = a.num_evaluated;
-  out.coverage = a.num_truth > 0 ? static_cast<double>(a.num_evaluated) / static_cast<double>(a.num_truth) : 0.0;
-  if (a.num_evaluated > 0) {
-    const double n = static_cast<double>(a.num_evaluated);
-    out.mean_mm = a.sum / n;
-    out.rms_mm = std::sqrt(a.sum_sq / n);
-    out.max_mm = a.max;
-  }
-  return out;
-}
+PositionErrorStats ToPositionStats(const ErrorSums& a) { return a.PositionStats(); }
 
 AngleErrorStats ToAngleStats(const std::string& name, const ErrorAccumulator& a) {
   AngleErrorStats out;
@@ -102,6 +76,27 @@ AngleErrorStats ToAngleStats(const std::string& name, const ErrorAccumulator& a)
 }
 
 }  // namespace
+
+void ErrorSums::Add(double error) {
+  ++num_evaluated;
+  sum += error;
+  sum_sq += error * error;
+  max = std::max(max, error);
+}
+
+PositionErrorStats ErrorSums::PositionStats() const {
+  PositionErrorStats out;
+  out.num_truth = num_truth;
+  out.num_evaluated = num_evaluated;
+  out.coverage = num_truth > 0 ? static_cast<double>(num_evaluated) / static_cast<double>(num_truth) : 0.0;
+  if (num_evaluated > 0) {
+    const double n = static_cast<double>(num_evaluated);
+    out.mean_mm = sum / n;
+    out.rms_mm = std::sqrt(sum_sq / n);
+    out.max_mm = max;
+  }
+  return out;
+}
 
 PoseSample PoseSampleFromFused(const FusedBody& body, std::chrono::microseconds timestamp) {
   PoseSample sample;

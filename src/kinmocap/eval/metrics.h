@@ -90,6 +90,18 @@ struct PositionErrorStats {
   std::optional<double> max_mm;    // largest error
 };
 
+// Running sums of one error population (mm or degrees), for building the stats above.
+struct ErrorSums {
+  std::int64_t num_truth = 0;      // truth items in scope (set by the caller)
+  std::int64_t num_evaluated = 0;  // errors added
+  double sum = 0.0;
+  double sum_sq = 0.0;
+  double max = 0.0;
+
+  void Add(double error);
+  PositionErrorStats PositionStats() const;  // coverage, mean, RMS, max (nullopt without errors)
+};
+
 struct MpjpeSummary {
   std::string name;                             // phase name; "all" for the whole take
   std::int64_t num_truth_samples = 0;           // truth samples in the window

@@ -11,35 +11,6 @@
 namespace kinmocap {
 namespace {
 
-// Running error statistics of one scope.
-struct ErrorAccumulator {
-  std::int64_t num_truth = 0;
-  std::int64_t num_evaluated = 0;
-  double sum = 0.0;
-  double sum_squares = 0.0;
-  double max = 0.0;
-
-  void Add(double error_mm) {
-    ++num_evaluated;
-    sum += error_mm;
-    sum_squares += error_mm * error_mm;
-    max = std::max(max, error_mm);
-  }
-  PositionErrorStats Stats() const {
-    PositionErrorStats s;
-    s.num_truth = num_truth;
-    s.num_evaluated = num_evaluated;
-    s.coverage = num_truth > 0 ? static_cast<double>(num_evaluated) / static_cast<double>(num_truth) : 0.0;
-    if (num_evaluated > 0) {
-      const double n = static_cast<double>(num_evaluated);
-      s.mean_mm = sum / n;
-      s.rms_mm = std::sqrt(sum_squares / n);
-      s.max_mm = max;
-    }
-    return s;
-  }
-};
-
 FusedBody AsFusedBody(const std::array<Eigen::Vector3f, kNumJoints>& position_mm,
                       const std::array<Confidence, kNumJoints>& confidence) {
   FusedBody body;
@@ -170,8 +141,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
                                 const PeopleMetricsOptions& options) {
   options.Check();
   PeopleEvaluation out;
-  ErrorAccumulator overall;
-  std::array<ErrorAccumulator, kNumJointGroups> groups{};
+  ErrorSums overall;
+  std::array<ErrorSums, kNumJointGroups> groups{};
   double angle_sum_squares = 0.0;
   double jitter_sum = 0.0;
   double lag_dot = 0.0, lag_speed2 = 0.0;
@@ -316,8 +287,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
       ++h.count;
     }
   }
-  out.overall = overall.Stats();
-  for (int g = 0; g < kNumJointGroups; ++g) out.per_group[g] = groups[g].Stats();
+  out.overall = overall.PositionStats();
+  for (int g = 0; g < kNumJointGroups; ++g) out.per_group[g] = groups[g].PositionStats();
   if (out.angle_samples > 0) out.angle_rmse_deg = std::sqrt(angle_sum_squares / static_cast<double>(out.angle_samples));
   if (out.jitter_samples > 0) out.jitter_mm_per_frame2 = jitter_sum / static_cast<double>(out.jitter_samples);
   if (out.lag_samples > 0 && lag_speed2 > 0.0) out.lag_ms = -1000.0 * lag_dot / lag_speed2;

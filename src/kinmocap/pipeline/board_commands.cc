@@ -27,34 +27,19 @@
 #include "kinmocap/sim/board_renderer.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
+#include "kinmocap/pipeline/command_util.h"
 
 namespace kinmocap {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using internal::Clock;
+using internal::Fixed;
+using internal::Guard;
+using internal::SecondsSince;
 namespace fs = std::filesystem;
-
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string Fixed(double value, int decimals) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
-  return buffer;
-}
 
 std::string Quote(const std::string& text) { return "'" + text + "'"; }
 
-// Runs `body`, turning precondition violations (THROW_CHECK) into a Status.
-template <typename F>
-Status Guard(std::string_view context, F&& body) {
-  try {
-    return body();
-  } catch (const std::invalid_argument& e) {
-    return InvalidArgumentError(std::string(context) + ": " + e.what());
-  }
-}
 
 // A file-name-safe version of a device name.
 std::string SafeName(const std::string& name) {

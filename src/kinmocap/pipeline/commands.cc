@@ -20,6 +20,7 @@
 #include "kinmocap/io/tables.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/pipeline/accuracy_suite.h"
+#include "kinmocap/pipeline/command_util.h"
 #include "kinmocap/pipeline/evaluation.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
@@ -27,28 +28,12 @@
 namespace kinmocap {
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using internal::Clock;
+using internal::Fixed;
+using internal::Guard;
+using internal::SecondsSince;
 namespace fs = std::filesystem;
 
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
-std::string Fixed(double value, int decimals) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
-  return buffer;
-}
-
-// Runs `body`, turning precondition violations (THROW_CHECK in options' Check()) into a Status.
-template <typename F>
-Status Guard(std::string_view context, F&& body) {
-  try {
-    return body();
-  } catch (const std::invalid_argument& e) {
-    return InvalidArgumentError(std::string(context) + ": " + e.what());
-  }
-}
 
 StatusOr<SessionSyncOptions> MakeSyncOptions(const SyncCommandOptions& command) {
   SessionSyncOptions options;
