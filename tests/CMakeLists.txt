@@ -20,10 +20,14 @@ endforeach()
 # End-to-end tests: simulator -> full pipeline -> ground truth.
 if(TARGET kinmocap_pipeline)
   file(GLOB integration_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/integration/*_test.cc")
+  set(KINMOCAP_TEST_EXTRA_LIBS "")
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/integration/links.cmake")
+    include("${CMAKE_CURRENT_SOURCE_DIR}/integration/links.cmake")
+  endif()
   foreach(source IN LISTS integration_sources)
     get_filename_component(stem ${source} NAME_WE)
     kinmocap_add_test(NAME integration/${stem} SRCS ${source}
-                      LINK_LIBS kinmocap::pipeline LABELS INTEGRATION)
+                      LINK_LIBS kinmocap::pipeline ${KINMOCAP_TEST_EXTRA_LIBS} LABELS INTEGRATION)
   endforeach()
 endif()
 # CLI tests drive the built binary.

@@ -19,6 +19,8 @@ extern "C" {
 #include <random>
 #include <sstream>
 
+#include "io/synthetic_recording.h"
+
 namespace kinmocap {
 namespace {
 
@@ -26,40 +28,21 @@ namespace fs = std::filesystem;
 using std::chrono::microseconds;
 using std::chrono::nanoseconds;
 
-const fs::path kDataDir = fs::path(KINMOCAP_SHARED_DATA_DIR) / "pyk4a-recording";
+using testing::AddVideoStream;
+using testing::BigEndian16;
+using testing::ReadBytes;
+using testing::SyntheticColorBytes;
+using testing::SyntheticColorImage;
+using testing::SyntheticDepth;
+using testing::SyntheticIr;
+using testing::SyntheticSpec;
+using testing::TempDir;
+using testing::WriteBytes;
+using testing::WritePacket;
+using testing::WriteSyntheticRecording;
+
+const fs::path kDataDir = testing::PyK4aRecordingDir();
 const fs::path kRecording = kDataDir / "recording.mkv";
-
-std::string ReadBytes(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream out;
-  out << in.rdbuf();
-  return out.str();
-}
-
-void WriteBytes(const fs::path& path, std::string_view bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-// A fresh directory under the system temp dir, removed at the end of the test.
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("kinmocap_mkv_" + std::to_string(::getpid()) + "_" + info->test_suite_name() + "_" + info->name());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ignored;
-    fs::remove_all(path_, ignored);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
 
 // JSON text without the whitespace outside strings (the attachment is compact, the file pretty).
 std::string StripJsonWhitespace(std::string_view text) {
@@ -102,206 +85,6 @@ Status ReadEverything(MkvReader& reader, int* captures = nullptr, int* samples =
   if (captures) *captures = n;
   if (samples) *samples = m;
   return Status::Ok();
-}
-
-// --- Synthetic k4arecorder-like files, written with libavformat's Matroska muxer ----------------------
-// (timecodes in ms there, so every block time below is a whole number of ms; sub-ms offsets
-// between devices go into K4A_START_OFFSET_NS as on real devices.)
-
-struct SyntheticSpec {
-  std::string role = "STANDALONE";
-  std::string serial = "000111222333";
-  std::int64_t start_offset_ns = 1'000'000'000;
-  std::int64_t depth_delay_ns = 0;  // whole ms
-  std::int64_t subordinate_delay_ns = 0;
-  std::optional<ColorFormat> color = ColorFormat::kNv12;
-  int color_width = 64;
-  int color_height = 32;
-  bool depth = true;
-  bool ir = true;
-  std::string depth_mode = "NFOV_2X2BINNED";  // 320 x 288
-  bool track_tags = true;                     // K4A_*_TRACK tags (false: track names only)
-  bool calibration = true;
-  int frames = 3;
-  int fps = 5;
-  std::vector<int> drop_color;  // frame indices without a colour block
-};
-
-std::uint16_t SyntheticDepth(int frame, int x, int y) { return static_cast<std::uint16_t>(500 + 7 * x + 3 * y + 100 * frame); }
-std::uint16_t SyntheticIr(int frame, int x, int y) { return static_cast<std::uint16_t>(40000 + x + 2 * y + frame); }
-
-// Raw colour bytes of frame `frame` for a raw format, or the JPEG of SyntheticColorImage for MJPG.
-cv::Mat SyntheticColorImage(int frame, int width, int height) {
-  cv::Mat bgr(height, width, CV_8UC3);
-  for (int y = 0; y < height; ++y) {
-    for (int x = 0; x < width; ++x) {
-      bgr.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<std::uint8_t>(x * 255 / width),
-                                          static_cast<std::uint8_t>(y * 255 / height),
-                                          static_cast<std::uint8_t>(60 * frame + 40));
-    }
-  }
-  return bgr;
-}
-
-std::string SyntheticColorBytes(ColorFormat format, int frame, int width, int height) {
-  std::string bytes;
-  switch (format) {
-    case ColorFormat::kMjpg: {
-      std::vector<std::uint8_t> jpeg;
-      cv::imencode(".jpg", SyntheticColorImage(frame, width, height), jpeg, {cv::IMWRITE_JPEG_QUALITY, 95});
-      bytes.assign(jpeg.begin(), jpeg.end());
-      break;
-    }
-    case ColorFormat::kBgra:
-      for (int i = 0; i < width * height; ++i) {
-        bytes += static_cast<char>(i % 251);
-        bytes += static_cast<char>((i / width) * 3 + frame);
-        bytes += static_cast<char>(200 - frame);
-        bytes += static_cast<char>(255);
-      }
-      break;
-    case ColorFormat::kNv12:
-      bytes.resize(static_cast<std::size_t>(width * height * 3 / 2));
-      for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(16 + (i * 7 + frame * 13) % 220);
-      break;
-    case ColorFormat::kYuy2:
-      bytes.resize(static_cast<std::size_t>(width * height * 2));
-      for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(16 + (i * 5 + frame * 11) % 220);
-      break;
-  }
-  return bytes;
-}
-
-AVStream* AddVideoStream(AVFormatContext* format, AVCodecID codec, std::uint32_t tag, AVPixelFormat pixel_format,
-                         int width, int height, int fps, const char* name) {
-  AVStream* stream = avformat_new_stream(format, nullptr);
-  stream->codecpar->codec_type = AVMEDIA_TYPE_VIDEO;
-  stream->codecpar->codec_id = codec;
-  stream->codecpar->codec_tag = tag;
-  stream->codecpar->format = pixel_format;
-  stream->codecpar->width = width;
-  stream->codecpar->height = height;
-  stream->time_base = AVRational{1, 1000};
-  stream->avg_frame_rate = AVRational{fps, 1};
-  av_dict_set(&stream->metadata, "title", name, 0);
-  return stream;
-}
-
-bool WritePacket(AVFormatContext* format, int stream_index, std::int64_t time_ms, std::int64_t duration_ms,
-                 const std::string& bytes) {
-  AVPacket* packet = av_packet_alloc();
-  if (av_new_packet(packet, static_cast<int>(bytes.size())) < 0) return false;
-  std::memcpy(packet->data, bytes.data(), bytes.size());
-  packet->stream_index = stream_index;
-  const AVRational ms{1, 1000};
-  packet->pts = packet->dts = av_rescale_q(time_ms, ms, format->streams[stream_index]->time_base);
-  packet->duration = av_rescale_q(duration_ms, ms, format->streams[stream_index]->time_base);
-  packet->flags |= AV_PKT_FLAG_KEY;
-  const bool ok = av_interleaved_write_frame(format, packet) >= 0;
-  av_packet_free(&packet);
-  return ok;
-}
-
-std::string BigEndian16(const std::vector<std::uint16_t>& values) {
-  std::string bytes;
-  for (const std::uint16_t v : values) {
-    bytes += static_cast<char>(v >> 8);
-    bytes += static_cast<char>(v & 0xFF);
-  }
-  return bytes;
-}
-
-// Writes `spec` to `path`; false (with a gtest failure) when FFmpeg refuses.
-bool WriteSyntheticRecording(const fs::path& path, const SyntheticSpec& spec) {
-  AVFormatContext* format = nullptr;
-  if (avformat_alloc_output_context2(&format, nullptr, "matroska", path.c_str()) < 0) return false;
-  format->strict_std_compliance = FF_COMPLIANCE_EXPERIMENTAL;  // raw video in VFW mode
-  av_dict_set(&format->metadata, "K4A_WIRED_SYNC_MODE", spec.role.c_str(), 0);
-  av_dict_set(&format->metadata, "K4A_DEVICE_SERIAL_NUMBER", spec.serial.c_str(), 0);
-  av_dict_set(&format->metadata, "K4A_START_OFFSET_NS", std::to_string(spec.start_offset_ns).c_str(), 0);
-  av_dict_set(&format->metadata, "K4A_DEPTH_DELAY_NS", std::to_string(spec.depth_delay_ns).c_str(), 0);
-  av_dict_set(&format->metadata, "K4A_COLOR_FIRMWARE_VERSION", "1.6.110", 0);
-  av_dict_set(&format->metadata, "K4A_DEPTH_FIRMWARE_VERSION", "1.6.79", 0);
-  if (spec.role == "SUBORDINATE") {
-    av_dict_set(&format->metadata, "K4A_SUBORDINATE_DELAY_NS", std::to_string(spec.subordinate_delay_ns).c_str(), 0);
-  }
-  const ImageSize depth_size = DepthModeSize(*DepthModeFromName(spec.depth_mode));
-  int color_index = -1, depth_index = -1, ir_index = -1;
-  if (spec.color) {
-    const ColorFormat f = *spec.color;
-    AVStream* s = f == ColorFormat::kMjpg
-                      ? AddVideoStream(format, AV_CODEC_ID_MJPEG, 0, AV_PIX_FMT_YUVJ422P, spec.color_width,
-                                       spec.color_height, spec.fps, "COLOR")
-                  : f == ColorFormat::kNv12
-                      ? AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('N', 'V', '1', '2'), AV_PIX_FMT_NV12,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR")
-                  : f == ColorFormat::kYuy2
-                      ? AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('Y', 'U', 'Y', '2'), AV_PIX_FMT_YUYV422,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR")
-                      : AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('B', 'G', 'R', 'A'), AV_PIX_FMT_BGRA,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR");
-    if (spec.track_tags) av_dict_set(&s->metadata, "K4A_COLOR_TRACK", "1001", 0);
-    const std::string mode = std::string(ColorFormatName(f)) + "_720P";
-    av_dict_set(&s->metadata, "K4A_COLOR_MODE", mode.c_str(), 0);
-    color_index = s->index;
-  }
-  if (spec.depth) {
-    AVStream* s = AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('b', '1', '6', 'g'), AV_PIX_FMT_GRAY16BE,
-                                 depth_size.width, depth_size.height, spec.fps, "DEPTH");
-    if (spec.track_tags) av_dict_set(&s->metadata, "K4A_DEPTH_TRACK", "1002", 0);
-    av_dict_set(&s->metadata, "K4A_DEPTH_MODE", spec.depth_mode.c_str(), 0);
-    depth_index = s->index;
-  } else {
-    av_dict_set(&format->metadata, "K4A_DEPTH_MODE", spec.depth_mode.c_str(), 0);
-  }
-  if (spec.ir) {
-    AVStream* s = AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('b', '1', '6', 'g'), AV_PIX_FMT_GRAY16BE,
-                                 depth_size.width, depth_size.height, spec.fps, "IR");
-    if (spec.track_tags) av_dict_set(&s->metadata, "K4A_IR_TRACK", "1003", 0);
-    av_dict_set(&s->metadata, "K4A_IR_MODE", "ACTIVE", 0);
-    ir_index = s->index;
-  }
-  if (spec.calibration) {
-    const std::string json = ReadBytes(kDataDir / "calibration.json");
-    AVStream* s = avformat_new_stream(format, nullptr);
-    s->codecpar->codec_type = AVMEDIA_TYPE_ATTACHMENT;
-    s->codecpar->extradata = static_cast<std::uint8_t*>(av_mallocz(json.size() + AV_INPUT_BUFFER_PADDING_SIZE));
-    std::memcpy(s->codecpar->extradata, json.data(), json.size());
-    s->codecpar->extradata_size = static_cast<int>(json.size());
-    av_dict_set(&s->metadata, "filename", "calibration.json", 0);
-    av_dict_set(&s->metadata, "mimetype", "application/octet-stream", 0);
-    av_dict_set(&s->metadata, "K4A_CALIBRATION_FILE", "calibration.json", 0);
-  }
-  bool ok = avio_open(&format->pb, path.c_str(), AVIO_FLAG_WRITE) >= 0;
-  AVDictionary* options = nullptr;
-  av_dict_set(&options, "allow_raw_vfw", "1", 0);
-  ok = ok && avformat_write_header(format, &options) >= 0;
-  av_dict_free(&options);
-  const std::int64_t period_ms = 1000 / spec.fps;
-  const std::int64_t delay_ms = spec.depth_delay_ns / 1'000'000;
-  const std::int64_t base_ms = delay_ms < 0 ? -delay_ms : 0;  // block times stay >= 0
-  for (int i = 0; ok && i < spec.frames; ++i) {
-    const std::int64_t t = base_ms + i * period_ms;
-    const bool drop = std::find(spec.drop_color.begin(), spec.drop_color.end(), i) != spec.drop_color.end();
-    if (color_index >= 0 && !drop) {
-      ok = WritePacket(format, color_index, t, period_ms,
-                       SyntheticColorBytes(*spec.color, i, spec.color_width, spec.color_height));
-    }
-    std::vector<std::uint16_t> depth, ir;
-    for (int y = 0; y < depth_size.height; ++y) {
-      for (int x = 0; x < depth_size.width; ++x) {
-        depth.push_back(SyntheticDepth(i, x, y));
-        ir.push_back(SyntheticIr(i, x, y));
-      }
-    }
-    if (ok && depth_index >= 0) ok = WritePacket(format, depth_index, t + delay_ms, period_ms, BigEndian16(depth));
-    if (ok && ir_index >= 0) ok = WritePacket(format, ir_index, t + delay_ms, period_ms, BigEndian16(ir));
-  }
-  ok = ok && av_write_trailer(format) >= 0;
-  if (format->pb != nullptr) avio_closep(&format->pb);
-  avformat_free_context(format);
-  EXPECT_TRUE(ok) << "FFmpeg could not write " << path;
-  return ok;
 }
 
 // --- Real recording: header -----------------------------------------------------------------------------
