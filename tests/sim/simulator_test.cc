@@ -350,16 +350,50 @@ TEST(SimulatorTest, JointsOutsideTheDepthFieldOfViewAreNone) {
   }
 }
 
-TEST(SimulatorTest, PersonFacingAwayIsMirrorSwapped) {
+// A person facing device 0 with the back to device 1 (2 devices on a ring, no noise).
+SimulationResult FacingAwayTake(bool face_towards_camera) {
   SimulatorOptions options;
   options.duration_s = 1.0;
   options.noise.enabled = false;
   options.effects.frame_drops.enabled = false;
   options.effects.self_occlusion = false;
+  options.effects.left_right_swap.face_towards_camera = face_towards_camera;
   options.rig.num_devices = 2;  // ring: device 0 at +X, device 1 at -X
   options.people[0].motion.type = MotionType::kTPose;
-  options.people[0].motion.heading_deg = 0.0;  // faces device 0, back to device 1
-  const SimulationResult result = Simulate(options);
+  options.people[0].motion.heading_deg = 0.0;
+  return Simulate(options);
+}
+
+bool IsFace(JointId j) {
+  return j == JointId::kNose || j == JointId::kEyeLeft || j == JointId::kEyeRight || j == JointId::kEarLeft ||
+         j == JointId::kEarRight;
+}
+
+TEST(SimulatorTest, FacingAwaySkeletonHasItsFaceTurnedToTheCamera) {
+  const SimulationResult result = FacingAwayTake(true);
+  for (size_t k = 0; k < result.truth.samples.size(); ++k) {
+    ASSERT_TRUE(result.truth.samples[k].devices[1].people[0].swapped);
+    const JointPositions truth = TrueJointsInDeviceDepth(result.truth, k, 0, 1);
+    const Body& body = result.streams[1].frames[k].bodies.at(0);
+    // Everything but the face is the pure relabelling.
+    for (JointId j : AllJoints()) {
+      if (IsFace(j)) continue;
+      EXPECT_LT((body.joint(j).position_mm.cast<double>() - truth[Index(JointMirror(j))]).norm(), 0.01)
+          << JointName(j);
+    }
+    // The nose is on the camera's side of the ears (nearer the device than the ears' midpoint), as for
+    // a person facing it, while the true nose is on the far side; the ears stay where they are.
+    const Eigen::Vector3d ears =
+        0.5 * (truth[Index(JointId::kEarLeft)] + truth[Index(JointId::kEarRight)]);
+    EXPECT_LT(body.joint(JointId::kNose).position_mm.cast<double>().z(), ears.z() - 50.0);
+    EXPECT_GT(truth[Index(JointId::kNose)].z(), ears.z() + 50.0);
+    EXPECT_LT((body.joint(JointId::kEarLeft).position_mm.cast<double>() - truth[Index(JointId::kEarRight)]).norm(),
+              5.0);
+  }
+}
+
+TEST(SimulatorTest, PersonFacingAwayIsMirrorSwapped) {
+  const SimulationResult result = FacingAwayTake(/*face_towards_camera=*/false);  // the pure relabelling
   for (size_t k = 0; k < result.truth.samples.size(); ++k) {
     EXPECT_FALSE(result.truth.samples[k].devices[0].people[0].swapped);
     EXPECT_TRUE(result.truth.samples[k].devices[1].people[0].swapped);

@@ -228,6 +228,8 @@ void RobustFusionOptions::Check() const {
   THROW_CHECK_LE(previous_facing_weight_mm, 5000.0, "previous_facing_weight_mm");
   THROW_CHECK_GE(previous_facing_max_age_s, 0.0, "previous_facing_max_age_s");
   THROW_CHECK_LE(previous_facing_max_age_s, 10.0, "previous_facing_max_age_s");
+  THROW_CHECK_GE(undo_prior_mm, 0.0, "undo_prior_mm");
+  THROW_CHECK_LE(undo_prior_mm, 1000.0, "undo_prior_mm");
   THROW_CHECK_GE(flip_hysteresis_mm, 0.0, "flip_hysteresis_mm");
   THROW_CHECK_LE(flip_hysteresis_mm, 5000.0, "flip_hysteresis_mm");
   THROW_CHECK_GT(lateral_base_mm, 0.0, "lateral_base_mm");
@@ -347,6 +349,7 @@ std::vector<bool> SetFusion::ChooseLabelling(const std::vector<int>& members,
         if (has_previous_facing)
           cost += options_.previous_facing_weight_mm * HalfOneMinusCos(facing, track->facing);
       }
+      if (s == 1) cost += options_.undo_prior_mm;
       if (track != nullptr) {
         const int state = track->swap_state[candidates[members[i]].device];
         if (state >= 0 && state != s) cost += options_.flip_hysteresis_mm;
@@ -749,6 +752,15 @@ FusedFrame RobustFuser::Fuse(const std::vector<const BodyFrame*>& frames,
     for (std::size_t i = 0; i < member_list.size(); ++i) {
       const Body& body = candidates[member_list[i]].body;
       out.labelled.push_back(swapped[i] ? MirrorSwapBody(body) : body);
+      if (swapped[i]) {
+        // The device sees the back of the head: its face joints are the tracker's guess (often a face
+        // turned towards the camera), at most LOW.
+        for (JointId j : {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft,
+                          JointId::kEarRight}) {
+          Confidence& c = out.labelled.back().joint(j).confidence;
+          c = Confidence::kNone;
+        }
+      }
       out.swapped[member_devices[i]] = swapped[i];
     }
     // Facing of the labelled consensus.

@@ -20,25 +20,32 @@
 //      duplicate_merge_mm are one person: the younger merges into the older.
 //   2. Flip detection. A tracker's skeleton (correct or mirrored) always claims
 //      to face its own camera, so a device that sees a person's back reports
-//      the left/right-swapped skeleton (azure-kinect.md P12, §5.5). Per person
-//      and set, every labelling s (s_d = 1: undo device d's swap) of the n
-//      devices that see the person is scored (exhaustively for n <= 10, else by
-//      iterated per-device updates), in mm:
+//      the left/right-swapped skeleton (azure-kinect.md P12, §5.5), possibly
+//      with a face turned towards that camera. Such a skeleton is a consistent
+//      person facing the other way, and all devices mirrored at once fits the
+//      data as well as the truth; so the choice rests on agreement between
+//      devices and on continuity over time. Per person and set, every labelling
+//      s (s_d = 1: undo device d's swap) of the n devices that see the person is
+//      scored (exhaustively for n <= 10, else by iterated per-device updates),
+//      in mm:
 //        sum over device pairs of the mean distance of their labelled lateral
 //          joints (pairs agree only when both labellings are right, or both are
 //          wrong),
-//        + facing_weight_mm * w * (1 - cos(F_d, N)) / 2 per device, where F_d
-//          is the facing of d's labelled torso (left-right axis x spine) and N
-//          the person's head direction (ear/eye midpoint -> nose, averaged over
-//          the devices, each weighted 1 when its face joints are MEDIUM and
-//          low_face_weight when one is LOW; w = min(1, sum of the weights)). N
-//          is labelling-invariant and breaks the all-flipped ambiguity (face
-//          joints seen from the front are MEDIUM, from behind hidden: LOW),
-//        + previous_facing_weight_mm * (1 - cos(F_d, F_prev)) / 2 against the
-//          track's last fused facing (a single device seeing only a back),
+//        + previous_facing_weight_mm * (1 - cos(F_d, F_prev)) / 2 per device,
+//          F_d the facing of d's labelled torso (left-right axis x spine) and
+//          F_prev the track's last fused facing (continuity: a person turns a
+//          few degrees per frame, a wrong global labelling by 180 degrees),
+//        + facing_weight_mm * w_d * (1 - cos(F_d, N)) / 2, N the head direction
+//          (ear/eye midpoint -> nose, labelling-invariant; weak, since the face
+//          of a mirrored skeleton may be faked too; w_d lower for LOW faces),
+//        + undo_prior_mm per undone device (breaks the all-mirrored symmetry
+//          towards fewer back views when a track starts),
 //        + flip_hysteresis_mm for every device whose choice changes.
 //      A device that sees only the person's back for the whole take is decided
 //      against the other devices (its pairwise terms), not its own history.
+//      The face joints of an undone device are dropped (NONE): it sees the back
+//      of the head. Limitation: a track that starts while most of its devices
+//      see the back starts mirrored and continuity keeps it so.
 //   3. Weighted fusion per joint in information form (sum of inverse
 //      covariances). Device d's joint gets an anisotropic covariance
 //        Sigma_d = s_lat^2 (I - r r^T) + s_ax^2 r r^T
@@ -118,12 +125,21 @@ struct RobustFusionOptions {
   double duplicate_merge_mm = 120.0;
 
   // --- Flip detection ---
-  // Weight of the head-direction (nose) cue per device, mm. [0, 5000].
-  double facing_weight_mm = 200.0;
+  // Weight of the head-direction (nose) cue per device, mm. [0, 5000]. Weak on purpose: a tracker
+  // that believes a person faces it may put the face on its side of the head (the face is faked
+  // with the rest), so the cue mostly breaks ties when a track has no recent facing.
+  double facing_weight_mm = 50.0;
   // Weight of the face joints' evidence from LOW (hidden) face joints relative to MEDIUM ones. [0, 1].
   double low_face_weight = 0.2;
-  // Weight of agreement with the track's previous fused facing per device, mm. [0, 5000].
-  double previous_facing_weight_mm = 100.0;
+  // Weight of agreement with the track's previous fused facing per device, mm. [0, 5000]. Strong: a
+  // person's facing turns a few degrees per frame, while a wrong global labelling flips it by 180°.
+  double previous_facing_weight_mm = 400.0;
+  // Cost of undoing one device's labelling, mm. [0, 1000]. Breaks the one symmetry nothing else can
+  // (every device's labelling undone at once gives an equally consistent skeleton facing the other
+  // way) in favour of fewer devices seeing the back, as on a ring around the capture area, when a
+  // track starts or has no recent facing; far below the cross-device disagreement of a wrongly
+  // labelled device (hundreds of mm).
+  double undo_prior_mm = 20.0;
   // The previous facing counts only if the track was fused within this time, s. [0, 10].
   double previous_facing_max_age_s = 0.5;
   // Cost of changing a device's swap decision from the previous set (hysteresis), mm. [0, 5000].

@@ -490,6 +490,7 @@ Status ParseEffects(const Json& j, const std::string& path, int num_devices, Eff
     KINMOCAP_RETURN_IF_ERROR(s.Bool("enabled", &e->left_right_swap.enabled));
     KINMOCAP_RETURN_IF_ERROR(s.Number("enter_deg", &e->left_right_swap.enter_deg, Between(90, 180)));
     KINMOCAP_RETURN_IF_ERROR(s.Number("exit_deg", &e->left_right_swap.exit_deg, Between(0, 180)));
+    KINMOCAP_RETURN_IF_ERROR(s.Bool("face_towards_camera", &e->left_right_swap.face_towards_camera));
     if (e->left_right_swap.exit_deg > e->left_right_swap.enter_deg) {
       return FieldError(s.PathOf("exit_deg"), "must not exceed enter_deg");
     }
@@ -697,7 +698,8 @@ OrderedJson EffectsToJson(const EffectsOptions& e) {
   j["frame_drops"] = {{"enabled", e.frame_drops.enabled}, {"probability", e.frame_drops.probability}};
   j["left_right_swap"] = {{"enabled", e.left_right_swap.enabled},
                           {"enter_deg", e.left_right_swap.enter_deg},
-                          {"exit_deg", e.left_right_swap.exit_deg}};
+                          {"exit_deg", e.left_right_swap.exit_deg},
+                          {"face_towards_camera", e.left_right_swap.face_towards_camera}};
   j["id_changes"] = {{"enabled", e.id_changes.enabled}, {"min_lost_frames", e.id_changes.min_lost_frames}};
   return j;
 }

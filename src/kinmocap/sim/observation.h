@@ -103,6 +103,11 @@ struct LeftRightSwapOptions {
   // (0° = facing it, 180° = back to it). Swap starts above enter_deg, ends below exit_deg. [90, 180].
   double enter_deg = 130.0;
   double exit_deg = 110.0;  // [0, enter_deg]
+  // A swapped skeleton also has its face turned to the camera, as a tracker that believes the person
+  // faces it would report: nose, eyes and ears are reflected through the head's coronal plane (the
+  // vertical plane through the ears' midpoint normal to the facing direction) before the relabelling.
+  // false: a pure left/right relabelling (the face stays where it truly is).
+  bool face_towards_camera = true;
 
   void Check() const;
 };

@@ -407,7 +407,21 @@ class Simulation {
       body.joints[j].position_mm = observed[j];
       body.joints[j].confidence = confidence[j];
     }
-    if (track.swapped) body = MirrorSwapBody(body);
+    if (track.swapped) {
+      if (effects.left_right_swap.face_towards_camera) {
+        // Reflect the face through the head's coronal plane (through the ears' midpoint, normal to the
+        // horizontal facing; device frame): the nose and eyes move to the camera's side, the ears stay.
+        const Eigen::Vector3f normal = (device_from_world_rotation * facing).cast<float>().normalized();
+        const Eigen::Vector3f head =
+            0.5f * (body.joint(JointId::kEarLeft).position_mm + body.joint(JointId::kEarRight).position_mm);
+        for (JointId j : {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft,
+                          JointId::kEarRight}) {
+          Eigen::Vector3f& face = body.joint(j).position_mm;
+          face -= 2.0f * (face - head).dot(normal) * normal;
+        }
+      }
+      body = MirrorSwapBody(body);
+    }
     std::array<Eigen::Vector3f, kNumJoints> positions;
     for (int j = 0; j < kNumJoints; ++j) positions[j] = body.joints[j].position_mm;
     const std::array<Eigen::Quaternionf, kNumJoints> orientations = JointOrientations(positions);
