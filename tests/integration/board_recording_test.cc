@@ -13,11 +13,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -173,11 +173,14 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
   // The summary names every device with its views: detected of kViews, used.
   for (int d = 0; d < num_devices; ++d) {
     const std::string& serial = devices[d].info.serial;
-    const std::regex line("device '" + serial + "'" + (d == 0 ? " \\(master\\)" : "") +
-                          ": views detected ([0-9]+)/([0-9]+), used ([0-9]+)");
-    std::smatch match;
-    ASSERT_TRUE(std::regex_search(summary, match, line)) << serial << " in\n" << summary;
-    const int detected = std::stoi(match[1]), total = std::stoi(match[2]), used = std::stoi(match[3]);
+    // "device 'SERIAL' (master): views detected D/T, used U" (std::regex trips GCC 12's
+    // -Wmaybe-uninitialized under the sanitizer build, so sscanf).
+    const std::string prefix = "device '" + serial + "'" + (d == 0 ? " (master)" : "") + ": views detected ";
+    const std::size_t at = summary.find(prefix);
+    ASSERT_NE(at, std::string::npos) << serial << " in\n" << summary;
+    int detected = -1, total = -1, used = -1;
+    ASSERT_EQ(std::sscanf(summary.c_str() + at + prefix.size(), "%d/%d, used %d", &detected, &total, &used), 3)
+        << summary;
     EXPECT_GT(detected, 0) << summary;
     EXPECT_EQ(total, kViews) << summary;
     EXPECT_LE(used, detected) << summary;
