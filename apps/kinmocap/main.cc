@@ -131,6 +131,13 @@ int main(int argc, char** argv) {
                         "With --board: threads for board detection and the solver")
       ->capture_default_str()
       ->check(CLI::Range(1, 64));
+  calibrate->add_option("--chessboard-detector", calibrate_board_options.chessboard_detector,
+                        "With --board: chessboard detector: auto (fast stages first), classic "
+                        "(findChessboardCorners only) or sector (findChessboardCornersSB, exhaustive: slow, finds "
+                        "oblique or blurred boards)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "classic", "sector"}))
+      ->needs(board_option);
   calibrate->callback([&] {
     if (calibrate_board_options.board.empty()) {
       if (calibrate_options.streams.empty()) {

@@ -69,7 +69,14 @@ if [ -f "$stereo/left01.jpg" ]; then
   else
     fail "stereo pose '$pose'"
   fi
+  # The same pair with the exhaustive sector-based chessboard detector: every view still found.
+  expect_ok "stereo with --chessboard-detector sector" "$kinmocap" -q calibrate --board chessboard:9x6:25mm \
+    --images "$work/left" "$work/right" --estimate-intrinsics --chessboard-detector sector --out "$work/stereo_sb.json"
+  grep -q "views detected 13/13" "$work/out.txt" && pass "sector detector finds all 13 views" \
+    || { fail "sector detector finds all 13 views"; cat "$work/out.txt"; }
 fi
+expect_error "unknown chessboard detector" "chessboard-detector" "$kinmocap" calibrate --board chessboard:9x6:25mm \
+  --images "$work" --chessboard-detector fancy --out "$work/x.json"
 
 # A real k4arecorder recording (no board in view): a clean error naming the device, with a hint.
 if [ -f "$data/pyk4a-recording/recording.mkv" ]; then

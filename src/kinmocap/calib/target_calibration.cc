@@ -473,7 +473,8 @@ std::string NoBoardAdvice(const BoardSpec& board) {
            std::to_string(board.columns) + "x" + std::to_string(board.rows) +
            "), that this camera sees the whole board (a chessboard must be fully visible; a ChArUco board may be "
            "partly hidden), evenly lit, in focus and not too small or oblique in its image (less than ~60 deg "
-           "from facing the camera); or try the exhaustive sector-based detector";
+           "from facing the camera); or try the exhaustive sector-based detector (kinmocap calibrate "
+           "--chessboard-detector sector)";
   }
   return "Check that the spec matches the printed board (X x Y counts SQUARES, the dictionary " + board.dictionary +
          " and the marker/square sizes), that this camera sees at least part of the board well lit, in focus and "

@@ -404,7 +404,16 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
     const int num_devices = static_cast<int>(inputs.names.size());
     const int num_views = static_cast<int>(inputs.view_names.size());
 
-    const BoardDetector detector(spec);
+    BoardDetectorOptions detector_options;
+    if (command.chessboard_detector == "classic") {
+      detector_options.chessboard_detector = ChessboardDetectorKind::kClassic;
+    } else if (command.chessboard_detector == "sector") {
+      detector_options.chessboard_detector = ChessboardDetectorKind::kSectorBased;
+    } else if (command.chessboard_detector != "auto") {
+      return InvalidArgumentError("--chessboard-detector: unknown detector '" + command.chessboard_detector +
+                                  "' (auto, classic, sector)");
+    }
+    const BoardDetector detector(spec, detector_options);
     TargetCalibrationOptions options;
     options.num_threads = command.num_threads;
     spdlog::info("detecting {} in {} views of {} devices on {} threads", spec.ToString(), num_views, num_devices,

@@ -53,6 +53,10 @@ struct CalibrateBoardCommandOptions {
   std::filesystem::path preview_dir;  // empty: none; else PNGs of detected + reprojected corners per device
   std::filesystem::path compare;      // empty: none; else a calibration to report the disagreement with
   int num_threads = 2;                // detection and solver threads (>= 1)
+  // Chessboard detector (calib/board.h ChessboardDetectorKind): "auto" (fast stages first), "classic"
+  // (findChessboardCorners only) or "sector" (findChessboardCornersSB exhaustive: slow, finds oblique or
+  // blurred boards the others miss).
+  std::string chessboard_detector = "auto";
   // Recordings: at most this many master frames are used, evenly spaced (>= 1); bounds memory.
   int max_recording_views = 100;
 };
