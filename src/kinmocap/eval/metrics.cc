@@ -117,6 +117,16 @@ std::vector<PoseSample> PoseSamplesFromFused(const std::vector<FusedFrame>& fram
   return out;
 }
 
+Body BodyFromPose(const std::array<Eigen::Vector3f, kNumJoints>& position_mm,
+                  const std::array<Confidence, kNumJoints>& confidence) {
+  Body body;
+  for (int j = 0; j < kNumJoints; ++j) {
+    body.joints[j].position_mm = position_mm[j];
+    body.joints[j].confidence = confidence[j];
+  }
+  return body;
+}
+
 PoseSample PoseSampleFromBody(const Body& body_in_device_depth,
                               const Rigid3d& master_color_from_device_depth,
                               std::chrono::microseconds timestamp) {

@@ -67,6 +67,10 @@ std::vector<PoseSample> PoseSamplesFromFused(const std::vector<FusedFrame>& fram
 PoseSample PoseSampleFromBody(const Body& body_in_device_depth,
                               const Rigid3d& master_color_from_device_depth,
                               std::chrono::microseconds timestamp);
+// A Body holding these joint positions and confidences (orientations identity, no id), so the
+// kinematics templates (kinematics/joint_angles.h) apply to poses.
+Body BodyFromPose(const std::array<Eigen::Vector3f, kNumJoints>& position_mm,
+                  const std::array<Confidence, kNumJoints>& confidence);
 
 struct MpjpeOptions {
   // Predicted joints below this confidence are not evaluated (they lower coverage). NONE..HIGH;

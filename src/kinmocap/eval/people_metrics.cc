@@ -11,16 +11,6 @@
 namespace kinmocap {
 namespace {
 
-FusedBody AsFusedBody(const std::array<Eigen::Vector3f, kNumJoints>& position_mm,
-                      const std::array<Confidence, kNumJoints>& confidence) {
-  FusedBody body;
-  for (int j = 0; j < kNumJoints; ++j) {
-    body.joints[j].position_mm = position_mm[j];
-    body.joints[j].confidence = confidence[j];
-  }
-  return body;
-}
-
 // Index of the truth sample nearest `timestamp` within the tolerance, or -1.
 std::ptrdiff_t NearestTruth(const std::vector<TruthPeopleSample>& truth, std::chrono::microseconds timestamp,
                             std::chrono::microseconds tolerance) {
@@ -238,8 +228,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
         groups[static_cast<int>(GroupOf(joint))].Add(e);
       }
       if (tracked) {
-        const JointAngles predicted_angles = ComputeJointAnglesOf(AsFusedBody(body.position_mm, body.confidence));
-        const JointAngles truth_angles = ComputeJointAnglesOf(AsFusedBody(sample.position_mm[p], kAllMedium));
+        const JointAngles predicted_angles = ComputeJointAngles(BodyFromPose(body.position_mm, body.confidence));
+        const JointAngles truth_angles = ComputeJointAngles(BodyFromPose(sample.position_mm[p], kAllMedium));
         for (int a = 0; a < kNumJointAngles; ++a) {
           if (!predicted_angles[a] || !truth_angles[a]) continue;
           const double d = *predicted_angles[a] - *truth_angles[a];

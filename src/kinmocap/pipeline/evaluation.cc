@@ -22,17 +22,6 @@ void AppendAngles(AngleSeries* series, std::chrono::microseconds timestamp, cons
   for (int a = 0; a < kNumJointAngles; ++a) series->values_deg[a].push_back(angles[a]);
 }
 
-// A Body view of a pose so the kinematics templates apply.
-Body BodyFromPose(const std::array<Eigen::Vector3f, kNumJoints>& position_mm,
-                  const std::array<Confidence, kNumJoints>& confidence) {
-  Body body;
-  for (int j = 0; j < kNumJoints; ++j) {
-    body.joints[j].position_mm = position_mm[j];
-    body.joints[j].confidence = confidence[j];
-  }
-  return body;
-}
-
 std::string FormatMm(const std::optional<double>& value) {
   if (!value) return "-";
   char buffer[32];

@@ -24,13 +24,6 @@ std::string Lower(std::string s) {
   return s;
 }
 
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
-
 }  // namespace
 
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path) {
@@ -215,49 +208,6 @@ namespace {
 
 // Cross-device residuals of MEDIUM joint pairs on the given sets, with the better of the two labelings
 // of the subordinate's skeleton per frame (a device that sees the person from behind is mirrored).
-HoldoutResidual ComputeHoldoutResidual(const std::vector<DeviceStream>& streams,
-                                       const std::vector<SyncedSet>& sets,
-                                       const std::vector<Rigid3d>& master_depth_from_device_depth,
-                                       int device) {
-  HoldoutResidual out;
-  out.serial = streams[device].info.serial;
-  std::vector<double> distances;
-  for (const SyncedSet& set : sets) {
-    if (!set.Has(0) || !set.Has(device)) continue;
-    const BodyFrame& master = streams[0].frames[*set.frame_index[0]];
-    const BodyFrame& sub = streams[device].frames[*set.frame_index[device]];
-    const std::optional<std::size_t> m = SelectMostConfidentBody(master.bodies, Confidence::kMedium);
-    if (!m) continue;
-    const std::optional<Eigen::Vector3f> anchor = BodyAnchor(master.bodies[*m], Confidence::kMedium);
-    if (!anchor) continue;
-    const std::optional<std::size_t> s =
-        SelectNearestBody(sub.bodies, master_depth_from_device_depth[device], *anchor, Confidence::kMedium);
-    if (!s) continue;
-    const Body sub_in_master = TransformBody(master_depth_from_device_depth[device], sub.bodies[*s]);
-    std::vector<double> best;
-    for (const Body& candidate : {sub_in_master, MirrorSwapBody(sub_in_master)}) {
-      std::vector<double> d;
-      for (JointId j : AllJoints()) {
-        const Joint& a = master.bodies[*m].joint(j);
-        const Joint& b = candidate.joint(j);
-        if (a.confidence >= Confidence::kMedium && b.confidence >= Confidence::kMedium) {
-          d.push_back((a.position_mm - b.position_mm).cast<double>().norm());
-        }
-      }
-      if (best.empty() || (!d.empty() && Median(d) < Median(best))) best = d;
-    }
-    distances.insert(distances.end(), best.begin(), best.end());
-  }
-  out.pairs = static_cast<int>(distances.size());
-  if (!distances.empty()) {
-    double sum_sq = 0.0;
-    for (double d : distances) sum_sq += d * d;
-    out.rms_mm = std::sqrt(sum_sq / distances.size());
-    out.median_mm = Median(distances);
-  }
-  return out;
-}
-
 }  // namespace
 
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
@@ -282,8 +232,16 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
   out.rig = std::move(rig).value();
   std::vector<Rigid3d> transforms;
   for (const DeviceExtrinsics& device : out.rig.devices) transforms.push_back(device.master_depth_from_device_depth);
-  for (std::size_t d = 1; d < streams.size() && d < transforms.size(); ++d) {
-    out.holdout.push_back(ComputeHoldoutResidual(streams, holdout_sets, transforms, static_cast<int>(d)));
+  if (transforms.size() == streams.size()) {
+    // Cross-device residual on the held-out sets, each subordinate under its better labelling.
+    QualityOptions quality;
+    quality.min_confidence = Confidence::kMedium;
+    quality.allow_mirror_swap = true;
+    const CalibrationResidualReport residual = CalibrationResidual(streams, holdout_sets, transforms, {}, quality);
+    for (std::size_t d = 1; d < streams.size(); ++d) {
+      const ResidualStats& stats = residual.devices[d].overall;
+      out.holdout.push_back({streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
+    }
   }
   return out;
 }
