@@ -11,6 +11,7 @@
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/sim/simulator.h"
+#include "../tests/fusion/simulated_take.h"
 
 #include <benchmark/benchmark.h>
 #include <string>
@@ -19,45 +20,18 @@
 namespace kinmocap {
 namespace {
 
-struct Take {
-  SimulationResult result;
-  std::vector<DeviceGeometry> devices;
-  std::vector<Rigid3d> master_color_from_device_depth;
-  std::vector<std::vector<const BodyFrame*>> frames;  // per set, per device
-  std::vector<std::chrono::microseconds> timestamps;
-};
-
-Take MakeTake(const std::string& preset, int num_devices) {
-  Take take;
+testing::SimulatedTake MakeTake(const std::string& preset, int num_devices) {
   SimulatorOptions options = *PresetByName(preset);
   options.rig.num_devices = num_devices;
   options.duration_s = 10.0;
   options.phases = {{"normal", 0.0, 10.0}};
   options.seed = 9;
-  take.result = Simulate(options);
-  const GroundTruth& truth = take.result.truth;
-  for (int d = 0; d < num_devices; ++d) {
-    const Rigid3d t = truth.master_color_from_master_depth * truth.devices[d].master_depth_from_device_depth;
-    take.master_color_from_device_depth.push_back(t);
-    take.devices.push_back({t, options.rig.depth_mode});
-  }
-  std::vector<std::size_t> next(num_devices, 0);
-  for (const TruthSample& sample : truth.samples) {
-    std::vector<const BodyFrame*>& set = take.frames.emplace_back(num_devices, nullptr);
-    for (int d = 0; d < num_devices; ++d) {
-      const std::vector<BodyFrame>& stream = take.result.streams[d].frames;
-      if (next[d] < stream.size() && stream[next[d]].device_timestamp == sample.devices[d].device_timestamp) {
-        set[d] = &stream[next[d]++];
-      }
-    }
-    take.timestamps.push_back(sample.master_timestamp);
-  }
-  return take;
+  return testing::SimulateTake(options);
 }
 
 // filter: run the temporal filter after the fusion (the pipeline's settings, pipeline/session.h).
 void RobustFuse(benchmark::State& state, const std::string& preset, bool filter) {
-  const Take take = MakeTake(preset, static_cast<int>(state.range(0)));
+  const testing::SimulatedTake take = MakeTake(preset, static_cast<int>(state.range(0)));
   RobustFuser fuser(take.devices);
   TemporalFilterOptions filter_options;
   filter_options.position.min_cutoff_hz = 1.0;  // = pipeline FusedStreamFilterOptions()
@@ -65,12 +39,12 @@ void RobustFuse(benchmark::State& state, const std::string& preset, bool filter)
   filter_options.enabled = filter;
   TemporalFilter temporal(filter_options);
   const std::chrono::microseconds length =
-      take.timestamps.back() - take.timestamps.front() + std::chrono::microseconds(33'333);
+      take.Timestamp(take.frames.size() - 1) - take.Timestamp(0) + std::chrono::microseconds(33'333);
   std::size_t i = 0;
   std::chrono::microseconds base{0};
   std::int64_t bodies = 0;
   for (auto _ : state) {
-    FusedFrame fused = temporal.Process(fuser.Fuse(take.frames[i], base + take.timestamps[i]));
+    FusedFrame fused = temporal.Process(fuser.Fuse(take.frames[i], base + take.Timestamp(i)));
     bodies += static_cast<std::int64_t>(fused.bodies.size());
     benchmark::DoNotOptimize(fused);
     if (++i == take.frames.size()) {
@@ -89,12 +63,12 @@ BENCHMARK_CAPTURE(BM_RobustFuse, two_people, std::string("two_people"))->ArgName
 BENCHMARK_CAPTURE(BM_RobustFuse, turning, std::string("turning"))->ArgName("devices")->Arg(3)->Arg(4);
 
 void BM_PaperFuseSameSets(benchmark::State& state) {
-  const Take take = MakeTake("two_people", static_cast<int>(state.range(0)));
+  const testing::SimulatedTake take = MakeTake("two_people", static_cast<int>(state.range(0)));
   const FusionOptions options;
   std::size_t i = 0;
   for (auto _ : state) {
     FusedFrame fused =
-        FusePaper(take.frames[i], take.master_color_from_device_depth, take.timestamps[i], options);
+        FusePaper(take.frames[i], take.master_color_from_device_depth, take.Timestamp(i), options);
     benchmark::DoNotOptimize(fused);
     i = (i + 1) % take.frames.size();
   }

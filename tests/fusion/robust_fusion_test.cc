@@ -4,6 +4,7 @@
 #include "kinmocap/sim/motion.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
+#include "fusion/simulated_take.h"
 
 #include <algorithm>
 #include <bit>
@@ -476,36 +477,8 @@ TEST(RobustFuser, OnePersonSeenByThreeDevicesStartingAtDifferentTimesIsOnePerson
 // ---------------------------------------------------------------------------------------------
 // Simulated takes against ground truth.
 
-struct SimulatedTake {
-  SimulationResult result;
-  std::vector<DeviceGeometry> devices;
-  std::vector<Rigid3d> master_color_from_device_depth;
-  std::vector<std::vector<const BodyFrame*>> frames;  // per truth sample, per device (nullptr: dropped)
-};
-
-SimulatedTake SimulateTake(const SimulatorOptions& options) {
-  SimulatedTake take;
-  take.result = Simulate(options);
-  const GroundTruth& truth = take.result.truth;
-  const int num_devices = static_cast<int>(take.result.streams.size());
-  for (int d = 0; d < num_devices; ++d) {
-    // True extrinsics: device depth -> master depth -> master colour.
-    const Rigid3d t = truth.master_color_from_master_depth * truth.devices[d].master_depth_from_device_depth;
-    take.master_color_from_device_depth.push_back(t);
-    take.devices.push_back({t, options.rig.depth_mode});
-  }
-  std::vector<std::size_t> next(num_devices, 0);
-  for (const TruthSample& sample : truth.samples) {
-    std::vector<const BodyFrame*>& set = take.frames.emplace_back(num_devices, nullptr);
-    for (int d = 0; d < num_devices; ++d) {
-      const std::vector<BodyFrame>& stream = take.result.streams[d].frames;
-      if (sample.devices[d].dropped || next[d] >= stream.size()) continue;
-      if (stream[next[d]].device_timestamp != sample.devices[d].device_timestamp) continue;
-      set[d] = &stream[next[d]++];
-    }
-  }
-  return take;
-}
+using testing::SimulatedTake;
+using testing::SimulateTake;
 
 Positions TruthInMasterColor(const GroundTruth& truth, std::size_t k, int person) {
   const JointPositions joints = TrueJointsInMasterColor(truth, k, person);

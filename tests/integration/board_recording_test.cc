@@ -63,15 +63,7 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
   const int num_devices = static_cast<int>(devices.size());
 
   // The board poses and images as simulate-board makes them (ChArUco: partly visible, occluded).
-  std::vector<BoardRenderCamera> cameras;
-  for (const SimulatedDevice& device : devices) {
-    const FactoryCalibration& factory = *device.info.calibration;
-    BoardRenderCamera camera;
-    camera.name = device.info.serial;
-    camera.intrinsics = factory.ColorIntrinsics(rig.color_resolution);
-    camera.world_from_camera = device.world_from_device_depth * factory.color_from_depth.Inverse();
-    cameras.push_back(camera);
-  }
+  const std::vector<BoardRenderCamera> cameras = ColorCamerasOfRig(devices, rig.color_resolution);
   BoardMotionOptions motion;
   motion.centre_in_world = Eigen::Vector3d(rig.center_mm.x(), rig.center_mm.y(), rig.look_at_height_mm);
   motion.min_visible_fraction = 0.6;

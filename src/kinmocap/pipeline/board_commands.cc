@@ -540,15 +540,7 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
     const RigOptions& rig = preset.rig;
     rig.Check();
     const std::vector<SimulatedDevice> devices = BuildRig(rig, command.seed);
-    std::vector<BoardRenderCamera> cameras;
-    for (const SimulatedDevice& device : devices) {
-      const FactoryCalibration& factory = *device.info.calibration;
-      BoardRenderCamera camera;
-      camera.name = device.info.serial;
-      camera.intrinsics = factory.ColorIntrinsics(rig.color_resolution);
-      camera.world_from_camera = device.world_from_device_depth * factory.color_from_depth.Inverse();
-      cameras.push_back(camera);
-    }
+    const std::vector<BoardRenderCamera> cameras = ColorCamerasOfRig(devices, rig.color_resolution);
 
     // A ChArUco board may be partly out of view and occluded; a chessboard must be seen whole.
     const bool charuco = spec.type == BoardType::kCharuco;

@@ -73,6 +73,21 @@ struct BoardRenderer::RayTable {
   std::vector<float> y;
 };
 
+std::vector<BoardRenderCamera> ColorCamerasOfRig(const std::vector<SimulatedDevice>& devices,
+                                                 ColorResolution resolution) {
+  std::vector<BoardRenderCamera> cameras;
+  for (const SimulatedDevice& device : devices) {
+    THROW_CHECK(device.info.calibration.has_value(), "ColorCamerasOfRig: a device without factory calibration");
+    const FactoryCalibration& factory = *device.info.calibration;
+    BoardRenderCamera camera;
+    camera.name = device.info.serial;
+    camera.intrinsics = factory.ColorIntrinsics(resolution);
+    camera.world_from_camera = device.world_from_device_depth * factory.color_from_depth.Inverse();
+    cameras.push_back(camera);
+  }
+  return cameras;
+}
+
 BoardRenderer::BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera> cameras,
                              BoardRendererOptions options)
     : texture_(std::move(texture)), cameras_(std::move(cameras)), options_(options) {

@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "kinmocap/camera/calibration.h"
+#include "kinmocap/sim/rig.h"
 #include "kinmocap/skeleton/rigid.h"
 #include "kinmocap/util/status.h"
 
@@ -54,6 +55,12 @@ struct BoardRenderCamera {
   CameraIntrinsics intrinsics;  // width x height of the rendered images; Brown-Conrady/Rational6KT
   Rigid3d world_from_camera;    // colour camera pose (+X right, +Y down, +Z forward), mm
 };
+
+// The colour cameras of a built rig (sim/rig.h), named by serial: each device's factory colour
+// intrinsics at `resolution` and its colour pose world_from_device_depth * color_from_depth^-1.
+// Every device needs a factory calibration (THROW_CHECK).
+std::vector<BoardRenderCamera> ColorCamerasOfRig(const std::vector<SimulatedDevice>& devices,
+                                                 ColorResolution resolution);
 
 struct BoardRendererOptions {
   double ink_level = 25.0;         // grey level of the board's black (0..255)
