@@ -94,6 +94,13 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   calibrate->add_option("--out", calibrate_options.out, "Calibration file to write (JSON)")->required();
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
+  calibrate->add_option("--depth-offsets", calibrate_options.depth_offsets,
+                        "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
+                        "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
+                        "translation error): auto = when the take makes them observable (the person walks through "
+                        "the capture volume; else the rigid fit is kept with a warning), on, off")
+      ->check(CLI::IsMember({"auto", "on", "off"}))
+      ->capture_default_str();
   AddSyncOptions(calibrate, &calibrate_options.sync);
   auto* board_option = calibrate->add_option(
       "--board", calibrate_board_options.board,

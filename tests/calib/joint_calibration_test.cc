@@ -66,9 +66,32 @@ TEST(CalibrateFromJoints, Nominal) {
   EXPECT_NEAR(mirrored_1, static_cast<double>(rig.frames_mirrored[1]) / rig.streams[1].frames.size(), 0.03);
   // No factory calibration on the master: identity and a warning.
   EXPECT_LT(TranslationDistanceMm(calibration->master_color_from_master_depth, Rigid3d()), 1e-12);
-  ASSERT_EQ(summary.warnings.size(), 1u);
+  // 600 frames of white 10 mm noise: the depth offsets (truly 0) come out within their 1-sigma of
+  // 1.9-2.4 mm, above the 2 mm acceptance, so the rigid fit is kept with a second warning.
+  ASSERT_EQ(summary.warnings.size(), 2u);
   EXPECT_THAT(summary.warnings[0], HasSubstr("no factory calibration"));
+  EXPECT_THAT(summary.warnings[1], HasSubstr("depth offsets not estimated"));
+  EXPECT_FALSE(summary.depth_offsets_estimated);
+  for (int d = 0; d < 3; ++d) {
+    EXPECT_GT(summary.devices[d].depth_offset_sigma_mm, 0.5) << d;
+    EXPECT_LT(std::abs(summary.devices[d].depth_offset_mm), 3.0 * summary.devices[d].depth_offset_sigma_mm) << d;
+    EXPECT_EQ(calibration->devices[d].depth_offset_mm, 0.0) << d;
+  }
   EXPECT_FALSE(calibration->master_factory.has_value());
+}
+
+TEST(CalibrateFromJoints, ForcedDepthOffsetsStayNearZeroWhereThereAreNone) {
+  SyntheticJointRig rig = MakeSyntheticJointRig(SyntheticJointRigOptions{});
+  JointCalibrationOptions options;
+  options.depth_offsets = DepthOffsetMode::kOn;
+  JointCalibrationSummary summary;
+  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), options, &summary);
+  ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
+  EXPECT_TRUE(summary.depth_offsets_estimated) << summary.depth_offset_report;
+  for (int d = 0; d < 3; ++d) {
+    EXPECT_LT(std::abs(calibration->devices[d].depth_offset_mm), 3.0 * calibration->devices[d].depth_offset_sigma_mm) << d;
+  }
+  for (int d = 1; d < 3; ++d) ExpectCalibrated(rig, *calibration, d);
 }
 
 TEST(CalibrateFromJoints, WithoutMirroredLabelingsTheBackViewIsNotRecovered) {
@@ -140,7 +163,9 @@ TEST(CalibrateFromJoints, MasterColourFromFactoryCalibration) {
       Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX())), Eigen::Vector3d(-32.0, -2.0, 4.0));
   rig.streams[0].info.calibration = factory;
   JointCalibrationSummary summary;
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{}, &summary);
+  JointCalibrationOptions options;
+  options.depth_offsets = DepthOffsetMode::kOff;  // 100 frames: too few to observe them (a warning otherwise)
+  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), options, &summary);
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
   EXPECT_EQ(calibration->master_color_from_master_depth.ToMatrix4(), factory.color_from_depth.ToMatrix4());
   ASSERT_TRUE(calibration->master_factory.has_value());

@@ -1,2 +1,3 @@
-# Target-calibration tests render boards with the simulator's board renderer (sim/board_renderer.h).
-set(KINMOCAP_TEST_EXTRA_LIBS kinmocap::sim)
+# Target-calibration tests render boards with the simulator's board renderer (sim/board_renderer.h);
+# the depth-offset test measures extrinsic errors with eval/metrics.h.
+set(KINMOCAP_TEST_EXTRA_LIBS kinmocap::sim kinmocap::eval)

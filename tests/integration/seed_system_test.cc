@@ -1,10 +1,12 @@
-// End to end on the default simulated rig (3 Azure Kinects, the paper's four phases): simulate →
-// synchronize → calibrate from joints → fuse (paper rule) → evaluate against ground truth. Asserts the
-// measured results of the seed-system issue.
+// End to end on the default simulated rig (3 Azure Kinects, the paper's four phases): simulate the
+// experiment and the rig's calibration walk → synchronize → calibrate from joints (on the walk) → fuse
+// → evaluate against ground truth. Asserts the measured results of the seed-system issue.
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <string>
 
+#include "kinmocap/eval/metrics.h"
 #include "kinmocap/pipeline/evaluation.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
@@ -16,9 +18,13 @@ class SeedSystem : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     sim_ = new SimulationResult(Simulate(DefaultPreset()));
-    StatusOr<CalibrateSessionResult> calibration = CalibrateSession(sim_->streams, CalibrateSessionOptions());
+    const SimulationResult walk = Simulate(CalibrationWalkPreset());  // same rig and seed
+    StatusOr<CalibrateSessionResult> calibration = CalibrateSession(walk.streams, CalibrateSessionOptions());
     ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
     calibration_ = new CalibrateSessionResult(std::move(calibration).value());
+    StatusOr<CalibrateSessionResult> standing = CalibrateSession(sim_->streams, CalibrateSessionOptions());
+    ASSERT_TRUE(standing.ok()) << standing.status().ToString();
+    standing_ = new CalibrateSessionResult(std::move(standing).value());
     StatusOr<FuseSessionResult> fused = FuseSession(sim_->streams, calibration_->rig, FuseSessionOptions());
     ASSERT_TRUE(fused.ok()) << fused.status().ToString();
     fused_ = new FuseSessionResult(std::move(fused).value());
@@ -29,8 +35,9 @@ class SeedSystem : public ::testing::Test {
     inputs.truth = &sim_->truth;
     inputs.master_depth_delay_us = sim_->streams[0].info.depth_delay_off_color_us;
     inputs.calibration = calibration_->rig;
+    const std::vector<DeviceStream> corrected = RemoveDepthOffsets(sim_->streams, calibration_->rig);
     for (std::size_t d = 0; d < sim_->streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses("device" + std::to_string(d), sim_->streams[d], static_cast<int>(d),
+      inputs.sources.push_back(DevicePoses("device" + std::to_string(d), corrected[d], static_cast<int>(d),
                                            fused_->sync.result.sets, (*transforms)[d]));
     }
     inputs.sources.push_back(FusedPoses("fused", fused_->fused.frames));
@@ -39,6 +46,7 @@ class SeedSystem : public ::testing::Test {
   static void TearDownTestSuite() {
     delete evaluation_;
     delete fused_;
+    delete standing_;
     delete calibration_;
     delete sim_;
   }
@@ -58,13 +66,15 @@ class SeedSystem : public ::testing::Test {
   }
 
   static SimulationResult* sim_;
-  static CalibrateSessionResult* calibration_;
+  static CalibrateSessionResult* calibration_;  // from the calibration walk
+  static CalibrateSessionResult* standing_;     // from the experiment take itself
   static FuseSessionResult* fused_;
   static SessionEvaluation* evaluation_;
 };
 
 SimulationResult* SeedSystem::sim_ = nullptr;
 CalibrateSessionResult* SeedSystem::calibration_ = nullptr;
+CalibrateSessionResult* SeedSystem::standing_ = nullptr;
 FuseSessionResult* SeedSystem::fused_ = nullptr;
 SessionEvaluation* SeedSystem::evaluation_ = nullptr;
 
@@ -74,16 +84,39 @@ TEST_F(SeedSystem, SynchronizesEveryCaptureWithinTolerance) {
   EXPECT_LE(report.max_residual_us, 100);
 }
 
-// The issue's goal is < 5 mm and < 0.5 deg. The rotation goal is met. The translation is not: the
-// simulator's tracker puts every joint 15 mm +- 11 mm (per device) towards its camera (surface bias
-// plus systematic depth offset, docs/simulator.md), and a rigid fit of two such views absorbs the
-// difference of the two biases into the translation (15-32 mm here; 3-9 mm with those two biases
-// switched off, docs/results.md). This test pins what is achieved so that a regression shows.
-TEST_F(SeedSystem, JointCalibrationRotationWithinHalfADegreeTranslationWithinTheBiasBound) {
+// The issue's goal: < 5 mm and < 0.5 deg per subordinate. On the calibration walk the depth offsets
+// of every device are estimated with the transforms (calib/depth_offset_refinement.h); seed 1 of the
+// default rig gives 4.9 / 2.8 mm (over seeds 1-10: mean 3.6 mm, 17 of 20 devices below 5 mm,
+// docs/results.md).
+TEST_F(SeedSystem, JointCalibrationOnTheCalibrationWalkWithinFiveMillimetresAndHalfADegree) {
+  ASSERT_TRUE(calibration_->summary.depth_offsets_estimated) << calibration_->summary.depth_offset_report;
   ASSERT_EQ(evaluation_->calibration.size(), 2u);
   for (const CalibrationEvaluation& device : evaluation_->calibration) {
     EXPECT_LT(device.error.rotation_deg, 0.5) << device.serial;
-    EXPECT_LT(device.error.translation_mm, 40.0) << device.serial;
+    EXPECT_LT(device.error.translation_mm, 5.0) << device.serial;
+  }
+  // The offsets themselves: the truth is offset + scale error · distance, here at the 2.5 m radius.
+  for (std::size_t d = 0; d < calibration_->rig.devices.size(); ++d) {
+    const double truth = sim_->truth.devices[d].depth_offset_mm + sim_->truth.devices[d].depth_scale * 2500.0;
+    EXPECT_NEAR(calibration_->rig.devices[d].depth_offset_mm, truth, 3.0) << d;
+    EXPECT_GT(calibration_->rig.devices[d].depth_offset_sigma_mm, 0.0) << d;
+  }
+}
+
+// On the experiment take the person stays near the rig centre: the offsets are not observable, the
+// rigid fit is kept with a warning, and its translations carry the bias difference (15-32 mm).
+TEST_F(SeedSystem, StandingTakeKeepsTheRigidFitAndSaysWhy) {
+  EXPECT_FALSE(standing_->summary.depth_offsets_estimated);
+  bool warned = false;
+  for (const std::string& w : standing_->summary.warnings) warned |= w.find("depth offsets not estimated") != std::string::npos;
+  EXPECT_TRUE(warned);
+  for (std::size_t d = 1; d < standing_->rig.devices.size(); ++d) {
+    EXPECT_EQ(standing_->rig.devices[d].depth_offset_mm, 0.0);
+    const ExtrinsicError error = ComputeExtrinsicError(standing_->rig.devices[d].master_depth_from_device_depth,
+                                                       sim_->truth.devices[d].master_depth_from_device_depth);
+    EXPECT_LT(error.rotation_deg, 0.5) << d;
+    EXPECT_LT(error.translation_mm, 40.0) << d;
+    EXPECT_GT(error.translation_mm, 5.0) << d;  // what the walk is for
   }
 }
 

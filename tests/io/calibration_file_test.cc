@@ -65,6 +65,8 @@ RigCalibration MakeRig() {
   sub2.views_rejected = 3;
   sub2.rotation_sigma_deg = 0.05;
   sub2.translation_sigma_mm = 1.25;
+  sub2.depth_offset_mm = -17.25;
+  sub2.depth_offset_sigma_mm = 1.5;
   rig.master_color_from_master_depth = MakeRigid(5.8, {1.0, 0.0, 0.0}, {-32.1, -2.2, 3.9});
   return rig;
 }
@@ -114,6 +116,8 @@ TEST(CalibrationFileTest, Nominal) {
     EXPECT_EQ(a.views_rejected, b.views_rejected);
     EXPECT_EQ(a.rotation_sigma_deg, b.rotation_sigma_deg);
     EXPECT_EQ(a.translation_sigma_mm, b.translation_sigma_mm);
+    EXPECT_EQ(a.depth_offset_mm, b.depth_offset_mm);
+    EXPECT_EQ(a.depth_offset_sigma_mm, b.depth_offset_sigma_mm);
   }
   EXPECT_EQ(back->devices[2].views_used, 37);
   ExpectSameTransform(rig.master_color_from_master_depth, back->master_color_from_master_depth);
@@ -247,6 +251,10 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
        sub1 + "joint_pairs_rejected: expected a non-negative integer"},
       {"negative sigma", [](Json& j) { j["devices"][1]["translation_sigma_mm"] = -0.1; },
        sub1 + "translation_sigma_mm: expected a non-negative number"},
+      {"implausible depth offset", [](Json& j) { j["devices"][1]["depth_offset_mm"] = 250.0; },
+       sub1 + "depth_offset_mm: expected a number in [-200, 200] (mm along the viewing ray)"},
+      {"depth offset not a number", [](Json& j) { j["devices"][1]["depth_offset_mm"] = "x"; },
+       sub1 + "depth_offset_mm: expected a number in [-200, 200] (mm along the viewing ray)"},
       {"string views", [](Json& j) { j["devices"][1]["views_used"] = "3"; },
        sub1 + "views_used: expected a non-negative integer"},
       {"bad role", [](Json& j) { j["devices"][1]["role"] = "boss"; }, sub1 + "role: expected"},

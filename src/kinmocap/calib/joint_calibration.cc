@@ -32,6 +32,7 @@ struct FramePairs {
 struct PairData {
   std::vector<Eigen::Vector3d> device_points;  // source (subordinate depth frame)
   std::vector<Eigen::Vector3d> master_points;  // target (master depth frame)
+  std::vector<std::int64_t> keys;              // the master observation: set index · kNumJoints + master joint
   std::vector<Candidate> candidates;
   std::vector<FramePairs> frames;
 };
@@ -85,7 +86,8 @@ PairData CollectPairs(const std::vector<DeviceStream>& streams,
                       const JointCalibrationOptions& options,
                       JointCalibrationDeviceSummary* stats) {
   PairData data;
-  for (const SyncedSet& set : sets) {
+  for (std::size_t set_index = 0; set_index < sets.size(); ++set_index) {
+    const SyncedSet& set = sets[set_index];
     if (!set.Has(0) || !set.Has(device)) continue;
     ++stats->sets_with_master;
     const BodyFrame& master_frame = streams[0].frames[*set.frame_index[0]];
@@ -111,11 +113,13 @@ PairData CollectPairs(const std::vector<DeviceStream>& streams,
           }
           data.device_points.push_back(device_joint.position_mm.cast<double>());
           data.master_points.push_back(master_joint.position_mm.cast<double>());
+          data.keys.push_back(static_cast<std::int64_t>(set_index) * kNumJoints + static_cast<int>(j));
         }
         candidate.count = static_cast<int>(data.device_points.size()) - candidate.begin;
         if (candidate.count < 3) {
           data.device_points.resize(candidate.begin);
           data.master_points.resize(candidate.begin);
+          data.keys.resize(candidate.begin);
           continue;
         }
         data.candidates.push_back(candidate);
@@ -232,8 +236,17 @@ std::string ConfidenceText(const JointCalibrationOptions& options) {
   return std::string(ConfidenceName(options.min_confidence));
 }
 
+struct DeviceFit {
+  Rigid3d master_from_device;
+  // Stage 4's pairs (see CalibrateDevice's end).
+  std::vector<Eigen::Vector3d> device_points;
+  std::vector<Eigen::Vector3d> master_points;
+  std::vector<std::int64_t> keys;
+  std::vector<bool> mirrored;
+};
+
 // Calibrates one subordinate; fills `stats` as far as it gets.
-StatusOr<Rigid3d> CalibrateDevice(const std::vector<DeviceStream>& streams,
+StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
                                   const std::vector<SyncedSet>& sets,
                                   int device,
                                   const JointCalibrationOptions& options,
@@ -362,7 +375,24 @@ StatusOr<Rigid3d> CalibrateDevice(const std::vector<DeviceStream>& streams,
   if (used % 2 == 0) median = 0.5 * (median + *std::max_element(residuals.begin(), residuals.begin() + used / 2));
   stats->residual_median_mm = median;
   stats->ok = true;
-  return master_from_device;
+  // Stage 4's pairs: every pair of the accepted frames' chosen candidates within the wider
+  // depth_offset.outlier_threshold_mm (the 50 mm inlier cut would truncate the error distribution
+  // around the rigid fit and pull the offsets towards it).
+  DeviceFit fit{master_from_device, {}, {}, {}, {}};
+  const double wide2 = options.depth_offset.outlier_threshold_mm * options.depth_offset.outlier_threshold_mm;
+  const Hypothesis final_h = FromRigid(master_from_device);
+  for (std::size_t k = 0; k + 1 < inliers.signature.size(); k += 2) {
+    if (inliers.signature[k] < 0) continue;
+    const Candidate& candidate = data.candidates[inliers.signature[k]];
+    for (int i = candidate.begin; i < candidate.begin + candidate.count; ++i) {
+      if (final_h.SquaredResidual(data.device_points[i], data.master_points[i]) >= wide2) continue;
+      fit.device_points.push_back(data.device_points[i]);
+      fit.master_points.push_back(data.master_points[i]);
+      fit.keys.push_back(data.keys[i]);
+      fit.mirrored.push_back(candidate.mirrored);
+    }
+  }
+  return fit;
 }
 
 }  // namespace
@@ -384,6 +414,7 @@ void JointCalibrationOptions::Check() const {
   THROW_CHECK_GE(min_used_frame_fraction, 0.0, "min_used_frame_fraction must be in [0, 1]");
   THROW_CHECK_LE(min_used_frame_fraction, 1.0, "min_used_frame_fraction must be in [0, 1]");
   THROW_CHECK_GE(random_seed, -1, "random_seed must be -1 (nondeterministic) or a seed >= 0");
+  depth_offset.Check();
 }
 
 StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& streams,
@@ -419,19 +450,45 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
   master.method = "identity";
   out.devices[0].ok = true;
 
+  std::vector<DeviceJointPairs> fits;
   for (int d = 1; d < num_devices; ++d) {
     JointCalibrationDeviceSummary& stats = out.devices[d];
-    KINMOCAP_ASSIGN_OR_RETURN(const Rigid3d master_from_device, CalibrateDevice(streams, sets, d, options, &stats));
+    KINMOCAP_ASSIGN_OR_RETURN(DeviceFit fit, CalibrateDevice(streams, sets, d, options, &stats));
     DeviceExtrinsics& extrinsics = rig.devices.emplace_back();
     extrinsics.serial = streams[d].info.serial;
     extrinsics.role = streams[d].info.role;
-    extrinsics.master_depth_from_device_depth = master_from_device;
+    extrinsics.master_depth_from_device_depth = fit.master_from_device;
     extrinsics.residual_rms_mm = stats.residual_rms_mm;
     extrinsics.residual_median_mm = stats.residual_median_mm;
     extrinsics.frames_used = stats.frames_used;
     extrinsics.joint_pairs_used = stats.joint_pairs_used;
     extrinsics.joint_pairs_rejected = stats.joint_pairs_rejected;
     extrinsics.method = "joints";
+    fits.push_back(DeviceJointPairs{d, fit.master_from_device, std::move(fit.device_points), std::move(fit.master_points),
+                                    std::move(fit.keys), std::move(fit.mirrored)});
+  }
+  if (options.depth_offsets != DepthOffsetMode::kOff && !fits.empty()) {
+    const DepthOffsetResult refined = RefineWithDepthOffsets(fits, options.depth_offset);
+    out.depth_offset_report = refined.report;
+    out.depth_offsets_estimated = refined.solved && (refined.well_conditioned || options.depth_offsets == DepthOffsetMode::kOn);
+    for (int d = 0; d < num_devices; ++d) {
+      out.devices[d].depth_offset_mm = refined.offset_mm[d];
+      out.devices[d].depth_offset_sigma_mm = refined.offset_sigma_mm[d];
+    }
+    if (out.depth_offsets_estimated) {
+      for (int d = 0; d < num_devices; ++d) {
+        DeviceExtrinsics& extrinsics = rig.devices[d];
+        extrinsics.depth_offset_mm = refined.offset_mm[d];
+        extrinsics.depth_offset_sigma_mm = refined.offset_sigma_mm[d];
+        if (d == 0) continue;
+        extrinsics.master_depth_from_device_depth = refined.master_depth_from_device_depth[d];
+        extrinsics.residual_rms_mm = out.devices[d].residual_rms_mm = refined.residual_rms_mm[d];
+        extrinsics.residual_median_mm = out.devices[d].residual_median_mm = refined.residual_median_mm[d];
+      }
+    } else {
+      out.warnings.push_back("depth offsets not estimated, rigid fit kept (" + refined.report +
+                             "); translations carry each device's depth bias (typically 10-30 mm)");
+    }
   }
   return rig;
 }

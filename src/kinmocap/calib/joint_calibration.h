@@ -40,6 +40,7 @@
 #include <string>
 #include <vector>
 
+#include "kinmocap/calib/depth_offset_refinement.h"
 #include "kinmocap/calib/rig_calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/skeleton/joints.h"
@@ -47,6 +48,13 @@
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {
+
+// Stage 4 (depth_offset_refinement.h): per-device depth offsets along the viewing rays.
+enum class DepthOffsetMode {
+  kAuto,  // estimated with all transforms where the take makes them observable, else the rigid fit (warning)
+  kOn,    // always estimated (even when poorly conditioned)
+  kOff,   // never: the rigid fit of stage 3
+};
 
 struct JointCalibrationOptions {
   // Lowest confidence a joint needs on both devices to form a pair; LOW..HIGH. MEDIUM = observed
@@ -81,6 +89,9 @@ struct JointCalibrationOptions {
   bool consider_mirrored_labelings = true;
   // Seed of the RANSAC sampling; -1 = nondeterministic.
   int random_seed = 0;
+  // Stage 4: depth offsets and their options.
+  DepthOffsetMode depth_offsets = DepthOffsetMode::kAuto;
+  DepthOffsetOptions depth_offset;
 
   void Check() const;
 };
@@ -98,12 +109,16 @@ struct JointCalibrationDeviceSummary {
   int joint_pairs_rejected = 0;    // candidate_pairs - joint_pairs_used
   double residual_rms_mm = 0.0;    // over the inlier pairs
   double residual_median_mm = 0.0;
+  double depth_offset_mm = 0.0;        // stage 4 estimate (also when not used, see depth_offsets_estimated)
+  double depth_offset_sigma_mm = 0.0;  // its 1-sigma uncertainty
   bool ok = false;                 // this device was calibrated
 };
 
 struct JointCalibrationSummary {
   std::vector<JointCalibrationDeviceSummary> devices;  // session order; [0] is the master
   std::vector<std::string> warnings;                   // one line each
+  bool depth_offsets_estimated = false;  // stage 4 ran and its result is in the rig
+  std::string depth_offset_report;       // stage 4: why not used, or the solver's report
 };
 
 // Calibrates every device of `streams` against device 0 (the master) from the joint pairs of

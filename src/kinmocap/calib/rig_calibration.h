@@ -40,6 +40,11 @@ struct DeviceExtrinsics {
   // not estimated.
   double rotation_sigma_deg = 0.0;
   double translation_sigma_mm = 0.0;
+  // Joint-based calibration with depth offsets (calib/depth_offset_refinement.h): this device
+  // reports joints displaced by depth_offset_mm along its viewing rays (positive = farther away);
+  // fusion removes it (RemoveDepthOffset) before transforming. 0 = none estimated.
+  double depth_offset_mm = 0.0;
+  double depth_offset_sigma_mm = 0.0;
 };
 
 struct RigCalibration {

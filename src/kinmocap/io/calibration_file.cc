@@ -217,7 +217,7 @@ class Reader {
                                         base + "_rodrigues_rad", "residual_rms_mm", "residual_median_mm",
                                         "frames_used", "joint_pairs_used", "joint_pairs_rejected",
                                         "reprojection_rms_px", "views_used", "views_rejected", "rotation_sigma_deg",
-                                        "translation_sigma_mm"}));
+                                        "translation_sigma_mm", "depth_offset_mm", "depth_offset_sigma_mm"}));
     DeviceExtrinsics device;
     const auto serial = object.find("serial");
     if (serial == object.end()) return Error(path + ".serial", "missing");
@@ -246,6 +246,14 @@ class Reader {
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "views_rejected", &device.views_rejected));
     KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "rotation_sigma_deg", &device.rotation_sigma_deg));
     KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "translation_sigma_mm", &device.translation_sigma_mm));
+    if (const auto it = object.find("depth_offset_mm"); it != object.end()) {
+      // Plausible: the spec's 11 mm systematic error plus the surface bias; a larger one is a typo.
+      if (!it->is_number() || !std::isfinite(it->get<double>()) || std::abs(it->get<double>()) > 200.0) {
+        return Error(path + ".depth_offset_mm", "expected a number in [-200, 200] (mm along the viewing ray)");
+      }
+      device.depth_offset_mm = it->get<double>();
+    }
+    KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "depth_offset_sigma_mm", &device.depth_offset_sigma_mm));
     return device;
   }
 
@@ -353,6 +361,8 @@ std::string RigCalibrationToJson(const RigCalibration& rig) {
     entry["views_rejected"] = device.views_rejected;
     entry["rotation_sigma_deg"] = device.rotation_sigma_deg;
     entry["translation_sigma_mm"] = device.translation_sigma_mm;
+    entry["depth_offset_mm"] = device.depth_offset_mm;
+    entry["depth_offset_sigma_mm"] = device.depth_offset_sigma_mm;
     devices.push_back(std::move(entry));
   }
   root["devices"] = std::move(devices);

@@ -159,6 +159,8 @@ std::string GroundTruthToJson(const GroundTruth& truth) {
     device["role"] = std::string(DeviceRoleName(d.role));
     device["world_from_device_depth"] = RigidToJson(d.world_from_device_depth);
     device["master_depth_from_device_depth"] = RigidToJson(d.master_depth_from_device_depth);
+    device["depth_offset_mm"] = d.depth_offset_mm;
+    device["depth_scale"] = d.depth_scale;
     devices.push_back(device);
   }
   j["devices"] = devices;
@@ -283,6 +285,13 @@ StatusOr<GroundTruth> ParseGroundTruth(std::string_view json_text,
                               r.Rigid((*devices)[i], path, "world_from_device_depth"));
     KINMOCAP_ASSIGN_OR_RETURN(d.master_depth_from_device_depth,
                               r.Rigid((*devices)[i], path, "master_depth_from_device_depth"));
+    // Optional: ground truth written before these fields existed reads as 0.
+    if ((*devices)[i].contains("depth_offset_mm")) {
+      KINMOCAP_ASSIGN_OR_RETURN(d.depth_offset_mm, r.Number((*devices)[i], path, "depth_offset_mm"));
+    }
+    if ((*devices)[i].contains("depth_scale")) {
+      KINMOCAP_ASSIGN_OR_RETURN(d.depth_scale, r.Number((*devices)[i], path, "depth_scale"));
+    }
   }
   KINMOCAP_ASSIGN_OR_RETURN(const Json* phases, r.Array(root, "", "phases"));
   for (size_t i = 0; i < phases->size(); ++i) {

@@ -223,10 +223,11 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
 
   // Best single device: lowest MPJPE among devices covering at least half the tracked frames.
   KINMOCAP_ASSIGN_OR_RETURN(const std::vector<Rigid3d> transforms, SessionTransforms(sim.streams, rig));
+  const std::vector<DeviceStream> corrected = RemoveDepthOffsets(sim.streams, rig);  // as fusion sees them
   std::optional<MethodAccuracy> best;
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
     PeopleEvaluation e = EvaluatePeople(
-        DeviceAlone(sim.streams[d], static_cast<int>(d), robust.sync.result.sets, transforms[d]), truth, options.metrics);
+        DeviceAlone(corrected[d], static_cast<int>(d), robust.sync.result.sets, transforms[d]), truth, options.metrics);
     const double covered = e.person_frames_tracked > 0
                                ? 1.0 - static_cast<double>(e.missed_person_frames) / e.person_frames_tracked
                                : 0.0;

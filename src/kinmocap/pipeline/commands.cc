@@ -99,14 +99,19 @@ nlohmann::ordered_json JointCalibrationOptionsJson(const JointCalibrationOptions
           {"min_joint_pairs", o.min_joint_pairs},
           {"min_frames", o.min_frames},
           {"consider_mirrored_labelings", o.consider_mirrored_labelings},
-          {"random_seed", o.random_seed}};
+          {"random_seed", o.random_seed},
+          {"depth_offsets", o.depth_offsets == DepthOffsetMode::kAuto ? "auto"
+                            : o.depth_offsets == DepthOffsetMode::kOn ? "on"
+                                                                       : "off"},
+          {"depth_offset_max_sigma_mm", o.depth_offset.max_offset_sigma_mm},
+          {"depth_offset_per_joint_bias_prior_mm", o.depth_offset.per_joint_bias_prior_mm}};
 }
 
 std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
   std::string out;
   char buffer[512];
-  std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s\n", "device", "role", "frames",
-                "pairs", "rejected", "mirrored", "RMS mm", "median mm", "held-out mm");
+  std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n", "device", "role", "frames",
+                "pairs", "rejected", "mirrored", "RMS mm", "median mm", "held-out mm", "depth off. mm");
   out += buffer;
   for (std::size_t d = 0; d < result.rig.devices.size(); ++d) {
     const DeviceExtrinsics& device = result.rig.devices[d];
@@ -116,14 +121,18 @@ std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
     for (const HoldoutResidual& h : result.holdout) {
       if (h.serial == device.serial && h.pairs > 0) holdout = Fixed(h.rms_mm, 1) + " (" + std::to_string(h.pairs) + ")";
     }
+    const std::string offset = result.summary.depth_offsets_estimated
+                                   ? Fixed(device.depth_offset_mm, 1) + " ± " + Fixed(device.depth_offset_sigma_mm, 1)
+                                   : std::string("-");
     if (device.role == DeviceRole::kMaster || d == 0) {
-      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s\n", device.serial.c_str(),
-                    std::string(DeviceRoleName(device.role)).c_str(), "(reference)");
+      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n", device.serial.c_str(),
+                    std::string(DeviceRoleName(device.role)).c_str(), "(reference)", "", "", "", "", "", "",
+                    offset.c_str());
     } else {
-      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7d %8d %8d %8d %9.1f %10.1f %12s\n", device.serial.c_str(),
+      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7d %8d %8d %8d %9.1f %10.1f %12s %14s\n", device.serial.c_str(),
                     std::string(DeviceRoleName(device.role)).c_str(), device.frames_used, device.joint_pairs_used,
                     device.joint_pairs_rejected, summary ? summary->frames_mirrored : 0, device.residual_rms_mm,
-                    device.residual_median_mm, holdout.c_str());
+                    device.residual_median_mm, holdout.c_str(), offset.c_str());
     }
     out += buffer;
   }
@@ -304,6 +313,15 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   CalibrateSessionOptions options;
   options.sync = sync;
   options.joints.random_seed = command.random_seed;
+  if (command.depth_offsets == "auto") {
+    options.joints.depth_offsets = DepthOffsetMode::kAuto;
+  } else if (command.depth_offsets == "on") {
+    options.joints.depth_offsets = DepthOffsetMode::kOn;
+  } else if (command.depth_offsets == "off") {
+    options.joints.depth_offsets = DepthOffsetMode::kOff;
+  } else {
+    return InvalidArgumentError("--depth-offsets: expected auto, on or off, got '" + command.depth_offsets + "'");
+  }
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSession(streams, options));
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(command.out, result.rig));
@@ -370,6 +388,7 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
     if (command.calib.empty()) return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
     KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
+    if (HasDepthOffsets(rig)) streams = RemoveDepthOffsets(streams, rig);
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
     KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, SessionSyncOptions()));
@@ -410,11 +429,24 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files, WriteSimulation(command.out_dir / "sim", sim_options, sim));
     const std::vector<DeviceStream>& streams = sim.streams;
 
-    spdlog::info("calibrating from body joints");
+    // The calibration take: the same rig (same devices, same seed) with the person walking through the
+    // capture volume, which makes the devices' depth offsets observable.
+    SimulatorOptions walk_options = CalibrationWalkPreset();
+    walk_options.seed = sim_options.seed;
+    spdlog::info("simulating the calibration walk (seed {})", walk_options.seed);
+    const SimulationResult walk = Simulate(walk_options, ProgressLogger("simulate calibration walk"));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> walk_files,
+                              WriteSimulation(command.out_dir / "sim_calibration_walk", walk_options, walk));
+
+    spdlog::info("calibrating from body joints (calibration walk)");
     CalibrateSessionOptions calibrate_options;
-    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(streams, calibrate_options));
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(walk.streams, calibrate_options));
     const fs::path calibration_path = command.out_dir / "calibration.json";
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(calibration_path, calibration.rig));
+    // For comparison: calibrating from the experiment take itself (the person stays near the centre, so
+    // the depth offsets are not observable and the rigid fit is kept).
+    spdlog::info("calibrating from body joints (experiment take, for comparison)");
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult standing, CalibrateSession(streams, calibrate_options));
 
     spdlog::info("fusing (kinmocap, and the paper's rule for comparison)");
     FuseSessionOptions fuse_options;
@@ -430,12 +462,14 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 
     spdlog::info("evaluating against ground truth");
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, calibration.rig));
+    // Each device alone as fusion sees it: with its depth offset removed.
+    const std::vector<DeviceStream> corrected_streams = RemoveDepthOffsets(streams, calibration.rig);
     EvaluationInputs inputs;
     inputs.truth = &sim.truth;
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
     inputs.calibration = calibration.rig;
     for (std::size_t d = 0; d < streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), streams[d],
+      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), corrected_streams[d],
                                            static_cast<int>(d), fused.sync.result.sets, transforms[d]));
     }
     inputs.sources.push_back(FusedPoses("fused(paper)", paper.fused.frames));
@@ -459,7 +493,7 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
           }
         }
         if (fused.sync.result.sets.empty()) break;
-        const cv::Mat image = RenderSetOverlay(streams, fused.sync.result.sets[best], fused.fused.frames[best],
+        const cv::Mat image = RenderSetOverlay(corrected_streams, fused.sync.result.sets[best], fused.fused.frames[best],
                                                transforms, *intrinsics, floor,
                                                "phase " + phase.name + ", t = " +
                                                    Fixed(fused.sync.result.sets[best].timestamp.count() * 1e-6, 2) +
@@ -484,12 +518,54 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     const fs::path report_path = command.out_dir / "report.json";
     report["elapsed_s"] = SecondsSince(start);
 
-    out << "\ncalibration from joints (" << calibration.rig.devices.size() - 1 << " subordinates), error vs truth:\n"
+    out << "\ncalibration from joints on the " << Fixed(walk_options.duration_s, 0) << " s calibration walk ("
+        << calibration.rig.devices.size() - 1 << " subordinates";
+    out << (calibration.summary.depth_offsets_estimated ? ", depth offsets estimated" : ", rigid fit") << "), error vs truth:\n"
         << FormatCalibrationTable(evaluation);
+    // The simulated displacement along the ray is offset + scale · distance; at the rig radius.
+    auto TrueOffsetAtRadius = [&](std::size_t d) {
+      return sim.truth.devices[d].depth_offset_mm + sim.truth.devices[d].depth_scale * sim_options.rig.radius_mm;
+    };
+    if (calibration.summary.depth_offsets_estimated) {
+      out << "  depth offsets, mm along the rays (estimated / true at the rig radius):";
+      for (std::size_t d = 0; d < calibration.rig.devices.size() && d < sim.truth.devices.size(); ++d) {
+        out << "  " << calibration.rig.devices[d].serial << " " << Fixed(calibration.rig.devices[d].depth_offset_mm, 1)
+            << " / " << Fixed(TrueOffsetAtRadius(d), 1);
+      }
+      out << "\n";
+    }
+    nlohmann::ordered_json standing_json = nlohmann::ordered_json::array();
+    out << "  for comparison, calibrated from the experiment take itself (person near the centre, "
+        << (standing.summary.depth_offsets_estimated ? "depth offsets estimated" : "depth offsets not observable")
+        << "):";
+    for (std::size_t d = 1; d < standing.rig.devices.size() && d < sim.truth.devices.size(); ++d) {
+      const ExtrinsicError error = ComputeExtrinsicError(standing.rig.devices[d].master_depth_from_device_depth,
+                                                         sim.truth.devices[d].master_depth_from_device_depth);
+      out << "  " << standing.rig.devices[d].serial << " " << Fixed(error.translation_mm, 2) << " mm "
+          << Fixed(error.rotation_deg, 3) << " deg";
+      standing_json.push_back({{"serial", standing.rig.devices[d].serial},
+                               {"translation_error_mm", error.translation_mm},
+                               {"rotation_error_deg", error.rotation_deg}});
+    }
+    out << "\n";
+    report["calibration_take"] = {{"preset", "calibration_walk"},
+                                  {"duration_s", walk_options.duration_s},
+                                  {"depth_offsets_estimated", calibration.summary.depth_offsets_estimated},
+                                  {"depth_offset_report", calibration.summary.depth_offset_report}};
+    nlohmann::ordered_json offsets = nlohmann::ordered_json::array();
+    for (std::size_t d = 0; d < calibration.rig.devices.size() && d < sim.truth.devices.size(); ++d) {
+      offsets.push_back({{"serial", calibration.rig.devices[d].serial},
+                         {"estimated_mm", calibration.rig.devices[d].depth_offset_mm},
+                         {"sigma_mm", calibration.rig.devices[d].depth_offset_sigma_mm},
+                         {"true_at_rig_radius_mm", TrueOffsetAtRadius(d)}});
+    }
+    report["calibration_take"]["depth_offsets"] = offsets;
+    report["calibration_from_experiment_take"] = standing_json;
     out << "\naccuracy per phase (master colour frame):\n" << FormatEvaluationTable(evaluation);
     out << "\nsynchronized sets: " << fused.sync.result.report.sets_made << ", largest residual "
         << fused.sync.result.report.max_residual_us << " us\n";
     report["outputs"] = {{"simulation", (command.out_dir / "sim").string()},
+                         {"calibration_walk", (command.out_dir / "sim_calibration_walk").string()},
                          {"calibration", calibration_path.string()},
                          {"fused", fuse_files.fused_jsonl.string()},
                          {"fused_paper", paper_files.fused_jsonl.string()},
@@ -504,6 +580,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 
     out << "\noutputs:\n";
     out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size() << " files)\n";
+    out << "  calib. walk  " << (command.out_dir / "sim_calibration_walk").string() << "/ (" << walk_files.size()
+        << " files)\n";
     out << "  calibration  " << calibration_path.string() << "\n";
     out << "  fused        " << fuse_files.fused_jsonl.string() << ", " << fuse_files.fused_csv.string() << "\n";
     out << "  paper's rule " << paper_files.fused_jsonl.string() << ", " << paper_files.fused_csv.string() << "\n";

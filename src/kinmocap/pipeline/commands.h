@@ -44,6 +44,9 @@ struct CalibrateCommandOptions {
   std::vector<std::filesystem::path> streams;  // master first
   std::filesystem::path out;
   int random_seed = 1;
+  // Depth offsets along each device's rays (calib/depth_offset_refinement.h): "auto" (estimated when
+  // the take makes them observable), "on", "off".
+  std::string depth_offsets = "auto";
   SyncCommandOptions sync;
 };
 Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <set>
 
+#include "kinmocap/calib/depth_offset_refinement.h"
 #include "kinmocap/camera/projection.h"
 #include "kinmocap/eval/quality.h"
 #include "kinmocap/fusion/body_selection.h"
@@ -204,12 +205,6 @@ void CalibrateSessionOptions::Check() const {
   THROW_CHECK_NE(holdout_every_n_sets, 1, "holding out every set leaves nothing to calibrate with");
 }
 
-namespace {
-
-// Cross-device residuals of MEDIUM joint pairs on the given sets, with the better of the two labelings
-// of the subordinate's skeleton per frame (a device that sees the person from behind is mirrored).
-}  // namespace
-
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
                                                   const CalibrateSessionOptions& options) {
   options.Check();
@@ -237,7 +232,9 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
     QualityOptions quality;
     quality.min_confidence = Confidence::kMedium;
     quality.allow_mirror_swap = true;
-    const CalibrationResidualReport residual = CalibrationResidual(streams, holdout_sets, transforms, {}, quality);
+    const CalibrationResidualReport residual =
+        HasDepthOffsets(out.rig) ? CalibrationResidual(RemoveDepthOffsets(streams, out.rig), holdout_sets, transforms, {}, quality)
+                                 : CalibrationResidual(streams, holdout_sets, transforms, {}, quality);
     for (std::size_t d = 1; d < streams.size(); ++d) {
       const ResidualStats& stats = residual.devices[d].overall;
       out.holdout.push_back({streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
@@ -295,10 +292,36 @@ std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceSt
   return factory->ColorIntrinsics(resolution);
 }
 
-StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
+bool HasDepthOffsets(const RigCalibration& rig) {
+  return std::any_of(rig.devices.begin(), rig.devices.end(),
+                     [](const DeviceExtrinsics& d) { return d.depth_offset_mm != 0.0; });
+}
+
+std::vector<DeviceStream> RemoveDepthOffsets(const std::vector<DeviceStream>& streams, const RigCalibration& rig) {
+  std::vector<DeviceStream> out = streams;
+  for (DeviceStream& stream : out) {
+    const std::optional<int> index = rig.FindSerial(stream.info.serial);
+    if (!index) continue;
+    const double offset_mm = rig.devices[*index].depth_offset_mm;
+    if (offset_mm == 0.0) continue;
+    for (BodyFrame& frame : stream.frames) {
+      for (Body& body : frame.bodies) {
+        for (Joint& joint : body.joints) {
+          joint.position_mm = RemoveDepthOffset(joint.position_mm.cast<double>(), offset_mm).cast<float>();
+        }
+      }
+    }
+  }
+  return out;
+}
+
+StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& input_streams,
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options) {
   options.Check();
+  std::vector<DeviceStream> corrected;
+  if (HasDepthOffsets(rig)) corrected = RemoveDepthOffsets(input_streams, rig);
+  const std::vector<DeviceStream>& streams = HasDepthOffsets(rig) ? corrected : input_streams;
   if (streams.empty()) return InvalidArgumentError("no body streams to fuse");
   if (streams.size() > kMaxDevices) {
     return InvalidArgumentError("at most " + std::to_string(kMaxDevices) + " devices can be fused");

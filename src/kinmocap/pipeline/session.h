@@ -131,6 +131,16 @@ struct FuseSessionResult {
 // no entry in the calibration or the calibration names a device that is not in the session.
 StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
 
+// True when a device of the calibration carries a depth offset (joint calibration with depth offsets,
+// calib/depth_offset_refinement.h).
+bool HasDepthOffsets(const RigCalibration& rig);
+// The streams with every device's depth offset removed from every joint position (matched by serial;
+// devices without an entry are copied unchanged). Every consumer of a calibration with depth offsets
+// applies this before the transforms: FuseSession does it itself.
+std::vector<DeviceStream> RemoveDepthOffsets(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
+
+// Synchronizes, fuses (after RemoveDepthOffsets when the calibration has offsets), filters, computes
+// angles and projections.
 StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options);

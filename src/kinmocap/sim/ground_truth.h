@@ -38,6 +38,12 @@ struct DeviceGroundTruth {
   DeviceRole role = DeviceRole::kStandalone;
   Rigid3d world_from_device_depth;         // true pose (world: Z up, floor z = 0, mm)
   Rigid3d master_depth_from_device_depth;  // what extrinsic calibration should recover
+  // The device's joint displacement along its viewing rays at distance d: depth_offset_mm +
+  // depth_scale · d (positive = reported farther away): −surface bias + systematic depth offset, and
+  // the systematic scale error (docs/simulator.md §4.5); 0 with noise off. What the joint
+  // calibration's depth offsets estimate (calib/depth_offset_refinement.h).
+  double depth_offset_mm = 0.0;
+  double depth_scale = 0.0;
 };
 
 struct PhaseGroundTruth {

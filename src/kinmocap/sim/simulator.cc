@@ -213,6 +213,10 @@ class Simulation {
       device.role = devices_[c].info.role;
       device.world_from_device_depth = devices_[c].world_from_device_depth;
       device.master_depth_from_device_depth = master_from_world * devices_[c].world_from_device_depth;
+      if (options_.noise.enabled) {
+        device.depth_offset_mm = -options_.noise.surface_bias_mm + states_[c].depth_offset_mm;
+        device.depth_scale = states_[c].depth_scale;
+      }
     }
     truth.master_color_from_master_depth = devices_[0].info.calibration->color_from_depth;
     // Phase bounds on the master clock, half a frame before the bound's nominal capture: capture k
@@ -506,12 +510,24 @@ SimulatorOptions DefaultPreset() {
   return options;
 }
 
+SimulatorOptions CalibrationWalkPreset() {
+  SimulatorOptions options = BasePreset();
+  MotionOptions& motion = options.people[0].motion;
+  motion.type = MotionType::kWalkCircle;
+  motion.walk_radius_mm = 1000.0;
+  motion.walk_speed_mm_per_s = 800.0;
+  options.duration_s = 30.0;
+  options.phases = {{"calibration_walk", 0.0, 30.0}};
+  return options;
+}
+
 std::vector<std::string> PresetNames() {
-  return {"default", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose"};
+  return {"default", "calibration_walk", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose"};
 }
 
 StatusOr<SimulatorOptions> PresetByName(std::string_view name) {
   if (name == "default") return DefaultPreset();
+  if (name == "calibration_walk") return CalibrationWalkPreset();
   SimulatorOptions options = BasePreset();
   MotionOptions& motion = options.people[0].motion;
   if (name == "turning") {

@@ -72,7 +72,13 @@ SimulationResult Simulate(const SimulatorOptions& options,
 // panel in front of subordinate 1), "sub2_occluded", "master_strong_light".
 SimulatorOptions DefaultPreset();
 
-// Named presets: "default", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose".
+// The calibration take for the default rig (same rig, so the same devices and device errors for the
+// same seed): the person walks a circle of 1 m radius around the rig centre at 0.8 m/s for 30 s —
+// the rays from every device to the person change direction, which makes the devices' depth offsets
+// observable to the joint calibration (calib/depth_offset_refinement.h).
+SimulatorOptions CalibrationWalkPreset();
+
+// Named presets: "default", "calibration_walk", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose".
 // kNotFound naming the valid names for an unknown name.
 StatusOr<SimulatorOptions> PresetByName(std::string_view name);
 std::vector<std::string> PresetNames();

@@ -1,0 +1,452 @@
+#include "kinmocap/calib/depth_offset_refinement.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <memory>
+#include <sstream>
+#include <unordered_map>
+
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/util/check.h"
+
+namespace kinmocap {
+namespace {
+
+// f(P, b) = P + b P/|P|: a joint at P (device depth frame) as the device reports it.
+template <typename T>
+void Displace(const T* p, const T& offset, T* out) {
+  using std::sqrt;
+  const T norm = sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + T(1e-12));
+  const T k = T(1.0) + offset / norm;
+  out[0] = p[0] * k;
+  out[1] = p[1] * k;
+  out[2] = p[2] * k;
+}
+
+// One device's observation of X: q − (f(P, b) + beta) with P = X for the master and
+// P = T_d⁻¹ X = R_startᵀ exp(−omega) (X − t) for a subordinate, pose = (omega, t); beta is the
+// device's constant bias of this joint (device frame). For the master the pose block is absent.
+struct ObservationCost {
+  ObservationCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation)
+      : q(observed), start_transpose(start_rotation.transpose()) {}
+
+  template <bool kMaster, typename T>
+  bool Predict(const T* x, const T* pose, const T* offset, const T* beta, T* residual) const {
+    T in_device[3];
+    if constexpr (kMaster) {
+      for (int k = 0; k < 3; ++k) in_device[k] = x[k];
+    } else {
+      const T shifted[3] = {x[0] - pose[3], x[1] - pose[4], x[2] - pose[5]};
+      const T minus_omega[3] = {-pose[0], -pose[1], -pose[2]};
+      T rotated[3];
+      ceres::AngleAxisRotatePoint(minus_omega, shifted, rotated);
+      for (int r = 0; r < 3; ++r) {
+        in_device[r] = T(start_transpose(r, 0)) * rotated[0] + T(start_transpose(r, 1)) * rotated[1] +
+                       T(start_transpose(r, 2)) * rotated[2];
+      }
+    }
+    T predicted[3];
+    Displace(in_device, offset[0], predicted);
+    for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k];
+    if (beta != nullptr) {
+      for (int k = 0; k < 3; ++k) residual[k] -= beta[k];
+    }
+    return true;
+  }
+
+  Eigen::Vector3d q;
+  Eigen::Matrix3d start_transpose;
+};
+
+struct MasterCost : ObservationCost {
+  using ObservationCost::ObservationCost;
+  template <typename T>
+  bool operator()(const T* x, const T* offset, T* residual) const {
+    return Predict<true, T>(x, nullptr, offset, nullptr, residual);
+  }
+};
+struct MasterBiasCost : ObservationCost {
+  using ObservationCost::ObservationCost;
+  template <typename T>
+  bool operator()(const T* x, const T* offset, const T* beta, T* residual) const {
+    return Predict<true, T>(x, nullptr, offset, beta, residual);
+  }
+};
+struct DeviceCost : ObservationCost {
+  using ObservationCost::ObservationCost;
+  template <typename T>
+  bool operator()(const T* x, const T* pose, const T* offset, T* residual) const {
+    return Predict<false, T>(x, pose, offset, nullptr, residual);
+  }
+};
+struct DeviceBiasCost : ObservationCost {
+  using ObservationCost::ObservationCost;
+  template <typename T>
+  bool operator()(const T* x, const T* pose, const T* offset, const T* beta, T* residual) const {
+    return Predict<false, T>(x, pose, offset, beta, residual);
+  }
+};
+
+// Zero-mean prior on a per-joint bias: beta · weight.
+struct BiasPriorCost {
+  explicit BiasPriorCost(double w) : weight(w) {}
+  template <typename T>
+  bool operator()(const T* beta, T* residual) const {
+    for (int k = 0; k < 3; ++k) residual[k] = beta[k] * weight;
+    return true;
+  }
+  double weight;
+};
+
+// One observation, for the covariance: its latent point, device, joint and cost.
+struct BlockInfo {
+  int point = 0;
+  int device = 0;
+  int joint = 0;
+  const ceres::CostFunction* cost = nullptr;
+};
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const std::size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  double median = values[mid];
+  if (values.size() % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), values.begin() + mid));
+  return median;
+}
+
+}  // namespace
+
+void DepthOffsetOptions::Check() const {
+  THROW_CHECK_GT(outlier_threshold_mm, 0.0, "depth offset outlier_threshold_mm must be positive");
+  THROW_CHECK_GT(huber_loss_mm, 0.0, "depth offset huber_loss_mm must be positive");
+  THROW_CHECK_GT(max_offset_sigma_mm, 0.0, "depth offset max_offset_sigma_mm must be positive");
+  THROW_CHECK_GT(max_offset_mm, 0.0, "depth offset max_offset_mm must be positive");
+  THROW_CHECK_GE(correlated_frames, 1.0, "depth offset correlated_frames must be at least 1");
+  THROW_CHECK_GE(per_joint_bias_prior_mm, 0.0, "depth offset per_joint_bias_prior_mm must not be negative");
+  THROW_CHECK_GT(assumed_joint_error_mm, 0.0, "depth offset assumed_joint_error_mm must be positive");
+  THROW_CHECK_GE(max_sets, 10, "depth offset max_sets must be at least 10");
+  THROW_CHECK_GE(max_iterations, 1, "depth offset max_iterations must be at least 1");
+}
+
+DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options) {
+  options.Check();
+  int num_devices = 1;
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_GE(p.device, 1, "depth offset refinement: subordinate index must be >= 1");
+    THROW_CHECK_EQ(p.device_points.size(), p.master_points.size(), "depth offset refinement: point lists differ");
+    num_devices = std::max(num_devices, p.device + 1);
+  }
+  std::vector<bool> seen(num_devices, false);
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK(!seen[p.device], "depth offset refinement: device listed twice");
+    seen[p.device] = true;
+  }
+
+  DepthOffsetResult result;
+  result.master_depth_from_device_depth.assign(num_devices, Rigid3d::Identity());
+  result.offset_mm.assign(num_devices, 0.0);
+  result.offset_sigma_mm.assign(num_devices, 0.0);
+  result.residual_rms_mm.assign(num_devices, 0.0);
+  result.residual_median_mm.assign(num_devices, 0.0);
+  if (pairs.empty()) {
+    result.report = "no subordinate to refine";
+    return result;
+  }
+
+  // The synchronized sets used: at most options.max_sets, evenly spread (joint errors of nearby
+  // frames are correlated; the take's spread of positions is what matters).
+  std::vector<std::int64_t> set_ids;
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_EQ(p.keys.size(), p.device_points.size(), "depth offset refinement: keys and points differ");
+    for (std::int64_t key : p.keys) set_ids.push_back(key / kNumJoints);
+  }
+  std::sort(set_ids.begin(), set_ids.end());
+  set_ids.erase(std::unique(set_ids.begin(), set_ids.end()), set_ids.end());
+  std::unordered_map<std::int64_t, bool> set_used;
+  for (std::size_t i = 0; i < set_ids.size(); ++i) {
+    const std::size_t n = set_ids.size(), m = static_cast<std::size_t>(options.max_sets);
+    // Set i is kept when it is the first of its bin of n/m sets.
+    set_used[set_ids[i]] = n <= m || (i * m) / n != ((i == 0 ? 0 : i - 1) * m) / n || i == 0;
+  }
+
+  // Per set: is the master the swapped one (most subordinates paired mirror-swapped with it)?
+  std::unordered_map<std::int64_t, int> mirrored_votes;  // + mirrored subordinate, - direct
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_EQ(p.mirrored.size(), p.device_points.size(), "depth offset refinement: mirrored and points differ");
+    std::int64_t last_set = -1;
+    for (std::size_t i = 0; i < p.keys.size(); ++i) {
+      const std::int64_t set = p.keys[i] / kNumJoints;
+      if (set == last_set) continue;  // one vote per device and set
+      last_set = set;
+      mirrored_votes[set] += p.mirrored[i] ? 1 : -1;
+    }
+  }
+  // The master votes "direct" for itself: swapped when the mirrored subordinates are the majority.
+  auto master_swapped = [&](std::int64_t set) { return mirrored_votes[set] - 1 > 0; };
+
+  // Consecutive frames' errors are correlated over ~correlated_frames frames; of the sets used, one in
+  // `stride` is kept, so fewer of them share an error.
+  std::size_t sets_kept = 0;
+  for (const auto& [set, used] : set_used) sets_kept += used ? 1 : 0;
+  const double stride = sets_kept > 0 ? static_cast<double>(set_ids.size()) / static_cast<double>(sets_kept) : 1.0;
+  const double correlation = std::max(1.0, options.correlated_frames / stride);
+
+  // Latent points: one per used key, started at the master's observation.
+  std::unordered_map<std::int64_t, int> point_of_key;
+  std::vector<Eigen::Vector3d> master_observation;
+  std::vector<int> joint_of_point;
+  for (const DeviceJointPairs& p : pairs) {
+    for (std::size_t i = 0; i < p.keys.size(); ++i) {
+      if (!set_used.at(p.keys[i] / kNumJoints)) continue;
+      const auto [it, inserted] = point_of_key.emplace(p.keys[i], static_cast<int>(master_observation.size()));
+      if (inserted) {
+        master_observation.push_back(p.master_points[i]);
+        const int master_joint = static_cast<int>(p.keys[i] % kNumJoints);
+        joint_of_point.push_back(master_swapped(p.keys[i] / kNumJoints)
+                                     ? static_cast<int>(JointMirror(static_cast<JointId>(master_joint)))
+                                     : master_joint);
+      } else {
+        THROW_CHECK(master_observation[it->second] == p.master_points[i],
+                    "depth offset refinement: one key with two master points");
+      }
+    }
+  }
+  if (master_observation.empty()) {
+    result.report = "no joint pairs";
+    return result;
+  }
+  std::vector<std::array<double, 3>> points(master_observation.size());
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    for (int a = 0; a < 3; ++a) points[k][a] = master_observation[k][a];
+  }
+  std::vector<std::array<double, 6>> poses(num_devices, std::array<double, 6>{0, 0, 0, 0, 0, 0});
+  std::vector<double> offsets(num_devices, 0.0);
+  const bool biases = options.per_joint_bias_prior_mm > 0.0;
+  // beta[d * kNumJoints + j]
+  std::vector<std::array<double, 3>> beta(biases ? num_devices * kNumJoints : 0, std::array<double, 3>{0, 0, 0});
+  std::vector<bool> beta_used(beta.size(), false);
+
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::HuberLoss loss(options.huber_loss_mm);
+  std::vector<BlockInfo> blocks;
+  blocks.reserve(master_observation.size() * (1 + pairs.size()));
+  const Eigen::Matrix3d identity = Eigen::Matrix3d::Identity();
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    const int j = joint_of_point[k];
+    ceres::CostFunction* cost = nullptr;
+    if (biases) {
+      cost = new ceres::AutoDiffCostFunction<MasterBiasCost, 3, 3, 1, 3>(
+          new MasterBiasCost(master_observation[k], identity));
+      problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0], beta[j].data());
+      beta_used[j] = true;
+    } else {
+      cost = new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1>(new MasterCost(master_observation[k], identity));
+      problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0]);
+    }
+    blocks.push_back({static_cast<int>(k), 0, j, cost});
+  }
+  for (const DeviceJointPairs& p : pairs) {
+    const Eigen::Matrix3d start_rotation = p.master_depth_from_device_depth.RotationMatrix();
+    std::array<double, 6>& pose = poses[p.device];
+    for (int a = 0; a < 3; ++a) pose[3 + a] = p.master_depth_from_device_depth.translation_mm[a];
+    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
+      const auto it = point_of_key.find(p.keys[i]);
+      if (it == point_of_key.end()) continue;
+      const int k = it->second;
+      const int j = joint_of_point[k];
+      ceres::CostFunction* cost = nullptr;
+      if (biases) {
+        const int b = p.device * kNumJoints + j;
+        cost = new ceres::AutoDiffCostFunction<DeviceBiasCost, 3, 3, 6, 1, 3>(
+            new DeviceBiasCost(p.device_points[i], start_rotation));
+        problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device], beta[b].data());
+        beta_used[b] = true;
+      } else {
+        cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1>(
+            new DeviceCost(p.device_points[i], start_rotation));
+        problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device]);
+      }
+      blocks.push_back({k, p.device, j, cost});
+    }
+  }
+  const double prior_weight = biases ? options.assumed_joint_error_mm / options.per_joint_bias_prior_mm : 0.0;
+  for (std::size_t b = 0; b < beta.size(); ++b) {
+    if (beta_used[b]) {
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<BiasPriorCost, 3, 3>(new BiasPriorCost(prior_weight)),
+                               nullptr, beta[b].data());
+    }
+  }
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (std::array<double, 3>& x : points) ordering->AddElementToGroup(x.data(), 0);
+  for (const DeviceJointPairs& p : pairs) ordering->AddElementToGroup(poses[p.device].data(), 1);
+  for (int d = 0; d < num_devices; ++d) {
+    if (d == 0 || seen[d]) ordering->AddElementToGroup(&offsets[d], 1);
+  }
+  for (std::size_t b = 0; b < beta.size(); ++b) {
+    if (beta_used[b]) ordering->AddElementToGroup(beta[b].data(), 1);
+  }
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  solver_options.linear_solver_ordering = ordering;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = 1e-8;
+  solver_options.parameter_tolerance = 1e-8;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  if (!summary.IsSolutionUsable()) {
+    result.report = "depth-offset refinement failed: " + summary.message;
+    return result;
+  }
+  result.solved = true;
+
+  for (const DeviceJointPairs& p : pairs) {
+    const std::array<double, 6>& pose = poses[p.device];
+    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
+    const double angle = omega.norm();
+    const Eigen::Matrix3d correction =
+        angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    const Rigid3d refined = Rigid3d::FromRotationMatrix(correction * p.master_depth_from_device_depth.RotationMatrix(),
+                                                        Eigen::Vector3d(pose[3], pose[4], pose[5]));
+    result.master_depth_from_device_depth[p.device] = refined;
+    std::vector<double> residuals;
+    residuals.reserve(p.device_points.size());
+    double squared = 0.0;
+    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
+      const double r = (refined * RemoveDepthOffset(p.device_points[i], offsets[p.device]) -
+                        RemoveDepthOffset(p.master_points[i], offsets[0]))
+                           .norm();
+      residuals.push_back(r);
+      squared += r * r;
+    }
+    if (!residuals.empty()) {
+      result.residual_rms_mm[p.device] = std::sqrt(squared / static_cast<double>(residuals.size()));
+      result.residual_median_mm[p.device] = Median(std::move(residuals));
+    }
+  }
+  result.offset_mm = offsets;
+
+  // Uncertainty of the offsets: the reduced information S = H_cc − Σ_k H_ckᵀ H_kk⁻¹ H_ck of the
+  // other parameters c (poses of the subordinates, offsets and per-joint biases of all devices)
+  // after eliminating the latent points X_k, from the unweighted Jacobians at the solution; each
+  // X_k touches at most a few columns of c, gathered per point.
+  std::vector<int> pose_column(num_devices, -1), offset_column(num_devices, -1), beta_column(beta.size(), -1);
+  int columns = 0;
+  for (int d = 1; d < num_devices; ++d) {
+    if (seen[d]) {
+      pose_column[d] = columns;
+      columns += 6;
+    }
+  }
+  for (int d = 0; d < num_devices; ++d) {
+    if (d == 0 || seen[d]) offset_column[d] = columns++;
+  }
+  for (std::size_t b = 0; b < beta.size(); ++b) {
+    if (beta_used[b]) {
+      beta_column[b] = columns;
+      columns += 3;
+    }
+  }
+  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(columns, columns);
+  for (std::size_t b = 0; b < beta.size(); ++b) {
+    if (beta_used[b]) reduced.block<3, 3>(beta_column[b], beta_column[b]) += prior_weight * prior_weight * identity;
+  }
+  std::vector<std::vector<int>> blocks_of_point(points.size());
+  for (std::size_t i = 0; i < blocks.size(); ++i) blocks_of_point[blocks[i].point].push_back(static_cast<int>(i));
+  double squared_sum = 0.0;
+  std::vector<int> local_columns;
+  for (std::size_t k = 0; k < points.size(); ++k) {
+    // Local columns of this point: pose, offset and bias of every device observing it.
+    local_columns.clear();
+    for (int i : blocks_of_point[k]) {
+      const BlockInfo& block = blocks[i];
+      if (block.device != 0) {
+        for (int c = 0; c < 6; ++c) local_columns.push_back(pose_column[block.device] + c);
+      }
+      local_columns.push_back(offset_column[block.device]);
+      if (biases) {
+        for (int c = 0; c < 3; ++c) local_columns.push_back(beta_column[block.device * kNumJoints + block.joint] + c);
+      }
+    }
+    const int local = static_cast<int>(local_columns.size());
+    Eigen::Matrix3d h_kk = Eigen::Matrix3d::Zero();
+    Eigen::MatrixXd h_kc = Eigen::MatrixXd::Zero(3, local);
+    Eigen::MatrixXd h_cc = Eigen::MatrixXd::Zero(local, local);
+    int column = 0;
+    for (int i : blocks_of_point[k]) {
+      const BlockInfo& block = blocks[i];
+      double residual[3];
+      Eigen::Matrix<double, 3, 3, Eigen::RowMajor> j_x, j_beta;
+      Eigen::Matrix<double, 3, 6, Eigen::RowMajor> j_pose;
+      Eigen::Matrix<double, 3, 1> j_offset;
+      const int b = block.device * kNumJoints + block.joint;
+      std::vector<const double*> parameters = {points[k].data()};
+      std::vector<double*> jacobians = {j_x.data()};
+      if (block.device != 0) {
+        parameters.push_back(poses[block.device].data());
+        jacobians.push_back(j_pose.data());
+      }
+      parameters.push_back(&offsets[block.device]);
+      jacobians.push_back(j_offset.data());
+      if (biases) {
+        parameters.push_back(beta[b].data());
+        jacobians.push_back(j_beta.data());
+      }
+      block.cost->Evaluate(parameters.data(), residual, jacobians.data());
+      squared_sum += residual[0] * residual[0] + residual[1] * residual[1] + residual[2] * residual[2];
+      // This observation's columns among the local ones, in the order gathered above.
+      const int width = (block.device != 0 ? 6 : 0) + 1 + (biases ? 3 : 0);
+      Eigen::Matrix<double, 3, Eigen::Dynamic> j_c(3, width);
+      int c = 0;
+      if (block.device != 0) {
+        j_c.middleCols(c, 6) = j_pose;
+        c += 6;
+      }
+      j_c.col(c++) = j_offset;
+      if (biases) j_c.middleCols(c, 3) = j_beta;
+      h_kk += j_x.transpose() * j_x;
+      h_kc.middleCols(column, width) += j_x.transpose() * j_c;
+      h_cc.block(column, column, width, width) += j_c.transpose() * j_c;
+      column += width;
+    }
+    h_cc -= h_kc.transpose() * h_kk.ldlt().solve(h_kc);
+    for (int a = 0; a < local; ++a) {
+      for (int c = 0; c < local; ++c) reduced(local_columns[a], local_columns[c]) += h_cc(a, c);
+    }
+  }
+  const long long m = problem.NumResiduals();
+  const long long n = problem.NumParameters();
+  const double variance = m > n ? squared_sum / static_cast<double>(m - n) : 1.0;
+  const Eigen::MatrixXd covariance = reduced.ldlt().solve(Eigen::MatrixXd::Identity(columns, columns)) *
+                                     (variance * correlation);
+  std::ostringstream report;
+  double worst_sigma = 0.0, worst_offset = 0.0;
+  for (int d = 0; d < num_devices; ++d) {
+    if (d != 0 && !seen[d]) continue;
+    result.offset_sigma_mm[d] = std::sqrt(std::max(0.0, covariance(offset_column[d], offset_column[d])));
+    worst_sigma = std::max(worst_sigma, result.offset_sigma_mm[d]);
+    worst_offset = std::max(worst_offset, std::abs(offsets[d]));
+  }
+  result.well_conditioned = worst_sigma <= options.max_offset_sigma_mm && worst_offset <= options.max_offset_mm;
+  report.precision(3);
+  if (worst_sigma > options.max_offset_sigma_mm) {
+    report << "depth offsets not separable from the translations (1-sigma up to " << worst_sigma << " mm > "
+           << options.max_offset_sigma_mm << " mm): the person must move through the capture volume";
+  } else if (worst_offset > options.max_offset_mm) {
+    report << "implausible depth offset " << worst_offset << " mm (> " << options.max_offset_mm << " mm)";
+  } else {
+    report << summary.BriefReport();
+  }
+  result.report = report.str();
+  return result;
+}
+
+}  // namespace kinmocap

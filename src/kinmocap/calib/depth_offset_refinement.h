@@ -1,0 +1,117 @@
+// File: depth_offset_refinement.h
+// -----------------------------------------------------------------------------
+// Joint refinement of a rig's joint-based extrinsics together with one depth offset per device
+// along that device's viewing rays.
+//
+// Why: a time-of-flight camera's depth has a per-device systematic error along the ray (Microsoft's
+// Azure Kinect spec: < 11 mm + 0.1 % of the distance), and k4abt infers joints from the visible
+// surface, so every device reports the body displaced along its own rays: q = P + b_d · P/|P| for a
+// joint at P in the device's depth frame. A rigid fit between two devices absorbs b_0·ray_0 −
+// b_d·ray_d into the translation — about 26 mm for two devices 120° apart and a common 15 mm bias.
+// Where the rays to the person change direction over the take (the person walks through the
+// capture volume) the offsets are observable and are estimated with all transforms, as a bundle
+// adjustment (Triggs et al., "Bundle Adjustment — A Modern Synthesis", 2000) over the true joint
+// positions X_k (one per synchronized set and master joint seen by the master and >= 1 subordinate):
+//
+//   min  Σ_k [ ρ(|q_0k − f(X_k, b_0)|²) + Σ_d ρ(|q_dk − f(T_d⁻¹ X_k, b_d)|²) ],  f(P, b) = P + b P/|P|,
+//
+// over X_k, T_d = master_depth_from_device_depth of every subordinate and b_d of every device (the
+// master's b_0 included); ρ is the Huber loss; solved with Ceres (Schur elimination of the X_k).
+// The residuals are in each device's measurement space: a fit of transformed points (R (q − b û) + t
+// against the master's) would shrink the point clouds towards their cameras to shrink the noise,
+// biasing every b by ≈ +3 mm. The offset model is the time-of-flight depth-offset model of Fuchs &
+// Hirzinger ("Extrinsic and depth calibration of ToF cameras", CVPR 2008) with one constant per
+// device. Where the person stays in one place the offsets are not separable from the translations:
+// their 1-σ uncertainty (the inverse of the reduced information after eliminating the X_k, scaled by
+// the residual variance and by the temporal correlation of the joint errors) is then large, and the
+// caller keeps the rigid result.
+//
+// Example:
+//   std::vector<DeviceJointPairs> pairs = ...;            // the pairs of the rigid calibration
+//   DepthOffsetResult r = RefineWithDepthOffsets(pairs, DepthOffsetOptions{});
+//   if (r.well_conditioned) use(r.master_depth_from_device_depth, r.offset_mm);
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "kinmocap/skeleton/rigid.h"
+
+namespace kinmocap {
+
+struct DepthOffsetOptions {
+  // Pairs of the frames the rigid fit accepted are used when their rigid residual is below this, mm;
+  // > 0 (wider than the rigid fit's inlier threshold: the offsets change residuals by 10-30 mm).
+  double outlier_threshold_mm = 100.0;
+  // Huber loss scale on the 3-D residual, mm; > 0.
+  double huber_loss_mm = 40.0;
+  // Offsets with a 1-σ uncertainty above this are "not observable": the result is not well
+  // conditioned, mm; > 0.
+  double max_offset_sigma_mm = 2.0;
+  // An estimated offset larger than this in magnitude is implausible (the spec's 11 mm plus a few
+  // cm of surface bias): the result is flagged, mm; > 0.
+  double max_offset_mm = 60.0;
+  // Joint errors of one tracker are correlated over consecutive frames; the covariance of the fit
+  // is inflated by this factor (frames per independent error sample; divided by the subsampling
+  // stride of max_sets, at least 1) before the σ test; >= 1.
+  double correlated_frames = 10.0;
+  // Per device and joint, a constant bias vector (device frame) is estimated too, with a zero-mean
+  // prior of this std (mm) against joint errors of assumed_joint_error_mm: k4abt's model error differs
+  // between views, and a constant per-joint bias otherwise leaks into the offsets through the body's
+  // shape (e.g. head joints biased up, feet down look like a depth offset). The bias belongs to the
+  // physical joint: in a set where most devices are mirror-paired with the master, the master is
+  // taken to be the swapped one (it sees the person's back), and its joint j is the physical
+  // JointMirror(j). 0 = no per-joint biases.
+  // >= 0, > 0.
+  double per_joint_bias_prior_mm = 10.0;
+  double assumed_joint_error_mm = 15.0;
+  // At most this many synchronized sets, evenly spread over the take, enter the refinement (the
+  // cost of the bundle adjustment grows with it; 450 keeps 3,000 sets under 1 s); >= 10.
+  int max_sets = 450;
+  // Ceres iterations; >= 1.
+  int max_iterations = 50;
+
+  void Check() const;
+};
+
+// The inlier joint pairs of one subordinate under its rigid calibration.
+struct DeviceJointPairs {
+  int device = 0;                               // index in the session, >= 1
+  Rigid3d master_depth_from_device_depth;       // the rigid estimate (start of the refinement)
+  std::vector<Eigen::Vector3d> device_points;   // in the device's depth frame, mm
+  std::vector<Eigen::Vector3d> master_points;   // the same joints seen by the master, mm
+  // Per pair: which master observation (the same key in two entries = the same master joint in the
+  // same set, with the same master point).
+  std::vector<std::int64_t> keys;
+  // Per pair: the device's skeleton was paired mirror-swapped (master joint j <-> device joint
+  // JointMirror(j)). Used to tell, per set, which physical joint a key is (see per_joint_bias_prior_mm).
+  std::vector<bool> mirrored;
+};
+
+struct DepthOffsetResult {
+  bool solved = false;             // Ceres returned a usable solution
+  bool well_conditioned = false;   // solved, every σ <= max_offset_sigma_mm and |b| <= max_offset_mm
+  // Indexed by session device (size = 1 + the largest device index of the input); [0] = master.
+  std::vector<Rigid3d> master_depth_from_device_depth;  // identity for the master
+  std::vector<double> offset_mm;   // b_d: positive = the device reports joints farther than they are
+  std::vector<double> offset_sigma_mm;
+  std::vector<double> residual_rms_mm;     // per subordinate, over its pairs, after the refinement
+  std::vector<double> residual_median_mm;
+  std::string report;              // one line: why not well conditioned, or the solver's brief report
+};
+
+// Refines every subordinate's transform with per-device depth offsets (see above). `pairs` holds one
+// entry per calibrated subordinate. Throws std::invalid_argument when options fail Check(), a device
+// index is < 1 or repeats, an entry's lists differ in size, or one key has two master points.
+DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options);
+
+// The joint position with a device's depth offset removed: the reported q = P (1 + b/|P|) for the
+// true P, so P = q (1 − b/|q|) (mm).
+inline Eigen::Vector3d RemoveDepthOffset(const Eigen::Vector3d& position_mm, double offset_mm) {
+  const double norm = position_mm.norm();
+  return norm > 1e-9 ? Eigen::Vector3d(position_mm * (1.0 - offset_mm / norm)) : position_mm;
+}
+
+}  // namespace kinmocap
