@@ -24,6 +24,18 @@ grep -q '"role": "SUBORDINATE"' "$work/out.txt" && pass "info --json role" || fa
 
 expect_ok "calibrate" "$kinmocap" -q calibrate "${streams[@]}" --out "$work/calib.json"
 grep -q "master_depth_from_device_depth" "$work/calib.json" && pass "calibration file content" || fail "calibration file content"
+grep -q "depth offsets not estimated" "$work/out.txt" && pass "standing take: rigid fit, says why" \
+  || fail "standing take: rigid fit, says why"
+expect_ok "info on a calibration" "$kinmocap" info "$work/calib.json"
+grep -q "rig calibration, 3 devices" "$work/out.txt" && pass "info describes the calibration" || fail "info describes the calibration"
+
+# A short calibration walk with the depth offsets forced on: written to the file, shown by info.
+expect_ok "simulate a calibration walk" "$kinmocap" -q simulate --preset calibration_walk --duration 15 --seed 2 --out "$work/walk"
+expect_ok "calibrate with depth offsets" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --depth-offsets on --out "$work/walk.json"
+grep -Eq '"depth_offset_mm": -[0-9]' "$work/walk.json" && pass "depth offsets in the file" || fail "depth offsets in the file"
+expect_ok "info --json on a calibration" "$kinmocap" info --json "$work/walk.json"
+grep -q '"depth_offset_sigma_mm"' "$work/out.txt" && pass "info --json depth offsets" || fail "info --json depth offsets"
+expect_error "bad --depth-offsets" "depth-offsets" "$kinmocap" calibrate "$work"/walk/device*.kmbs --depth-offsets maybe --out "$work/w2.json"
 
 expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"
 for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt; do

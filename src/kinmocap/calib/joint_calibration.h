@@ -25,6 +25,14 @@
 //      candidate has fewer than min_frame_inlier_fraction of its pairs as inliers is rejected
 //      whole (e.g. the wrong person, or a swapped frame when mirrored labelings are off); the
 //      transform is refit on the remaining pairs, repeated until the inlier set is stable.
+//   4. Depth offsets (depth_offset_refinement.h; depth_offsets = kAuto by default). Each device reports
+//      joints displaced along its own viewing rays (time-of-flight systematic error + surface bias,
+//      10-30 mm), which a rigid fit turns into translation error. With the pairs of the accepted
+//      frames (within depth_offset.outlier_threshold_mm of the stage-3 fit), one offset per device is
+//      estimated jointly with all transforms; used when observable (the person walked through the
+//      capture volume: every offset's 1-sigma <= depth_offset.max_offset_sigma_mm), else the stage-3
+//      fit is kept and a warning says why. The master's offset is estimated too: fusion removes every
+//      device's offset before transforming (pipeline/session.h RemoveDepthOffsets).
 //
 // master_color_from_master_depth comes from the master's factory calibration
 // (streams[0].info.calibration) when present, else identity with a warning in the summary.
@@ -107,7 +115,7 @@ struct JointCalibrationDeviceSummary {
   int frames_rejected = 0;         // frames with pairs that were rejected whole
   int joint_pairs_used = 0;        // inlier pairs of the final fit
   int joint_pairs_rejected = 0;    // candidate_pairs - joint_pairs_used
-  double residual_rms_mm = 0.0;    // over the inlier pairs
+  double residual_rms_mm = 0.0;    // over the inlier pairs (after stage 4: over its pairs, offsets removed)
   double residual_median_mm = 0.0;
   double depth_offset_mm = 0.0;        // stage 4 estimate (also when not used, see depth_offsets_estimated)
   double depth_offset_sigma_mm = 0.0;  // its 1-sigma uncertainty

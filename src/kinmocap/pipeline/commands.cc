@@ -619,6 +619,57 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   return Status::Ok();
 }
 
+namespace {
+
+// `kinmocap info calib.json`: per device the pose, method, quality figures and depth offset.
+Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, bool json, std::ostream& out) {
+  if (json) {
+    nlohmann::ordered_json devices = nlohmann::ordered_json::array();
+    for (const DeviceExtrinsics& d : rig.devices) {
+      const Rigid3d& t = d.master_depth_from_device_depth;
+      devices.push_back({{"serial", d.serial},
+                         {"role", DeviceRoleName(d.role)},
+                         {"method", d.method},
+                         {"translation_mm", {t.translation_mm.x(), t.translation_mm.y(), t.translation_mm.z()}},
+                         {"rotation_deg", RotationDistanceDeg(t, Rigid3d::Identity())},
+                         {"residual_rms_mm", d.residual_rms_mm},
+                         {"reprojection_rms_px", d.reprojection_rms_px},
+                         {"translation_sigma_mm", d.translation_sigma_mm},
+                         {"rotation_sigma_deg", d.rotation_sigma_deg},
+                         {"depth_offset_mm", d.depth_offset_mm},
+                         {"depth_offset_sigma_mm", d.depth_offset_sigma_mm}});
+    }
+    out << nlohmann::ordered_json{{"file", path.string()},
+                                  {"kind", "rig calibration"},
+                                  {"devices", devices},
+                                  {"has_master_factory_calibration", rig.master_factory.has_value()}}
+               .dump(2)
+        << "\n";
+    return Status::Ok();
+  }
+  out << path.string() << " (rig calibration, " << rig.devices.size() << " devices)\n";
+  for (const DeviceExtrinsics& d : rig.devices) {
+    const Rigid3d& t = d.master_depth_from_device_depth;
+    out << "  " << d.serial << " (" << DeviceRoleName(d.role) << ", " << (d.method.empty() ? "?" : d.method)
+        << "): translation (" << Fixed(t.translation_mm.x(), 1) << ", " << Fixed(t.translation_mm.y(), 1) << ", "
+        << Fixed(t.translation_mm.z(), 1) << ") mm, rotation " << Fixed(RotationDistanceDeg(t, Rigid3d::Identity()), 2)
+        << " deg";
+    if (d.residual_rms_mm > 0.0) out << ", joint residual RMS " << Fixed(d.residual_rms_mm, 1) << " mm";
+    if (d.reprojection_rms_px > 0.0) out << ", reprojection RMS " << Fixed(d.reprojection_rms_px, 2) << " px";
+    if (d.translation_sigma_mm > 0.0) {
+      out << ", 1-sigma " << Fixed(d.translation_sigma_mm, 2) << " mm / " << Fixed(d.rotation_sigma_deg, 3) << " deg";
+    }
+    if (d.depth_offset_mm != 0.0) {
+      out << ", depth offset " << Fixed(d.depth_offset_mm, 1) << " +- " << Fixed(d.depth_offset_sigma_mm, 1) << " mm";
+    }
+    out << "\n";
+  }
+  out << "  master colour from depth: factory calibration " << (rig.master_factory ? "included" : "absent") << "\n";
+  return Status::Ok();
+}
+
+}  // namespace
+
 Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
   std::string extension = command.file.extension().string();
   for (char& c : extension) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
@@ -626,6 +677,14 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
     KINMOCAP_ASSIGN_OR_RETURN(RecordingSummary summary, SummarizeRecording(command.file));
     out << (command.json ? RecordingSummaryToJson(summary) + "\n" : FormatRecordingSummary(summary));
     return Status::Ok();
+  }
+  if (extension == ".json") {
+    // A rig calibration (kinmocap calibrate), else an offline_processor body-tracking export.
+    KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(command.file));
+    if (text.find("\"kinmocap rig calibration\"") != std::string::npos) {
+      KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.file));
+      return DescribeRigCalibration(command.file, rig, command.json, out);
+    }
   }
   KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.file));
   std::int64_t bodies = 0;
