@@ -69,6 +69,20 @@ void BM_FuseSessionInMemory(benchmark::State& state) {
 }
 BENCHMARK(BM_FuseSessionInMemory)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The same with a calibration that carries depth offsets (joint calibration on a calibration walk):
+// FuseSession first removes them from a copy of the streams.
+void BM_FuseSessionWithDepthOffsets(benchmark::State& state) {
+  const Session& session = TenMinuteSession();
+  RigCalibration rig = session.rig;
+  for (std::size_t d = 0; d < rig.devices.size(); ++d) rig.devices[d].depth_offset_mm = -10.0 - 5.0 * static_cast<double>(d);
+  for (auto _ : state) {
+    StatusOr<FuseSessionResult> result = FuseSession(session.sim.streams, rig, FuseSessionOptions());
+    benchmark::DoNotOptimize(result);
+  }
+  state.counters["x_real_time"] = benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_FuseSessionWithDepthOffsets)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 void BM_FuseCommandFiles(benchmark::State& state) {
   const Session& session = TenMinuteSession();
   FuseCommandOptions options;

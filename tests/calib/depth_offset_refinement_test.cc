@@ -177,6 +177,9 @@ TEST(DepthOffsetRefinement, RejectsInconsistentInput) {
   bad = pairs;
   bad[1].master_points[0].x() += 1.0;  // the same key with another master point
   EXPECT_THROW(RefineWithDepthOffsets(bad, DepthOffsetOptions{}), std::invalid_argument);
+  bad = pairs;
+  bad[0].keys[0] = -1;
+  EXPECT_THROW(RefineWithDepthOffsets(bad, DepthOffsetOptions{}), std::invalid_argument);
   DepthOffsetOptions options;
   options.max_sets = 3;
   EXPECT_THROW(RefineWithDepthOffsets(pairs, options), std::invalid_argument);

@@ -164,15 +164,19 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   std::vector<std::int64_t> set_ids;
   for (const DeviceJointPairs& p : pairs) {
     THROW_CHECK_EQ(p.keys.size(), p.device_points.size(), "depth offset refinement: keys and points differ");
-    for (std::int64_t key : p.keys) set_ids.push_back(key / kNumJoints);
+    for (std::int64_t key : p.keys) {
+      THROW_CHECK_GE(key, std::int64_t{0}, "depth offset refinement: keys must not be negative");
+      set_ids.push_back(key / kNumJoints);
+    }
   }
   std::sort(set_ids.begin(), set_ids.end());
   set_ids.erase(std::unique(set_ids.begin(), set_ids.end()), set_ids.end());
   std::unordered_map<std::int64_t, bool> set_used;
-  for (std::size_t i = 0; i < set_ids.size(); ++i) {
-    const std::size_t n = set_ids.size(), m = static_cast<std::size_t>(options.max_sets);
-    // Set i is kept when it is the first of its bin of n/m sets.
-    set_used[set_ids[i]] = n <= m || (i * m) / n != ((i == 0 ? 0 : i - 1) * m) / n || i == 0;
+  const std::size_t num_sets = set_ids.size(), max_sets = static_cast<std::size_t>(options.max_sets);
+  for (std::size_t i = 0; i < num_sets; ++i) {
+    // Set i is kept when it is the first of its bin of num_sets / max_sets sets.
+    set_used[set_ids[i]] =
+        num_sets <= max_sets || i == 0 || (i * max_sets) / num_sets != ((i - 1) * max_sets) / num_sets;
   }
 
   // Per set: is the master the swapped one (most subordinates paired mirror-swapped with it)?

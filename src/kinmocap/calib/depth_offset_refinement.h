@@ -82,8 +82,9 @@ struct DeviceJointPairs {
   Rigid3d master_depth_from_device_depth;       // the rigid estimate (start of the refinement)
   std::vector<Eigen::Vector3d> device_points;   // in the device's depth frame, mm
   std::vector<Eigen::Vector3d> master_points;   // the same joints seen by the master, mm
-  // Per pair: which master observation (the same key in two entries = the same master joint in the
-  // same set, with the same master point).
+  // Per pair: the master observation, key = set index · kNumJoints + master joint (>= 0; the same key
+  // in two entries = the same master joint in the same set, with the same master point). The pairs of
+  // one set are contiguous.
   std::vector<std::int64_t> keys;
   // Per pair: the device's skeleton was paired mirror-swapped (master joint j <-> device joint
   // JointMirror(j)). Used to tell, per set, which physical joint a key is (see per_joint_bias_prior_mm).
