@@ -301,7 +301,7 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   solver_options.linear_solver_type = ceres::DENSE_SCHUR;
   solver_options.linear_solver_ordering = ordering;
   solver_options.max_num_iterations = options.max_iterations;
-  solver_options.function_tolerance = 1e-8;
+  solver_options.function_tolerance = 1e-6;  // Ceres default: relative cost change
   solver_options.parameter_tolerance = 1e-8;
   solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;

@@ -71,7 +71,7 @@ struct DepthOffsetOptions {
   // cost of the bundle adjustment grows with it; 450 keeps 3,000 sets under 1 s); >= 10.
   int max_sets = 450;
   // Ceres iterations; >= 1.
-  int max_iterations = 50;
+  int max_iterations = 100;
 
   void Check() const;
 };
