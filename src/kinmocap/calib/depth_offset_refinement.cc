@@ -13,6 +13,7 @@
 
 #include "kinmocap/skeleton/joints.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -110,15 +111,6 @@ struct BlockInfo {
   int joint = 0;
   const ceres::CostFunction* cost = nullptr;
 };
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  double median = values[mid];
-  if (values.size() % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), values.begin() + mid));
-  return median;
-}
 
 }  // namespace
 

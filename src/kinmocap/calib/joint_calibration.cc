@@ -10,6 +10,7 @@
 
 #include "kinmocap/calib/kabsch.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -370,10 +371,7 @@ StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
     squared_sum += r * r;
   }
   stats->residual_rms_mm = std::sqrt(squared_sum / used);
-  std::nth_element(residuals.begin(), residuals.begin() + used / 2, residuals.end());
-  double median = residuals[used / 2];
-  if (used % 2 == 0) median = 0.5 * (median + *std::max_element(residuals.begin(), residuals.begin() + used / 2));
-  stats->residual_median_mm = median;
+  stats->residual_median_mm = Median(std::move(residuals));
   stats->ok = true;
   // Stage 4's pairs: every pair of the accepted frames' chosen candidates within the wider
   // depth_offset.outlier_threshold_mm (the 50 mm inlier cut would truncate the error distribution

@@ -19,6 +19,7 @@
 
 #include "kinmocap/camera/projection.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -116,17 +117,6 @@ Eigen::Matrix3d ExpRotation(const Eigen::Vector3d& v) {
 double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) { return LogRotation(a.transpose() * b).norm() * kDegPerRad; }
 
 Rigid3d MakeRigid(const Eigen::Matrix3d& r, const Eigen::Vector3d& t) { return Rigid3d(Eigen::Quaterniond(r), t); }
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid), values.end());
-  double m = values[mid];
-  if (values.size() % 2 == 0) {
-    m = 0.5 * (m + *std::max_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(mid)));
-  }
-  return m;
-}
 
 // ---------------------------------------------------------------------------------------------
 // Observations

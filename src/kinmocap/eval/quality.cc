@@ -8,6 +8,7 @@
 
 #include "kinmocap/fusion/body_selection.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -68,15 +69,6 @@ std::vector<TrackSample> TrackFromFused(const std::vector<FusedFrame>& frames, C
   std::stable_sort(track.begin(), track.end(),
                    [](const TrackSample& a, const TrackSample& b) { return a.time_us < b.time_us; });
   return track;
-}
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  double median = values[mid];
-  if (values.size() % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), values.begin() + mid));
-  return median;
 }
 
 ResidualStats Stats(const std::vector<double>& values) {

@@ -10,6 +10,7 @@
 
 #include "kinmocap/sync/synchronizer.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -44,16 +45,6 @@ std::vector<std::int64_t> SortedAlignedTimes(const DeviceStream& stream) {
   for (const BodyFrame& frame : stream.frames) times.push_back(AlignedTimestampUs(stream.info, frame.device_timestamp));
   std::sort(times.begin(), times.end());
   return times;
-}
-
-double Median(std::vector<double> values) {
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  double median = values[mid];
-  if (values.size() % 2 == 0) {
-    median = 0.5 * (median + *std::max_element(values.begin(), values.begin() + mid));
-  }
-  return median;
 }
 
 // Wraps x into (-period/2, period/2].
