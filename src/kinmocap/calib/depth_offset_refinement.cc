@@ -31,66 +31,43 @@ void Displace(const T* p, const T& offset, T* out) {
 
 // One device's observation of X: q − (f(P, b) + beta) with P = X for the master and
 // P = T_d⁻¹ X = R_startᵀ exp(−omega) (X − t) for a subordinate, pose = (omega, t); beta is the
-// device's constant bias of this joint (device frame). For the master the pose block is absent.
-struct ObservationCost {
-  ObservationCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation)
-      : q(observed), start_transpose(start_rotation.transpose()) {}
+// device's constant bias of this joint (device frame; held at 0 when per-joint biases are off).
+template <typename T>
+void ObservationResidual(const Eigen::Vector3d& q, const T* in_device, const T* offset, const T* beta, T* residual) {
+  T predicted[3];
+  Displace(in_device, offset[0], predicted);
+  for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k] - beta[k];
+}
 
-  template <bool kMaster, typename T>
-  bool Predict(const T* x, const T* pose, const T* offset, const T* beta, T* residual) const {
-    T in_device[3];
-    if constexpr (kMaster) {
-      for (int k = 0; k < 3; ++k) in_device[k] = x[k];
-    } else {
-      const T shifted[3] = {x[0] - pose[3], x[1] - pose[4], x[2] - pose[5]};
-      const T minus_omega[3] = {-pose[0], -pose[1], -pose[2]};
-      T rotated[3];
-      ceres::AngleAxisRotatePoint(minus_omega, shifted, rotated);
-      for (int r = 0; r < 3; ++r) {
-        in_device[r] = T(start_transpose(r, 0)) * rotated[0] + T(start_transpose(r, 1)) * rotated[1] +
-                       T(start_transpose(r, 2)) * rotated[2];
-      }
-    }
-    T predicted[3];
-    Displace(in_device, offset[0], predicted);
-    for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k];
-    if (beta != nullptr) {
-      for (int k = 0; k < 3; ++k) residual[k] -= beta[k];
-    }
-    return true;
-  }
-
-  Eigen::Vector3d q;
-  Eigen::Matrix3d start_transpose;
-};
-
-struct MasterCost : ObservationCost {
-  using ObservationCost::ObservationCost;
-  template <typename T>
-  bool operator()(const T* x, const T* offset, T* residual) const {
-    return Predict<true, T>(x, nullptr, offset, nullptr, residual);
-  }
-};
-struct MasterBiasCost : ObservationCost {
-  using ObservationCost::ObservationCost;
+struct MasterCost {
+  explicit MasterCost(const Eigen::Vector3d& observed) : q(observed) {}
   template <typename T>
   bool operator()(const T* x, const T* offset, const T* beta, T* residual) const {
-    return Predict<true, T>(x, nullptr, offset, beta, residual);
+    ObservationResidual(q, x, offset, beta, residual);
+    return true;
   }
+  Eigen::Vector3d q;
 };
-struct DeviceCost : ObservationCost {
-  using ObservationCost::ObservationCost;
-  template <typename T>
-  bool operator()(const T* x, const T* pose, const T* offset, T* residual) const {
-    return Predict<false, T>(x, pose, offset, nullptr, residual);
-  }
-};
-struct DeviceBiasCost : ObservationCost {
-  using ObservationCost::ObservationCost;
+
+struct DeviceCost {
+  DeviceCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation)
+      : q(observed), start_transpose(start_rotation.transpose()) {}
   template <typename T>
   bool operator()(const T* x, const T* pose, const T* offset, const T* beta, T* residual) const {
-    return Predict<false, T>(x, pose, offset, beta, residual);
+    const T shifted[3] = {x[0] - pose[3], x[1] - pose[4], x[2] - pose[5]};
+    const T minus_omega[3] = {-pose[0], -pose[1], -pose[2]};
+    T rotated[3];
+    ceres::AngleAxisRotatePoint(minus_omega, shifted, rotated);
+    T in_device[3];
+    for (int r = 0; r < 3; ++r) {
+      in_device[r] = T(start_transpose(r, 0)) * rotated[0] + T(start_transpose(r, 1)) * rotated[1] +
+                     T(start_transpose(r, 2)) * rotated[2];
+    }
+    ObservationResidual(q, in_device, offset, beta, residual);
+    return true;
   }
+  Eigen::Vector3d q;
+  Eigen::Matrix3d start_transpose;
 };
 
 // Zero-mean prior on a per-joint bias: beta · weight.
@@ -224,8 +201,8 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   std::vector<std::array<double, 6>> poses(num_devices, std::array<double, 6>{0, 0, 0, 0, 0, 0});
   std::vector<double> offsets(num_devices, 0.0);
   const bool biases = options.per_joint_bias_prior_mm > 0.0;
-  // beta[d * kNumJoints + j]
-  std::vector<std::array<double, 3>> beta(biases ? num_devices * kNumJoints : 0, std::array<double, 3>{0, 0, 0});
+  // beta[d * kNumJoints + j]; constant 0 when per-joint biases are off.
+  std::vector<std::array<double, 3>> beta(num_devices * kNumJoints, std::array<double, 3>{0, 0, 0});
   std::vector<bool> beta_used(beta.size(), false);
 
   ceres::Problem::Options problem_options;
@@ -234,19 +211,11 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   ceres::HuberLoss loss(options.huber_loss_mm);
   std::vector<BlockInfo> blocks;
   blocks.reserve(master_observation.size() * (1 + pairs.size()));
-  const Eigen::Matrix3d identity = Eigen::Matrix3d::Identity();
   for (std::size_t k = 0; k < points.size(); ++k) {
     const int j = joint_of_point[k];
-    ceres::CostFunction* cost = nullptr;
-    if (biases) {
-      cost = new ceres::AutoDiffCostFunction<MasterBiasCost, 3, 3, 1, 3>(
-          new MasterBiasCost(master_observation[k], identity));
-      problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0], beta[j].data());
-      beta_used[j] = true;
-    } else {
-      cost = new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1>(new MasterCost(master_observation[k], identity));
-      problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0]);
-    }
+    auto* cost = new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1, 3>(new MasterCost(master_observation[k]));
+    problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0], beta[j].data());
+    beta_used[j] = true;
     blocks.push_back({static_cast<int>(k), 0, j, cost});
   }
   for (const DeviceJointPairs& p : pairs) {
@@ -258,26 +227,25 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
       if (it == point_of_key.end()) continue;
       const int k = it->second;
       const int j = joint_of_point[k];
-      ceres::CostFunction* cost = nullptr;
-      if (biases) {
-        const int b = p.device * kNumJoints + j;
-        cost = new ceres::AutoDiffCostFunction<DeviceBiasCost, 3, 3, 6, 1, 3>(
-            new DeviceBiasCost(p.device_points[i], start_rotation));
-        problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device], beta[b].data());
-        beta_used[b] = true;
-      } else {
-        cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1>(
-            new DeviceCost(p.device_points[i], start_rotation));
-        problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device]);
-      }
+      const int b = p.device * kNumJoints + j;
+      auto* cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1, 3>(
+          new DeviceCost(p.device_points[i], start_rotation));
+      problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device], beta[b].data());
+      beta_used[b] = true;
       blocks.push_back({k, p.device, j, cost});
     }
   }
   const double prior_weight = biases ? options.assumed_joint_error_mm / options.per_joint_bias_prior_mm : 0.0;
+  int free_parameters = 3 * static_cast<int>(points.size()) + 6 * static_cast<int>(pairs.size()) + 1 +
+                        static_cast<int>(pairs.size());
   for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (beta_used[b]) {
+    if (!beta_used[b]) continue;
+    if (biases) {
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<BiasPriorCost, 3, 3>(new BiasPriorCost(prior_weight)),
                                nullptr, beta[b].data());
+      free_parameters += 3;
+    } else {
+      problem.SetParameterBlockConstant(beta[b].data());
     }
   }
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
@@ -287,7 +255,7 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
     if (d == 0 || seen[d]) ordering->AddElementToGroup(&offsets[d], 1);
   }
   for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (beta_used[b]) ordering->AddElementToGroup(beta[b].data(), 1);
+    if (biases && beta_used[b]) ordering->AddElementToGroup(beta[b].data(), 1);
   }
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_SCHUR;
@@ -346,14 +314,16 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
     if (d == 0 || seen[d]) offset_column[d] = columns++;
   }
   for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (beta_used[b]) {
+    if (biases && beta_used[b]) {
       beta_column[b] = columns;
       columns += 3;
     }
   }
   Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(columns, columns);
   for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (beta_used[b]) reduced.block<3, 3>(beta_column[b], beta_column[b]) += prior_weight * prior_weight * identity;
+    if (beta_column[b] >= 0) {
+      reduced.block<3, 3>(beta_column[b], beta_column[b]) += prior_weight * prior_weight * Eigen::Matrix3d::Identity();
+    }
   }
   std::vector<std::vector<int>> blocks_of_point(points.size());
   for (std::size_t i = 0; i < blocks.size(); ++i) blocks_of_point[blocks[i].point].push_back(static_cast<int>(i));
@@ -392,10 +362,8 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
       }
       parameters.push_back(&offsets[block.device]);
       jacobians.push_back(j_offset.data());
-      if (biases) {
-        parameters.push_back(beta[b].data());
-        jacobians.push_back(j_beta.data());
-      }
+      parameters.push_back(beta[b].data());
+      jacobians.push_back(j_beta.data());
       block.cost->Evaluate(parameters.data(), residual, jacobians.data());
       squared_sum += residual[0] * residual[0] + residual[1] * residual[1] + residual[2] * residual[2];
       // This observation's columns among the local ones, in the order gathered above.
@@ -419,7 +387,7 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
     }
   }
   const long long m = problem.NumResiduals();
-  const long long n = problem.NumParameters();
+  const long long n = free_parameters;
   const double variance = m > n ? squared_sum / static_cast<double>(m - n) : 1.0;
   const Eigen::MatrixXd covariance = reduced.ldlt().solve(Eigen::MatrixXd::Identity(columns, columns)) *
                                      (variance * correlation);
