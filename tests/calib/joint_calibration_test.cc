@@ -80,6 +80,14 @@ TEST(CalibrateFromJoints, Nominal) {
   EXPECT_FALSE(calibration->master_factory.has_value());
 }
 
+TEST(DepthOffsetMode, NamesRoundTrip) {
+  for (DepthOffsetMode mode : {DepthOffsetMode::kAuto, DepthOffsetMode::kOn, DepthOffsetMode::kOff}) {
+    EXPECT_EQ(DepthOffsetModeFromName(DepthOffsetModeName(mode)), mode);
+  }
+  EXPECT_EQ(DepthOffsetModeName(DepthOffsetMode::kAuto), "auto");
+  EXPECT_FALSE(DepthOffsetModeFromName("maybe").has_value());
+}
+
 TEST(CalibrateFromJoints, ForcedDepthOffsetsStayNearZeroWhereThereAreNone) {
   SyntheticJointRig rig = MakeSyntheticJointRig(SyntheticJointRigOptions{});
   JointCalibrationOptions options;

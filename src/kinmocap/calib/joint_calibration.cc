@@ -395,6 +395,22 @@ StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
 
 }  // namespace
 
+std::string_view DepthOffsetModeName(DepthOffsetMode mode) {
+  switch (mode) {
+    case DepthOffsetMode::kAuto: return "auto";
+    case DepthOffsetMode::kOn: return "on";
+    case DepthOffsetMode::kOff: return "off";
+  }
+  return "auto";
+}
+
+std::optional<DepthOffsetMode> DepthOffsetModeFromName(std::string_view name) {
+  if (name == "auto") return DepthOffsetMode::kAuto;
+  if (name == "on") return DepthOffsetMode::kOn;
+  if (name == "off") return DepthOffsetMode::kOff;
+  return std::nullopt;
+}
+
 void JointCalibrationOptions::Check() const {
   THROW_CHECK(min_confidence >= Confidence::kLow, "min_confidence must be LOW, MEDIUM or HIGH");
   THROW_CHECK_GT(inlier_threshold_mm, 0.0, "inlier_threshold_mm must be positive");

@@ -45,7 +45,9 @@
 //   std::cout << rig->devices[1].residual_rms_mm << " mm over " << rig->devices[1].joint_pairs_used << " pairs\n";
 #pragma once
 
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "kinmocap/calib/depth_offset_refinement.h"
@@ -63,6 +65,9 @@ enum class DepthOffsetMode {
   kOn,    // always estimated (even when poorly conditioned)
   kOff,   // never: the rigid fit of stage 3
 };
+// "auto", "on", "off" (the `calibrate --depth-offsets` values) and back; nullopt for another name.
+std::string_view DepthOffsetModeName(DepthOffsetMode mode);
+std::optional<DepthOffsetMode> DepthOffsetModeFromName(std::string_view name);
 
 struct JointCalibrationOptions {
   // Lowest confidence a joint needs on both devices to form a pair; LOW..HIGH. MEDIUM = observed

@@ -100,9 +100,7 @@ nlohmann::ordered_json JointCalibrationOptionsJson(const JointCalibrationOptions
           {"min_frames", o.min_frames},
           {"consider_mirrored_labelings", o.consider_mirrored_labelings},
           {"random_seed", o.random_seed},
-          {"depth_offsets", o.depth_offsets == DepthOffsetMode::kAuto ? "auto"
-                            : o.depth_offsets == DepthOffsetMode::kOn ? "on"
-                                                                       : "off"},
+          {"depth_offsets", DepthOffsetModeName(o.depth_offsets)},
           {"depth_offset_max_sigma_mm", o.depth_offset.max_offset_sigma_mm},
           {"depth_offset_per_joint_bias_prior_mm", o.depth_offset.per_joint_bias_prior_mm}};
 }
@@ -313,15 +311,11 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   CalibrateSessionOptions options;
   options.sync = sync;
   options.joints.random_seed = command.random_seed;
-  if (command.depth_offsets == "auto") {
-    options.joints.depth_offsets = DepthOffsetMode::kAuto;
-  } else if (command.depth_offsets == "on") {
-    options.joints.depth_offsets = DepthOffsetMode::kOn;
-  } else if (command.depth_offsets == "off") {
-    options.joints.depth_offsets = DepthOffsetMode::kOff;
-  } else {
+  const std::optional<DepthOffsetMode> depth_offsets = DepthOffsetModeFromName(command.depth_offsets);
+  if (!depth_offsets) {
     return InvalidArgumentError("--depth-offsets: expected auto, on or off, got '" + command.depth_offsets + "'");
   }
+  options.joints.depth_offsets = *depth_offsets;
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSession(streams, options));
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(command.out, result.rig));
