@@ -532,14 +532,12 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     out << "  for comparison, calibrated from the experiment take itself (person near the centre, "
         << (standing.summary.depth_offsets_estimated ? "depth offsets estimated" : "depth offsets not observable")
         << "):";
-    for (std::size_t d = 1; d < standing.rig.devices.size() && d < sim.truth.devices.size(); ++d) {
-      const ExtrinsicError error = ComputeExtrinsicError(standing.rig.devices[d].master_depth_from_device_depth,
-                                                         sim.truth.devices[d].master_depth_from_device_depth);
-      out << "  " << standing.rig.devices[d].serial << " " << Fixed(error.translation_mm, 2) << " mm "
-          << Fixed(error.rotation_deg, 3) << " deg";
-      standing_json.push_back({{"serial", standing.rig.devices[d].serial},
-                               {"translation_error_mm", error.translation_mm},
-                               {"rotation_error_deg", error.rotation_deg}});
+    for (const CalibrationEvaluation& device : EvaluateCalibration(standing.rig, sim.truth)) {
+      out << "  " << device.serial << " " << Fixed(device.error.translation_mm, 2) << " mm "
+          << Fixed(device.error.rotation_deg, 3) << " deg";
+      standing_json.push_back({{"serial", device.serial},
+                               {"translation_error_mm", device.error.translation_mm},
+                               {"rotation_error_deg", device.error.rotation_deg}});
     }
     out << "\n";
     report["calibration_take"] = {{"preset", "calibration_walk"},
@@ -676,7 +674,7 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
     // A rig calibration (kinmocap calibrate), else an offline_processor body-tracking export.
     KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(command.file));
     if (text.find("\"kinmocap rig calibration\"") != std::string::npos) {
-      KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.file));
+      KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ParseRigCalibrationJson(text, command.file.string()));
       return DescribeRigCalibration(command.file, rig, command.json, out);
     }
   }

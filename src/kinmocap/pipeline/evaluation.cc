@@ -112,16 +112,19 @@ SessionEvaluation EvaluateSession(const EvaluationInputs& inputs, const Evaluati
     out.sources.push_back(std::move(evaluation));
   }
 
-  if (inputs.calibration) {
-    for (const DeviceExtrinsics& device : inputs.calibration->devices) {
-      if (device.role == DeviceRole::kMaster) continue;
-      for (const DeviceGroundTruth& true_device : truth.devices) {
-        if (true_device.serial != device.serial) continue;
-        out.calibration.push_back({device.serial,
-                                   ComputeExtrinsicError(device.master_depth_from_device_depth,
-                                                         true_device.master_depth_from_device_depth),
-                                   device.residual_rms_mm});
-      }
+  if (inputs.calibration) out.calibration = EvaluateCalibration(*inputs.calibration, truth);
+  return out;
+}
+
+std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration, const GroundTruth& truth) {
+  std::vector<CalibrationEvaluation> out;
+  for (const DeviceExtrinsics& device : calibration.devices) {
+    if (device.role == DeviceRole::kMaster) continue;
+    for (const DeviceGroundTruth& true_device : truth.devices) {
+      if (true_device.serial != device.serial) continue;
+      out.push_back({device.serial,
+                     ComputeExtrinsicError(device.master_depth_from_device_depth, true_device.master_depth_from_device_depth),
+                     device.residual_rms_mm});
     }
   }
   return out;

@@ -85,6 +85,10 @@ struct EvaluationOptions {
 std::vector<TruthPose> TruthPoses(const GroundTruth& truth, std::int64_t master_depth_delay_us);
 SessionEvaluation EvaluateSession(const EvaluationInputs& inputs, const EvaluationOptions& options);
 
+// The extrinsic error of every subordinate of `calibration` against the truth's device of the same
+// serial (devices the truth lacks are left out), in calibration order.
+std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration, const GroundTruth& truth);
+
 // Fixed-width table: one row per phase (+ "all"), one column per source, MPJPE mm (coverage %).
 std::string FormatEvaluationTable(const SessionEvaluation& evaluation);
 std::string FormatCalibrationTable(const SessionEvaluation& evaluation);

@@ -319,9 +319,10 @@ StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& input_s
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options) {
   options.Check();
+  const bool offsets = HasDepthOffsets(rig);
   std::vector<DeviceStream> corrected;
-  if (HasDepthOffsets(rig)) corrected = RemoveDepthOffsets(input_streams, rig);
-  const std::vector<DeviceStream>& streams = HasDepthOffsets(rig) ? corrected : input_streams;
+  if (offsets) corrected = RemoveDepthOffsets(input_streams, rig);
+  const std::vector<DeviceStream>& streams = offsets ? corrected : input_streams;
   if (streams.empty()) return InvalidArgumentError("no body streams to fuse");
   if (streams.size() > kMaxDevices) {
     return InvalidArgumentError("at most " + std::to_string(kMaxDevices) + " devices can be fused");
