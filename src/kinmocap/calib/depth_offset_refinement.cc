@@ -10,6 +10,7 @@
 #include <memory>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "kinmocap/skeleton/joints.h"
 #include "kinmocap/util/check.h"
@@ -140,12 +141,13 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   }
   std::sort(set_ids.begin(), set_ids.end());
   set_ids.erase(std::unique(set_ids.begin(), set_ids.end()), set_ids.end());
-  std::unordered_map<std::int64_t, bool> set_used;
+  std::unordered_set<std::int64_t> kept_sets;
   const std::size_t num_sets = set_ids.size(), max_sets = static_cast<std::size_t>(options.max_sets);
   for (std::size_t i = 0; i < num_sets; ++i) {
-    // Set i is kept when it is the first of its bin of num_sets / max_sets sets.
-    set_used[set_ids[i]] =
-        num_sets <= max_sets || i == 0 || (i * max_sets) / num_sets != ((i - 1) * max_sets) / num_sets;
+    // Set i is kept when it is the first of its bin of num_sets / max_sets sets (max_sets bins).
+    if (num_sets <= max_sets || i == 0 || (i * max_sets) / num_sets != ((i - 1) * max_sets) / num_sets) {
+      kept_sets.insert(set_ids[i]);
+    }
   }
 
   // Per set: is the master the swapped one (most subordinates paired mirror-swapped with it)?
@@ -165,9 +167,8 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
 
   // Consecutive frames' errors are correlated over ~correlated_frames frames; of the sets used, one in
   // `stride` is kept, so fewer of them share an error.
-  std::size_t sets_kept = 0;
-  for (const auto& [set, used] : set_used) sets_kept += used ? 1 : 0;
-  const double stride = sets_kept > 0 ? static_cast<double>(set_ids.size()) / static_cast<double>(sets_kept) : 1.0;
+  const double stride =
+      num_sets > max_sets ? static_cast<double>(num_sets) / static_cast<double>(max_sets) : 1.0;
   const double correlation = std::max(1.0, options.correlated_frames / stride);
 
   // Latent points: one per used key, started at the master's observation.
@@ -176,7 +177,7 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   std::vector<int> joint_of_point;
   for (const DeviceJointPairs& p : pairs) {
     for (std::size_t i = 0; i < p.keys.size(); ++i) {
-      if (!set_used.at(p.keys[i] / kNumJoints)) continue;
+      if (!kept_sets.contains(p.keys[i] / kNumJoints)) continue;
       const auto [it, inserted] = point_of_key.emplace(p.keys[i], static_cast<int>(master_observation.size()));
       if (inserted) {
         master_observation.push_back(p.master_points[i]);
