@@ -1,5 +1,5 @@
 // Import speed of the k4abt semicolon CSV (io/k4abt_csv_reader.h) on the real file
-// ../shared/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv, 1,105 frames).
+// tests/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv, 1,105 frames).
 // Goal (issue 4 §6): >= 100,000 frames/s. The counter "frames/s" is frames parsed per second of
 // wall time (positions + orientations, both already in memory, unless the name says "FromDisk").
 #include <benchmark/benchmark.h>
@@ -13,7 +13,7 @@
 namespace kinmocap {
 namespace {
 
-const std::filesystem::path kDir = std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "pymocapviewer-azure-vicon";
+const std::filesystem::path kDir = std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pymocapviewer-azure-vicon";
 
 std::string ReadOrEmpty(const std::filesystem::path& path) {
   StatusOr<std::string> text = ReadFileToString(path);

@@ -1,5 +1,5 @@
 // Reading + decoding a k4arecorder recording (io/mkv_reader.h) on one core: the real
-// ../shared/data/pyk4a-recording/recording.mkv (720P MJPG colour + NFOV unbinned depth + IR, 5 fps,
+// tests/data/pyk4a-recording/recording.mkv (720P MJPG colour + NFOV unbinned depth + IR, 5 fps,
 // one capture). Goal (issue 4 §6): >= 4x real time per device on one core, i.e. at 30 fps
 // >= 120 colour+depth captures/s (<= 8.3 ms per capture). The file holds one capture, so each
 // iteration decodes it again; items = captures. Counters: frames_per_s (colour + depth images),
@@ -23,15 +23,7 @@ namespace kinmocap {
 namespace {
 
 std::filesystem::path RecordingPath() {
-  if (const char* dir = std::getenv("KINMOCAP_SHARED_DATA_DIR")) {
-    return std::filesystem::path(dir) / "pyk4a-recording" / "recording.mkv";
-  }
-#ifdef KINMOCAP_SHARED_DATA_DIR
-  return std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "pyk4a-recording" / "recording.mkv";
-#else
-  return std::filesystem::path(__FILE__).parent_path() / ".." / ".." / "shared" / "data" / "pyk4a-recording" /
-         "recording.mkv";
-#endif
+  return std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pyk4a-recording" / "recording.mkv";
 }
 
 std::shared_ptr<const std::string> RecordingBytes() {

@@ -45,7 +45,7 @@ function(kinmocap_add_test)
   target_link_libraries(${target} PRIVATE ${ARG_LINK_LIBS} GTest::gmock GTest::gtest_main)
   target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${target} PRIVATE
-      KINMOCAP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+      KINMOCAP_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
       KINMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   kinmocap_set_flags(${target})
   add_test(NAME ${ARG_NAME} COMMAND ${target})
@@ -61,7 +61,7 @@ function(kinmocap_add_benchmark)
   target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK_LIBS} benchmark::benchmark benchmark::benchmark_main)
   target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${ARG_NAME} PRIVATE
-      KINMOCAP_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+      KINMOCAP_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
       KINMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   kinmocap_set_flags(${ARG_NAME})
 endfunction()

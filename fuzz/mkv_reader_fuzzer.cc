@@ -4,7 +4,7 @@
 // come back as a Status.
 //
 // Build: clang++ -fsanitize=fuzzer,address,undefined, linked against kinmocap::io.
-// Seed corpus: ../shared/data/pyk4a-recording/recording.mkv plus truncated copies of it.
+// Seed corpus: tests/data/pyk4a-recording/recording.mkv plus truncated copies of it.
 //   ./mkv_reader_fuzzer -max_len=2000000 -max_total_time=60 corpus/
 #include <cstddef>
 #include <cstdint>

@@ -214,7 +214,7 @@ TEST(BoardDetectorTest, CharucoWholeAndPartial) {
 }
 
 TEST(BoardDetectorTest, RealStereoImage) {
-  const cv::Mat image = cv::imread(std::string(KINMOCAP_SHARED_DATA_DIR) + "/opencv-stereo-chessboard/left01.jpg",
+  const cv::Mat image = cv::imread(std::string(KINMOCAP_TEST_DATA_DIR) + "/opencv-stereo-chessboard/left01.jpg",
                                    cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(image.empty());
   const BoardDetection detection = BoardDetector(Parse("chessboard:9x6:25mm")).Detect(image);

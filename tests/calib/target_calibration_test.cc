@@ -462,7 +462,7 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
   const BoardDetector detector(spec);
   const std::vector<std::string> numbers = {"01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"};
   BoardDetectionTable table;
-  const std::string folder = std::string(KINMOCAP_SHARED_DATA_DIR) + "/opencv-stereo-chessboard/";
+  const std::string folder = std::string(KINMOCAP_TEST_DATA_DIR) + "/opencv-stereo-chessboard/";
   for (const std::string& n : numbers) {
     std::vector<BoardDetection> view;
     for (const std::string side : {"left", "right"}) {

@@ -17,9 +17,9 @@ namespace {
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
-constexpr char kPyk4aCalibration[] = KINMOCAP_SHARED_DATA_DIR "/pyk4a-recording/calibration.json";
+constexpr char kPyk4aCalibration[] = KINMOCAP_TEST_DATA_DIR "/pyk4a-recording/calibration.json";
 constexpr char kFactoryCopy[] =
-    KINMOCAP_SHARED_DATA_DIR "/azure-kinect-calibrations/factory_calibration_001514394512.json";
+    KINMOCAP_TEST_DATA_DIR "/azure-kinect-calibrations/factory_calibration_001514394512.json";
 
 std::string ReadText(const std::string& path) {
   std::ifstream file(path, std::ios::binary);

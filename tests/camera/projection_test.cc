@@ -19,7 +19,7 @@
 namespace kinmocap {
 namespace {
 
-constexpr char kPyk4aCalibration[] = KINMOCAP_SHARED_DATA_DIR "/pyk4a-recording/calibration.json";
+constexpr char kPyk4aCalibration[] = KINMOCAP_TEST_DATA_DIR "/pyk4a-recording/calibration.json";
 constexpr unsigned kSeed = 20240611;
 
 const FactoryCalibration& Real() {

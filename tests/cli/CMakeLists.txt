@@ -1,14 +1,14 @@
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
 add_test(NAME cli/commands_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/commands_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/../shared/data)
+                 ${PROJECT_SOURCE_DIR}/tests/data)
 set_tests_properties(cli/commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
 
 # The board calibration commands (issue 5): simulate-board -> calibrate --board against the truth, real
 # stereo images, a real recording, bad input.
 add_test(NAME cli/board_commands_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/board_commands_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/../shared/data)
+                 ${PROJECT_SOURCE_DIR}/tests/data)
 set_tests_properties(cli/board_commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
 
 # The accuracy scenario suite (issue 6) in its small form: exits non-zero when any goal (kinmocap's fusion

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Usage: board_commands_test.sh KINMOCAP_BINARY SHARED_DATA_DIR
+# Usage: board_commands_test.sh KINMOCAP_BINARY TEST_DATA_DIR
 # The board calibration end to end (issue 5): simulate-board -> calibrate --board --images against the
 # true rig, previews, the real OpenCV stereo pair with --estimate-intrinsics, a real recording without a
 # board, and bad input (exactly one 'kinmocap: error:' line naming the device / file, non-zero exit).
@@ -48,45 +48,41 @@ expect_ok "calibrate finds DIR.calibration.json" "$kinmocap" -q calibrate --boar
 
 # The real stereo pair (640x480 non-Kinect cameras, 9x6 corners, unknown square size): intrinsics estimated.
 stereo="$data/opencv-stereo-chessboard"
-if [ -f "$stereo/left01.jpg" ]; then
-  mkdir -p "$work/left" "$work/right"
-  for f in "$stereo"/left*.jpg; do n=$(basename "$f" .jpg); cp "$f" "$work/left/${n#left}.jpg"; done
-  for f in "$stereo"/right*.jpg; do n=$(basename "$f" .jpg); cp "$f" "$work/right/${n#right}.jpg"; done
-  expect_ok "calibrate the real stereo pair with --estimate-intrinsics" "$kinmocap" -q calibrate \
-    --board chessboard:9x6:25mm --images "$work/left" "$work/right" --estimate-intrinsics --out "$work/stereo.json"
-  cat "$work/out.txt"
-  grep -q "intrinsics 'left'" "$work/out.txt" && grep -q "fx" "$work/out.txt" && [ -s "$work/stereo.json" ] \
-    && grep -q '"estimated_intrinsics"' "$work/stereo.options.json" \
-    && pass "stereo: intrinsics and calibration written" || fail "stereo outputs"
-  # The right camera sits beside the left one: the baseline is (almost) along x, the rotation small.
-  pose=$(grep "device 'right' in the master depth frame" "$work/out.txt")
-  tx=$(echo "$pose" | sed 's/.*t = (\([^,]*\), \([^,]*\), \([^)]*\)).*/\1/')
-  tnorm=$(echo "$pose" | sed 's/.*|t| = \([0-9.]*\) mm.*/\1/')
-  angle=$(echo "$pose" | sed 's/.*rotation \([0-9.]*\) deg.*/\1/')
-  if [ -n "$tnorm" ] && lt 0 "$tnorm" && awk -v x="$tx" -v n="$tnorm" 'BEGIN { exit !((x < 0 ? -x : x) > 0.99 * n) }' \
-    && lt "$angle" 5; then
-    pass "stereo: baseline along x ($tx of $tnorm mm), rotation $angle deg"
-  else
-    fail "stereo pose '$pose'"
-  fi
-  # The same pair with the exhaustive sector-based chessboard detector: every view still found.
-  expect_ok "stereo with --chessboard-detector sector" "$kinmocap" -q calibrate --board chessboard:9x6:25mm \
-    --images "$work/left" "$work/right" --estimate-intrinsics --chessboard-detector sector --out "$work/stereo_sb.json"
-  grep -q "views detected 13/13" "$work/out.txt" && pass "sector detector finds all 13 views" \
-    || { fail "sector detector finds all 13 views"; cat "$work/out.txt"; }
+mkdir -p "$work/left" "$work/right"
+for f in "$stereo"/left*.jpg; do n=$(basename "$f" .jpg); cp "$f" "$work/left/${n#left}.jpg"; done
+for f in "$stereo"/right*.jpg; do n=$(basename "$f" .jpg); cp "$f" "$work/right/${n#right}.jpg"; done
+expect_ok "calibrate the real stereo pair with --estimate-intrinsics" "$kinmocap" -q calibrate \
+  --board chessboard:9x6:25mm --images "$work/left" "$work/right" --estimate-intrinsics --out "$work/stereo.json"
+cat "$work/out.txt"
+grep -q "intrinsics 'left'" "$work/out.txt" && grep -q "fx" "$work/out.txt" && [ -s "$work/stereo.json" ] \
+  && grep -q '"estimated_intrinsics"' "$work/stereo.options.json" \
+  && pass "stereo: intrinsics and calibration written" || fail "stereo outputs"
+# The right camera sits beside the left one: the baseline is (almost) along x, the rotation small.
+pose=$(grep "device 'right' in the master depth frame" "$work/out.txt")
+tx=$(echo "$pose" | sed 's/.*t = (\([^,]*\), \([^,]*\), \([^)]*\)).*/\1/')
+tnorm=$(echo "$pose" | sed 's/.*|t| = \([0-9.]*\) mm.*/\1/')
+angle=$(echo "$pose" | sed 's/.*rotation \([0-9.]*\) deg.*/\1/')
+if [ -n "$tnorm" ] && lt 0 "$tnorm" && awk -v x="$tx" -v n="$tnorm" 'BEGIN { exit !((x < 0 ? -x : x) > 0.99 * n) }' \
+  && lt "$angle" 5; then
+  pass "stereo: baseline along x ($tx of $tnorm mm), rotation $angle deg"
+else
+  fail "stereo pose '$pose'"
 fi
+# The same pair with the exhaustive sector-based chessboard detector: every view still found.
+expect_ok "stereo with --chessboard-detector sector" "$kinmocap" -q calibrate --board chessboard:9x6:25mm \
+  --images "$work/left" "$work/right" --estimate-intrinsics --chessboard-detector sector --out "$work/stereo_sb.json"
+grep -q "views detected 13/13" "$work/out.txt" && pass "sector detector finds all 13 views" \
+  || { fail "sector detector finds all 13 views"; cat "$work/out.txt"; }
 expect_error "unknown chessboard detector" "chessboard-detector" "$kinmocap" calibrate --board chessboard:9x6:25mm \
   --images "$work" --chessboard-detector fancy --out "$work/x.json"
 
 # A real k4arecorder recording (no board in view): a clean error naming the device, with a hint.
-if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
-  expect_error "recording without a board" "found in any of the 1 views of device '001514394512'" \
-    "$kinmocap" calibrate --board chessboard:9x6:15mm "$data/pyk4a-recording/recording.mkv" --out "$work/rec.json"
-  grep -q "Check that" "$work/err.txt" && pass "recording error has a hint" || fail "recording error has a hint"
-  expect_error "--recordings takes the same path" "device '001514394512'" \
-    "$kinmocap" calibrate --board chessboard:9x6:15mm --recordings "$data/pyk4a-recording/recording.mkv" --out "$work/rec.json"
-  [ ! -e "$work/rec.json" ] && pass "no calibration written on error" || fail "no calibration written on error"
-fi
+expect_error "recording without a board" "found in any of the 1 views of device '001514394512'" \
+  "$kinmocap" calibrate --board chessboard:9x6:15mm "$data/pyk4a-recording/recording.mkv" --out "$work/rec.json"
+grep -q "Check that" "$work/err.txt" && pass "recording error has a hint" || fail "recording error has a hint"
+expect_error "--recordings takes the same path" "device '001514394512'" \
+  "$kinmocap" calibrate --board chessboard:9x6:15mm --recordings "$data/pyk4a-recording/recording.mkv" --out "$work/rec.json"
+[ ! -e "$work/rec.json" ] && pass "no calibration written on error" || fail "no calibration written on error"
 
 # Bad input.
 expect_error "board spec without a unit" "square size '15'" \

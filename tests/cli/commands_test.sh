@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Usage: commands_test.sh KINMOCAP_BINARY SHARED_DATA_DIR
+# Usage: commands_test.sh KINMOCAP_BINARY TEST_DATA_DIR
 # Every check prints "ok - ..." or "not ok - ..."; the script exits non-zero if any failed.
 set -uo pipefail
 kinmocap="$1"
@@ -48,26 +48,20 @@ expect_ok "eval" "$kinmocap" -q eval --truth "$work/sim/truth" "$work/fused" --s
   --calib "$work/calib.json" --out "$work/report.json"
 grep -q '"calibration"' "$work/report.json" && pass "eval report" || fail "eval report"
 
-if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
-  expect_ok "info on a real recording" "$kinmocap" info "$data/pyk4a-recording/recording.mkv"
-  grep -q "001514394512" "$work/out.txt" && pass "recording serial" || fail "recording serial"
-fi
+expect_ok "info on a real recording" "$kinmocap" info "$data/pyk4a-recording/recording.mkv"
+grep -q "001514394512" "$work/out.txt" && pass "recording serial" || fail "recording serial"
 
-if [ -f "$data/pymocapviewer-azure-vicon/azure_positions.csv" ]; then
-  expect_ok "import the real k4abt CSV" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" --out "$work/real.kmbs"
-  expect_ok "info on the import" "$kinmocap" info --json "$work/real.kmbs"
-  grep -q '"frames": 1105' "$work/out.txt" && pass "imported 1105 frames" || fail "imported 1105 frames"
-  if [ -f "$data/pyk4a-recording/recording.mkv" ]; then
-    expect_ok "import with metadata from a recording" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" \
-      --recording "$data/pyk4a-recording/recording.mkv" --out "$work/real2.kmbs"
-    expect_ok "info on it" "$kinmocap" info --json "$work/real2.kmbs"
-    grep -q '"serial": "001514394512"' "$work/out.txt" && grep -q '"has_factory_calibration": true' "$work/out.txt" \
-      && pass "recording metadata applied" || fail "recording metadata applied"
-  fi
-  printf 'timestamp;body_idx;PELVIS (c)\n1;2;x\n' > "$work/bad.csv"
-  expect_error "CSV with missing columns" "bad.csv" "$kinmocap" import "$work/bad.csv" --out "$work/bad.kmbs"
-  [ ! -e "$work/bad.kmbs" ] && pass "no stream written on error" || fail "no stream written on error"
-fi
+expect_ok "import the real k4abt CSV" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" --out "$work/real.kmbs"
+expect_ok "info on the import" "$kinmocap" info --json "$work/real.kmbs"
+grep -q '"frames": 1105' "$work/out.txt" && pass "imported 1105 frames" || fail "imported 1105 frames"
+expect_ok "import with metadata from a recording" "$kinmocap" import "$data/pymocapviewer-azure-vicon/azure_positions.csv" \
+  --recording "$data/pyk4a-recording/recording.mkv" --out "$work/real2.kmbs"
+expect_ok "info on it" "$kinmocap" info --json "$work/real2.kmbs"
+grep -q '"serial": "001514394512"' "$work/out.txt" && grep -q '"has_factory_calibration": true' "$work/out.txt" \
+  && pass "recording metadata applied" || fail "recording metadata applied"
+printf 'timestamp;body_idx;PELVIS (c)\n1;2;x\n' > "$work/bad.csv"
+expect_error "CSV with missing columns" "bad.csv" "$kinmocap" import "$work/bad.csv" --out "$work/bad.kmbs"
+[ ! -e "$work/bad.kmbs" ] && pass "no stream written on error" || fail "no stream written on error"
 
 # Bad input: one clear line, non-zero exit, nothing half-written.
 expect_error "missing stream file" "does-not-exist" "$kinmocap" info "$work/does-not-exist.kmbs"

@@ -267,7 +267,7 @@ TEST(Jitter, FastMovementAndGapsAreExcluded) {
 
 const DeviceStream& RealStream() {
   static const DeviceStream* stream = [] {
-    StatusOr<DeviceStream> s = ReadK4abtCsv(std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) /
+    StatusOr<DeviceStream> s = ReadK4abtCsv(std::filesystem::path(KINMOCAP_TEST_DATA_DIR) /
                                             "pymocapviewer-azure-vicon" / "azure_positions.csv");
     if (!s.ok()) throw std::runtime_error(s.status().ToString());
     return new DeviceStream(std::move(*s));

@@ -2,7 +2,7 @@
 //
 // Noise model: per axis, white Gaussian noise averaged over 3 consecutive frames and scaled to the
 // requested std. Its autocorrelation (2/3, 1/3, 0 at lags 1, 2, 3 frames) matches what the real
-// Azure Kinect body-tracking recording in ../shared/data/pymocapviewer-azure-vicon shows for still
+// Azure Kinect body-tracking recording in tests/data/pymocapviewer-azure-vicon shows for still
 // joints (ANKLE_LEFT / FOOT_LEFT horizontal axes, high-passed: ~0.67, ~0.36, ~0.03).
 #pragma once
 

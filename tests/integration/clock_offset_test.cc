@@ -16,11 +16,11 @@ namespace {
 constexpr std::int64_t kOffsetUs = 2'345'678;
 
 // Real CMU walking (not periodic like the procedural motions, whose period makes offsets ambiguous).
-SimulationResult SimulateWithOffset() {
+void SimulateWithOffset(SimulationResult* sim) {
   StatusOr<SimulatorOptions> options = ReadScenarioFile(KINMOCAP_SOURCE_DIR "/scenarios/cmu_walk.json");
-  EXPECT_TRUE(options.ok()) << options.status().ToString();
+  ASSERT_TRUE(options.ok()) << options.status().ToString();
   options->rig.clock_offset_us = {0, kOffsetUs, 0};
-  return Simulate(*options);
+  *sim = Simulate(*options);
 }
 
 // device2_tolerance_us: the motion estimate for the device without an offset is only within one frame
@@ -44,7 +44,8 @@ void ExpectRecovered(const SessionSync& sync, const SimulationResult& sim, std::
 }
 
 TEST(ClockOffset, MotionModeRecoversAKnownOffset) {
-  const SimulationResult sim = SimulateWithOffset();
+  SimulationResult sim;
+  ASSERT_NO_FATAL_FAILURE(SimulateWithOffset(&sim));
   SessionSyncOptions options;
   options.clock = ClockMode::kMotion;
   StatusOr<SessionSync> sync = SynchronizeSession(sim.streams, options);
@@ -53,7 +54,8 @@ TEST(ClockOffset, MotionModeRecoversAKnownOffset) {
 }
 
 TEST(ClockOffset, AutoModeFallsBackToMotionForAnImplausibleOffset) {
-  const SimulationResult sim = SimulateWithOffset();
+  SimulationResult sim;
+  ASSERT_NO_FATAL_FAILURE(SimulateWithOffset(&sim));
   StatusOr<SessionSync> sync = SynchronizeSession(sim.streams, SessionSyncOptions());
   ASSERT_TRUE(sync.ok()) << sync.status().ToString();
   ExpectRecovered(*sync, sim, 0);
@@ -80,7 +82,8 @@ TEST(ClockOffset, PeriodicMotionIsReportedAsAmbiguousNotApplied) {
 }
 
 TEST(ClockOffset, DeviceModeTrustsTheTimestamps) {
-  const SimulationResult sim = SimulateWithOffset();
+  SimulationResult sim;
+  ASSERT_NO_FATAL_FAILURE(SimulateWithOffset(&sim));
   SessionSyncOptions options;
   options.clock = ClockMode::kDevice;
   StatusOr<SessionSync> sync = SynchronizeSession(sim.streams, options);

@@ -209,7 +209,7 @@ TEST(BodyStreamTest, ThirtyTwoBodiesAllowedThirtyThreeRejected) {
 
 TEST(BodyStreamTest, RealFactoryCalibrationTravelsInHeader) {
   const StatusOr<std::string> text =
-      ReadFileToString(fs::path(KINMOCAP_SHARED_DATA_DIR) / "pyk4a-recording" / "calibration.json");
+      ReadFileToString(fs::path(KINMOCAP_TEST_DATA_DIR) / "pyk4a-recording" / "calibration.json");
   ASSERT_TRUE(text.ok()) << text.status().ToString();
   StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(*text);
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();

@@ -16,7 +16,7 @@ namespace {
 
 using testing::HasSubstr;
 
-const std::filesystem::path kBvhDir = std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "cmu-bvh-131";
+const std::filesystem::path kBvhDir = std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "cmu-bvh-131";
 
 constexpr const char* kSmallBvh = R"(HIERARCHY
 ROOT Hips

@@ -26,7 +26,7 @@ Rigid3d MakeRigid(double angle_deg, const Eigen::Vector3d& axis, const Eigen::Ve
 
 FactoryCalibration RealFactoryCalibration() {
   const StatusOr<std::string> text =
-      ReadFileToString(fs::path(KINMOCAP_SHARED_DATA_DIR) / "pyk4a-recording" / "calibration.json");
+      ReadFileToString(fs::path(KINMOCAP_TEST_DATA_DIR) / "pyk4a-recording" / "calibration.json");
   EXPECT_TRUE(text.ok()) << text.status().ToString();
   StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(text.ok() ? *text : "");
   EXPECT_TRUE(calibration.ok()) << calibration.status().ToString();

@@ -15,7 +15,7 @@ using ::testing::Contains;
 using ::testing::HasSubstr;
 
 const std::filesystem::path kCalibration =
-    std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "azure-kinect-calibrations" /
+    std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "azure-kinect-calibrations" /
     "factory_calibration_001514394512.json";
 
 class SidecarTest : public ::testing::Test {

@@ -19,7 +19,7 @@ namespace {
 using ::testing::HasSubstr;
 
 const std::filesystem::path kDataDir =
-    std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "pymocapviewer-azure-vicon";
+    std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pymocapviewer-azure-vicon";
 
 std::string ReadOrDie(const std::filesystem::path& path) {
   StatusOr<std::string> text = ReadFileToString(path);

@@ -15,7 +15,7 @@ namespace {
 using testing::HasSubstr;
 
 const std::filesystem::path kScenarioDir = std::filesystem::path(KINMOCAP_SOURCE_DIR) / "scenarios";
-const std::filesystem::path kBvhDir = std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "cmu-bvh-131";
+const std::filesystem::path kBvhDir = std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "cmu-bvh-131";
 
 std::filesystem::path CreateTestDir(const std::string& name) {
   std::random_device random;

@@ -50,7 +50,7 @@ namespace kinmocap::testing {
 
 // The real recording of the shared data (pyk4a); its calibration.json is the default attachment.
 inline std::filesystem::path PyK4aRecordingDir() {
-  return std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) / "pyk4a-recording";
+  return std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pyk4a-recording";
 }
 
 inline std::string ReadBytes(const std::filesystem::path& path) {

@@ -48,7 +48,7 @@ std::vector<Eigen::Vector3d> Corners() {
 
 // The real colour camera of unit 001514394512 at 720P.
 CameraIntrinsics RealColorIntrinsics() {
-  std::ifstream file(std::string(KINMOCAP_SHARED_DATA_DIR) +
+  std::ifstream file(std::string(KINMOCAP_TEST_DATA_DIR) +
                      "/azure-kinect-calibrations/factory_calibration_001514394512.json");
   std::stringstream text;
   text << file.rdbuf();

@@ -20,7 +20,7 @@ constexpr std::int64_t kPeriodUs = 33333;
 // The real squat recording (1,105 frames, 30 fps), as the master.
 const DeviceStream& RealMaster() {
   static const DeviceStream* stream = [] {
-    StatusOr<DeviceStream> s = ReadK4abtCsv(std::filesystem::path(KINMOCAP_SHARED_DATA_DIR) /
+    StatusOr<DeviceStream> s = ReadK4abtCsv(std::filesystem::path(KINMOCAP_TEST_DATA_DIR) /
                                             "pymocapviewer-azure-vicon" / "azure_positions.csv");
     if (!s.ok()) throw std::runtime_error(s.status().ToString());
     s->info.role = DeviceRole::kMaster;

@@ -40,7 +40,7 @@
 // Default parameters (positions in mm at 30 fps, tuned by simulation): a still
 // joint with 10 mm per-axis noise that is temporally correlated like real Azure
 // Kinect body tracking (lag-1/2/3 autocorrelations ~0.67/0.38/0.03 on the still
-// joints of ../shared/data/pymocapviewer-azure-vicon, i.e. white noise averaged over
+// joints of tests/data/pymocapviewer-azure-vicon, i.e. white noise averaged over
 // 3 frames), and joints moving at 1.0-1.4 m/s with the same noise. Following the
 // authors' recipe (lower min_cutoff until still jitter is acceptable, then raise
 // beta until lag is acceptable) over a grid of min_cutoff 0.1-0.3 Hz, beta

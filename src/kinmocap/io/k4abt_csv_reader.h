@@ -3,7 +3,7 @@
 // Reads (and writes) the semicolon CSV pair that common k4abt extractors write,
 // e.g. HPI's azure-kinect-mkv-extractor (azure-kinect.md §6.2), into the same
 // DeviceStream every other source produces. Real example:
-// ../shared/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv).
+// tests/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv).
 //
 // Format (one file pair per device; ';' separated; one header line; CRLF or LF):
 //   positions:    timestamp;body_idx;PELVIS (c);PELVIS (x);PELVIS (y);PELVIS (z);SPINE_NAVEL (c);...

@@ -6,7 +6,7 @@
 // plausible per-joint orientation frames.
 //
 // Proportions: the relative joint geometry of real k4abt output (median bone
-// lengths of ../shared/data/pymocapviewer-azure-vicon, a ~1.75 m subject) with
+// lengths of tests/data/pymocapviewer-azure-vicon, a ~1.75 m subject) with
 // heights checked against Drillis & Contini segment fractions (hip 0.53 H,
 // knee 0.285 H, ankle 0.039 H; Winter, "Biomechanics and Motor Control of
 // Human Movement", 4th ed., 2009, Fig. 4.1). Capsule radii are assumptions

@@ -6,7 +6,7 @@
 namespace kinmocap {
 namespace {
 
-// ../shared/data/pyk4a-recording/calibration.json (etiennedub/pyk4a : tests/assets/calibration.json).
+// tests/data/pyk4a-recording/calibration.json (etiennedub/pyk4a : tests/assets/calibration.json).
 constexpr std::string_view kReferenceCalibrationJson = R"json({
   "CalibrationInformation": {
     "Cameras": [

@@ -3,7 +3,7 @@
 // The real factory calibration of Azure Kinect DK unit 001514394512 (factory
 // date 2019-11-09), embedded as data: the raw calibration.json blob that
 // etiennedub/pyk4a ships as tests/assets/calibration.json (a copy is in
-// ../shared/data/pyk4a-recording/calibration.json, MIT licence). The simulator
+// tests/data/pyk4a-recording/calibration.json, MIT licence). The simulator
 // perturbs it per device (rig.h) so every simulated device has its own,
 // realistic factory calibration.
 //
