@@ -12,6 +12,7 @@
 #include <string>
 
 #include "kinmocap/pipeline/board_commands.h"
+#include "kinmocap/io/output_set.h"
 #include "kinmocap/pipeline/commands.h"
 
 namespace {
@@ -20,7 +21,7 @@ using kinmocap::Status;
 
 int Finish(const Status& status) {
   if (status.ok()) return EXIT_SUCCESS;
-  std::cerr << "kinmocap: error: " << status.message() << "\n";
+  std::cerr << "kinmocap: error: " << kinmocap::UserFacingMessage(status.message()) << "\n";
   return EXIT_FAILURE;
 }
 
@@ -40,6 +41,8 @@ void AddSyncOptions(CLI::App* command, kinmocap::SyncCommandOptions* sync) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // First, before any thread starts: Ctrl-C / SIGTERM remove this run's temporary outputs.
+  kinmocap::InstallCleanupOnSignals();
   auto logger = spdlog::stderr_color_mt("kinmocap");
   spdlog::set_default_logger(logger);
   spdlog::set_pattern("[%H:%M:%S] %v");
@@ -72,6 +75,10 @@ int main(int argc, char** argv) {
       ->excludes(scenario_option);
   simulate->add_flag("--list-presets", simulate_options.list_presets, "List the built-in scenarios and exit");
   simulate->add_option("--out", simulate_options.out_dir, "Output folder")->capture_default_str();
+  simulate->add_flag("--force", simulate_options.force,
+                     "Remove the files of another simulated take from the output folder (device streams, factory "
+                     "calibrations, truth, options that this run would not replace); without it such a folder is "
+                     "refused. Other files are never touched");
   simulate->add_option("--seed", simulate_options.seed, "Override the scenario's random seed");
   simulate->add_option("--duration", simulate_options.duration_s, "Override the duration, seconds")
       ->check(CLI::PositiveNumber);

@@ -19,3 +19,10 @@ add_test(NAME cli/bench_accuracy_small
                  --cmu-scenario ${PROJECT_SOURCE_DIR}/scenarios/cmu_walk.json
                  --json ${CMAKE_CURRENT_BINARY_DIR}/bench_accuracy_small.json)
 set_tests_properties(cli/bench_accuracy_small PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+
+# No command destroys data (issue 11): outputs that are inputs / links / special files refused; outputs
+# replaced as one unit under kill -9, SIGINT, SIGTERM and a file-size limit; simulate's folder rules.
+add_test(NAME cli/output_safety_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/output_safety_test.sh $<TARGET_FILE:kinmocap>
+                 ${PROJECT_SOURCE_DIR}/tests/data)
+set_tests_properties(cli/output_safety_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)

@@ -113,12 +113,15 @@ TEST_F(FileUtilTest, MissingParentDirectory) {
 }
 
 TEST_F(FileUtilTest, FailedRenameRemovesTemporaryFile) {
-  // The temporary file is written and flushed, then rename() over a non-empty directory fails:
-  // the temporary must be gone and the directory untouched.
+  // The temporary file is written and flushed, then rename() over a non-empty directory (made after the
+  // writer opened: Open itself refuses a folder) fails: the temporary must be gone, the directory untouched.
   const fs::path target = dir_ / "target";
+  StatusOr<AtomicFileWriter> writer = AtomicFileWriter::Open(target);
+  ASSERT_TRUE(writer.ok()) << writer.status().ToString();
   fs::create_directories(target);
   WriteRegularFile(target / "keep.txt", "keep");
-  const Status status = WriteFileAtomically(target, "data");
+  ASSERT_TRUE(writer->Append("data").ok());
+  const Status status = writer->Commit();
   ASSERT_FALSE(status.ok());
   EXPECT_EQ(status.code(), StatusCode::kUnavailable);
   EXPECT_THAT(status.message(), HasSubstr("renaming"));
@@ -126,6 +129,14 @@ TEST_F(FileUtilTest, FailedRenameRemovesTemporaryFile) {
   EXPECT_EQ(Listing(dir_), std::set<std::string>{"target"});
   EXPECT_EQ(Listing(target), std::set<std::string>{"keep.txt"});
   EXPECT_EQ(*ReadFileToString(target / "keep.txt"), "keep");
+}
+
+TEST_F(FileUtilTest, ATargetThatIsNoRegularFileIsRefusedBeforeWriting) {
+  fs::create_directories(dir_ / "folder");
+  const Status status = WriteFileAtomically(dir_ / "folder", "data");
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(status.message(), HasSubstr("it is a folder"));
+  EXPECT_EQ(Listing(dir_), std::set<std::string>{"folder"});
 }
 
 TEST_F(FileUtilTest, StreamingWriterCommits) {

@@ -1,5 +1,7 @@
 #include "kinmocap/io/file_util.h"
 
+#include "kinmocap/io/output_set.h"
+
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -63,21 +65,33 @@ void SyncDirectory(const std::filesystem::path& directory) {
 StatusOr<AtomicFileWriter> AtomicFileWriter::Open(const std::filesystem::path& path) {
   if (path.empty()) return InvalidArgumentError("cannot write a file with an empty path");
   if (!path.has_filename()) return InvalidArgumentError("cannot write " + Quoted(path) + ": not a file name");
+  struct stat existing {};
+  if (::lstat(path.c_str(), &existing) == 0 && !S_ISREG(existing.st_mode)) {
+    return InvalidArgumentError("cannot write " + Quoted(path) + ": " +
+                                (S_ISLNK(existing.st_mode)  ? "it is a symbolic link (name its target instead)"
+                                 : S_ISDIR(existing.st_mode) ? "it is a folder"
+                                                             : "it is not a regular file (a device, FIFO or socket)"));
+  }
   AtomicFileWriter writer;
   writer.path_ = path;
-  writer.fd_ = CreateUniqueSibling(path, ".tmp-", &writer.temp_path_);
+  writer.fd_ = CreateUniqueSibling(path, kTemporaryTag, &writer.temp_path_);
   if (writer.fd_ < 0) {
     const int error = -writer.fd_;
     writer.fd_ = -1;
     return UnavailableError("cannot write " + Quoted(path) + ": cannot create a temporary file in " +
                             Quoted(ParentOrDot(path)) + ": " + ErrnoMessage(error));
   }
+  writer.cleanup_handle_ = RegisterCleanupPath(writer.temp_path_);
   return writer;
 }
 
 AtomicFileWriter::AtomicFileWriter(AtomicFileWriter&& other) noexcept
-    : path_(std::move(other.path_)), temp_path_(std::move(other.temp_path_)), fd_(other.fd_) {
+    : path_(std::move(other.path_)),
+      temp_path_(std::move(other.temp_path_)),
+      fd_(other.fd_),
+      cleanup_handle_(other.cleanup_handle_) {
   other.fd_ = -1;
+  other.cleanup_handle_ = -1;
 }
 
 AtomicFileWriter& AtomicFileWriter::operator=(AtomicFileWriter&& other) noexcept {
@@ -86,7 +100,9 @@ AtomicFileWriter& AtomicFileWriter::operator=(AtomicFileWriter&& other) noexcept
     path_ = std::move(other.path_);
     temp_path_ = std::move(other.temp_path_);
     fd_ = other.fd_;
+    cleanup_handle_ = other.cleanup_handle_;
     other.fd_ = -1;
+    other.cleanup_handle_ = -1;
   }
   return *this;
 }
@@ -98,6 +114,8 @@ void AtomicFileWriter::Abandon() {
   ::close(fd_);
   ::unlink(temp_path_.c_str());
   fd_ = -1;
+  UnregisterCleanupPath(cleanup_handle_);
+  cleanup_handle_ = -1;
 }
 
 Status AtomicFileWriter::Fail(const std::string& what, int error) {
@@ -126,6 +144,13 @@ Status AtomicFileWriter::Commit() {
   if (::fsync(fd_) != 0) return Fail("flushing " + Quoted(temp_path_), errno);
   const int fd = fd_;
   fd_ = -1;
+  struct Unregister {
+    int* handle;
+    ~Unregister() {
+      UnregisterCleanupPath(*handle);
+      *handle = -1;
+    }
+  } unregister{&cleanup_handle_};
   if (::close(fd) != 0) {
     const int error = errno;
     ::unlink(temp_path_.c_str());
@@ -149,6 +174,12 @@ Status WriteFileAtomically(const std::filesystem::path& path, std::string_view b
 }
 
 StatusOr<std::string> ReadFileToString(const std::filesystem::path& path) {
+  if (path.empty()) return InvalidArgumentError("cannot read a file with an empty path");
+  KINMOCAP_RETURN_IF_ERROR(CheckNotPartOfInterruptedWrite(path));
+  return internal::ReadFileToStringUnchecked(path);
+}
+
+StatusOr<std::string> internal::ReadFileToStringUnchecked(const std::filesystem::path& path) {
   if (path.empty()) return InvalidArgumentError("cannot read a file with an empty path");
   const std::string prefix = "cannot read " + Quoted(path) + ": ";
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -191,6 +222,7 @@ StatusOr<std::string> ReadFileToString(const std::filesystem::path& path) {
 
 StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path) {
   if (path.empty()) return InvalidArgumentError("cannot read a file with an empty path");
+  KINMOCAP_RETURN_IF_ERROR(CheckNotPartOfInterruptedWrite(path));
   const std::string prefix = "cannot read " + Quoted(path) + ": ";
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {

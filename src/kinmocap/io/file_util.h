@@ -2,9 +2,12 @@
 // -----------------------------------------------------------------------------
 // Whole-file reads and crash-safe writes for every io/ format. A write never
 // leaves a half-written output: the bytes go to a temporary file in the same
-// directory ("<name>.tmp-<pid>-<n>"), which is flushed to disk (fsync), closed
-// and renamed over the target; on any failure the temporary file is removed and
-// the target is untouched. Errors name the path and the operating-system error.
+// directory ("<name>.kinmocap-tmp-<pid>-<n>"), which is flushed to disk (fsync),
+// closed and renamed over the target; on any failure (or SIGINT / SIGTERM, see
+// output_set.h) the temporary file is removed and the target is untouched. A
+// target that exists must be a regular file (never a link, device or FIFO).
+// Errors name the path and the operating-system error. Commands write through
+// OutputSet (output_set.h), which makes all of a command's files one unit.
 //
 // Example:
 //   KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(out_dir));
@@ -19,6 +22,9 @@
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {
+
+// Temporary files are named "<target><kTemporaryTag><pid>-<n>".
+inline constexpr char kTemporaryTag[] = ".kinmocap-tmp-";
 
 // Writes `bytes` to `path` atomically (temporary file + fsync + rename; the directory is
 // fsynced too). Replaces an existing file. The parent directory must exist. The new
@@ -59,11 +65,18 @@ class AtomicFileWriter {
   std::filesystem::path path_;
   std::filesystem::path temp_path_;
   int fd_ = -1;
+  int cleanup_handle_ = -1;  // RegisterCleanupPath(temp_path_) while the temporary file exists
 };
 
 // The whole file as bytes. kNotFound when it does not exist; kUnavailable when it cannot be
-// read (permissions, a directory, an I/O error). Messages name the path and the OS error.
+// read (permissions, a directory, an I/O error); kFailedPrecondition when the file is the target of an
+// interrupted kinmocap commit (output_set.h). Messages name the path and the OS error. Opens read-only.
 StatusOr<std::string> ReadFileToString(const std::filesystem::path& path);
+
+namespace internal {
+// ReadFileToString without the interrupted-commit check (for the journal itself).
+StatusOr<std::string> ReadFileToStringUnchecked(const std::filesystem::path& path);
+}  // namespace internal
 
 // A whole file mapped read-only into memory (mmap, pages populated up front): no copy, for
 // large binary inputs (body streams). Falls back to reading into memory for files that cannot

@@ -23,6 +23,7 @@
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/image_folder.h"
 #include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/output_set.h"
 #include "kinmocap/io/overlay_renderer.h"
 #include "kinmocap/sim/board_renderer.h"
 #include "kinmocap/sim/rig.h"
@@ -293,7 +294,7 @@ nlohmann::ordered_json IntrinsicsJson(const std::string& name, const IntrinsicsC
 
 // Preview images: per device, every view in which the board was detected, with the detected
 // corners and the board reprojected through the calibrated pose.
-StatusOr<int> WritePreviews(const fs::path& dir,
+StatusOr<int> WritePreviews(OutputSet* outputs,
                             const BoardSpec& spec,
                             const BoardInputs& inputs,
                             const std::vector<CameraIntrinsics>& intrinsics,
@@ -301,8 +302,7 @@ StatusOr<int> WritePreviews(const fs::path& dir,
                             const BoardDetectionTable& table) {
   int written = 0;
   for (std::size_t d = 0; d < inputs.names.size(); ++d) {
-    const fs::path device_dir = dir / ("device" + std::to_string(d) + "_" + SafeName(inputs.names[d]));
-    KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(device_dir));
+    const fs::path device_dir = "device" + std::to_string(d) + "_" + SafeName(inputs.names[d]);
     for (std::size_t v = 0; v < table.size(); ++v) {
       const BoardDetection& detection = table[v][d];
       if (!detection.found) continue;
@@ -314,7 +314,7 @@ StatusOr<int> WritePreviews(const fs::path& dir,
       }
       const cv::Mat drawing = DrawBoardDetection(image.image, detection, reprojected);
       const std::string stem = v < inputs.view_names.size() ? SafeName(inputs.view_names[v]) : std::to_string(v);
-      KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(device_dir / (stem + ".png"), drawing));
+      KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs->Staged(device_dir / (stem + ".png")), drawing));
       ++written;
     }
   }
@@ -390,6 +390,17 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
   if (command.num_threads < 1) return InvalidArgumentError("--threads must be >= 1");
   if (command.max_recording_views < 1) return InvalidArgumentError("max_recording_views must be >= 1");
   if (command.out.empty()) return InvalidArgumentError("calibrate --board: --out is required");
+  fs::path options_path = command.out;
+  options_path.replace_extension(".options.json");
+  std::vector<fs::path> input_paths = command.image_folders;
+  for (const std::vector<fs::path>* list : {&command.recordings, &command.device_calibrations}) {
+    input_paths.insert(input_paths.end(), list->begin(), list->end());
+  }
+  for (const fs::path& folder : command.image_folders) input_paths.push_back(folder.string() + ".calibration.json");
+  input_paths.push_back(command.compare);
+  for (const fs::path& output : {command.out, options_path}) {
+    KINMOCAP_RETURN_IF_ERROR(CheckOutputPath(output, input_paths));
+  }
   std::optional<RigCalibration> reference;
   if (!command.compare.empty()) {
     KINMOCAP_ASSIGN_OR_RETURN(reference, ReadRigCalibration(command.compare));
@@ -475,9 +486,9 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
       out << PoseLine(inputs.names[d], result.rig.devices[d].master_depth_from_device_depth);
     }
 
-    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(command.out, result.rig));
-    fs::path options_path = command.out;
-    options_path.replace_extension(".options.json");
+    const fs::path out_folder = command.out.has_parent_path() ? command.out.parent_path() : fs::path(".");
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(out_folder, input_paths));
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged(command.out.filename()), result.rig));
     nlohmann::ordered_json effective = {{"command", "calibrate"},
                                         {"board", spec.ToString()},
                                         {"inputs", command.image_folders.empty() ? "recordings" : "images"},
@@ -501,14 +512,18 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
       for (std::size_t d = 0; d < estimated.size(); ++d) list.push_back(IntrinsicsJson(inputs.names[d], estimated[d]));
       effective["estimated_intrinsics"] = list;
     }
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(options_path, effective.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
 
     if (!command.preview_dir.empty()) {
+      // The previews are a unit of their own (another folder), replaced just before the calibration.
       spdlog::info("writing previews to {}", command.preview_dir.string());
+      KINMOCAP_ASSIGN_OR_RETURN(OutputSet preview_outputs, OutputSet::Begin(command.preview_dir, input_paths));
       KINMOCAP_ASSIGN_OR_RETURN(int previews,
-                                WritePreviews(command.preview_dir, spec, inputs, intrinsics, result, table));
+                                WritePreviews(&preview_outputs, spec, inputs, intrinsics, result, table));
+      KINMOCAP_RETURN_IF_ERROR(preview_outputs.Commit());
       out << "wrote " << previews << " preview images to " << command.preview_dir.string() << "\n";
     }
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";
 
     if (reference) {
@@ -566,21 +581,21 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
     const BoardSequence sequence = RenderBoardSequence(renderer, poses, sequence_options);
 
     const fs::path& dir = command.out_dir;
-    KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir));
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(dir, {}));
     RigCalibration truth;
     std::vector<fs::path> folders, calibrations;
     for (std::size_t d = 0; d < devices.size(); ++d) {
       const std::string name = DeviceFolderName(static_cast<int>(d));
       const fs::path folder = dir / name;
-      KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(folder));
       for (std::size_t v = 0; v < poses.size(); ++v) {
         char file[32];
         std::snprintf(file, sizeof(file), "%012lld.png", static_cast<long long>(sequence.timestamps[d][v].count()));
-        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(folder / file, sequence.images[d][v]));
+        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs.Staged(fs::path(name) / file), sequence.images[d][v]));
       }
       const FactoryCalibration& factory = *devices[d].info.calibration;
       const fs::path calibration = dir / (name + ".calibration.json");
-      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(calibration, FactoryCalibrationToJson(factory)));
+      KINMOCAP_RETURN_IF_ERROR(
+          WriteFileAtomically(outputs.Staged(name + ".calibration.json"), FactoryCalibrationToJson(factory)));
       folders.push_back(folder);
       calibrations.push_back(calibration);
 
@@ -595,7 +610,8 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
     truth.master_color_from_master_depth = devices[0].info.calibration->color_from_depth;
     truth.master_factory = devices[0].info.calibration;
     const fs::path truth_path = dir / "truth_calibration.json";
-    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(truth_path, truth));
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged("truth_calibration.json"), truth));
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
 
     // Per device: in how many views it sees (enough of) the board.
     const std::vector<Eigen::Vector3d> corners = spec.CornerPositions();

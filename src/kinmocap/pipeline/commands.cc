@@ -15,6 +15,7 @@
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/ground_truth_file.h"
 #include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/output_set.h"
 #include "kinmocap/io/overlay_renderer.h"
 #include "kinmocap/io/scenario_reader.h"
 #include "kinmocap/io/tables.h"
@@ -58,29 +59,109 @@ std::string DeviceFileStem(int index, const DeviceStream& stream) {
   return "device" + std::to_string(index) + "_" + stream.info.serial;
 }
 
-// Writes a simulation's per-device streams, factory calibrations, truth and options into `dir`.
-StatusOr<std::vector<fs::path>> WriteSimulation(const fs::path& dir,
+fs::path FolderOf(const fs::path& file) { return file.has_parent_path() ? file.parent_path() : fs::path("."); }
+
+// Before the work: none of `outputs` may be an input, a link or a special file (output_set.h), so a
+// command refuses at once instead of after minutes of work.
+Status CheckOutputs(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {
+  for (const fs::path& output : outputs) KINMOCAP_RETURN_IF_ERROR(CheckOutputPath(output, inputs));
+  return Status::Ok();
+}
+
+// The files of a simulation, relative to its folder: per device the body stream and factory calibration,
+// the truth, the options.
+std::vector<fs::path> SimulationFiles(const SimulationResult& result) {
+  std::vector<fs::path> files;
+  for (std::size_t d = 0; d < result.streams.size(); ++d) {
+    const DeviceStream& stream = result.streams[d];
+    files.emplace_back(DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
+    if (stream.info.calibration) {
+      files.emplace_back(DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
+    }
+  }
+  files.push_back(fs::path("truth") / kGroundTruthJsonName);
+  files.push_back(fs::path("truth") / kGroundTruthJointsName);
+  files.emplace_back("options.json");
+  return files;
+}
+
+// Files in `dir` that `simulate` owns (device<N>_*.kmbs, device<N>_*_factory_calibration.json,
+// options.json, truth/...) and that a simulation writing `keep` would not replace: another take's.
+std::vector<fs::path> OtherSimulationFiles(const fs::path& dir, const std::vector<fs::path>& keep) {
+  std::vector<fs::path> other;
+  auto owned = [](const std::string& name) {
+    if (name == "options.json") return true;
+    if (name.rfind("device", 0) != 0) return false;
+    std::size_t i = 6;
+    while (i < name.size() && std::isdigit(static_cast<unsigned char>(name[i]))) ++i;
+    if (i == 6 || i >= name.size() || name[i] != '_') return false;
+    auto ends_with = [&name](std::string_view tail) {
+      return name.size() >= tail.size() && name.compare(name.size() - tail.size(), tail.size(), tail) == 0;
+    };
+    return ends_with(kBodyStreamExtension) || ends_with("_factory_calibration.json");
+  };
+  std::error_code error;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir, error)) {
+    const fs::path rel = entry.path().filename();
+    if (entry.is_regular_file(error) && owned(rel.string()) &&
+        std::find(keep.begin(), keep.end(), rel) == keep.end()) {
+      other.push_back(rel);
+    }
+  }
+  for (const std::string_view name : {kGroundTruthJsonName, kGroundTruthJointsName}) {
+    const fs::path rel = fs::path("truth") / name;
+    if (fs::is_regular_file(dir / rel, error) && std::find(keep.begin(), keep.end(), rel) == keep.end()) {
+      other.push_back(rel);
+    }
+  }
+  std::sort(other.begin(), other.end());
+  return other;
+}
+
+// Refuses (without `force`) a folder holding files of another simulated take that this one would leave
+// beside its own; with `force` they are removed at the commit.
+Status ClaimSimulationFolder(OutputSet* outputs, const fs::path& sub, const std::vector<fs::path>& files, bool force) {
+  const fs::path dir = sub.empty() ? outputs->folder() : outputs->folder() / sub;
+  const std::vector<fs::path> other = OtherSimulationFiles(dir, files);
+  if (other.empty()) return Status::Ok();
+  if (!force) {
+    std::string names;
+    for (std::size_t i = 0; i < other.size() && i < 3; ++i) names += (i ? ", " : "") + other[i].string();
+    if (other.size() > 3) names += ", ...";
+    return FailedPreconditionError("output folder '" + dir.string() + "' holds " +
+                                   std::to_string(other.size()) + " files of another simulated take (" + names +
+                                   ") that this run would not replace; use --force to remove them, or choose "
+                                   "another --out");
+  }
+  for (const fs::path& rel : other) outputs->RemoveAtCommit(sub / rel);
+  return Status::Ok();
+}
+
+// Stages a simulation's per-device streams, factory calibrations, truth and options in `sub` of the
+// output set; returns their final paths.
+StatusOr<std::vector<fs::path>> WriteSimulation(OutputSet* outputs,
+                                                const fs::path& sub,
                                                 const SimulatorOptions& options,
                                                 const SimulationResult& result) {
-  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir));
   std::vector<fs::path> written;
   for (std::size_t d = 0; d < result.streams.size(); ++d) {
     const DeviceStream& stream = result.streams[d];
-    const fs::path stream_path = dir / (DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
-    KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(stream_path, stream));
-    written.push_back(stream_path);
+    const fs::path stream_rel = sub / (DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
+    KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(outputs->Staged(stream_rel), stream));
+    written.push_back(outputs->folder() / stream_rel);
     if (stream.info.calibration) {
-      const fs::path calibration_path = dir / (DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
-      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(calibration_path, FactoryCalibrationToJson(*stream.info.calibration)));
-      written.push_back(calibration_path);
+      const fs::path calibration_rel = sub / (DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
+      KINMOCAP_RETURN_IF_ERROR(
+          WriteFileAtomically(outputs->Staged(calibration_rel), FactoryCalibrationToJson(*stream.info.calibration)));
+      written.push_back(outputs->folder() / calibration_rel);
     }
   }
-  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir / "truth"));
-  KINMOCAP_RETURN_IF_ERROR(WriteGroundTruth(dir / "truth", result.truth));
-  written.push_back(dir / "truth" / kGroundTruthJsonName);
-  written.push_back(dir / "truth" / kGroundTruthJointsName);
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "options.json", SimulatorOptionsToJson(options)));
-  written.push_back(dir / "options.json");
+  const fs::path truth_dir = outputs->Staged(sub / "truth" / kGroundTruthJsonName).parent_path();
+  KINMOCAP_RETURN_IF_ERROR(WriteGroundTruth(truth_dir, result.truth));
+  written.push_back(outputs->folder() / sub / "truth" / kGroundTruthJsonName);
+  written.push_back(outputs->folder() / sub / "truth" / kGroundTruthJointsName);
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs->Staged(sub / "options.json"), SimulatorOptionsToJson(options)));
+  written.push_back(outputs->folder() / sub / "options.json");
   return written;
 }
 
@@ -139,23 +220,31 @@ std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
 }
 
 struct FuseOutputs {
-  fs::path fused_jsonl, fused_csv, angles_csv, projections_csv, sync_report, options;
+  fs::path fused_jsonl, fused_csv, angles_csv, projections_csv, sync_report, options, quality;
 };
 
-StatusOr<FuseOutputs> WriteFuseOutputs(const fs::path& dir,
+// The files `fuse` owns in its output folder.
+constexpr const char* kFuseOutputNames[] = {"fused.jsonl",      "fused.csv",    "angles.csv", "projections.csv",
+                                            "sync_report.json", "options.json", "quality.txt"};
+
+// Stages fuse's outputs in `sub` of the output set; returns their final paths.
+StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
+                                       const fs::path& sub,
                                        const FuseSessionResult& result,
                                        const FuseSessionOptions& options,
                                        const nlohmann::ordered_json& extra_options) {
-  KINMOCAP_RETURN_IF_ERROR(EnsureDirectory(dir));
-  FuseOutputs out{dir / "fused.jsonl", dir / "fused.csv", dir / "angles.csv",
-                  dir / "projections.csv", dir / "sync_report.json", dir / "options.json"};
-  KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(out.fused_jsonl, result.fused));
-  KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(out.fused_csv, result.fused));
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.angles_csv, AnglesToCsv(result.angles)));
+  const fs::path dir = outputs->folder() / sub;
+  FuseOutputs out{dir / "fused.jsonl",      dir / "fused.csv",    dir / "angles.csv", dir / "projections.csv",
+                  dir / "sync_report.json", dir / "options.json", dir / "quality.txt"};
+  auto staged = [&](const char* name) { return outputs->Staged(sub / name); };
+  KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(staged("fused.jsonl"), result.fused));
+  KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(staged("fused.csv"), result.fused));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("angles.csv"), AnglesToCsv(result.angles)));
   KINMOCAP_RETURN_IF_ERROR(
-      WriteFileAtomically(out.projections_csv, ProjectionsToCsv(result.projections, options.zero_distortion)));
+      WriteFileAtomically(staged("projections.csv"), ProjectionsToCsv(result.projections, options.zero_distortion)));
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(
-      out.sync_report, SyncReportToJson(result.sync.result.report, result.fused.device_serials, result.sync.clock)));
+      staged("sync_report.json"),
+      SyncReportToJson(result.sync.result.report, result.fused.device_serials, result.sync.clock)));
   nlohmann::ordered_json effective = extra_options;
   effective["sync"] = SyncOptionsJson(options.sync);
   effective["fusion"] = {{"method", FusionMethodName(options.fusion.method)},
@@ -180,10 +269,10 @@ StatusOr<FuseOutputs> WriteFuseOutputs(const fs::path& dir,
                            {"bone_lengths", f.bones.enabled}};
   }
   effective["zero_distortion"] = options.zero_distortion;
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(out.options, effective.dump(2) + "\n"));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("options.json"), effective.dump(2) + "\n"));
   std::string quality;
   for (const std::string& line : result.quality) quality += line + "\n";
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "quality.txt", quality));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("quality.txt"), quality));
   return out;
 }
 
@@ -293,11 +382,16 @@ Status RunSimulateImpl(const SimulateCommandOptions& command, std::ostream& out)
   return Guard(command.scenario_path.empty() ? "preset " + command.preset : command.scenario_path.string(), [&] {
     options.Check();
     const Clock::time_point start = Clock::now();
+    const std::vector<fs::path> inputs = {command.scenario_path};
+    KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out_dir / "options.json"}, inputs));
     spdlog::info("simulating {} devices, {} people, {:.1f} s at {:.0f} fps (seed {})", options.rig.num_devices,
                  options.people.size(), options.duration_s, options.rig.fps, options.seed);
     const SimulationResult result = Simulate(options, ProgressLogger("simulate"));
-    StatusOr<std::vector<fs::path>> written = WriteSimulation(command.out_dir, options, result);
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, inputs));
+    KINMOCAP_RETURN_IF_ERROR(ClaimSimulationFolder(&outputs, "", SimulationFiles(result), command.force));
+    StatusOr<std::vector<fs::path>> written = WriteSimulation(&outputs, "", options, result);
     if (!written.ok()) return written.status();
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << "simulated " << result.streams.size() << " devices, " << result.truth.samples.size()
         << " captures each, in " << Fixed(SecondsSince(start), 2) << " s; wrote:\n";
     for (const fs::path& path : *written) out << "  " << path.string() << "\n";
@@ -305,7 +399,15 @@ Status RunSimulateImpl(const SimulateCommandOptions& command, std::ostream& out)
   });
 }
 
+fs::path CalibrationOptionsPath(const fs::path& calibration) {
+  fs::path options_path = calibration;
+  options_path.replace_extension(".options.json");
+  return options_path;
+}
+
 Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& out) {
+  const fs::path options_path = CalibrationOptionsPath(command.out);
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, command.streams));
   KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   CalibrateSessionOptions options;
@@ -318,14 +420,14 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   options.joints.depth_offsets = *depth_offsets;
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSession(streams, options));
-    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(command.out, result.rig));
-    fs::path options_path = command.out;
-    options_path.replace_extension(".options.json");
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), command.streams));
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged(command.out.filename()), result.rig));
     nlohmann::ordered_json effective = {{"command", "calibrate"},
                                         {"sync", SyncOptionsJson(options.sync)},
                                         {"joints", JointCalibrationOptionsJson(options.joints)},
                                         {"holdout_every_n_sets", options.holdout_every_n_sets}};
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(options_path, effective.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << FormatCalibrationSummary(result);
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";
     return Status::Ok();
@@ -333,6 +435,11 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
 }
 
 Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
+  std::vector<fs::path> inputs = command.streams;
+  inputs.push_back(command.calib);
+  std::vector<fs::path> outputs_to_write;
+  for (const char* name : kFuseOutputNames) outputs_to_write.push_back(command.out_dir / name);
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs(outputs_to_write, inputs));
   KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
   KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
@@ -348,12 +455,13 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
     StatusOr<FuseSessionResult> result = FuseSession(streams, rig, options);
     if (!result.ok()) return result.status().WithPrefix(command.calib.string());
     const double seconds = SecondsSince(start);
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs files,
-                              WriteFuseOutputs(command.out_dir, *result, options, {{"command", "fuse"}}));
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, inputs));
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs files, WriteFuseOutputs(&outputs, "", *result, options, {{"command", "fuse"}}));
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << FormatFuseSummary(*result);
     out << "fused " << result->fused.frames.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
     for (const fs::path& path : {files.fused_jsonl, files.fused_csv, files.angles_csv, files.projections_csv,
-                                 files.sync_report, files.options, command.out_dir / "quality.txt"}) {
+                                 files.sync_report, files.options, files.quality}) {
       out << "  " << path.string() << "\n";
     }
     return Status::Ok();
@@ -361,20 +469,26 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
 }
 
 Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, {command.fused}));
   KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(command.fused));
   std::vector<AngleRow> rows;
   for (const FusedFrame& frame : session.frames) {
     for (const FusedBody& body : frame.bodies) rows.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
   }
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.out, AnglesToCsv(rows)));
+  KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), {command.fused}));
+  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(command.out.filename()), AnglesToCsv(rows)));
+  KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
   out << "wrote " << rows.size() << " rows of angles A-L to " << command.out.string() << "\n";
   return Status::Ok();
 }
 
 Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
-  KINMOCAP_ASSIGN_OR_RETURN(GroundTruth truth, ReadGroundTruth(command.truth_dir));
   fs::path fused_path = command.fused;
   if (fs::is_directory(fused_path)) fused_path /= "fused.jsonl";
+  std::vector<fs::path> input_paths = command.streams;
+  for (const fs::path& path : {command.truth_dir, fused_path, command.calib}) input_paths.push_back(path);
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.report}, input_paths));
+  KINMOCAP_ASSIGN_OR_RETURN(GroundTruth truth, ReadGroundTruth(command.truth_dir));
   KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(fused_path));
   EvaluationInputs inputs;
   inputs.truth = &truth;
@@ -402,7 +516,9 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
     if (!evaluation.calibration.empty()) out << "calibration error vs truth:\n" << FormatCalibrationTable(evaluation);
     nlohmann::ordered_json report = {{"format", "kinmocap-report"}, {"version", 1}, {"command", "eval"}};
     report["evaluation"] = EvaluationToJson(evaluation);
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.report, report.dump(2) + "\n"));
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.report), input_paths));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(command.report.filename()), report.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << "wrote " << command.report.string() << "\n";
     return Status::Ok();
   });
@@ -418,9 +534,12 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
         << Fixed(sim_options.duration_s, 0) << " s, phases:";
     for (const PhaseOptions& phase : sim_options.phases) out << " " << phase.name;
     out << std::endl;
+    // The demo owns its whole folder: every file is staged and replaced together at the end.
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, {}));
     spdlog::info("simulating (seed {})", sim_options.seed);
     const SimulationResult sim = Simulate(sim_options, ProgressLogger("simulate"));
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files, WriteSimulation(command.out_dir / "sim", sim_options, sim));
+    KINMOCAP_RETURN_IF_ERROR(ClaimSimulationFolder(&outputs, "sim", SimulationFiles(sim), /*force=*/true));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files, WriteSimulation(&outputs, "sim", sim_options, sim));
     const std::vector<DeviceStream>& streams = sim.streams;
 
     // The calibration take: the same rig (same devices, same seed) with the person walking through the
@@ -429,14 +548,16 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     walk_options.seed = sim_options.seed;
     spdlog::info("simulating the calibration walk (seed {})", walk_options.seed);
     const SimulationResult walk = Simulate(walk_options, ProgressLogger("simulate calibration walk"));
+    KINMOCAP_RETURN_IF_ERROR(
+        ClaimSimulationFolder(&outputs, "sim_calibration_walk", SimulationFiles(walk), /*force=*/true));
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> walk_files,
-                              WriteSimulation(command.out_dir / "sim_calibration_walk", walk_options, walk));
+                              WriteSimulation(&outputs, "sim_calibration_walk", walk_options, walk));
 
     spdlog::info("calibrating from body joints (calibration walk)");
     CalibrateSessionOptions calibrate_options;
     KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(walk.streams, calibrate_options));
     const fs::path calibration_path = command.out_dir / "calibration.json";
-    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(calibration_path, calibration.rig));
+    KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged("calibration.json"), calibration.rig));
     // For comparison: calibrating from the experiment take itself (the person stays near the centre, so
     // the depth offsets are not observable and the rigid fit is kept).
     spdlog::info("calibrating from body joints (experiment take, for comparison)");
@@ -446,12 +567,12 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     FuseSessionOptions fuse_options;
     fuse_options.fusion.method = FusionMethod::kKinmocap;
     KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, fuse_options));
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs fuse_files, WriteFuseOutputs(command.out_dir / "fused", fused, fuse_options,
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs fuse_files, WriteFuseOutputs(&outputs, "fused", fused, fuse_options,
                                                                       {{"command", "demo"}}));
     FuseSessionOptions paper_options;
     paper_options.fusion.method = FusionMethod::kPaper;
     KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult paper, FuseSession(streams, calibration.rig, paper_options));
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs paper_files, WriteFuseOutputs(command.out_dir / "fused_paper", paper,
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs paper_files, WriteFuseOutputs(&outputs, "fused_paper", paper,
                                                                        paper_options, {{"command", "demo"}}));
 
     spdlog::info("evaluating against ground truth");
@@ -492,8 +613,9 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
                                                "phase " + phase.name + ", t = " +
                                                    Fixed(fused.sync.result.sets[best].timestamp.count() * 1e-6, 2) +
                                                    " s, master colour camera");
-        const fs::path path = command.out_dir / ("overlay_" + phase.name + ".png");
-        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(path, image));
+        const std::string name = "overlay_" + phase.name + ".png";
+        const fs::path path = command.out_dir / name;
+        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs.Staged(name), image));
         overlays.push_back(path);
       }
     }
@@ -568,7 +690,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     nlohmann::ordered_json overlay_list = nlohmann::ordered_json::array();
     for (const fs::path& path : overlays) overlay_list.push_back(path.string());
     report["outputs"]["overlays"] = overlay_list;
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(report_path, report.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged("report.json"), report.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
 
     out << "\noutputs:\n";
     out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size() << " files)\n";
@@ -588,6 +711,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 }
 
 Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
+  std::vector<fs::path> inputs = {command.input, command.recording, command.sidecar, DeviceSidecarPathFor(command.input)};
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, inputs));
   KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input));
   if (!command.recording.empty()) {
     KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader> reader, MkvReader::Open(command.recording));
@@ -603,7 +728,9 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   }
   if (!command.sidecar.empty()) KINMOCAP_RETURN_IF_ERROR(ApplySidecar(command.sidecar, &stream.info));
   for (BodyFrame& frame : stream.frames) frame.device_index = 0;
-  KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(command.out, stream));
+  KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), inputs));
+  KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(outputs.Staged(command.out.filename()), stream));
+  KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
   out << "imported " << stream.frames.size() << " frames of device " << stream.info.serial << " ("
       << DeviceRoleName(stream.info.role) << ") from " << command.input.string() << " to " << command.out.string()
       << "\n";
@@ -744,6 +871,7 @@ Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& command, std::ost
     if (!cmu.ok()) return cmu.status().WithPrefix("--cmu-scenario " + cmu_path.string());
     options.cmu = *cmu;
   }
+  if (!command.json.empty()) KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.json}, {cmu_path}));
   if (command.list) {
     for (const AccuracyScenario& s : AccuracyScenarios(command.small, options.cmu, command.seed)) {
       out << s.name << ": " << s.description << " (" << Fixed(s.simulation.duration_s, 0) << " s)\n";
@@ -760,7 +888,10 @@ Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& command, std::ost
     out << FormatAccuracySuite(result);
     out << "ran " << result.scenarios.size() << " scenarios in " << Fixed(SecondsSince(start), 1) << " s\n";
     if (!command.json.empty()) {
-      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(command.json, AccuracySuiteToJson(result).dump(2) + "\n"));
+      KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.json), {cmu_path}));
+      KINMOCAP_RETURN_IF_ERROR(
+          WriteFileAtomically(outputs.Staged(command.json.filename()), AccuracySuiteToJson(result).dump(2) + "\n"));
+      KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
       out << "wrote " << command.json.string() << "\n";
     }
     if (!result.AllGoalsMet()) {

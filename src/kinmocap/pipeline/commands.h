@@ -35,6 +35,7 @@ struct SimulateCommandOptions {
   std::string preset = "default";
   bool list_presets = false;
   std::filesystem::path out_dir = "kinmocap-sim";
+  bool force = false;  // remove another simulated take's files from out_dir (else refused)
   std::optional<int> seed;
   std::optional<double> duration_s;
 };
