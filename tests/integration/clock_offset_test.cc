@@ -70,15 +70,16 @@ TEST(ClockOffset, PeriodicMotionIsReportedAsAmbiguousNotApplied) {
   SessionSyncOptions sync_options;
   sync_options.clock = ClockMode::kMotion;
   StatusOr<SessionSync> sync = SynchronizeSession(sim.streams, sync_options);
-  if (!sync.ok()) {
-    SUCCEED() << "refused: " << sync.status().ToString();
-    return;
-  }
-  // Either the estimate is right, or it is flagged and not applied; never a silent wrong offset.
+  // The session is still synchronized (master and device 2 share their clock) ...
+  ASSERT_TRUE(sync.ok()) << sync.status().ToString();
+  ASSERT_EQ(sync->clock.clock_offset_us.size(), 3u);
+  // ... and device 1's estimate is either right, or flagged as ambiguous and not applied; never a silent
+  // wrong offset.
   const bool right = std::abs(sync->clock.clock_offset_us[1] - kOffsetUs) < 5000;
   bool warned = false;
-  for (const std::string& line : sync->clock.lines) warned = warned || line.find("warning") != std::string::npos;
+  for (const std::string& line : sync->clock.lines) warned = warned || line.find("ambiguous") != std::string::npos;
   EXPECT_TRUE(right || (warned && sync->clock.clock_offset_us[1] == 0)) << sync->clock.clock_offset_us[1];
+  EXPECT_TRUE(warned) << "a 6 s periodic motion makes shifts by a period look alike: the report must say so";
 }
 
 TEST(ClockOffset, DeviceModeTrustsTheTimestamps) {
