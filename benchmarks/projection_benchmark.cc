@@ -1,5 +1,5 @@
 // Throughput of Project / Unproject with the real Azure Kinect lens models (unit 001514394512,
-// azure-kinect.md §4.6): colour 720P and depth NFOV_UNBINNED. Items = points.
+// docs/azure-kinect.md §4.6): colour 720P and depth NFOV_UNBINNED. Items = points.
 #include <benchmark/benchmark.h>
 
 #include <random>

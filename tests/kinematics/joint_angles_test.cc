@@ -25,7 +25,7 @@ Body RightArm(const Eigen::Vector3f& forearm) {
 }
 
 TEST(JointAngleDefinitions, MatchThePaperTable) {
-  // Table 2 of the paper in k4abt indices (azure-kinect.md §8).
+  // Table 2 of the paper in k4abt indices (docs/azure-kinect.md §8).
   const int expected[kNumJointAngles][3] = {{12, 13, 14}, {5, 6, 7},   {11, 12, 13}, {4, 5, 6},
                                             {1, 0, 22},   {1, 0, 18},  {0, 22, 23},  {0, 18, 19},
                                             {22, 23, 24}, {18, 19, 20}, {23, 24, 25}, {19, 20, 21}};

@@ -20,7 +20,7 @@
 //   markers 0, 1, ... sit in the white squares row by row; inner corner id =
 //   row * (X − 1) + col at ((col + 1)·s, (row + 1)·s, 0).
 //
-// Orientation (azure-kinect.md P16; the green_screen sample instead reverses one camera's
+// Orientation (docs/azure-kinect.md P16; the green_screen sample instead reverses one camera's
 // corner list when two first→last vectors disagree, which assumes upright cameras):
 // - ChArUco corners carry their ids: no ambiguity.
 // - Chessboard corners come back in OpenCV's row order from one of the four board corners.

@@ -2,7 +2,7 @@
 // -----------------------------------------------------------------------------
 // Extrinsic calibration of a rig from the body-tracking joints themselves: for
 // every subordinate, one rigid transform master_depth_from_device_depth
-// estimated ONCE over all synchronized sets (not per frame, azure-kinect.md P2)
+// estimated ONCE over all synchronized sets (not per frame, docs/azure-kinect.md P2)
 // from the joints that are at least MEDIUM on both devices, robust to outlier
 // joints, to a wrong body and to left/right-swapped skeletons.
 //

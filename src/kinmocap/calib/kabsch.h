@@ -9,7 +9,7 @@
 // S. Umeyama ("Least-Squares Estimation of Transformation Parameters Between Two Point Patterns",
 // IEEE TPAMI 13(4), 1991): when det(V U^T) < 0 the singular vector of the smallest singular value
 // is negated, so the result is always a proper rotation (det R = +1). The original system neither
-// fixed the sign nor returned a valid translation in that case (azure-kinect.md P3).
+// fixed the sign nor returned a valid translation in that case (docs/azure-kinect.md P3).
 //
 // Example:
 //   StatusOr<RigidFit> fit = FitRigidTransform(joints_in_sub, joints_in_master);

@@ -32,7 +32,7 @@
 //     master_depth_from_device_depth; reported as sqrt(trace) of the rotation block (deg)
 //     and of the translation block (mm), i.e. the 1-sigma length of the error vector.
 //
-// Frames and composition (azure-kinect.md §4.5, pitfall P5): the fit gives
+// Frames and composition (docs/azure-kinect.md §4.5, pitfall P5): the fit gives
 // master_color_from_device_color; the output is
 //   master_depth_from_device_depth = (master color_from_depth)^-1
 //                                    * master_color_from_device_color * device color_from_depth.

@@ -9,7 +9,7 @@
 //    the reference device (device 0, the master) and device d is compared in the common frame:
 //    |common_from_device[0] * p_0 - common_from_device[d] * p_d| (mm). Reported per device and
 //    joint and overall: RMS, mean, median, max. With allow_mirror_swap, a set in which the
-//    left/right-swapped body of device d fits better (azure-kinect.md P12) is scored swapped.
+//    left/right-swapped body of device d fits better (docs/azure-kinect.md P12) is scored swapped.
 // 2. Bone-length variation (MeasureBoneLengthVariation): per bone (the SDK's 31), lengths over the
 //    frames where both ends are >= min_confidence; coefficient of variation = population
 //    standard deviation / mean. A rigid skeleton has CV 0; the tracker's own noise and any

@@ -3,7 +3,7 @@
 // One body per device for the single-person fusion of the paper (Jeong, Wang,
 // Shah 2020, "A Low-Cost Motion Capture System for Body Tracking using
 // Synchronized Azure Kinect DK"). The original system always took body index 0
-// of every device (azure-kinect.md pitfall P13); here the choice is explicit and
+// of every device (docs/azure-kinect.md pitfall P13); here the choice is explicit and
 // deterministic:
 //   - reference device: the master (device 0), or, when it is missing or holds no
 //     usable body, the first device in session order that does;

@@ -4,7 +4,7 @@
 // Motion Capture System for Body Tracking using Synchronized Azure Kinect DK",
 // Section 3, step 4: "combine streams of the higher confidence level; if equal,
 // take the average"), with the original code's mistakes fixed
-// (azure-kinect.md P5, P7, P10, P13, P14):
+// (docs/azure-kinect.md P5, P7, P10, P13, P14):
 //
 //   1. Every device's skeleton goes into the master colour frame with
 //      master_color_from_device_depth = master_color_from_master_depth *

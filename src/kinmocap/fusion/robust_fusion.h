@@ -20,7 +20,7 @@
 //      duplicate_merge_mm are one person: the younger merges into the older.
 //   2. Flip detection. A tracker's skeleton (correct or mirrored) always claims
 //      to face its own camera, so a device that sees a person's back reports
-//      the left/right-swapped skeleton (azure-kinect.md P12, §5.5), possibly
+//      the left/right-swapped skeleton (docs/azure-kinect.md P12, §5.5), possibly
 //      with a face turned towards that camera. Such a skeleton is a consistent
 //      person facing the other way, and all devices mirrored at once fits the
 //      data as well as the truth; so the choice rests on agreement between
@@ -59,7 +59,7 @@
 //      operating-range factor 1 + outside_mm / range_softness_mm for joints
 //      outside the depth mode's range. Defaults follow the Azure Kinect
 //      figures (random depth error <= 17 mm std, systematic < 11 mm + 0.1 % of
-//      distance; accuracy-anchors.md §1.1; body-tracking error several cm
+//      distance; docs/accuracy-anchors.md §1.1; body-tracking error several cm
 //      beyond that, §1.2). Outliers: while >= 3 estimates remain, among those
 //      farther than outlier_min_distance_mm from the consensus of all (a cheap
 //      pre-test) and from the consensus of the others, the one with the largest

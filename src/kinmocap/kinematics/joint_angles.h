@@ -3,7 +3,7 @@
 // The joint angles A-L of Table 2 of the source paper (Jeong, Wang, Shah, "A
 // Low-Cost Motion Capture System for Body Tracking using Synchronized Azure
 // Kinect DK", 2020), each measured at the middle joint of a k4abt joint triplet
-// (azure-kinect.md §8):
+// (docs/azure-kinect.md §8):
 //
 //   theta = atan2(|p1 x p2|, p1 . p2)  in degrees, 0..180,
 //

@@ -7,12 +7,12 @@
 //   - confidence: NONE outside the depth FOV (projection with the device's
 //     intrinsics onto the depth image) or the mode's range; LOW for joints
 //     hidden by a body (capsule ray test) or a scene occluder panel; MEDIUM
-//     otherwise; never HIGH (the SDK emits at most MEDIUM, azure-kinect.md §5.2);
+//     otherwise; never HIGH (the SDK emits at most MEDIUM, docs/azure-kinect.md §5.2);
 //   - noise: per device and joint, Ornstein-Uhlenbeck (first-order Gauss-
 //     Markov) processes, lateral and along the viewing ray, std growing
 //     linearly with distance; a bias along the ray (joints inferred from the
 //     visible surface, plus the device's systematic depth error < 11 mm + 0.1 %
-//     of distance, accuracy-anchors.md §1.1) and a per-joint constant bias;
+//     of distance, docs/accuracy-anchors.md §1.1) and a per-joint constant bias;
 //   - occluded ("predicted") joints: larger, biased, slower error, blended in
 //     and out smoothly;
 //   - strong light: extra noise for a time window on one device;

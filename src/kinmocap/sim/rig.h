@@ -4,7 +4,7 @@
 // preset (ring, arc, facing pairs) or explicit poses, each with its own
 // factory calibration (the real unit 001514394512's, perturbed per device),
 // depth mode (FOV/range) and hardware-sync timing: a common device clock, the
-// master's depth delay, subordinate i's delay 160·i µs (azure-kinect.md §2.2,
+// master's depth delay, subordinate i's delay 160·i µs (docs/azure-kinect.md §2.2,
 // §2.4: MIN_TIME_BETWEEN_DEPTH_CAMERA_PICTURES_USEC = 160; #862, #1530), a few
 // µs of jitter, and an optional clock offset / drift per device.
 //
@@ -57,7 +57,7 @@ struct CalibrationPerturbationOptions {
 
 struct RigOptions {
   // Number of devices: device 0 is the master, 1.. are subordinates. [1, 9] (daisy chain: 1 master +
-  // up to 8 subordinates, azure-kinect.md §2.1).
+  // up to 8 subordinates, docs/azure-kinect.md §2.1).
   int num_devices = 3;
   PlacementPreset placement = PlacementPreset::kRing;
   // Horizontal distance of the devices from the rig centre (ring, arc, facing pairs), mm. [500, 10000].
@@ -73,7 +73,7 @@ struct RigOptions {
   // kExplicit: one world_from_device_depth per device (num_devices entries).
   std::vector<Rigid3d> world_from_device_depth;
 
-  // Every device runs the same modes (azure-kinect.md §2.1).
+  // Every device runs the same modes (docs/azure-kinect.md §2.1).
   DepthMode depth_mode = DepthMode::kNfovUnbinned;
   ColorResolution color_resolution = ColorResolution::k720p;
   // Frames per second: 5, 15 or 30 (WFOV unbinned and 3072P at most 15).
@@ -88,7 +88,7 @@ struct RigOptions {
   // Subordinates: depth capture relative to their own colour, µs. [-33333, 33333].
   std::int64_t subordinate_depth_delay_off_color_us = 0;
   // Std of the Gaussian capture-time jitter per device and frame, µs ("a few µs"; colour images are
-  // aligned within 100 µs, azure-kinect.md §2.3). [0, 1000].
+  // aligned within 100 µs, docs/azure-kinect.md §2.3). [0, 1000].
   double timestamp_jitter_us = 3.0;
   // Device clock at simulation time 0 (the common device-clock base all devices share), µs. >= 0.
   std::int64_t device_clock_start_us = 1'000'000;

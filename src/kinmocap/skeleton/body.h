@@ -51,7 +51,7 @@ Body TransformBody(const Rigid3d& target_from_source, const Body& body_in_source
 
 // The same skeleton with every left joint relabelled right and vice versa (positions,
 // orientations and confidences exchanged between mirror partners). Undoes (or causes)
-// the tracker's left/right swap when the person faces away (azure-kinect.md P12).
+// the tracker's left/right swap when the person faces away (docs/azure-kinect.md P12).
 Body MirrorSwapBody(const Body& body);
 
 struct BodyFrame {

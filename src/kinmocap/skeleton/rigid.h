@@ -8,7 +8,7 @@
 //   Eigen::Vector3d joint_in_master_color = master_color_from_device_depth * joint_in_device_depth;
 //
 // (a * b) applies b first, then a — the order the green_screen sample got wrong
-// (azure-kinect.md pitfall P5).
+// (docs/azure-kinect.md pitfall P5).
 #pragma once
 
 #include <Eigen/Core>

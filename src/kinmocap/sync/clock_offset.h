@@ -13,7 +13,7 @@
 // 1. Constant sub-frame offset (DetectConstantClockOffsets). Hardware-synced devices share
 //    one clock base, but imported body-tracking files usually lack the delay metadata, so a
 //    subordinate's timestamps sit a constant few hundred µs to ~1 ms off the master's
-//    (azure-kinect.md §2.2-2.3) and a 100 µs tolerance matches nothing. For each
+//    (docs/azure-kinect.md §2.2-2.3) and a 100 µs tolerance matches nothing. For each
 //    subordinate frame inside the reference's time span, d = its aligned time minus the
 //    nearest reference frame's, taken modulo the reference frame period P around the
 //    circular mean of all d (so an offset near ±P/2 is not split in two). The median is the

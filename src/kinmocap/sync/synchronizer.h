@@ -1,7 +1,7 @@
 // File: synchronizer.h
 // -----------------------------------------------------------------------------
 // Groups the body frames of N hardware-synced device streams into synchronized
-// sets by device timestamp (azure-kinect.md §2.3, pitfalls P1 and P17).
+// sets by device timestamp (docs/azure-kinect.md §2.3, pitfalls P1 and P17).
 //
 // Every frame gets an aligned time on the master's colour clock:
 //
