@@ -16,6 +16,8 @@ expect_ok "fuse (paper's rule: the 'old' outputs)" "$kinmocap" -q fuse "${stream
   --fusion paper --out "$work/old"
 expect_ok "fuse (kinmocap: the 'new' outputs)" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" \
   --out "$work/new"
+# Every command below reads these; none may change them.
+inputs_sum=$(cat "${streams[@]}" "$work/calib.json" "$work"/sim/truth/* | md5sum)
 owned=(fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt)
 
 # Which complete run the files in $1 are from: prints old, new or mixed.
@@ -163,5 +165,8 @@ run=$(which_run "$work/target")
 [ "$ra" -eq 0 ] && [ "$rb" -eq 0 ] && { [ "$run" = old ] || [ "$run" = new ]; } && [ "$(leftovers "$work/target")" -eq 0 ] \
   && pass "concurrent runs: both exit 0, the folder holds one complete run ($run)" \
   || fail "concurrent runs ($ra, $rb, $run)"
+
+[ "$(cat "${streams[@]}" "$work/calib.json" "$work"/sim/truth/* | md5sum)" = "$inputs_sum" ] \
+  && pass "no input was modified by any command above" || fail "an input was modified"
 
 finish
