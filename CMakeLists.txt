@@ -72,3 +72,79 @@ endif()
 if(FUZZERS_ENABLED)
   add_subdirectory(fuzz)
 endif()
+
+# Installation as a library (docs/library.md): every kinmocap_<module> is exported as kinmocap::<module>
+# (cmake/kinmocap_targets.cmake installs each one and its headers), kinmocap::kinmocap links them all;
+# find_package(kinmocap) through lib/cmake/kinmocap/kinmocapConfig.cmake, pkg-config through kinmocap.pc.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+get_property(kinmocap_library_targets GLOBAL PROPERTY KINMOCAP_LIBRARY_TARGETS)
+add_library(kinmocap_umbrella INTERFACE)
+target_link_libraries(kinmocap_umbrella INTERFACE ${kinmocap_library_targets})
+target_compile_features(kinmocap_umbrella INTERFACE cxx_std_20)
+set_target_properties(kinmocap_umbrella PROPERTIES EXPORT_NAME kinmocap)
+add_library(kinmocap::kinmocap ALIAS kinmocap_umbrella)
+install(TARGETS kinmocap_umbrella EXPORT kinmocapTargets COMPONENT kinmocap_development)
+
+set(KINMOCAP_INSTALL_CMAKEDIR "${CMAKE_INSTALL_LIBDIR}/cmake/kinmocap" CACHE STRING
+    "Where kinmocapConfig.cmake is installed, relative to the prefix")
+# The same dependencies as the find_package calls above (for kinmocapConfig.cmake.in).
+set(KINMOCAP_OPENCV_COMPONENTS "core imgproc imgcodecs calib3d aruco")
+set(KINMOCAP_FFMPEG_MODULES "libavformat libavcodec libavutil libswscale")
+install(EXPORT kinmocapTargets NAMESPACE kinmocap:: DESTINATION ${KINMOCAP_INSTALL_CMAKEDIR}
+        COMPONENT kinmocap_development)
+configure_package_config_file(cmake/kinmocapConfig.cmake.in
+    "${CMAKE_CURRENT_BINARY_DIR}/kinmocapConfig.cmake"
+    INSTALL_DESTINATION ${KINMOCAP_INSTALL_CMAKEDIR})
+write_basic_package_version_file("${CMAKE_CURRENT_BINARY_DIR}/kinmocapConfigVersion.cmake"
+    VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/kinmocapConfig.cmake"
+              "${CMAKE_CURRENT_BINARY_DIR}/kinmocapConfigVersion.cmake"
+        DESTINATION ${KINMOCAP_INSTALL_CMAKEDIR} COMPONENT kinmocap_development)
+
+# kinmocap.pc: the static libraries highest module first (dependents before their dependencies).
+set(KINMOCAP_PC_LIBS "")
+foreach(module IN LISTS KINMOCAP_MODULES)
+  if(TARGET kinmocap_${module})
+    get_target_property(type kinmocap_${module} TYPE)
+    if(type STREQUAL "STATIC_LIBRARY")
+      set(KINMOCAP_PC_LIBS "-lkinmocap_${module} ${KINMOCAP_PC_LIBS}")
+    endif()
+  endif()
+endforeach()
+string(STRIP "${KINMOCAP_PC_LIBS}" KINMOCAP_PC_LIBS)
+# Private dependencies: Ceres (no ceres.pc on Debian: -lceres and what Ceres::ceres links, see
+# CeresTargets.cmake), then FFmpeg as pkg-config gives it for shared linking (FFMPEG_LDFLAGS, without the
+# compiler's own library directories).
+set(KINMOCAP_PC_LIBS_PRIVATE
+    "-lceres -lglog -lgflags -lspqr -lcholmod -lcxsparse -llapack -lblas -lf77blas -latlas -pthread")
+foreach(flag IN LISTS FFMPEG_LDFLAGS)
+  if(flag MATCHES "^-L(.*)$" AND CMAKE_MATCH_1 IN_LIST CMAKE_CXX_IMPLICIT_LINK_DIRECTORIES)
+    continue()
+  endif()
+  string(APPEND KINMOCAP_PC_LIBS_PRIVATE " ${flag}")
+endforeach()
+pkg_check_modules(KINMOCAP_PC_SPDLOG QUIET spdlog fmt)
+if(KINMOCAP_PC_SPDLOG_FOUND)
+  set(KINMOCAP_PC_REQUIRES_PRIVATE "spdlog fmt")
+else()
+  set(KINMOCAP_PC_REQUIRES_PRIVATE "")
+  string(APPEND KINMOCAP_PC_LIBS_PRIVATE " -lspdlog -lfmt")
+endif()
+foreach(dir IN ITEMS LIBDIR INCLUDEDIR)
+  if(IS_ABSOLUTE "${CMAKE_INSTALL_${dir}}")
+    set(KINMOCAP_PC_${dir} "${CMAKE_INSTALL_${dir}}")
+  else()
+    set(KINMOCAP_PC_${dir} "\${prefix}/${CMAKE_INSTALL_${dir}}")
+  endif()
+endforeach()
+# The prefix is the one given at install time (cmake --install --prefix DIR), so the file is configured
+# twice: everything else now, the prefix when it is installed.
+set(KINMOCAP_PC_PREFIX "@KINMOCAP_PC_PREFIX@")
+configure_file(cmake/kinmocap.pc.in "${CMAKE_CURRENT_BINARY_DIR}/kinmocap.pc.in" @ONLY)
+install(CODE "
+  set(KINMOCAP_PC_PREFIX \"\${CMAKE_INSTALL_PREFIX}\")
+  configure_file(\"${CMAKE_CURRENT_BINARY_DIR}/kinmocap.pc.in\" \"${CMAKE_CURRENT_BINARY_DIR}/kinmocap.pc\" @ONLY)
+" COMPONENT kinmocap_development)
+install(FILES "${CMAKE_CURRENT_BINARY_DIR}/kinmocap.pc" DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
+        COMPONENT kinmocap_development)

@@ -3,6 +3,34 @@
 #     -> static library kinmocap_<module>, alias kinmocap::<module>
 #   kinmocap_add_test(NAME <module>/<file>_test SRCS ... LINK_LIBS ... [LABELS ...])
 #   kinmocap_add_benchmark(NAME <name> SRCS ... LINK_LIBS ...)
+# Every library is installed (lib/, its headers under include/kinmocap/<module>/) and exported as
+# kinmocap::<module> in the kinmocapTargets export set (see the install section of CMakeLists.txt).
+
+include(GNUInstallDirs)
+
+# Include directories, install rules and export name shared by static and header-only libraries.
+function(kinmocap_install_library target module)
+  if(module STREQUAL "kinmocap")
+    message(FATAL_ERROR "A module may not be called 'kinmocap': kinmocap::kinmocap is the umbrella target")
+  endif()
+  get_target_property(type ${target} TYPE)
+  if(type STREQUAL "INTERFACE_LIBRARY")
+    set(scope INTERFACE)
+  else()
+    set(scope PUBLIC)
+  endif()
+  target_include_directories(${target} ${scope}
+      $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>
+      $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${module})
+  install(TARGETS ${target} EXPORT kinmocapTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT kinmocap_development)
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/kinmocap/${module}
+          COMPONENT kinmocap_development
+          FILES_MATCHING PATTERN "*.h")
+  set_property(GLOBAL APPEND PROPERTY KINMOCAP_LIBRARY_TARGETS ${target})
+endfunction()
 
 function(kinmocap_set_flags target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
@@ -26,16 +54,16 @@ function(kinmocap_add_library)
   if(NOT ARG_SRCS)
     # Header-only so far.
     add_library(${target} INTERFACE)
-    target_include_directories(${target} INTERFACE ${PROJECT_SOURCE_DIR}/src)
     target_link_libraries(${target} INTERFACE ${ARG_PUBLIC_LINK_LIBS})
     add_library(kinmocap::${ARG_NAME} ALIAS ${target})
+    kinmocap_install_library(${target} ${ARG_NAME})
     return()
   endif()
   add_library(${target} STATIC ${ARG_SRCS})
   add_library(kinmocap::${ARG_NAME} ALIAS ${target})
-  target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_LINK_LIBS} PRIVATE ${ARG_PRIVATE_LINK_LIBS})
   kinmocap_set_flags(${target})
+  kinmocap_install_library(${target} ${ARG_NAME})
 endfunction()
 
 function(kinmocap_add_test)

@@ -34,3 +34,5 @@ endif()
 if(TARGET kinmocap AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt")
   add_subdirectory(cli)
 endif()
+# Installing the library and building a program against it (find_package and pkg-config).
+add_subdirectory(install)
