@@ -36,3 +36,6 @@ if(TARGET kinmocap AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt")
 endif()
 # Installing the library and building a program against it (find_package and pkg-config).
 add_subdirectory(install)
+# No module includes one above it; the algorithm modules are peers over model/ (docs/architecture.md).
+add_test(NAME layering_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layering_test PROPERTIES LABELS UNIT)

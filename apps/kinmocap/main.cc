@@ -38,6 +38,13 @@ void AddSyncOptions(CLI::App* command, kinmocap::SyncCommandOptions* sync) {
       ->check(CLI::IsMember({"device", "auto", "motion"}));
 }
 
+void AddStrictFlag(CLI::App* command, bool* strict) {
+  command->add_flag("--strict", *strict,
+                    "Make an impossible sample in an input (a joint beyond 100 m or not finite, a zero quaternion, "
+                    "a duplicate body id, a timestamp going backwards) an error; by default it is dropped, "
+                    "counted and reported in one warning per kind");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -101,6 +108,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   calibrate->add_option("--out", calibrate_options.out, "Calibration file to write (JSON)")->required();
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
+  AddStrictFlag(calibrate, &calibrate_options.strict);
   calibrate->add_option("--depth-offsets", calibrate_options.depth_offsets,
                         "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
                         "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
@@ -211,6 +219,7 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
   fuse->add_option("--out", fuse_options.out_dir, "Output folder")->required();
+  AddStrictFlag(fuse, &fuse_options.strict);
   fuse->add_option("--fusion", fuse_options.fusion_method,
                    "Fusion rule: kinmocap (people associated across devices with stable ids, left/right flips "
                    "undone, joints weighted by their expected error with outliers rejected, then the temporal "
@@ -230,6 +239,7 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
   angles->add_option("--out", angles_options.out, "CSV to write")->required();
+  AddStrictFlag(angles, &angles_options.strict);
 
   // eval
   kinmocap::EvalCommandOptions eval_options;
@@ -246,6 +256,7 @@ int main(int argc, char** argv) {
   eval->add_option("--calib", eval_options.calib, "Calibration used for the device streams and extrinsic error")
       ->check(CLI::ExistingFile);
   eval->add_option("--out", eval_options.report, "report.json to write")->capture_default_str();
+  AddStrictFlag(eval, &eval_options.strict);
 
   // demo
   kinmocap::DemoCommandOptions demo_options;
@@ -271,12 +282,14 @@ int main(int argc, char** argv) {
                              "factory calibration (a --sidecar, applied after, can override)")
       ->check(CLI::ExistingFile);
   import_command->add_option("--out", import_options.out, ".kmbs body stream to write")->required();
+  AddStrictFlag(import_command, &import_options.strict);
 
   // info
   kinmocap::InfoCommandOptions info_options;
   CLI::App* info = app.add_subcommand("info", "Summarize a recording (.mkv), body stream (.kmbs) or calibration");
   info->add_option("file", info_options.file, "File to describe")->required()->check(CLI::ExistingFile);
   info->add_flag("--json", info_options.json, "Machine-readable JSON instead of text");
+  AddStrictFlag(info, &info_options.strict);
 
   // bench-accuracy
   kinmocap::BenchAccuracyCommandOptions bench_options;

@@ -317,7 +317,7 @@ double RayAngleDeg(const CameraIntrinsics& k, const Eigen::Vector2d& a, const Ei
   return std::acos(std::clamp(ray_a.dot(ray_b), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
-// The real lens reproduces the nominal fields of view of azure-kinect.md §1.1 (within a few degrees:
+// The real lens reproduces the nominal fields of view of docs/azure-kinect.md §1.1 (within a few degrees:
 // the nominal numbers are rounded and the NFOV image is a tilted hexagon, not a rectangle).
 TEST(Unproject, RealDepthLensMatchesTheNominalFieldOfView) {
   const CameraIntrinsics nfov = Real().DepthIntrinsics(DepthMode::kNfovUnbinned);

@@ -69,10 +69,7 @@ expect_error "--out a folder where a file is expected" "is a folder" \
   "$kinmocap" angles "$work/new/fused.jsonl" --out "$work/adir"
 
 # --- simulate into a folder holding another take -----------------------------------------------------
-python3 - "$work/nine.json" <<'EOF'
-import json, sys
-json.dump({"version": 1, "seed": 3, "duration_s": 2.0, "rig": {"devices": 9}}, open(sys.argv[1], "w"))
-EOF
+printf '{"version": 1, "seed": 3, "duration_s": 2.0, "rig": {"devices": 9}}\n' > "$work/nine.json"
 expect_ok "simulate 9 devices" "$kinmocap" -q simulate --scenario "$work/nine.json" --out "$work/take"
 echo "mine" > "$work/take/notes.txt"
 expect_error "simulate 3 devices into the 9-device folder" "another simulated take" \

@@ -14,7 +14,7 @@
 #include <random>
 #include <vector>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap::testing {

@@ -24,7 +24,7 @@
 
 #include "io/synthetic_recording.h"
 #include "kinmocap/calib/board.h"
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/mkv_reader.h"

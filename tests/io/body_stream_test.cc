@@ -181,7 +181,7 @@ TEST(BodyStreamTest, SizeMatchesLayout) {
 
 TEST(BodyStreamTest, EmptyStreamAndEmptyFrames) {
   DeviceStream stream;
-  stream.info.serial = "";
+  stream.info.serial = "E";
   StatusOr<DeviceStream> back = ParseBodyStream(SerializeBodyStream(stream), "empty.kmbs");
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   EXPECT_TRUE(back->frames.empty());
@@ -449,7 +449,8 @@ TEST(BodyStreamTest, HeaderContentErrorsNameTheKey) {
   };
   const Case cases[] = {
       {"{" + base + R"(,"role":"BOSS","fps":30})", "header: key 'role': unknown role 'BOSS'"},
-      {"{" + base + R"(,"role":"MASTER","fps":-30})", "header: key 'fps': expected a positive number"},
+      {"{" + base + R"(,"role":"MASTER","fps":-30})", "header: key 'fps': must be in [1, 240] frames/s, got -30"},
+      {"{" + base + R"(,"role":"MASTER","fps":"30"})", "header: key 'fps': expected a number"},
       {"{" + base + R"(,"role":"MASTER"})", "header: key 'fps': missing"},
       {"{" + base + R"(,"role":"MASTER","fps":30,"notes":"x"})", "header: key 'notes': expected an array"},
       {"{" + base + R"(,"role":"MASTER","fps":30,"factory_calibration":{}})", "header: key 'factory_calibration'"},
@@ -475,7 +476,7 @@ TEST(BodyStreamTest, HeaderContentErrorsNameTheKey) {
 TEST(BodyStreamTest, ValidateRejectsBadMetadata) {
   DeviceStream stream = OneBodyStream(1);
   stream.info.fps = 0.0;
-  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("fps must be a positive number"));
+  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("fps: must be in [1, 240] frames/s, got 0"));
   stream.info.fps = 30.0;
   stream.info.source = "bad \xFF utf-8";
   EXPECT_EQ(ValidateBodyStream(stream).code(), StatusCode::kInvalidArgument);
@@ -483,6 +484,62 @@ TEST(BodyStreamTest, ValidateRejectsBadMetadata) {
   stream.info.source = "ok";
   stream.frames[0].bodies[0].joints[3].confidence = static_cast<Confidence>(9);
   EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("joint NECK: confidence 9 not in 0..3"));
+}
+
+// Headers outside physical limits (camera/physical_limits.h) are errors naming the file, the key and
+// the limit; the writer refuses the same values.
+TEST(BodyStreamTest, HeaderOutsidePhysicalLimitsIsRejected) {
+  const std::string bytes = SerializeBodyStream(OneBodyStream(1));
+  const std::string modes = R"("depth_mode":"NFOV_UNBINNED","color_resolution":"720P")";
+  const auto header = [&](const std::string& serial, const std::string& role, const std::string& sub_delay,
+                          const std::string& depth_delay, const std::string& fps) {
+    return "{\"serial\":\"" + serial + "\",\"role\":\"" + role + "\",\"subordinate_delay_off_master_us\":" +
+           sub_delay + ",\"depth_delay_off_color_us\":" + depth_delay + "," + modes + ",\"fps\":" + fps + "}";
+  };
+  struct Case {
+    std::string header;
+    std::string expected;
+  };
+  const Case cases[] = {
+      {header("A", "MASTER", "0", "0", "1e308"), "k.kmbs: header: key 'fps': must be in [1, 240] frames/s, got 1e+308"},
+      {header("A", "MASTER", "0", "0", "0.5"), "header: key 'fps': must be in [1, 240] frames/s, got 0.5"},
+      {header("A", "MASTER", "0", "0", "241"), "header: key 'fps': must be in [1, 240]"},
+      {header("A", "SUBORDINATE", "-5", "0", "30"),
+       "k.kmbs: header: key 'subordinate_delay_off_master_us': must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "got -5"},
+      {header("A", "SUBORDINATE", "1000000000000", "0", "30"),
+       "header: key 'subordinate_delay_off_master_us': must be in [0, 33333.3) us"},
+      {header("A", "SUBORDINATE", "33334", "0", "30"), "header: key 'subordinate_delay_off_master_us'"},
+      {header("A", "MASTER", "0", "1000000000000", "30"),
+       "k.kmbs: header: key 'depth_delay_off_color_us': must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "fps, got 1000000000000"},
+      {header("A", "MASTER", "0", "-1000000000000", "30"), "header: key 'depth_delay_off_color_us'"},
+      {header("", "MASTER", "0", "0", "30"), "k.kmbs: header: key 'serial': must not be empty"},
+  };
+  for (const Case& c : cases) {
+    const StatusOr<DeviceStream> result = ParseBodyStream(WithHeader(bytes, c.header), "k.kmbs");
+    EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument) << c.header;
+    EXPECT_THAT(result.status().message(), HasSubstr(c.expected)) << c.header;
+  }
+  // At the limits: accepted (a negative depth delay is legal).
+  for (const std::string& ok : {header("A", "SUBORDINATE", "33333", "-33333", "30"),
+                                header("A", "MASTER", "0", "-5", "240"), header("A", "MASTER", "0", "0", "1")}) {
+    EXPECT_TRUE(ParseBodyStream(WithHeader(bytes, ok), "k.kmbs").ok()) << ok;
+  }
+
+  DeviceStream stream = OneBodyStream(1);
+  stream.info.fps = 1e308;
+  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("fps: must be in [1, 240]"));
+  stream.info.fps = 30.0;
+  stream.info.subordinate_delay_off_master_us = -5;
+  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("subordinate_delay_off_master_us: must be in [0, "));
+  stream.info.subordinate_delay_off_master_us = 0;
+  stream.info.depth_delay_off_color_us = 1'000'000'000'000;
+  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("depth_delay_off_color_us: must be within one frame"));
+  stream.info.depth_delay_off_color_us = 0;
+  stream.info.serial = "";
+  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("serial: must not be empty"));
+  EXPECT_THROW(SerializeBodyStream(stream), std::invalid_argument);
 }
 
 }  // namespace

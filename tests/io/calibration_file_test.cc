@@ -308,6 +308,81 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
             0.05);
 }
 
+// The reproductions of issue 11: a translation of 1e308 or 1e30 mm used to pass (and fuse wrote every
+// joint as null with confidence MEDIUM); a calibration in metres passed silently.
+TEST(CalibrationFileTest, PhysicalLimits) {
+  const std::string sub1 = "calib.json: devices[1].";
+  const std::vector<ErrorCase> cases = {
+      {"translation 1e308", [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][0][3] = 1e308; },
+       sub1 + "master_depth_from_device_depth_mm: translation (1e+308, -35.25, 1830.12) mm is beyond the physical "
+              "limit of 100 m (1e5 mm) per axis"},
+      {"translation 1e30", [](Json& j) { j["devices"][2]["master_depth_from_device_depth_mm"][2][3] = 1e30; },
+       "calib.json: devices[2].master_depth_from_device_depth_mm: translation (-150, 10, 1e+30) mm is beyond"},
+      {"translation just beyond 100 m",
+       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][1][3] = -100000.5; },
+       sub1 + "master_depth_from_device_depth_mm: translation (2412.5, -100000, 1830.12) mm is beyond"},
+      {"colour extrinsic 1e30", [](Json& j) { j["master_color_from_master_depth_mm"][0][3] = 1e30; },
+       "calib.json: master_color_from_master_depth_mm: translation (1e+30, -2.2, 3.9) mm is beyond"},
+      {"zero quaternion",
+       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {0.0, 0.0, 0.0, 0.0}; },
+       sub1 + "master_depth_from_device_depth_rotation_wxyz: not a unit quaternion (norm 0, tolerance 1e-3)"},
+      {"quaternion norm 1.002",
+       [](Json& j) {
+         Json& q = j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"];
+         for (Json& v : q) v = v.get<double>() * 1.002;
+       },
+       sub1 + "master_depth_from_device_depth_rotation_wxyz: not a unit quaternion (norm 1.002"},
+      {"calibration in metres",
+       [](Json& j) {
+         for (Json& device : j["devices"]) {
+           for (int r = 0; r < 3; ++r) {
+             Json& t = device["master_depth_from_device_depth_mm"][r][3];
+             t = t.get<double>() / 1000.0;
+           }
+         }
+       },
+       sub1 + "master_depth_from_device_depth_mm: translation 3.028326 mm off the master is below 10 mm: units look "
+              "like metres: kinmocap calibrations are in mm"},
+      {"subordinate at the master",
+       [](Json& j) {
+         j["devices"][2]["master_depth_from_device_depth_mm"] = Rows(Eigen::Matrix4d::Identity());
+         j["devices"][2].erase("master_depth_from_device_depth_rotation_wxyz");
+         j["devices"][2].erase("master_depth_from_device_depth_rodrigues_rad");
+       },
+       "calib.json: devices[2].master_depth_from_device_depth_mm: translation 0.000000 mm off the master is below 10 "
+       "mm: units look like metres"},
+  };
+  for (const ErrorCase& c : cases) {
+    const StatusOr<RigCalibration> result = ParseEdited(c.edit);
+    ASSERT_FALSE(result.ok()) << c.name;
+    EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument) << c.name;
+    EXPECT_THAT(result.status().message(), HasSubstr(c.expected)) << c.name;
+  }
+
+  // At the limits: 100 m exactly, 10 mm off the master, a quaternion 5e-4 off unit norm (normalised).
+  const StatusOr<RigCalibration> edge = ParseEdited([](Json& j) {
+    j["devices"][1]["master_depth_from_device_depth_mm"][0][3] = 1e5;
+    Json& q = j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"];
+    for (Json& v : q) v = v.get<double>() * 1.0005;
+    j["devices"][2]["master_depth_from_device_depth_mm"] = Rows(Eigen::Matrix4d::Identity());
+    j["devices"][2]["master_depth_from_device_depth_mm"][2][3] = 10.0;
+    j["devices"][2].erase("master_depth_from_device_depth_rotation_wxyz");
+    j["devices"][2].erase("master_depth_from_device_depth_rodrigues_rad");
+  });
+  ASSERT_TRUE(edge.ok()) << edge.status().ToString();
+  EXPECT_EQ(edge->devices[1].master_depth_from_device_depth.translation_mm.x(), 1e5);
+  EXPECT_NEAR(edge->devices[1].master_depth_from_device_depth.rotation.norm(), 1.0, 1e-12);
+  EXPECT_EQ(edge->devices[2].master_depth_from_device_depth.translation_mm, Eigen::Vector3d(0, 0, 10));
+
+  // The writer refuses what the reader rejects.
+  RigCalibration rig = MakeRig();
+  rig.devices[1].master_depth_from_device_depth.translation_mm /= 1000.0;
+  const fs::path path = fs::temp_directory_path() / ("kinmocap_calib_metres_" + std::to_string(::getpid()) + ".json");
+  const Status written = WriteRigCalibration(path, rig);
+  EXPECT_THAT(written.message(), HasSubstr("units look like metres"));
+  EXPECT_FALSE(fs::exists(path));
+}
+
 TEST(CalibrationFileTest, OtherVersionAndInvalidJson) {
   const StatusOr<RigCalibration> version = ParseEdited([](Json& j) { j["format_version"] = 2; });
   EXPECT_EQ(version.status().code(), StatusCode::kUnimplemented);

@@ -111,7 +111,7 @@ TEST_F(SidecarTest, CalibrationFileRelativeToTheSidecar) {
   ASSERT_TRUE(ApplySidecar(path, &info).ok());
   ASSERT_TRUE(info.calibration.has_value());
   EXPECT_EQ(info.serial, "001514394512");  // taken from the calibration's Metadata.SerialId
-  // The real unit's NFOV unbinned depth intrinsics (azure-kinect.md §4.6).
+  // The real unit's NFOV unbinned depth intrinsics (docs/azure-kinect.md §4.6).
   const CameraIntrinsics depth = info.calibration->DepthIntrinsics(DepthMode::kNfovUnbinned);
   EXPECT_NEAR(depth.fx, 504.61, 0.01);
   EXPECT_NEAR(depth.cx, 332.78, 0.01);
@@ -183,7 +183,10 @@ TEST_F(SidecarTest, BadInput) {
        "cam2.device.json: depth_delay_off_color_us: expected an integer number of microseconds"},
       {R"({"depth_mode": "NFOV"})", "cam2.device.json: depth_mode: unknown depth mode 'NFOV'"},
       {R"({"color_resolution": "4K"})", "cam2.device.json: color_resolution: unknown colour resolution '4K'"},
-      {R"({"fps": 0})", "cam2.device.json: fps: must be in (0, 240], got 0"},
+      {R"({"fps": 0})", "cam2.device.json: fps: must be in [1, 240] frames/s, got 0"},
+      {R"({"fps": 1e308})", "cam2.device.json: fps: must be in [1, 240] frames/s, got 1e+308"},
+      {R"({"fps": 0.5})", "cam2.device.json: fps: must be in [1, 240] frames/s, got 0.5"},
+      {R"({"serial": ""})", "cam2.device.json: serial: must not be empty (devices are matched by serial)"},
       {R"({"fps": "30"})", "cam2.device.json: fps: expected a number, got string"},
       {R"({"notes": ["a", 3]})", "cam2.device.json: notes[1]: expected a string, got number"},
       {R"({"factory_calibration": 3})",
@@ -194,11 +197,23 @@ TEST_F(SidecarTest, BadInput) {
       {R"({"role": "MASTER", "subordinate_delay_off_master_us": 160})",
        "cam2.device.json: subordinate_delay_off_master_us: must be 0 on a MASTER device, got 160"},
       {R"({"role": "SUBORDINATE", "subordinate_delay_off_master_us": 40000})",
-       "cam2.device.json: subordinate_delay_off_master_us: 40000 is not in [0, one frame period)"},
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "got 40000"},
       {R"({"subordinate_delay_off_master_us": -5})",
-       "cam2.device.json: subordinate_delay_off_master_us: -5 is not in [0, one frame period)"},
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "got -5"},
+      {R"({"subordinate_delay_off_master_us": 1000000000000})",
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "got 1000000000000"},
+      {R"({"fps": 5, "subordinate_delay_off_master_us": 200000})",
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 200000) us (one frame period at 5 fps), "
+       "got 200000"},
       {R"({"depth_delay_off_color_us": -34000})",
-       "cam2.device.json: depth_delay_off_color_us: -34000 is not within one frame period"},
+       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "fps, got -34000"},
+      {R"({"depth_delay_off_color_us": 1000000000000})",
+       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "fps, got 1000000000000"},
   };
   for (const Case& c : cases) {
     DeviceInfo info;

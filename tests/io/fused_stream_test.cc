@@ -203,6 +203,7 @@ TEST(FusedStreamTest, NumbersReadBackWithinHalfAStep) {
   session.device_serials = {"A"};
   for (int f = 0; f < 200; ++f) {
     FusedFrame& frame = session.frames.emplace_back();
+    frame.timestamp = std::chrono::microseconds(33333 * f);  // increasing: the reader drops repeats
     FusedBody& body = frame.bodies.emplace_back();
     for (FusedJoint& joint : body.joints) {
       float values[8];
@@ -241,6 +242,110 @@ TEST(FusedStreamTest, NonFiniteBecomesNullAndNaN) {
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   EXPECT_TRUE(std::isnan(back->frames[0].bodies[0].joints[4].position_mm.y()));
   EXPECT_TRUE(std::isnan(back->frames[0].bodies[0].joints[4].sigma_mm));
+}
+
+// Nothing is written with confidence >= LOW and a null position: such a joint is written as NONE.
+TEST(FusedStreamTest, ConfidentJointWithoutPositionIsWrittenAsNone) {
+  FusedSession session = OneBodySession(2);
+  FusedJoint& joint = session.frames[0].bodies[0].joints[Index(JointId::kPelvis)];
+  joint.confidence = Confidence::kMedium;
+  joint.position_mm.x() = std::numeric_limits<float>::quiet_NaN();
+  FusedJoint& other = session.frames[0].bodies[0].joints[Index(JointId::kNeck)];
+  other.confidence = Confidence::kLow;
+  other.position_mm.z() = std::numeric_limits<float>::infinity();
+  FusedJoint& fine = session.frames[0].bodies[0].joints[Index(JointId::kHead)];
+  fine.confidence = Confidence::kMedium;
+
+  const std::string text = FusedSessionToJsonLines(session);
+  const Json line = Json::parse(Lines(text)[1]);
+  EXPECT_EQ(line["bodies"][0]["confidence"][Index(JointId::kPelvis)], 0);
+  EXPECT_TRUE(line["bodies"][0]["position_mm"][Index(JointId::kPelvis)][0].is_null());
+  EXPECT_EQ(line["bodies"][0]["confidence"][Index(JointId::kNeck)], 0);
+  EXPECT_EQ(line["bodies"][0]["confidence"][Index(JointId::kHead)], 2);
+  std::vector<std::string> warnings;
+  StatusOr<FusedSession> back = ParseFusedStream(text, "f.jsonl", {}, &warnings);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_TRUE(warnings.empty());
+  EXPECT_EQ(back->frames[0].bodies[0].joints[Index(JointId::kPelvis)].confidence, Confidence::kNone);
+
+  // CSV: x, y, z empty and c = 0 (the issue's "PELVIS confidence 2 but empty x/y/z").
+  const std::vector<std::string> row = Split(Lines(FusedSessionToCsv(session))[2]);
+  EXPECT_EQ(row[2], "");
+  EXPECT_EQ(row[5], "0");  // PELVIS_c
+  const std::size_t neck = 2 + 4 * static_cast<std::size_t>(Index(JointId::kNeck));
+  EXPECT_EQ(row[neck + 2], "");
+  EXPECT_EQ(row[neck + 3], "0");
+  const std::size_t head = 2 + 4 * static_cast<std::size_t>(Index(JointId::kHead));
+  EXPECT_EQ(row[head + 3], "2");
+  EXPECT_NE(row[head], "");
+}
+
+// A hand-edited or foreign stream with a confident null: read as NONE, counted.
+TEST(FusedStreamTest, ReaderDemotesConfidentNullsToNone) {
+  const FusedSession session = OneBodySession(3);
+  const std::string text = EditLine(session, 2, [](Json& l) {
+    l["bodies"][0]["position_mm"][7] = {nullptr, 1.0, 2.0};
+    l["bodies"][0]["confidence"][7] = 2;
+  });
+  std::vector<std::string> warnings;
+  StatusOr<FusedSession> back = ParseFusedStream(text, "f.jsonl", {}, &warnings);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->frames[1].bodies[0].joints[7].confidence, Confidence::kNone);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_EQ(warnings[0],
+            "f.jsonl: joints with a confidence but a null position: 1 joint sample set to NONE (first: frame 1 (line "
+            "3) at " + std::to_string(session.frames[1].timestamp.count()) + " us, person 0, " +
+                std::string(JointName(JointFromIndex(7))) + ")");
+  EXPECT_FALSE(ParseFusedStream(text, "f.jsonl", FusedStreamReadOptions{.strict = true}).ok());
+}
+
+// The reproduction of issue 11: negative and swapped (backwards) timestamps used to be accepted.
+TEST(FusedStreamTest, NegativeAndBackwardsTimestampsAreDropped) {
+  const FusedSession session = OneBodySession(6);  // 800222 + 33333 f
+  // Swap frames 2 and 3 (lines 4 and 5) and make frame 5 (line 7) negative.
+  std::vector<std::string> lines = Lines(FusedSessionToJsonLines(session));
+  std::swap(lines[3], lines[4]);
+  Json last = Json::parse(lines[6]);
+  last["timestamp_us"] = -5;
+  lines[6] = last.dump();
+  std::string text;
+  for (const std::string& line : lines) text += line + "\n";
+
+  std::vector<std::string> warnings;
+  StatusOr<FusedSession> back = ParseFusedStream(text, "f.jsonl", {}, &warnings);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  ASSERT_EQ(back->frames.size(), 4u);
+  const auto t = [&](int f) { return session.frames[f].timestamp; };
+  EXPECT_EQ(back->frames[0].timestamp, t(0));
+  EXPECT_EQ(back->frames[1].timestamp, t(1));
+  EXPECT_EQ(back->frames[2].timestamp, t(3));  // the frame that jumped ahead is kept, the one after it dropped
+  EXPECT_EQ(back->frames[3].timestamp, t(4));
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_EQ(warnings[0], "f.jsonl: negative timestamps: 1 frame dropped (first: frame 5 (line 7) at -5 us)");
+  EXPECT_EQ(warnings[1], "f.jsonl: timestamps not increasing: 1 frame dropped (first: frame 3 (line 5) at " +
+                             std::to_string(t(2).count()) + " us, after " + std::to_string(t(3).count()) + " us)");
+
+  // Equal timestamps: the later frame is dropped.
+  std::vector<std::string> repeated = Lines(FusedSessionToJsonLines(session));
+  repeated[3] = repeated[2];
+  text.clear();
+  for (const std::string& line : repeated) text += line + "\n";
+  warnings.clear();
+  back = ParseFusedStream(text, "f.jsonl", {}, &warnings);
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->frames.size(), 5u);
+  EXPECT_THAT(warnings, ::testing::ElementsAre(HasSubstr("timestamps not increasing: 1 frame dropped (first: frame 2 "
+                                                         "(line 4)")));
+
+  // Strict: an error naming the file, line and count; the default ParseFusedStream(text, name) drops silently
+  // for callers that pass no warnings vector.
+  const StatusOr<FusedSession> strict = ParseFusedStream(text, "f.jsonl", FusedStreamReadOptions{.strict = true});
+  EXPECT_EQ(strict.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(strict.status().message(),
+              HasSubstr("f.jsonl: impossible frames (strict): timestamps not increasing: 1 frame dropped (first: "
+                        "frame 2 (line 4)"));
+  EXPECT_TRUE(ParseFusedStream(FusedSessionToJsonLines(session), "f.jsonl", FusedStreamReadOptions{.strict = true})
+                  .ok());
 }
 
 TEST(FusedStreamTest, EmptySessionAndBlankLines) {

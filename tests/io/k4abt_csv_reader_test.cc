@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
@@ -372,8 +373,17 @@ TEST(K4abtCsv, OrientationErrorsNameTheOrientationsFile) {
   cells = SplitCells(SplitLines(text.orientations)[2]);
   for (int k = 0; k < 4; ++k) cells[2 + 4 * Index(JointId::kNose) + k] = std::string(1, '0');
   lines[2] = JoinCells(cells);
-  EXPECT_EQ(ParseK4abtCsv(text.positions, JoinLines(lines), "p.csv", "q.csv").status().message(),
-            "q.csv:3: joint NOSE: zero quaternion");
+  // A zero quaternion is one impossible sample, not a broken file: it is read as it is and
+  // SanitizeDeviceStream (run by LoadDeviceStream) makes that joint NONE.
+  StatusOr<DeviceStream> stream = ParseK4abtCsv(text.positions, JoinLines(lines), "p.csv", "q.csv");
+  ASSERT_TRUE(stream.ok()) << stream.status().ToString();
+  EXPECT_EQ(stream->frames[2].bodies[0].joints[Index(JointId::kNose)].orientation.coeffs(), Eigen::Vector4f::Zero());
+  StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, {});
+  ASSERT_TRUE(report.ok());
+  EXPECT_EQ(report->orientations_dropped, 1);
+  EXPECT_THAT(report->warnings, ::testing::ElementsAre(::testing::HasSubstr(
+                                    "1 joint sample dropped (first: frame 2 at 1066666 us, body 7, NOSE)")));
+  EXPECT_EQ(stream->frames[2].bodies[0].joints[Index(JointId::kNose)].confidence, Confidence::kNone);
 }
 
 TEST(K4abtCsv, NoBodyLineMixedWithBodyLinesIsAnError) {

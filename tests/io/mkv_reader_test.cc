@@ -6,6 +6,7 @@ extern "C" {
 #include <libavutil/mem.h>
 }
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -565,6 +566,7 @@ TEST(MkvReaderBadInput, WrongDepthSizeForModeAndMissingCalibration) {
   const auto& warnings = (*lenient)->info().warnings;
   EXPECT_TRUE(std::any_of(warnings.begin(), warnings.end(),
                           [](const std::string& w) { return w.find("no calibration.json") != std::string::npos; }));
+  EXPECT_EQ((*lenient)->info().calibration_error, "no calibration.json attachment");
   MkvReaderOptions options;
   options.require_calibration = true;
   StatusOr<std::unique_ptr<MkvReader>> strict = MkvReader::Open(path, options);
@@ -582,6 +584,68 @@ TEST(MkvReaderBadInput, WrongDepthSizeForModeAndMissingCalibration) {
   EXPECT_EQ(wrong.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(wrong.status().message().find("320x288"), std::string::npos) << wrong.status().message();
   EXPECT_NE(wrong.status().message().find("512x512"), std::string::npos) << wrong.status().message();
+}
+
+// The reproduction of issue 11: a damaged calibration attachment gave "calibration none" and no word
+// in `import --recording`. The reason is now kept (calibration_error, warnings, the summary, the
+// DeviceInfo notes) and is the error where the calibration is required.
+TEST(MkvReaderBadInput, DamagedCalibrationAttachmentIsReported) {
+  TempDir dir;
+  const std::string real = ReadBytes(testing::PyK4aRecordingDir() / "calibration.json");
+  std::string implausible = real;  // parses as JSON, but a colour camera 1e30 m from the depth camera
+  const std::size_t translation = implausible.find("\"Translation\"");
+  ASSERT_NE(translation, std::string::npos);
+  const std::size_t open = implausible.find('[', translation);
+  implausible.replace(open, implausible.find(']', open) - open + 1, "[1e30, 0, 0]");
+  struct Case {
+    std::string name;
+    std::string attachment;
+    std::string reason;  // substring of calibration_error
+  };
+  const std::vector<Case> cases = {
+      {"cut in half", real.substr(0, real.size() / 2), "calibration.json attachment does not parse: "},
+      {"not JSON", "\x01\x02garbage", "calibration.json attachment does not parse: "},
+      {"implausible translation", implausible, "Translation: translation (1e+33, 0, 0) mm is beyond the physical limit"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    SyntheticSpec spec;
+    spec.calibration_json = c.attachment;
+    const fs::path path = dir.path() / "damaged.mkv";
+    ASSERT_TRUE(WriteSyntheticRecording(path, spec));
+    StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::Open(path);
+    ASSERT_TRUE(reader.ok()) << reader.status().ToString();
+    const RecordingInfo& info = (*reader)->info();
+    EXPECT_FALSE(info.calibration.has_value());
+    EXPECT_THAT(info.calibration_error, ::testing::StartsWith("calibration.json attachment does not parse: "));
+    EXPECT_THAT(info.calibration_error, ::testing::HasSubstr(c.reason));
+    EXPECT_THAT(info.warnings, ::testing::Contains(info.calibration_error));
+    EXPECT_THAT(ToDeviceInfo(info).notes,
+                ::testing::Contains("warning: " + info.calibration_error + ": no factory calibration from " +
+                                    path.string()));
+
+    StatusOr<RecordingSummary> summary = SummarizeRecording(path);
+    ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+    EXPECT_THAT(FormatRecordingSummary(*summary),
+                ::testing::HasSubstr("Calibration: none (" + info.calibration_error + ")\n"));
+    const nlohmann::json json = nlohmann::json::parse(RecordingSummaryToJson(*summary));
+    EXPECT_TRUE(json["calibration"].is_null());
+    EXPECT_EQ(json["calibration_error"], info.calibration_error);
+
+    MkvReaderOptions options;
+    options.require_calibration = true;
+    StatusOr<std::unique_ptr<MkvReader>> required = MkvReader::Open(path, options);
+    EXPECT_EQ(required.status().code(), StatusCode::kNotFound);
+    EXPECT_EQ(required.status().message(), path.string() + ": " + info.calibration_error);
+  }
+  // A good attachment: no error, null in the JSON.
+  SyntheticSpec spec;
+  const fs::path good = dir.path() / "good.mkv";
+  ASSERT_TRUE(WriteSyntheticRecording(good, spec));
+  StatusOr<RecordingSummary> summary = SummarizeRecording(good);
+  ASSERT_TRUE(summary.ok());
+  EXPECT_TRUE(summary->info.calibration_error.empty());
+  EXPECT_TRUE(nlohmann::json::parse(RecordingSummaryToJson(*summary))["calibration_error"].is_null());
 }
 
 // --- Synthetic recordings: formats, grouping, names --------------------------------------------------------

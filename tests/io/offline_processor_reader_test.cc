@@ -9,6 +9,7 @@
 #include <random>
 #include <string>
 
+#include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
@@ -166,8 +167,6 @@ TEST(OfflineProcessorJson, BadValues) {
       {[](Json& d) { d["frames"][1]["bodies"][0]["joint_positions"][5][2] = "abc"; },
        "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_positions[5][2]: expected a number, got "
        "string"},
-      {[](Json& d) { d["frames"][1]["bodies"][0]["joint_orientations"][7] = {0, 0, 0, 0}; },
-       "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_orientations[7]: not a rotation quaternion"},
       {[](Json& d) { d["frames"][1]["bodies"][0].erase("joint_positions"); },
        "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): missing 'joint_positions'"},
       {[](Json& d) { d["frames"][1]["bodies"][0]["body_id"] = -2; },
@@ -191,6 +190,24 @@ TEST(OfflineProcessorJson, BadValues) {
     EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
     EXPECT_EQ(status.message(), c.message);
   }
+}
+
+// A zero quaternion is one impossible sample, not a broken file: read as it is, and SanitizeDeviceStream
+// (run by LoadDeviceStream) makes that joint NONE.
+TEST(OfflineProcessorJson, ZeroQuaternionIsLeftToTheSanitizer) {
+  Json document = MakeDocument();
+  document["frames"][1]["bodies"][0]["joint_orientations"][7] = {0, 0, 0, 0};
+  StatusOr<DeviceStream> stream = ParseOfflineProcessorJson(document.dump(), "run1.json");
+  ASSERT_TRUE(stream.ok()) << stream.status().ToString();
+  StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, {});
+  ASSERT_TRUE(report.ok());
+  EXPECT_EQ(report->orientations_dropped, 1);
+  EXPECT_EQ(report->total_dropped(), 1);
+  EXPECT_THAT(report->warnings.at(0), ::testing::HasSubstr("(first: frame 1 at "));
+  EXPECT_THAT(report->warnings.at(0), ::testing::HasSubstr(", body 3, "));
+  int none = 0;
+  for (const Joint& joint : stream->frames[1].bodies[0].joints) none += joint.confidence == Confidence::kNone ? 1 : 0;
+  EXPECT_EQ(none, 1);
 }
 
 TEST(OfflineProcessorJson, EmptyAndMalformedText) {

@@ -1,6 +1,6 @@
 // File: synthetic_recording.h
 // -----------------------------------------------------------------------------
-// Test-only writer of synthetic k4arecorder-like Matroska files (azure-kinect.md §3), made with
+// Test-only writer of synthetic k4arecorder-like Matroska files (docs/azure-kinect.md §3), made with
 // libavformat's Matroska muxer: the K4A_* tags (serial, K4A_WIRED_SYNC_MODE, K4A_START_OFFSET_NS,
 // K4A_DEPTH_DELAY_NS, K4A_SUBORDINATE_DELAY_NS, firmware, K4A_COLOR_MODE "<FMT>_720P", depth / IR
 // modes), COLOR (MJPG, NV12, YUY2, BGRA), DEPTH and IR (b16g) tracks with K4A_*_TRACK tags or

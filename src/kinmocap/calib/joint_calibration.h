@@ -51,10 +51,10 @@
 #include <vector>
 
 #include "kinmocap/calib/depth_offset_refinement.h"
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/skeleton/joints.h"
-#include "kinmocap/sync/synced_set.h"
+#include "kinmocap/model/synced_set.h"
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {

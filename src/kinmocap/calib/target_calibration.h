@@ -54,7 +54,7 @@
 #include <vector>
 
 #include "kinmocap/calib/board.h"
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/skeleton/rigid.h"

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/util/check.h"
 
 namespace kinmocap {
@@ -27,7 +28,7 @@ constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
 constexpr double kMinValidMetricRadius = 0.0001;
 constexpr double kDefaultMetricRadius = 1.7;
 constexpr int kDepthSensorSize = 1024;
-// ModelParameters indices (azure-kinect.md §4.2).
+// ModelParameters indices (docs/azure-kinect.md §4.2).
 constexpr int kParamCx = 0, kParamCy = 1, kParamFx = 2, kParamFy = 3, kParamK1 = 4, kParamCodx = 10,
               kParamCody = 11, kParamP2 = 12, kParamP1 = 13, kParamMetricRadius = 14;
 constexpr int kRetailParameterCount = 14;
@@ -129,7 +130,9 @@ StatusOr<Rigid3d> ParseRt(const Json& rt, const std::string& path) {
                                 std::to_string(orthonormality_error) +
                                 ", det = " + std::to_string(determinant) + ")");
   }
-  return Rigid3d::FromRotationMatrix(rotation, Eigen::Vector3d(t[0], t[1], t[2]) * 1000.0);
+  const Eigen::Vector3d translation_mm = Eigen::Vector3d(t[0], t[1], t[2]) * 1000.0;
+  KINMOCAP_RETURN_IF_ERROR(CheckTranslation(translation_mm, Child(path, "Translation")));
+  return Rigid3d::FromRotationMatrix(rotation, translation_mm);
 }
 
 StatusOr<RawCameraCalibration> ParseCamera(const Json& camera, const std::string& path) {
@@ -200,7 +203,7 @@ StatusOr<RawCameraCalibration> ParseCamera(const Json& camera, const std::string
 bool IsLegacyColorSensor(int width, int height) { return width * 9 / 16 == height; }
 bool IsColorSensor43(int width, int height) { return width * 3 / 4 == height; }
 
-// --- Mode tables (azure-kinect.md §4.3) ---------------------------------------------------------
+// --- Mode tables (docs/azure-kinect.md §4.3) ---------------------------------------------------------
 
 struct ModeInfo {
   int binned_width;

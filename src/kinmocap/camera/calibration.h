@@ -3,10 +3,10 @@
 // Azure Kinect factory calibration: the raw device blob (calibration.json, also
 // the k4arecorder attachment) parsed into normalized intrinsics, converted to
 // pixel intrinsics per depth mode / colour resolution exactly as the SDK's
-// k4a_calibration_get_from_raw() does (azure-kinect.md §4.3), and the
+// k4a_calibration_get_from_raw() does (docs/azure-kinect.md §4.3), and the
 // color_from_depth extrinsic in mm.
 //
-// Conventions (all checked against the SDK sources cited in azure-kinect.md §4):
+// Conventions (all checked against the SDK sources cited in docs/azure-kinect.md §4):
 // - The raw file stores ModelParameters as cx, cy, fx, fy, k1..k6, codx, cody, p2, p1
 //   [, metric_radius]; RawCameraCalibration/CameraIntrinsics hold p1, p2 in OpenCV order.
 // - Validity radius: the camera's MetricRadius field, as the SDK's parser uses it (a value
@@ -68,7 +68,7 @@ struct ImageSize {
 ImageSize DepthModeSize(DepthMode mode);              // e.g. 640x576 for NFOV unbinned
 ImageSize ColorResolutionSize(ColorResolution res);    // e.g. 1280x720 for 720P
 
-// Operating range of a depth mode, mm (azure-kinect.md §1.1); PASSIVE_IR/OFF: {0, 0}.
+// Operating range of a depth mode, mm (docs/azure-kinect.md §1.1); PASSIVE_IR/OFF: {0, 0}.
 struct DepthRange {
   double min_mm = 0.0;
   double max_mm = 0.0;

@@ -4,7 +4,7 @@
 // Brown-Conrady == OpenCV CALIB_RATIONAL_MODEL) and unprojection (iterative
 // undistortion). Paper Equation 1: u = K * distort(X / Z).
 //
-// Model (azure-kinect.md §4.4; D. C. Brown, "Decentering distortion of lenses", Photogrammetric
+// Model (docs/azure-kinect.md §4.4; D. C. Brown, "Decentering distortion of lenses", Photogrammetric
 // Engineering 32(3), 1966, with OpenCV's rational radial term), on normalized (x, y) minus the centre of
 // distortion (codx, cody), r^2 = x^2 + y^2:
 //   radial = (1 + k1 r^2 + k2 r^4 + k3 r^6) / (1 + k4 r^2 + k5 r^4 + k6 r^6)

@@ -31,7 +31,7 @@
 #include <string>
 #include <vector>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/joints.h"
 #include "kinmocap/skeleton/rigid.h"

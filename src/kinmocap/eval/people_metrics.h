@@ -38,7 +38,7 @@
 #include <vector>
 
 #include "kinmocap/eval/metrics.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/sim/ground_truth.h"
 
 namespace kinmocap {

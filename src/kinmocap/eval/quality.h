@@ -45,10 +45,10 @@
 #include <vector>
 
 #include "kinmocap/camera/device.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/joints.h"
 #include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/sync/synced_set.h"
+#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 

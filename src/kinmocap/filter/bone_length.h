@@ -40,7 +40,7 @@
 #include <optional>
 #include <vector>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap {

@@ -32,7 +32,7 @@
 #include <string_view>
 #include <vector>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 
 namespace kinmocap {
 

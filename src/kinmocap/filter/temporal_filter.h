@@ -53,7 +53,7 @@
 #include "kinmocap/filter/bone_length.h"
 #include "kinmocap/filter/gap_filler.h"
 #include "kinmocap/filter/one_euro.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 
 namespace kinmocap {
 

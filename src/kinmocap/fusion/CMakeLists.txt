@@ -2,5 +2,5 @@
 file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 kinmocap_add_library(NAME fusion
   SRCS ${sources}
-  PUBLIC_LINK_LIBS kinmocap::camera kinmocap::calib kinmocap::sync
+  PUBLIC_LINK_LIBS kinmocap::model
   PRIVATE_LINK_LIBS )

@@ -43,12 +43,12 @@
 #include <string_view>
 #include <vector>
 
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/device.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/sync/synced_set.h"
+#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 

@@ -83,7 +83,7 @@
 #pragma once
 
 #include "kinmocap/camera/calibration.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/rigid.h"
 

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/util/check.h"
 
@@ -157,9 +158,7 @@ Status CheckFrames(const DeviceStream& stream) {
 
 // ----------------------------------------------------------------------------- JSON header.
 StatusOr<std::string> BuildHeader(const DeviceInfo& info) {
-  if (!std::isfinite(info.fps) || info.fps <= 0.0) {
-    return InvalidArgumentError("fps must be a positive number, got " + std::to_string(info.fps));
-  }
+  KINMOCAP_RETURN_IF_ERROR(CheckDeviceInfoLimits(info));  // what the reader rejects (physical_limits.h)
   nlohmann::ordered_json header;
   header["conventions"] =
       "positions mm in the device depth-camera frame (+X right, +Y down, +Z forward); "
@@ -243,10 +242,15 @@ Status ParseHeader(std::string_view text, DeviceInfo* info) {
 
   const auto fps = header.find("fps");
   if (fps == header.end()) return HeaderKeyError("fps", "missing");
-  if (!fps->is_number() || !std::isfinite(fps->get<double>()) || fps->get<double>() <= 0.0) {
-    return HeaderKeyError("fps", "expected a positive number");
-  }
+  if (!fps->is_number()) return HeaderKeyError("fps", "expected a number");
   info->fps = fps->get<double>();
+  // Physical limits (camera/physical_limits.h): a serial, fps in [1, 240], delays within a frame.
+  KINMOCAP_RETURN_IF_ERROR(CheckSerial(info->serial, "header: key 'serial'"));
+  KINMOCAP_RETURN_IF_ERROR(CheckFps(info->fps, "header: key 'fps'"));
+  KINMOCAP_RETURN_IF_ERROR(CheckSubordinateDelay(info->subordinate_delay_off_master_us, info->fps,
+                                                 "header: key 'subordinate_delay_off_master_us'"));
+  KINMOCAP_RETURN_IF_ERROR(
+      CheckDepthDelay(info->depth_delay_off_color_us, info->fps, "header: key 'depth_delay_off_color_us'"));
 
   KINMOCAP_RETURN_IF_ERROR(ReadHeaderString(header, "source", false, &info->source));
   info->notes.clear();

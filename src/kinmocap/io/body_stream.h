@@ -25,8 +25,10 @@
 //           4     u32 CRC-32 of the frame record's bytes before it
 //   end     4     end marker "KMBE" (nothing may follow)
 //
-// The reader validates everything (magic, version, checksums, body count <= 32,
-// confidence 0..3, finite numbers, non-decreasing timestamps, the end marker)
+// The reader validates everything (magic, version, checksums, the header's physical
+// limits — non-empty serial, fps in [1, 240], delays within one frame period,
+// camera/physical_limits.h —, body count <= 32, confidence 0..3, finite numbers,
+// non-decreasing timestamps, the end marker)
 // and names the file, the byte offset and the 0-based frame index in errors,
 // e.g. "s1.kmbs: truncated at byte 12345 in frame 17 of 1800". Unknown header
 // keys are ignored (a later writer may add informational keys). The reader never
@@ -57,8 +59,8 @@ inline constexpr int kBodyStreamMaxBodiesPerFrame = 32;
 // Bytes of one body record: u32 id + 32 x (7 x f32 + u8).
 inline constexpr std::size_t kBodyStreamBodyBytes = 4 + 32 * (7 * 4 + 1);
 
-// OK when `stream` can be written and read back: fps finite and > 0, serial/source/notes
-// valid UTF-8, per frame at most 32 bodies, confidences 0..3, finite positions and
+// OK when `stream` can be written and read back: a non-empty serial, fps in [1, 240], delays
+// within one frame period (CheckDeviceInfoLimits), serial/source/notes valid UTF-8, per frame at most 32 bodies, confidences 0..3, finite positions and
 // orientations, device timestamps non-decreasing. kInvalidArgument naming the frame,
 // body and joint otherwise.
 Status ValidateBodyStream(const DeviceStream& stream);

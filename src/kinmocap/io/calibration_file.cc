@@ -6,6 +6,7 @@
 #include <set>
 #include <string>
 
+#include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
@@ -154,6 +155,7 @@ class Reader {
                                             std::to_string(orthonormal_error) + ", tolerance 1e-3): not rigid");
     }
     if (r.determinant() < 0) return Error(prefix + matrix_key, "rotation block is a reflection (determinant < 0)");
+    KINMOCAP_RETURN_IF_ERROR(CheckTranslation(m.block<3, 1>(0, 3), prefix + matrix_key).WithPrefix(name_));
     Rigid3d transform = Rigid3d::FromRotationMatrix(r, m.block<3, 1>(0, 3));
 
     const std::string quaternion_key = base + "_rotation_wxyz";
@@ -161,11 +163,9 @@ class Reader {
       double wxyz[4];
       KINMOCAP_RETURN_IF_ERROR(ReadNumbers(*it, prefix + quaternion_key, 4, "4 numbers w, x, y, z", wxyz));
       Eigen::Quaterniond q(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
-      const double norm = q.norm();
-      if (std::abs(norm - 1.0) > kRepresentationToleranceRad) {
-        return Error(prefix + quaternion_key, "not a unit quaternion (norm " + std::to_string(norm) + ")");
-      }
-      if (std::abs(norm - 1.0) > 1e-12) q.normalize();
+      KINMOCAP_RETURN_IF_ERROR(
+          CheckUnitQuaternion(wxyz[0], wxyz[1], wxyz[2], wxyz[3], prefix + quaternion_key).WithPrefix(name_));
+      if (std::abs(q.norm() - 1.0) > 1e-12) q.normalize();
       const double disagreement_rad = RotationDistanceDeg(Rigid3d(q, transform.translation_mm), transform) * M_PI / 180;
       if (disagreement_rad > kRepresentationToleranceRad) {
         return Error(prefix + quaternion_key, "disagrees with " + matrix_key + " by " +
@@ -314,6 +314,13 @@ class Reader {
         }
       } else if (device.role == DeviceRole::kMaster) {
         return Error(path + ".role", "only devices[0] may be the MASTER");
+      } else if (const double separation_mm = device.master_depth_from_device_depth.translation_mm.norm();
+                 separation_mm < kMinDeviceSeparationMm) {
+        // Two Azure Kinects cannot be closer than ~40 mm (camera/physical_limits.h).
+        return Error(path + "." + kMasterDepthFromDeviceDepth + "_mm",
+                     "translation " + std::to_string(separation_mm) + " mm off the master is below " +
+                         std::to_string(static_cast<int>(kMinDeviceSeparationMm)) +
+                         " mm: units look like metres: kinmocap calibrations are in mm");
       }
       rig.devices.push_back(std::move(device));
     }

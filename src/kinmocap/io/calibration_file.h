@@ -25,7 +25,9 @@
 // "calib.json: devices[1].master_depth_from_device_depth_mm: expected 4x4 numbers".
 // Rejected: unknown keys (typos), a rotation block that is not orthonormal within
 // 1e-3 or is a reflection, a last row other than 0 0 0 1, a quaternion or Rodrigues
-// vector that disagrees with the matrix by more than 1e-3 rad, a master (devices[0])
+// vector that disagrees with the matrix by more than 1e-3 rad, a quaternion whose norm is off 1
+// by more than 1e-3, a translation beyond 100 m (1e5 mm) on any axis, a subordinate closer than
+// 10 mm to the master ("units look like metres"; limits in camera/physical_limits.h), a master (devices[0])
 // that is a SUBORDINATE or whose transform is not identity, duplicate or empty
 // serials, negative residuals or counts. Only serial, role and the matrix are
 // required per device (the quality figures default to 0, method to ""); the
@@ -41,7 +43,7 @@
 #include <string>
 #include <string_view>
 
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {

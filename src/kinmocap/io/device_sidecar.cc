@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <utility>
 
+#include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/util/check.h"
 
@@ -74,6 +75,7 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
   }
   if (const auto it = root.find("serial"); it != root.end()) {
     KINMOCAP_ASSIGN_OR_RETURN(sidecar.serial, GetString(*it, name, "serial"));
+    KINMOCAP_RETURN_IF_ERROR(CheckSerial(*sidecar.serial, "serial").WithPrefix(name));
   }
   if (const auto it = root.find("role"); it != root.end()) {
     KINMOCAP_ASSIGN_OR_RETURN(const std::string role, GetString(*it, name, "role"));
@@ -104,7 +106,7 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
   if (const auto it = root.find("fps"); it != root.end()) {
     if (!it->is_number()) return KeyError(name, "fps", std::string("expected a number, got ") + it->type_name());
     const double fps = it->get<double>();
-    if (!(fps > 0.0 && fps <= 240.0)) return KeyError(name, "fps", "must be in (0, 240], got " + it->dump());
+    KINMOCAP_RETURN_IF_ERROR(CheckFps(fps, "fps").WithPrefix(name));
     sidecar.fps = fps;
   }
   const auto file_it = root.find("factory_calibration_file");
@@ -173,20 +175,18 @@ Status ApplyDeviceSidecar(const DeviceSidecar& sidecar, std::string_view name_fo
     }
     out.calibration = sidecar.factory_calibration;
   }
-  const double period_us = out.fps > 0.0 ? 1e6 / out.fps : 1e6 / 30.0;
   if (out.role == DeviceRole::kMaster && out.subordinate_delay_off_master_us != 0) {
     return KeyError(name, "subordinate_delay_off_master_us",
                     "must be 0 on a MASTER device, got " + std::to_string(out.subordinate_delay_off_master_us));
   }
-  if (out.subordinate_delay_off_master_us < 0 ||
-      static_cast<double>(out.subordinate_delay_off_master_us) >= period_us) {
-    return KeyError(name, "subordinate_delay_off_master_us",
-                    std::to_string(out.subordinate_delay_off_master_us) + " is not in [0, one frame period)");
-  }
-  if (std::abs(static_cast<double>(out.depth_delay_off_color_us)) >= period_us) {
-    return KeyError(name, "depth_delay_off_color_us",
-                    std::to_string(out.depth_delay_off_color_us) + " is not within one frame period");
-  }
+  // Physical limits of the combined metadata (camera/physical_limits.h); the serial may still be
+  // empty here (LoadDeviceStream names such a stream after its file).
+  KINMOCAP_RETURN_IF_ERROR(CheckFps(out.fps, "fps").WithPrefix(name));
+  KINMOCAP_RETURN_IF_ERROR(
+      CheckSubordinateDelay(out.subordinate_delay_off_master_us, out.fps, "subordinate_delay_off_master_us")
+          .WithPrefix(name));
+  KINMOCAP_RETURN_IF_ERROR(
+      CheckDepthDelay(out.depth_delay_off_color_us, out.fps, "depth_delay_off_color_us").WithPrefix(name));
   for (const std::string& note : sidecar.notes) out.notes.push_back(note);
   out.notes.push_back("device metadata from sidecar '" + name + "'");
   *info = std::move(out);

@@ -10,13 +10,13 @@
 // do not pass silently):
 //   {
 //     "version": 1,                               // format version, 1 if given
-//     "serial": "000123412312",                   // K4A_DEVICE_SERIAL_NUMBER
+//     "serial": "000123412312",                   // K4A_DEVICE_SERIAL_NUMBER, not empty
 //     "role": "SUBORDINATE",                      // STANDALONE | MASTER | SUBORDINATE (case-insensitive)
 //     "subordinate_delay_off_master_us": 160,     // integer µs, 0 <= d < frame period; 0 on a MASTER
 //     "depth_delay_off_color_us": 0,              // integer µs, |d| < frame period
 //     "depth_mode": "NFOV_UNBINNED",              // K4A_DEPTH_MODE_* without the prefix
 //     "color_resolution": "720P",                 // 720P ... 3072P or OFF
-//     "fps": 30,                                  // 0 < fps <= 240
+//     "fps": 30,                                  // 1 <= fps <= 240 (camera/physical_limits.h)
 //     "factory_calibration_file": "calibration.json",  // raw device blob; relative to the sidecar's folder
 //     "factory_calibration": { "CalibrationInformation": { ... } },  // or the blob embedded
 //     "notes": ["operator: A.", "left camera"]     // appended to DeviceInfo::notes

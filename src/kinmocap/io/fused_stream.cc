@@ -7,8 +7,10 @@
 #include <functional>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
+#include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
@@ -127,6 +129,13 @@ char* PutJointArray(char* p, PutItem put) {
   return p;
 }
 
+// The confidence a joint is written with: never >= LOW without a finite position (a NaN from a
+// degenerate fusion is written as NONE, so no reader sees a confident null).
+bool HasFinitePosition(const FusedJoint& joint) { return joint.position_mm.allFinite(); }
+Confidence WrittenConfidence(const FusedJoint& joint) {
+  return HasFinitePosition(joint) ? joint.confidence : Confidence::kNone;
+}
+
 char* PutBody(char* p, const FusedBody& body) {
   const auto& joints = body.joints;
   p = Put(p, "{\"person_id\":");
@@ -158,7 +167,7 @@ char* PutBody(char* p, const FusedBody& body) {
     return q;
   });
   p = Put(p, ",\"confidence\":");
-  p = PutJointArray(p, [&](char* q, int j) { return PutInt(q, static_cast<int>(joints[j].confidence)); });
+  p = PutJointArray(p, [&](char* q, int j) { return PutInt(q, static_cast<int>(WrittenConfidence(joints[j]))); });
   p = Put(p, ",\"contributing_devices\":");
   p = PutJointArray(p, [&](char* q, int j) { return PutDeviceList(q, joints[j].contributing_devices); });
   p = Put(p, ",\"rejected_devices\":");
@@ -460,7 +469,7 @@ Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& option
     if (body) p = PutInt(p, body->person_id);
     for (int j = 0; j < kNumJoints; ++j) {
       const FusedJoint* joint = body ? &body->joints[j] : nullptr;
-      if (joint == nullptr || joint->confidence == Confidence::kNone) {
+      if (joint == nullptr || WrittenConfidence(*joint) == Confidence::kNone) {
         p = Put(p, none_joint);
         continue;
       }
@@ -542,8 +551,100 @@ std::string FusedSessionToJsonLines(const FusedSession& session) {
   return out;
 }
 
-StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors) {
+namespace {
+
+// Count and first occurrence of one kind of drop (as camera/stream_sanitizer.cc).
+struct Finding {
+  std::int64_t count = 0;
+  std::string first;
+  void Add(const std::string& where) {
+    if (count++ == 0) first = where;
+  }
+  void Report(const std::string& name, const std::string& what, const std::string& unit, const std::string& action,
+              std::vector<std::string>* lines) const {
+    if (count == 0) return;
+    lines->push_back(name + ": " + what + ": " + std::to_string(count) + " " + unit + (count == 1 ? "" : "s") + " " +
+                     action + " (first: " + first + ")");
+  }
+};
+
+// Drops frames with negative or non-increasing timestamps and demotes confident joints without a
+// position to NONE; `line_numbers` holds each frame's line. Strict: an error instead, nothing changed.
+Status DropImpossibleFrames(std::string_view name_for_errors, const FusedStreamReadOptions& options,
+                            const std::vector<std::size_t>& line_numbers, FusedSession* session,
+                            std::vector<std::string>* warnings) {
+  const std::string name(name_for_errors);
+  std::vector<FusedFrame>& frames = session->frames;
+  const auto where = [&](std::size_t f) {
+    return "frame " + std::to_string(f) + " (line " + std::to_string(line_numbers[f]) + ") at " +
+           std::to_string(frames[f].timestamp.count()) + " us";
+  };
+  Finding negative, backwards, no_position;
+  std::vector<std::size_t> candidates;  // frames with timestamp >= 0
+  std::vector<std::int64_t> timestamps;
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    if (frames[f].timestamp.count() < 0) {
+      negative.Add(where(f));
+      continue;
+    }
+    candidates.push_back(f);
+    timestamps.push_back(frames[f].timestamp.count());
+  }
+  const std::vector<bool> keep_candidate = KeepStrictlyIncreasing(timestamps);
+  std::vector<bool> keep(frames.size(), false);
+  std::optional<std::size_t> last_kept;
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const std::size_t f = candidates[k];
+    if (!keep_candidate[k]) {
+      backwards.Add(where(f) + (last_kept ? ", after " + std::to_string(frames[*last_kept].timestamp.count()) + " us"
+                                          : std::string()));
+      continue;
+    }
+    keep[f] = true;
+    last_kept = f;
+    for (const FusedBody& body : frames[f].bodies) {
+      for (int j = 0; j < kNumJoints; ++j) {
+        const FusedJoint& joint = body.joints[j];
+        if (joint.confidence != Confidence::kNone && !joint.position_mm.allFinite()) {
+          no_position.Add(where(f) + ", person " + std::to_string(body.person_id) + ", " +
+                          std::string(JointName(JointFromIndex(j))));
+        }
+      }
+    }
+  }
+  std::vector<std::string> lines;
+  negative.Report(name, "negative timestamps", "frame", "dropped", &lines);
+  backwards.Report(name, "timestamps not increasing", "frame", "dropped", &lines);
+  no_position.Report(name, "joints with a confidence but a null position", "joint sample", "set to NONE", &lines);
+  if (lines.empty()) return Status::Ok();
+  if (options.strict) {
+    std::string message = name + ": impossible frames (strict)";
+    for (std::size_t i = 0; i < lines.size(); ++i) message += (i == 0 ? ": " : "; ") + lines[i].substr(name.size() + 2);
+    return InvalidArgumentError(message);
+  }
+  std::size_t out = 0;
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    if (!keep[f]) continue;
+    for (FusedBody& body : frames[f].bodies) {
+      for (FusedJoint& joint : body.joints) {
+        if (!joint.position_mm.allFinite()) joint.confidence = Confidence::kNone;
+      }
+    }
+    if (out != f) frames[out] = std::move(frames[f]);
+    ++out;
+  }
+  frames.resize(out);
+  if (warnings != nullptr) warnings->insert(warnings->end(), lines.begin(), lines.end());
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
+                                        const FusedStreamReadOptions& options, std::vector<std::string>* warnings) {
+  options.Check();
   FusedSession session;
+  std::vector<std::size_t> line_numbers;  // of every frame
   std::optional<std::uint64_t> frame_count;
   bool have_header = false;
   std::size_t line_number = 0;
@@ -576,6 +677,7 @@ StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view 
     FusedFrame frame;
     KINMOCAP_RETURN_IF_ERROR(reader.ReadFrame(value, &frame));
     session.frames.push_back(std::move(frame));
+    line_numbers.push_back(line_number);
   }
   if (!have_header) {
     return InvalidArgumentError(std::string(name_for_errors) + ": empty file: expected the fused stream header line");
@@ -586,6 +688,7 @@ StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view 
     if (*frame_count > session.frames.size()) return OutOfRangeError(message + ": file is truncated");
     return InvalidArgumentError(message);
   }
+  KINMOCAP_RETURN_IF_ERROR(DropImpossibleFrames(name_for_errors, options, line_numbers, &session, warnings));
   return session;
 }
 
@@ -598,9 +701,10 @@ Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& s
   return writer.Commit();
 }
 
-StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path) {
+StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path, const FusedStreamReadOptions& options,
+                                       std::vector<std::string>* warnings) {
   KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
-  return ParseFusedStream(text, path.string());
+  return ParseFusedStream(text, path.string(), options, warnings);
 }
 
 std::string FusedSessionToCsv(const FusedSession& session, const FusedCsvOptions& options) {

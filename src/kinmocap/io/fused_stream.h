@@ -19,7 +19,8 @@
 // Positions and sigma are written to 0.001 mm, quaternion components to 1e-7
 // (trailing zeros dropped: 2500.25, -0.5, 12), so write -> read reproduces every
 // value to within half that step; a non-finite number is written as null and read
-// back as NaN. Device indices refer to device_serials. The reader
+// back as NaN; a joint with confidence >= LOW and a non-finite position is written as NONE
+// (JSONL and CSV). Device indices refer to device_serials. The reader
 // names the line (1-based) and key in errors, e.g.
 // "fused.jsonl:17: bodies[0].confidence: expected 32 integers 0..3". Unknown keys
 // are ignored; blank lines are skipped; "frame_count" (optional) is checked.
@@ -46,7 +47,7 @@
 #include <string_view>
 #include <vector>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {
@@ -69,15 +70,32 @@ Status ValidateFusedSession(const FusedSession& session);
 // Precondition: ValidateFusedSession(session).ok() (else the reader rejects the text).
 std::string FusedSessionToJsonLines(const FusedSession& session);
 
+struct FusedStreamReadOptions {
+  // true: an impossible frame (below) is an error naming the file and line; false: it is dropped,
+  // counted and reported in the warnings.
+  bool strict = false;
+
+  void Check() const {}  // every value is valid
+};
+
 // Parses a fused stream; `name_for_errors` (usually the path) starts every message.
 // kInvalidArgument naming line and key; kUnimplemented for another format_version;
 // kOutOfRange when fewer frames than the header's frame_count (truncated file).
-StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors);
+// Impossible values are dropped (camera/stream_sanitizer.h's rules): frames with a negative
+// timestamp, frames whose timestamp does not increase (the fewest, as KeepStrictlyIncreasing),
+// and a joint with confidence >= LOW but a null position becomes NONE. Each kind gives ONE line
+// appended to *warnings (when not null), e.g. "fused.jsonl: timestamps not increasing: 1 frame
+// dropped (first: frame 2 (line 4) at 100 us, after 200 us)"; with options.strict the first
+// findings are a kInvalidArgument "fused.jsonl: impossible frames (strict): ..." instead.
+StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
+                                        const FusedStreamReadOptions& options = {},
+                                        std::vector<std::string>* warnings = nullptr);
 
 // ValidateFusedSession + FusedSessionToJsonLines, written atomically.
 Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& session);
 // ReadFileToString + ParseFusedStream.
-StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path);
+StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path, const FusedStreamReadOptions& options = {},
+                                       std::vector<std::string>* warnings = nullptr);
 
 struct FusedCsvOptions {
   bool include_orientation = false;  // add NAME_qw, NAME_qx, NAME_qy, NAME_qz after each NAME_c

@@ -1,7 +1,7 @@
 // File: ground_truth_file.h
 // -----------------------------------------------------------------------------
 // The simulator's ground truth on disk, two files in one folder (format in
-// docs/formats_ground_truth.md):
+// docs/formats.md, "Ground truth"):
 //   ground_truth.json        metadata (seed, fps, world frame), every device's
 //                            world_from_device_depth and master_depth_from_
 //                            device_depth, the master's color_from_depth, the

@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <system_error>
@@ -12,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
@@ -299,12 +301,10 @@ StatusOr<std::vector<OrientationRow>> ParseOrientations(std::string_view text, s
     for (int j = 0; j < kNumJoints; ++j) {
       const std::array<float, 4>& v = row.values[j];
       Eigen::Quaternionf q(v[0], v[1], v[2], v[3]);
+      // A zero or non-finite quaternion is kept as it is: SanitizeDeviceStream (LoadDeviceStream) makes that
+      // joint NONE and counts it, one bad sample does not reject the file.
       const float norm = q.norm();
-      if (!(norm > 1e-3f)) {
-        return InvalidArgumentError(Where(name, line_number) + ": joint " +
-                                    std::string(JointName(JointFromIndex(j))) + ": zero quaternion");
-      }
-      q.coeffs() /= norm;
+      if (norm > 1e-3f && std::isfinite(norm)) q.coeffs() /= norm;
       out.orientation[j] = q;
     }
   }
@@ -474,6 +474,7 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
     }
   }
   stream.info.fps = internal::EstimateFps(stream.frames);
+  internal::CheckEstimatedFps(&stream.info);
   return stream;
 }
 
@@ -495,6 +496,16 @@ double EstimateFps(const std::vector<BodyFrame>& frames) {
     if (std::abs(fps - nominal) <= 0.05 * nominal) return nominal;
   }
   return fps;
+}
+
+void CheckEstimatedFps(DeviceInfo* info) {
+  if (CheckFps(info->fps, "fps").ok()) return;
+  char text[32];
+  std::snprintf(text, sizeof(text), "%.6g", info->fps);
+  info->notes.push_back("warning: the frame spacing gives " + std::string(text) + " fps, outside [" +
+                        std::to_string(static_cast<int>(kMinFps)) + ", " + std::to_string(static_cast<int>(kMaxFps)) +
+                        "]: assumed 30 fps");
+  info->fps = 30.0;
 }
 
 }  // namespace internal

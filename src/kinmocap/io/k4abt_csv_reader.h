@@ -1,7 +1,7 @@
 // File: k4abt_csv_reader.h
 // -----------------------------------------------------------------------------
 // Reads (and writes) the semicolon CSV pair that common k4abt extractors write,
-// e.g. HPI's azure-kinect-mkv-extractor (azure-kinect.md §6.2), into the same
+// e.g. HPI's azure-kinect-mkv-extractor (docs/azure-kinect.md §6.2), into the same
 // DeviceStream every other source produces. Real example:
 // tests/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv).
 //
@@ -87,6 +87,9 @@ namespace internal {
 // or 30 fps when within 5 %; 30 when there are fewer than two distinct timestamps. Shared by
 // the importers.
 double EstimateFps(const std::vector<BodyFrame>& frames);
+// An estimate outside the physical limits (camera/physical_limits.h: [1, 240] fps) becomes 30 fps
+// with a "warning: ..." note (timestamps 1 µs apart are not a 1 MHz camera).
+void CheckEstimatedFps(DeviceInfo* info);
 }  // namespace internal
 
 }  // namespace kinmocap

@@ -698,13 +698,14 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
                                 ", the recording for " + info.serial);
       }
     } else {
-      const std::string message = "calibration.json attachment does not parse: " + calibration.status().message();
-      if (options.require_calibration) return NotFoundError(path + ": " + message);
-      info.warnings.push_back(message);
+      info.calibration_error = "calibration.json attachment does not parse: " + calibration.status().message();
     }
   } else {
-    if (options.require_calibration) return NotFoundError(path + ": no calibration.json attachment");
-    info.warnings.push_back("no calibration.json attachment");
+    info.calibration_error = "no calibration.json attachment";
+  }
+  if (!info.calibration_error.empty()) {
+    if (options.require_calibration) return NotFoundError(path + ": " + info.calibration_error);
+    info.warnings.push_back(info.calibration_error);
   }
   return parsed;
 }
@@ -911,6 +912,9 @@ DeviceInfo ToDeviceInfo(const RecordingInfo& info) {
   device.calibration = info.calibration;
   device.source = info.path;
   if (info.fps <= 0.0) device.notes.push_back("frame rate not in recording: assumed 30 fps");
+  if (!info.calibration_error.empty()) {
+    device.notes.push_back("warning: " + info.calibration_error + ": no factory calibration from " + info.path);
+  }
   return device;
 }
 
@@ -1738,7 +1742,7 @@ std::string FormatRecordingSummary(const RecordingSummary& summary) {
         << FormatDouble(t.translation_mm.y(), 2) << ", " << FormatDouble(t.translation_mm.z(), 2) << ") mm, rotation "
         << FormatDouble(RotationDistanceDeg(t, Rigid3d::Identity()), 3) << " deg\n";
   } else {
-    out << "Calibration: none\n";
+    out << "Calibration: none" << (info.calibration_error.empty() ? "" : " (" + info.calibration_error + ")") << "\n";
   }
   for (const std::string& warning : summary.warnings) out << "Warning:     " << warning << "\n";
   return out.str();
@@ -1801,6 +1805,8 @@ std::string RecordingSummaryToJson(const RecordingSummary& summary) {
         {"rotation_wxyz", {t.rotation.w(), t.rotation.x(), t.rotation.y(), t.rotation.z()}}};
   }
   j["calibration"] = calibration;
+  j["calibration_error"] = info.calibration_error.empty() ? nlohmann::ordered_json(nullptr)
+                                                          : nlohmann::ordered_json(info.calibration_error);
   j["warnings"] = summary.warnings;
   return j.dump(2);
 }

@@ -2,7 +2,7 @@
 // -----------------------------------------------------------------------------
 // Reads Azure Kinect k4arecorder Matroska recordings (.mkv) with FFmpeg's
 // libavformat / libavcodec / libswscale, without the Azure Kinect SDK
-// (azure-kinect.md §3; docs/formats_mkv.md):
+// (docs/azure-kinect.md §3; docs/formats.md, "Azure Kinect recordings"):
 //   - tracks COLOR, DEPTH, IR, IMU found by their K4A_*_TRACK tags (FFmpeg resolves the tag's
 //     TagTrackUID target and attaches the tag to the stream), falling back to the track names
 //     (and the legacy "DEPTH_IR" name), as the SDK's matroska_read.cpp does;
@@ -115,7 +115,10 @@ struct RecordingInfo {
   std::map<std::string, std::string> tags;
 
   std::string calibration_json;                   // the attachment text, trailing NULs stripped
-  std::optional<FactoryCalibration> calibration;  // parsed attachment; nullopt if absent
+  std::optional<FactoryCalibration> calibration;  // parsed attachment; nullopt if absent or damaged
+  // Why `calibration` is empty, one line ("no calibration.json attachment", "calibration.json
+  // attachment does not parse: <field>: ..."); "" when it parsed. Also in `warnings`.
+  std::string calibration_error;
   std::vector<std::string> warnings;              // non-fatal findings (missing calibration, ...)
 
   const RecordingTrackInfo& track(K4aTrack t) const;
@@ -126,7 +129,8 @@ struct RecordingInfo {
 };
 
 // The body-stream side of a recording's metadata (delays in µs, source = path). Recordings with an
-// unknown frame rate get 30 fps, as the SDK assumes.
+// unknown frame rate get 30 fps, as the SDK assumes. A missing or damaged calibration attachment adds
+// the note "warning: <calibration_error>: no factory calibration from <path>".
 DeviceInfo ToDeviceInfo(const RecordingInfo& info);
 
 // One decoded image of a capture.
@@ -147,7 +151,7 @@ struct Capture {
   std::int64_t index = 0;  // 0-based capture index in the file
 };
 
-// One IMU sample (azure-kinect.md §3.2; k4a_imu_sample_t). Axes are the IMU's own.
+// One IMU sample (docs/azure-kinect.md §3.2; k4a_imu_sample_t). Axes are the IMU's own.
 struct ImuSample {
   std::chrono::microseconds acc_device_timestamp{0};   // accelerometer, device clock
   Eigen::Vector3f acc_mps2 = Eigen::Vector3f::Zero();  // m/s²
@@ -287,7 +291,7 @@ StatusOr<RecordingSummary> SummarizeRecordingMemory(std::string name,
 // Readable multi-line text (device, role, delays, modes, duration, per-track counts and times,
 // intrinsics, warnings).
 std::string FormatRecordingSummary(const RecordingSummary& summary);
-// The same as one JSON object (docs/formats_mkv.md lists its keys); times in µs, delays in µs.
+// The same as one JSON object (docs/formats.md, "kinmocap info FILE.mkv", lists its keys); times in µs, delays in µs.
 std::string RecordingSummaryToJson(const RecordingSummary& summary);
 
 // --- Building blocks (pure; exposed for tests and other readers) -----------------------------------

@@ -203,12 +203,10 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
           ReadJointArray(*orientations_it, 4, order, body_where + ": joint_orientations", &values));
       for (int j = 0; j < kNumJoints; ++j) {
         Eigen::Quaternionf q(values[j][0], values[j][1], values[j][2], values[j][3]);
+        // A zero or non-finite quaternion is kept: SanitizeDeviceStream (LoadDeviceStream) makes that joint
+        // NONE and counts it, one bad sample does not reject the file.
         const float norm = q.norm();
-        if (!(norm > 1e-3f) || !std::isfinite(norm)) {
-          return InvalidArgumentError(body_where + ": joint_orientations[" + std::to_string(j) +
-                                      "]: not a rotation quaternion");
-        }
-        q.coeffs() /= norm;
+        if (norm > 1e-3f && std::isfinite(norm)) q.coeffs() /= norm;
         body.joints[j].orientation = q;
       }
     }
@@ -234,6 +232,7 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
     notes.push_back(std::to_string(frames_out_of_order) + " frames out of timestamp order (kept in file order)");
   }
   stream.info.fps = internal::EstimateFps(stream.frames);
+  internal::CheckEstimatedFps(&stream.info);
   return stream;
 }
 

@@ -1,7 +1,7 @@
 // File: offline_processor_reader.h
 // -----------------------------------------------------------------------------
 // Reads (and writes) the JSON written by the Azure Kinect Samples' offline_processor
-// (body-tracking-samples/offline_processor/main.cpp; azure-kinect.md §6.1) into the same
+// (body-tracking-samples/offline_processor/main.cpp; docs/azure-kinect.md §6.1) into the same
 // DeviceStream every other source produces.
 //
 // Format (one file per device):

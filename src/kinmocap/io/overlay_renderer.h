@@ -45,7 +45,7 @@
 #include <vector>
 
 #include "kinmocap/camera/calibration.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/rigid.h"
 #include "kinmocap/util/status.h"

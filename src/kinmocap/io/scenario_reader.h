@@ -4,7 +4,7 @@
 // their motion, phases, observation effects, noise, seed) -> SimulatorOptions,
 // and the reverse (SimulatorOptionsToJson), which `kinmocap simulate` writes
 // next to its outputs as the effective options. The format is specified in
-// docs/formats_ground_truth.md ("Scenario file"); example files are in
+// docs/formats.md ("Scenario files"); example files are in
 // scenarios/.
 //
 // Semantics: start from the preset named by "preset" (default: the library

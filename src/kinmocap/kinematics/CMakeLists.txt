@@ -2,5 +2,5 @@
 file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 kinmocap_add_library(NAME kinematics
   SRCS ${sources}
-  PUBLIC_LINK_LIBS kinmocap::skeleton kinmocap::fusion
+  PUBLIC_LINK_LIBS kinmocap::model
   PRIVATE_LINK_LIBS )

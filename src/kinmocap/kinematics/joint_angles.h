@@ -33,7 +33,7 @@
 #include <optional>
 #include <string_view>
 
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/joints.h"
 

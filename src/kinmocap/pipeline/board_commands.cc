@@ -16,7 +16,7 @@
 #include <stdexcept>
 
 #include "kinmocap/calib/board.h"
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/calib/target_calibration.h"
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/io/calibration_file.h"
@@ -197,9 +197,11 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
       } else if (info.calibration) {
         factory = info.calibration;
       } else {
-        return InvalidArgumentError("recording " + Quote(info.path) +
-                                    " has no calibration.json attachment: give --device-calibration (one per "
-                                    "recording) or --estimate-intrinsics");
+        const std::string what = info.calibration_error.empty()
+                                     ? std::string("has no calibration.json attachment")
+                                     : "has no usable factory calibration (" + info.calibration_error + ")";
+        return InvalidArgumentError("recording " + Quote(info.path) + " " + what +
+                                    ": give --device-calibration (one per recording) or --estimate-intrinsics");
       }
       if (info.color_resolution == ColorResolution::kOff) {
         return InvalidArgumentError("recording " + Quote(info.path) + ": colour track of unknown resolution " +

@@ -408,7 +408,7 @@ fs::path CalibrationOptionsPath(const fs::path& calibration) {
 Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& out) {
   const fs::path options_path = CalibrationOptionsPath(command.out);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, command.streams));
-  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   CalibrateSessionOptions options;
   options.sync = sync;
@@ -440,7 +440,7 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   std::vector<fs::path> outputs_to_write;
   for (const char* name : kFuseOutputNames) outputs_to_write.push_back(command.out_dir / name);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs(outputs_to_write, inputs));
-  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
   KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   FuseSessionOptions options;
@@ -470,7 +470,9 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
 
 Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, {command.fused}));
-  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(command.fused));
+  std::vector<std::string> warnings;
+  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(command.fused, {command.strict}, &warnings));
+  for (const std::string& warning : warnings) spdlog::warn("{}", warning);
   std::vector<AngleRow> rows;
   for (const FusedFrame& frame : session.frames) {
     for (const FusedBody& body : frame.bodies) rows.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
@@ -489,12 +491,14 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
   for (const fs::path& path : {command.truth_dir, fused_path, command.calib}) input_paths.push_back(path);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.report}, input_paths));
   KINMOCAP_ASSIGN_OR_RETURN(GroundTruth truth, ReadGroundTruth(command.truth_dir));
-  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(fused_path));
+  std::vector<std::string> warnings;
+  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(fused_path, {command.strict}, &warnings));
+  for (const std::string& warning : warnings) spdlog::warn("{}", warning);
   EvaluationInputs inputs;
   inputs.truth = &truth;
   if (!command.streams.empty()) {
     if (command.calib.empty()) return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
     KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
     if (HasDepthOffsets(rig)) streams = RemoveDepthOffsets(streams, rig);
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
@@ -713,7 +717,7 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   std::vector<fs::path> inputs = {command.input, command.recording, command.sidecar, DeviceSidecarPathFor(command.input)};
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, inputs));
-  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input));
+  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input, {command.strict}));
   if (!command.recording.empty()) {
     KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader> reader, MkvReader::Open(command.recording));
     const DeviceInfo recorded = ToDeviceInfo(reader->info());
@@ -725,6 +729,11 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
     stream.info.color_resolution = recorded.color_resolution;
     if (recorded.calibration) stream.info.calibration = recorded.calibration;
     stream.info.notes.push_back("device metadata from " + command.recording.string());
+    if (!reader->info().calibration_error.empty()) {
+      stream.info.notes.push_back("warning: " + command.recording.string() + ": " + reader->info().calibration_error +
+                                  "; the stream has no factory calibration from the recording (give --sidecar "
+                                  "with factory_calibration_file)");
+    }
   }
   if (!command.sidecar.empty()) KINMOCAP_RETURN_IF_ERROR(ApplySidecar(command.sidecar, &stream.info));
   for (BodyFrame& frame : stream.frames) frame.device_index = 0;
@@ -734,7 +743,9 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   out << "imported " << stream.frames.size() << " frames of device " << stream.info.serial << " ("
       << DeviceRoleName(stream.info.role) << ") from " << command.input.string() << " to " << command.out.string()
       << "\n";
-  for (const std::string& note : stream.info.notes) out << "  note: " << note << "\n";
+  for (const std::string& note : stream.info.notes) {
+    out << (note.rfind("warning: ", 0) == 0 ? "  " : "  note: ") << note << "\n";
+  }
   return Status::Ok();
 }
 
@@ -805,7 +816,7 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
       return DescribeRigCalibration(command.file, rig, command.json, out);
     }
   }
-  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.file));
+  KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.file, {command.strict}));
   std::int64_t bodies = 0;
   std::array<std::int64_t, kNumConfidenceLevels> by_level{};
   for (const BodyFrame& frame : stream.frames) {

@@ -49,6 +49,7 @@ struct CalibrateCommandOptions {
   // the take makes them observable), "on", "off".
   std::string depth_offsets = "auto";
   SyncCommandOptions sync;
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);
 
@@ -60,12 +61,14 @@ struct FuseCommandOptions {
   bool no_filter = false;                  // kinmocap without the temporal filter
   bool zero_distortion = false;
   SyncCommandOptions sync;
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunFuseImpl(const FuseCommandOptions& options, std::ostream& out);
 
 struct AnglesCommandOptions {
   std::filesystem::path fused;
   std::filesystem::path out;
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
 
@@ -75,6 +78,7 @@ struct EvalCommandOptions {
   std::vector<std::filesystem::path> streams;
   std::filesystem::path calib;
   std::filesystem::path report = "report.json";
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunEvalImpl(const EvalCommandOptions& options, std::ostream& out);
 
@@ -89,6 +93,7 @@ struct ImportCommandOptions {
   std::filesystem::path sidecar; // optional device metadata (default: <input>.device.json if present)
   std::filesystem::path recording; // optional k4arecorder .mkv of the same device: serial, role, delays, calibration
   std::filesystem::path out;     // .kmbs to write
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunImportImpl(const ImportCommandOptions& options, std::ostream& out);
 
@@ -107,6 +112,7 @@ Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& options, std::ost
 struct InfoCommandOptions {
   std::filesystem::path file;
   bool json = false;
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunInfoImpl(const InfoCommandOptions& options, std::ostream& out);
 

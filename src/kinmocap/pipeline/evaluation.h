@@ -17,12 +17,12 @@
 #include <string>
 #include <vector>
 
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/eval/metrics.h"
-#include "kinmocap/fusion/fused_body.h"
+#include "kinmocap/model/fused_body.h"
 #include "kinmocap/sim/ground_truth.h"
-#include "kinmocap/sync/synced_set.h"
+#include "kinmocap/model/synced_set.h"
 
 #include <nlohmann/json.hpp>
 

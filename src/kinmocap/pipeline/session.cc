@@ -8,6 +8,7 @@
 
 #include "kinmocap/calib/depth_offset_refinement.h"
 #include "kinmocap/camera/projection.h"
+#include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/eval/quality.h"
 #include "kinmocap/fusion/body_selection.h"
 #include "kinmocap/io/body_stream.h"
@@ -27,7 +28,8 @@ std::string Lower(std::string s) {
 
 }  // namespace
 
-StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path) {
+StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options) {
+  options.Check();
   const std::string extension = Lower(path.extension().string());
   StatusOr<DeviceStream> stream = InvalidArgumentError(
       path.string() + ": unknown body-stream type '" + extension +
@@ -50,6 +52,12 @@ StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path) {
   }
   if (stream->info.serial.empty()) stream->info.serial = path.stem().string();
   if (stream->info.source.empty()) stream->info.source = path.string();
+  StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, SanitizeOptions{.strict = options.strict});
+  if (!report.ok()) return report.status().WithPrefix(path.string());
+  for (const std::string& warning : report->warnings) {
+    spdlog::warn("{}: {}", path.string(), warning);
+    stream->info.notes.push_back("warning: " + warning);
+  }
   return stream;
 }
 
@@ -61,13 +69,14 @@ void OrderSessionStreams(std::vector<DeviceStream>* streams) {
   }
 }
 
-StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths) {
+StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
+                                                      const StreamLoadOptions& options) {
   if (paths.empty()) return InvalidArgumentError("no body streams given");
   std::vector<DeviceStream> streams;
   std::set<std::string> serials;
   int masters = 0;
   for (const std::filesystem::path& path : paths) {
-    KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path));
+    KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path, options));
     if (!serials.insert(stream.info.serial).second) {
       return InvalidArgumentError(path.string() + ": device serial '" + stream.info.serial +
                                   "' appears in two streams; give each device once");

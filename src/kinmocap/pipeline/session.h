@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "kinmocap/calib/joint_calibration.h"
-#include "kinmocap/calib/rig_calibration.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
@@ -29,13 +29,27 @@
 
 namespace kinmocap {
 
+struct StreamLoadOptions {
+  // true: an impossible sample (camera/stream_sanitizer.h: a joint beyond ±100 m or non-finite, a
+  // zero orientation, a duplicate body id, a timestamp going backwards) is an error naming the file;
+  // false: it is dropped, counted and warned about.
+  bool strict = false;
+
+  void Check() const {}  // every value is valid
+};
+
 // Reads one device's body stream: .kmbs (kinmocap body stream), .csv (k4abt semicolon CSV with its
 // sibling orientations file), .json (Azure Kinect Samples offline_processor). Metadata for imports
 // comes from a sidecar `<file>.device.json` when present. An empty serial becomes the file stem.
-StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path);
+// Then SanitizeDeviceStream (camera/stream_sanitizer.h) drops impossible samples: each kind of drop
+// is one spdlog::warn "<path>: <line>" and is kept in the stream's notes as "warning: <line>"
+// (printed by `import` and `info`, and written into a .kmbs made from the stream); with
+// options.strict it is a kInvalidArgument error "<path>: impossible samples (strict): <lines>".
+StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options = {});
 // Loads every stream; the one MASTER (if any role is known) is moved first, others keep their order;
 // device_index of every frame is set to the session order. Two streams with the same serial are an error.
-StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths);
+StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
+                                                      const StreamLoadOptions& options = {});
 // Puts the MASTER first (stable) and renumbers BodyFrame::device_index.
 void OrderSessionStreams(std::vector<DeviceStream>* streams);
 

@@ -41,7 +41,7 @@
 #include <vector>
 
 #include "kinmocap/camera/device.h"
-#include "kinmocap/sync/synced_set.h"
+#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 

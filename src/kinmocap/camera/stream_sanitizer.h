@@ -1,0 +1,69 @@
+// File: stream_sanitizer.h
+// -----------------------------------------------------------------------------
+// Drops the impossible samples of a body stream so that one bad joint never
+// poisons (or rejects) an hour of capture. Pure: works on a DeviceStream in
+// memory; LoadDeviceStream (pipeline/session.h) runs it on every source.
+//
+// What is dropped (limits in camera/physical_limits.h):
+//   - a joint position that is non-finite or beyond ±100 m (kMaxPlausibleDistanceMm) on any
+//     axis: the joint becomes NONE, its position zero;
+//   - a joint orientation that is not a unit quaternion within 1e-3 (zero, non-finite, ...):
+//     the joint becomes NONE, its orientation identity (one within 1e-3 is normalised);
+//   - a second body with the same tracker id in one frame: the later body is skipped
+//     (kInvalidBodyId, "no id", may repeat);
+//   - frames whose device timestamp does not increase: the fewest frames are skipped so that
+//     the rest is strictly increasing (the longest strictly increasing run, preferring earlier
+//     frames on ties): a frame going backwards or repeating the previous timestamp is skipped,
+//     and a single far-future timestamp costs that one frame, not every frame after it.
+// Each kind is counted and reported as ONE warning line naming the first drop (0-based frame
+// index in the input and its device timestamp, body id, joint name) and the count, e.g.
+//   "positions non-finite or beyond ±100 m: 1 joint sample dropped (first: frame 12 at 400011 us,
+//    body 1, WRIST_LEFT)".
+// With SanitizeOptions::strict any drop is an error (kInvalidArgument with the same lines) and
+// the stream is left unchanged.
+//
+// Example:
+//   KINMOCAP_ASSIGN_OR_RETURN(SanitizeReport report, SanitizeDeviceStream(&stream, {}));
+//   for (const std::string& line : report.warnings) spdlog::warn("{}: {}", path.string(), line);
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+struct SanitizeOptions {
+  // true: any impossible sample is an error instead of a drop (the stream is not changed).
+  bool strict = false;
+
+  void Check() const {}  // every value is valid
+};
+
+struct SanitizeReport {
+  std::int64_t positions_dropped = 0;     // joint samples set to NONE for their position
+  std::int64_t orientations_dropped = 0;  // joint samples set to NONE for their orientation
+  std::int64_t orientations_normalised = 0;  // norm off by 1e-5..1e-3, normalised (not a drop)
+  std::int64_t duplicate_bodies_dropped = 0;
+  std::int64_t frames_dropped = 0;        // device timestamp not increasing
+  std::vector<std::string> warnings;      // one line per kind with drops, in the order above
+
+  std::int64_t total_dropped() const {
+    return positions_dropped + orientations_dropped + duplicate_bodies_dropped + frames_dropped;
+  }
+};
+
+// Sanitizes *stream in place (see the top of this file). Throws std::invalid_argument if stream
+// is null. strict: kInvalidArgument "impossible samples (strict): <warning>; <warning>".
+StatusOr<SanitizeReport> SanitizeDeviceStream(DeviceStream* stream, const SanitizeOptions& options);
+
+// Which of `timestamps` to keep so that the kept ones are strictly increasing, dropping as few as
+// possible (longest strictly increasing subsequence; among equally long ones, earlier elements are
+// preferred, so a repeated timestamp drops the later frame). O(n log n). Shared with the fused
+// stream reader.
+std::vector<bool> KeepStrictlyIncreasing(const std::vector<std::int64_t>& timestamps);
+
+}  // namespace kinmocap
