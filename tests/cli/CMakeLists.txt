@@ -26,3 +26,10 @@ add_test(NAME cli/output_safety_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/output_safety_test.sh $<TARGET_FILE:kinmocap>
                  ${PROJECT_SOURCE_DIR}/tests/data)
 set_tests_properties(cli/output_safety_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+
+# Finite but impossible values (issue 11): limits on headers, calibrations and sidecars are errors; impossible
+# samples are dropped with one warning per kind (--strict: errors); a damaged recording calibration.
+add_test(NAME cli/implausible_input_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/implausible_input_test.sh $<TARGET_FILE:kinmocap>
+                 ${PROJECT_SOURCE_DIR}/tests/data)
+set_tests_properties(cli/implausible_input_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
