@@ -33,3 +33,14 @@ add_test(NAME cli/implausible_input_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/implausible_input_test.sh $<TARGET_FILE:kinmocap>
                  ${PROJECT_SOURCE_DIR}/tests/data)
 set_tests_properties(cli/implausible_input_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+
+# Bit-for-bit outputs of the demo, the small suite and the command chain against committed digests
+# (issue 12: refactors that change no algorithm change no byte). The digests are those of the CI build
+# (scripts/run-tests: GCC, RelWithDebInfo -O1, ASan+UBSan); other builds may round differently, so the test
+# exists only there. After an intended change: bash output_digests_test.sh KINMOCAP output_digests.txt --update
+if(ASAN_ENABLED AND UBSAN_ENABLED AND CMAKE_BUILD_TYPE STREQUAL "RelWithDebInfo" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_test(NAME cli/output_digests_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/output_digests_test.sh $<TARGET_FILE:kinmocap>
+                   ${CMAKE_CURRENT_SOURCE_DIR}/output_digests.txt)
+  set_tests_properties(cli/output_digests_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+endif()

@@ -54,13 +54,6 @@ namespace kinmocap {
 
 inline constexpr int kFusedStreamFormatVersion = 1;
 
-struct FusedSession {
-  // Serial of every device of the session in session order (0 = master); bit d of the
-  // frames' device masks refers to device_serials[d]. At most kMaxDevices.
-  std::vector<std::string> device_serials;
-  std::vector<FusedFrame> frames;  // synchronized-set order
-};
-
 // OK when the session can be written and read back: at most kMaxDevices serials, every
 // device mask (devices_present, contributing_devices, rejected_devices) only names devices
 // below device_serials.size(), confidences 0..3. kInvalidArgument naming frame/body/joint.

@@ -2,7 +2,8 @@
 // -----------------------------------------------------------------------------
 // The fused output: per synchronized set, one skeleton per person in the
 // master colour-camera frame (mm), every joint with a fused confidence and its
-// provenance (which devices contributed). Written by io/fused_stream (JSON, CSV).
+// provenance (which devices contributed); a FusedSession is the whole take's
+// frames with the devices' serials. Written by io/fused_stream (JSON, CSV).
 //
 // Example:
 //   for (const FusedBody& body : frame.bodies)
@@ -13,6 +14,7 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "kinmocap/skeleton/body.h"
@@ -44,6 +46,13 @@ struct FusedFrame {
   std::chrono::microseconds timestamp{0};  // SyncedSet::timestamp (master clock, µs)
   std::uint32_t devices_present = 0;       // bit d set: device d had a frame in this set
   std::vector<FusedBody> bodies;
+};
+
+struct FusedSession {
+  // Serial of every device of the session in session order (0 = master); bit d of the
+  // frames' device masks refers to device_serials[d]. At most kMaxDevices.
+  std::vector<std::string> device_serials;
+  std::vector<FusedFrame> frames;  // synchronized-set order
 };
 
 }  // namespace kinmocap
