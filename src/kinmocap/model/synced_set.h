@@ -19,6 +19,11 @@
 
 namespace kinmocap {
 
+// Default largest distance in aligned time between a frame and its synchronized set, µs: the SDK's
+// green_screen sample uses 100 µs (the SDK team recommends 50, #700). Written once, here: the
+// synchronizer, the clock-offset check and the CLI take their defaults from it.
+inline constexpr std::int64_t kDefaultMatchToleranceUs = 100;
+
 struct SyncedSet {
   // Reference time of the set on the master's clock, after removing each device's configured
   // delays (µs). For a set without the master, the aligned time of its first member.

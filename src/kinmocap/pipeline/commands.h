@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "kinmocap/model/synced_set.h"
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {
@@ -26,7 +27,7 @@ namespace kinmocap {
 std::string VersionString();
 
 struct SyncCommandOptions {
-  std::int64_t match_tolerance_us = 100;  // µs, after removing configured delays
+  std::int64_t match_tolerance_us = kDefaultMatchToleranceUs;  // µs, after removing configured delays
   std::string mode = "auto";              // "device", "auto", "motion"
 };
 

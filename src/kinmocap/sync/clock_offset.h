@@ -71,6 +71,7 @@
 #include <vector>
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/model/synced_set.h"
 #include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap {
@@ -80,7 +81,7 @@ namespace kinmocap {
 struct ConstantOffsetOptions {
   // The synchronizer's match tolerance, µs (SyncOptions::match_tolerance_us); > 0. An offset is
   // corrected when |median| + 3 spread exceeds it.
-  std::int64_t match_tolerance_us = 100;
+  std::int64_t match_tolerance_us = kDefaultMatchToleranceUs;
   // Largest robust spread (1.4826 x MAD) of the nearest-frame offsets, µs, for them to count as
   // constant; > 0. Device timestamps of synced units jitter by a few µs.
   double max_spread_us = 30.0;

@@ -50,7 +50,7 @@ struct SyncOptions {
   // half of every stream's frame period (Synchronize checks against DeviceInfo::fps) — never a
   // whole frame (the original system's 33 000 µs accepted neighbouring frames, P1). The SDK
   // sample uses 100 µs, the SDK team recommends 50 µs (#700).
-  std::int64_t match_tolerance_us = 100;
+  std::int64_t match_tolerance_us = kDefaultMatchToleranceUs;
   // Extra per-device clock offset, µs: how far device d's clock reads ahead of the master's
   // (subtracted from its timestamps). Empty = none; otherwise one entry per stream. Set by
   // clock-offset estimation for devices whose clocks are not hardware-synced.
