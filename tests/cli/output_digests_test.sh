@@ -26,7 +26,7 @@ expect_ok "demo" "$kinmocap" -q demo --out demo
 expect_ok "bench-accuracy --small" "$kinmocap" -q bench-accuracy --small --json suite.json \
   --cmu-scenario "$here/../../scenarios/cmu_walk.json"
 
-find . -type f ! -name out.txt ! -name err.txt ! -path ./demo/report.json -print0 | LC_ALL=C sort -z \
+find . -type f ! -name out.txt ! -name err.txt ! -name 'digests.*' ! -path ./demo/report.json -print0 | LC_ALL=C sort -z \
   | xargs -0 sha256sum > digests.now
 if [ "$update" = "--update" ]; then
   cp digests.now "$digests"
