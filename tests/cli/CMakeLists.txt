@@ -1,15 +1,16 @@
+# kinmocap_add_cli_script_test(NAME): tests/cli/NAME.sh run as `bash NAME.sh KINMOCAP TEST_DATA_DIR`.
+function(kinmocap_add_cli_script_test name)
+  add_test(NAME cli/${name}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${name}.sh $<TARGET_FILE:kinmocap> ${PROJECT_SOURCE_DIR}/tests/data)
+  set_tests_properties(cli/${name} PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+endfunction()
+
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
-add_test(NAME cli/commands_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/commands_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/tests/data)
-set_tests_properties(cli/commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+kinmocap_add_cli_script_test(commands_test)
 
 # The board calibration commands (issue 5): simulate-board -> calibrate --board against the truth, real
 # stereo images, a real recording, bad input.
-add_test(NAME cli/board_commands_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/board_commands_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/tests/data)
-set_tests_properties(cli/board_commands_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+kinmocap_add_cli_script_test(board_commands_test)
 
 # The accuracy scenario suite (issue 6) in its small form: exits non-zero when any goal (kinmocap's fusion
 # never worse than the paper's rule or the best device, half the paper's error when turning, no identity
@@ -22,17 +23,11 @@ set_tests_properties(cli/bench_accuracy_small PROPERTIES LABELS "INTEGRATION" TI
 
 # No command destroys data (issue 11): outputs that are inputs / links / special files refused; outputs
 # replaced as one unit under kill -9, SIGINT, SIGTERM and a file-size limit; simulate's folder rules.
-add_test(NAME cli/output_safety_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/output_safety_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/tests/data)
-set_tests_properties(cli/output_safety_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+kinmocap_add_cli_script_test(output_safety_test)
 
 # Finite but impossible values (issue 11): limits on headers, calibrations and sidecars are errors; impossible
 # samples are dropped with one warning per kind (--strict: errors); a damaged recording calibration.
-add_test(NAME cli/implausible_input_test
-         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/implausible_input_test.sh $<TARGET_FILE:kinmocap>
-                 ${PROJECT_SOURCE_DIR}/tests/data)
-set_tests_properties(cli/implausible_input_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
+kinmocap_add_cli_script_test(implausible_input_test)
 
 # Bit-for-bit outputs of the demo, the small suite and the command chain against committed digests
 # (issue 12: refactors that change no algorithm change no byte). The digests are those of the CI build
