@@ -19,5 +19,32 @@ TEST(Median, RobustToOneOutlierAndLeavesTheInputUntouched) {
 
 TEST(Median, NoValuesIsZero) { EXPECT_EQ(Median({}), 0.0); }
 
+TEST(BoundedSample, KeepsEveryValueUpToItsCapacity) {
+  BoundedSample sample(100);
+  std::vector<double> all;
+  for (int i = 0; i < 100; ++i) {
+    const double v = static_cast<double>((i * 37) % 101);
+    sample.Add(v);
+    all.push_back(v);
+  }
+  EXPECT_TRUE(sample.exact());
+  EXPECT_EQ(sample.count(), 100);
+  EXPECT_EQ(sample.kept(), all);
+  EXPECT_EQ(sample.Median(), Median(all));
+}
+
+TEST(BoundedSample, BeyondItsCapacityKeepsAUniformSubsampleAndStaysBounded) {
+  BoundedSample sample(1000);
+  for (int i = 0; i < 1'000'000; ++i) sample.Add(static_cast<double>(i));
+  EXPECT_FALSE(sample.exact());
+  EXPECT_EQ(sample.count(), 1'000'000);
+  EXPECT_LE(sample.kept().size(), 1000u);
+  EXPECT_GE(sample.kept().size(), 500u);
+  // Every 1024th value (stride doubled ten times): uniform, so the median is near the true one.
+  EXPECT_EQ(sample.kept()[0], 0.0);
+  EXPECT_EQ(sample.kept()[1] - sample.kept()[0], 1024.0);
+  EXPECT_NEAR(sample.Median(), 499'999.5, 1024.0);
+}
+
 }  // namespace
 }  // namespace kinmocap

@@ -37,6 +37,7 @@
 #include <string>
 #include <vector>
 
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
@@ -108,11 +109,7 @@ struct DepthOffsetResult {
 // index is < 1 or repeats, an entry's lists differ in size, or one key has two master points.
 DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options);
 
-// The joint position with a device's depth offset removed: the reported q = P (1 + b/|P|) for the
-// true P, so P = q (1 − b/|q|) (mm).
-inline Eigen::Vector3d RemoveDepthOffset(const Eigen::Vector3d& position_mm, double offset_mm) {
-  const double norm = position_mm.norm();
-  return norm > 1e-9 ? Eigen::Vector3d(position_mm * (1.0 - offset_mm / norm)) : position_mm;
-}
+// RemoveDepthOffset (the reported q = P (1 + b/|P|) for the true P, so P = q (1 − b/|q|)) is defined
+// once, in model/rig_calibration.h, next to the DeviceJointMap that applies it for every consumer.
 
 }  // namespace kinmocap

@@ -28,6 +28,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,6 +61,40 @@ struct SanitizeReport {
 // Sanitizes *stream in place (see the top of this file). Throws std::invalid_argument if stream
 // is null. strict: kInvalidArgument "impossible samples (strict): <warning>; <warning>".
 StatusOr<SanitizeReport> SanitizeDeviceStream(DeviceStream* stream, const SanitizeOptions& options);
+
+// The kInvalidArgument error of strict mode: "impossible samples (strict): <warning>; <warning>".
+Status StrictSanitizeError(const SanitizeReport& report);
+
+namespace internal {
+struct SanitizeFindings;
+}  // namespace internal
+
+// The same rules for a stream read one frame at a time (a .kmbs of an hour is never held whole).
+// The timestamp rule is the streaming one: a frame whose timestamp is not after the last kept frame's
+// is skipped. For a stream whose timestamps never decrease (the .kmbs reader rejects a decrease) that
+// is exactly the longest strictly increasing run, so the frames kept, the repairs and the warning
+// lines equal SanitizeDeviceStream's. Strict mode is the caller's: after the last frame,
+// `Report().total_dropped() > 0` → StrictSanitizeError(Report()).
+class FrameSanitizer {
+ public:
+  FrameSanitizer();
+  ~FrameSanitizer();
+  FrameSanitizer(FrameSanitizer&&) noexcept;
+  FrameSanitizer& operator=(FrameSanitizer&&) noexcept;
+
+  // Examines the next frame of the input: false when it is to be skipped (its timestamp), else
+  // repairs it in place (impossible joints become NONE, duplicate bodies are removed).
+  bool Process(BodyFrame* frame);
+  // Counts and warning lines so far, as SanitizeDeviceStream words them.
+  SanitizeReport Report() const;
+  // Forgets everything (a source read again from its start).
+  void Restart();
+
+ private:
+  std::unique_ptr<internal::SanitizeFindings> findings_;
+  std::size_t next_index_ = 0;
+  std::optional<std::int64_t> last_kept_us_;
+};
 
 // Which of `timestamps` to keep so that the kept ones are strictly increasing, dropping as few as
 // possible (longest strictly increasing subsequence; among equally long ones, earlier elements are

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <limits>
 #include <numeric>
 
@@ -22,179 +23,284 @@ struct TrackSample {
   std::array<Confidence, kNumJoints> confidence{};
 };
 
-std::vector<TrackSample> TrackFromStream(const DeviceStream& stream, Confidence min_confidence) {
-  std::vector<TrackSample> track(stream.frames.size());
-  for (std::size_t f = 0; f < stream.frames.size(); ++f) {
-    const BodyFrame& frame = stream.frames[f];
-    TrackSample& sample = track[f];
-    sample.time_us = static_cast<double>(frame.device_timestamp.count());
-    const std::optional<std::size_t> b = SelectMostConfidentBody(frame.bodies, min_confidence);
-    if (!b) continue;
-    const Body& body = frame.bodies[*b];
-    sample.present = true;
-    sample.id = body.id;
-    for (int j = 0; j < kNumJoints; ++j) {
-      sample.position[j] = body.joints[j].position_mm.cast<double>();
-      sample.confidence[j] = body.joints[j].confidence;
+TrackSample SampleOfFrame(const BodyFrame& frame, Confidence min_confidence) {
+  TrackSample sample;
+  sample.time_us = static_cast<double>(frame.device_timestamp.count());
+  const std::optional<std::size_t> b = SelectMostConfidentBody(frame.bodies, min_confidence);
+  if (!b) return sample;
+  const Body& body = frame.bodies[*b];
+  sample.present = true;
+  sample.id = body.id;
+  for (int j = 0; j < kNumJoints; ++j) {
+    sample.position[j] = body.joints[j].position_mm.cast<double>();
+    sample.confidence[j] = body.joints[j].confidence;
+  }
+  return sample;
+}
+
+TrackSample SampleOfFrame(const FusedFrame& frame, Confidence min_confidence) {
+  TrackSample sample;
+  sample.time_us = static_cast<double>(frame.timestamp.count());
+  const FusedBody* best = nullptr;
+  int best_count = 0;
+  for (const FusedBody& body : frame.bodies) {
+    int count = 0;
+    for (const FusedJoint& joint : body.joints) count += joint.confidence >= min_confidence ? 1 : 0;
+    if (count > best_count) {
+      best = &body;
+      best_count = count;
     }
   }
+  if (!best) return sample;
+  sample.present = true;
+  sample.id = best->person_id;
+  for (int j = 0; j < kNumJoints; ++j) {
+    sample.position[j] = best->joints[j].position_mm.cast<double>();
+    sample.confidence[j] = best->joints[j].confidence;
+  }
+  return sample;
+}
+
+std::vector<TrackSample> TrackFromStream(const DeviceStream& stream, Confidence min_confidence) {
+  std::vector<TrackSample> track;
+  track.reserve(stream.frames.size());
+  for (const BodyFrame& frame : stream.frames) track.push_back(SampleOfFrame(frame, min_confidence));
   std::stable_sort(track.begin(), track.end(),
                    [](const TrackSample& a, const TrackSample& b) { return a.time_us < b.time_us; });
   return track;
 }
 
 std::vector<TrackSample> TrackFromFused(const std::vector<FusedFrame>& frames, Confidence min_confidence) {
-  std::vector<TrackSample> track(frames.size());
-  for (std::size_t f = 0; f < frames.size(); ++f) {
-    TrackSample& sample = track[f];
-    sample.time_us = static_cast<double>(frames[f].timestamp.count());
-    const FusedBody* best = nullptr;
-    int best_count = 0;
-    for (const FusedBody& body : frames[f].bodies) {
-      int count = 0;
-      for (const FusedJoint& joint : body.joints) count += joint.confidence >= min_confidence ? 1 : 0;
-      if (count > best_count) {
-        best = &body;
-        best_count = count;
-      }
-    }
-    if (!best) continue;
-    sample.present = true;
-    sample.id = best->person_id;
-    for (int j = 0; j < kNumJoints; ++j) {
-      sample.position[j] = best->joints[j].position_mm.cast<double>();
-      sample.confidence[j] = best->joints[j].confidence;
-    }
-  }
+  std::vector<TrackSample> track;
+  track.reserve(frames.size());
+  for (const FusedFrame& frame : frames) track.push_back(SampleOfFrame(frame, min_confidence));
   std::stable_sort(track.begin(), track.end(),
                    [](const TrackSample& a, const TrackSample& b) { return a.time_us < b.time_us; });
   return track;
 }
 
-ResidualStats Stats(const std::vector<double>& values) {
-  ResidualStats out;
-  out.samples = static_cast<std::int64_t>(values.size());
-  if (values.empty()) return out;
-  double sum = 0.0;
-  double sum_squares = 0.0;
-  for (const double v : values) {
+// Sums, maximum and a bounded sample of one residual series (exact median up to the sample's capacity).
+struct ResidualSeries {
+  explicit ResidualSeries(std::size_t capacity) : sample(capacity) {}
+  void Add(double v) {
     sum += v;
     sum_squares += v * v;
-    out.max_mm = std::max(out.max_mm, v);
+    max_mm = std::max(max_mm, v);
+    sample.Add(v);
   }
-  const double n = static_cast<double>(values.size());
-  out.mean_mm = sum / n;
-  out.rms_mm = std::sqrt(sum_squares / n);
-  out.median_mm = Median(values);
-  return out;
+  ResidualStats Stats() const {
+    ResidualStats out;
+    out.samples = sample.count();
+    if (out.samples == 0) return out;
+    const double n = static_cast<double>(out.samples);
+    out.mean_mm = sum / n;
+    out.rms_mm = std::sqrt(sum_squares / n);
+    out.max_mm = max_mm;
+    out.median_mm = sample.Median();
+    return out;
+  }
+  double sum = 0.0;
+  double sum_squares = 0.0;
+  double max_mm = 0.0;
+  BoundedSample sample;
+};
+
+// Constants of the least-squares quadratic on t = -w..w: b = sum t p / S2, c = sum (t^2 - m) p / S4.
+struct QuadraticFit {
+  explicit QuadraticFit(int w) {
+    for (int t = -w; t <= w; ++t) s2 += t * t;
+    m = s2 / (2 * w + 1);
+    for (int t = -w; t <= w; ++t) s4 += (t * t - m) * (t * t - m);
+  }
+  double s2 = 0.0, m = 0.0, s4 = 0.0;
+};
+
+// The median of the positive spacings of sorted times; nullopt when there is none.
+std::optional<double> MedianPositiveSpacing(const std::vector<double>& times_us) {
+  std::vector<double> spacings;
+  for (std::size_t k = 1; k < times_us.size(); ++k) {
+    const double dt = times_us[k] - times_us[k - 1];
+    if (dt > 0) spacings.push_back(dt);
+  }
+  if (spacings.empty()) return std::nullopt;
+  return Median(spacings);
 }
 
-BoneLengthReport BonesOfTrack(const std::vector<TrackSample>& track, const QualityOptions& options) {
-  BoneLengthReport report;
-  std::vector<double> cvs;
-  for (std::size_t b = 0; b < Bones().size(); ++b) {
-    const Bone bone = Bones()[b];
-    BoneLengthStats& stats = report.bones[b];
-    stats.bone = bone;
-    double sum = 0.0;
-    double sum_squares = 0.0;
-    for (const TrackSample& sample : track) {
-      if (!sample.present || sample.confidence[Index(bone.parent)] < options.min_confidence ||
+}  // namespace
+
+// Bone lengths, confidence counts and jitter of one track, fed one sample at a time in time order;
+// memory: the jitter window (2w + 1 samples) and a bounded sample of the jitter values.
+struct StreamQualityAccumulator::Impl {
+  Impl(const QualityOptions& o, std::optional<double> median_spacing_us)
+      : options(o), fit(o.still_half_window_frames), jitter_values(kJitterSampleCapacity) {
+    jitter_enabled = median_spacing_us.has_value();
+    if (median_spacing_us) max_gap_us = options.max_frame_gap * *median_spacing_us;
+  }
+
+  static constexpr std::size_t kJitterSampleCapacity = std::size_t{1} << 18;
+
+  void Add(const TrackSample& sample) {
+    AddBones(sample);
+    AddConfidence(sample);
+    AddJitter(sample);
+  }
+
+  // Stage: bone-length sums.
+  void AddBones(const TrackSample& sample) {
+    if (!sample.present) return;
+    for (std::size_t b = 0; b < Bones().size(); ++b) {
+      const Bone bone = Bones()[b];
+      if (sample.confidence[Index(bone.parent)] < options.min_confidence ||
           sample.confidence[Index(bone.child)] < options.min_confidence) {
         continue;
       }
       const double length = (sample.position[Index(bone.parent)] - sample.position[Index(bone.child)]).norm();
-      sum += length;
-      sum_squares += length * length;
-      ++stats.samples;
+      bone_sum[b] += length;
+      bone_sum_squares[b] += length * length;
+      ++bone_samples[b];
     }
-    if (stats.samples == 0) continue;
-    const double n = static_cast<double>(stats.samples);
-    stats.mean_mm = sum / n;
-    stats.std_mm = std::sqrt(std::max(0.0, sum_squares / n - stats.mean_mm * stats.mean_mm));
-    stats.cv = stats.mean_mm > 0.0 ? stats.std_mm / stats.mean_mm : 0.0;
-    if (stats.samples >= options.min_bone_samples) cvs.push_back(stats.cv);
   }
-  report.bones_used = static_cast<int>(cvs.size());
-  if (!cvs.empty()) {
-    report.mean_cv = std::accumulate(cvs.begin(), cvs.end(), 0.0) / static_cast<double>(cvs.size());
-    report.median_cv = Median(cvs);
-  }
-  return report;
-}
 
-ConfidenceStats ConfidenceOfTrack(const std::vector<TrackSample>& track) {
-  ConfidenceStats stats;
-  stats.frames = static_cast<std::int64_t>(track.size());
-  std::int64_t medium = 0;
-  for (const TrackSample& sample : track) {
-    if (!sample.present) continue;
-    ++stats.frames_with_body;
+  // Stage: confidence counts.
+  void AddConfidence(const TrackSample& sample) {
+    ++confidence.frames;
+    if (!sample.present) return;
+    ++confidence.frames_with_body;
     for (const Confidence c : sample.confidence) {
-      ++stats.joints_by_confidence[static_cast<int>(c)];
+      ++confidence.joints_by_confidence[static_cast<int>(c)];
       medium += c >= Confidence::kMedium ? 1 : 0;
     }
   }
-  stats.joints = stats.frames_with_body * kNumJoints;
-  if (stats.joints > 0) stats.fraction_medium = static_cast<double>(medium) / static_cast<double>(stats.joints);
-  return stats;
-}
 
-JitterStats JitterOfTrack(const std::vector<TrackSample>& track, const QualityOptions& options) {
-  JitterStats stats;
-  const int w = options.still_half_window_frames;
-  const int n = static_cast<int>(track.size());
-  if (n < 2 * w + 1) return stats;
-  std::vector<double> spacings;
-  for (int k = 1; k < n; ++k) {
-    const double dt = track[k].time_us - track[k - 1].time_us;
-    if (dt > 0) spacings.push_back(dt);
-  }
-  if (spacings.empty()) return stats;
-  const double max_gap_us = options.max_frame_gap * Median(spacings);
-  // Least-squares quadratic on t = -w..w: b = sum t p / S2, c = sum (t^2 - m) p / S4.
-  double s2 = 0.0;
-  for (int t = -w; t <= w; ++t) s2 += t * t;
-  const double m = s2 / (2 * w + 1);
-  double s4 = 0.0;
-  for (int t = -w; t <= w; ++t) s4 += (t * t - m) * (t * t - m);
-  std::vector<double> values;
-  for (int k = w; k + w < n; ++k) {
-    bool window_ok = true;
-    for (int i = k - w; i <= k + w && window_ok; ++i) {
-      window_ok = track[i].present && track[i].id == track[k].id &&
-                  (i == k - w || (track[i].time_us - track[i - 1].time_us > 0 &&
-                                  track[i].time_us - track[i - 1].time_us <= max_gap_us));
+  // Stage: the stillness window centred on the sample w frames back.
+  void AddJitter(const TrackSample& sample) {
+    if (!jitter_enabled) return;
+    const int w = options.still_half_window_frames;
+    window.push_back(sample);
+    if (static_cast<int>(window.size()) > 2 * w + 1) window.pop_front();
+    if (static_cast<int>(window.size()) < 2 * w + 1) return;
+    const TrackSample& centre = window[w];
+    for (int i = 0; i <= 2 * w; ++i) {
+      const bool ok = window[i].present && window[i].id == centre.id &&
+                      (i == 0 || (window[i].time_us - window[i - 1].time_us > 0 &&
+                                  window[i].time_us - window[i - 1].time_us <= max_gap_us));
+      if (!ok) return;
     }
-    if (!window_ok) continue;
     for (int j = 0; j < kNumJoints; ++j) {
       bool joint_ok = true;
-      for (int i = k - w; i <= k + w && joint_ok; ++i) joint_ok = track[i].confidence[j] >= options.min_confidence;
+      for (int i = 0; i <= 2 * w && joint_ok; ++i) joint_ok = window[i].confidence[j] >= options.min_confidence;
       if (!joint_ok) continue;
       Eigen::Vector3d b = Eigen::Vector3d::Zero();
       Eigen::Vector3d c = Eigen::Vector3d::Zero();
       for (int t = -w; t <= w; ++t) {
-        const Eigen::Vector3d& p = track[k + t].position[j];
+        const Eigen::Vector3d& p = window[w + t].position[j];
         b += t * p;
-        c += (t * t - m) * p;
+        c += (t * t - fit.m) * p;
       }
-      b /= s2;
-      c /= s4;
-      ++stats.candidates;
+      b /= fit.s2;
+      c /= fit.s4;
+      ++jitter_candidates;
       if (b.norm() > options.still_max_speed_mm_per_frame ||
           2.0 * c.norm() > options.still_max_acceleration_mm_per_frame2) {
         continue;
       }
-      values.push_back((track[k + 1].position[j] - 2.0 * track[k].position[j] + track[k - 1].position[j]).norm());
+      const double value = (window[w + 1].position[j] - 2.0 * centre.position[j] + window[w - 1].position[j]).norm();
+      jitter_sum += value;
+      jitter_values.Add(value);
     }
   }
-  stats.samples = static_cast<std::int64_t>(values.size());
-  if (stats.candidates > 0) stats.still_fraction = static_cast<double>(stats.samples) / static_cast<double>(stats.candidates);
-  if (!values.empty()) {
-    stats.mean_mm_per_frame2 = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
-    stats.median_mm_per_frame2 = Median(values);
+
+  BoneLengthReport BonesResult() const {
+    BoneLengthReport report;
+    std::vector<double> cvs;
+    for (std::size_t b = 0; b < Bones().size(); ++b) {
+      BoneLengthStats& stats = report.bones[b];
+      stats.bone = Bones()[b];
+      stats.samples = bone_samples[b];
+      if (stats.samples == 0) continue;
+      const double n = static_cast<double>(stats.samples);
+      stats.mean_mm = bone_sum[b] / n;
+      stats.std_mm = std::sqrt(std::max(0.0, bone_sum_squares[b] / n - stats.mean_mm * stats.mean_mm));
+      stats.cv = stats.mean_mm > 0.0 ? stats.std_mm / stats.mean_mm : 0.0;
+      if (stats.samples >= options.min_bone_samples) cvs.push_back(stats.cv);
+    }
+    report.bones_used = static_cast<int>(cvs.size());
+    if (!cvs.empty()) {
+      report.mean_cv = std::accumulate(cvs.begin(), cvs.end(), 0.0) / static_cast<double>(cvs.size());
+      report.median_cv = Median(cvs);
+    }
+    return report;
   }
-  return stats;
+
+  ConfidenceStats ConfidenceResult() const {
+    ConfidenceStats stats = confidence;
+    stats.joints = stats.frames_with_body * kNumJoints;
+    if (stats.joints > 0) stats.fraction_medium = static_cast<double>(medium) / static_cast<double>(stats.joints);
+    return stats;
+  }
+
+  JitterStats JitterResult() const {
+    JitterStats stats;
+    stats.candidates = jitter_candidates;
+    stats.samples = jitter_values.count();
+    if (stats.candidates > 0) {
+      stats.still_fraction = static_cast<double>(stats.samples) / static_cast<double>(stats.candidates);
+    }
+    if (stats.samples > 0) {
+      stats.mean_mm_per_frame2 = jitter_sum / static_cast<double>(stats.samples);
+      stats.median_mm_per_frame2 = jitter_values.Median();
+    }
+    return stats;
+  }
+
+  QualityOptions options;
+  QuadraticFit fit;
+  std::array<double, kNumJoints - 1> bone_sum{}, bone_sum_squares{};
+  std::array<std::int64_t, kNumJoints - 1> bone_samples{};
+  ConfidenceStats confidence;
+  std::int64_t medium = 0;
+  bool jitter_enabled = false;
+  double max_gap_us = 0.0;
+  std::deque<TrackSample> window;
+  std::int64_t jitter_candidates = 0;
+  double jitter_sum = 0.0;
+  BoundedSample jitter_values;
+};
+
+StreamQualityAccumulator::StreamQualityAccumulator(const QualityOptions& options,
+                                                   std::optional<double> median_spacing_us) {
+  options.Check();
+  impl_ = std::make_unique<Impl>(options, median_spacing_us);
+}
+StreamQualityAccumulator::~StreamQualityAccumulator() = default;
+StreamQualityAccumulator::StreamQualityAccumulator(StreamQualityAccumulator&&) noexcept = default;
+StreamQualityAccumulator& StreamQualityAccumulator::operator=(StreamQualityAccumulator&&) noexcept = default;
+
+void StreamQualityAccumulator::Add(const BodyFrame& frame) {
+  impl_->Add(SampleOfFrame(frame, impl_->options.min_confidence));
+}
+void StreamQualityAccumulator::Add(const FusedFrame& frame) {
+  impl_->Add(SampleOfFrame(frame, impl_->options.min_confidence));
+}
+StreamQuality StreamQualityAccumulator::Result() const {
+  return {impl_->BonesResult(), impl_->ConfidenceResult(), impl_->JitterResult()};
+}
+
+std::optional<double> MedianFrameSpacingUs(const std::vector<std::int64_t>& sorted_times_us) {
+  std::vector<double> times(sorted_times_us.begin(), sorted_times_us.end());
+  return MedianPositiveSpacing(times);
+}
+
+namespace {
+
+// Every measure of a whole track (sorted by time), through the streaming accumulator.
+StreamQuality QualityOfTrack(const std::vector<TrackSample>& track, const QualityOptions& options) {
+  std::vector<double> times;
+  times.reserve(track.size());
+  for (const TrackSample& sample : track) times.push_back(sample.time_us);
+  StreamQualityAccumulator::Impl accumulator(options, MedianPositiveSpacing(times));
+  for (const TrackSample& sample : track) accumulator.Add(sample);
+  return {accumulator.BonesResult(), accumulator.ConfidenceResult(), accumulator.JitterResult()};
 }
 
 std::string Format(const char* format, double a, double b = 0.0, double c = 0.0, double d = 0.0) {
@@ -227,6 +333,94 @@ void QualityOptions::Check() const {
   THROW_CHECK_GE(max_frame_gap, 1.0, "max_frame_gap must be >= 1");
 }
 
+struct ResidualAccumulator::Impl {
+  Impl(int devices, const QualityOptions& o) : num_devices(devices), options(o) {
+    report.devices.resize(static_cast<std::size_t>(devices));
+    for (int d = 0; d < devices; ++d) {
+      overall.emplace_back(kOverallCapacity);
+      per_joint.emplace_back();
+      for (int j = 0; j < kNumJoints; ++j) per_joint.back().emplace_back(kPerJointCapacity);
+    }
+  }
+  // Exact medians up to 2^18 pairs per device and 2^13 per joint (≈ 4.5 minutes of one person at
+  // 30 fps); longer takes use a uniform subsample of that size for the median only.
+  static constexpr std::size_t kOverallCapacity = std::size_t{1} << 18;
+  static constexpr std::size_t kPerJointCapacity = std::size_t{1} << 13;
+
+  int num_devices;
+  QualityOptions options;
+  CalibrationResidualReport report;
+  std::vector<ResidualSeries> overall;
+  std::vector<std::vector<ResidualSeries>> per_joint;
+};
+
+ResidualAccumulator::ResidualAccumulator(int num_devices, const QualityOptions& options) {
+  options.Check();
+  impl_ = std::make_unique<Impl>(num_devices, options);
+}
+ResidualAccumulator::~ResidualAccumulator() = default;
+ResidualAccumulator::ResidualAccumulator(ResidualAccumulator&&) noexcept = default;
+ResidualAccumulator& ResidualAccumulator::operator=(ResidualAccumulator&&) noexcept = default;
+
+void ResidualAccumulator::AddSet(const std::vector<const BodyFrame*>& frames,
+                                 const std::vector<Rigid3d>& common_from_device) {
+  Impl& a = *impl_;
+  const int num_devices = a.num_devices;
+  THROW_CHECK_EQ(frames.size(), static_cast<std::size_t>(num_devices), "a set needs one entry per stream");
+  THROW_CHECK_EQ(common_from_device.size(), frames.size(), "one transform per stream");
+  const QualityOptions& options = a.options;
+  CalibrationResidualReport& report = a.report;
+  ++report.sets_evaluated;
+  const BodySelection selection = SelectOneBodyPerDevice(frames, common_from_device, options.min_confidence);
+  if (num_devices == 0 || !selection.body_index[0]) return;
+  const Body& reference = frames[0]->bodies[*selection.body_index[0]];
+  for (int d = 1; d < num_devices; ++d) {
+    if (!selection.body_index[d]) continue;
+    const Body& direct = frames[d]->bodies[*selection.body_index[d]];
+    auto residuals = [&](const Body& body) {
+      std::vector<std::pair<int, double>> out;
+      for (int j = 0; j < kNumJoints; ++j) {
+        if (reference.joints[j].confidence < options.min_confidence ||
+            body.joints[j].confidence < options.min_confidence) {
+          continue;
+        }
+        const Eigen::Vector3d p = common_from_device[0] * reference.joints[j].position_mm.cast<double>();
+        const Eigen::Vector3d q = common_from_device[d] * body.joints[j].position_mm.cast<double>();
+        out.emplace_back(j, (p - q).norm());
+      }
+      return out;
+    };
+    auto mean_square = [](const std::vector<std::pair<int, double>>& r) {
+      double sum = 0.0;
+      for (const auto& [j, v] : r) sum += v * v;
+      return r.empty() ? std::numeric_limits<double>::infinity() : sum / static_cast<double>(r.size());
+    };
+    std::vector<std::pair<int, double>> chosen = residuals(direct);
+    if (options.allow_mirror_swap) {
+      std::vector<std::pair<int, double>> swapped = residuals(MirrorSwapBody(direct));
+      if (mean_square(swapped) < mean_square(chosen)) {
+        chosen = std::move(swapped);
+        ++report.devices[d].sets_mirror_swapped;
+      }
+    }
+    if (chosen.empty()) continue;
+    ++report.devices[d].sets_used;
+    for (const auto& [j, v] : chosen) {
+      a.overall[d].Add(v);
+      a.per_joint[d][j].Add(v);
+    }
+  }
+}
+
+CalibrationResidualReport ResidualAccumulator::Result() const {
+  CalibrationResidualReport report = impl_->report;
+  for (int d = 0; d < impl_->num_devices; ++d) {
+    report.devices[d].overall = impl_->overall[d].Stats();
+    for (int j = 0; j < kNumJoints; ++j) report.devices[d].per_joint[j] = impl_->per_joint[d][j].Stats();
+  }
+  return report;
+}
+
 CalibrationResidualReport CalibrationResidual(const std::vector<DeviceStream>& streams,
                                               const std::vector<SyncedSet>& sets,
                                               const std::vector<Rigid3d>& common_from_device,
@@ -235,10 +429,7 @@ CalibrationResidualReport CalibrationResidual(const std::vector<DeviceStream>& s
   options.Check();
   THROW_CHECK_EQ(common_from_device.size(), streams.size(), "one transform per stream");
   const int num_devices = static_cast<int>(streams.size());
-  CalibrationResidualReport report;
-  report.devices.resize(streams.size());
-  std::vector<std::vector<double>> overall(streams.size());
-  std::vector<std::array<std::vector<double>, kNumJoints>> per_joint(streams.size());
+  ResidualAccumulator accumulator(num_devices, options);
   std::vector<std::size_t> indices = set_indices;
   if (indices.empty()) {
     indices.resize(sets.size());
@@ -248,100 +439,55 @@ CalibrationResidualReport CalibrationResidual(const std::vector<DeviceStream>& s
     THROW_CHECK_LT(s, sets.size(), "set index out of range");
     const SyncedSet& set = sets[s];
     THROW_CHECK_EQ(set.frame_index.size(), streams.size(), "a set needs one entry per stream");
-    ++report.sets_evaluated;
     std::vector<const BodyFrame*> frames(streams.size(), nullptr);
     for (int d = 0; d < num_devices; ++d) {
       if (!set.frame_index[d]) continue;
       THROW_CHECK_LT(*set.frame_index[d], streams[d].frames.size(), "frame index out of range");
       frames[d] = &streams[d].frames[*set.frame_index[d]];
     }
-    const BodySelection selection = SelectOneBodyPerDevice(frames, common_from_device, options.min_confidence);
-    if (num_devices == 0 || !selection.body_index[0]) continue;
-    const Body& reference = frames[0]->bodies[*selection.body_index[0]];
-    for (int d = 1; d < num_devices; ++d) {
-      if (!selection.body_index[d]) continue;
-      const Body& direct = frames[d]->bodies[*selection.body_index[d]];
-      auto residuals = [&](const Body& body) {
-        std::vector<std::pair<int, double>> out;
-        for (int j = 0; j < kNumJoints; ++j) {
-          if (reference.joints[j].confidence < options.min_confidence ||
-              body.joints[j].confidence < options.min_confidence) {
-            continue;
-          }
-          const Eigen::Vector3d a = common_from_device[0] * reference.joints[j].position_mm.cast<double>();
-          const Eigen::Vector3d b = common_from_device[d] * body.joints[j].position_mm.cast<double>();
-          out.emplace_back(j, (a - b).norm());
-        }
-        return out;
-      };
-      auto mean_square = [](const std::vector<std::pair<int, double>>& r) {
-        double sum = 0.0;
-        for (const auto& [j, v] : r) sum += v * v;
-        return r.empty() ? std::numeric_limits<double>::infinity() : sum / static_cast<double>(r.size());
-      };
-      std::vector<std::pair<int, double>> chosen = residuals(direct);
-      if (options.allow_mirror_swap) {
-        std::vector<std::pair<int, double>> swapped = residuals(MirrorSwapBody(direct));
-        if (mean_square(swapped) < mean_square(chosen)) {
-          chosen = std::move(swapped);
-          ++report.devices[d].sets_mirror_swapped;
-        }
-      }
-      if (chosen.empty()) continue;
-      ++report.devices[d].sets_used;
-      for (const auto& [j, v] : chosen) {
-        overall[d].push_back(v);
-        per_joint[d][j].push_back(v);
-      }
-    }
+    accumulator.AddSet(frames, common_from_device);
   }
-  for (int d = 0; d < num_devices; ++d) {
-    report.devices[d].overall = Stats(overall[d]);
-    for (int j = 0; j < kNumJoints; ++j) report.devices[d].per_joint[j] = Stats(per_joint[d][j]);
-  }
-  return report;
+  return accumulator.Result();
 }
 
 BoneLengthReport MeasureBoneLengthVariation(const DeviceStream& stream, const QualityOptions& options) {
   options.Check();
-  return BonesOfTrack(TrackFromStream(stream, options.min_confidence), options);
+  return QualityOfTrack(TrackFromStream(stream, options.min_confidence), options).bones;
 }
 
 BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
   options.Check();
-  return BonesOfTrack(TrackFromFused(frames, options.min_confidence), options);
+  return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options).bones;
 }
 
 ConfidenceStats ConfidenceFractions(const DeviceStream& stream, const QualityOptions& options) {
   options.Check();
-  return ConfidenceOfTrack(TrackFromStream(stream, options.min_confidence));
+  return QualityOfTrack(TrackFromStream(stream, options.min_confidence), options).confidence;
 }
 
 ConfidenceStats ConfidenceFractions(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
   options.Check();
-  return ConfidenceOfTrack(TrackFromFused(frames, options.min_confidence));
+  return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options).confidence;
 }
 
 JitterStats Jitter(const DeviceStream& stream, const QualityOptions& options) {
   options.Check();
-  return JitterOfTrack(TrackFromStream(stream, options.min_confidence), options);
+  return QualityOfTrack(TrackFromStream(stream, options.min_confidence), options).jitter;
 }
 
 JitterStats Jitter(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
   options.Check();
-  return JitterOfTrack(TrackFromFused(frames, options.min_confidence), options);
+  return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options).jitter;
 }
 
 StreamQuality EvaluateStreamQuality(const DeviceStream& stream, const QualityOptions& options) {
   options.Check();
-  const std::vector<TrackSample> track = TrackFromStream(stream, options.min_confidence);
-  return {BonesOfTrack(track, options), ConfidenceOfTrack(track), JitterOfTrack(track, options)};
+  return QualityOfTrack(TrackFromStream(stream, options.min_confidence), options);
 }
 
 StreamQuality EvaluateStreamQuality(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
   options.Check();
-  const std::vector<TrackSample> track = TrackFromFused(frames, options.min_confidence);
-  return {BonesOfTrack(track, options), ConfidenceOfTrack(track), JitterOfTrack(track, options)};
+  return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options);
 }
 
 QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams, const std::vector<SyncedSet>& sets,

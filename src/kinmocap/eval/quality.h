@@ -40,6 +40,7 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -160,6 +161,47 @@ QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams, const st
                               const std::vector<Rigid3d>& common_from_device,
                               const std::vector<std::size_t>& set_indices, const std::vector<FusedFrame>* fused,
                               const QualityOptions& options);
+
+// The residual of CalibrationResidual, one synchronized set at a time (the streaming fuse): sums,
+// maxima and counts are exact; medians are exact up to 2^18 joint pairs per device and 2^13 per joint,
+// beyond that taken over a uniform subsample of that size (util/statistics.h BoundedSample).
+class ResidualAccumulator {
+ public:
+  ResidualAccumulator(int num_devices, const QualityOptions& options);
+  ~ResidualAccumulator();
+  ResidualAccumulator(ResidualAccumulator&&) noexcept;
+  ResidualAccumulator& operator=(ResidualAccumulator&&) noexcept;
+  // frames: one per device (nullptr when missing), in the frame of common_from_device's sources.
+  void AddSet(const std::vector<const BodyFrame*>& frames, const std::vector<Rigid3d>& common_from_device);
+  CalibrationResidualReport Result() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// EvaluateStreamQuality one frame at a time, in time order (the streaming fuse): the same figures, with
+// memory bounded by the stillness window and the jitter median's sample (exact up to 2^18 still joint
+// samples, then a uniform subsample). `median_spacing_us`: MedianFrameSpacingUs of the track's times
+// (the window's gap rule needs it before the first frame); nullopt = no jitter.
+class StreamQualityAccumulator {
+ public:
+  StreamQualityAccumulator(const QualityOptions& options, std::optional<double> median_spacing_us);
+  ~StreamQualityAccumulator();
+  StreamQualityAccumulator(StreamQualityAccumulator&&) noexcept;
+  StreamQualityAccumulator& operator=(StreamQualityAccumulator&&) noexcept;
+  void Add(const BodyFrame& frame);
+  void Add(const FusedFrame& frame);
+  StreamQuality Result() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// The median of the positive spacings of sorted timestamps (µs); nullopt when there is none.
+std::optional<double> MedianFrameSpacingUs(const std::vector<std::int64_t>& sorted_times_us);
 
 // A few human-readable lines (one per device and measure), for logs and `kinmocap` reports.
 std::vector<std::string> FormatQualityReport(const QualityReport& report);

@@ -333,116 +333,160 @@ std::string SerializeBodyStream(const DeviceStream& stream) {
   return out;
 }
 
-StatusOr<DeviceStream> ParseBodyStream(std::string_view bytes, std::string_view name_for_errors) {
-  const std::string prefix = std::string(name_for_errors) + ": ";
+namespace internal {
+
+Status BodyStreamDecoder::Open(std::string_view bytes, std::string_view name_for_errors, DeviceInfo* info) {
+  bytes_ = bytes;
+  name_ = std::string(name_for_errors);
+  prefix_ = name_ + ": ";
   const auto* const data = reinterpret_cast<const unsigned char*>(bytes.data());
   const std::size_t size = bytes.size();
-  const auto truncated = [&](const std::string& where) {
-    return OutOfRangeError(prefix + "truncated at byte " + std::to_string(size) + " in " + where);
-  };
 
-  // Preamble.
   const std::size_t magic_bytes = std::min(size, kMagic.size());
   if (bytes.substr(0, magic_bytes) != kMagic.substr(0, magic_bytes)) {
-    return InvalidArgumentError(prefix + "not a kinmocap body stream (starts with '" + PrintableMagic(bytes) +
+    return InvalidArgumentError(prefix_ + "not a kinmocap body stream (starts with '" + PrintableMagic(bytes) +
                                 "', expected 'KMBS')");
   }
-  if (size < kPreambleBytes) return truncated("the preamble (20 bytes)");
+  if (size < kPreambleBytes) return Truncated("the preamble (20 bytes)");
   const std::uint32_t version = LoadLe<std::uint32_t>(data + 4);
   if (version != kBodyStreamFormatVersion) {
-    return UnimplementedError(prefix + "body stream format version " + std::to_string(version) +
+    return UnimplementedError(prefix_ + "body stream format version " + std::to_string(version) +
                               " is not supported (this build reads version " +
                               std::to_string(kBodyStreamFormatVersion) + ")");
   }
-  const std::uint64_t frame_count = LoadLe<std::uint64_t>(data + 8);
+  frame_count_ = LoadLe<std::uint64_t>(data + 8);
   const std::uint32_t header_bytes = LoadLe<std::uint32_t>(data + 16);
   if (size - kPreambleBytes < static_cast<std::uint64_t>(header_bytes) + kCrcBytes) {
-    return truncated("the header (" + std::to_string(header_bytes) + " bytes of JSON from byte 20, then 4 bytes of checksum)");
+    return Truncated("the header (" + std::to_string(header_bytes) +
+                     " bytes of JSON from byte 20, then 4 bytes of checksum)");
   }
   const std::size_t header_end = kPreambleBytes + header_bytes;
   const std::uint32_t header_crc = LoadLe<std::uint32_t>(data + header_end);
   const std::uint32_t header_crc_computed = Crc32Bytes(data, header_end);
   if (header_crc != header_crc_computed) {
-    return DataLossError(prefix + "header checksum mismatch (bytes 0.." + std::to_string(header_end) + ": stored " +
-                         Hex32(header_crc) + ", computed " + Hex32(header_crc_computed) + "): file is corrupt");
+    return DataLossError(prefix_ + "header checksum mismatch (bytes 0.." + std::to_string(header_end) +
+                         ": stored " + Hex32(header_crc) + ", computed " + Hex32(header_crc_computed) +
+                         "): file is corrupt");
+  }
+  Status header_status = ParseHeader(bytes.substr(kPreambleBytes, header_bytes), info);
+  if (!header_status.ok()) return header_status.WithPrefix(name_);
+  first_frame_offset_ = header_end + kCrcBytes;
+  Rewind();
+  return Status::Ok();
+}
+
+void BodyStreamDecoder::Rewind() {
+  offset_ = first_frame_offset_;
+  next_frame_ = 0;
+  previous_timestamp_us_.reset();
+}
+
+std::size_t BodyStreamDecoder::MaxFramesInBytes() const {
+  return static_cast<std::size_t>(
+      std::min<std::uint64_t>(frame_count_, (bytes_.size() - offset_) / kMinFrameBytes));
+}
+
+Status BodyStreamDecoder::Truncated(const std::string& where) const {
+  return OutOfRangeError(prefix_ + "truncated at byte " + std::to_string(bytes_.size()) + " in " + where);
+}
+
+StatusOr<bool> BodyStreamDecoder::Next(BodyFrame* frame) {
+  if (next_frame_ == frame_count_) {
+    KINMOCAP_RETURN_IF_ERROR(CheckEnd());
+    return false;
+  }
+  const auto* const data = reinterpret_cast<const unsigned char*>(bytes_.data());
+  const std::size_t size = bytes_.size();
+  const std::string where = FrameLabel(static_cast<std::size_t>(next_frame_), static_cast<std::size_t>(frame_count_));
+  const std::size_t record = offset_;
+  if (size - offset_ < kFrameFixedBytes) return Truncated(where);
+  const std::int64_t timestamp_us = LoadLe<std::int64_t>(data + offset_);
+  const std::uint32_t body_count = LoadLe<std::uint32_t>(data + offset_ + 8);
+  if (body_count > static_cast<std::uint32_t>(kBodyStreamMaxBodiesPerFrame)) {
+    return DataLossError(prefix_ + where + " (byte " + std::to_string(record) + "): body count " +
+                         std::to_string(body_count) + " is more than 32: file is corrupt");
+  }
+  const std::size_t record_bytes = kFrameFixedBytes + body_count * kBodyStreamBodyBytes;
+  if (size - offset_ < record_bytes + kCrcBytes) return Truncated(where);
+  const std::uint32_t crc = LoadLe<std::uint32_t>(data + offset_ + record_bytes);
+  const std::uint32_t crc_computed = Crc32Bytes(data + offset_, record_bytes);
+  if (crc != crc_computed) {
+    return DataLossError(prefix_ + where + " (bytes " + std::to_string(record) + ".." +
+                         std::to_string(record + record_bytes + kCrcBytes) + "): checksum mismatch (stored " +
+                         Hex32(crc) + ", computed " + Hex32(crc_computed) + "): file is corrupt");
+  }
+  if (previous_timestamp_us_ && timestamp_us < *previous_timestamp_us_) {
+    return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(record) + "): device timestamp " +
+                                std::to_string(timestamp_us) + " us is before the previous frame's " +
+                                std::to_string(*previous_timestamp_us_) + " us");
   }
 
-  DeviceStream stream;
-  Status header_status = ParseHeader(bytes.substr(kPreambleBytes, header_bytes), &stream.info);
-  if (!header_status.ok()) return header_status.WithPrefix(name_for_errors);
-
-  // Frames. Never reserve more than the remaining bytes can hold.
-  std::size_t offset = header_end + kCrcBytes;
-  stream.frames.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(frame_count, (size - offset) / kMinFrameBytes)));
-  for (std::uint64_t f = 0; f < frame_count; ++f) {
-    const std::string where = FrameLabel(static_cast<std::size_t>(f), static_cast<std::size_t>(frame_count));
-    const std::size_t record = offset;
-    if (size - offset < kFrameFixedBytes) return truncated(where);
-    const std::int64_t timestamp_us = LoadLe<std::int64_t>(data + offset);
-    const std::uint32_t body_count = LoadLe<std::uint32_t>(data + offset + 8);
-    if (body_count > static_cast<std::uint32_t>(kBodyStreamMaxBodiesPerFrame)) {
-      return DataLossError(prefix + where + " (byte " + std::to_string(record) + "): body count " +
-                           std::to_string(body_count) + " is more than 32: file is corrupt");
-    }
-    const std::size_t record_bytes = kFrameFixedBytes + body_count * kBodyStreamBodyBytes;
-    if (size - offset < record_bytes + kCrcBytes) return truncated(where);
-    const std::uint32_t crc = LoadLe<std::uint32_t>(data + offset + record_bytes);
-    const std::uint32_t crc_computed = Crc32Bytes(data + offset, record_bytes);
-    if (crc != crc_computed) {
-      return DataLossError(prefix + where + " (bytes " + std::to_string(record) + ".." +
-                           std::to_string(record + record_bytes + kCrcBytes) + "): checksum mismatch (stored " +
-                           Hex32(crc) + ", computed " + Hex32(crc_computed) + "): file is corrupt");
-    }
-    if (!stream.frames.empty() && timestamp_us < stream.frames.back().device_timestamp.count()) {
-      return InvalidArgumentError(prefix + where + " (byte " + std::to_string(record) + "): device timestamp " +
-                                  std::to_string(timestamp_us) + " us is before the previous frame's " +
-                                  std::to_string(stream.frames.back().device_timestamp.count()) + " us");
-    }
-
-    BodyFrame& frame = stream.frames.emplace_back();
-    frame.device_timestamp = std::chrono::microseconds(timestamp_us);
-    frame.bodies.resize(body_count);
-    const unsigned char* p = data + offset + kFrameFixedBytes;
-    for (std::uint32_t b = 0; b < body_count; ++b) {
-      Body& body = frame.bodies[b];
-      body.id = LoadLe<std::uint32_t>(p);
-      p += 4;
-      for (int j = 0; j < kNumJoints; ++j) {
-        Joint& joint = body.joints[j];
-        joint.position_mm = Eigen::Vector3f(LoadF32(p), LoadF32(p + 4), LoadF32(p + 8));
-        joint.orientation = Eigen::Quaternionf(LoadF32(p + 12), LoadF32(p + 16), LoadF32(p + 20), LoadF32(p + 24));
-        const unsigned char confidence = p[28];
-        if (confidence >= kNumConfidenceLevels) {
-          return InvalidArgumentError(prefix + where + " (byte " + std::to_string(p + 28 - data) + "): body " +
-                                      std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
-                                      ": confidence " + std::to_string(confidence) + " not in 0..3");
-        }
-        joint.confidence = static_cast<Confidence>(confidence);
-        if (!IsFinite(joint.position_mm) || !IsFinite(joint.orientation)) {
-          return InvalidArgumentError(prefix + where + " (byte " + std::to_string(p - data) + "): body " +
-                                      std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
-                                      ": position or orientation is not finite");
-        }
-        p += kJointBytes;
+  frame->device_index = 0;
+  frame->device_timestamp = std::chrono::microseconds(timestamp_us);
+  frame->bodies.resize(body_count);
+  const unsigned char* p = data + offset_ + kFrameFixedBytes;
+  for (std::uint32_t b = 0; b < body_count; ++b) {
+    Body& body = frame->bodies[b];
+    body.id = LoadLe<std::uint32_t>(p);
+    p += 4;
+    for (int j = 0; j < kNumJoints; ++j) {
+      Joint& joint = body.joints[j];
+      joint.position_mm = Eigen::Vector3f(LoadF32(p), LoadF32(p + 4), LoadF32(p + 8));
+      joint.orientation = Eigen::Quaternionf(LoadF32(p + 12), LoadF32(p + 16), LoadF32(p + 20), LoadF32(p + 24));
+      const unsigned char confidence = p[28];
+      if (confidence >= kNumConfidenceLevels) {
+        return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p + 28 - data) + "): body " +
+                                    std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
+                                    ": confidence " + std::to_string(confidence) + " not in 0..3");
       }
+      joint.confidence = static_cast<Confidence>(confidence);
+      if (!IsFinite(joint.position_mm) || !IsFinite(joint.orientation)) {
+        return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p - data) + "): body " +
+                                    std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
+                                    ": position or orientation is not finite");
+      }
+      p += kJointBytes;
     }
-    offset += record_bytes + kCrcBytes;
   }
+  offset_ += record_bytes + kCrcBytes;
+  previous_timestamp_us_ = timestamp_us;
+  ++next_frame_;
+  return true;
+}
 
-  // End marker.
-  if (size - offset < kEndMarker.size()) {
-    return truncated("the end marker after frame " + std::to_string(frame_count) + " of " + std::to_string(frame_count));
+Status BodyStreamDecoder::CheckEnd() const {
+  const std::size_t size = bytes_.size();
+  if (size - offset_ < kEndMarker.size()) {
+    return Truncated("the end marker after frame " + std::to_string(frame_count_) + " of " +
+                     std::to_string(frame_count_));
   }
-  if (bytes.substr(offset, kEndMarker.size()) != kEndMarker) {
-    return DataLossError(prefix + "expected the end marker 'KMBE' at byte " + std::to_string(offset) + " after " +
-                         std::to_string(frame_count) + " frames, found '" +
-                         PrintableMagic(bytes.substr(offset)) + "': frame count or file is corrupt");
+  if (bytes_.substr(offset_, kEndMarker.size()) != kEndMarker) {
+    return DataLossError(prefix_ + "expected the end marker 'KMBE' at byte " + std::to_string(offset_) + " after " +
+                         std::to_string(frame_count_) + " frames, found '" +
+                         PrintableMagic(bytes_.substr(offset_)) + "': frame count or file is corrupt");
   }
-  offset += kEndMarker.size();
-  if (offset != size) {
-    return DataLossError(prefix + std::to_string(size - offset) + " unexpected bytes after the end marker (byte " +
-                         std::to_string(offset) + ")");
+  const std::size_t end = offset_ + kEndMarker.size();
+  if (end != size) {
+    return DataLossError(prefix_ + std::to_string(size - end) +
+                         " unexpected bytes after the end marker (byte " + std::to_string(end) + ")");
   }
+  return Status::Ok();
+}
+
+}  // namespace internal
+
+StatusOr<DeviceStream> ParseBodyStream(std::string_view bytes, std::string_view name_for_errors) {
+  DeviceStream stream;
+  internal::BodyStreamDecoder decoder;
+  KINMOCAP_RETURN_IF_ERROR(decoder.Open(bytes, name_for_errors, &stream.info));
+  // Never reserve more than the remaining bytes can hold.
+  stream.frames.reserve(decoder.MaxFramesInBytes());
+  while (true) {
+    BodyFrame& frame = stream.frames.emplace_back();
+    KINMOCAP_ASSIGN_OR_RETURN(const bool more, decoder.Next(&frame));
+    if (!more) break;
+  }
+  stream.frames.pop_back();
   return stream;
 }
 
@@ -455,6 +499,29 @@ Status WriteBodyStream(const std::filesystem::path& path, const DeviceStream& st
 StatusOr<DeviceStream> ReadBodyStream(const std::filesystem::path& path) {
   KINMOCAP_ASSIGN_OR_RETURN(const MappedFile file, MappedFile::Open(path));
   return ParseBodyStream(file.bytes(), path.string());
+}
+
+StatusOr<std::unique_ptr<BodyStreamReader>> BodyStreamReader::Open(const std::filesystem::path& path) {
+  std::unique_ptr<BodyStreamReader> reader(new BodyStreamReader());
+  KINMOCAP_ASSIGN_OR_RETURN(reader->file_, MappedFile::Open(path, MappedFile::Access::kSequential));
+  KINMOCAP_RETURN_IF_ERROR(reader->decoder_.Open(reader->file_.bytes(), path.string(), &reader->info_));
+  return reader;
+}
+
+StatusOr<bool> BodyStreamReader::Next(BodyFrame* frame) {
+  KINMOCAP_ASSIGN_OR_RETURN(const bool more, decoder_.Next(frame));
+  // Release what was read every 4 MB, so the resident memory stays that of a few frames.
+  if (decoder_.offset() >= released_ + (std::size_t{4} << 20) || !more) {
+    file_.DropBefore(decoder_.offset());
+    released_ = decoder_.offset();
+  }
+  return more;
+}
+
+Status BodyStreamReader::Rewind() {
+  decoder_.Rewind();
+  released_ = 0;
+  return Status::Ok();
 }
 
 }  // namespace kinmocap

@@ -45,10 +45,14 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/model/frame_source.h"
 #include "kinmocap/util/status.h"
 
 namespace kinmocap {
@@ -74,6 +78,54 @@ std::string SerializeBodyStream(const DeviceStream& stream);
 // kUnimplemented (other format version), kOutOfRange (truncated), kDataLoss (checksum
 // mismatch, missing end marker, trailing bytes). Frames get device_index 0.
 StatusOr<DeviceStream> ParseBodyStream(std::string_view bytes, std::string_view name_for_errors);
+
+namespace internal {
+// Decodes a body stream frame by frame from its bytes, with every check and error message of
+// ParseBodyStream (which is this decoder run to the end).
+class BodyStreamDecoder {
+ public:
+  // Checks the preamble and header; fills *info.
+  Status Open(std::string_view bytes, std::string_view name_for_errors, DeviceInfo* info);
+  // Decodes the next frame; at the end checks the end marker and returns false.
+  StatusOr<bool> Next(BodyFrame* frame);
+  void Rewind();                        // back to the first frame
+  std::size_t offset() const { return offset_; }  // bytes consumed so far
+  std::uint64_t frame_count() const { return frame_count_; }
+  std::size_t MaxFramesInBytes() const;  // frames the remaining bytes can hold (for reserve)
+
+ private:
+  Status Truncated(const std::string& where) const;
+  Status CheckEnd() const;
+
+  std::string_view bytes_;
+  std::string name_, prefix_;
+  std::uint64_t frame_count_ = 0;
+  std::size_t first_frame_offset_ = 0;
+  std::size_t offset_ = 0;
+  std::uint64_t next_frame_ = 0;
+  std::optional<std::int64_t> previous_timestamp_us_;
+};
+}  // namespace internal
+
+// A .kmbs read frame by frame (BodyFrameSource, model/frame_source.h): the file is mapped without
+// populating it and the pages already decoded are released every 4 MB, so an hour-long stream costs
+// a few MB of resident memory instead of its size. Same checks and messages as ReadBodyStream; a
+// damaged frame is reported when it is reached.
+class BodyStreamReader final : public BodyFrameSource {
+ public:
+  static StatusOr<std::unique_ptr<BodyStreamReader>> Open(const std::filesystem::path& path);
+  const DeviceInfo& info() const override { return info_; }
+  StatusOr<bool> Next(BodyFrame* frame) override;
+  Status Rewind() override;
+  std::uint64_t frame_count() const { return decoder_.frame_count(); }
+
+ private:
+  BodyStreamReader() = default;
+  MappedFile file_;
+  internal::BodyStreamDecoder decoder_;
+  DeviceInfo info_;
+  std::size_t released_ = 0;
+};
 
 // ValidateBodyStream, then SerializeBodyStream, written atomically (io/file_util.h).
 Status WriteBodyStream(const std::filesystem::path& path, const DeviceStream& stream);

@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <string>
@@ -220,7 +221,7 @@ StatusOr<std::string> internal::ReadFileToStringUnchecked(const std::filesystem:
   return bytes;
 }
 
-StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path) {
+StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path, Access access) {
   if (path.empty()) return InvalidArgumentError("cannot read a file with an empty path");
   KINMOCAP_RETURN_IF_ERROR(CheckNotPartOfInterruptedWrite(path));
   const std::string prefix = "cannot read " + Quoted(path) + ": ";
@@ -234,8 +235,10 @@ StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path) {
   const bool regular = ::fstat(fd, &info) == 0 && S_ISREG(info.st_mode) && info.st_size > 0;
   MappedFile file;
   if (regular) {
-    void* mapped = ::mmap(nullptr, static_cast<std::size_t>(info.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    const int flags = access == Access::kWhole ? MAP_PRIVATE | MAP_POPULATE : MAP_PRIVATE;
+    void* mapped = ::mmap(nullptr, static_cast<std::size_t>(info.st_size), PROT_READ, flags, fd, 0);
     if (mapped != MAP_FAILED) {
+      if (access == Access::kSequential) ::madvise(mapped, static_cast<std::size_t>(info.st_size), MADV_SEQUENTIAL);
       file.mapped_ = mapped;
       file.size_ = static_cast<std::size_t>(info.st_size);
     }
@@ -248,9 +251,10 @@ StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path) {
 }
 
 MappedFile::MappedFile(MappedFile&& other) noexcept
-    : mapped_(other.mapped_), size_(other.size_), copy_(std::move(other.copy_)) {
+    : mapped_(other.mapped_), size_(other.size_), dropped_(other.dropped_), copy_(std::move(other.copy_)) {
   other.mapped_ = nullptr;
   other.size_ = 0;
+  other.dropped_ = 0;
 }
 
 MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
@@ -258,9 +262,11 @@ MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
     Release();
     mapped_ = other.mapped_;
     size_ = other.size_;
+    dropped_ = other.dropped_;
     copy_ = std::move(other.copy_);
     other.mapped_ = nullptr;
     other.size_ = 0;
+    other.dropped_ = 0;
   }
   return *this;
 }
@@ -271,6 +277,16 @@ void MappedFile::Release() {
   if (mapped_ != nullptr) ::munmap(mapped_, size_);
   mapped_ = nullptr;
   size_ = 0;
+  dropped_ = 0;
+}
+
+void MappedFile::DropBefore(std::size_t offset) {
+  if (mapped_ == nullptr) return;
+  static const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+  const std::size_t end = std::min(offset, size_) / page * page;
+  if (end <= dropped_) return;
+  ::madvise(static_cast<char*>(mapped_) + dropped_, end - dropped_, MADV_DONTNEED);
+  dropped_ = end;
 }
 
 Status EnsureDirectory(const std::filesystem::path& path) {

@@ -85,7 +85,18 @@ StatusOr<std::string> ReadFileToStringUnchecked(const std::filesystem::path& pat
 // truncating the file while it is mapped would fault the reader). Errors as ReadFileToString.
 class MappedFile {
  public:
-  static StatusOr<MappedFile> Open(const std::filesystem::path& path);
+  enum class Access {
+    kWhole,       // pages populated up front (the file is read whole)
+    kSequential,  // pages read as touched, read-ahead; DropBefore releases what was read
+  };
+  static StatusOr<MappedFile> Open(const std::filesystem::path& path, Access access = Access::kWhole);
+
+  // Releases the pages of bytes [0, offset) from this process's memory (madvise MADV_DONTNEED): a
+  // reader streaming through a large file keeps its resident memory bounded. The bytes stay readable
+  // (touching them again reads them from the file). No effect on the in-memory fallback.
+  void DropBefore(std::size_t offset);
+
+  MappedFile() = default;  // no file: empty bytes
 
   MappedFile(MappedFile&& other) noexcept;
   MappedFile& operator=(MappedFile&& other) noexcept;
@@ -96,11 +107,11 @@ class MappedFile {
   std::string_view bytes() const { return mapped_ ? std::string_view(static_cast<const char*>(mapped_), size_) : copy_; }
 
  private:
-  MappedFile() = default;
   void Release();
 
   void* mapped_ = nullptr;  // mmap'ed region, or nullptr when copy_ holds the bytes
   std::size_t size_ = 0;
+  std::size_t dropped_ = 0;  // bytes [0, dropped_) released by DropBefore (page-aligned)
   std::string copy_;
 };
 

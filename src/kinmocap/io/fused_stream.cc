@@ -12,6 +12,7 @@
 
 #include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -180,7 +181,7 @@ char* PutBody(char* p, const FusedBody& body) {
   return p;
 }
 
-std::string HeaderLine(const FusedSession& session) {
+std::string HeaderLine(const std::vector<std::string>& device_serials, std::size_t frame_count) {
   OrderedJson header;
   header["format"] = kFormatName;
   header["format_version"] = kFusedStreamFormatVersion;
@@ -193,8 +194,8 @@ std::string HeaderLine(const FusedSession& session) {
   OrderedJson names = OrderedJson::array();
   for (JointId joint : AllJoints()) names.push_back(std::string(JointName(joint)));
   header["joint_names"] = std::move(names);
-  header["device_serials"] = session.device_serials;
-  header["frame_count"] = session.frames.size();
+  header["device_serials"] = device_serials;
+  header["frame_count"] = frame_count;
   return header.dump(-1, ' ', false, OrderedJson::error_handler_t::replace);
 }
 
@@ -412,58 +413,48 @@ Status ReadHeader(const Json& header, std::string_view name, FusedSession* sessi
   return Status::Ok();
 }
 
-}  // namespace
 
-namespace internal {
-
-Status FormatFusedJsonLines(const FusedSession& session, const std::function<Status(std::string_view)>& flush) {
-  TextBuffer buffer;
-  buffer.Append(HeaderLine(session));
-  buffer.Append("\n");
-  for (const FusedFrame& frame : session.frames) {
-    char* p = buffer.Room(kMaxFramePrefixBytes);
-    p = Put(p, "{\"timestamp_us\":");
-    p = PutInt(p, frame.timestamp.count());
-    p = Put(p, ",\"devices_present\":");
-    p = PutDeviceList(p, frame.devices_present);
-    p = Put(p, ",\"bodies\":[");
-    buffer.SetEnd(p);
-    for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
-      p = buffer.Room(kMaxBodyJsonBytes + 1);
-      if (b > 0) *p++ = ',';
-      buffer.SetEnd(PutBody(p, frame.bodies[b]));
-    }
-    buffer.Append("]}\n");
-    if (buffer.size() >= kChunkBytes) {
-      KINMOCAP_RETURN_IF_ERROR(flush(buffer.View()));
-      buffer.Clear();
-    }
+// One frame's line of the fused stream.
+void AppendFrameJson(const FusedFrame& frame, TextBuffer* buffer) {
+  char* p = buffer->Room(kMaxFramePrefixBytes);
+  p = Put(p, "{\"timestamp_us\":");
+  p = PutInt(p, frame.timestamp.count());
+  p = Put(p, ",\"devices_present\":");
+  p = PutDeviceList(p, frame.devices_present);
+  p = Put(p, ",\"bodies\":[");
+  buffer->SetEnd(p);
+  for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
+    p = buffer->Room(kMaxBodyJsonBytes + 1);
+    if (b > 0) *p++ = ',';
+    buffer->SetEnd(PutBody(p, frame.bodies[b]));
   }
-  return flush(buffer.View());
+  buffer->Append("]}\n");
 }
 
-Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& options,
-                      const std::function<Status(std::string_view)>& flush) {
-  options.Check();
-  TextBuffer buffer;
+// The fused CSV's comment line and header row.
+void AppendCsvHeader(const FusedCsvOptions& options, TextBuffer* buffer) {
   if (options.include_comment_line) {
-    buffer.Append(
+    buffer->Append(
         "# kinmocap fused CSV v1; one row per synchronized set and person; positions mm in the master colour "
         "camera frame (+X right, +Y down, +Z forward); timestamp_us: set time on the master device clock (us); "
         "NAME_c: confidence 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH (x, y, z empty when NONE); quaternion order w,x,y,z");
-    buffer.Append(options.include_orientation ? " (NAME_qw, NAME_qx, NAME_qy, NAME_qz)\n"
-                                              : " (orientations are in the fused JSONL stream)\n");
+    buffer->Append(options.include_orientation ? " (NAME_qw, NAME_qx, NAME_qy, NAME_qz)\n"
+                                               : " (orientations are in the fused JSONL stream)\n");
   }
-  buffer.Append("timestamp_us,person_id");
+  buffer->Append("timestamp_us,person_id");
   for (JointId joint : AllJoints()) {
     const std::string name(JointName(joint));
-    buffer.Append("," + name + "_x," + name + "_y," + name + "_z," + name + "_c");
-    if (options.include_orientation) buffer.Append("," + name + "_qw," + name + "_qx," + name + "_qy," + name + "_qz");
+    buffer->Append("," + name + "_x," + name + "_y," + name + "_z," + name + "_c");
+    if (options.include_orientation) buffer->Append("," + name + "_qw," + name + "_qx," + name + "_qy," + name + "_qz");
   }
-  buffer.Append("\n");
+  buffer->Append("\n");
+}
+
+// One frame's rows of the fused CSV (one per body; a frame without bodies gives one empty row).
+void AppendCsvRows(const FusedFrame& frame, const FusedCsvOptions& options, TextBuffer* buffer) {
   const std::string_view none_joint = options.include_orientation ? ",,,,0,,,," : ",,,,0";
   const auto put_row = [&](std::chrono::microseconds timestamp, const FusedBody* body) {
-    char* p = buffer.Room(kMaxCsvRowBytes);
+    char* p = buffer->Room(kMaxCsvRowBytes);
     p = PutInt(p, timestamp.count());
     *p++ = ',';
     if (body) p = PutInt(p, body->person_id);
@@ -490,11 +481,66 @@ Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& option
       }
     }
     *p++ = '\n';
-    buffer.SetEnd(p);
+    buffer->SetEnd(p);
   };
+  if (frame.bodies.empty()) put_row(frame.timestamp, nullptr);
+  for (const FusedBody& body : frame.bodies) put_row(frame.timestamp, &body);
+}
+
+// ValidateFusedSession's rules for frame number `f` of a session with `num_devices` serials.
+Status ValidateFusedFrame(const FusedFrame& frame, std::size_t f, std::size_t num_devices) {
+  const std::uint32_t allowed = num_devices >= 32 ? 0xFFFFFFFFu : ((1u << num_devices) - 1u);
+  const auto outside = [&](std::uint32_t mask) { return (mask & ~allowed) != 0; };
+  const std::string where = "frame " + std::to_string(f);
+  if (outside(frame.devices_present)) {
+    return InvalidArgumentError(where + ": devices_present names a device beyond the " + std::to_string(num_devices) +
+                                " device serials");
+  }
+  for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
+    for (int j = 0; j < kNumJoints; ++j) {
+      const FusedJoint& joint = frame.bodies[b].joints[j];
+      if (static_cast<int>(joint.confidence) < kNumConfidenceLevels && !outside(joint.contributing_devices) &&
+          !outside(joint.rejected_devices)) {
+        continue;
+      }
+      const std::string label =
+          where + " body " + std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j)));
+      if (static_cast<int>(joint.confidence) >= kNumConfidenceLevels) {
+        return InvalidArgumentError(label + ": confidence " + std::to_string(static_cast<int>(joint.confidence)) +
+                                    " not in 0..3");
+      }
+      return InvalidArgumentError(label + ": device mask names a device beyond the " + std::to_string(num_devices) +
+                                  " device serials");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+namespace internal {
+
+Status FormatFusedJsonLines(const FusedSession& session, const std::function<Status(std::string_view)>& flush) {
+  TextBuffer buffer;
+  buffer.Append(HeaderLine(session.device_serials, session.frames.size()));
+  buffer.Append("\n");
   for (const FusedFrame& frame : session.frames) {
-    if (frame.bodies.empty()) put_row(frame.timestamp, nullptr);
-    for (const FusedBody& body : frame.bodies) put_row(frame.timestamp, &body);
+    AppendFrameJson(frame, &buffer);
+    if (buffer.size() >= kChunkBytes) {
+      KINMOCAP_RETURN_IF_ERROR(flush(buffer.View()));
+      buffer.Clear();
+    }
+  }
+  return flush(buffer.View());
+}
+
+Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& options,
+                      const std::function<Status(std::string_view)>& flush) {
+  options.Check();
+  TextBuffer buffer;
+  AppendCsvHeader(options, &buffer);
+  for (const FusedFrame& frame : session.frames) {
+    AppendCsvRows(frame, options, &buffer);
     if (buffer.size() >= kChunkBytes) {
       KINMOCAP_RETURN_IF_ERROR(flush(buffer.View()));
       buffer.Clear();
@@ -510,30 +556,8 @@ Status ValidateFusedSession(const FusedSession& session) {
   if (num_devices > static_cast<std::size_t>(kMaxDevices)) {
     return InvalidArgumentError(std::to_string(num_devices) + " devices, at most 32");
   }
-  const std::uint32_t allowed = num_devices >= 32 ? 0xFFFFFFFFu : ((1u << num_devices) - 1u);
-  const auto outside = [&](std::uint32_t mask) { return (mask & ~allowed) != 0; };
   for (std::size_t f = 0; f < session.frames.size(); ++f) {
-    const FusedFrame& frame = session.frames[f];
-    const std::string where = "frame " + std::to_string(f);
-    if (outside(frame.devices_present)) {
-      return InvalidArgumentError(where + ": devices_present names a device beyond the " + std::to_string(num_devices) +
-                                  " device serials");
-    }
-    for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
-      for (int j = 0; j < kNumJoints; ++j) {
-        const FusedJoint& joint = frame.bodies[b].joints[j];
-        const std::string label =
-            where + " body " + std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j)));
-        if (static_cast<int>(joint.confidence) >= kNumConfidenceLevels) {
-          return InvalidArgumentError(label + ": confidence " + std::to_string(static_cast<int>(joint.confidence)) +
-                                      " not in 0..3");
-        }
-        if (outside(joint.contributing_devices) || outside(joint.rejected_devices)) {
-          return InvalidArgumentError(label + ": device mask names a device beyond the " +
-                                      std::to_string(num_devices) + " device serials");
-        }
-      }
-    }
+    KINMOCAP_RETURN_IF_ERROR(ValidateFusedFrame(session.frames[f], f, num_devices));
   }
   return Status::Ok();
 }
@@ -725,6 +749,74 @@ Status WriteFusedCsv(const std::filesystem::path& path, const FusedSession& sess
   KINMOCAP_RETURN_IF_ERROR(
       internal::FormatFusedCsv(session, options, [&](std::string_view chunk) { return writer.Append(chunk); }));
   return writer.Commit();
+}
+
+struct FusedFileWriter::Impl {
+  AtomicFileWriter file;
+  Kind kind = Kind::kJsonLines;
+  FusedCsvOptions csv;
+  std::size_t num_devices = 0;
+  std::size_t expected_frames = 0;
+  std::size_t frames = 0;
+  TextBuffer buffer;
+
+  Status Flush() {
+    KINMOCAP_RETURN_IF_ERROR(file.Append(buffer.View()));
+    buffer.Clear();
+    return Status::Ok();
+  }
+};
+
+StatusOr<FusedFileWriter> FusedFileWriter::Open(const std::filesystem::path& path, Kind kind,
+                                                const std::vector<std::string>& device_serials,
+                                                std::size_t frame_count, const FusedCsvOptions& csv_options) {
+  csv_options.Check();
+  if (device_serials.size() > static_cast<std::size_t>(kMaxDevices)) {
+    return InvalidArgumentError("cannot write " + path.string() + ": " + std::to_string(device_serials.size()) +
+                                " devices, at most 32");
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file, AtomicFileWriter::Open(path));
+  FusedFileWriter writer;
+  writer.impl_ = std::make_unique<Impl>(
+      Impl{std::move(file), kind, csv_options, device_serials.size(), frame_count, 0, TextBuffer()});
+  if (kind == Kind::kJsonLines) {
+    writer.impl_->buffer.Append(HeaderLine(device_serials, frame_count));
+    writer.impl_->buffer.Append("\n");
+  } else {
+    AppendCsvHeader(csv_options, &writer.impl_->buffer);
+  }
+  return writer;
+}
+
+FusedFileWriter::FusedFileWriter() = default;
+FusedFileWriter::~FusedFileWriter() = default;
+FusedFileWriter::FusedFileWriter(FusedFileWriter&&) noexcept = default;
+FusedFileWriter& FusedFileWriter::operator=(FusedFileWriter&&) noexcept = default;
+
+Status FusedFileWriter::Add(const FusedFrame& frame) {
+  THROW_CHECK(impl_ != nullptr, "FusedFileWriter::Add after Close or on a moved-from writer");
+  Status valid = ValidateFusedFrame(frame, impl_->frames, impl_->num_devices);
+  if (!valid.ok()) return valid.WithPrefix("cannot write " + impl_->file.path().string());
+  if (impl_->kind == Kind::kJsonLines) {
+    AppendFrameJson(frame, &impl_->buffer);
+  } else {
+    AppendCsvRows(frame, impl_->csv, &impl_->buffer);
+  }
+  ++impl_->frames;
+  if (impl_->buffer.size() >= kChunkBytes) KINMOCAP_RETURN_IF_ERROR(impl_->Flush());
+  return Status::Ok();
+}
+
+Status FusedFileWriter::Close() {
+  THROW_CHECK(impl_ != nullptr, "FusedFileWriter::Close twice or on a moved-from writer");
+  std::unique_ptr<Impl> impl = std::move(impl_);
+  if (impl->kind == Kind::kJsonLines && impl->frames != impl->expected_frames) {
+    return InternalError("cannot write " + impl->file.path().string() + ": the header announces " +
+                         std::to_string(impl->expected_frames) + " frames, " + std::to_string(impl->frames) +
+                         " were written");
+  }
+  KINMOCAP_RETURN_IF_ERROR(impl->Flush());
+  return impl->file.Commit();
 }
 
 }  // namespace kinmocap

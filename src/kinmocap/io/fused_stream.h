@@ -43,6 +43,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -103,6 +104,29 @@ std::string FusedSessionToCsv(const FusedSession& session, const FusedCsvOptions
 // ValidateFusedSession + FusedSessionToCsv, written atomically.
 Status WriteFusedCsv(const std::filesystem::path& path, const FusedSession& session,
                      const FusedCsvOptions& options = {});
+
+// The fused stream or CSV written one frame at a time (the `fuse` command's sinks): the same bytes as
+// WriteFusedStream / WriteFusedCsv of the whole session, atomically (the file appears at Close). The
+// JSONL header announces `frame_count`; Close fails if a different number of frames was added.
+class FusedFileWriter {
+ public:
+  enum class Kind { kJsonLines, kCsv };
+  static StatusOr<FusedFileWriter> Open(const std::filesystem::path& path, Kind kind,
+                                        const std::vector<std::string>& device_serials, std::size_t frame_count,
+                                        const FusedCsvOptions& csv_options = {});
+  FusedFileWriter();
+  ~FusedFileWriter();  // without Close: nothing is written
+  FusedFileWriter(FusedFileWriter&&) noexcept;
+  FusedFileWriter& operator=(FusedFileWriter&&) noexcept;
+
+  // Checks the frame (ValidateFusedSession's rules) and appends it.
+  Status Add(const FusedFrame& frame);
+  Status Close();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 namespace internal {
 // The writers' formatters: hand the text to `flush` in chunks of about 1 MB (the last one

@@ -15,7 +15,7 @@ void AppendNumber(std::string* out, double value, int decimals) {
 
 }  // namespace
 
-std::string AnglesToCsv(const std::vector<AngleRow>& rows) {
+std::string AnglesCsvHeader() {
   std::string out = "timestamp_us,person_id";
   for (const JointAngleDefinition& definition : JointAngleDefinitions()) {
     out += ',';
@@ -24,20 +24,27 @@ std::string AnglesToCsv(const std::vector<AngleRow>& rows) {
     out += definition.name;
   }
   out += '\n';
-  for (const AngleRow& row : rows) {
-    out += std::to_string(row.timestamp.count());
-    out += ',';
-    out += std::to_string(row.person_id);
-    for (const std::optional<double>& value : row.angles_deg) {
-      out += ',';
-      if (value) AppendNumber(&out, *value, 3);
-    }
-    out += '\n';
-  }
   return out;
 }
 
-std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_distortion) {
+void AppendAngleRow(const AngleRow& row, std::string* out) {
+  *out += std::to_string(row.timestamp.count());
+  *out += ',';
+  *out += std::to_string(row.person_id);
+  for (const std::optional<double>& value : row.angles_deg) {
+    *out += ',';
+    if (value) AppendNumber(out, *value, 3);
+  }
+  *out += '\n';
+}
+
+std::string AnglesToCsv(const std::vector<AngleRow>& rows) {
+  std::string out = AnglesCsvHeader();
+  for (const AngleRow& row : rows) AppendAngleRow(row, &out);
+  return out;
+}
+
+std::string ProjectionsCsvHeader(bool zero_distortion) {
   std::string out = "# kinmocap projections v1: master colour image pixels (origin = centre of the top-left pixel), ";
   out += zero_distortion ? "zero distortion (paper s = 1)\n" : "factory distortion model\n";
   out += "timestamp_us,person_id";
@@ -49,18 +56,25 @@ std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_d
     out += "_v";
   }
   out += '\n';
-  for (const ProjectionRow& row : rows) {
-    out += std::to_string(row.timestamp.count());
-    out += ',';
-    out += std::to_string(row.person_id);
-    for (const std::optional<Eigen::Vector2d>& pixel : row.pixel) {
-      out += ',';
-      if (pixel) AppendNumber(&out, pixel->x(), 2);
-      out += ',';
-      if (pixel) AppendNumber(&out, pixel->y(), 2);
-    }
-    out += '\n';
+  return out;
+}
+
+void AppendProjectionRow(const ProjectionRow& row, std::string* out) {
+  *out += std::to_string(row.timestamp.count());
+  *out += ',';
+  *out += std::to_string(row.person_id);
+  for (const std::optional<Eigen::Vector2d>& pixel : row.pixel) {
+    *out += ',';
+    if (pixel) AppendNumber(out, pixel->x(), 2);
+    *out += ',';
+    if (pixel) AppendNumber(out, pixel->y(), 2);
   }
+  *out += '\n';
+}
+
+std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_distortion) {
+  std::string out = ProjectionsCsvHeader(zero_distortion);
+  for (const ProjectionRow& row : rows) AppendProjectionRow(row, &out);
   return out;
 }
 

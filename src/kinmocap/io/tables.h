@@ -31,6 +31,9 @@ struct AngleRow {
 };
 // Header: "timestamp_us,person_id,A_right_elbow,...,L_left_ankle"; values with 3 decimals.
 std::string AnglesToCsv(const std::vector<AngleRow>& rows);
+// The same, row by row (streaming writers): AnglesToCsv = AnglesCsvHeader + AppendAngleRow per row.
+std::string AnglesCsvHeader();
+void AppendAngleRow(const AngleRow& row, std::string* out);
 
 struct ProjectionRow {
   std::chrono::microseconds timestamp{0};
@@ -38,6 +41,8 @@ struct ProjectionRow {
   std::array<std::optional<Eigen::Vector2d>, kNumJoints> pixel{};
 };
 std::string ProjectionsToCsv(const std::vector<ProjectionRow>& rows, bool zero_distortion);
+std::string ProjectionsCsvHeader(bool zero_distortion);
+void AppendProjectionRow(const ProjectionRow& row, std::string* out);
 
 struct ClockAlignmentReport {
   std::string method;                        // "device", "constant_offset", "motion"

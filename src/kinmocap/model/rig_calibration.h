@@ -17,6 +17,7 @@
 
 #include "kinmocap/camera/device.h"
 #include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -42,7 +43,7 @@ struct DeviceExtrinsics {
   double translation_sigma_mm = 0.0;
   // Joint-based calibration with depth offsets (calib/depth_offset_refinement.h): this device
   // reports joints displaced by depth_offset_mm along its viewing rays (positive = farther away);
-  // fusion removes it (RemoveDepthOffset) before transforming. 0 = none estimated.
+  // DeviceJointMap (below) removes it before transforming, for every consumer. 0 = none estimated.
   double depth_offset_mm = 0.0;
   double depth_offset_sigma_mm = 0.0;
 };
@@ -61,5 +62,72 @@ struct RigCalibration {
     return std::nullopt;
   }
 };
+
+// A joint reported `offset_mm` too far along its viewing ray (from the depth camera's origin), moved
+// back: p (1 - offset / |p|). Points within 1e-9 mm of the origin are returned unchanged.
+inline Eigen::Vector3d RemoveDepthOffset(const Eigen::Vector3d& position_mm, double offset_mm) {
+  const double norm = position_mm.norm();
+  return norm > 1e-9 ? Eigen::Vector3d(position_mm * (1.0 - offset_mm / norm)) : position_mm;
+}
+
+// "Device joint -> master colour" for one device of a rig: the one place where a device's reported
+// joints are corrected (its depth offset removed) and placed in the master colour frame. Fusion,
+// quality, evaluation, projection and the accuracy suite all go through it.
+class DeviceJointMap {
+ public:
+  DeviceJointMap(const Rigid3d& master_color_from_device_depth, double depth_offset_mm)
+      : master_color_from_device_depth_(master_color_from_device_depth), depth_offset_mm_(depth_offset_mm) {}
+
+  // The corrected joint in the device's depth frame (float, as body frames store positions).
+  Eigen::Vector3f CorrectedDeviceJoint(const Eigen::Vector3f& device_depth_mm) const {
+    if (depth_offset_mm_ == 0.0) return device_depth_mm;
+    return RemoveDepthOffset(device_depth_mm.cast<double>(), depth_offset_mm_).cast<float>();
+  }
+  // Corrects every joint of a frame in place (the positions fusion and quality see).
+  void CorrectFrame(BodyFrame* frame) const {
+    if (depth_offset_mm_ == 0.0) return;
+    for (Body& body : frame->bodies) {
+      for (Joint& joint : body.joints) joint.position_mm = CorrectedDeviceJoint(joint.position_mm);
+    }
+  }
+  // The corrected joint in the master colour frame.
+  Eigen::Vector3d MasterColorFromDeviceJoint(const Eigen::Vector3f& device_depth_mm) const {
+    return master_color_from_device_depth_ * CorrectedDeviceJoint(device_depth_mm).cast<double>();
+  }
+  // The rigid part alone (for frames already corrected with CorrectFrame).
+  const Rigid3d& master_color_from_device_depth() const { return master_color_from_device_depth_; }
+  double depth_offset_mm() const { return depth_offset_mm_; }
+
+ private:
+  Rigid3d master_color_from_device_depth_;
+  double depth_offset_mm_ = 0.0;
+};
+
+// The map of every device of a session (in session order), matched to the rig by serial.
+// kInvalidArgument when a device is not in the calibration, or the calibration names a device that is
+// not in the session.
+inline StatusOr<std::vector<DeviceJointMap>> DeviceJointMaps(const RigCalibration& rig,
+                                                             const std::vector<const DeviceInfo*>& devices) {
+  std::vector<DeviceJointMap> maps;
+  for (const DeviceInfo* info : devices) {
+    const std::optional<int> index = rig.FindSerial(info->serial);
+    if (!index) {
+      return InvalidArgumentError("device '" + info->serial + "' (" + info->source +
+                                  ") is not in the calibration file; calibrate this rig again");
+    }
+    const DeviceExtrinsics& device = rig.devices[*index];
+    maps.emplace_back(rig.master_color_from_master_depth * device.master_depth_from_device_depth,
+                      device.depth_offset_mm);
+  }
+  for (const DeviceExtrinsics& device : rig.devices) {
+    bool present = false;
+    for (const DeviceInfo* info : devices) present = present || info->serial == device.serial;
+    if (!present) {
+      return InvalidArgumentError("the calibration names device '" + device.serial +
+                                  "', which is not among the given streams; give its stream or recalibrate");
+    }
+  }
+  return maps;
+}
 
 }  // namespace kinmocap

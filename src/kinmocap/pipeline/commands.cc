@@ -15,6 +15,7 @@
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/ground_truth_file.h"
 #include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/recording_summary.h"
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/io/overlay_renderer.h"
 #include "kinmocap/io/scenario_reader.h"
@@ -23,6 +24,7 @@
 #include "kinmocap/pipeline/accuracy_suite.h"
 #include "kinmocap/pipeline/command_util.h"
 #include "kinmocap/pipeline/evaluation.h"
+#include "kinmocap/pipeline/fuse_stages.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
 
@@ -227,21 +229,32 @@ struct FuseOutputs {
 constexpr const char* kFuseOutputNames[] = {"fused.jsonl",      "fused.csv",    "angles.csv", "projections.csv",
                                             "sync_report.json", "options.json", "quality.txt"};
 
-// Stages fuse's outputs in `sub` of the output set; returns their final paths.
+// Where a FileFuseSink writes fuse's four data files in the output set.
+FileFuseSink::Paths FuseStagedPaths(OutputSet* outputs) {
+  return {outputs->Staged("fused.jsonl"), outputs->Staged("fused.csv"), outputs->Staged("angles.csv"),
+          outputs->Staged("projections.csv")};
+}
+
+// Stages fuse's outputs in `sub` of the output set; returns their final paths. `streamed`: the four data
+// files (fused.jsonl, fused.csv, angles.csv, projections.csv) were already written by a FileFuseSink on
+// FuseStagedPaths, only the reports are written here.
 StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
                                        const fs::path& sub,
                                        const FuseSessionResult& result,
                                        const FuseSessionOptions& options,
-                                       const nlohmann::ordered_json& extra_options) {
+                                       const nlohmann::ordered_json& extra_options,
+                                       bool streamed = false) {
   const fs::path dir = outputs->folder() / sub;
   FuseOutputs out{dir / "fused.jsonl",      dir / "fused.csv",    dir / "angles.csv", dir / "projections.csv",
                   dir / "sync_report.json", dir / "options.json", dir / "quality.txt"};
   auto staged = [&](const char* name) { return outputs->Staged(sub / name); };
-  KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(staged("fused.jsonl"), result.fused));
-  KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(staged("fused.csv"), result.fused));
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("angles.csv"), AnglesToCsv(result.angles)));
-  KINMOCAP_RETURN_IF_ERROR(
-      WriteFileAtomically(staged("projections.csv"), ProjectionsToCsv(result.projections, options.zero_distortion)));
+  if (!streamed) {
+    KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(staged("fused.jsonl"), result.fused));
+    KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(staged("fused.csv"), result.fused));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("angles.csv"), AnglesToCsv(result.angles)));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("projections.csv"),
+                                                 ProjectionsToCsv(result.projections, options.zero_distortion)));
+  }
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(
       staged("sync_report.json"),
       SyncReportToJson(result.sync.result.report, result.fused.device_serials, result.sync.clock)));
@@ -440,8 +453,14 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   std::vector<fs::path> outputs_to_write;
   for (const char* name : kFuseOutputNames) outputs_to_write.push_back(command.out_dir / name);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs(outputs_to_write, inputs));
-  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(command.streams, {command.strict}));
   KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
+  {
+    std::vector<const DeviceInfo*> infos;
+    for (const auto& source : sources.sources) infos.push_back(&source->info());
+    const StatusOr<std::vector<DeviceJointMap>> maps = DeviceJointMaps(rig, infos);
+    if (!maps.ok()) return maps.status().WithPrefix(command.calib.string());
+  }
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   FuseSessionOptions options;
   options.sync = sync;
@@ -452,14 +471,17 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   options.zero_distortion = command.zero_distortion;
   return Guard("fuse", [&]() -> Status {
     const Clock::time_point start = Clock::now();
-    StatusOr<FuseSessionResult> result = FuseSession(streams, rig, options);
-    if (!result.ok()) return result.status().WithPrefix(command.calib.string());
-    const double seconds = SecondsSince(start);
+    // The fused data are written as they are made, into the output set's staging folder.
     KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, inputs));
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs files, WriteFuseOutputs(&outputs, "", *result, options, {{"command", "fuse"}}));
+    FileFuseSink sink(FuseStagedPaths(&outputs), options.zero_distortion);
+    KINMOCAP_ASSIGN_OR_RETURN(const FuseSessionResult result, FuseSources(sources, rig, options, &sink));
+    KINMOCAP_RETURN_IF_ERROR(sink.Close());
+    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs files,
+                              WriteFuseOutputs(&outputs, "", result, options, {{"command", "fuse"}}, true));
+    const double seconds = SecondsSince(start);
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
-    out << FormatFuseSummary(*result);
-    out << "fused " << result->fused.frames.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
+    out << FormatFuseSummary(result);
+    out << "fused " << result.sync.result.sets.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
     for (const fs::path& path : {files.fused_jsonl, files.fused_csv, files.angles_csv, files.projections_csv,
                                  files.sync_report, files.options, files.quality}) {
       out << "  " << path.string() << "\n";

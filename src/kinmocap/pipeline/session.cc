@@ -16,6 +16,7 @@
 #include "kinmocap/io/k4abt_csv_reader.h"
 #include "kinmocap/io/offline_processor_reader.h"
 #include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/pipeline/fuse_stages.h"
 #include "kinmocap/util/check.h"
 
 namespace kinmocap {
@@ -116,15 +117,29 @@ void SessionSyncOptions::Check() const {
   motion.Check();
 }
 
-StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options) {
+namespace {
+
+// SynchronizeSession with the bodies for motion-based offsets either at hand (`motion_streams`) or
+// read on demand (`read_motion_streams`).
+StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options,
+                                           const std::vector<DeviceStream>* motion_streams,
+                                           const MotionStreamsFn* read_motion_streams) {
   options.Check();
+  std::vector<DeviceStream> motion_window;
+  const auto motion_input = [&]() -> StatusOr<const std::vector<DeviceStream>*> {
+    if (motion_streams != nullptr) return motion_streams;
+    KINMOCAP_ASSIGN_OR_RETURN(motion_window, (*read_motion_streams)());
+    motion_streams = &motion_window;
+    return motion_streams;
+  };
   SessionSync out;
   out.clock.method = "device";
   SyncOptions sync = options.sync;
   const int num_devices = static_cast<int>(streams.size());
 
-  auto use_motion = [&]() {
-    const MotionOffsetSummary motion = EstimateMotionClockOffsets(streams, options.motion);
+  auto use_motion = [&]() -> StatusOr<bool> {
+    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream>* bodies, motion_input());
+    const MotionOffsetSummary motion = EstimateMotionClockOffsets(*bodies, options.motion);
     out.clock.method = "motion";
     out.clock.clock_offset_us = motion.clock_offset_us;
     out.clock.lines = motion.report;
@@ -146,7 +161,8 @@ StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& stream
   };
 
   if (num_devices > 1 && options.clock == ClockMode::kMotion) {
-    if (!use_motion()) spdlog::warn("motion-based clock offsets are not confident for every device (see sync report)");
+    KINMOCAP_ASSIGN_OR_RETURN(const bool confident, use_motion());
+    if (!confident) spdlog::warn("motion-based clock offsets are not confident for every device (see sync report)");
   } else if (num_devices > 1 && options.clock == ClockMode::kAuto) {
     ConstantOffsetOptions constant;
     constant.match_tolerance_us = options.sync.match_tolerance_us;
@@ -165,7 +181,7 @@ StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& stream
       spdlog::warn("device clocks do not line up; estimating clock offsets from the motion");
       for (const std::string& line : summary.report) out.clock.lines.push_back(line);
       const std::vector<std::string> constant_lines = out.clock.lines;
-      const bool confident = use_motion();
+      KINMOCAP_ASSIGN_OR_RETURN(const bool confident, use_motion());
       out.clock.lines.insert(out.clock.lines.begin(), constant_lines.begin(), constant_lines.end());
       // Devices whose timestamps already line up (or carry a plausible constant offset) keep that;
       // only the others take the motion estimate.
@@ -205,6 +221,17 @@ StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& stream
     }
   }
   return out;
+}
+
+}  // namespace
+
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options) {
+  return SynchronizeTimelines(streams, options, &streams, nullptr);
+}
+
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines, const SessionSyncOptions& options,
+                                         const MotionStreamsFn& read_motion_streams) {
+  return SynchronizeTimelines(timelines, options, nullptr, &read_motion_streams);
 }
 
 void CalibrateSessionOptions::Check() const {
@@ -267,38 +294,38 @@ void FuseSessionOptions::Check() const {
   filter.Check();
 }
 
+namespace {
+
+std::vector<const DeviceInfo*> InfosOf(const std::vector<DeviceStream>& streams) {
+  std::vector<const DeviceInfo*> infos;
+  for (const DeviceStream& stream : streams) infos.push_back(&stream.info);
+  return infos;
+}
+
+}  // namespace
+
 StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams,
                                                  const RigCalibration& rig) {
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceJointMap> maps, DeviceJointMaps(rig, InfosOf(streams)));
   std::vector<Rigid3d> out;
-  for (const DeviceStream& stream : streams) {
-    const std::optional<int> index = rig.FindSerial(stream.info.serial);
-    if (!index) {
-      return InvalidArgumentError("device '" + stream.info.serial + "' (" + stream.info.source +
-                                  ") is not in the calibration file; calibrate this rig again");
-    }
-    out.push_back(rig.master_color_from_master_depth * rig.devices[*index].master_depth_from_device_depth);
-  }
-  for (const DeviceExtrinsics& device : rig.devices) {
-    const bool present = std::any_of(streams.begin(), streams.end(),
-                                     [&](const DeviceStream& s) { return s.info.serial == device.serial; });
-    if (!present) {
-      return InvalidArgumentError("the calibration names device '" + device.serial +
-                                  "', which is not among the given streams; give its stream or recalibrate");
-    }
-  }
+  for (const DeviceJointMap& map : maps) out.push_back(map.master_color_from_device_depth());
   return out;
+}
+
+std::optional<CameraIntrinsics> MasterColorIntrinsics(const DeviceInfo* master, const RigCalibration& rig) {
+  std::optional<FactoryCalibration> factory = rig.master_factory;
+  ColorResolution resolution = ColorResolution::k720p;
+  if (master != nullptr) {
+    if (!factory) factory = master->calibration;
+    resolution = master->color_resolution;
+  }
+  if (!factory || resolution == ColorResolution::kOff) return std::nullopt;
+  return factory->ColorIntrinsics(resolution);
 }
 
 std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceStream>& streams,
                                                       const RigCalibration& rig) {
-  std::optional<FactoryCalibration> factory = rig.master_factory;
-  ColorResolution resolution = ColorResolution::k720p;
-  if (!streams.empty()) {
-    if (!factory) factory = streams[0].info.calibration;
-    resolution = streams[0].info.color_resolution;
-  }
-  if (!factory || resolution == ColorResolution::kOff) return std::nullopt;
-  return factory->ColorIntrinsics(resolution);
+  return MasterColorIntrinsics(streams.empty() ? nullptr : &streams[0].info, rig);
 }
 
 bool HasDepthOffsets(const RigCalibration& rig) {
@@ -311,75 +338,22 @@ std::vector<DeviceStream> RemoveDepthOffsets(const std::vector<DeviceStream>& st
   for (DeviceStream& stream : out) {
     const std::optional<int> index = rig.FindSerial(stream.info.serial);
     if (!index) continue;
-    const double offset_mm = rig.devices[*index].depth_offset_mm;
-    if (offset_mm == 0.0) continue;
-    for (BodyFrame& frame : stream.frames) {
-      for (Body& body : frame.bodies) {
-        for (Joint& joint : body.joints) {
-          joint.position_mm = RemoveDepthOffset(joint.position_mm.cast<double>(), offset_mm).cast<float>();
-        }
-      }
-    }
+    const DeviceJointMap map(Rigid3d(), rig.devices[*index].depth_offset_mm);
+    for (BodyFrame& frame : stream.frames) map.CorrectFrame(&frame);
   }
   return out;
 }
 
-StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& input_streams,
+StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options) {
-  options.Check();
-  const bool offsets = HasDepthOffsets(rig);
-  std::vector<DeviceStream> corrected;
-  if (offsets) corrected = RemoveDepthOffsets(input_streams, rig);
-  const std::vector<DeviceStream>& streams = offsets ? corrected : input_streams;
-  if (streams.empty()) return InvalidArgumentError("no body streams to fuse");
-  if (streams.size() > kMaxDevices) {
-    return InvalidArgumentError("at most " + std::to_string(kMaxDevices) + " devices can be fused");
-  }
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
-  FuseSessionResult out;
-  KINMOCAP_ASSIGN_OR_RETURN(out.sync, SynchronizeSession(streams, options.sync));
-  for (const DeviceStream& stream : streams) out.fused.device_serials.push_back(stream.info.serial);
-  out.fused.frames.reserve(out.sync.result.sets.size());
-  if (options.fusion.method == FusionMethod::kKinmocap) {
-    std::vector<DeviceGeometry> devices;
-    for (std::size_t d = 0; d < streams.size(); ++d) devices.push_back({transforms[d], streams[d].info.depth_mode});
-    RobustFuser fuser(std::move(devices), options.robust);
-    TemporalFilter filter(options.filter);
-    for (const SyncedSet& set : out.sync.result.sets) {
-      out.fused.frames.push_back(filter.Process(fuser.Fuse(FramesOfSet(set, streams), set.timestamp)));
-    }
-    out.robust_stats = fuser.stats();
-    out.filter_summary = filter.summary();
-  } else {
-    for (const SyncedSet& set : out.sync.result.sets) {
-      out.fused.frames.push_back(
-          Fuse(FramesOfSet(set, streams), transforms, set.timestamp, options.fusion, &out.stats));
-    }
-  }
-
-  std::vector<std::size_t> all_sets(out.sync.result.sets.size());
-  for (std::size_t i = 0; i < all_sets.size(); ++i) all_sets[i] = i;
-  const QualityReport quality = EvaluateQuality(streams, out.sync.result.sets, transforms, all_sets,
-                                                &out.fused.frames, QualityOptions());
-  out.quality = FormatQualityReport(quality);
-
-  std::optional<CameraIntrinsics> intrinsics = MasterColorIntrinsics(streams, rig);
-  if (!intrinsics) out.warnings.push_back("no master colour calibration: 2-D projections not written");
-  if (intrinsics && options.zero_distortion) intrinsics = intrinsics->WithoutDistortion();
-  for (const FusedFrame& frame : out.fused.frames) {
-    for (const FusedBody& body : frame.bodies) {
-      out.angles.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
-      if (!intrinsics) continue;
-      ProjectionRow row{frame.timestamp, body.person_id, {}};
-      for (JointId j : AllJoints()) {
-        const FusedJoint& joint = body.joint(j);
-        if (joint.confidence == Confidence::kNone) continue;
-        row.pixel[Index(j)] = Project(*intrinsics, joint.position_mm.cast<double>());
-      }
-      out.projections.push_back(row);
-    }
-  }
+  SessionSources sources;
+  for (const DeviceStream& stream : streams) sources.sources.push_back(std::make_unique<DeviceStreamSource>(&stream));
+  MemoryFuseSink sink;
+  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult out, FuseSources(sources, rig, options, &sink));
+  out.fused = std::move(sink.fused);
+  out.angles = std::move(sink.angles);
+  out.projections = std::move(sink.projections);
   return out;
 }
 

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -78,6 +79,12 @@ struct SessionSync {
 // Synchronizes the session; FailedPrecondition when several devices share no synchronized set
 // (streams from different sessions), naming the devices.
 StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options);
+// The same from timelines (streams whose frames may have no bodies: only timestamps are needed), with
+// the bodies for motion-based clock offsets read on demand (at most once, only when a motion estimate
+// is needed; pipeline/fuse_stages.h ReadMotionWindow).
+using MotionStreamsFn = std::function<StatusOr<std::vector<DeviceStream>>()>;
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines, const SessionSyncOptions& options,
+                                         const MotionStreamsFn& read_motion_streams);
 
 struct CalibrateSessionOptions {
   SessionSyncOptions sync;
@@ -162,5 +169,7 @@ StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams
 // Master colour intrinsics of the session (master's factory calibration and colour resolution), if known.
 std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceStream>& streams,
                                                       const RigCalibration& rig);
+// The same from the master's metadata (nullptr: none known).
+std::optional<CameraIntrinsics> MasterColorIntrinsics(const DeviceInfo* master, const RigCalibration& rig);
 
 }  // namespace kinmocap

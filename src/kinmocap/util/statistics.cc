@@ -14,4 +14,19 @@ double Median(std::vector<double> values) {
   return median;
 }
 
+BoundedSample::BoundedSample(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {}
+
+void BoundedSample::Add(double value) {
+  if (count_++ % stride_ != 0) return;
+  kept_.push_back(value);
+  if (kept_.size() <= capacity_) return;
+  // Keep the values at even positions (indices that are multiples of the doubled stride).
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < kept_.size(); i += 2) kept_[out++] = kept_[i];
+  kept_.resize(out);
+  stride_ *= 2;
+}
+
+double BoundedSample::Median() const { return kinmocap::Median(kept_); }
+
 }  // namespace kinmocap

@@ -1,0 +1,118 @@
+// File: fuse_stages.h
+// -----------------------------------------------------------------------------
+// The fuse pipeline as a chain of named stages that take one synchronized set
+// at a time — what the offline `fuse` command, the in-memory FuseSession
+// (demo, suite, tests) and later the live rig all run:
+//
+//   sources (model/frame_source.h)
+//     -> ReadTimelines      pass 1: every frame's timestamp (bodies dropped), input checks
+//     -> SynchronizeSession clock offsets + synchronized sets (pipeline/session.h)
+//     -> SetAssembler       pass 2: frames read forward, each device's joints corrected by the rig's
+//                           DeviceJointMap (model/rig_calibration.h), per-device quality on the way
+//     -> fusion             RobustFuser (+ TemporalFilter) or the paper's rule, one set at a time
+//     -> angles, projections
+//     -> FuseSink           files written as they come (FileFuseSink) or kept in memory
+//
+// Memory is bounded by the rig, the filter's window, the set index (≈ 100 bytes per synchronized set,
+// 11 MB for a 1-hour 3-device take) and fixed-size samples for the quality medians — not by the
+// take. Motion-based clock offsets (the only whole-take step that needs bodies) read at most the first
+// kMotionWindowS seconds of every stream, and say so in the clock report when a stream is longer.
+//
+// Example:
+//   KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(paths, {}));
+//   FileFuseSink sink(paths_of_outputs, /*zero_distortion=*/false);
+//   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult result, FuseSources(sources.pointers(), rig, options, &sink));
+//   KINMOCAP_RETURN_IF_ERROR(sink.Close());
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/tables.h"
+#include "kinmocap/model/frame_source.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/pipeline/session.h"
+#include "kinmocap/util/status.h"
+
+namespace kinmocap {
+
+// How much of each stream motion-based clock-offset estimation reads (seconds from its first frame).
+inline constexpr double kMotionWindowS = 300.0;
+
+// The per-device sources of a session, master first (OrderSessionStreams' rule).
+struct SessionSources {
+  std::vector<std::unique_ptr<BodyFrameSource>> sources;
+  std::vector<std::filesystem::path> paths;  // per source, for messages (empty for in-memory ones)
+  bool strict = false;
+
+  std::vector<BodyFrameSource*> pointers() const;
+};
+
+// Opens every body stream for reading frame by frame: a .kmbs is read straight from the file
+// (io/body_stream.h BodyStreamReader, checked and sanitized as it is read; impossible samples are
+// reported after the first pass); imports (.csv, .json) are loaded whole by LoadDeviceStream. The same
+// errors as LoadDeviceStreams: no paths, a serial twice, two masters.
+StatusOr<SessionSources> OpenSessionSources(const std::vector<std::filesystem::path>& paths,
+                                            const StreamLoadOptions& options = {});
+
+// Pass 1 of an offline session: each source read to its end, keeping only the timestamps (frames
+// without bodies, device_index set); the sources are rewound. Sanitizer warnings of file sources are
+// logged here (and are errors with SessionSources::strict).
+StatusOr<std::vector<DeviceStream>> ReadTimelines(const SessionSources& sources);
+
+// The first `window_s` seconds of every source with their bodies (for motion-based clock offsets);
+// the sources are rewound. *truncated tells whether any stream is longer than the window.
+StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrameSource*>& sources,
+                                                     double window_s, bool* truncated);
+
+// What consumes the fused stream: Begin once, then Add per synchronized set, in time order.
+class FuseSink {
+ public:
+  virtual ~FuseSink() = default;
+  virtual Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) = 0;
+  // One fused frame, with one angle row per body and one projection row per body (none without the
+  // master's colour intrinsics).
+  virtual Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+                     const std::vector<ProjectionRow>& projections) = 0;
+};
+
+// Keeps everything in memory (FuseSessionResult's fused, angles, projections).
+class MemoryFuseSink final : public FuseSink {
+ public:
+  Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) override;
+  Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+             const std::vector<ProjectionRow>& projections) override;
+  FusedSession fused;
+  std::vector<AngleRow> angles;
+  std::vector<ProjectionRow> projections;
+};
+
+// Writes fused.jsonl, fused.csv, angles.csv and projections.csv as the frames come, each atomically
+// (the files appear at Close; nothing is left behind on error). The bytes equal those of the
+// whole-session writers (WriteFusedStream, WriteFusedCsv, AnglesToCsv, ProjectionsToCsv).
+class FileFuseSink final : public FuseSink {
+ public:
+  struct Paths {
+    std::filesystem::path fused_jsonl, fused_csv, angles_csv, projections_csv;
+  };
+  FileFuseSink(Paths paths, bool zero_distortion);
+  ~FileFuseSink() override;
+  Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) override;
+  Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+             const std::vector<ProjectionRow>& projections) override;
+  Status Close();  // after the last Add
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// Timeline, synchronization, then fusion set by set into `sink`. The result holds everything but the
+// fused frames, angles and projections (those went to the sink): sync, stats, quality, warnings.
+StatusOr<FuseSessionResult> FuseSources(const SessionSources& sources, const RigCalibration& rig,
+                                        const FuseSessionOptions& options, FuseSink* sink);
+
+}  // namespace kinmocap
