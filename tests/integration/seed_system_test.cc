@@ -29,16 +29,15 @@ class SeedSystem : public ::testing::Test {
     ASSERT_TRUE(fused.ok()) << fused.status().ToString();
     fused_ = new FuseSessionResult(std::move(fused).value());
 
-    StatusOr<std::vector<Rigid3d>> transforms = SessionTransforms(sim_->streams, calibration_->rig);
-    ASSERT_TRUE(transforms.ok());
+    StatusOr<RigStreams> placed = ApplyRig(sim_->streams, calibration_->rig);  // as fusion sees them
+    ASSERT_TRUE(placed.ok()) << placed.status().ToString();
     EvaluationInputs inputs;
     inputs.truth = &sim_->truth;
     inputs.master_depth_delay_us = sim_->streams[0].info.depth_delay_off_color_us;
     inputs.calibration = calibration_->rig;
-    const std::vector<DeviceStream> corrected = RemoveDepthOffsets(sim_->streams, calibration_->rig);
     for (std::size_t d = 0; d < sim_->streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses("device" + std::to_string(d), corrected[d], static_cast<int>(d),
-                                           fused_->sync.result.sets, (*transforms)[d]));
+      inputs.sources.push_back(DevicePoses("device" + std::to_string(d), placed->streams[d], static_cast<int>(d),
+                                           fused_->sync.result.sets, placed->master_color_from_device_depth[d]));
     }
     inputs.sources.push_back(FusedPoses("fused", fused_->fused.frames));
     evaluation_ = new SessionEvaluation(EvaluateSession(inputs, EvaluationOptions()));

@@ -32,7 +32,7 @@
 //      estimated jointly with all transforms; used when observable (the person walked through the
 //      capture volume: every offset's 1-sigma <= depth_offset.max_offset_sigma_mm), else the stage-3
 //      fit is kept and a warning says why. The master's offset is estimated too: fusion removes every
-//      device's offset before transforming (pipeline/session.h RemoveDepthOffsets).
+//      device's offset before transforming (model/rig_calibration.h DeviceJointMap).
 //
 // master_color_from_master_depth comes from the master's factory calibration
 // (streams[0].info.calibration) when present, else identity with a warning in the summary.

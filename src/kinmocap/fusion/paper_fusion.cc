@@ -42,10 +42,7 @@ void FusionOptions::Check() const {
 std::vector<Rigid3d> MasterColorFromDeviceDepth(const RigCalibration& rig) {
   std::vector<Rigid3d> out;
   out.reserve(rig.devices.size());
-  for (const DeviceExtrinsics& device : rig.devices) {
-    // Device depth -> master depth first, then master depth -> master colour (P5).
-    out.push_back(rig.master_color_from_master_depth * device.master_depth_from_device_depth);
-  }
+  for (std::size_t d = 0; d < rig.devices.size(); ++d) out.push_back(rig.MasterColorFromDeviceDepth(d));
   return out;
 }
 

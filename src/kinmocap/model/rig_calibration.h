@@ -7,8 +7,9 @@
 // target-based calibration.
 //
 // Example:
-//   const Rigid3d master_color_from_device_depth =
-//       rig.master_color_from_master_depth * rig.devices[d].master_depth_from_device_depth;
+//   const Rigid3d master_color_from_device_depth = rig.MasterColorFromDeviceDepth(d);
+//   KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceJointMap> maps, DeviceJointMaps(rig, device_infos));
+//   const Eigen::Vector3d p_mm = maps[d].MasterColorFromDeviceJoint(joint.position_mm);
 #pragma once
 
 #include <optional>
@@ -53,6 +54,12 @@ struct RigCalibration {
   // The master's factory depth -> colour extrinsic (mm); fused output lives in master colour space.
   Rigid3d master_color_from_master_depth;
   std::optional<FactoryCalibration> master_factory;  // the master's factory calibration, when known
+
+  // Device d's depth frame -> the master colour frame: device depth -> master depth first, then the
+  // master's factory depth -> colour (pitfall P5). The one place this composition is written.
+  Rigid3d MasterColorFromDeviceDepth(std::size_t d) const {
+    return master_color_from_master_depth * devices.at(d).master_depth_from_device_depth;
+  }
 
   // Index of the device with this serial, or nullopt.
   std::optional<int> FindSerial(const std::string& serial) const {
@@ -115,9 +122,8 @@ inline StatusOr<std::vector<DeviceJointMap>> DeviceJointMaps(const RigCalibratio
       return InvalidArgumentError("device '" + info->serial + "' (" + info->source +
                                   ") is not in the calibration file; calibrate this rig again");
     }
-    const DeviceExtrinsics& device = rig.devices[*index];
-    maps.emplace_back(rig.master_color_from_master_depth * device.master_depth_from_device_depth,
-                      device.depth_offset_mm);
+    maps.emplace_back(rig.MasterColorFromDeviceDepth(static_cast<std::size_t>(*index)),
+                      rig.devices[*index].depth_offset_mm);
   }
   for (const DeviceExtrinsics& device : rig.devices) {
     bool present = false;

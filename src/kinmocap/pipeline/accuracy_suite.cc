@@ -222,8 +222,9 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult raw, fuse(FusionMethod::kKinmocap, false));
 
   // Best single device: lowest MPJPE among devices covering at least half the tracked frames.
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<Rigid3d> transforms, SessionTransforms(sim.streams, rig));
-  const std::vector<DeviceStream> corrected = RemoveDepthOffsets(sim.streams, rig);  // as fusion sees them
+  KINMOCAP_ASSIGN_OR_RETURN(const RigStreams placed, ApplyRig(sim.streams, rig));  // as fusion sees them
+  const std::vector<DeviceStream>& corrected = placed.streams;
+  const std::vector<Rigid3d>& transforms = placed.master_color_from_device_depth;
   std::optional<MethodAccuracy> best;
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
     PeopleEvaluation e = EvaluatePeople(

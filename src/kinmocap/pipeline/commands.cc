@@ -520,10 +520,12 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
   inputs.truth = &truth;
   if (!command.streams.empty()) {
     if (command.calib.empty()) return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
+    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> loaded,
+                              LoadDeviceStreams(command.streams, {command.strict}));
     KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
-    if (HasDepthOffsets(rig)) streams = RemoveDepthOffsets(streams, rig);
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, rig));
+    KINMOCAP_ASSIGN_OR_RETURN(const RigStreams placed, ApplyRig(loaded, rig));
+    const std::vector<DeviceStream>& streams = placed.streams;
+    const std::vector<Rigid3d>& transforms = placed.master_color_from_device_depth;
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
     KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, SessionSyncOptions()));
     for (std::size_t d = 0; d < streams.size(); ++d) {
@@ -602,9 +604,10 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
                                                                        paper_options, {{"command", "demo"}}));
 
     spdlog::info("evaluating against ground truth");
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> transforms, SessionTransforms(streams, calibration.rig));
-    // Each device alone as fusion sees it: with its depth offset removed.
-    const std::vector<DeviceStream> corrected_streams = RemoveDepthOffsets(streams, calibration.rig);
+    // Each device alone as fusion sees it: through its DeviceJointMap.
+    KINMOCAP_ASSIGN_OR_RETURN(const RigStreams placed, ApplyRig(streams, calibration.rig));
+    const std::vector<DeviceStream>& corrected_streams = placed.streams;
+    const std::vector<Rigid3d>& transforms = placed.master_color_from_device_depth;
     EvaluationInputs inputs;
     inputs.truth = &sim.truth;
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;

@@ -263,14 +263,15 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
   out.rig = std::move(rig).value();
   std::vector<Rigid3d> transforms;
   for (const DeviceExtrinsics& device : out.rig.devices) transforms.push_back(device.master_depth_from_device_depth);
-  if (transforms.size() == streams.size()) {
-    // Cross-device residual on the held-out sets, each subordinate under its better labelling.
+  StatusOr<RigStreams> placed = ApplyRig(streams, out.rig);
+  if (transforms.size() == streams.size() && placed.ok()) {
+    // Cross-device residual on the held-out sets (in the master's depth frame), each subordinate under its
+    // better labelling.
     QualityOptions quality;
     quality.min_confidence = Confidence::kMedium;
     quality.allow_mirror_swap = true;
     const CalibrationResidualReport residual =
-        HasDepthOffsets(out.rig) ? CalibrationResidual(RemoveDepthOffsets(streams, out.rig), holdout_sets, transforms, {}, quality)
-                                 : CalibrationResidual(streams, holdout_sets, transforms, {}, quality);
+        CalibrationResidual(placed->streams, holdout_sets, transforms, {}, quality);
     for (std::size_t d = 1; d < streams.size(); ++d) {
       const ResidualStats& stats = residual.devices[d].overall;
       out.holdout.push_back({streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
@@ -304,11 +305,14 @@ std::vector<const DeviceInfo*> InfosOf(const std::vector<DeviceStream>& streams)
 
 }  // namespace
 
-StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams,
-                                                 const RigCalibration& rig) {
+StatusOr<RigStreams> ApplyRig(const std::vector<DeviceStream>& streams, const RigCalibration& rig) {
   KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceJointMap> maps, DeviceJointMaps(rig, InfosOf(streams)));
-  std::vector<Rigid3d> out;
-  for (const DeviceJointMap& map : maps) out.push_back(map.master_color_from_device_depth());
+  RigStreams out;
+  out.streams = streams;
+  for (std::size_t d = 0; d < streams.size(); ++d) {
+    for (BodyFrame& frame : out.streams[d].frames) maps[d].CorrectFrame(&frame);
+    out.master_color_from_device_depth.push_back(maps[d].master_color_from_device_depth());
+  }
   return out;
 }
 
@@ -326,22 +330,6 @@ std::optional<CameraIntrinsics> MasterColorIntrinsics(const DeviceInfo* master, 
 std::optional<CameraIntrinsics> MasterColorIntrinsics(const std::vector<DeviceStream>& streams,
                                                       const RigCalibration& rig) {
   return MasterColorIntrinsics(streams.empty() ? nullptr : &streams[0].info, rig);
-}
-
-bool HasDepthOffsets(const RigCalibration& rig) {
-  return std::any_of(rig.devices.begin(), rig.devices.end(),
-                     [](const DeviceExtrinsics& d) { return d.depth_offset_mm != 0.0; });
-}
-
-std::vector<DeviceStream> RemoveDepthOffsets(const std::vector<DeviceStream>& streams, const RigCalibration& rig) {
-  std::vector<DeviceStream> out = streams;
-  for (DeviceStream& stream : out) {
-    const std::optional<int> index = rig.FindSerial(stream.info.serial);
-    if (!index) continue;
-    const DeviceJointMap map(Rigid3d(), rig.devices[*index].depth_offset_mm);
-    for (BodyFrame& frame : stream.frames) map.CorrectFrame(&frame);
-  }
-  return out;
 }
 
 StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,

@@ -148,20 +148,19 @@ struct FuseSessionResult {
   std::vector<std::string> quality;
 };
 
-// Transforms per stream (by serial) into the master colour frame. InvalidArgument when a stream has
-// no entry in the calibration or the calibration names a device that is not in the session.
-StatusOr<std::vector<Rigid3d>> SessionTransforms(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
+// A session's streams as the rig places them: every device's joints corrected by its DeviceJointMap
+// (model/rig_calibration.h: depth offset removed) and each device's master_color_from_device_depth. What
+// evaluation, the suite and the calibration's hold-out compare; fusion applies the same maps frame by
+// frame. InvalidArgument when a stream has no entry in the calibration or the calibration names a
+// device that is not in the session.
+struct RigStreams {
+  std::vector<DeviceStream> streams;                     // corrected copies, session order
+  std::vector<Rigid3d> master_color_from_device_depth;   // per stream
+};
+StatusOr<RigStreams> ApplyRig(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
 
-// True when a device of the calibration carries a depth offset (joint calibration with depth offsets,
-// calib/depth_offset_refinement.h).
-bool HasDepthOffsets(const RigCalibration& rig);
-// The streams with every device's depth offset removed from every joint position (matched by serial;
-// devices without an entry are copied unchanged). Every consumer of a calibration with depth offsets
-// applies this before the transforms: FuseSession does it itself.
-std::vector<DeviceStream> RemoveDepthOffsets(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
-
-// Synchronizes, fuses (after RemoveDepthOffsets when the calibration has offsets), filters, computes
-// angles and projections.
+// Synchronizes, fuses (each device through its DeviceJointMap), filters, computes angles and projections:
+// the chain of pipeline/fuse_stages.h over streams in memory.
 StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams,
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options);
