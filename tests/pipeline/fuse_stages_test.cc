@@ -11,6 +11,7 @@
 #include <fstream>
 
 #include "kinmocap/io/body_stream.h"
+#include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/sim/simulator.h"
 
@@ -202,6 +203,27 @@ TEST_F(FuseStages, FileSourcesAreSanitizedLikeLoadedStreams) {
   ASSERT_FALSE(timelines.ok());
   EXPECT_NE(timelines.status().message().find("device timestamps not increasing"), std::string::npos);
   EXPECT_NE(timelines.status().message().find(paths_[2].string()), std::string::npos);
+}
+
+TEST_F(FuseStages, CalibrationFromFilesEqualsInMemoryCalibration) {
+  // In memory: the same files loaded whole (their factory calibrations went through the file's JSON).
+  StatusOr<std::vector<DeviceStream>> loaded = LoadDeviceStreams(paths_);
+  ASSERT_TRUE(loaded.ok());
+  StatusOr<CalibrateSessionResult> memory = CalibrateSession(*loaded, CalibrateSessionOptions());
+  ASSERT_TRUE(memory.ok());
+  StatusOr<SessionSources> sources = OpenSessionSources(paths_);
+  ASSERT_TRUE(sources.ok());
+  std::string note = "not cleared";
+  StatusOr<CalibrateSessionResult> streamed = CalibrateSources(*sources, CalibrateSessionOptions(), &note);
+  ASSERT_TRUE(streamed.ok()) << streamed.status().ToString();
+  EXPECT_EQ(RigCalibrationToJson(streamed->rig), RigCalibrationToJson(memory->rig));
+  EXPECT_TRUE(note.empty());  // a 60-s take is not subsampled
+  ASSERT_EQ(streamed->holdout.size(), memory->holdout.size());
+  for (std::size_t i = 0; i < memory->holdout.size(); ++i) {
+    EXPECT_EQ(streamed->holdout[i].pairs, memory->holdout[i].pairs);
+    EXPECT_EQ(streamed->holdout[i].median_mm, memory->holdout[i].median_mm);
+  }
+  EXPECT_EQ(streamed->sync.result.sets.size(), memory->sync.result.sets.size());
 }
 
 TEST_F(FuseStages, SessionErrorsMatchLoadDeviceStreams) {

@@ -421,7 +421,7 @@ fs::path CalibrationOptionsPath(const fs::path& calibration) {
 Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& out) {
   const fs::path options_path = CalibrationOptionsPath(command.out);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, command.streams));
-  KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadDeviceStreams(command.streams, {command.strict}));
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(command.streams, {command.strict}));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   CalibrateSessionOptions options;
   options.sync = sync;
@@ -432,7 +432,8 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   }
   options.joints.depth_offsets = *depth_offsets;
   return Guard("calibrate", [&]() -> Status {
-    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSession(streams, options));
+    std::string subsampled;
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSources(sources, options, &subsampled));
     KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), command.streams));
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged(command.out.filename()), result.rig));
     nlohmann::ordered_json effective = {{"command", "calibrate"},
@@ -442,6 +443,7 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
     KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << FormatCalibrationSummary(result);
+    if (!subsampled.empty()) out << "long take: " << subsampled << "\n";
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";
     return Status::Ok();
   });

@@ -411,4 +411,75 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session, const Rig
   return out;
 }
 
+namespace {
+
+// The frames that `sets` use, read from the sources into compact streams; the sets are renumbered to
+// index them.
+StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session, std::vector<SyncedSet>* sets) {
+  std::vector<DeviceStream> streams;
+  for (std::size_t d = 0; d < session.sources.size(); ++d) {
+    BodyFrameSource& source = *session.sources[d];
+    DeviceStream& stream = streams.emplace_back();
+    stream.info = source.info();
+    std::vector<std::size_t> wanted;
+    for (const SyncedSet& set : *sets) {
+      if (set.frame_index[d]) wanted.push_back(*set.frame_index[d]);
+    }
+    std::sort(wanted.begin(), wanted.end());
+    wanted.erase(std::unique(wanted.begin(), wanted.end()), wanted.end());
+    stream.frames.reserve(wanted.size());
+    BodyFrame frame;
+    std::size_t index = 0;
+    for (const std::size_t want : wanted) {
+      while (index <= want) {
+        KINMOCAP_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
+        if (!more) return InternalError("device " + std::to_string(d) + " ended before frame " + std::to_string(want));
+        ++index;
+      }
+      frame.device_index = static_cast<int>(d);
+      stream.frames.push_back(frame);
+    }
+    KINMOCAP_RETURN_IF_ERROR(source.Rewind());
+    for (SyncedSet& set : *sets) {
+      if (!set.frame_index[d]) continue;
+      set.frame_index[d] = static_cast<std::size_t>(
+          std::lower_bound(wanted.begin(), wanted.end(), *set.frame_index[d]) - wanted.begin());
+    }
+  }
+  return streams;
+}
+
+}  // namespace
+
+StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session, const CalibrateSessionOptions& options,
+                                                  std::string* note) {
+  options.Check();
+  if (note != nullptr) note->clear();
+  if (session.sources.size() < 2) {
+    return InvalidArgumentError("calibration needs at least two device streams (master and a subordinate), got " +
+                                std::to_string(session.sources.size()));
+  }
+  SessionSync sync;
+  {
+    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> timelines, ReadTimelines(session));
+    KINMOCAP_ASSIGN_OR_RETURN(sync, SynchronizeSources(timelines, session.pointers(), options.sync));
+  }
+  // The sets used: all of them, or every k-th of a long take.
+  SessionSync used = sync;
+  const std::size_t total = sync.result.sets.size();
+  if (total > kMaxCalibrationSets) {
+    const std::size_t stride = (total + kMaxCalibrationSets - 1) / kMaxCalibrationSets;
+    used.result.sets.clear();
+    for (std::size_t i = 0; i < total; i += stride) used.result.sets.push_back(sync.result.sets[i]);
+    const std::string line = "used " + std::to_string(used.result.sets.size()) + " of " + std::to_string(total) +
+                             " synchronized sets (every " + std::to_string(stride) + "th)";
+    spdlog::info("calibrate: {}", line);
+    if (note != nullptr) *note = line;
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> streams, ReadFramesOfSets(session, &used.result.sets));
+  KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSynchronized(streams, std::move(used), options));
+  result.sync = std::move(sync);
+  return result;
+}
+
 }  // namespace kinmocap

@@ -115,4 +115,15 @@ class FileFuseSink final : public FuseSink {
 StatusOr<FuseSessionResult> FuseSources(const SessionSources& sources, const RigCalibration& rig,
                                         const FuseSessionOptions& options, FuseSink* sink);
 
+// The most synchronized sets joint calibration uses: 20 minutes at 30 fps. A longer take is subsampled
+// uniformly (every k-th set) and the summary says how many were used.
+inline constexpr std::size_t kMaxCalibrationSets = 36'000;
+
+// CalibrateSession for a take of any length with bounded memory: timelines, synchronization, then only
+// the frames of the sets used are read (at most kMaxCalibrationSets). The same result as CalibrateSession
+// of the loaded streams when the take has no more sets than that. *note (when not null) gets the line
+// "used N of M synchronized sets (every k-th)" when the take was subsampled, else is cleared.
+StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& sources, const CalibrateSessionOptions& options,
+                                                  std::string* note = nullptr);
+
 }  // namespace kinmocap

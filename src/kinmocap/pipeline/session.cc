@@ -248,8 +248,15 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
     return InvalidArgumentError("calibration needs at least two device streams (master and a subordinate), got " +
                                 std::to_string(streams.size()));
   }
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, options.sync));
+  return CalibrateSynchronized(streams, std::move(sync), options);
+}
+
+StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams, SessionSync sync,
+                                                       const CalibrateSessionOptions& options) {
+  options.Check();
   CalibrateSessionResult out;
-  KINMOCAP_ASSIGN_OR_RETURN(out.sync, SynchronizeSession(streams, options.sync));
+  out.sync = std::move(sync);
   std::vector<SyncedSet> fit_sets;
   std::vector<SyncedSet> holdout_sets;
   for (std::size_t i = 0; i < out.sync.result.sets.size(); ++i) {

@@ -112,6 +112,9 @@ struct CalibrateSessionResult {
 
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
                                                   const CalibrateSessionOptions& options);
+// The same after synchronization (options.sync unused): `sync`'s sets index into `streams`.
+StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams, SessionSync sync,
+                                                       const CalibrateSessionOptions& options);
 
 // The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
 // filter at min_cutoff 1.0 Hz, beta 0.2 Hz per mm/s (noise dead band factor 0.3). The filter module's
