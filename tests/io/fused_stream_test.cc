@@ -348,6 +348,56 @@ TEST(FusedStreamTest, NegativeAndBackwardsTimestampsAreDropped) {
                   .ok());
 }
 
+// The frame-by-frame reader keeps, drops and warns exactly as ParseFusedStream, on a file with swapped,
+// negative frames, a blank line and CRLF line ends.
+TEST(FusedStreamReaderTest, SameFramesAndWarningsAsTheWholeFileParser) {
+  FusedSession session = MakeSession(40, 9);
+  session.frames[7].bodies.emplace_back();
+  session.frames[7].bodies.back().joints[4].confidence = Confidence::kMedium;
+  session.frames[7].bodies.back().joints[4].position_mm.x() = std::numeric_limits<float>::quiet_NaN();
+  std::vector<std::string> lines = Lines(FusedSessionToJsonLines(session));
+  std::swap(lines[10], lines[11]);
+  Json negative = Json::parse(lines[20]);
+  negative["timestamp_us"] = -1;
+  lines[20] = negative.dump();
+  std::string text;
+  for (std::size_t i = 0; i < lines.size(); ++i) text += lines[i] + (i % 3 == 0 ? "\r\n" : "\n") + (i == 5 ? "\n" : "");
+  const fs::path path = fs::temp_directory_path() / ("kinmocap_fused_reader_" + std::to_string(::getpid()) + ".jsonl");
+  ASSERT_TRUE(WriteFileAtomically(path, text).ok());
+
+  std::vector<std::string> whole_warnings, reader_warnings;
+  StatusOr<FusedSession> whole = ParseFusedStream(text, path.string(), {}, &whole_warnings);
+  ASSERT_TRUE(whole.ok()) << whole.status().ToString();
+  StatusOr<FusedStreamReader> reader = FusedStreamReader::Open(path, {}, &reader_warnings);
+  ASSERT_TRUE(reader.ok()) << reader.status().ToString();
+  EXPECT_EQ(reader_warnings, whole_warnings);
+  EXPECT_EQ(whole_warnings.size(), 2u);  // negative, not increasing (the writer wrote the null joint as NONE)
+  EXPECT_EQ(reader->device_serials(), whole->device_serials);
+  EXPECT_EQ(reader->frames_kept(), whole->frames.size());
+  FusedSession streamed{whole->device_serials, {}};
+  FusedFrame frame;
+  while (true) {
+    StatusOr<bool> more = reader->Next(&frame);
+    ASSERT_TRUE(more.ok()) << more.status().ToString();
+    if (!*more) break;
+    streamed.frames.push_back(frame);
+  }
+  EXPECT_EQ(FusedSessionToJsonLines(streamed), FusedSessionToJsonLines(*whole));
+
+  // Strict and damaged files fail in Open with ParseFusedStream's message.
+  StatusOr<FusedStreamReader> strict = FusedStreamReader::Open(path, FusedStreamReadOptions{.strict = true});
+  ASSERT_FALSE(strict.ok());
+  EXPECT_EQ(strict.status().message(),
+            ParseFusedStream(text, path.string(), FusedStreamReadOptions{.strict = true}).status().message());
+  ASSERT_TRUE(WriteFileAtomically(path, text.substr(0, text.size() / 2)).ok());
+  StatusOr<FusedStreamReader> truncated = FusedStreamReader::Open(path);
+  ASSERT_FALSE(truncated.ok());
+  EXPECT_EQ(truncated.status().message(),
+            ParseFusedStream(text.substr(0, text.size() / 2), path.string()).status().message());
+  fs::remove(path);
+  EXPECT_EQ(FusedStreamReader::Open(path).status().code(), StatusCode::kNotFound);
+}
+
 TEST(FusedStreamTest, EmptySessionAndBlankLines) {
   FusedSession empty;
   StatusOr<FusedSession> back = ParseFusedStream(FusedSessionToJsonLines(empty), "e.jsonl");

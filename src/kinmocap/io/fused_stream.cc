@@ -1,8 +1,10 @@
 #include "kinmocap/io/fused_stream.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <functional>
 #include <limits>
@@ -12,6 +14,7 @@
 
 #include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/output_set.h"
 #include "kinmocap/util/check.h"
 
 namespace kinmocap {
@@ -592,27 +595,48 @@ struct Finding {
   }
 };
 
-// Drops frames with negative or non-increasing timestamps and demotes confident joints without a
-// position to NONE; `line_numbers` holds each frame's line. Strict: an error instead, nothing changed.
-Status DropImpossibleFrames(std::string_view name_for_errors, const FusedStreamReadOptions& options,
-                            const std::vector<std::size_t>& line_numbers, FusedSession* session,
-                            std::vector<std::string>* warnings) {
+// What the impossible-frame rules need of one frame (kept while the frame itself is not).
+struct FrameFacts {
+  std::int64_t timestamp_us = 0;
+  std::size_t line = 0;
+  std::vector<std::string> null_positions;  // ", person P, JOINT" of each confident joint without a position
+};
+
+FrameFacts FactsOf(const FusedFrame& frame, std::size_t line) {
+  FrameFacts facts{frame.timestamp.count(), line, {}};
+  for (const FusedBody& body : frame.bodies) {
+    for (int j = 0; j < kNumJoints; ++j) {
+      const FusedJoint& joint = body.joints[j];
+      if (joint.confidence != Confidence::kNone && !joint.position_mm.allFinite()) {
+        facts.null_positions.push_back(", person " + std::to_string(body.person_id) + ", " +
+                                       std::string(JointName(JointFromIndex(j))));
+      }
+    }
+  }
+  return facts;
+}
+
+// Which frames to keep: frames with negative or non-increasing timestamps are dropped (the fewest, as
+// KeepStrictlyIncreasing), and the warnings (one line per kind) name the first of each. Strict: an error
+// instead.
+StatusOr<std::vector<bool>> DecideKeptFrames(std::string_view name_for_errors, const FusedStreamReadOptions& options,
+                                             const std::vector<FrameFacts>& frames,
+                                             std::vector<std::string>* warnings) {
   const std::string name(name_for_errors);
-  std::vector<FusedFrame>& frames = session->frames;
   const auto where = [&](std::size_t f) {
-    return "frame " + std::to_string(f) + " (line " + std::to_string(line_numbers[f]) + ") at " +
-           std::to_string(frames[f].timestamp.count()) + " us";
+    return "frame " + std::to_string(f) + " (line " + std::to_string(frames[f].line) + ") at " +
+           std::to_string(frames[f].timestamp_us) + " us";
   };
   Finding negative, backwards, no_position;
   std::vector<std::size_t> candidates;  // frames with timestamp >= 0
   std::vector<std::int64_t> timestamps;
   for (std::size_t f = 0; f < frames.size(); ++f) {
-    if (frames[f].timestamp.count() < 0) {
+    if (frames[f].timestamp_us < 0) {
       negative.Add(where(f));
       continue;
     }
     candidates.push_back(f);
-    timestamps.push_back(frames[f].timestamp.count());
+    timestamps.push_back(frames[f].timestamp_us);
   }
   const std::vector<bool> keep_candidate = KeepStrictlyIncreasing(timestamps);
   std::vector<bool> keep(frames.size(), false);
@@ -620,69 +644,98 @@ Status DropImpossibleFrames(std::string_view name_for_errors, const FusedStreamR
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     const std::size_t f = candidates[k];
     if (!keep_candidate[k]) {
-      backwards.Add(where(f) + (last_kept ? ", after " + std::to_string(frames[*last_kept].timestamp.count()) + " us"
+      backwards.Add(where(f) + (last_kept ? ", after " + std::to_string(frames[*last_kept].timestamp_us) + " us"
                                           : std::string()));
       continue;
     }
     keep[f] = true;
     last_kept = f;
-    for (const FusedBody& body : frames[f].bodies) {
-      for (int j = 0; j < kNumJoints; ++j) {
-        const FusedJoint& joint = body.joints[j];
-        if (joint.confidence != Confidence::kNone && !joint.position_mm.allFinite()) {
-          no_position.Add(where(f) + ", person " + std::to_string(body.person_id) + ", " +
-                          std::string(JointName(JointFromIndex(j))));
-        }
-      }
-    }
+    for (const std::string& joint : frames[f].null_positions) no_position.Add(where(f) + joint);
   }
   std::vector<std::string> lines;
   negative.Report(name, "negative timestamps", "frame", "dropped", &lines);
   backwards.Report(name, "timestamps not increasing", "frame", "dropped", &lines);
   no_position.Report(name, "joints with a confidence but a null position", "joint sample", "set to NONE", &lines);
-  if (lines.empty()) return Status::Ok();
+  if (lines.empty()) return keep;
   if (options.strict) {
     std::string message = name + ": impossible frames (strict)";
     for (std::size_t i = 0; i < lines.size(); ++i) message += (i == 0 ? ": " : "; ") + lines[i].substr(name.size() + 2);
     return InvalidArgumentError(message);
   }
-  std::size_t out = 0;
-  for (std::size_t f = 0; f < frames.size(); ++f) {
-    if (!keep[f]) continue;
-    for (FusedBody& body : frames[f].bodies) {
-      for (FusedJoint& joint : body.joints) {
-        if (!joint.position_mm.allFinite()) joint.confidence = Confidence::kNone;
-      }
-    }
-    if (out != f) frames[out] = std::move(frames[f]);
-    ++out;
-  }
-  frames.resize(out);
   if (warnings != nullptr) warnings->insert(warnings->end(), lines.begin(), lines.end());
-  return Status::Ok();
+  return keep;
 }
 
-}  // namespace
+// A joint without a position is NONE, whatever its confidence said.
+void DemoteNullPositions(FusedFrame* frame) {
+  for (FusedBody& body : frame->bodies) {
+    for (FusedJoint& joint : body.joints) {
+      if (!joint.position_mm.allFinite()) joint.confidence = Confidence::kNone;
+    }
+  }
+}
 
-StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
-                                        const FusedStreamReadOptions& options, std::vector<std::string>* warnings) {
-  options.Check();
-  FusedSession session;
-  std::vector<std::size_t> line_numbers;  // of every frame
+// The lines of a fused stream, one at a time ('\n' ends a line, a trailing '\r' is dropped), from a text
+// in memory or a file read in blocks. Blank lines are skipped.
+class LineSource {
+ public:
+  explicit LineSource(std::string_view text) : text_(text) {}
+  explicit LineSource(std::FILE* file) : file_(file) {}
+
+  // The next non-blank line and its 1-based number; false at the end. kUnavailable on a read error.
+  StatusOr<bool> Next(std::string_view* line, std::size_t* number) {
+    while (true) {
+      KINMOCAP_ASSIGN_OR_RETURN(const bool more, NextRaw(line));
+      if (!more) return false;
+      ++line_number_;
+      if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
+      if (line->find_first_not_of(" \t") == std::string_view::npos) continue;
+      *number = line_number_;
+      return true;
+    }
+  }
+  std::size_t text_size() const { return text_.size(); }
+
+ private:
+  StatusOr<bool> NextRaw(std::string_view* line) {
+    if (file_ == nullptr) {
+      if (position_ >= text_.size()) return false;
+      std::size_t end = text_.find('\n', position_);
+      if (end == std::string_view::npos) end = text_.size();
+      *line = text_.substr(position_, end - position_);
+      position_ = end + 1;
+      return true;
+    }
+    buffer_.clear();
+    int c = 0;
+    while ((c = std::getc(file_)) != EOF && c != '\n') buffer_.push_back(static_cast<char>(c));
+    if (std::ferror(file_)) return UnavailableError("read error");
+    if (c == EOF && buffer_.empty()) return false;
+    *line = buffer_;
+    return true;
+  }
+
+  std::string_view text_;
+  std::size_t position_ = 0;
+  std::FILE* file_ = nullptr;
+  std::string buffer_;
+  std::size_t line_number_ = 0;
+};
+
+// Reads the header line and then hands every frame (parsed and checked) with its line number to
+// `on_frame`; then checks the header's frame_count.
+Status ReadFusedLines(LineSource* source, std::string_view name_for_errors, FusedSession* header,
+                      const std::function<Status(FusedFrame&&, std::size_t)>& on_frame) {
   std::optional<std::uint64_t> frame_count;
   bool have_header = false;
+  std::size_t frames = 0;
+  std::string_view line;
   std::size_t line_number = 0;
-  std::size_t position = 0;
-  while (position < text.size()) {
-    std::size_t end = text.find('\n', position);
-    if (end == std::string_view::npos) end = text.size();
-    std::string_view line = text.substr(position, end - position);
-    position = end + 1;
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (line.find_first_not_of(" \t") == std::string_view::npos) continue;  // blank line
-
-    const LineReader reader(name_for_errors, line_number, static_cast<int>(session.device_serials.size()));
+  while (true) {
+    StatusOr<bool> more = source->Next(&line, &line_number);
+    if (!more.ok()) return more.status().WithPrefix(std::string(name_for_errors));
+    if (!*more) break;
+    const LineReader reader(name_for_errors, line_number, static_cast<int>(header->device_serials.size()));
     Json value;
     try {
       value = ParseLine(line);
@@ -693,27 +746,132 @@ StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view 
       if (line_number != 1) {
         return InvalidArgumentError(reader.prefix() + "the header must be on line 1");
       }
-      KINMOCAP_RETURN_IF_ERROR(ReadHeader(value, name_for_errors, &session, &frame_count));
+      KINMOCAP_RETURN_IF_ERROR(ReadHeader(value, name_for_errors, header, &frame_count));
       have_header = true;
-      if (frame_count) session.frames.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(*frame_count, text.size() / 64)));
+      if (frame_count && source->text_size() > 0) {
+        header->frames.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(*frame_count, source->text_size() / 64)));
+      }
       continue;
     }
     FusedFrame frame;
     KINMOCAP_RETURN_IF_ERROR(reader.ReadFrame(value, &frame));
-    session.frames.push_back(std::move(frame));
-    line_numbers.push_back(line_number);
+    ++frames;
+    KINMOCAP_RETURN_IF_ERROR(on_frame(std::move(frame), line_number));
   }
   if (!have_header) {
     return InvalidArgumentError(std::string(name_for_errors) + ": empty file: expected the fused stream header line");
   }
-  if (frame_count && *frame_count != session.frames.size()) {
+  if (frame_count && *frame_count != frames) {
     const std::string message = std::string(name_for_errors) + ": header says " + std::to_string(*frame_count) +
-                                " frames, found " + std::to_string(session.frames.size());
-    if (*frame_count > session.frames.size()) return OutOfRangeError(message + ": file is truncated");
+                                " frames, found " + std::to_string(frames);
+    if (*frame_count > frames) return OutOfRangeError(message + ": file is truncated");
     return InvalidArgumentError(message);
   }
-  KINMOCAP_RETURN_IF_ERROR(DropImpossibleFrames(name_for_errors, options, line_numbers, &session, warnings));
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
+                                        const FusedStreamReadOptions& options, std::vector<std::string>* warnings) {
+  options.Check();
+  FusedSession session;
+  std::vector<FrameFacts> facts;
+  LineSource source(text);
+  KINMOCAP_RETURN_IF_ERROR(ReadFusedLines(&source, name_for_errors, &session,
+                                          [&](FusedFrame&& frame, std::size_t line) {
+                                            facts.push_back(FactsOf(frame, line));
+                                            session.frames.push_back(std::move(frame));
+                                            return Status::Ok();
+                                          }));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<bool> keep, DecideKeptFrames(name_for_errors, options, facts, warnings));
+  std::size_t out = 0;
+  for (std::size_t f = 0; f < session.frames.size(); ++f) {
+    if (!keep[f]) continue;
+    DemoteNullPositions(&session.frames[f]);
+    if (out != f) session.frames[out] = std::move(session.frames[f]);
+    ++out;
+  }
+  session.frames.resize(out);
   return session;
+}
+
+struct FusedStreamReader::Impl {
+  std::filesystem::path path;
+  std::FILE* file = nullptr;
+  std::vector<bool> keep;
+  std::size_t next_frame = 0;  // index among all frames of the file
+  std::optional<LineSource> lines;
+  bool header_skipped = false;
+  ~Impl() {
+    if (file != nullptr) std::fclose(file);
+  }
+};
+
+StatusOr<FusedStreamReader> FusedStreamReader::Open(const std::filesystem::path& path,
+                                                    const FusedStreamReadOptions& options,
+                                                    std::vector<std::string>* warnings) {
+  options.Check();
+  KINMOCAP_RETURN_IF_ERROR(CheckNotPartOfInterruptedWrite(path));
+  FusedStreamReader reader;
+  reader.impl_ = std::make_unique<Impl>();
+  Impl& impl = *reader.impl_;
+  impl.path = path;
+  impl.file = std::fopen(path.c_str(), "rb");
+  if (impl.file == nullptr) {
+    const int error = errno;
+    // The same message as every other reader's (ReadFileToString fails the same way).
+    const StatusOr<std::string> whole = ReadFileToString(path);
+    if (!whole.ok()) return whole.status();
+    return UnavailableError("cannot read " + path.string() + ": " + std::strerror(error));
+  }
+  // Pass 1: every frame parsed and checked, only the facts the rules need kept.
+  std::vector<FrameFacts> facts;
+  LineSource pass1(impl.file);
+  KINMOCAP_RETURN_IF_ERROR(ReadFusedLines(&pass1, path.string(), &reader.header_,
+                                          [&](FusedFrame&& frame, std::size_t line) {
+                                            facts.push_back(FactsOf(frame, line));
+                                            return Status::Ok();
+                                          }));
+  KINMOCAP_ASSIGN_OR_RETURN(impl.keep, DecideKeptFrames(path.string(), options, facts, warnings));
+  reader.frames_kept_ = static_cast<std::size_t>(std::count(impl.keep.begin(), impl.keep.end(), true));
+  std::rewind(impl.file);
+  impl.lines.emplace(impl.file);
+  return reader;
+}
+
+FusedStreamReader::FusedStreamReader() = default;
+FusedStreamReader::~FusedStreamReader() = default;
+FusedStreamReader::FusedStreamReader(FusedStreamReader&&) noexcept = default;
+FusedStreamReader& FusedStreamReader::operator=(FusedStreamReader&&) noexcept = default;
+
+StatusOr<bool> FusedStreamReader::Next(FusedFrame* frame) {
+  Impl& impl = *impl_;
+  std::string_view line;
+  std::size_t line_number = 0;
+  while (true) {
+    StatusOr<bool> more = impl.lines->Next(&line, &line_number);
+    if (!more.ok()) return more.status().WithPrefix(impl.path.string());
+    if (!*more) return false;
+    if (!impl.header_skipped) {
+      impl.header_skipped = true;
+      continue;
+    }
+    const std::size_t f = impl.next_frame++;
+    if (f >= impl.keep.size()) return InternalError(impl.path.string() + ": the file changed while it was read");
+    if (!impl.keep[f]) continue;
+    const LineReader reader(impl.path.string(), line_number, static_cast<int>(header_.device_serials.size()));
+    Json value;
+    try {
+      value = ParseLine(line);
+    } catch (const Json::exception& e) {
+      return InvalidArgumentError(reader.prefix() + "invalid JSON: " + e.what());
+    }
+    *frame = FusedFrame();
+    KINMOCAP_RETURN_IF_ERROR(reader.ReadFrame(value, frame));
+    DemoteNullPositions(frame);
+    return true;
+  }
 }
 
 Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& session) {

@@ -85,6 +85,30 @@ StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view 
                                         const FusedStreamReadOptions& options = {},
                                         std::vector<std::string>* warnings = nullptr);
 
+// A fused stream read one frame at a time (`angles`, `eval`): memory of one frame plus a few bytes per
+// frame, whatever the length. Open reads the file once (every line parsed and checked, the same errors
+// and the same dropped frames and warnings as ReadFusedStream); Next then gives the kept frames.
+class FusedStreamReader {
+ public:
+  static StatusOr<FusedStreamReader> Open(const std::filesystem::path& path, const FusedStreamReadOptions& options = {},
+                                          std::vector<std::string>* warnings = nullptr);
+  FusedStreamReader();
+  ~FusedStreamReader();
+  FusedStreamReader(FusedStreamReader&&) noexcept;
+  FusedStreamReader& operator=(FusedStreamReader&&) noexcept;
+
+  const std::vector<std::string>& device_serials() const { return header_.device_serials; }
+  std::size_t frames_kept() const { return frames_kept_; }
+  // The next kept frame; false at the end.
+  StatusOr<bool> Next(FusedFrame* frame);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  FusedSession header_;  // device serials (no frames)
+  std::size_t frames_kept_ = 0;
+};
+
 // ValidateFusedSession + FusedSessionToJsonLines, written atomically.
 Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& session);
 // ReadFileToString + ParseFusedStream.

@@ -494,17 +494,31 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
 
 Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, {command.fused}));
+  // Streamed: one fused frame in memory at a time, rows written as they come.
   std::vector<std::string> warnings;
-  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session, ReadFusedStream(command.fused, {command.strict}, &warnings));
+  KINMOCAP_ASSIGN_OR_RETURN(FusedStreamReader reader, FusedStreamReader::Open(command.fused, {command.strict}, &warnings));
   for (const std::string& warning : warnings) spdlog::warn("{}", warning);
-  std::vector<AngleRow> rows;
-  for (const FusedFrame& frame : session.frames) {
-    for (const FusedBody& body : frame.bodies) rows.push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
-  }
   KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), {command.fused}));
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(command.out.filename()), AnglesToCsv(rows)));
+  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file, AtomicFileWriter::Open(outputs.Staged(command.out.filename())));
+  std::string text = AnglesCsvHeader();
+  std::size_t rows = 0;
+  FusedFrame frame;
+  while (true) {
+    KINMOCAP_ASSIGN_OR_RETURN(const bool more, reader.Next(&frame));
+    if (!more) break;
+    for (const FusedBody& body : frame.bodies) {
+      AppendAngleRow({frame.timestamp, body.person_id, ComputeJointAngles(body)}, &text);
+      ++rows;
+    }
+    if (text.size() >= (std::size_t{1} << 20)) {
+      KINMOCAP_RETURN_IF_ERROR(file.Append(text));
+      text.clear();
+    }
+  }
+  KINMOCAP_RETURN_IF_ERROR(file.Append(text));
+  KINMOCAP_RETURN_IF_ERROR(file.Commit());
   KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
-  out << "wrote " << rows.size() << " rows of angles A-L to " << command.out.string() << "\n";
+  out << "wrote " << rows << " rows of angles A-L to " << command.out.string() << "\n";
   return Status::Ok();
 }
 
