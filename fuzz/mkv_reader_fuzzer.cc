@@ -13,6 +13,7 @@
 #include <string>
 
 #include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/recording_summary.h"
 
 namespace {
 

@@ -95,6 +95,28 @@ TEST_F(ImageFolderTest, MatchesTimestampsWithDeviceOffsetsAndDrops) {
   EXPECT_EQ(ns_set->views[0].timestamp->count(), 1585000123457);
 }
 
+TEST_F(ImageFolderTest, TimestampTiesGoToTheOlderViewAndTakenViewsAreSkipped) {
+  const fs::path a = Folder("a"), b = Folder("b"), c = Folder("c");
+  Write(a / "f_1050.png");  // view 1050, opened first
+  Write(b / "f_1000.png");  // 50 away from 1050: a view of its own (opened second)
+  Write(b / "f_1060.png");  // joins 1050
+  Write(c / "f_1025.png");  // 25 from both 1000 and 1050: the older view (1050) takes it
+  Write(c / "f_1030.png");  // 1050 holds c now: the nearest free view is 1000
+  ImageFolderOptions options;
+  options.matching = ImageMatching::kTimestamp;
+  options.max_timestamp_difference = 30;
+  const StatusOr<ImageFolderSet> set = ScanImageFolders({a, b, c}, options);
+  ASSERT_TRUE(set.ok()) << set.status().ToString();
+  ASSERT_EQ(set->views.size(), 2u);  // sorted by timestamp: 1000, 1050
+  EXPECT_EQ(set->views[0].name, "f_1000");
+  EXPECT_FALSE(set->views[0].paths[0].has_value());
+  EXPECT_EQ(set->views[0].paths[1]->filename(), "f_1000.png");
+  EXPECT_EQ(set->views[0].paths[2]->filename(), "f_1030.png");
+  EXPECT_EQ(set->views[1].name, "f_1050");
+  EXPECT_EQ(set->views[1].paths[1]->filename(), "f_1060.png");
+  EXPECT_EQ(set->views[1].paths[2]->filename(), "f_1025.png");
+}
+
 TEST_F(ImageFolderTest, ErrorsNameTheFolderOrFile) {
   EXPECT_EQ(ScanImageFolders({}).status().code(), StatusCode::kInvalidArgument);
   const StatusOr<ImageFolderSet> missing = ScanImageFolders({dir_ / "nope"});

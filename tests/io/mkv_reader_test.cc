@@ -1,4 +1,5 @@
 #include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/recording_summary.h"
 
 extern "C" {
 #include <libavcodec/avcodec.h>

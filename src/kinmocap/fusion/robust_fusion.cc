@@ -195,6 +195,41 @@ struct Estimate {
   Eigen::Quaternionf orientation;
 };
 
+// The cost terms of one person's labellings (robust_fusion.h, step 2), in mm, per member i (n of
+// them) and labelling s (0 = as given, 1 = swapped).
+struct LabellingCosts {
+  int n = 0;
+  std::vector<double> pair_same;             // [a * n + b], a < b: cost when both labellings are equal
+  std::vector<double> pair_diff;             // ... when they differ
+  std::vector<std::array<double, 2>> unary;  // [i][s]
+
+  // The total cost of a labelling (bit i: member i swapped).
+  double Total(std::uint32_t bits) const;
+};
+
+// The head direction over a person's members, labelling-invariant.
+struct HeadCue {
+  bool present = false;
+  Eigen::Vector3f direction = Eigen::Vector3f::Zero();  // unit when present
+  double scale = 0.0;                                   // min(1, summed evidence weight)
+};
+
+// Per member of a person: what its joints' covariances depend on besides the joint itself.
+struct MemberView {
+  double view_factor = 1.0;      // 1 + view_angle_factor (1 - cos(facing angle)) / 2; 1 if unknown
+  Eigen::Vector3d optical_axis;  // the depth camera's viewing axis, master colour frame
+  DepthRange range;              // the depth mode's operating range
+};
+
+// Which estimates of a joint are still in (1) or rejected as outliers (0).
+using ActiveEstimates = std::array<char, kMaxDevices>;
+
+// The information-weighted consensus of a joint's estimates.
+struct Consensus {
+  Eigen::Matrix3d covariance;  // inverse of the summed information, mm^2
+  Eigen::Vector3d position;    // mm
+};
+
 }  // namespace
 
 void RobustFusionOptions::Check() const {
@@ -280,103 +315,150 @@ class SetFusion {
                         const Eigen::Vector3f& facing) const;
 
  private:
+  // The head direction over all members (labelling-invariant).
+  HeadCue HeadCueOf(const std::vector<int>& members, const std::vector<Candidate>& candidates) const;
+  // The unary terms of the members' labellings: agreement of each labelled torso facing with the
+  // head direction and the track's previous facing, the undo prior and the flip hysteresis.
+  void UnaryTerms(const std::vector<int>& members,
+                  const std::vector<Candidate>& candidates,
+                  const HeadCue& head,
+                  const PersonTrack* track,
+                  std::chrono::microseconds timestamp,
+                  LabellingCosts* costs) const;
+  // Per member: the viewing-angle factor, the optical axis and operating range of its depth camera.
+  std::vector<MemberView> MemberViews(const std::vector<const Body*>& labelled,
+                                      const std::vector<int>& devices,
+                                      const Eigen::Vector3f& facing) const;
+  // Device d's estimate of one joint, with its anisotropic covariance (see robust_fusion.h, step 3).
+  Estimate JointEstimate(const Joint& joint, int d, const MemberView& view) const;
+  // Rejects the outliers among the estimates (clears their `active` entry, sets the device in
+  // out->rejected_devices); returns the consensus of those kept. predicted_mm: the track's
+  // prediction of the joint (decides between two), nullptr if none.
+  Consensus RejectOutliers(const std::vector<Estimate>& estimates,
+                           const Eigen::Vector3f* predicted_mm,
+                           ActiveEstimates* active,
+                           FusedJoint* out) const;
+
   const std::vector<DeviceGeometry>& devices_;
   const std::vector<Eigen::Vector3f>& camera_centers_;
   const RobustFusionOptions& options_;
   RobustFusionStats& stats_;
 };
 
-std::vector<bool> SetFusion::ChooseLabelling(const std::vector<int>& members,
-                                             const std::vector<Candidate>& candidates,
-                                             const PersonTrack* track,
-                                             std::chrono::microseconds timestamp) const {
-  const int n = static_cast<int>(members.size());
-  const JointTables& tables = Tables();
-  std::vector<Positions> positions(n);
-  std::vector<std::uint32_t> masks(n);
-  for (int i = 0; i < n; ++i) {
-    positions[i] = candidates[members[i]].positions;
-    masks[i] = candidates[members[i]].mask;
-  }
-
-  // Pairwise terms: cost when the two labellings are equal / differ.
-  std::vector<double> pair_same(n * n, 0.0);
-  std::vector<double> pair_diff(n * n, 0.0);
-  const int min_lateral = std::min(options_.min_common_joints, 4);
+double LabellingCosts::Total(std::uint32_t bits) const {
+  double cost = 0.0;
   for (int a = 0; a < n; ++a) {
+    const int sa = (bits >> a) & 1u;
+    cost += unary[a][sa];
     for (int b = a + 1; b < n; ++b) {
-      const std::uint32_t mirror_b = candidates[members[b]].mirror_mask;
-      const std::optional<double> same = MeanDistance(
-          positions[a], masks[a], positions[b], masks[b], mirror_b, false, min_lateral, tables.lateral_mask);
-      const std::optional<double> diff = MeanDistance(
-          positions[a], masks[a], positions[b], masks[b], mirror_b, true, min_lateral, tables.lateral_mask);
-      if (!same || !diff) continue;
-      pair_same[a * n + b] = *same;
-      pair_diff[a * n + b] = *diff;
+      const int sb = (bits >> b) & 1u;
+      cost += sa == sb ? pair_same[a * n + b] : pair_diff[a * n + b];
     }
   }
+  return cost;
+}
 
-  // Head direction over all members (labelling-invariant).
-  Eigen::Vector3f head = Eigen::Vector3f::Zero();
-  double head_weight = 0.0;
-  for (int i = 0; i < n; ++i) {
-    const auto h = HeadDirectionOf(candidates[members[i]].body, masks[i], options_.low_face_weight);
-    if (!h) continue;
-    head += static_cast<float>(h->second) * h->first;
-    head_weight += h->second;
+// The pairwise terms of the members' labellings: per pair, the mean distance of their lateral joints
+// with equal and with different labellings (0 for pairs with too few such joints).
+void PairwiseTerms(const std::vector<int>& members,
+                   const std::vector<Candidate>& candidates,
+                   int min_common_joints,
+                   LabellingCosts* costs) {
+  const int n = costs->n;
+  const JointTables& tables = Tables();
+  costs->pair_same.assign(n * n, 0.0);
+  costs->pair_diff.assign(n * n, 0.0);
+  const int min_lateral = std::min(min_common_joints, 4);
+  for (int a = 0; a < n; ++a) {
+    for (int b = a + 1; b < n; ++b) {
+      const Candidate& ca = candidates[members[a]];
+      const Candidate& cb = candidates[members[b]];
+      const std::optional<double> same = MeanDistance(ca.positions,
+                                                      ca.mask,
+                                                      cb.positions,
+                                                      cb.mask,
+                                                      cb.mirror_mask,
+                                                      false,
+                                                      min_lateral,
+                                                      tables.lateral_mask);
+      const std::optional<double> diff = MeanDistance(ca.positions,
+                                                      ca.mask,
+                                                      cb.positions,
+                                                      cb.mask,
+                                                      cb.mirror_mask,
+                                                      true,
+                                                      min_lateral,
+                                                      tables.lateral_mask);
+      if (!same || !diff) continue;
+      costs->pair_same[a * n + b] = *same;
+      costs->pair_diff[a * n + b] = *diff;
+    }
   }
-  const bool has_head = head_weight > 0.0 && head.norm() > 1e-6f;
-  if (has_head) head.normalize();
-  const double head_scale = std::min(1.0, head_weight);
+}
 
+HeadCue SetFusion::HeadCueOf(const std::vector<int>& members,
+                             const std::vector<Candidate>& candidates) const {
+  HeadCue cue;
+  double weight = 0.0;
+  for (const int member : members) {
+    const Candidate& c = candidates[member];
+    const auto h = HeadDirectionOf(c.body, c.mask, options_.low_face_weight);
+    if (!h) continue;
+    cue.direction += static_cast<float>(h->second) * h->first;
+    weight += h->second;
+  }
+  cue.present = weight > 0.0 && cue.direction.norm() > 1e-6f;
+  if (cue.present) cue.direction.normalize();
+  cue.scale = std::min(1.0, weight);
+  return cue;
+}
+
+void SetFusion::UnaryTerms(const std::vector<int>& members,
+                           const std::vector<Candidate>& candidates,
+                           const HeadCue& head,
+                           const PersonTrack* track,
+                           std::chrono::microseconds timestamp,
+                           LabellingCosts* costs) const {
   const bool has_previous_facing =
       track != nullptr && track->facing.squaredNorm() > 0.5f &&
       SecondsBetween(timestamp, track->last_seen) <= options_.previous_facing_max_age_s;
-
-  // Unary terms per member and labelling (0 = as given, 1 = swapped).
-  std::vector<std::array<double, 2>> unary(n, {0.0, 0.0});
-  for (int i = 0; i < n; ++i) {
-    const std::optional<TorsoAxes> torso = TorsoOf(positions[i], masks[i]);
+  costs->unary.assign(costs->n, {0.0, 0.0});
+  for (int i = 0; i < costs->n; ++i) {
+    const Candidate& c = candidates[members[i]];
+    const std::optional<TorsoAxes> torso = TorsoOf(c.positions, c.mask);
     for (int s = 0; s < 2; ++s) {
       double cost = 0.0;
       if (torso) {
         const Eigen::Vector3f facing = s == 0 ? torso->facing : Eigen::Vector3f(-torso->facing);
-        if (has_head) {
-          Eigen::Vector3f h = head - head.dot(torso->up) * torso->up;
+        if (head.present) {
+          Eigen::Vector3f h = head.direction - head.direction.dot(torso->up) * torso->up;
           if (h.norm() > 1e-3f)
-            cost += options_.facing_weight_mm * head_scale * HalfOneMinusCos(facing, h.normalized());
+            cost += options_.facing_weight_mm * head.scale * HalfOneMinusCos(facing, h.normalized());
         }
         if (has_previous_facing)
           cost += options_.previous_facing_weight_mm * HalfOneMinusCos(facing, track->facing);
       }
       if (s == 1) cost += options_.undo_prior_mm;
       if (track != nullptr) {
-        const int state = track->swap_state[candidates[members[i]].device];
+        const int state = track->swap_state[c.device];
         if (state >= 0 && state != s) cost += options_.flip_hysteresis_mm;
       }
-      unary[i][s] = cost;
+      costs->unary[i][s] = cost;
     }
   }
+}
 
-  auto total = [&](std::uint32_t bits) {
-    double cost = 0.0;
-    for (int a = 0; a < n; ++a) {
-      const int sa = (bits >> a) & 1u;
-      cost += unary[a][sa];
-      for (int b = a + 1; b < n; ++b) {
-        const int sb = (bits >> b) & 1u;
-        cost += sa == sb ? pair_same[a * n + b] : pair_diff[a * n + b];
-      }
-    }
-    return cost;
-  };
-
+// The cheapest labelling (bit i: member i swapped): exhaustive for up to kMaxExhaustiveFlipDevices
+// members, else iterated conditional modes from "as given". *ambiguous: the second best is within
+// kAmbiguousFlipMm.
+std::uint32_t BestLabelling(const LabellingCosts& costs, bool* ambiguous) {
+  const int n = costs.n;
   std::uint32_t best_bits = 0;
   double best = kInfinity;
   double second = kInfinity;
   if (n <= kMaxExhaustiveFlipDevices) {
     for (std::uint32_t bits = 0; bits < (1u << n); ++bits) {
-      const double cost = total(bits);
+      const double cost = costs.Total(bits);
       if (cost < best) {
         second = best;
         best = cost;
@@ -386,13 +468,12 @@ std::vector<bool> SetFusion::ChooseLabelling(const std::vector<int>& members,
       }
     }
   } else {
-    // Iterated conditional modes from "as given".
-    best = total(0);
+    best = costs.Total(0);
     for (int sweep = 0; sweep < 10; ++sweep) {
       bool changed = false;
       for (int i = 0; i < n; ++i) {
         const std::uint32_t trial = best_bits ^ (1u << i);
-        const double cost = total(trial);
+        const double cost = costs.Total(trial);
         if (cost < best) {
           second = best;
           best = cost;
@@ -403,11 +484,171 @@ std::vector<bool> SetFusion::ChooseLabelling(const std::vector<int>& members,
       if (!changed) break;
     }
   }
-  if (n > 0 && second - best < kAmbiguousFlipMm) ++stats_.num_flip_combinations_ambiguous;
+  *ambiguous = n > 0 && second - best < kAmbiguousFlipMm;
+  return best_bits;
+}
 
-  std::vector<bool> swapped(n);
-  for (int i = 0; i < n; ++i) swapped[i] = (best_bits >> i) & 1u;
+std::vector<bool> SetFusion::ChooseLabelling(const std::vector<int>& members,
+                                             const std::vector<Candidate>& candidates,
+                                             const PersonTrack* track,
+                                             std::chrono::microseconds timestamp) const {
+  LabellingCosts costs;
+  costs.n = static_cast<int>(members.size());
+  PairwiseTerms(members, candidates, options_.min_common_joints, &costs);
+  UnaryTerms(members, candidates, HeadCueOf(members, candidates), track, timestamp, &costs);
+  bool ambiguous = false;
+  const std::uint32_t best_bits = BestLabelling(costs, &ambiguous);
+  if (ambiguous) ++stats_.num_flip_combinations_ambiguous;
+  std::vector<bool> swapped(costs.n);
+  for (int i = 0; i < costs.n; ++i) swapped[i] = (best_bits >> i) & 1u;
   return swapped;
+}
+
+std::vector<MemberView> SetFusion::MemberViews(const std::vector<const Body*>& labelled,
+                                               const std::vector<int>& devices,
+                                               const Eigen::Vector3f& facing) const {
+  const int n = static_cast<int>(labelled.size());
+  std::vector<MemberView> views(n);
+  for (int i = 0; i < n; ++i) {
+    const int d = devices[i];
+    views[i].optical_axis = devices_[d].master_color_from_device_depth.rotation * Eigen::Vector3d::UnitZ();
+    views[i].range = DepthModeRange(devices_[d].depth_mode);
+    if (facing.squaredNorm() > 0.5f &&
+        labelled[i]->joint(JointId::kPelvis).confidence >= options_.min_confidence) {
+      Eigen::Vector3f to_camera = camera_centers_[d] - labelled[i]->joint(JointId::kPelvis).position_mm;
+      if (to_camera.norm() > 1e-3f) {
+        const double cos_angle = facing.dot(to_camera.normalized());
+        views[i].view_factor = 1.0 + options_.view_angle_factor * 0.5 * (1.0 - cos_angle);
+      }
+    }
+  }
+  return views;
+}
+
+Estimate SetFusion::JointEstimate(const Joint& joint, int d, const MemberView& view) const {
+  Estimate e;
+  e.device = d;
+  e.position = joint.position_mm.cast<double>();
+  e.confidence = joint.confidence;
+  e.orientation = joint.orientation;
+  const Eigen::Vector3d ray_mm = e.position - camera_centers_[d].cast<double>();
+  const double distance_mm = std::max(ray_mm.norm(), 1.0);
+  const Eigen::Vector3d ray = ray_mm / distance_mm;
+  double factor = view.view_factor;
+  if (joint.confidence < Confidence::kMedium) factor *= options_.low_sigma_factor;
+  if (view.range.max_mm > 0.0) {
+    const double depth_mm = ray_mm.dot(view.optical_axis);
+    const double outside_mm = std::max({0.0, view.range.min_mm - depth_mm, depth_mm - view.range.max_mm});
+    factor *= 1.0 + outside_mm / options_.range_softness_mm;
+  }
+  const double lateral = factor * (options_.lateral_base_mm + options_.lateral_per_m_mm * distance_mm * 1e-3);
+  const double depth_error =
+      options_.systematic_depth_offset_mm + options_.systematic_depth_scale * distance_mm;
+  const double lateral_sq = lateral * lateral;
+  const double axial_sq =
+      options_.axial_factor * options_.axial_factor * lateral_sq + depth_error * depth_error;
+  const Eigen::Matrix3d along = ray * ray.transpose();
+  // Sigma = lateral^2 (I - r r^T) + axial^2 r r^T and its inverse in closed form.
+  e.information = Eigen::Matrix3d::Identity() / lateral_sq + (1.0 / axial_sq - 1.0 / lateral_sq) * along;
+  e.covariance = lateral_sq * Eigen::Matrix3d::Identity() + (axial_sq - lateral_sq) * along;
+  e.weighted = e.information * e.position;
+  return e;
+}
+
+Consensus SetFusion::RejectOutliers(const std::vector<Estimate>& estimates,
+                                    const Eigen::Vector3f* predicted_mm,
+                                    ActiveEstimates* active,
+                                    FusedJoint* out) const {
+  int num_active = static_cast<int>(estimates.size());
+  const double threshold_sq = options_.outlier_mahalanobis * options_.outlier_mahalanobis;
+  Eigen::Matrix3d information;
+  Eigen::Vector3d weighted;
+  Consensus consensus;
+  while (true) {
+    information.setZero();
+    weighted.setZero();
+    for (std::size_t k = 0; k < estimates.size(); ++k) {
+      if (!(*active)[k]) continue;
+      information += estimates[k].information;
+      weighted += estimates[k].weighted;
+    }
+    consensus.covariance = information.inverse();
+    consensus.position = consensus.covariance * weighted;
+    if (num_active < 2) break;
+    int worst = -1;
+    double worst_sq = threshold_sq;
+    if (num_active >= 3) {
+      for (std::size_t k = 0; k < estimates.size(); ++k) {
+        if (!(*active)[k] ||
+            (estimates[k].position - consensus.position).norm() <= options_.outlier_min_distance_mm)
+          continue;
+        const Eigen::Matrix3d rest_covariance = (information - estimates[k].information).inverse();
+        const Eigen::Vector3d rest = rest_covariance * (weighted - estimates[k].weighted);
+        const Eigen::Vector3d residual = estimates[k].position - rest;
+        if (residual.norm() <= options_.outlier_min_distance_mm) continue;
+        const double m_sq = residual.dot((rest_covariance + estimates[k].covariance).inverse() * residual);
+        if (m_sq > worst_sq) {
+          worst_sq = m_sq;
+          worst = static_cast<int>(k);
+        }
+      }
+    } else {
+      int a = -1;
+      int b = -1;
+      for (std::size_t k = 0; k < estimates.size(); ++k) {
+        if (!(*active)[k]) continue;
+        (a < 0 ? a : b) = static_cast<int>(k);
+      }
+      const Eigen::Vector3d residual = estimates[a].position - estimates[b].position;
+      if (residual.norm() > options_.outlier_min_distance_mm &&
+          residual.dot((estimates[a].covariance + estimates[b].covariance).inverse() * residual) >
+              threshold_sq) {
+        if (predicted_mm != nullptr) {
+          const Eigen::Vector3d p = predicted_mm->cast<double>();
+          worst = (estimates[a].position - p).norm() > (estimates[b].position - p).norm() ? a : b;
+        } else {
+          worst = estimates[a].covariance.trace() > estimates[b].covariance.trace() ? a : b;
+        }
+      }
+    }
+    if (worst < 0) break;
+    (*active)[worst] = 0;
+    --num_active;
+    out->rejected_devices |= 1u << estimates[worst].device;
+  }
+  return consensus;
+}
+
+// The fused joint from the estimates kept: consensus position and sigma, highest confidence,
+// contributing devices, information-weighted mean of the sign-aligned orientations.
+void CombineEstimates(const std::vector<Estimate>& estimates,
+                      const ActiveEstimates& active,
+                      const Consensus& consensus,
+                      FusedJoint* out) {
+  Eigen::Vector4d orientation_sum = Eigen::Vector4d::Zero();
+  Eigen::Vector4d orientation_reference = Eigen::Vector4d::Zero();
+  bool has_reference = false;
+  for (std::size_t k = 0; k < estimates.size(); ++k) {
+    if (!active[k]) continue;
+    const Estimate& e = estimates[k];
+    out->contributing_devices |= 1u << e.device;
+    out->confidence = std::max(out->confidence, e.confidence);
+    Eigen::Vector4d q = e.orientation.coeffs().cast<double>();
+    if (!has_reference) {
+      orientation_reference = q;
+      has_reference = true;
+    } else if (q.dot(orientation_reference) < 0.0) {
+      q = -q;  // q and -q are the same rotation
+    }
+    orientation_sum += e.information.trace() * q;
+  }
+  out->position_mm = consensus.position.cast<float>();
+  out->sigma_mm = static_cast<float>(std::sqrt(consensus.covariance.trace() / 3.0));
+  if (orientation_sum.norm() > 1e-12) {
+    orientation_sum.normalize();
+    if (orientation_sum.w() < 0.0) orientation_sum = -orientation_sum;  // coeffs are (x, y, z, w)
+    out->orientation = Eigen::Quaternionf(orientation_sum.cast<float>());
+  }
 }
 
 FusedBody SetFusion::FuseMembers(const std::vector<const Body*>& labelled,
@@ -417,25 +658,7 @@ FusedBody SetFusion::FuseMembers(const std::vector<const Body*>& labelled,
                                  const Eigen::Vector3f& facing) const {
   const int n = static_cast<int>(labelled.size());
   FusedBody fused;
-
-  // Per member: viewing-angle factor (person's facing vs the direction to the camera).
-  std::vector<double> view_factor(n, 1.0);
-  std::vector<Eigen::Vector3d> optical_axis(n);
-  std::vector<DepthRange> range(n);
-  for (int i = 0; i < n; ++i) {
-    const int d = devices[i];
-    optical_axis[i] = devices_[d].master_color_from_device_depth.rotation * Eigen::Vector3d::UnitZ();
-    range[i] = DepthModeRange(devices_[d].depth_mode);
-    if (facing.squaredNorm() > 0.5f &&
-        labelled[i]->joint(JointId::kPelvis).confidence >= options_.min_confidence) {
-      Eigen::Vector3f to_camera = camera_centers_[d] - labelled[i]->joint(JointId::kPelvis).position_mm;
-      if (to_camera.norm() > 1e-3f) {
-        const double cos_angle = facing.dot(to_camera.normalized());
-        view_factor[i] = 1.0 + options_.view_angle_factor * 0.5 * (1.0 - cos_angle);
-      }
-    }
-  }
-
+  const std::vector<MemberView> views = MemberViews(labelled, devices, facing);
   std::vector<Estimate> estimates;
   estimates.reserve(n);
   for (int j = 0; j < kNumJoints; ++j) {
@@ -443,126 +666,402 @@ FusedBody SetFusion::FuseMembers(const std::vector<const Body*>& labelled,
     for (int i = 0; i < n; ++i) {
       const Joint& joint = labelled[i]->joints[j];
       if (joint.confidence < options_.min_confidence) continue;
-      const int d = devices[i];
-      Estimate& e = estimates.emplace_back();
-      e.device = d;
-      e.position = joint.position_mm.cast<double>();
-      e.confidence = joint.confidence;
-      e.orientation = joint.orientation;
-      const Eigen::Vector3d ray_mm = e.position - camera_centers_[d].cast<double>();
-      const double distance_mm = std::max(ray_mm.norm(), 1.0);
-      const Eigen::Vector3d ray = ray_mm / distance_mm;
-      double factor = view_factor[i];
-      if (joint.confidence < Confidence::kMedium) factor *= options_.low_sigma_factor;
-      if (range[i].max_mm > 0.0) {
-        const double depth_mm = ray_mm.dot(optical_axis[i]);
-        const double outside_mm = std::max({0.0, range[i].min_mm - depth_mm, depth_mm - range[i].max_mm});
-        factor *= 1.0 + outside_mm / options_.range_softness_mm;
-      }
-      const double lateral =
-          factor * (options_.lateral_base_mm + options_.lateral_per_m_mm * distance_mm * 1e-3);
-      const double depth_error =
-          options_.systematic_depth_offset_mm + options_.systematic_depth_scale * distance_mm;
-      const double lateral_sq = lateral * lateral;
-      const double axial_sq =
-          options_.axial_factor * options_.axial_factor * lateral_sq + depth_error * depth_error;
-      const Eigen::Matrix3d along = ray * ray.transpose();
-      // Sigma = lateral^2 (I - r r^T) + axial^2 r r^T and its inverse in closed form.
-      e.information = Eigen::Matrix3d::Identity() / lateral_sq + (1.0 / axial_sq - 1.0 / lateral_sq) * along;
-      e.covariance = lateral_sq * Eigen::Matrix3d::Identity() + (axial_sq - lateral_sq) * along;
-      e.weighted = e.information * e.position;
+      estimates.push_back(JointEstimate(joint, devices[i], views[i]));
     }
     FusedJoint& out = fused.joints[j];
     if (estimates.empty()) continue;
-
     // Outlier rejection against the weighted consensus. Only estimates farther than
     // outlier_min_distance_mm from the consensus of all get the (costlier) leave-one-out test.
-    std::array<char, kMaxDevices> active;  // estimates.size() <= number of devices <= kMaxDevices
+    ActiveEstimates active;  // estimates.size() <= number of devices <= kMaxDevices
     active.fill(1);
-    int num_active = static_cast<int>(estimates.size());
-    const double threshold_sq = options_.outlier_mahalanobis * options_.outlier_mahalanobis;
-    Eigen::Matrix3d information;
-    Eigen::Vector3d weighted;
-    Eigen::Matrix3d covariance;
-    Eigen::Vector3d consensus;
-    while (true) {
-      information.setZero();
-      weighted.setZero();
-      for (std::size_t k = 0; k < estimates.size(); ++k) {
-        if (!active[k]) continue;
-        information += estimates[k].information;
-        weighted += estimates[k].weighted;
-      }
-      covariance = information.inverse();
-      consensus = covariance * weighted;
-      if (num_active < 2) break;
-      int worst = -1;
-      double worst_sq = threshold_sq;
-      if (num_active >= 3) {
-        for (std::size_t k = 0; k < estimates.size(); ++k) {
-          if (!active[k] || (estimates[k].position - consensus).norm() <= options_.outlier_min_distance_mm)
-            continue;
-          const Eigen::Matrix3d rest_covariance = (information - estimates[k].information).inverse();
-          const Eigen::Vector3d rest = rest_covariance * (weighted - estimates[k].weighted);
-          const Eigen::Vector3d residual = estimates[k].position - rest;
-          if (residual.norm() <= options_.outlier_min_distance_mm) continue;
-          const double m_sq = residual.dot((rest_covariance + estimates[k].covariance).inverse() * residual);
-          if (m_sq > worst_sq) {
-            worst_sq = m_sq;
-            worst = static_cast<int>(k);
-          }
-        }
-      } else {
-        int a = -1;
-        int b = -1;
-        for (std::size_t k = 0; k < estimates.size(); ++k) {
-          if (!active[k]) continue;
-          (a < 0 ? a : b) = static_cast<int>(k);
-        }
-        const Eigen::Vector3d residual = estimates[a].position - estimates[b].position;
-        if (residual.norm() > options_.outlier_min_distance_mm &&
-            residual.dot((estimates[a].covariance + estimates[b].covariance).inverse() * residual) >
-                threshold_sq) {
-          if (prediction && ((prediction_mask >> j) & 1u)) {
-            const Eigen::Vector3d p = (*prediction)[j].cast<double>();
-            worst = (estimates[a].position - p).norm() > (estimates[b].position - p).norm() ? a : b;
-          } else {
-            worst = estimates[a].covariance.trace() > estimates[b].covariance.trace() ? a : b;
-          }
-        }
-      }
-      if (worst < 0) break;
-      active[worst] = 0;
-      --num_active;
-      out.rejected_devices |= 1u << estimates[worst].device;
-    }
-
-    Eigen::Vector4d orientation_sum = Eigen::Vector4d::Zero();
-    Eigen::Vector4d orientation_reference = Eigen::Vector4d::Zero();
-    bool has_reference = false;
-    for (std::size_t k = 0; k < estimates.size(); ++k) {
-      if (!active[k]) continue;
-      const Estimate& e = estimates[k];
-      out.contributing_devices |= 1u << e.device;
-      out.confidence = std::max(out.confidence, e.confidence);
-      Eigen::Vector4d q = e.orientation.coeffs().cast<double>();
-      if (!has_reference) {
-        orientation_reference = q;
-        has_reference = true;
-      } else if (q.dot(orientation_reference) < 0.0) {
-        q = -q;  // q and -q are the same rotation
-      }
-      orientation_sum += e.information.trace() * q;
-    }
-    out.position_mm = consensus.cast<float>();
-    out.sigma_mm = static_cast<float>(std::sqrt(covariance.trace() / 3.0));
-    if (orientation_sum.norm() > 1e-12) {
-      orientation_sum.normalize();
-      if (orientation_sum.w() < 0.0) orientation_sum = -orientation_sum;  // coeffs are (x, y, z, w)
-      out.orientation = Eigen::Quaternionf(orientation_sum.cast<float>());
-    }
+    const bool predicted = prediction && ((prediction_mask >> j) & 1u);
+    const Consensus consensus =
+        RejectOutliers(estimates, predicted ? &(*prediction)[j] : nullptr, &active, &out);
+    CombineEstimates(estimates, active, consensus, &out);
   }
   return fused;
+}
+
+// One person's result of a set: the fused body and what the track update and the report need.
+struct TrackOutput {
+  int track = 0;  // index into the tracks
+  FusedBody body;
+  std::vector<bool> swapped;  // per device
+  std::vector<Body> labelled;
+  Eigen::Vector3f facing = Eigen::Vector3f::Zero();
+  std::uint32_t devices = 0;     // bit d: device d gave a body
+  std::uint32_t fused_mask = 0;  // bit j: joint j was fused
+};
+
+// The stages of one Fuse call over the fuser's tracks, with the set's working data (candidates and
+// the member body of every track per device); RobustFuser::Fuse runs them in order.
+class SetPass {
+ public:
+  SetPass(const std::vector<DeviceGeometry>& devices,
+          const std::vector<Eigen::Vector3f>& camera_centers,
+          const RobustFusionOptions& options,
+          std::vector<PersonTrack>& tracks,
+          RobustFusionStats& stats,
+          std::chrono::microseconds timestamp)
+      : devices_(devices),
+        options_(options),
+        tracks_(tracks),
+        stats_(stats),
+        timestamp_(timestamp),
+        num_devices_(static_cast<int>(devices.size())),
+        fusion_(devices, camera_centers, options, stats) {}
+
+  // Every usable body of the set in the master colour frame; returns the devices present (bit d).
+  std::uint32_t GatherCandidates(const std::vector<const BodyFrame*>& frames);
+  // 1. Assigns every device's bodies to the tracks' predicted poses (gated Hungarian per device).
+  void AssociateToTracks();
+  // Groups the bodies left over across devices into new people, each with a new track and id.
+  void OpenNewPeople(std::uint32_t* next_person_id);
+  // 2 + 3. Flips and weighted fusion of every track with bodies in this set, in track order.
+  std::vector<TrackOutput> FuseTracksSeen();
+  // Merges people fused from disjoint devices at the same place into the older track; returns, per
+  // track, whether it was merged away.
+  std::vector<char> MergeDuplicates(std::vector<TrackOutput>* outputs);
+  // Moves the track to the fused pose: velocity, fused joints, joints not fused moved along.
+  void UpdateTrack(const TrackOutput& out);
+  // The output's report; the track remembers each device's tracker id and swap decision.
+  RobustFusionBodyReport ReportAndRemember(const TrackOutput& out);
+  // Counts the output body's joints per confidence, contributing and rejected device.
+  void CountJoints(const FusedBody& body);
+
+ private:
+  // The bodies of the set not assigned to a track, grouped across devices (session order): per
+  // group, its candidate per device (-1).
+  std::vector<std::vector<int>> GroupLeftovers() const;
+  // Flips and weighted fusion of track t's member bodies.
+  TrackOutput FuseTrack(int t);
+
+  const std::vector<DeviceGeometry>& devices_;
+  const RobustFusionOptions& options_;
+  std::vector<PersonTrack>& tracks_;
+  RobustFusionStats& stats_;
+  const std::chrono::microseconds timestamp_;
+  const int num_devices_;
+  const SetFusion fusion_;
+
+  std::vector<Candidate> candidates_;
+  std::vector<std::vector<int>> candidates_of_device_;
+  std::vector<Positions> predicted_;       // per track: pose predicted at the set's time
+  std::vector<std::vector<int>> members_;  // [track][device]: candidate index or -1
+  std::vector<char> assigned_;             // per candidate: assigned to an existing track
+};
+
+std::uint32_t SetPass::GatherCandidates(const std::vector<const BodyFrame*>& frames) {
+  std::uint32_t devices_present = 0;
+  std::size_t num_bodies = 0;
+  for (const BodyFrame* frame : frames) num_bodies += frame != nullptr ? frame->bodies.size() : 0;
+  candidates_.reserve(num_bodies);
+  candidates_of_device_.assign(num_devices_, {});
+  for (int d = 0; d < num_devices_; ++d) {
+    if (frames[d] == nullptr) continue;
+    devices_present |= 1u << d;
+    ++stats_.num_sets_present[d];
+    const std::vector<Body>& bodies = frames[d]->bodies;
+    for (std::size_t b = 0; b < bodies.size(); ++b) {
+      const std::uint32_t mask = UsableMask(bodies[b], options_.min_confidence);
+      if (std::popcount(mask) < options_.min_common_joints) continue;
+      Candidate& c = candidates_.emplace_back();
+      c.device = d;
+      c.body_index = static_cast<int>(b);
+      c.body_id = bodies[b].id;
+      c.body = TransformBody(devices_[d].master_color_from_device_depth, bodies[b]);
+      c.positions = PositionsOf(c.body);
+      c.mask = mask;
+      c.mirror_mask = MirrorMask(mask);
+      candidates_of_device_[d].push_back(static_cast<int>(candidates_.size()) - 1);
+      ++stats_.num_bodies[d];
+    }
+  }
+  return devices_present;
+}
+
+void SetPass::AssociateToTracks() {
+  const int num_tracks = static_cast<int>(tracks_.size());
+  predicted_.resize(num_tracks);
+  for (int t = 0; t < num_tracks; ++t)
+    predicted_[t] = PredictPose(tracks_[t], timestamp_, options_.max_prediction_s);
+  members_.assign(num_tracks, std::vector<int>(num_devices_, -1));
+  assigned_.assign(candidates_.size(), 0);
+  for (int d = 0; d < num_devices_ && num_tracks > 0; ++d) {
+    const std::vector<int>& cols = candidates_of_device_[d];
+    if (cols.empty()) continue;
+    Eigen::MatrixXd cost(num_tracks, static_cast<int>(cols.size()));
+    for (int t = 0; t < num_tracks; ++t) {
+      const PersonTrack& track = tracks_[t];
+      const double gate =
+          options_.association_gate_mm +
+          options_.gate_growth_mm_per_s * std::max(0.0, SecondsBetween(timestamp_, track.last_seen));
+      for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
+        const Candidate& c = candidates_[cols[k]];
+        const std::optional<double> distance = MirrorInvariantDistance(
+            predicted_[t], track.known_mask, c.positions, c.mask, c.mirror_mask, options_.min_common_joints);
+        if (!distance || *distance > gate) {
+          cost(t, k) = kInfinity;
+          continue;
+        }
+        const bool hint = c.body_id != kInvalidBodyId && track.last_body_id[d] == c.body_id;
+        cost(t, k) = std::max(0.0, *distance - (hint ? options_.id_hint_bonus_mm : 0.0));
+      }
+    }
+    const Assignment assignment = SolveAssignment(cost, kInfinity);
+    for (int t = 0; t < num_tracks; ++t) {
+      const int k = assignment.col_of_row[t];
+      if (k < 0) continue;
+      members_[t][d] = cols[k];
+      assigned_[cols[k]] = 1;
+      const std::uint32_t last = tracks_[t].last_body_id[d];
+      if (last != kInvalidBodyId && last != candidates_[cols[k]].body_id) ++stats_.num_id_hint_changes;
+    }
+  }
+}
+
+std::vector<std::vector<int>> SetPass::GroupLeftovers() const {
+  std::vector<std::vector<int>> groups;  // per group: candidate per device (-1)
+  std::vector<int> group_reference;      // candidate whose skeleton represents the group
+  for (int d = 0; d < num_devices_; ++d) {
+    std::vector<int> cols;
+    for (int c : candidates_of_device_[d]) {
+      if (!assigned_[c]) cols.push_back(c);
+    }
+    if (cols.empty()) continue;
+    const int num_groups = static_cast<int>(groups.size());
+    Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(num_groups, static_cast<int>(cols.size()), kInfinity);
+    for (int g = 0; g < num_groups; ++g) {
+      const Candidate& reference = candidates_[group_reference[g]];
+      for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
+        const Candidate& c = candidates_[cols[k]];
+        const std::optional<double> distance = MirrorInvariantDistance(reference.positions,
+                                                                       reference.mask,
+                                                                       c.positions,
+                                                                       c.mask,
+                                                                       c.mirror_mask,
+                                                                       options_.min_common_joints);
+        if (distance && *distance <= options_.association_gate_mm) cost(g, k) = *distance;
+      }
+    }
+    const Assignment assignment = SolveAssignment(cost, kInfinity);
+    for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
+      const int g = assignment.row_of_col[k];
+      if (g >= 0) {
+        groups[g][d] = cols[k];
+        // The member with the most usable joints represents the group.
+        if (std::popcount(candidates_[cols[k]].mask) > std::popcount(candidates_[group_reference[g]].mask)) {
+          group_reference[g] = cols[k];
+        }
+      } else {
+        groups.emplace_back(num_devices_, -1)[d] = cols[k];
+        group_reference.push_back(cols[k]);
+      }
+    }
+  }
+  return groups;
+}
+
+void SetPass::OpenNewPeople(std::uint32_t* next_person_id) {
+  for (const std::vector<int>& group : GroupLeftovers()) {
+    PersonTrack& track = tracks_.emplace_back();
+    track.person_id = (*next_person_id)++;
+    track.created = timestamp_;
+    track.last_seen = timestamp_;
+    track.last_body_id.assign(num_devices_, kInvalidBodyId);
+    track.swap_state.assign(num_devices_, -1);
+    members_.push_back(group);
+    predicted_.emplace_back();
+    ++stats_.num_people_created;
+    for (int d = 0; d < num_devices_; ++d) {
+      if (group[d] >= 0) ++stats_.num_bodies_new_person[d];
+    }
+  }
+}
+
+TrackOutput SetPass::FuseTrack(int t) {
+  TrackOutput out;
+  out.track = t;
+  std::vector<int> member_list;
+  std::vector<int> member_devices;
+  for (int d = 0; d < num_devices_; ++d) {
+    if (members_[t][d] < 0) continue;
+    member_list.push_back(members_[t][d]);
+    member_devices.push_back(d);
+    out.devices |= 1u << d;
+  }
+  const bool is_new = tracks_[t].known_mask == 0;
+  const PersonTrack* track = is_new ? nullptr : &tracks_[t];
+  const std::vector<bool> swapped = fusion_.ChooseLabelling(member_list, candidates_, track, timestamp_);
+  out.swapped.assign(num_devices_, false);
+  out.labelled.reserve(member_list.size());
+  for (std::size_t i = 0; i < member_list.size(); ++i) {
+    const Body& body = candidates_[member_list[i]].body;
+    out.labelled.push_back(swapped[i] ? MirrorSwapBody(body) : body);
+    if (swapped[i]) {
+      // The device sees the back of the head: its face joints are the tracker's guess (often a face
+      // turned towards the camera), at most LOW.
+      for (JointId j :
+           {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft, JointId::kEarRight}) {
+        Confidence& c = out.labelled.back().joint(j).confidence;
+        c = Confidence::kNone;
+      }
+    }
+    out.swapped[member_devices[i]] = swapped[i];
+  }
+  // Facing of the labelled consensus.
+  Eigen::Vector3f facing_sum = Eigen::Vector3f::Zero();
+  for (const Body& body : out.labelled) {
+    const std::optional<TorsoAxes> torso =
+        TorsoOf(PositionsOf(body), UsableMask(body, options_.min_confidence));
+    if (torso) facing_sum += torso->facing;
+  }
+  if (facing_sum.norm() > 1e-3f) out.facing = facing_sum.normalized();
+  std::vector<const Body*> labelled_pointers;
+  for (const Body& body : out.labelled) labelled_pointers.push_back(&body);
+  std::optional<Positions> prediction;
+  if (!is_new) prediction = predicted_[t];
+  out.body =
+      fusion_.FuseMembers(labelled_pointers, member_devices, prediction, tracks_[t].known_mask, out.facing);
+  out.body.person_id = tracks_[t].person_id;
+  for (int j = 0; j < kNumJoints; ++j) {
+    if (out.body.joints[j].confidence != Confidence::kNone) out.fused_mask |= 1u << j;
+  }
+  return out;
+}
+
+std::vector<TrackOutput> SetPass::FuseTracksSeen() {
+  std::vector<TrackOutput> outputs;
+  for (int t = 0; t < static_cast<int>(tracks_.size()); ++t) {
+    bool any = false;
+    for (int d = 0; d < num_devices_; ++d) any = any || members_[t][d] >= 0;
+    if (any) outputs.push_back(FuseTrack(t));
+  }
+  return outputs;
+}
+
+std::vector<char> SetPass::MergeDuplicates(std::vector<TrackOutput>* outputs_ptr) {
+  std::vector<TrackOutput>& outputs = *outputs_ptr;
+  std::vector<char> removed(tracks_.size(), 0);
+  if (options_.duplicate_merge_mm <= 0.0) return removed;
+  bool merged = true;
+  while (merged) {
+    merged = false;
+    for (std::size_t a = 0; a < outputs.size() && !merged; ++a) {
+      for (std::size_t b = a + 1; b < outputs.size() && !merged; ++b) {
+        if ((outputs[a].devices & outputs[b].devices) != 0) continue;
+        Positions pa;
+        Positions pb;
+        for (int j = 0; j < kNumJoints; ++j) {
+          pa[j] = outputs[a].body.joints[j].position_mm;
+          pb[j] = outputs[b].body.joints[j].position_mm;
+        }
+        const std::optional<double> distance = MirrorInvariantDistance(pa,
+                                                                       outputs[a].fused_mask,
+                                                                       pb,
+                                                                       outputs[b].fused_mask,
+                                                                       MirrorMask(outputs[b].fused_mask),
+                                                                       options_.min_common_joints);
+        if (!distance || *distance > options_.duplicate_merge_mm) continue;
+        // The older track (lower id) keeps its id.
+        const bool a_older = tracks_[outputs[a].track].person_id < tracks_[outputs[b].track].person_id;
+        const int keep = a_older ? outputs[a].track : outputs[b].track;
+        const int drop = a_older ? outputs[b].track : outputs[a].track;
+        for (int d = 0; d < num_devices_; ++d) {
+          if (members_[drop][d] >= 0) members_[keep][d] = members_[drop][d];
+          members_[drop][d] = -1;
+        }
+        removed[drop] = 1;
+        ++stats_.num_duplicate_merges;
+        outputs.erase(outputs.begin() + static_cast<std::ptrdiff_t>(std::max(a, b)));
+        outputs.erase(outputs.begin() + static_cast<std::ptrdiff_t>(std::min(a, b)));
+        outputs.push_back(FuseTrack(keep));
+        merged = true;
+      }
+    }
+  }
+  return removed;
+}
+
+void SetPass::UpdateTrack(const TrackOutput& out) {
+  PersonTrack& track = tracks_[out.track];
+  const double dt = SecondsBetween(timestamp_, track.last_seen);
+  if (track.known_mask != 0 && dt > 0.0) {
+    const std::uint32_t common = track.known_mask & out.fused_mask;
+    if (common != 0 && dt <= options_.max_lost_s) {
+      Eigen::Vector3f displacement = Eigen::Vector3f::Zero();
+      for (int j = 0; j < kNumJoints; ++j) {
+        if ((common >> j) & 1u) displacement += out.body.joints[j].position_mm - track.position_mm[j];
+      }
+      const Eigen::Vector3f velocity =
+          displacement / (static_cast<float>(std::popcount(common)) * static_cast<float>(dt));
+      const float alpha = track.has_velocity ? static_cast<float>(options_.velocity_smoothing) : 1.0f;
+      track.velocity_mm_per_s = alpha * velocity + (1.0f - alpha) * track.velocity_mm_per_s;
+      track.has_velocity = true;
+    }
+    // Joints not fused now move with the body.
+    const Eigen::Vector3f shift =
+        track.velocity_mm_per_s * static_cast<float>(std::min(dt, options_.max_prediction_s));
+    for (int j = 0; j < kNumJoints; ++j) {
+      if (!((out.fused_mask >> j) & 1u)) track.position_mm[j] += shift;
+    }
+  }
+  for (int j = 0; j < kNumJoints; ++j) {
+    if ((out.fused_mask >> j) & 1u) track.position_mm[j] = out.body.joints[j].position_mm;
+  }
+  track.known_mask |= out.fused_mask;
+  track.last_seen = timestamp_;
+  if (out.facing.squaredNorm() > 0.5f) track.facing = out.facing;
+}
+
+RobustFusionBodyReport SetPass::ReportAndRemember(const TrackOutput& out) {
+  PersonTrack& track = tracks_[out.track];
+  RobustFusionBodyReport report;
+  report.person_id = track.person_id;
+  report.body_index.assign(num_devices_, -1);
+  report.swapped.assign(num_devices_, false);
+  report.facing = out.facing;
+  for (int d = 0; d < num_devices_; ++d) {
+    const int c = members_[out.track][d];
+    if (c < 0) continue;
+    report.body_index[d] = candidates_[c].body_index;
+    report.swapped[d] = out.swapped[d];
+    track.last_body_id[d] = candidates_[c].body_id;
+    const std::int8_t state = out.swapped[d] ? 1 : 0;
+    if (track.swap_state[d] >= 0 && track.swap_state[d] != state) ++stats_.num_swap_changes[d];
+    track.swap_state[d] = state;
+    if (out.swapped[d]) ++stats_.num_swapped[d];
+  }
+  return report;
+}
+
+void SetPass::CountJoints(const FusedBody& body) {
+  for (const FusedJoint& joint : body.joints) {
+    ++stats_.num_joints_by_confidence[static_cast<int>(joint.confidence)];
+    for (int d = 0; d < num_devices_; ++d) {
+      if (joint.Contributed(d)) ++stats_.num_joints_contributed[d];
+      if ((joint.rejected_devices >> d) & 1u) ++stats_.num_joints_rejected[d];
+    }
+  }
+}
+
+// Drops the tracks merged away and those lost for longer than max_lost_s (ids are never reused).
+void DropTracks(const std::vector<char>& removed,
+                std::chrono::microseconds timestamp,
+                double max_lost_s,
+                std::vector<PersonTrack>* tracks,
+                RobustFusionStats* stats) {
+  std::vector<PersonTrack> kept;
+  kept.reserve(tracks->size());
+  for (std::size_t t = 0; t < tracks->size(); ++t) {
+    if (removed[t]) continue;
+    if (SecondsBetween(timestamp, (*tracks)[t].last_seen) > max_lost_s) {
+      ++stats->num_people_dropped;
+      continue;
+    }
+    kept.push_back(std::move((*tracks)[t]));
+  }
+  *tracks = std::move(kept);
 }
 
 }  // namespace
@@ -588,7 +1087,6 @@ RobustFuser::RobustFuser(std::vector<DeviceGeometry> devices, RobustFusionOption
 
 FusedFrame RobustFuser::Fuse(const std::vector<const BodyFrame*>& frames,
                              std::chrono::microseconds timestamp) {
-  const int num_devices = static_cast<int>(devices_.size());
   THROW_CHECK_EQ(frames.size(), devices_.size(), "one frame pointer per device");
   if (has_timestamp_) {
     THROW_CHECK_GE(timestamp.count(), last_timestamp_.count(), "sets must come in time order");
@@ -600,312 +1098,26 @@ FusedFrame RobustFuser::Fuse(const std::vector<const BodyFrame*>& frames,
 
   FusedFrame fused_frame;
   fused_frame.timestamp = timestamp;
-
-  // Every usable body in the master colour frame.
-  std::vector<Candidate> candidates;
-  std::size_t num_bodies = 0;
-  for (const BodyFrame* frame : frames) num_bodies += frame != nullptr ? frame->bodies.size() : 0;
-  candidates.reserve(num_bodies);
-  std::vector<std::vector<int>> candidates_of_device(num_devices);
-  for (int d = 0; d < num_devices; ++d) {
-    if (frames[d] == nullptr) continue;
-    fused_frame.devices_present |= 1u << d;
-    ++stats_.num_sets_present[d];
-    const std::vector<Body>& bodies = frames[d]->bodies;
-    for (std::size_t b = 0; b < bodies.size(); ++b) {
-      const std::uint32_t mask = UsableMask(bodies[b], options_.min_confidence);
-      if (std::popcount(mask) < options_.min_common_joints) continue;
-      Candidate& c = candidates.emplace_back();
-      c.device = d;
-      c.body_index = static_cast<int>(b);
-      c.body_id = bodies[b].id;
-      c.body = TransformBody(devices_[d].master_color_from_device_depth, bodies[b]);
-      c.positions = PositionsOf(c.body);
-      c.mask = mask;
-      c.mirror_mask = MirrorMask(mask);
-      candidates_of_device[d].push_back(static_cast<int>(candidates.size()) - 1);
-      ++stats_.num_bodies[d];
-    }
-  }
-
-  // 1. Association of every device's bodies to the predicted tracks.
-  const int num_tracks = static_cast<int>(tracks_.size());
-  std::vector<Positions> predicted(num_tracks);
-  for (int t = 0; t < num_tracks; ++t)
-    predicted[t] = PredictPose(tracks_[t], timestamp, options_.max_prediction_s);
-  // members[t][d]: candidate index or -1.
-  std::vector<std::vector<int>> members(num_tracks, std::vector<int>(num_devices, -1));
-  std::vector<char> assigned(candidates.size(), 0);
-  for (int d = 0; d < num_devices && num_tracks > 0; ++d) {
-    const std::vector<int>& cols = candidates_of_device[d];
-    if (cols.empty()) continue;
-    Eigen::MatrixXd cost(num_tracks, static_cast<int>(cols.size()));
-    for (int t = 0; t < num_tracks; ++t) {
-      const PersonTrack& track = tracks_[t];
-      const double gate =
-          options_.association_gate_mm +
-          options_.gate_growth_mm_per_s * std::max(0.0, SecondsBetween(timestamp, track.last_seen));
-      for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
-        const Candidate& c = candidates[cols[k]];
-        const std::optional<double> distance = MirrorInvariantDistance(
-            predicted[t], track.known_mask, c.positions, c.mask, c.mirror_mask, options_.min_common_joints);
-        if (!distance || *distance > gate) {
-          cost(t, k) = kInfinity;
-          continue;
-        }
-        const bool hint = c.body_id != kInvalidBodyId && track.last_body_id[d] == c.body_id;
-        cost(t, k) = std::max(0.0, *distance - (hint ? options_.id_hint_bonus_mm : 0.0));
-      }
-    }
-    const Assignment assignment = SolveAssignment(cost, kInfinity);
-    for (int t = 0; t < num_tracks; ++t) {
-      const int k = assignment.col_of_row[t];
-      if (k < 0) continue;
-      members[t][d] = cols[k];
-      assigned[cols[k]] = 1;
-      const std::uint32_t last = tracks_[t].last_body_id[d];
-      if (last != kInvalidBodyId && last != candidates[cols[k]].body_id) ++stats_.num_id_hint_changes;
-    }
-  }
-
-  // Left-over bodies: grouped across devices (session order) into new people.
-  std::vector<std::vector<int>> groups;  // per group: candidate per device (-1)
-  std::vector<int> group_reference;      // candidate whose skeleton represents the group
-  for (int d = 0; d < num_devices; ++d) {
-    std::vector<int> cols;
-    for (int c : candidates_of_device[d]) {
-      if (!assigned[c]) cols.push_back(c);
-    }
-    if (cols.empty()) continue;
-    const int num_groups = static_cast<int>(groups.size());
-    Eigen::MatrixXd cost = Eigen::MatrixXd::Constant(num_groups, static_cast<int>(cols.size()), kInfinity);
-    for (int g = 0; g < num_groups; ++g) {
-      const Candidate& reference = candidates[group_reference[g]];
-      for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
-        const Candidate& c = candidates[cols[k]];
-        const std::optional<double> distance = MirrorInvariantDistance(reference.positions,
-                                                                       reference.mask,
-                                                                       c.positions,
-                                                                       c.mask,
-                                                                       c.mirror_mask,
-                                                                       options_.min_common_joints);
-        if (distance && *distance <= options_.association_gate_mm) cost(g, k) = *distance;
-      }
-    }
-    const Assignment assignment = SolveAssignment(cost, kInfinity);
-    for (int k = 0; k < static_cast<int>(cols.size()); ++k) {
-      const int g = assignment.row_of_col[k];
-      if (g >= 0) {
-        groups[g][d] = cols[k];
-        // The member with the most usable joints represents the group.
-        if (std::popcount(candidates[cols[k]].mask) > std::popcount(candidates[group_reference[g]].mask)) {
-          group_reference[g] = cols[k];
-        }
-      } else {
-        groups.emplace_back(num_devices, -1)[d] = cols[k];
-        group_reference.push_back(cols[k]);
-      }
-    }
-  }
-  for (const std::vector<int>& group : groups) {
-    PersonTrack& track = tracks_.emplace_back();
-    track.person_id = next_person_id_++;
-    track.created = timestamp;
-    track.last_seen = timestamp;
-    track.last_body_id.assign(num_devices, kInvalidBodyId);
-    track.swap_state.assign(num_devices, -1);
-    members.push_back(group);
-    predicted.emplace_back();
-    ++stats_.num_people_created;
-    for (int d = 0; d < num_devices; ++d) {
-      if (group[d] >= 0) ++stats_.num_bodies_new_person[d];
-    }
-  }
-
-  // 2 + 3. Per person with bodies in this set: flips, then weighted fusion.
-  SetFusion fusion(devices_, camera_centers_, options_, stats_);
-  struct Output {
-    int track = 0;
-    FusedBody body;
-    std::vector<bool> swapped;  // per device
-    std::vector<Body> labelled;
-    Eigen::Vector3f facing = Eigen::Vector3f::Zero();
-    std::uint32_t devices = 0;
-    std::uint32_t fused_mask = 0;
-  };
-  auto fuse_track = [&](int t) {
-    Output out;
-    out.track = t;
-    std::vector<int> member_list;
-    std::vector<int> member_devices;
-    for (int d = 0; d < num_devices; ++d) {
-      if (members[t][d] < 0) continue;
-      member_list.push_back(members[t][d]);
-      member_devices.push_back(d);
-      out.devices |= 1u << d;
-    }
-    const bool is_new = tracks_[t].known_mask == 0;
-    const PersonTrack* track = is_new ? nullptr : &tracks_[t];
-    const std::vector<bool> swapped = fusion.ChooseLabelling(member_list, candidates, track, timestamp);
-    out.swapped.assign(num_devices, false);
-    out.labelled.reserve(member_list.size());
-    for (std::size_t i = 0; i < member_list.size(); ++i) {
-      const Body& body = candidates[member_list[i]].body;
-      out.labelled.push_back(swapped[i] ? MirrorSwapBody(body) : body);
-      if (swapped[i]) {
-        // The device sees the back of the head: its face joints are the tracker's guess (often a face
-        // turned towards the camera), at most LOW.
-        for (JointId j : {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft,
-                          JointId::kEarRight}) {
-          Confidence& c = out.labelled.back().joint(j).confidence;
-          c = Confidence::kNone;
-        }
-      }
-      out.swapped[member_devices[i]] = swapped[i];
-    }
-    // Facing of the labelled consensus.
-    Eigen::Vector3f facing_sum = Eigen::Vector3f::Zero();
-    for (const Body& body : out.labelled) {
-      const std::optional<TorsoAxes> torso =
-          TorsoOf(PositionsOf(body), UsableMask(body, options_.min_confidence));
-      if (torso) facing_sum += torso->facing;
-    }
-    if (facing_sum.norm() > 1e-3f) out.facing = facing_sum.normalized();
-    std::vector<const Body*> labelled_pointers;
-    for (const Body& body : out.labelled) labelled_pointers.push_back(&body);
-    std::optional<Positions> prediction;
-    if (!is_new) prediction = predicted[t];
-    out.body =
-        fusion.FuseMembers(labelled_pointers, member_devices, prediction, tracks_[t].known_mask, out.facing);
-    out.body.person_id = tracks_[t].person_id;
-    for (int j = 0; j < kNumJoints; ++j) {
-      if (out.body.joints[j].confidence != Confidence::kNone) out.fused_mask |= 1u << j;
-    }
-    return out;
-  };
-
-  std::vector<Output> outputs;
-  for (int t = 0; t < static_cast<int>(tracks_.size()); ++t) {
-    bool any = false;
-    for (int d = 0; d < num_devices; ++d) any = any || members[t][d] >= 0;
-    if (any) outputs.push_back(fuse_track(t));
-  }
-
-  // Duplicates: two people fused from disjoint devices at the same place are one.
-  std::vector<char> removed(tracks_.size(), 0);
-  if (options_.duplicate_merge_mm > 0.0) {
-    bool merged = true;
-    while (merged) {
-      merged = false;
-      for (std::size_t a = 0; a < outputs.size() && !merged; ++a) {
-        for (std::size_t b = a + 1; b < outputs.size() && !merged; ++b) {
-          if ((outputs[a].devices & outputs[b].devices) != 0) continue;
-          Positions pa;
-          Positions pb;
-          for (int j = 0; j < kNumJoints; ++j) {
-            pa[j] = outputs[a].body.joints[j].position_mm;
-            pb[j] = outputs[b].body.joints[j].position_mm;
-          }
-          const std::optional<double> distance = MirrorInvariantDistance(pa,
-                                                                         outputs[a].fused_mask,
-                                                                         pb,
-                                                                         outputs[b].fused_mask,
-                                                                         MirrorMask(outputs[b].fused_mask),
-                                                                         options_.min_common_joints);
-          if (!distance || *distance > options_.duplicate_merge_mm) continue;
-          // The older track (lower id) keeps its id.
-          const bool a_older = tracks_[outputs[a].track].person_id < tracks_[outputs[b].track].person_id;
-          const int keep = a_older ? outputs[a].track : outputs[b].track;
-          const int drop = a_older ? outputs[b].track : outputs[a].track;
-          for (int d = 0; d < num_devices; ++d) {
-            if (members[drop][d] >= 0) members[keep][d] = members[drop][d];
-            members[drop][d] = -1;
-          }
-          removed[drop] = 1;
-          ++stats_.num_duplicate_merges;
-          outputs.erase(outputs.begin() + static_cast<std::ptrdiff_t>(std::max(a, b)));
-          outputs.erase(outputs.begin() + static_cast<std::ptrdiff_t>(std::min(a, b)));
-          outputs.push_back(fuse_track(keep));
-          merged = true;
-        }
-      }
-    }
-  }
-  std::sort(outputs.begin(), outputs.end(), [&](const Output& x, const Output& y) {
+  SetPass pass(devices_, camera_centers_, options_, tracks_, stats_, timestamp);
+  fused_frame.devices_present = pass.GatherCandidates(frames);
+  pass.AssociateToTracks();
+  pass.OpenNewPeople(&next_person_id_);
+  std::vector<TrackOutput> outputs = pass.FuseTracksSeen();
+  const std::vector<char> removed = pass.MergeDuplicates(&outputs);
+  std::sort(outputs.begin(), outputs.end(), [&](const TrackOutput& x, const TrackOutput& y) {
     return tracks_[x.track].person_id < tracks_[y.track].person_id;
   });
 
-  // Track updates, statistics, report.
-  for (Output& out : outputs) {
-    PersonTrack& track = tracks_[out.track];
-    const double dt = SecondsBetween(timestamp, track.last_seen);
-    if (track.known_mask != 0 && dt > 0.0) {
-      const std::uint32_t common = track.known_mask & out.fused_mask;
-      if (common != 0 && dt <= options_.max_lost_s) {
-        Eigen::Vector3f displacement = Eigen::Vector3f::Zero();
-        for (int j = 0; j < kNumJoints; ++j) {
-          if ((common >> j) & 1u) displacement += out.body.joints[j].position_mm - track.position_mm[j];
-        }
-        const Eigen::Vector3f velocity =
-            displacement / (static_cast<float>(std::popcount(common)) * static_cast<float>(dt));
-        const float alpha = track.has_velocity ? static_cast<float>(options_.velocity_smoothing) : 1.0f;
-        track.velocity_mm_per_s = alpha * velocity + (1.0f - alpha) * track.velocity_mm_per_s;
-        track.has_velocity = true;
-      }
-      // Joints not fused now move with the body.
-      const Eigen::Vector3f shift =
-          track.velocity_mm_per_s * static_cast<float>(std::min(dt, options_.max_prediction_s));
-      for (int j = 0; j < kNumJoints; ++j) {
-        if (!((out.fused_mask >> j) & 1u)) track.position_mm[j] += shift;
-      }
-    }
-    for (int j = 0; j < kNumJoints; ++j) {
-      if ((out.fused_mask >> j) & 1u) track.position_mm[j] = out.body.joints[j].position_mm;
-    }
-    track.known_mask |= out.fused_mask;
-    track.last_seen = timestamp;
-    if (out.facing.squaredNorm() > 0.5f) track.facing = out.facing;
-
-    RobustFusionBodyReport& report = last_report_.emplace_back();
-    report.person_id = track.person_id;
-    report.body_index.assign(num_devices, -1);
-    report.swapped.assign(num_devices, false);
-    report.facing = out.facing;
-    for (int d = 0; d < num_devices; ++d) {
-      const int c = members[out.track][d];
-      if (c < 0) continue;
-      report.body_index[d] = candidates[c].body_index;
-      report.swapped[d] = out.swapped[d];
-      track.last_body_id[d] = candidates[c].body_id;
-      const std::int8_t state = out.swapped[d] ? 1 : 0;
-      if (track.swap_state[d] >= 0 && track.swap_state[d] != state) ++stats_.num_swap_changes[d];
-      track.swap_state[d] = state;
-      if (out.swapped[d]) ++stats_.num_swapped[d];
-    }
-    for (const FusedJoint& joint : out.body.joints) {
-      ++stats_.num_joints_by_confidence[static_cast<int>(joint.confidence)];
-      for (int d = 0; d < num_devices; ++d) {
-        if (joint.Contributed(d)) ++stats_.num_joints_contributed[d];
-        if ((joint.rejected_devices >> d) & 1u) ++stats_.num_joints_rejected[d];
-      }
-    }
+  for (TrackOutput& out : outputs) {
+    pass.UpdateTrack(out);
+    last_report_.push_back(pass.ReportAndRemember(out));
+    pass.CountJoints(out.body);
     fused_frame.bodies.push_back(std::move(out.body));
   }
   stats_.num_output_bodies += static_cast<std::int64_t>(fused_frame.bodies.size());
   if (fused_frame.bodies.empty()) ++stats_.num_sets_without_body;
 
-  // Drop merged tracks and tracks lost for too long (ids are never reused).
-  std::vector<PersonTrack> kept;
-  kept.reserve(tracks_.size());
-  for (std::size_t t = 0; t < tracks_.size(); ++t) {
-    if (removed[t]) continue;
-    if (SecondsBetween(timestamp, tracks_[t].last_seen) > options_.max_lost_s) {
-      ++stats_.num_people_dropped;
-      continue;
-    }
-    kept.push_back(std::move(tracks_[t]));
-  }
-  tracks_ = std::move(kept);
+  DropTracks(removed, timestamp, options_.max_lost_s, &tracks_, &stats_);
   return fused_frame;
 }
 

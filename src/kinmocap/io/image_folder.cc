@@ -5,11 +5,13 @@
 #include <cmath>
 #include <map>
 #include <memory>
+#include <numeric>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <system_error>
 #include <utility>
 
+#include "kinmocap/sync/timestamp_matcher.h"
 #include "kinmocap/util/check.h"
 
 namespace kinmocap {
@@ -198,39 +200,33 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
       tolerance = 0.25 * smallest_spacing;
     }
     // Greedy union: folder by folder, attach each image to the nearest view within the tolerance
-    // that has no image of this folder yet, else open a new view.
-    struct Pending {
-      double reference;
-      ImageFolderView view;
-    };
-    std::vector<Pending> views;
+    // that has no image of this folder yet (sync/timestamp_matcher.h; views in creation order, a tie
+    // to the older view), else open a new view.
+    std::vector<double> references;  // per view: the timestamp of its first image
+    std::vector<ImageFolderView> views;
     for (int f = 0; f < num_folders; ++f) {
       for (const auto& [t, path] : stamps[f]) {
-        int best = -1;
-        double best_difference = 0.0;
-        for (std::size_t v = 0; v < views.size(); ++v) {
-          if (views[v].view.paths[f]) continue;
-          const double difference = std::abs(views[v].reference - t);
-          if (difference <= tolerance && (best < 0 || difference < best_difference)) {
-            best = static_cast<int>(v);
-            best_difference = difference;
-          }
+        std::optional<std::size_t> best =
+            NearestTimestamp(references, t, tolerance, TimestampTie::kFirst, [&](std::size_t v) {
+              return !views[v].paths[f];
+            });
+        if (!best) {
+          ImageFolderView& view = views.emplace_back();
+          view.name = path.stem().string();
+          view.timestamp = std::chrono::microseconds(std::llround(t * options.timestamp_unit_us));
+          view.paths.assign(num_folders, std::nullopt);
+          references.push_back(t);
+          best = views.size() - 1;
         }
-        if (best < 0) {
-          Pending pending;
-          pending.reference = t;
-          pending.view.name = path.stem().string();
-          pending.view.timestamp = std::chrono::microseconds(std::llround(t * options.timestamp_unit_us));
-          pending.view.paths.assign(num_folders, std::nullopt);
-          views.push_back(std::move(pending));
-          best = static_cast<int>(views.size()) - 1;
-        }
-        views[best].view.paths[f] = path;
+        views[*best].paths[f] = path;
       }
     }
-    std::stable_sort(views.begin(), views.end(),
-                     [](const Pending& a, const Pending& b) { return a.reference < b.reference; });
-    for (Pending& pending : views) set.views.push_back(std::move(pending.view));
+    std::vector<std::size_t> order(views.size());
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+      return references[a] < references[b];
+    });
+    for (const std::size_t v : order) set.views.push_back(std::move(views[v]));
   }
   set.views_missing_per_folder.assign(num_folders, 0);
   for (const ImageFolderView& view : set.views) {

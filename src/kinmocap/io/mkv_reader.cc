@@ -21,9 +21,7 @@ extern "C" {
 #include <deque>
 #include <limits>
 #include <mutex>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 #include <system_error>
 #include <utility>
 
@@ -473,18 +471,22 @@ Status CheckB16g(const std::string& path, const AVStream* stream, const char* la
   return Status::Ok();
 }
 
-StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxer, const MkvReaderOptions& options) {
-  ParsedHeader parsed;
-  RecordingInfo& info = parsed.info;
-  info.path = spec.name;
-  info.file_size_bytes = demuxer.Size();
-  const AVFormatContext* format = demuxer.format();
-  const std::string& path = spec.name;
+// The value of a K4A_* tag, "" when absent.
+std::string TagValue(const RecordingInfo& info, const char* key) {
+  const auto it = info.tags.find(key);
+  return it == info.tags.end() ? std::string() : it->second;
+}
 
-  // Global tags first, then per-stream tags (first occurrence wins).
+// Header stage: the K4A_* tags (global first, then per stream; the first occurrence wins), one track
+// candidate per stream, and the stream of the calibration attachment (by its K4A_CALIBRATION_FILE tag,
+// else by the file name calibration.json).
+std::vector<internal::TrackCandidate> ReadStreams(const AVFormatContext* format,
+                                                  RecordingInfo* info,
+                                                  std::optional<int>* calibration_attachment) {
   for (const auto& [key, value] : DictionaryToMap(format->metadata)) {
-    if (IsK4aTag(key)) info.tags.emplace(key, value);
+    if (IsK4aTag(key)) info->tags.emplace(key, value);
   }
+  std::vector<internal::TrackCandidate> candidates;
   std::optional<int> calibration_stream;
   std::optional<int> calibration_by_name;
   for (unsigned i = 0; i < format->nb_streams; ++i) {
@@ -493,7 +495,7 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
     candidate.stream_index = static_cast<int>(i);
     candidate.tags = DictionaryToMap(stream->metadata);
     for (const auto& [key, value] : candidate.tags) {
-      if (IsK4aTag(key)) info.tags.emplace(key, value);
+      if (IsK4aTag(key)) info->tags.emplace(key, value);
     }
     const auto title = candidate.tags.find("title");
     if (title != candidate.tags.end()) candidate.name = title->second;
@@ -517,14 +519,21 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
         candidate.kind = internal::TrackCandidate::Kind::kOther;
         break;
     }
-    parsed.candidates.push_back(std::move(candidate));
+    candidates.push_back(std::move(candidate));
   }
+  *calibration_attachment = calibration_stream ? calibration_stream : calibration_by_name;
+  return candidates;
+}
 
-  // Tracks.
-  const internal::K4aTrackSelection selection = internal::SelectK4aTracks(parsed.candidates);
+// Header stage: the COLOR, DEPTH, IR and IMU tracks (SelectK4aTracks) and the custom tracks;
+// kInvalidArgument when none of the four is there.
+Status SelectTracks(const std::string& path,
+                    const std::vector<internal::TrackCandidate>& candidates,
+                    RecordingInfo* info) {
+  const internal::K4aTrackSelection selection = internal::SelectK4aTracks(candidates);
   auto fill = [&](const std::optional<int>& index, bool by_tag, const char* label, RecordingTrackInfo* track) {
     if (!index) return;
-    const internal::TrackCandidate& candidate = parsed.candidates[*index];
+    const internal::TrackCandidate& candidate = candidates[*index];
     track->present = true;
     track->stream_index = candidate.stream_index;
     track->name = candidate.name;
@@ -532,43 +541,44 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
     const auto uid = candidate.tags.find(std::string("K4A_") + label + "_TRACK");
     if (uid != candidate.tags.end()) track->track_uid = uid->second;
   };
-  fill(selection.color, selection.color_by_tag, "COLOR", &info.color_track);
-  fill(selection.depth, selection.depth_by_tag, "DEPTH", &info.depth_track);
-  fill(selection.ir, selection.ir_by_tag, "IR", &info.ir_track);
-  fill(selection.imu, selection.imu_by_tag, "IMU", &info.imu_track);
+  fill(selection.color, selection.color_by_tag, "COLOR", &info->color_track);
+  fill(selection.depth, selection.depth_by_tag, "DEPTH", &info->depth_track);
+  fill(selection.ir, selection.ir_by_tag, "IR", &info->ir_track);
+  fill(selection.imu, selection.imu_by_tag, "IMU", &info->imu_track);
   for (const int index : selection.custom) {
-    const std::string& name = parsed.candidates[index].name;
-    info.custom_tracks.push_back(name.empty() ? "#" + std::to_string(parsed.candidates[index].stream_index) : name);
+    const std::string& name = candidates[index].name;
+    info->custom_tracks.push_back(name.empty() ? "#" + std::to_string(candidates[index].stream_index) : name);
   }
-  if (!info.color_track.present && !info.depth_track.present && !info.ir_track.present && !info.imu_track.present) {
+  if (!info->color_track.present && !info->depth_track.present && !info->ir_track.present &&
+      !info->imu_track.present) {
     return InvalidArgumentError(path +
                                 ": not an Azure Kinect recording: no COLOR, DEPTH, IR or IMU track (by K4A_*_TRACK "
                                 "tag or track name)");
   }
+  return Status::Ok();
+}
 
-  // Scalar tags.
-  auto tag = [&](const char* key) -> std::string {
-    const auto it = info.tags.find(key);
-    return it == info.tags.end() ? std::string() : it->second;
-  };
-  info.serial = tag("K4A_DEVICE_SERIAL_NUMBER");
-  info.color_firmware_version = tag("K4A_COLOR_FIRMWARE_VERSION");
-  info.depth_firmware_version = tag("K4A_DEPTH_FIRMWARE_VERSION");
-  info.color_mode = tag("K4A_COLOR_MODE");
-  info.ir_mode = tag("K4A_IR_MODE");
-  info.imu_mode = tag("K4A_IMU_MODE");
-  if (const std::string sync = tag("K4A_WIRED_SYNC_MODE"); !sync.empty()) {
+// Header stage: device, firmware, modes, role and delays from the scalar K4A_* tags.
+Status ParseScalarTags(const std::string& path, RecordingInfo* info) {
+  info->serial = TagValue(*info, "K4A_DEVICE_SERIAL_NUMBER");
+  info->color_firmware_version = TagValue(*info, "K4A_COLOR_FIRMWARE_VERSION");
+  info->depth_firmware_version = TagValue(*info, "K4A_DEPTH_FIRMWARE_VERSION");
+  info->color_mode = TagValue(*info, "K4A_COLOR_MODE");
+  info->ir_mode = TagValue(*info, "K4A_IR_MODE");
+  info->imu_mode = TagValue(*info, "K4A_IMU_MODE");
+  if (const std::string sync = TagValue(*info, "K4A_WIRED_SYNC_MODE"); !sync.empty()) {
     const std::optional<DeviceRole> role = DeviceRoleFromName(sync);
     if (!role) {
       return InvalidArgumentError(path + ": tag K4A_WIRED_SYNC_MODE has unknown value '" + sync +
                                   "' (expected STANDALONE, MASTER or SUBORDINATE)");
     }
-    info.role = *role;
+    info->role = *role;
   }
-  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t depth_delay_ns, ParseIntegerTag(info, "K4A_DEPTH_DELAY_NS"));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t depth_delay_ns, ParseIntegerTag(*info, "K4A_DEPTH_DELAY_NS"));
   KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t subordinate_delay_ns,
-                            ParseIntegerTag(info, "K4A_SUBORDINATE_DELAY_NS"));
-  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t start_offset_ns, ParseIntegerTag(info, "K4A_START_OFFSET_NS"));
+                            ParseIntegerTag(*info, "K4A_SUBORDINATE_DELAY_NS"));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t start_offset_ns,
+                            ParseIntegerTag(*info, "K4A_START_OFFSET_NS"));
   if (start_offset_ns < 0 || start_offset_ns > kMaxTimestampNs) {
     return InvalidArgumentError(path + ": tag K4A_START_OFFSET_NS is out of range: " + std::to_string(start_offset_ns));
   }
@@ -579,28 +589,31 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
     return InvalidArgumentError(path + ": tag K4A_SUBORDINATE_DELAY_NS is out of range: " +
                                 std::to_string(subordinate_delay_ns));
   }
-  info.depth_delay_off_color = nanoseconds(depth_delay_ns);
-  info.start_offset = nanoseconds(start_offset_ns);
+  info->depth_delay_off_color = nanoseconds(depth_delay_ns);
+  info->start_offset = nanoseconds(start_offset_ns);
   // The SDK reads the subordinate delay only for subordinates.
-  if (info.role == DeviceRole::kSubordinate) {
-    info.subordinate_delay_off_master = nanoseconds(subordinate_delay_ns);
+  if (info->role == DeviceRole::kSubordinate) {
+    info->subordinate_delay_off_master = nanoseconds(subordinate_delay_ns);
   } else if (subordinate_delay_ns != 0) {
-    info.warnings.push_back("K4A_SUBORDINATE_DELAY_NS = " + std::to_string(subordinate_delay_ns) +
-                            " on a " + std::string(DeviceRoleName(info.role)) + " recording is ignored");
+    info->warnings.push_back("K4A_SUBORDINATE_DELAY_NS = " + std::to_string(subordinate_delay_ns) + " on a " +
+                             std::string(DeviceRoleName(info->role)) + " recording is ignored");
   }
+  return Status::Ok();
+}
 
-  // Depth mode and depth / IR tracks.
-  const std::string depth_mode = tag("K4A_DEPTH_MODE");
+// Header stage: the depth mode (K4A_DEPTH_MODE) and the DEPTH / IR tracks' codec and size.
+Status ParseDepthTracks(const std::string& path, const AVFormatContext* format, RecordingInfo* info) {
+  const std::string depth_mode = TagValue(*info, "K4A_DEPTH_MODE");
   if (!depth_mode.empty()) {
     const std::optional<DepthMode> mode = DepthModeFromName(depth_mode);
     if (!mode) return InvalidArgumentError(path + ": tag K4A_DEPTH_MODE has unknown value '" + depth_mode + "'");
-    info.depth_mode = *mode;
-  } else if (info.depth_track.present || info.ir_track.present) {
+    info->depth_mode = *mode;
+  } else if (info->depth_track.present || info->ir_track.present) {
     return InvalidArgumentError(path + ": tag K4A_DEPTH_MODE is missing although the recording has a " +
-                                (info.depth_track.present ? "DEPTH" : "IR") + " track");
+                                (info->depth_track.present ? "DEPTH" : "IR") + " track");
   }
-  const ImageSize depth_size = DepthModeSize(info.depth_mode);
-  for (auto [track, label] : {std::pair{&info.depth_track, "DEPTH"}, std::pair{&info.ir_track, "IR"}}) {
+  const ImageSize depth_size = DepthModeSize(info->depth_mode);
+  for (auto [track, label] : {std::pair{&info->depth_track, "DEPTH"}, std::pair{&info->ir_track, "IR"}}) {
     if (!track->present) continue;
     const AVStream* stream = format->streams[track->stream_index];
     KINMOCAP_RETURN_IF_ERROR(ParseVideoTrack(path, stream, label, track));
@@ -612,101 +625,142 @@ StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec, const Demuxer& demuxe
                                   std::to_string(depth_size.width) + "x" + std::to_string(depth_size.height));
     }
   }
-  if (info.depth_mode == DepthMode::kPassiveIr && info.depth_track.present) {
-    info.warnings.push_back("PASSIVE_IR recording has a DEPTH track");
+  if (info->depth_mode == DepthMode::kPassiveIr && info->depth_track.present) {
+    info->warnings.push_back("PASSIVE_IR recording has a DEPTH track");
   }
+  return Status::Ok();
+}
 
-  // Colour track.
-  if (info.color_track.present) {
-    const AVStream* stream = format->streams[info.color_track.stream_index];
-    KINMOCAP_RETURN_IF_ERROR(ParseVideoTrack(path, stream, "COLOR", &info.color_track));
-    KINMOCAP_ASSIGN_OR_RETURN(const ColorFormat color_format, ColorFormatOfStream(path, stream));
-    info.color_format = color_format;
-    info.color_track.codec = std::string(ColorFormatName(color_format));
-    const std::optional<ColorResolution> resolution =
-        ResolutionFromSize(info.color_track.width, info.color_track.height);
-    if (resolution) {
-      info.color_resolution = *resolution;
-    } else {
-      info.warnings.push_back("colour size " + std::to_string(info.color_track.width) + "x" +
-                              std::to_string(info.color_track.height) +
-                              " is not an Azure Kinect resolution: no colour intrinsics");
-    }
-    if ((color_format == ColorFormat::kNv12 || color_format == ColorFormat::kYuy2) &&
-        (info.color_track.width % 2 != 0 || info.color_track.height % 2 != 0)) {
-      return InvalidArgumentError(path + ": COLOR track " + info.color_track.codec + " needs an even size, got " +
-                                  std::to_string(info.color_track.width) + "x" +
-                                  std::to_string(info.color_track.height));
-    }
-    if (!info.color_mode.empty()) {
-      const std::string expected =
-          info.color_track.codec + "_" + (resolution ? std::string(ColorResolutionName(*resolution)) : "?");
-      if (Upper(info.color_mode) != expected) {
-        info.warnings.push_back("K4A_COLOR_MODE '" + info.color_mode + "' does not match the COLOR track (" +
-                                expected + ")");
-      }
+// Header stage: the COLOR track's format and resolution, checked against K4A_COLOR_MODE.
+Status ParseColorTrack(const std::string& path, const AVFormatContext* format, RecordingInfo* info) {
+  if (!info->color_track.present) return Status::Ok();
+  RecordingTrackInfo& color = info->color_track;
+  const AVStream* stream = format->streams[color.stream_index];
+  KINMOCAP_RETURN_IF_ERROR(ParseVideoTrack(path, stream, "COLOR", &color));
+  KINMOCAP_ASSIGN_OR_RETURN(const ColorFormat color_format, ColorFormatOfStream(path, stream));
+  info->color_format = color_format;
+  color.codec = std::string(ColorFormatName(color_format));
+  const std::optional<ColorResolution> resolution = ResolutionFromSize(color.width, color.height);
+  if (resolution) {
+    info->color_resolution = *resolution;
+  } else {
+    info->warnings.push_back("colour size " + std::to_string(color.width) + "x" +
+                             std::to_string(color.height) +
+                             " is not an Azure Kinect resolution: no colour intrinsics");
+  }
+  if ((color_format == ColorFormat::kNv12 || color_format == ColorFormat::kYuy2) &&
+      (color.width % 2 != 0 || color.height % 2 != 0)) {
+    return InvalidArgumentError(path + ": COLOR track " + color.codec + " needs an even size, got " +
+                                std::to_string(color.width) + "x" + std::to_string(color.height));
+  }
+  if (!info->color_mode.empty()) {
+    const std::string expected =
+        color.codec + "_" + (resolution ? std::string(ColorResolutionName(*resolution)) : "?");
+    if (Upper(info->color_mode) != expected) {
+      info->warnings.push_back("K4A_COLOR_MODE '" + info->color_mode + "' does not match the COLOR track (" +
+                               expected + ")");
     }
   }
-  if (info.imu_track.present) info.imu_track.codec = "S_K4A/IMU";
-  if (options.require_depth && !info.depth_track.present) {
-    return FailedPreconditionError(path + ": recording has no DEPTH track (no K4A_DEPTH_TRACK tag, no track named "
-                                   "DEPTH; K4A_DEPTH_MODE " + std::string(DepthModeName(info.depth_mode)) + ")");
-  }
+  return Status::Ok();
+}
 
-  // Frame rate: DefaultDuration of the video tracks (FFmpeg's avg_frame_rate).
-  for (const RecordingTrackInfo* track : {&info.color_track, &info.depth_track, &info.ir_track}) {
+// Header stage: frame rate (the video tracks' DefaultDuration, FFmpeg's avg_frame_rate), frame period
+// and duration (Segment Info), with warnings for odd rates and a depth delay of a frame or more.
+void ParseTiming(const AVFormatContext* format, RecordingInfo* info) {
+  for (const RecordingTrackInfo* track : {&info->color_track, &info->depth_track, &info->ir_track}) {
     if (!track->present) continue;
     const AVRational rate = format->streams[track->stream_index]->avg_frame_rate;
     if (rate.num <= 0 || rate.den <= 0) continue;
     const double fps = av_q2d(rate);
-    if (info.fps == 0.0) {
-      info.fps = fps;
-    } else if (std::abs(info.fps - fps) > 1e-6 * fps) {
-      info.warnings.push_back(track->name + " track frame rate " + std::to_string(fps) + " differs from " +
-                              std::to_string(info.fps));
+    if (info->fps == 0.0) {
+      info->fps = fps;
+    } else if (std::abs(info->fps - fps) > 1e-6 * fps) {
+      info->warnings.push_back(track->name + " track frame rate " + std::to_string(fps) + " differs from " +
+                               std::to_string(info->fps));
     }
   }
-  if (info.fps > 0.0) {
-    info.frame_period = microseconds(static_cast<std::int64_t>(std::llround(1e6 / info.fps)));
-    const bool standard = std::abs(info.fps - 5.0) < 1e-3 || std::abs(info.fps - 15.0) < 1e-3 ||
-                          std::abs(info.fps - 30.0) < 1e-3;
-    if (!standard) info.warnings.push_back("frame rate " + std::to_string(info.fps) + " is not 5, 15 or 30 fps");
+  if (info->fps > 0.0) {
+    info->frame_period = microseconds(static_cast<std::int64_t>(std::llround(1e6 / info->fps)));
+    const bool standard = std::abs(info->fps - 5.0) < 1e-3 || std::abs(info->fps - 15.0) < 1e-3 ||
+                          std::abs(info->fps - 30.0) < 1e-3;
+    if (!standard)
+      info->warnings.push_back("frame rate " + std::to_string(info->fps) + " is not 5, 15 or 30 fps");
   }
   if (format->duration != AV_NOPTS_VALUE && format->duration > 0) {
-    info.duration = microseconds(av_rescale_q(format->duration, AV_TIME_BASE_Q, AVRational{1, 1000000}));
+    info->duration = microseconds(av_rescale_q(format->duration, AV_TIME_BASE_Q, AVRational{1, 1000000}));
   }
-  if (depth_delay_ns != 0 && info.frame_period.count() > 0 &&
-      std::abs(depth_delay_ns) >= std::chrono::duration_cast<nanoseconds>(info.frame_period).count()) {
-    info.warnings.push_back("K4A_DEPTH_DELAY_NS " + std::to_string(depth_delay_ns) +
-                            " is not below one frame period");
+  const std::int64_t depth_delay_ns = info->depth_delay_off_color.count();
+  if (depth_delay_ns != 0 && info->frame_period.count() > 0 &&
+      std::abs(depth_delay_ns) >= std::chrono::duration_cast<nanoseconds>(info->frame_period).count()) {
+    info->warnings.push_back("K4A_DEPTH_DELAY_NS " + std::to_string(depth_delay_ns) +
+                             " is not below one frame period");
   }
+}
 
-  // Calibration attachment.
-  const std::optional<int> attachment = calibration_stream ? calibration_stream : calibration_by_name;
+// Header stage: the calibration.json attachment (trailing NULs stripped) parsed into
+// RecordingInfo::calibration, else calibration_error (kNotFound when require_calibration).
+Status ParseCalibrationAttachment(const std::string& path,
+                                  const AVFormatContext* format,
+                                  std::optional<int> attachment,
+                                  bool require_calibration,
+                                  RecordingInfo* info) {
   if (attachment) {
     const AVCodecParameters* par = format->streams[*attachment]->codecpar;
     if (par->extradata != nullptr && par->extradata_size > 0) {
-      info.calibration_json.assign(reinterpret_cast<const char*>(par->extradata),
-                                   static_cast<std::size_t>(par->extradata_size));
+      info->calibration_json.assign(reinterpret_cast<const char*>(par->extradata),
+                                    static_cast<std::size_t>(par->extradata_size));
     }
-    while (!info.calibration_json.empty() && info.calibration_json.back() == '\0') info.calibration_json.pop_back();
-    StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(info.calibration_json);
+    while (!info->calibration_json.empty() && info->calibration_json.back() == '\0')
+      info->calibration_json.pop_back();
+    StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(info->calibration_json);
     if (calibration.ok()) {
-      info.calibration = std::move(calibration).value();
-      if (!info.serial.empty() && !info.calibration->serial.empty() && info.calibration->serial != info.serial) {
-        info.warnings.push_back("calibration.json is for serial " + info.calibration->serial +
-                                ", the recording for " + info.serial);
+      info->calibration = std::move(calibration).value();
+      if (!info->serial.empty() && !info->calibration->serial.empty() &&
+          info->calibration->serial != info->serial) {
+        info->warnings.push_back("calibration.json is for serial " + info->calibration->serial +
+                                 ", the recording for " + info->serial);
       }
     } else {
-      info.calibration_error = "calibration.json attachment does not parse: " + calibration.status().message();
+      info->calibration_error =
+          "calibration.json attachment does not parse: " + calibration.status().message();
     }
   } else {
-    info.calibration_error = "no calibration.json attachment";
+    info->calibration_error = "no calibration.json attachment";
   }
-  if (!info.calibration_error.empty()) {
-    if (options.require_calibration) return NotFoundError(path + ": " + info.calibration_error);
-    info.warnings.push_back(info.calibration_error);
+  if (!info->calibration_error.empty()) {
+    if (require_calibration) return NotFoundError(path + ": " + info->calibration_error);
+    info->warnings.push_back(info->calibration_error);
   }
+  return Status::Ok();
+}
+
+// The recording's header (tags, tracks, timing, calibration) as RecordingInfo, by the stages above.
+StatusOr<ParsedHeader> ParseHeader(const SourceSpec& spec,
+                                   const Demuxer& demuxer,
+                                   const MkvReaderOptions& options) {
+  ParsedHeader parsed;
+  RecordingInfo& info = parsed.info;
+  info.path = spec.name;
+  info.file_size_bytes = demuxer.Size();
+  const AVFormatContext* format = demuxer.format();
+  const std::string& path = spec.name;
+
+  std::optional<int> calibration_attachment;
+  parsed.candidates = ReadStreams(format, &info, &calibration_attachment);
+  KINMOCAP_RETURN_IF_ERROR(SelectTracks(path, parsed.candidates, &info));
+  KINMOCAP_RETURN_IF_ERROR(ParseScalarTags(path, &info));
+  KINMOCAP_RETURN_IF_ERROR(ParseDepthTracks(path, format, &info));
+  KINMOCAP_RETURN_IF_ERROR(ParseColorTrack(path, format, &info));
+  if (info.imu_track.present) info.imu_track.codec = "S_K4A/IMU";  // samples are checked when read
+  if (options.require_depth && !info.depth_track.present) {
+    return FailedPreconditionError(path +
+                                   ": recording has no DEPTH track (no K4A_DEPTH_TRACK tag, no track named "
+                                   "DEPTH; K4A_DEPTH_MODE " +
+                                   std::string(DepthModeName(info.depth_mode)) + ")");
+  }
+  ParseTiming(format, &info);
+  KINMOCAP_RETURN_IF_ERROR(
+      ParseCalibrationAttachment(path, format, calibration_attachment, options.require_calibration, &info));
   return parsed;
 }
 
@@ -1635,34 +1689,6 @@ StatusOr<RecordingSummary> Summarize(SourceSpec spec, const MkvReaderOptions& op
   return summary;
 }
 
-std::string FormatDouble(double value, int decimals) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value);
-  return buffer;
-}
-
-nlohmann::ordered_json IntrinsicsJson(const CameraIntrinsics& k) {
-  nlohmann::ordered_json j;
-  j["width"] = k.width;
-  j["height"] = k.height;
-  j["fx"] = k.fx;
-  j["fy"] = k.fy;
-  j["cx"] = k.cx;
-  j["cy"] = k.cy;
-  j["k"] = k.k;
-  j["p1"] = k.p1;
-  j["p2"] = k.p2;
-  j["metric_radius"] = k.metric_radius;
-  return j;
-}
-
-std::string IntrinsicsText(const CameraIntrinsics& k) {
-  return std::to_string(k.width) + "x" + std::to_string(k.height) + "  fx " + FormatDouble(k.fx, 3) + "  fy " +
-         FormatDouble(k.fy, 3) + "  cx " + FormatDouble(k.cx, 3) + "  cy " + FormatDouble(k.cy, 3) + "  k1 " +
-         FormatDouble(k.k[0], 5) + "  k2 " + FormatDouble(k.k[1], 5) + "  p1 " + FormatDouble(k.p1, 6) + "  p2 " +
-         FormatDouble(k.p2, 6);
-}
-
 }  // namespace
 
 StatusOr<RecordingSummary> SummarizeRecording(const std::filesystem::path& path, const MkvReaderOptions& options) {
@@ -1680,135 +1706,6 @@ StatusOr<RecordingSummary> SummarizeRecordingMemory(std::string name,
   spec.name = std::move(name);
   spec.bytes = std::move(bytes);
   return Summarize(std::move(spec), options);
-}
-
-std::string FormatRecordingSummary(const RecordingSummary& summary) {
-  const RecordingInfo& info = summary.info;
-  std::ostringstream out;
-  auto us = [](nanoseconds t) { return std::to_string(std::chrono::duration_cast<microseconds>(t).count()) + " us"; };
-  out << "Recording:   " << info.path << " (" << info.file_size_bytes << " bytes)\n";
-  out << "Device:      serial " << (info.serial.empty() ? "(unknown)" : info.serial) << ", "
-      << DeviceRoleName(info.role) << "\n";
-  out << "Delays:      depth " << us(info.depth_delay_off_color) << " off colour, subordinate "
-      << us(info.subordinate_delay_off_master) << " off master\n";
-  out << "Start:       " << us(info.start_offset) << " device time (K4A_START_OFFSET_NS " << info.start_offset.count()
-      << ")\n";
-  out << "Firmware:    colour " << (info.color_firmware_version.empty() ? "?" : info.color_firmware_version)
-      << ", depth " << (info.depth_firmware_version.empty() ? "?" : info.depth_firmware_version) << "\n";
-  out << "Modes:       colour ";
-  if (info.color_format) {
-    out << ColorFormatName(*info.color_format) << " " << ColorResolutionName(info.color_resolution) << " ("
-        << info.color_track.width << "x" << info.color_track.height << ")";
-  } else {
-    out << "OFF";
-  }
-  out << ", depth " << DepthModeName(info.depth_mode) << ", IR " << (info.ir_mode.empty() ? "-" : info.ir_mode)
-      << ", IMU " << (info.imu_mode.empty() ? (info.imu_track.present ? "ON" : "OFF") : info.imu_mode) << ", "
-      << (info.fps > 0 ? FormatDouble(info.fps, 2) : std::string("?")) << " fps\n";
-  out << "Duration:    " << Micros(info.duration) << " (Segment Info)\n";
-  out << "Tracks:\n";
-  const std::array<std::pair<const char*, const TrackSummary*>, 4> tracks{
-      std::pair{"COLOR", &summary.color}, std::pair{"DEPTH", &summary.depth}, std::pair{"IR", &summary.ir},
-      std::pair{"IMU", &summary.imu}};
-  for (const auto& [name, track] : tracks) {
-    char line[256];
-    if (!track->present) {
-      std::snprintf(line, sizeof(line), "  %-6s absent\n", name);
-    } else {
-      std::snprintf(line, sizeof(line), "  %-6s %-9s %7lld %-7s first %lld us, last %lld us\n", name,
-                    track->codec.c_str(), static_cast<long long>(track->count),
-                    track == &summary.imu ? "samples" : "frames",
-                    static_cast<long long>(track->first_timestamp.count()),
-                    static_cast<long long>(track->last_timestamp.count()));
-    }
-    out << line;
-  }
-  if (!info.custom_tracks.empty()) {
-    out << "Custom:     ";
-    for (const std::string& name : info.custom_tracks) out << " " << name;
-    out << "\n";
-  }
-  if (info.calibration) {
-    out << "Calibration: calibration.json (serial " << info.calibration->serial << ")\n";
-    if (summary.depth_intrinsics) {
-      out << "  depth " << DepthModeName(info.depth_mode) << ": " << IntrinsicsText(*summary.depth_intrinsics) << "\n";
-    }
-    if (summary.color_intrinsics) {
-      out << "  colour " << ColorResolutionName(info.color_resolution) << ": "
-          << IntrinsicsText(*summary.color_intrinsics) << "\n";
-    }
-    const Rigid3d& t = info.calibration->color_from_depth;
-    out << "  color_from_depth: translation (" << FormatDouble(t.translation_mm.x(), 2) << ", "
-        << FormatDouble(t.translation_mm.y(), 2) << ", " << FormatDouble(t.translation_mm.z(), 2) << ") mm, rotation "
-        << FormatDouble(RotationDistanceDeg(t, Rigid3d::Identity()), 3) << " deg\n";
-  } else {
-    out << "Calibration: none" << (info.calibration_error.empty() ? "" : " (" + info.calibration_error + ")") << "\n";
-  }
-  for (const std::string& warning : summary.warnings) out << "Warning:     " << warning << "\n";
-  return out.str();
-}
-
-std::string RecordingSummaryToJson(const RecordingSummary& summary) {
-  const RecordingInfo& info = summary.info;
-  auto us = [](nanoseconds t) { return std::chrono::duration_cast<microseconds>(t).count(); };
-  nlohmann::ordered_json j;
-  j["path"] = info.path;
-  j["file_size_bytes"] = info.file_size_bytes;
-  j["serial"] = info.serial;
-  j["role"] = std::string(DeviceRoleName(info.role));
-  j["depth_delay_off_color_us"] = us(info.depth_delay_off_color);
-  j["subordinate_delay_off_master_us"] = us(info.subordinate_delay_off_master);
-  j["start_offset_ns"] = info.start_offset.count();
-  j["color_firmware_version"] = info.color_firmware_version;
-  j["depth_firmware_version"] = info.depth_firmware_version;
-  j["color_format"] = info.color_format ? std::string(ColorFormatName(*info.color_format)) : std::string("OFF");
-  j["color_resolution"] = std::string(ColorResolutionName(info.color_resolution));
-  j["color_mode"] = info.color_mode;
-  j["depth_mode"] = std::string(DepthModeName(info.depth_mode));
-  j["ir_mode"] = info.ir_mode;
-  j["imu_mode"] = info.imu_mode;
-  j["fps"] = info.fps;
-  j["duration_us"] = info.duration.count();
-  nlohmann::ordered_json tracks = nlohmann::ordered_json::object();
-  const std::array<std::pair<const char*, const TrackSummary*>, 4> list{
-      std::pair{"color", &summary.color}, std::pair{"depth", &summary.depth}, std::pair{"ir", &summary.ir},
-      std::pair{"imu", &summary.imu}};
-  for (const auto& [name, track] : list) {
-    nlohmann::ordered_json t;
-    t["present"] = track->present;
-    if (track->present) {
-      t["codec"] = track->codec;
-      if (track != &summary.imu) {
-        t["width"] = track->width;
-        t["height"] = track->height;
-      }
-      t["count"] = track->count;
-      t["first_timestamp_us"] = track->first_timestamp.count();
-      t["last_timestamp_us"] = track->last_timestamp.count();
-    }
-    tracks[name] = t;
-  }
-  j["tracks"] = tracks;
-  j["custom_tracks"] = info.custom_tracks;
-  nlohmann::ordered_json tags = nlohmann::ordered_json::object();
-  for (const auto& [key, value] : info.tags) tags[key] = value;
-  j["tags"] = tags;
-  nlohmann::ordered_json calibration = nullptr;
-  if (info.calibration) {
-    calibration = nlohmann::ordered_json::object();
-    calibration["serial"] = info.calibration->serial;
-    if (summary.depth_intrinsics) calibration["depth"] = IntrinsicsJson(*summary.depth_intrinsics);
-    if (summary.color_intrinsics) calibration["color"] = IntrinsicsJson(*summary.color_intrinsics);
-    const Rigid3d& t = info.calibration->color_from_depth;
-    calibration["color_from_depth"] = {
-        {"translation_mm", {t.translation_mm.x(), t.translation_mm.y(), t.translation_mm.z()}},
-        {"rotation_wxyz", {t.rotation.w(), t.rotation.x(), t.rotation.y(), t.rotation.z()}}};
-  }
-  j["calibration"] = calibration;
-  j["calibration_error"] = info.calibration_error.empty() ? nlohmann::ordered_json(nullptr)
-                                                          : nlohmann::ordered_json(info.calibration_error);
-  j["warnings"] = summary.warnings;
-  return j.dump(2);
 }
 
 }  // namespace kinmocap

@@ -282,17 +282,13 @@ struct RecordingSummary {
   std::vector<std::string> warnings;                 // info warnings + scan warnings
 };
 
-// Reads every block's header (no decoding) to count frames and find first/last timestamps.
+// Reads every block's header (no decoding) to count frames and find first/last timestamps. The text
+// and JSON of `kinmocap info` are formatted from it by io/recording_summary.h.
 StatusOr<RecordingSummary> SummarizeRecording(const std::filesystem::path& path,
                                               const MkvReaderOptions& options = {});
 StatusOr<RecordingSummary> SummarizeRecordingMemory(std::string name,
                                                     std::shared_ptr<const std::string> bytes,
                                                     const MkvReaderOptions& options = {});
-// Readable multi-line text (device, role, delays, modes, duration, per-track counts and times,
-// intrinsics, warnings).
-std::string FormatRecordingSummary(const RecordingSummary& summary);
-// The same as one JSON object (docs/formats.md, "kinmocap info FILE.mkv", lists its keys); times in µs, delays in µs.
-std::string RecordingSummaryToJson(const RecordingSummary& summary);
 
 // --- Building blocks (pure; exposed for tests and other readers) -----------------------------------
 

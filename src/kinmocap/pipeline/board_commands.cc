@@ -7,8 +7,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <iterator>
-#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -28,6 +26,7 @@
 #include "kinmocap/sim/board_renderer.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
+#include "kinmocap/sync/timestamp_matcher.h"
 #include "kinmocap/pipeline/command_util.h"
 
 namespace kinmocap {
@@ -229,7 +228,6 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
     std::vector<std::int64_t> timestamps_us;              // per view: the master's device timestamp
     std::vector<std::vector<cv::Mat>> images;             // [view][device]
     std::vector<std::vector<std::string>> sources;        // [view][device]
-    std::vector<std::vector<std::int64_t>> offsets_us;    // [view][device]: |time difference| of the frame
   };
   auto frames = std::make_shared<Frames>();
   for (int d = 0; d < num_devices; ++d) {
@@ -239,6 +237,10 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
         std::chrono::duration_cast<std::chrono::microseconds>(info.subordinate_delay_off_master).count();
     const std::int64_t period_us = info.frame_period.count() > 0 ? info.frame_period.count() : 33'333;
     const std::int64_t tolerance_us = period_us / 4;
+    // Another device's frame goes to the nearest master view within a quarter period (a tie to the later
+    // view); of its frames, the nearest to a view keeps it (sync/timestamp_matcher.h).
+    std::optional<SlotAssigner<std::int64_t>> views;
+    if (d > 0) views.emplace(frames->timestamps_us, tolerance_us, TimestampTie::kLast);
     std::int64_t index = 0, kept = 0;
     while (true) {
       KINMOCAP_ASSIGN_OR_RETURN(std::optional<Capture> capture, reader->NextCapture());
@@ -252,28 +254,16 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
         frames->timestamps_us.push_back(timestamp_us);
         frames->images.emplace_back(num_devices);
         frames->sources.emplace_back(num_devices);
-        frames->offsets_us.emplace_back(num_devices, std::numeric_limits<std::int64_t>::max());
         cv::cvtColor(color.image, frames->images.back()[0], cv::COLOR_BGR2GRAY);
         frames->sources.back()[0] = source;
-        frames->offsets_us.back()[0] = 0;
         ++kept;
         continue;
       }
-      const auto& times = frames->timestamps_us;
-      const auto it = std::lower_bound(times.begin(), times.end(), timestamp_us);
-      std::optional<std::size_t> best;
-      for (auto candidate : {it, it == times.begin() ? times.end() : std::prev(it)}) {
-        if (candidate == times.end()) continue;
-        const std::size_t v = static_cast<std::size_t>(candidate - times.begin());
-        if (!best || std::abs(times[v] - timestamp_us) < std::abs(times[*best] - timestamp_us)) best = v;
-      }
-      if (!best) continue;
-      const std::int64_t offset = std::abs(times[*best] - timestamp_us);
-      if (offset > tolerance_us || offset >= frames->offsets_us[*best][d]) continue;
-      if (frames->images[*best][d].empty()) ++kept;
-      cv::cvtColor(color.image, frames->images[*best][d], cv::COLOR_BGR2GRAY);
-      frames->sources[*best][d] = source;
-      frames->offsets_us[*best][d] = offset;
+      const std::optional<std::size_t> view = views->Offer(timestamp_us);
+      if (!view) continue;
+      if (frames->images[*view][d].empty()) ++kept;
+      cv::cvtColor(color.image, frames->images[*view][d], cv::COLOR_BGR2GRAY);
+      frames->sources[*view][d] = source;
     }
     spdlog::info("device {}: {} colour frames in {} views from {}", inputs.names[d], kept,
                  frames->timestamps_us.size(), info.path);

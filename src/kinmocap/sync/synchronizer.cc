@@ -6,6 +6,7 @@
 #include <sstream>
 #include <utility>
 
+#include "kinmocap/sync/timestamp_matcher.h"
 #include "kinmocap/util/check.h"
 
 namespace kinmocap {
@@ -40,12 +41,6 @@ int ReferenceDevice(const std::vector<DeviceStream>& streams, std::vector<std::s
                         " streams have role MASTER; using device 0 as the synchronization reference");
   }
   return 0;
-}
-
-// First position in [begin, end) of `timeline` whose aligned time is >= t.
-std::size_t LowerBound(const DeviceTimeline& timeline, std::int64_t t) {
-  return static_cast<std::size_t>(std::lower_bound(timeline.aligned_us.begin(), timeline.aligned_us.end(), t) -
-                                  timeline.aligned_us.begin());
 }
 
 std::string RangeText(const DeviceTimeline& timeline) {
@@ -132,6 +127,11 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
     if (n == 0) report.warnings.push_back(DeviceLabel(streams, d) + ": stream has no frames");
   }
 
+  // The timelines as the timestamp matcher sees them (each is sorted above).
+  std::vector<SortedTimestamps<std::int64_t>> sorted;
+  sorted.reserve(num_devices);
+  for (const DeviceTimeline& timeline : timelines) sorted.emplace_back(timeline.aligned_us);
+
   const int reference = ReferenceDevice(streams, &report.warnings);
   std::vector<SyncedSet> sets;
   auto new_set = [&](int device, std::size_t position) {
@@ -151,19 +151,11 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
     for (int d = 0; d < num_devices; ++d) {
       if (d == reference) continue;
       DeviceTimeline& timeline = timelines[d];
-      std::size_t best = timeline.aligned_us.size();
-      std::int64_t best_distance = std::numeric_limits<std::int64_t>::max();
-      for (std::size_t i = LowerBound(timeline, t - tolerance_us);
-           i < timeline.aligned_us.size() && timeline.aligned_us[i] <= t + tolerance_us; ++i) {
-        const std::int64_t distance = std::abs(timeline.aligned_us[i] - t);
-        if (!timeline.used[i] && distance < best_distance) {
-          best = i;
-          best_distance = distance;
-        }
-      }
-      if (best < timeline.aligned_us.size()) {
-        set.frame_index[d] = timeline.frame_index[best];
-        timeline.used[best] = true;
+      const std::optional<std::size_t> best = sorted[d].Nearest(
+          t, tolerance_us, TimestampTie::kFirst, [&](std::size_t i) { return !timeline.used[i]; });
+      if (best) {
+        set.frame_index[d] = timeline.frame_index[*best];
+        timeline.used[*best] = true;
       }
     }
     sets.push_back(std::move(set));
@@ -193,13 +185,14 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
     for (int d = 0; d < num_devices; ++d) {
       if (d == leftover.device) continue;
       DeviceTimeline& timeline = timelines[d];
-      for (std::size_t i = LowerBound(timeline, t);
-           i < timeline.aligned_us.size() && timeline.aligned_us[i] <= t + tolerance_us; ++i) {
-        if (!timeline.used[i]) {
-          set.frame_index[d] = timeline.frame_index[i];
-          timeline.used[i] = true;
-          break;
-        }
+      // The nearest unused frame at or after t is the earliest one.
+      const std::optional<std::size_t> earliest =
+          sorted[d].Nearest(t, tolerance_us, TimestampTie::kFirst, [&](std::size_t i) {
+            return !timeline.used[i] && timeline.aligned_us[i] >= t;
+          });
+      if (earliest) {
+        set.frame_index[d] = timeline.frame_index[*earliest];
+        timeline.used[*earliest] = true;
       }
     }
     sets.push_back(std::move(set));

@@ -19,6 +19,7 @@
 //   2. The remaining frames (e.g. the master dropped a frame) are grouped in time order: the
 //      earliest opens a set (timestamp = its aligned time) and each other device adds its earliest
 //      unused frame within match_tolerance_us after it.
+// Both passes match by the rule of sync/timestamp_matcher.h (nearest unused frame, ties to the earlier).
 // So a dropped frame gives a set without that device (no stall), a device whose stream starts or
 // ends earlier is re-aligned by time, and a device that stops simply stops appearing. The result
 // does not depend on the order of the streams (the reference device is chosen by role): permuting
