@@ -137,7 +137,7 @@ struct StreamQualityAccumulator::Impl {
     if (median_spacing_us) max_gap_us = options.max_frame_gap * *median_spacing_us;
   }
 
-  static constexpr std::size_t kJitterSampleCapacity = std::size_t{1} << 18;
+  static constexpr std::size_t kJitterSampleCapacity = std::size_t{1} << 16;
 
   void Add(const TrackSample& sample) {
     AddBones(sample);
@@ -342,10 +342,10 @@ struct ResidualAccumulator::Impl {
       for (int j = 0; j < kNumJoints; ++j) per_joint.back().emplace_back(kPerJointCapacity);
     }
   }
-  // Exact medians up to 2^18 pairs per device and 2^13 per joint (≈ 4.5 minutes of one person at
+  // Exact medians up to 2^16 pairs per device and 2^12 per joint (≈ 1 minute of one person at
   // 30 fps); longer takes use a uniform subsample of that size for the median only.
-  static constexpr std::size_t kOverallCapacity = std::size_t{1} << 18;
-  static constexpr std::size_t kPerJointCapacity = std::size_t{1} << 13;
+  static constexpr std::size_t kOverallCapacity = std::size_t{1} << 16;
+  static constexpr std::size_t kPerJointCapacity = std::size_t{1} << 12;
 
   int num_devices;
   QualityOptions options;

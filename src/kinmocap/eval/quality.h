@@ -163,8 +163,9 @@ QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams, const st
                               const QualityOptions& options);
 
 // The residual of CalibrationResidual, one synchronized set at a time (the streaming fuse): sums,
-// maxima and counts are exact; medians are exact up to 2^18 joint pairs per device and 2^13 per joint,
-// beyond that taken over a uniform subsample of that size (util/statistics.h BoundedSample).
+// maxima and counts are exact; medians are exact up to 2^16 joint pairs per device and 2^12 per joint
+// (about a minute of one person at 30 fps), beyond that taken over a uniform subsample of that size
+// (util/statistics.h BoundedSample).
 class ResidualAccumulator {
  public:
   ResidualAccumulator(int num_devices, const QualityOptions& options);
@@ -181,7 +182,7 @@ class ResidualAccumulator {
 };
 
 // EvaluateStreamQuality one frame at a time, in time order (the streaming fuse): the same figures, with
-// memory bounded by the stillness window and the jitter median's sample (exact up to 2^18 still joint
+// memory bounded by the stillness window and the jitter median's sample (exact up to 2^16 still joint
 // samples, then a uniform subsample). `median_spacing_us`: MedianFrameSpacingUs of the track's times
 // (the window's gap rule needs it before the first frame); nullopt = no jitter.
 class StreamQualityAccumulator {

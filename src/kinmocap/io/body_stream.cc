@@ -512,7 +512,7 @@ StatusOr<bool> BodyStreamReader::Next(BodyFrame* frame) {
   KINMOCAP_ASSIGN_OR_RETURN(const bool more, decoder_.Next(frame));
   // Release what was read every 4 MB, so the resident memory stays that of a few frames.
   if (decoder_.offset() >= released_ + (std::size_t{4} << 20) || !more) {
-    file_.DropBefore(decoder_.offset());
+    file_.DropRange(released_, decoder_.offset());
     released_ = decoder_.offset();
   }
   return more;

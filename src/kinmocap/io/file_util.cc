@@ -251,10 +251,9 @@ StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path, Access 
 }
 
 MappedFile::MappedFile(MappedFile&& other) noexcept
-    : mapped_(other.mapped_), size_(other.size_), dropped_(other.dropped_), copy_(std::move(other.copy_)) {
+    : mapped_(other.mapped_), size_(other.size_), copy_(std::move(other.copy_)) {
   other.mapped_ = nullptr;
   other.size_ = 0;
-  other.dropped_ = 0;
 }
 
 MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
@@ -262,11 +261,9 @@ MappedFile& MappedFile::operator=(MappedFile&& other) noexcept {
     Release();
     mapped_ = other.mapped_;
     size_ = other.size_;
-    dropped_ = other.dropped_;
     copy_ = std::move(other.copy_);
     other.mapped_ = nullptr;
     other.size_ = 0;
-    other.dropped_ = 0;
   }
   return *this;
 }
@@ -277,16 +274,15 @@ void MappedFile::Release() {
   if (mapped_ != nullptr) ::munmap(mapped_, size_);
   mapped_ = nullptr;
   size_ = 0;
-  dropped_ = 0;
 }
 
-void MappedFile::DropBefore(std::size_t offset) {
+void MappedFile::DropRange(std::size_t begin, std::size_t end) {
   if (mapped_ == nullptr) return;
   static const std::size_t page = static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
-  const std::size_t end = std::min(offset, size_) / page * page;
-  if (end <= dropped_) return;
-  ::madvise(static_cast<char*>(mapped_) + dropped_, end - dropped_, MADV_DONTNEED);
-  dropped_ = end;
+  const std::size_t first = begin / page * page;  // a page still partly needed is read again if touched
+  const std::size_t last = std::min(end, size_) / page * page;
+  if (last <= first) return;
+  ::madvise(static_cast<char*>(mapped_) + first, last - first, MADV_DONTNEED);
 }
 
 Status EnsureDirectory(const std::filesystem::path& path) {

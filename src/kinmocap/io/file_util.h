@@ -87,14 +87,14 @@ class MappedFile {
  public:
   enum class Access {
     kWhole,       // pages populated up front (the file is read whole)
-    kSequential,  // pages read as touched, read-ahead; DropBefore releases what was read
+    kSequential,  // pages read as touched, read-ahead; DropRange releases what was read
   };
   static StatusOr<MappedFile> Open(const std::filesystem::path& path, Access access = Access::kWhole);
 
-  // Releases the pages of bytes [0, offset) from this process's memory (madvise MADV_DONTNEED): a
-  // reader streaming through a large file keeps its resident memory bounded. The bytes stay readable
-  // (touching them again reads them from the file). No effect on the in-memory fallback.
-  void DropBefore(std::size_t offset);
+  // Releases the pages of bytes [begin, end) (from the page holding `begin`) from this process's memory (madvise
+  // MADV_DONTNEED): a reader streaming through a large file keeps its resident memory bounded. The bytes
+  // stay readable (touching them again reads them from the file). No effect on the in-memory fallback.
+  void DropRange(std::size_t begin, std::size_t end);
 
   MappedFile() = default;  // no file: empty bytes
 
@@ -111,7 +111,6 @@ class MappedFile {
 
   void* mapped_ = nullptr;  // mmap'ed region, or nullptr when copy_ holds the bytes
   std::size_t size_ = 0;
-  std::size_t dropped_ = 0;  // bytes [0, dropped_) released by DropBefore (page-aligned)
   std::string copy_;
 };
 

@@ -18,6 +18,7 @@ BoundedSample::BoundedSample(std::size_t capacity) : capacity_(std::max<std::siz
 
 void BoundedSample::Add(double value) {
   if (count_++ % stride_ != 0) return;
+  if (kept_.empty()) kept_.reserve(capacity_ + 1);  // never more than this, and no growth by doubling
   kept_.push_back(value);
   if (kept_.size() <= capacity_) return;
   // Keep the values at even positions (indices that are multiples of the doubled stride).
