@@ -40,6 +40,7 @@ void ObservationResidual(const Eigen::Vector3d& q, const T* in_device, const T* 
   for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k] - beta[k];
 }
 
+// The master's observation of X_k (P = X_k).
 struct MasterCost {
   explicit MasterCost(const Eigen::Vector3d& observed) : q(observed) {}
   template <typename T>
@@ -50,6 +51,7 @@ struct MasterCost {
   Eigen::Vector3d q;
 };
 
+// A subordinate's observation of X_k (P = T_d⁻¹ X_k).
 struct DeviceCost {
   DeviceCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation)
       : q(observed), start_transpose(start_rotation.transpose()) {}
@@ -90,6 +92,455 @@ struct BlockInfo {
   const ceres::CostFunction* cost = nullptr;
 };
 
+// Checks the device indices and list sizes; the number of session devices (1 + the largest index)
+// and which of them have pairs.
+int CountDevices(const std::vector<DeviceJointPairs>& pairs, std::vector<bool>* seen) {
+  int num_devices = 1;
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_GE(p.device, 1, "depth offset refinement: subordinate index must be >= 1");
+    THROW_CHECK_EQ(
+        p.device_points.size(), p.master_points.size(), "depth offset refinement: point lists differ");
+    num_devices = std::max(num_devices, p.device + 1);
+  }
+  seen->assign(num_devices, false);
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK(!(*seen)[p.device], "depth offset refinement: device listed twice");
+    (*seen)[p.device] = true;
+  }
+  return num_devices;
+}
+
+// The result before any refinement: identity transforms, zero offsets and statistics.
+DepthOffsetResult InitialResult(int num_devices) {
+  DepthOffsetResult result;
+  result.master_depth_from_device_depth.assign(num_devices, Rigid3d::Identity());
+  result.offset_mm.assign(num_devices, 0.0);
+  result.offset_sigma_mm.assign(num_devices, 0.0);
+  result.residual_rms_mm.assign(num_devices, 0.0);
+  result.residual_median_mm.assign(num_devices, 0.0);
+  return result;
+}
+
+// The synchronized sets that enter the refinement.
+struct SetSelection {
+  std::unordered_set<std::int64_t> kept_sets;
+  // Of the sets used, one in `stride` is kept; the covariance is inflated by the frames that
+  // still share an error: max(1, correlated_frames / stride).
+  double correlation = 1.0;
+};
+
+// Stage 1: at most options.max_sets sets, evenly spread (joint errors of nearby frames are
+// correlated; the take's spread of positions is what matters).
+SetSelection SelectSets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options) {
+  std::vector<std::int64_t> set_ids;
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_EQ(p.keys.size(), p.device_points.size(), "depth offset refinement: keys and points differ");
+    for (std::int64_t key : p.keys) {
+      THROW_CHECK_GE(key, std::int64_t{0}, "depth offset refinement: keys must not be negative");
+      set_ids.push_back(key / kNumJoints);
+    }
+  }
+  std::sort(set_ids.begin(), set_ids.end());
+  set_ids.erase(std::unique(set_ids.begin(), set_ids.end()), set_ids.end());
+  SetSelection selection;
+  const std::size_t num_sets = set_ids.size(), max_sets = static_cast<std::size_t>(options.max_sets);
+  for (std::size_t i = 0; i < num_sets; ++i) {
+    // Set i is kept when it is the first of its bin of num_sets / max_sets sets (max_sets bins).
+    if (num_sets <= max_sets || i == 0 || (i * max_sets) / num_sets != ((i - 1) * max_sets) / num_sets) {
+      selection.kept_sets.insert(set_ids[i]);
+    }
+  }
+  const double stride =
+      num_sets > max_sets ? static_cast<double>(num_sets) / static_cast<double>(max_sets) : 1.0;
+  selection.correlation = std::max(1.0, options.correlated_frames / stride);
+  return selection;
+}
+
+// Per set: + one per subordinate paired mirror-swapped with the master, - one per direct pairing.
+using MirroredVotes = std::unordered_map<std::int64_t, int>;
+
+// Stage 2: the mirrored votes of every set (one vote per device and set).
+MirroredVotes CountMirroredVotes(const std::vector<DeviceJointPairs>& pairs) {
+  MirroredVotes votes;
+  for (const DeviceJointPairs& p : pairs) {
+    THROW_CHECK_EQ(
+        p.mirrored.size(), p.device_points.size(), "depth offset refinement: mirrored and points differ");
+    std::int64_t last_set = -1;
+    for (std::size_t i = 0; i < p.keys.size(); ++i) {
+      const std::int64_t set = p.keys[i] / kNumJoints;
+      if (set == last_set) continue;
+      last_set = set;
+      votes[set] += p.mirrored[i] ? 1 : -1;
+    }
+  }
+  return votes;
+}
+
+// Whether the master is the swapped one in `set`: it votes "direct" for itself, so it is when the
+// mirrored subordinates are the majority.
+bool MasterSwapped(const MirroredVotes& votes, std::int64_t set) {
+  const auto it = votes.find(set);
+  return (it == votes.end() ? 0 : it->second) - 1 > 0;
+}
+
+// The latent joint positions X_k: one per used key.
+struct LatentPoints {
+  std::unordered_map<std::int64_t, int> point_of_key;
+  std::vector<Eigen::Vector3d> master_observation;  // the start of X_k
+  std::vector<int> joint_of_point;                  // the physical joint (for the per-joint biases)
+};
+
+// Stage 3: one latent point per key of the kept sets, started at the master's observation.
+LatentPoints CollectLatentPoints(const std::vector<DeviceJointPairs>& pairs,
+                                 const SetSelection& selection,
+                                 const MirroredVotes& votes) {
+  LatentPoints latent;
+  for (const DeviceJointPairs& p : pairs) {
+    for (std::size_t i = 0; i < p.keys.size(); ++i) {
+      if (!selection.kept_sets.contains(p.keys[i] / kNumJoints)) continue;
+      const auto [it, inserted] =
+          latent.point_of_key.emplace(p.keys[i], static_cast<int>(latent.master_observation.size()));
+      if (inserted) {
+        latent.master_observation.push_back(p.master_points[i]);
+        const int master_joint = static_cast<int>(p.keys[i] % kNumJoints);
+        latent.joint_of_point.push_back(
+            MasterSwapped(votes, p.keys[i] / kNumJoints)
+                ? static_cast<int>(JointMirror(static_cast<JointId>(master_joint)))
+                : master_joint);
+      } else {
+        THROW_CHECK(latent.master_observation[it->second] == p.master_points[i],
+                    "depth offset refinement: one key with two master points");
+      }
+    }
+  }
+  return latent;
+}
+
+// The parameter blocks of the bundle adjustment.
+struct OffsetParameters {
+  std::vector<std::array<double, 3>> points;  // X_k, master depth frame, mm
+  std::vector<std::array<double, 6>> poses;   // per device: omega (rad) on the start rotation, t (mm)
+  std::vector<double> offsets;                // b_d, mm
+  bool biases = false;                        // per-joint biases estimated
+  // beta[d * kNumJoints + j]; constant 0 when per-joint biases are off.
+  std::vector<std::array<double, 3>> beta;
+  std::vector<bool> beta_used;
+  double prior_weight = 0.0;  // of the zero-mean bias prior
+};
+
+// Stage 4a: the parameters at their start: X_k at the master's observations, zero offsets and biases.
+OffsetParameters InitialParameters(const LatentPoints& latent,
+                                   int num_devices,
+                                   const DepthOffsetOptions& options) {
+  OffsetParameters params;
+  params.points.resize(latent.master_observation.size());
+  for (std::size_t k = 0; k < params.points.size(); ++k) {
+    for (int a = 0; a < 3; ++a) params.points[k][a] = latent.master_observation[k][a];
+  }
+  params.poses.assign(num_devices, std::array<double, 6>{0, 0, 0, 0, 0, 0});
+  params.offsets.assign(num_devices, 0.0);
+  params.biases = options.per_joint_bias_prior_mm > 0.0;
+  params.beta.assign(num_devices * kNumJoints, std::array<double, 3>{0, 0, 0});
+  params.beta_used.assign(params.beta.size(), false);
+  params.prior_weight =
+      params.biases ? options.assumed_joint_error_mm / options.per_joint_bias_prior_mm : 0.0;
+  return params;
+}
+
+// Stage 4b: one residual block per observation (the master's and each subordinate's), each pose
+// started at the rigid estimate; the observations' blocks, in the order added.
+std::vector<BlockInfo> AddObservationResiduals(const std::vector<DeviceJointPairs>& pairs,
+                                               const LatentPoints& latent,
+                                               ceres::LossFunction* loss,
+                                               OffsetParameters* params,
+                                               ceres::Problem* problem) {
+  std::vector<BlockInfo> blocks;
+  blocks.reserve(latent.master_observation.size() * (1 + pairs.size()));
+  for (std::size_t k = 0; k < params->points.size(); ++k) {
+    const int j = latent.joint_of_point[k];
+    auto* cost =
+        new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1, 3>(new MasterCost(latent.master_observation[k]));
+    problem->AddResidualBlock(
+        cost, loss, params->points[k].data(), &params->offsets[0], params->beta[j].data());
+    params->beta_used[j] = true;
+    blocks.push_back({static_cast<int>(k), 0, j, cost});
+  }
+  for (const DeviceJointPairs& p : pairs) {
+    const Eigen::Matrix3d start_rotation = p.master_depth_from_device_depth.RotationMatrix();
+    std::array<double, 6>& pose = params->poses[p.device];
+    for (int a = 0; a < 3; ++a) pose[3 + a] = p.master_depth_from_device_depth.translation_mm[a];
+    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
+      const auto it = latent.point_of_key.find(p.keys[i]);
+      if (it == latent.point_of_key.end()) continue;
+      const int k = it->second;
+      const int j = latent.joint_of_point[k];
+      const int b = p.device * kNumJoints + j;
+      auto* cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1, 3>(
+          new DeviceCost(p.device_points[i], start_rotation));
+      problem->AddResidualBlock(cost,
+                                loss,
+                                params->points[k].data(),
+                                pose.data(),
+                                &params->offsets[p.device],
+                                params->beta[b].data());
+      params->beta_used[b] = true;
+      blocks.push_back({k, p.device, j, cost});
+    }
+  }
+  return blocks;
+}
+
+// Stage 4c: the zero-mean prior on every used per-joint bias (or the bias held at 0); the number of
+// free parameters of the problem.
+int AddBiasPriors(const std::vector<DeviceJointPairs>& pairs,
+                  OffsetParameters* params,
+                  ceres::Problem* problem) {
+  int free_parameters = 3 * static_cast<int>(params->points.size()) + 6 * static_cast<int>(pairs.size()) + 1 +
+                        static_cast<int>(pairs.size());
+  for (std::size_t b = 0; b < params->beta.size(); ++b) {
+    if (!params->beta_used[b]) continue;
+    if (params->biases) {
+      problem->AddResidualBlock(
+          new ceres::AutoDiffCostFunction<BiasPriorCost, 3, 3>(new BiasPriorCost(params->prior_weight)),
+          nullptr,
+          params->beta[b].data());
+      free_parameters += 3;
+    } else {
+      problem->SetParameterBlockConstant(params->beta[b].data());
+    }
+  }
+  return free_parameters;
+}
+
+// Stage 5: Levenberg-Marquardt with the latent points eliminated first (Schur complement).
+ceres::Solver::Summary SolveOffsetProblem(const std::vector<DeviceJointPairs>& pairs,
+                                          const std::vector<bool>& seen,
+                                          const DepthOffsetOptions& options,
+                                          OffsetParameters* params,
+                                          ceres::Problem* problem) {
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (std::array<double, 3>& x : params->points) ordering->AddElementToGroup(x.data(), 0);
+  for (const DeviceJointPairs& p : pairs) ordering->AddElementToGroup(params->poses[p.device].data(), 1);
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (d == 0 || seen[d]) ordering->AddElementToGroup(&params->offsets[d], 1);
+  }
+  for (std::size_t b = 0; b < params->beta.size(); ++b) {
+    if (params->biases && params->beta_used[b]) ordering->AddElementToGroup(params->beta[b].data(), 1);
+  }
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  solver_options.linear_solver_ordering = ordering;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = 1e-6;  // Ceres default: relative cost change
+  solver_options.parameter_tolerance = 1e-8;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, problem, &summary);
+  return summary;
+}
+
+// Stage 6: each subordinate's refined transform and its residuals over all its pairs (offsets
+// removed); the offsets.
+void StoreRefinedTransforms(const std::vector<DeviceJointPairs>& pairs,
+                            const OffsetParameters& params,
+                            DepthOffsetResult* result) {
+  const std::vector<double>& offsets = params.offsets;
+  for (const DeviceJointPairs& p : pairs) {
+    const std::array<double, 6>& pose = params.poses[p.device];
+    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
+    const double angle = omega.norm();
+    const Eigen::Matrix3d correction = angle > 0.0
+                                           ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
+                                           : Eigen::Matrix3d::Identity();
+    const Rigid3d refined =
+        Rigid3d::FromRotationMatrix(correction * p.master_depth_from_device_depth.RotationMatrix(),
+                                    Eigen::Vector3d(pose[3], pose[4], pose[5]));
+    result->master_depth_from_device_depth[p.device] = refined;
+    std::vector<double> residuals;
+    residuals.reserve(p.device_points.size());
+    double squared = 0.0;
+    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
+      const double r = (refined * RemoveDepthOffset(p.device_points[i], offsets[p.device]) -
+                        RemoveDepthOffset(p.master_points[i], offsets[0]))
+                           .norm();
+      residuals.push_back(r);
+      squared += r * r;
+    }
+    if (!residuals.empty()) {
+      result->residual_rms_mm[p.device] = std::sqrt(squared / static_cast<double>(residuals.size()));
+      result->residual_median_mm[p.device] = Median(std::move(residuals));
+    }
+  }
+  result->offset_mm = offsets;
+}
+
+// Columns of the non-eliminated parameters c in the reduced information: poses of the subordinates,
+// offsets of all devices, then the used per-joint biases (-1: not a column).
+struct ReducedColumns {
+  std::vector<int> pose;
+  std::vector<int> offset;
+  std::vector<int> beta;
+  int count = 0;
+};
+
+// Stage 7a: the column of each pose, offset and bias in the reduced information.
+ReducedColumns AssignReducedColumns(const std::vector<bool>& seen, const OffsetParameters& params) {
+  const int num_devices = static_cast<int>(seen.size());
+  ReducedColumns columns;
+  columns.pose.assign(num_devices, -1);
+  columns.offset.assign(num_devices, -1);
+  columns.beta.assign(params.beta.size(), -1);
+  for (int d = 1; d < num_devices; ++d) {
+    if (seen[d]) {
+      columns.pose[d] = columns.count;
+      columns.count += 6;
+    }
+  }
+  for (int d = 0; d < num_devices; ++d) {
+    if (d == 0 || seen[d]) columns.offset[d] = columns.count++;
+  }
+  for (std::size_t b = 0; b < params.beta.size(); ++b) {
+    if (params.biases && params.beta_used[b]) {
+      columns.beta[b] = columns.count;
+      columns.count += 3;
+    }
+  }
+  return columns;
+}
+
+// Stage 7b: adds latent point k's Schur complement H_cc − H_ckᵀ H_kk⁻¹ H_ck (from the unweighted
+// Jacobians of its observations) to `reduced`, their squared residuals to `squared_sum` (one running
+// sum over all points).
+void AddPointToReducedInformation(std::size_t k,
+                                  const std::vector<int>& point_blocks,
+                                  const std::vector<BlockInfo>& blocks,
+                                  const ReducedColumns& columns,
+                                  const OffsetParameters& params,
+                                  std::vector<int>* local_columns,
+                                  Eigen::MatrixXd* reduced,
+                                  double* squared_sum) {
+  const bool biases = params.biases;
+  // Local columns of this point: pose, offset and bias of every device observing it.
+  local_columns->clear();
+  for (int i : point_blocks) {
+    const BlockInfo& block = blocks[i];
+    if (block.device != 0) {
+      for (int c = 0; c < 6; ++c) local_columns->push_back(columns.pose[block.device] + c);
+    }
+    local_columns->push_back(columns.offset[block.device]);
+    if (biases) {
+      for (int c = 0; c < 3; ++c)
+        local_columns->push_back(columns.beta[block.device * kNumJoints + block.joint] + c);
+    }
+  }
+  const int local = static_cast<int>(local_columns->size());
+  Eigen::Matrix3d h_kk = Eigen::Matrix3d::Zero();
+  Eigen::MatrixXd h_kc = Eigen::MatrixXd::Zero(3, local);
+  Eigen::MatrixXd h_cc = Eigen::MatrixXd::Zero(local, local);
+  int column = 0;
+  for (int i : point_blocks) {
+    const BlockInfo& block = blocks[i];
+    double residual[3];
+    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> j_x, j_beta;
+    Eigen::Matrix<double, 3, 6, Eigen::RowMajor> j_pose;
+    Eigen::Matrix<double, 3, 1> j_offset;
+    const int b = block.device * kNumJoints + block.joint;
+    std::vector<const double*> parameters = {params.points[k].data()};
+    std::vector<double*> jacobians = {j_x.data()};
+    if (block.device != 0) {
+      parameters.push_back(params.poses[block.device].data());
+      jacobians.push_back(j_pose.data());
+    }
+    parameters.push_back(&params.offsets[block.device]);
+    jacobians.push_back(j_offset.data());
+    parameters.push_back(params.beta[b].data());
+    jacobians.push_back(j_beta.data());
+    block.cost->Evaluate(parameters.data(), residual, jacobians.data());
+    *squared_sum += residual[0] * residual[0] + residual[1] * residual[1] + residual[2] * residual[2];
+    // This observation's columns among the local ones, in the order gathered above.
+    const int width = (block.device != 0 ? 6 : 0) + 1 + (biases ? 3 : 0);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> j_c(3, width);
+    int c = 0;
+    if (block.device != 0) {
+      j_c.middleCols(c, 6) = j_pose;
+      c += 6;
+    }
+    j_c.col(c++) = j_offset;
+    if (biases) j_c.middleCols(c, 3) = j_beta;
+    h_kk += j_x.transpose() * j_x;
+    h_kc.middleCols(column, width) += j_x.transpose() * j_c;
+    h_cc.block(column, column, width, width) += j_c.transpose() * j_c;
+    column += width;
+  }
+  h_cc -= h_kc.transpose() * h_kk.ldlt().solve(h_kc);
+  for (int a = 0; a < local; ++a) {
+    for (int c = 0; c < local; ++c) (*reduced)((*local_columns)[a], (*local_columns)[c]) += h_cc(a, c);
+  }
+}
+
+// Stage 7: covariance of the non-eliminated parameters: the inverse of the reduced information
+// S = H_cc − Σ_k H_ckᵀ H_kk⁻¹ H_ck after eliminating the latent points X_k (each touches at most a few
+// columns, gathered per point), scaled by the residual variance and the temporal correlation.
+Eigen::MatrixXd OffsetCovariance(const std::vector<BlockInfo>& blocks,
+                                 const ReducedColumns& columns,
+                                 const OffsetParameters& params,
+                                 long long num_residuals,
+                                 int free_parameters,
+                                 double correlation) {
+  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(columns.count, columns.count);
+  for (std::size_t b = 0; b < params.beta.size(); ++b) {
+    if (columns.beta[b] >= 0) {
+      reduced.block<3, 3>(columns.beta[b], columns.beta[b]) +=
+          params.prior_weight * params.prior_weight * Eigen::Matrix3d::Identity();
+    }
+  }
+  std::vector<std::vector<int>> blocks_of_point(params.points.size());
+  for (std::size_t i = 0; i < blocks.size(); ++i) {
+    blocks_of_point[blocks[i].point].push_back(static_cast<int>(i));
+  }
+  double squared_sum = 0.0;
+  std::vector<int> local_columns;
+  for (std::size_t k = 0; k < params.points.size(); ++k) {
+    AddPointToReducedInformation(
+        k, blocks_of_point[k], blocks, columns, params, &local_columns, &reduced, &squared_sum);
+  }
+  const long long m = num_residuals;
+  const long long n = free_parameters;
+  const double variance = m > n ? squared_sum / static_cast<double>(m - n) : 1.0;
+  return reduced.ldlt().solve(Eigen::MatrixXd::Identity(columns.count, columns.count)) *
+         (variance * correlation);
+}
+
+// Stage 8: the offsets' 1-sigma uncertainties and the separability gate: well conditioned when
+// every sigma <= max_offset_sigma_mm and every |b| <= max_offset_mm; the report says why not.
+void ApplySeparabilityGate(const std::vector<bool>& seen,
+                           const Eigen::MatrixXd& covariance,
+                           const ReducedColumns& columns,
+                           const std::string& solver_report,
+                           const DepthOffsetOptions& options,
+                           DepthOffsetResult* result) {
+  double worst_sigma = 0.0, worst_offset = 0.0;
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (d != 0 && !seen[d]) continue;
+    result->offset_sigma_mm[d] = std::sqrt(std::max(0.0, covariance(columns.offset[d], columns.offset[d])));
+    worst_sigma = std::max(worst_sigma, result->offset_sigma_mm[d]);
+    worst_offset = std::max(worst_offset, std::abs(result->offset_mm[d]));
+  }
+  result->well_conditioned =
+      worst_sigma <= options.max_offset_sigma_mm && worst_offset <= options.max_offset_mm;
+  std::ostringstream report;
+  report.precision(3);
+  if (worst_sigma > options.max_offset_sigma_mm) {
+    report << "depth offsets not separable from the translations (1-sigma up to " << worst_sigma << " mm > "
+           << options.max_offset_sigma_mm << " mm): the person must move through the capture volume";
+  } else if (worst_offset > options.max_offset_mm) {
+    report << "implausible depth offset " << worst_offset << " mm (> " << options.max_offset_mm << " mm)";
+  } else {
+    report << solver_report;
+  }
+  result->report = report.str();
+}
+
 }  // namespace
 
 void DepthOffsetOptions::Check() const {
@@ -104,313 +555,43 @@ void DepthOffsetOptions::Check() const {
   THROW_CHECK_GE(max_iterations, 1, "depth offset max_iterations must be at least 1");
 }
 
-DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options) {
+DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs,
+                                         const DepthOffsetOptions& options) {
   options.Check();
-  int num_devices = 1;
-  for (const DeviceJointPairs& p : pairs) {
-    THROW_CHECK_GE(p.device, 1, "depth offset refinement: subordinate index must be >= 1");
-    THROW_CHECK_EQ(p.device_points.size(), p.master_points.size(), "depth offset refinement: point lists differ");
-    num_devices = std::max(num_devices, p.device + 1);
-  }
-  std::vector<bool> seen(num_devices, false);
-  for (const DeviceJointPairs& p : pairs) {
-    THROW_CHECK(!seen[p.device], "depth offset refinement: device listed twice");
-    seen[p.device] = true;
-  }
-
-  DepthOffsetResult result;
-  result.master_depth_from_device_depth.assign(num_devices, Rigid3d::Identity());
-  result.offset_mm.assign(num_devices, 0.0);
-  result.offset_sigma_mm.assign(num_devices, 0.0);
-  result.residual_rms_mm.assign(num_devices, 0.0);
-  result.residual_median_mm.assign(num_devices, 0.0);
+  std::vector<bool> seen;
+  const int num_devices = CountDevices(pairs, &seen);
+  DepthOffsetResult result = InitialResult(num_devices);
   if (pairs.empty()) {
     result.report = "no subordinate to refine";
     return result;
   }
-
-  // The synchronized sets used: at most options.max_sets, evenly spread (joint errors of nearby
-  // frames are correlated; the take's spread of positions is what matters).
-  std::vector<std::int64_t> set_ids;
-  for (const DeviceJointPairs& p : pairs) {
-    THROW_CHECK_EQ(p.keys.size(), p.device_points.size(), "depth offset refinement: keys and points differ");
-    for (std::int64_t key : p.keys) {
-      THROW_CHECK_GE(key, std::int64_t{0}, "depth offset refinement: keys must not be negative");
-      set_ids.push_back(key / kNumJoints);
-    }
-  }
-  std::sort(set_ids.begin(), set_ids.end());
-  set_ids.erase(std::unique(set_ids.begin(), set_ids.end()), set_ids.end());
-  std::unordered_set<std::int64_t> kept_sets;
-  const std::size_t num_sets = set_ids.size(), max_sets = static_cast<std::size_t>(options.max_sets);
-  for (std::size_t i = 0; i < num_sets; ++i) {
-    // Set i is kept when it is the first of its bin of num_sets / max_sets sets (max_sets bins).
-    if (num_sets <= max_sets || i == 0 || (i * max_sets) / num_sets != ((i - 1) * max_sets) / num_sets) {
-      kept_sets.insert(set_ids[i]);
-    }
-  }
-
-  // Per set: is the master the swapped one (most subordinates paired mirror-swapped with it)?
-  std::unordered_map<std::int64_t, int> mirrored_votes;  // + mirrored subordinate, - direct
-  for (const DeviceJointPairs& p : pairs) {
-    THROW_CHECK_EQ(p.mirrored.size(), p.device_points.size(), "depth offset refinement: mirrored and points differ");
-    std::int64_t last_set = -1;
-    for (std::size_t i = 0; i < p.keys.size(); ++i) {
-      const std::int64_t set = p.keys[i] / kNumJoints;
-      if (set == last_set) continue;  // one vote per device and set
-      last_set = set;
-      mirrored_votes[set] += p.mirrored[i] ? 1 : -1;
-    }
-  }
-  // The master votes "direct" for itself: swapped when the mirrored subordinates are the majority.
-  auto master_swapped = [&](std::int64_t set) { return mirrored_votes[set] - 1 > 0; };
-
-  // Consecutive frames' errors are correlated over ~correlated_frames frames; of the sets used, one in
-  // `stride` is kept, so fewer of them share an error.
-  const double stride =
-      num_sets > max_sets ? static_cast<double>(num_sets) / static_cast<double>(max_sets) : 1.0;
-  const double correlation = std::max(1.0, options.correlated_frames / stride);
-
-  // Latent points: one per used key, started at the master's observation.
-  std::unordered_map<std::int64_t, int> point_of_key;
-  std::vector<Eigen::Vector3d> master_observation;
-  std::vector<int> joint_of_point;
-  for (const DeviceJointPairs& p : pairs) {
-    for (std::size_t i = 0; i < p.keys.size(); ++i) {
-      if (!kept_sets.contains(p.keys[i] / kNumJoints)) continue;
-      const auto [it, inserted] = point_of_key.emplace(p.keys[i], static_cast<int>(master_observation.size()));
-      if (inserted) {
-        master_observation.push_back(p.master_points[i]);
-        const int master_joint = static_cast<int>(p.keys[i] % kNumJoints);
-        joint_of_point.push_back(master_swapped(p.keys[i] / kNumJoints)
-                                     ? static_cast<int>(JointMirror(static_cast<JointId>(master_joint)))
-                                     : master_joint);
-      } else {
-        THROW_CHECK(master_observation[it->second] == p.master_points[i],
-                    "depth offset refinement: one key with two master points");
-      }
-    }
-  }
-  if (master_observation.empty()) {
+  const SetSelection selection = SelectSets(pairs, options);
+  const MirroredVotes votes = CountMirroredVotes(pairs);
+  const LatentPoints latent = CollectLatentPoints(pairs, selection, votes);
+  if (latent.master_observation.empty()) {
     result.report = "no joint pairs";
     return result;
   }
-  std::vector<std::array<double, 3>> points(master_observation.size());
-  for (std::size_t k = 0; k < points.size(); ++k) {
-    for (int a = 0; a < 3; ++a) points[k][a] = master_observation[k][a];
-  }
-  std::vector<std::array<double, 6>> poses(num_devices, std::array<double, 6>{0, 0, 0, 0, 0, 0});
-  std::vector<double> offsets(num_devices, 0.0);
-  const bool biases = options.per_joint_bias_prior_mm > 0.0;
-  // beta[d * kNumJoints + j]; constant 0 when per-joint biases are off.
-  std::vector<std::array<double, 3>> beta(num_devices * kNumJoints, std::array<double, 3>{0, 0, 0});
-  std::vector<bool> beta_used(beta.size(), false);
 
+  OffsetParameters params = InitialParameters(latent, num_devices, options);
   ceres::Problem::Options problem_options;
   problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
   ceres::HuberLoss loss(options.huber_loss_mm);
-  std::vector<BlockInfo> blocks;
-  blocks.reserve(master_observation.size() * (1 + pairs.size()));
-  for (std::size_t k = 0; k < points.size(); ++k) {
-    const int j = joint_of_point[k];
-    auto* cost = new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1, 3>(new MasterCost(master_observation[k]));
-    problem.AddResidualBlock(cost, &loss, points[k].data(), &offsets[0], beta[j].data());
-    beta_used[j] = true;
-    blocks.push_back({static_cast<int>(k), 0, j, cost});
-  }
-  for (const DeviceJointPairs& p : pairs) {
-    const Eigen::Matrix3d start_rotation = p.master_depth_from_device_depth.RotationMatrix();
-    std::array<double, 6>& pose = poses[p.device];
-    for (int a = 0; a < 3; ++a) pose[3 + a] = p.master_depth_from_device_depth.translation_mm[a];
-    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
-      const auto it = point_of_key.find(p.keys[i]);
-      if (it == point_of_key.end()) continue;
-      const int k = it->second;
-      const int j = joint_of_point[k];
-      const int b = p.device * kNumJoints + j;
-      auto* cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1, 3>(
-          new DeviceCost(p.device_points[i], start_rotation));
-      problem.AddResidualBlock(cost, &loss, points[k].data(), pose.data(), &offsets[p.device], beta[b].data());
-      beta_used[b] = true;
-      blocks.push_back({k, p.device, j, cost});
-    }
-  }
-  const double prior_weight = biases ? options.assumed_joint_error_mm / options.per_joint_bias_prior_mm : 0.0;
-  int free_parameters = 3 * static_cast<int>(points.size()) + 6 * static_cast<int>(pairs.size()) + 1 +
-                        static_cast<int>(pairs.size());
-  for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (!beta_used[b]) continue;
-    if (biases) {
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<BiasPriorCost, 3, 3>(new BiasPriorCost(prior_weight)),
-                               nullptr, beta[b].data());
-      free_parameters += 3;
-    } else {
-      problem.SetParameterBlockConstant(beta[b].data());
-    }
-  }
-  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-  for (std::array<double, 3>& x : points) ordering->AddElementToGroup(x.data(), 0);
-  for (const DeviceJointPairs& p : pairs) ordering->AddElementToGroup(poses[p.device].data(), 1);
-  for (int d = 0; d < num_devices; ++d) {
-    if (d == 0 || seen[d]) ordering->AddElementToGroup(&offsets[d], 1);
-  }
-  for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (biases && beta_used[b]) ordering->AddElementToGroup(beta[b].data(), 1);
-  }
-  ceres::Solver::Options solver_options;
-  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  solver_options.linear_solver_ordering = ordering;
-  solver_options.max_num_iterations = options.max_iterations;
-  solver_options.function_tolerance = 1e-6;  // Ceres default: relative cost change
-  solver_options.parameter_tolerance = 1e-8;
-  solver_options.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
+  const std::vector<BlockInfo> blocks = AddObservationResiduals(pairs, latent, &loss, &params, &problem);
+  const int free_parameters = AddBiasPriors(pairs, &params, &problem);
+  const ceres::Solver::Summary summary = SolveOffsetProblem(pairs, seen, options, &params, &problem);
   if (!summary.IsSolutionUsable()) {
     result.report = "depth-offset refinement failed: " + summary.message;
     return result;
   }
   result.solved = true;
+  StoreRefinedTransforms(pairs, params, &result);
 
-  for (const DeviceJointPairs& p : pairs) {
-    const std::array<double, 6>& pose = poses[p.device];
-    const Eigen::Vector3d omega(pose[0], pose[1], pose[2]);
-    const double angle = omega.norm();
-    const Eigen::Matrix3d correction =
-        angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
-    const Rigid3d refined = Rigid3d::FromRotationMatrix(correction * p.master_depth_from_device_depth.RotationMatrix(),
-                                                        Eigen::Vector3d(pose[3], pose[4], pose[5]));
-    result.master_depth_from_device_depth[p.device] = refined;
-    std::vector<double> residuals;
-    residuals.reserve(p.device_points.size());
-    double squared = 0.0;
-    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
-      const double r = (refined * RemoveDepthOffset(p.device_points[i], offsets[p.device]) -
-                        RemoveDepthOffset(p.master_points[i], offsets[0]))
-                           .norm();
-      residuals.push_back(r);
-      squared += r * r;
-    }
-    if (!residuals.empty()) {
-      result.residual_rms_mm[p.device] = std::sqrt(squared / static_cast<double>(residuals.size()));
-      result.residual_median_mm[p.device] = Median(std::move(residuals));
-    }
-  }
-  result.offset_mm = offsets;
-
-  // Uncertainty of the offsets: the reduced information S = H_cc − Σ_k H_ckᵀ H_kk⁻¹ H_ck of the
-  // other parameters c (poses of the subordinates, offsets and per-joint biases of all devices)
-  // after eliminating the latent points X_k, from the unweighted Jacobians at the solution; each
-  // X_k touches at most a few columns of c, gathered per point.
-  std::vector<int> pose_column(num_devices, -1), offset_column(num_devices, -1), beta_column(beta.size(), -1);
-  int columns = 0;
-  for (int d = 1; d < num_devices; ++d) {
-    if (seen[d]) {
-      pose_column[d] = columns;
-      columns += 6;
-    }
-  }
-  for (int d = 0; d < num_devices; ++d) {
-    if (d == 0 || seen[d]) offset_column[d] = columns++;
-  }
-  for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (biases && beta_used[b]) {
-      beta_column[b] = columns;
-      columns += 3;
-    }
-  }
-  Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(columns, columns);
-  for (std::size_t b = 0; b < beta.size(); ++b) {
-    if (beta_column[b] >= 0) {
-      reduced.block<3, 3>(beta_column[b], beta_column[b]) += prior_weight * prior_weight * Eigen::Matrix3d::Identity();
-    }
-  }
-  std::vector<std::vector<int>> blocks_of_point(points.size());
-  for (std::size_t i = 0; i < blocks.size(); ++i) blocks_of_point[blocks[i].point].push_back(static_cast<int>(i));
-  double squared_sum = 0.0;
-  std::vector<int> local_columns;
-  for (std::size_t k = 0; k < points.size(); ++k) {
-    // Local columns of this point: pose, offset and bias of every device observing it.
-    local_columns.clear();
-    for (int i : blocks_of_point[k]) {
-      const BlockInfo& block = blocks[i];
-      if (block.device != 0) {
-        for (int c = 0; c < 6; ++c) local_columns.push_back(pose_column[block.device] + c);
-      }
-      local_columns.push_back(offset_column[block.device]);
-      if (biases) {
-        for (int c = 0; c < 3; ++c) local_columns.push_back(beta_column[block.device * kNumJoints + block.joint] + c);
-      }
-    }
-    const int local = static_cast<int>(local_columns.size());
-    Eigen::Matrix3d h_kk = Eigen::Matrix3d::Zero();
-    Eigen::MatrixXd h_kc = Eigen::MatrixXd::Zero(3, local);
-    Eigen::MatrixXd h_cc = Eigen::MatrixXd::Zero(local, local);
-    int column = 0;
-    for (int i : blocks_of_point[k]) {
-      const BlockInfo& block = blocks[i];
-      double residual[3];
-      Eigen::Matrix<double, 3, 3, Eigen::RowMajor> j_x, j_beta;
-      Eigen::Matrix<double, 3, 6, Eigen::RowMajor> j_pose;
-      Eigen::Matrix<double, 3, 1> j_offset;
-      const int b = block.device * kNumJoints + block.joint;
-      std::vector<const double*> parameters = {points[k].data()};
-      std::vector<double*> jacobians = {j_x.data()};
-      if (block.device != 0) {
-        parameters.push_back(poses[block.device].data());
-        jacobians.push_back(j_pose.data());
-      }
-      parameters.push_back(&offsets[block.device]);
-      jacobians.push_back(j_offset.data());
-      parameters.push_back(beta[b].data());
-      jacobians.push_back(j_beta.data());
-      block.cost->Evaluate(parameters.data(), residual, jacobians.data());
-      squared_sum += residual[0] * residual[0] + residual[1] * residual[1] + residual[2] * residual[2];
-      // This observation's columns among the local ones, in the order gathered above.
-      const int width = (block.device != 0 ? 6 : 0) + 1 + (biases ? 3 : 0);
-      Eigen::Matrix<double, 3, Eigen::Dynamic> j_c(3, width);
-      int c = 0;
-      if (block.device != 0) {
-        j_c.middleCols(c, 6) = j_pose;
-        c += 6;
-      }
-      j_c.col(c++) = j_offset;
-      if (biases) j_c.middleCols(c, 3) = j_beta;
-      h_kk += j_x.transpose() * j_x;
-      h_kc.middleCols(column, width) += j_x.transpose() * j_c;
-      h_cc.block(column, column, width, width) += j_c.transpose() * j_c;
-      column += width;
-    }
-    h_cc -= h_kc.transpose() * h_kk.ldlt().solve(h_kc);
-    for (int a = 0; a < local; ++a) {
-      for (int c = 0; c < local; ++c) reduced(local_columns[a], local_columns[c]) += h_cc(a, c);
-    }
-  }
-  const long long m = problem.NumResiduals();
-  const long long n = free_parameters;
-  const double variance = m > n ? squared_sum / static_cast<double>(m - n) : 1.0;
-  const Eigen::MatrixXd covariance = reduced.ldlt().solve(Eigen::MatrixXd::Identity(columns, columns)) *
-                                     (variance * correlation);
-  std::ostringstream report;
-  double worst_sigma = 0.0, worst_offset = 0.0;
-  for (int d = 0; d < num_devices; ++d) {
-    if (d != 0 && !seen[d]) continue;
-    result.offset_sigma_mm[d] = std::sqrt(std::max(0.0, covariance(offset_column[d], offset_column[d])));
-    worst_sigma = std::max(worst_sigma, result.offset_sigma_mm[d]);
-    worst_offset = std::max(worst_offset, std::abs(offsets[d]));
-  }
-  result.well_conditioned = worst_sigma <= options.max_offset_sigma_mm && worst_offset <= options.max_offset_mm;
-  report.precision(3);
-  if (worst_sigma > options.max_offset_sigma_mm) {
-    report << "depth offsets not separable from the translations (1-sigma up to " << worst_sigma << " mm > "
-           << options.max_offset_sigma_mm << " mm): the person must move through the capture volume";
-  } else if (worst_offset > options.max_offset_mm) {
-    report << "implausible depth offset " << worst_offset << " mm (> " << options.max_offset_mm << " mm)";
-  } else {
-    report << summary.BriefReport();
-  }
-  result.report = report.str();
+  const ReducedColumns columns = AssignReducedColumns(seen, params);
+  const Eigen::MatrixXd covariance = OffsetCovariance(
+      blocks, columns, params, problem.NumResiduals(), free_parameters, selection.correlation);
+  ApplySeparabilityGate(seen, covariance, columns, summary.BriefReport(), options, &result);
   return result;
 }
 

@@ -35,45 +35,25 @@ std::string Format(const char* format, double value) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Projection: the model of camera/projection.h (k4a Brown-Conrady / rational, centre of
-// distortion, Rational6KT cross terms) as a template for automatic differentiation.
+// Projection: pinhole with the one distortion model of camera/projection.h (DistortNormalized),
+// generic over the scalar for Ceres automatic differentiation.
 
 struct ProjectionModel {
-  double fx = 0, fy = 0, cx = 0, cy = 0;
-  std::array<double, 6> k{};
-  double p1 = 0, p2 = 0, codx = 0, cody = 0;
-  double cross = 2.0;  // factor on the tangential xy terms (1 for Rational6KT)
+  CameraIntrinsics intrinsics;
 
-  explicit ProjectionModel(const CameraIntrinsics& in)
-      : fx(in.fx),
-        fy(in.fy),
-        cx(in.cx),
-        cy(in.cy),
-        k(in.k),
-        p1(in.p1),
-        p2(in.p2),
-        codx(in.codx),
-        cody(in.cody),
-        cross(in.model == DistortionModel::kRational6KT ? 1.0 : 2.0) {}
+  explicit ProjectionModel(const CameraIntrinsics& in) : intrinsics(in) {}
 
+  // Pixel of a point in the camera frame (mm); false if Z <= 1e-6 mm or the distortion is invalid.
   template <typename T>
   bool Project(const T* point, T* pixel) const {
     if (!(point[2] > T(1e-6))) return false;
-    const T x = point[0] / point[2] - T(codx);
-    const T y = point[1] / point[2] - T(cody);
-    const T x2 = x * x;
-    const T y2 = y * y;
-    const T xy = x * y;
-    const T rs = x2 + y2;
-    const T rss = rs * rs;
-    const T rsc = rss * rs;
-    const T a = T(1.0) + T(k[0]) * rs + T(k[1]) * rss + T(k[2]) * rsc;
-    const T b = T(1.0) + T(k[3]) * rs + T(k[4]) * rss + T(k[5]) * rsc;
-    const T d = a / b;
-    const T xd = x * d + (rs + T(2.0) * x2) * T(p2) + T(cross) * xy * T(p1) + T(codx);
-    const T yd = y * d + (rs + T(2.0) * y2) * T(p1) + T(cross) * xy * T(p2) + T(cody);
-    pixel[0] = T(fx) * xd + T(cx);
-    pixel[1] = T(fy) * yd + T(cy);
+    T x_distorted, y_distorted;
+    if (!DistortNormalized(
+            intrinsics, point[0] / point[2], point[1] / point[2], &x_distorted, &y_distorted)) {
+      return false;
+    }
+    pixel[0] = T(intrinsics.fx) * x_distorted + T(intrinsics.cx);
+    pixel[1] = T(intrinsics.fy) * y_distorted + T(intrinsics.cy);
     return true;
   }
 };
@@ -656,49 +636,65 @@ StatusOr<BoardDetectionTable> DetectBoardsInViews(const BoardDetector& detector,
 }
 
 // ---------------------------------------------------------------------------------------------
-// Calibration
+// Calibration stages, in the order CalibrateRigFromDetections runs them
 
-StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& board,
-                                                             const std::vector<TargetCamera>& cameras,
-                                                             const BoardDetectionTable& detections,
-                                                             const TargetCalibrationOptions& options) {
-  options.Check();
-  KINMOCAP_RETURN_IF_ERROR(ValidateInputs(board, cameras, detections));
-  const int num_devices = static_cast<int>(cameras.size());
-  const int num_views = static_cast<int>(detections.size());
-  const std::vector<Eigen::Vector3d> corners = board.CornerPositions();
-  std::vector<ProjectionModel> models;
-  std::vector<CameraMatrices> matrices;
+namespace {
+
+// The fixed inputs of one rig calibration, shared by its stages.
+struct RigInputs {
+  const BoardSpec& board;
+  const std::vector<TargetCamera>& cameras;
+  const TargetCalibrationOptions& options;
+  int num_devices = 0;
+  int num_views = 0;
+  std::vector<Eigen::Vector3d> corners;  // board frame, mm
+  std::vector<ProjectionModel> models;   // per device
+  std::vector<CameraMatrices> matrices;  // per device, for OpenCV's PnP
+};
+
+// Used observations of each view: pointers into the list of all observations.
+using ViewIndex = std::vector<std::vector<Observation*>>;
+
+// Board corners and per-device projection models of the calibration's inputs.
+RigInputs MakeRigInputs(const BoardSpec& board,
+                        const std::vector<TargetCamera>& cameras,
+                        const TargetCalibrationOptions& options,
+                        int num_views) {
+  RigInputs in{
+      board, cameras, options, static_cast<int>(cameras.size()), num_views, board.CornerPositions(), {}, {}};
   for (const TargetCamera& camera : cameras) {
-    models.emplace_back(camera.intrinsics);
-    matrices.push_back(ToOpenCv(camera.intrinsics));
+    in.models.emplace_back(camera.intrinsics);
+    in.matrices.push_back(ToOpenCv(camera.intrinsics));
   }
+  return in;
+}
 
-  TargetCalibrationResult result;
-  TargetCalibrationSummary& summary = result.summary;
-  summary.board = board.ToString();
-  summary.views_total = num_views;
-  summary.devices.resize(num_devices);
-  for (int d = 0; d < num_devices; ++d) {
-    summary.devices[d].name = cameras[d].name;
-    summary.devices[d].views_total = num_views;
-    summary.devices[d].rotation_sigma_deg = d == 0 ? 0.0 : std::numeric_limits<double>::quiet_NaN();
-    summary.devices[d].translation_sigma_mm = d == 0 ? 0.0 : std::numeric_limits<double>::quiet_NaN();
+// The summary before any stage ran: names and counts; sigmas NaN (0 for the master) until estimated.
+void InitializeSummary(const RigInputs& in, TargetCalibrationSummary* summary) {
+  summary->board = in.board.ToString();
+  summary->views_total = in.num_views;
+  summary->devices.resize(in.num_devices);
+  for (int d = 0; d < in.num_devices; ++d) {
+    summary->devices[d].name = in.cameras[d].name;
+    summary->devices[d].views_total = in.num_views;
+    summary->devices[d].rotation_sigma_deg = d == 0 ? 0.0 : std::numeric_limits<double>::quiet_NaN();
+    summary->devices[d].translation_sigma_mm = d == 0 ? 0.0 : std::numeric_limits<double>::quiet_NaN();
   }
+}
 
-  if (num_views == 0) {
-    return FailedPreconditionError("target calibration: no views (at least " + std::to_string(options.min_shared_views) +
-                                   " views shared by each device with another camera are needed)");
-  }
-
-  // 1. Detections -> observations; board found everywhere; spec sanity.
-  std::vector<Observation> observations;
-  for (int d = 0; d < num_devices; ++d) {
+// Stage 1: detections with enough corners become observations; errors when a device sees no board
+// or the chessboard continues beyond the spec in most of its views.
+Status CollectObservations(const RigInputs& in,
+                           const BoardDetectionTable& detections,
+                           std::vector<Observation>* observations,
+                           TargetCalibrationSummary* summary) {
+  const BoardSpec& board = in.board;
+  for (int d = 0; d < in.num_devices; ++d) {
     int found = 0, larger = 0;
     std::string example_source, example_message, larger_source;
-    for (int v = 0; v < num_views; ++v) {
+    for (int v = 0; v < in.num_views; ++v) {
       const BoardDetection& det = detections[v][d];
-      if (!det.found || static_cast<int>(det.corner_ids.size()) < options.min_corners) {
+      if (!det.found || static_cast<int>(det.corner_ids.size()) < in.options.min_corners) {
         if (example_message.empty() && !det.source.empty() && det.message != "no image") {
           example_source = det.source;
           example_message = det.message.empty() ? "too few corners" : det.message;
@@ -715,137 +711,184 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& bo
       obs.device = d;
       obs.ids = det.corner_ids;
       obs.pixels = det.corners_px;
-      observations.push_back(std::move(obs));
+      observations->push_back(std::move(obs));
     }
-    summary.devices[d].views_detected = found;
+    summary->devices[d].views_detected = found;
     if (found == 0) {
-      std::string message = "no " + board.ToString() + " found in any of the " + std::to_string(num_views) +
-                            " views of device " + Quote(cameras[d].name);
-      if (!example_source.empty()) message += " (e.g. " + Quote(example_source) + ": " + example_message + ")";
+      std::string message = "no " + board.ToString() + " found in any of the " +
+                            std::to_string(in.num_views) + " views of device " + Quote(in.cameras[d].name);
+      if (!example_source.empty())
+        message += " (e.g. " + Quote(example_source) + ": " + example_message + ")";
       return NotFoundError(message + ". " + NoBoardAdvice(board));
     }
     if (board.type == BoardType::kChessboard && 2 * larger > found) {
       return InvalidArgumentError(
           "board spec " + Quote(board.ToString()) + " does not match the board seen by device " +
-          Quote(cameras[d].name) + ": the checker pattern continues beyond " + std::to_string(board.columns) + "x" +
-          std::to_string(board.rows) + " inner corners in " + std::to_string(larger) + " of " + std::to_string(found) +
-          " views (e.g. " + Quote(larger_source) + "); count the INNER corners of the printed board (a board of " +
-          "10x7 squares has 9x6 inner corners)");
+          Quote(in.cameras[d].name) + ": the checker pattern continues beyond " +
+          std::to_string(board.columns) + "x" + std::to_string(board.rows) + " inner corners in " +
+          std::to_string(larger) + " of " + std::to_string(found) + " views (e.g. " + Quote(larger_source) +
+          "); count the INNER corners of the printed board (a board of 10x7 squares has 9x6 inner corners)");
     }
   }
+  return Status::Ok();
+}
 
-  // 2. PnP per observation, rejecting high reprojection errors.
-  std::vector<std::vector<double>> pnp_rms(num_devices);
-  for (Observation& obs : observations) {
-    std::optional<Rigid3d> pose = SolveBoardPose(corners, obs, matrices[obs.device]);
-    if (pose) {
-      // Single corners that a refinement sent astray: drop them and solve again.
-      Observation kept = obs;
-      kept.ids.clear();
-      kept.pixels.clear();
-      for (std::size_t i = 0; i < obs.ids.size(); ++i) {
-        const Eigen::Vector3d p = *pose * corners[obs.ids[i]];
-        double pixel[2];
-        if (models[obs.device].Project(p.data(), pixel) &&
-            (Eigen::Vector2d(pixel[0], pixel[1]) - obs.pixels[i]).norm() <= options.max_corner_error_px) {
-          kept.ids.push_back(obs.ids[i]);
-          kept.pixels.push_back(obs.pixels[i]);
-        }
-      }
-      const int dropped = static_cast<int>(obs.ids.size() - kept.ids.size());
-      if (dropped > 0 && static_cast<int>(kept.ids.size()) >= options.min_corners) {
-        const std::optional<Rigid3d> again = SolveBoardPose(corners, kept, matrices[obs.device]);
-        if (again) {
-          obs.ids = std::move(kept.ids);
-          obs.pixels = std::move(kept.pixels);
-          pose = again;
-          summary.devices[obs.device].corners_rejected += dropped;
-        }
-      }
+// PnP pose of one observation; single corners that a refinement sent astray (farther than
+// max_corner_error_px from the reprojection) are dropped from it and the pose solved again.
+std::optional<Rigid3d> SolveBoardPoseDroppingStrayCorners(const RigInputs& in,
+                                                          Observation* obs,
+                                                          int* corners_rejected) {
+  std::optional<Rigid3d> pose = SolveBoardPose(in.corners, *obs, in.matrices[obs->device]);
+  if (!pose) return pose;
+  Observation kept = *obs;
+  kept.ids.clear();
+  kept.pixels.clear();
+  for (std::size_t i = 0; i < obs->ids.size(); ++i) {
+    const Eigen::Vector3d p = *pose * in.corners[obs->ids[i]];
+    double pixel[2];
+    if (in.models[obs->device].Project(p.data(), pixel) &&
+        (Eigen::Vector2d(pixel[0], pixel[1]) - obs->pixels[i]).norm() <= in.options.max_corner_error_px) {
+      kept.ids.push_back(obs->ids[i]);
+      kept.pixels.push_back(obs->pixels[i]);
     }
+  }
+  const int dropped = static_cast<int>(obs->ids.size() - kept.ids.size());
+  if (dropped > 0 && static_cast<int>(kept.ids.size()) >= in.options.min_corners) {
+    const std::optional<Rigid3d> again = SolveBoardPose(in.corners, kept, in.matrices[obs->device]);
+    if (again) {
+      obs->ids = std::move(kept.ids);
+      obs->pixels = std::move(kept.pixels);
+      pose = again;
+      *corners_rejected += dropped;
+    }
+  }
+  return pose;
+}
+
+// Stage 2: board pose of every observation by PnP; observations without one or with a high
+// reprojection RMS are rejected. Error when every detected view of a device is rejected.
+Status EstimateBoardPosesByPnp(const RigInputs& in,
+                               std::vector<Observation>* observations,
+                               TargetCalibrationSummary* summary) {
+  std::vector<std::vector<double>> pnp_rms(in.num_devices);
+  for (Observation& obs : *observations) {
+    const std::optional<Rigid3d> pose =
+        SolveBoardPoseDroppingStrayCorners(in, &obs, &summary->devices[obs.device].corners_rejected);
     if (!pose) {
       obs.used = false;
       obs.pnp_rms_px = std::numeric_limits<double>::infinity();
     } else {
       obs.device_from_board = *pose;
-      obs.pnp_rms_px = ReprojectionRms(models[obs.device], corners, obs, *pose);
-      obs.used = obs.pnp_rms_px <= options.max_view_rms_px;
+      obs.pnp_rms_px = ReprojectionRms(in.models[obs.device], in.corners, obs, *pose);
+      obs.used = obs.pnp_rms_px <= in.options.max_view_rms_px;
     }
     pnp_rms[obs.device].push_back(obs.pnp_rms_px);
-    if (!obs.used) ++summary.devices[obs.device].views_rejected;
+    if (!obs.used) ++summary->devices[obs.device].views_rejected;
   }
-  for (int d = 0; d < num_devices; ++d) {
-    summary.devices[d].median_pnp_rms_px = Median(pnp_rms[d]);
-    if (summary.devices[d].views_rejected == summary.devices[d].views_detected) {
+  for (int d = 0; d < in.num_devices; ++d) {
+    TargetDeviceSummary& device = summary->devices[d];
+    device.median_pnp_rms_px = Median(pnp_rms[d]);
+    if (device.views_rejected == device.views_detected) {
       return InvalidArgumentError(
-          "device " + Quote(cameras[d].name) + ": all " + std::to_string(summary.devices[d].views_detected) +
-          " views with a detected board have a reprojection RMS above " + Format("%.2f", options.max_view_rms_px) +
-          " px (median " + Format("%.2f", summary.devices[d].median_pnp_rms_px) + " px): the board spec " +
-          Quote(board.ToString()) + " probably does not match the printed board (counts, square/marker sizes, " +
+          "device " + Quote(in.cameras[d].name) + ": all " + std::to_string(device.views_detected) +
+          " views with a detected board have a reprojection RMS above " +
+          Format("%.2f", in.options.max_view_rms_px) + " px (median " +
+          Format("%.2f", device.median_pnp_rms_px) + " px): the board spec " + Quote(in.board.ToString()) +
+          " probably does not match the printed board (counts, square/marker sizes, " +
           "dictionary) or the colour intrinsics do not belong to these images");
     }
   }
+  return Status::Ok();
+}
 
-  // Index: view -> used observations.
-  std::vector<std::vector<Observation*>> by_view(num_views);
-  auto rebuild_index = [&]() {
-    for (auto& list : by_view) list.clear();
-    for (Observation& obs : observations) {
-      if (obs.used) by_view[obs.view].push_back(&obs);
-    }
-  };
-  rebuild_index();
-
-  // 3. Pairwise relative poses.
-  const Rigid3d board_from_turned = board.BoardFromTurnedBoard();
-  const bool symmetric = board.IsSymmetric();
-  std::vector<std::vector<PairEstimate>> pairs(num_devices, std::vector<PairEstimate>(num_devices));
-  std::vector<std::vector<int>> raw_shared(num_devices, std::vector<int>(num_devices, 0));
-  for (int a = 0; a < num_devices; ++a) {
-    for (int b = a + 1; b < num_devices; ++b) {
-      std::vector<PairSample> samples;
-      for (int v = 0; v < num_views; ++v) {
-        const Observation* oa = nullptr;
-        const Observation* ob = nullptr;
-        for (const Observation* o : by_view[v]) {
-          if (o->device == a) oa = o;
-          if (o->device == b) ob = o;
-        }
-        if (oa == nullptr || ob == nullptr) continue;
-        PairSample s;
-        s.view = v;
-        s.candidates[0] = oa->device_from_board * ob->device_from_board.Inverse();
-        if (symmetric) {
-          s.candidates[1] = oa->device_from_board * board_from_turned * ob->device_from_board.Inverse();
-          s.num_candidates = 2;
-        }
-        samples.push_back(s);
-      }
-      raw_shared[a][b] = raw_shared[b][a] = static_cast<int>(samples.size());
-      pairs[a][b] = AveragePair(samples, options);
-    }
+// The used observations of each view, in the order of `observations`.
+ViewIndex IndexUsedObservationsByView(std::vector<Observation>* observations, int num_views) {
+  ViewIndex by_view(num_views);
+  for (Observation& obs : *observations) {
+    if (obs.used) by_view[obs.view].push_back(&obs);
   }
-  auto edge_weight = [&](int a, int b) -> int {
+  return by_view;
+}
+
+// Robust relative pose of every device pair and the raw number of views each pair shares.
+struct PairwisePoses {
+  std::vector<std::vector<PairEstimate>> pairs;  // [a][b] for a < b
+  std::vector<std::vector<int>> raw_shared;      // [a][b] = [b][a]
+
+  // Weight of edge (a, b) of the device graph: its inlier views, 0 below min_shared_views.
+  int EdgeWeight(int a, int b, int min_shared_views) const {
     const int lo = std::min(a, b), hi = std::max(a, b);
     const int w = static_cast<int>(pairs[lo][hi].inlier_views.size());
-    return w >= options.min_shared_views ? w : 0;
-  };
-  auto relative = [&](int a, int b) -> Rigid3d {  // a_from_b
-    return a < b ? pairs[a][b].a_from_b : pairs[b][a].a_from_b.Inverse();
-  };
+    return w >= min_shared_views ? w : 0;
+  }
+  // a_from_b.
+  Rigid3d AFromB(int a, int b) const { return a < b ? pairs[a][b].a_from_b : pairs[b][a].a_from_b.Inverse(); }
+};
 
-  // 4. Maximum spanning tree from the master (Prim).
-  std::vector<Rigid3d> master_from_device(num_devices);
-  std::vector<int> parent(num_devices, -1), depth(num_devices, 0);
-  std::vector<bool> in_tree(num_devices, false);
-  in_tree[0] = true;
+// Relative-pose samples a_from_b of two devices from the views both see (with the turned labeling
+// of a symmetric board as a second candidate).
+std::vector<PairSample> PairSamples(const RigInputs& in, const ViewIndex& by_view, int a, int b) {
+  const Rigid3d board_from_turned = in.board.BoardFromTurnedBoard();
+  const bool symmetric = in.board.IsSymmetric();
+  std::vector<PairSample> samples;
+  for (int v = 0; v < in.num_views; ++v) {
+    const Observation* oa = nullptr;
+    const Observation* ob = nullptr;
+    for (const Observation* o : by_view[v]) {
+      if (o->device == a) oa = o;
+      if (o->device == b) ob = o;
+    }
+    if (oa == nullptr || ob == nullptr) continue;
+    PairSample s;
+    s.view = v;
+    s.candidates[0] = oa->device_from_board * ob->device_from_board.Inverse();
+    if (symmetric) {
+      s.candidates[1] = oa->device_from_board * board_from_turned * ob->device_from_board.Inverse();
+      s.num_candidates = 2;
+    }
+    samples.push_back(s);
+  }
+  return samples;
+}
+
+// Stage 3: robust relative pose of every device pair (AveragePair over its samples).
+PairwisePoses EstimatePairwisePoses(const RigInputs& in, const ViewIndex& by_view) {
+  PairwisePoses poses;
+  poses.pairs.assign(in.num_devices, std::vector<PairEstimate>(in.num_devices));
+  poses.raw_shared.assign(in.num_devices, std::vector<int>(in.num_devices, 0));
+  for (int a = 0; a < in.num_devices; ++a) {
+    for (int b = a + 1; b < in.num_devices; ++b) {
+      const std::vector<PairSample> samples = PairSamples(in, by_view, a, b);
+      poses.raw_shared[a][b] = poses.raw_shared[b][a] = static_cast<int>(samples.size());
+      poses.pairs[a][b] = AveragePair(samples, in.options);
+    }
+  }
+  return poses;
+}
+
+// The device graph's maximum spanning tree from the master and the initial poses along it.
+struct DeviceTree {
+  std::vector<Rigid3d> master_from_device;  // colour frames
+  std::vector<int> depth;                   // edges to the master
+  std::vector<bool> in_tree;
+};
+
+// Stage 4: maximum spanning tree from the master (Prim), composing the pair poses along it.
+DeviceTree BuildMaximumSpanningTree(const RigInputs& in,
+                                    const PairwisePoses& poses,
+                                    TargetCalibrationSummary* summary) {
+  DeviceTree tree;
+  tree.master_from_device.resize(in.num_devices);
+  tree.depth.assign(in.num_devices, 0);
+  tree.in_tree.assign(in.num_devices, false);
+  tree.in_tree[0] = true;
   while (true) {
     int best_u = -1, best_v = -1, best_w = 0;
-    for (int u = 0; u < num_devices; ++u) {
-      if (!in_tree[u]) continue;
-      for (int v = 0; v < num_devices; ++v) {
-        if (in_tree[v]) continue;
-        const int w = edge_weight(u, v);
+    for (int u = 0; u < in.num_devices; ++u) {
+      if (!tree.in_tree[u]) continue;
+      for (int v = 0; v < in.num_devices; ++v) {
+        if (tree.in_tree[v]) continue;
+        const int w = poses.EdgeWeight(u, v, in.options.min_shared_views);
         if (w > best_w) {
           best_w = w;
           best_u = u;
@@ -854,242 +897,405 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& bo
       }
     }
     if (best_v < 0) break;
-    in_tree[best_v] = true;
-    parent[best_v] = best_u;
-    depth[best_v] = depth[best_u] + 1;
-    master_from_device[best_v] = master_from_device[best_u] * relative(best_u, best_v);
-    summary.devices[best_v].parent = best_u;
-    summary.devices[best_v].shared_views_with_parent = best_w;
+    tree.in_tree[best_v] = true;
+    tree.depth[best_v] = tree.depth[best_u] + 1;
+    tree.master_from_device[best_v] = tree.master_from_device[best_u] * poses.AFromB(best_u, best_v);
+    summary->devices[best_v].parent = best_u;
+    summary->devices[best_v].shared_views_with_parent = best_w;
   }
-  {
-    std::vector<std::string> problems;
-    for (int d = 0; d < num_devices; ++d) {
-      if (in_tree[d]) continue;
-      int best_raw = 0, best_other = -1;
-      for (int o = 0; o < num_devices; ++o) {
-        if (o != d && raw_shared[d][o] > best_raw) {
-          best_raw = raw_shared[d][o];
-          best_other = o;
-        }
-      }
-      const int usable = static_cast<int>(std::count_if(observations.begin(), observations.end(),
-                                                        [&](const Observation& o) { return o.device == d && o.used; }));
-      std::string text = "device " + Quote(cameras[d].name) + " has no path to the master " + Quote(cameras[0].name) +
-                         ": ";
-      if (best_raw < options.min_shared_views) {
-        text += "it has " + std::to_string(usable) + " usable board views but shares at most " +
-                std::to_string(best_raw) + " with another camera" +
-                (best_other >= 0 ? " (" + Quote(cameras[best_other].name) + ")" : "") + "; at least " +
-                std::to_string(options.min_shared_views) +
-                " simultaneous views with a linked camera are needed, so record more views in which " +
-                Quote(cameras[d].name) + " and another camera see the board at the same time";
-      } else {
-        text += "its " + std::to_string(best_raw) + " views shared with " + Quote(cameras[best_other].name) +
-                " do not agree on one relative pose (fewer than " + std::to_string(options.min_shared_views) +
-                " inliers within " + Format("%.1f", options.pair_rotation_outlier_deg) + " deg / " +
-                Format("%.0f", options.pair_translation_outlier_mm) +
-                " mm), or that camera is not linked either; check the synchronization of the views";
-      }
-      problems.push_back(text);
-    }
-    if (!problems.empty()) {
-      std::string message;
-      for (const std::string& p : problems) message += (message.empty() ? "" : "; ") + p;
-      return FailedPreconditionError(message);
-    }
-  }
+  return tree;
+}
 
-  // 5. Per-view board poses in the master frame, turned labelings resolved across devices.
-  std::vector<std::optional<Rigid3d>> master_from_board(num_views);
-  auto candidate_pose = [&](const Observation& o, int k) {
-    Rigid3d pose = master_from_device[o.device] * o.device_from_board;
-    return k == 0 ? pose : pose * board_from_turned;
-  };
-  const double consistency_deg = 5.0 * options.pair_rotation_outlier_deg;
-  const double consistency_mm = 5.0 * options.pair_translation_outlier_mm;
-  for (int v = 0; v < num_views; ++v) {
-    std::vector<Observation*>& list = by_view[v];
-    if (list.size() < 2) continue;
-    // Reference = the observation most others agree with (ties: nearer the master, more corners).
-    int best_ref = -1, best_agree = -1;
-    for (std::size_t r = 0; r < list.size(); ++r) {
-      const Rigid3d ref = candidate_pose(*list[r], 0);
-      int agree = 0;
-      for (std::size_t o = 0; o < list.size(); ++o) {
-        if (o == r) continue;
-        for (int k = 0; k < (symmetric ? 2 : 1); ++k) {
-          const Rigid3d c = candidate_pose(*list[o], k);
-          if (RotationDistanceDeg(ref, c) <= consistency_deg && TranslationDistanceMm(ref, c) <= consistency_mm) {
-            ++agree;
-            break;
-          }
+// Why device d has no path to the master: too few shared views, or shared views that disagree.
+std::string UnlinkedDeviceMessage(const RigInputs& in,
+                                  const std::vector<Observation>& observations,
+                                  const PairwisePoses& poses,
+                                  int d) {
+  const TargetCalibrationOptions& options = in.options;
+  const std::vector<TargetCamera>& cameras = in.cameras;
+  int best_raw = 0, best_other = -1;
+  for (int o = 0; o < in.num_devices; ++o) {
+    if (o != d && poses.raw_shared[d][o] > best_raw) {
+      best_raw = poses.raw_shared[d][o];
+      best_other = o;
+    }
+  }
+  const int usable =
+      static_cast<int>(std::count_if(observations.begin(), observations.end(), [&](const Observation& o) {
+        return o.device == d && o.used;
+      }));
+  std::string text =
+      "device " + Quote(cameras[d].name) + " has no path to the master " + Quote(cameras[0].name) + ": ";
+  if (best_raw < options.min_shared_views) {
+    text += "it has " + std::to_string(usable) + " usable board views but shares at most " +
+            std::to_string(best_raw) + " with another camera" +
+            (best_other >= 0 ? " (" + Quote(cameras[best_other].name) + ")" : "") + "; at least " +
+            std::to_string(options.min_shared_views) +
+            " simultaneous views with a linked camera are needed, so record more views in which " +
+            Quote(cameras[d].name) + " and another camera see the board at the same time";
+  } else {
+    text += "its " + std::to_string(best_raw) + " views shared with " + Quote(cameras[best_other].name) +
+            " do not agree on one relative pose (fewer than " + std::to_string(options.min_shared_views) +
+            " inliers within " + Format("%.1f", options.pair_rotation_outlier_deg) + " deg / " +
+            Format("%.0f", options.pair_translation_outlier_mm) +
+            " mm), or that camera is not linked either; check the synchronization of the views";
+  }
+  return text;
+}
+
+// FailedPrecondition naming every device the spanning tree does not reach; Ok when it reaches all.
+Status CheckAllDevicesLinked(const RigInputs& in,
+                             const std::vector<Observation>& observations,
+                             const PairwisePoses& poses,
+                             const DeviceTree& tree) {
+  std::string message;
+  for (int d = 0; d < in.num_devices; ++d) {
+    if (tree.in_tree[d]) continue;
+    message += (message.empty() ? "" : "; ") + UnlinkedDeviceMessage(in, observations, poses, d);
+  }
+  return message.empty() ? Status::Ok() : FailedPreconditionError(message);
+}
+
+// Pose of the board of observation o in the master frame; k = 1: with the turned labeling.
+Rigid3d CandidateMasterFromBoard(const RigInputs& in, const DeviceTree& tree, const Observation& o, int k) {
+  Rigid3d pose = tree.master_from_device[o.device] * o.device_from_board;
+  return k == 0 ? pose : pose * in.board.BoardFromTurnedBoard();
+}
+
+// Index in `list` of the view's reference observation: the one most others agree with (ties:
+// nearer the master in the tree, then more corners).
+int ChooseReferenceObservation(const RigInputs& in,
+                               const DeviceTree& tree,
+                               const std::vector<Observation*>& list) {
+  const double consistency_deg = 5.0 * in.options.pair_rotation_outlier_deg;
+  const double consistency_mm = 5.0 * in.options.pair_translation_outlier_mm;
+  const bool symmetric = in.board.IsSymmetric();
+  const std::vector<int>& depth = tree.depth;
+  int best_ref = -1, best_agree = -1;
+  for (std::size_t r = 0; r < list.size(); ++r) {
+    const Rigid3d ref = CandidateMasterFromBoard(in, tree, *list[r], 0);
+    int agree = 0;
+    for (std::size_t o = 0; o < list.size(); ++o) {
+      if (o == r) continue;
+      for (int k = 0; k < (symmetric ? 2 : 1); ++k) {
+        const Rigid3d c = CandidateMasterFromBoard(in, tree, *list[o], k);
+        if (RotationDistanceDeg(ref, c) <= consistency_deg &&
+            TranslationDistanceMm(ref, c) <= consistency_mm) {
+          ++agree;
+          break;
         }
       }
-      const bool better =
-          agree > best_agree ||
-          (agree == best_agree && (depth[list[r]->device] < depth[list[best_ref]->device] ||
-                                   (depth[list[r]->device] == depth[list[best_ref]->device] &&
-                                    list[r]->ids.size() > list[best_ref]->ids.size())));
-      if (better) {
-        best_agree = agree;
-        best_ref = static_cast<int>(r);
-      }
     }
-    const Rigid3d ref = candidate_pose(*list[best_ref], 0);
+    const bool better = agree > best_agree ||
+                        (agree == best_agree && (depth[list[r]->device] < depth[list[best_ref]->device] ||
+                                                 (depth[list[r]->device] == depth[list[best_ref]->device] &&
+                                                  list[r]->ids.size() > list[best_ref]->ids.size())));
+    if (better) {
+      best_agree = agree;
+      best_ref = static_cast<int>(r);
+    }
+  }
+  return best_ref;
+}
+
+// Stage 5: per view seen by >= 2 devices, the board pose in the master frame (its reference
+// observation's); the others are relabeled when turned, or rejected when inconsistent with it.
+std::vector<std::optional<Rigid3d>> ResolveBoardPosesInMaster(const RigInputs& in,
+                                                              const DeviceTree& tree,
+                                                              const ViewIndex& by_view,
+                                                              TargetCalibrationSummary* summary) {
+  const Rigid3d board_from_turned = in.board.BoardFromTurnedBoard();
+  const bool symmetric = in.board.IsSymmetric();
+  const double consistency_deg = 5.0 * in.options.pair_rotation_outlier_deg;
+  const double consistency_mm = 5.0 * in.options.pair_translation_outlier_mm;
+  std::vector<std::optional<Rigid3d>> master_from_board(in.num_views);
+  for (int v = 0; v < in.num_views; ++v) {
+    const std::vector<Observation*>& list = by_view[v];
+    if (list.size() < 2) continue;
+    const int best_ref = ChooseReferenceObservation(in, tree, list);
+    const Rigid3d ref = CandidateMasterFromBoard(in, tree, *list[best_ref], 0);
     for (std::size_t o = 0; o < list.size(); ++o) {
       if (static_cast<int>(o) == best_ref) continue;
       Observation& obs = *list[o];
       int k = 0;
-      if (symmetric &&
-          RotationDistanceDeg(ref, candidate_pose(obs, 1)) < RotationDistanceDeg(ref, candidate_pose(obs, 0))) {
+      if (symmetric && RotationDistanceDeg(ref, CandidateMasterFromBoard(in, tree, obs, 1)) <
+                           RotationDistanceDeg(ref, CandidateMasterFromBoard(in, tree, obs, 0))) {
         k = 1;
       }
-      const Rigid3d c = candidate_pose(obs, k);
+      const Rigid3d c = CandidateMasterFromBoard(in, tree, obs, k);
       if (RotationDistanceDeg(ref, c) > consistency_deg || TranslationDistanceMm(ref, c) > consistency_mm) {
         obs.used = false;
-        ++summary.devices[obs.device].views_rejected;
+        ++summary->devices[obs.device].views_rejected;
         continue;
       }
       if (k == 1) {
         obs.turned = true;
-        for (int& id : obs.ids) id = board.RotatedCornerId(id);
+        for (int& id : obs.ids) id = in.board.RotatedCornerId(id);
         obs.device_from_board = obs.device_from_board * board_from_turned;
-        ++summary.turned_labelings;
+        ++summary->turned_labelings;
       }
     }
     master_from_board[v] = ref;
   }
-  rebuild_index();
+  return master_from_board;
+}
 
-  // 6. Joint refinement (and rejection of observations that stay poor).
-  auto shared_observations = [&]() {
-    std::vector<Observation*> list;
-    for (int v = 0; v < num_views; ++v) {
-      if (by_view[v].size() < 2 || !master_from_board[v]) continue;
-      for (Observation* o : by_view[v]) list.push_back(o);
-    }
-    return list;
-  };
-  std::vector<PoseParameters> device_params(num_devices);
-  std::vector<PoseParameters> view_params(num_views);
-  RefinementOutcome outcome;
-  if (options.refine && num_devices > 1) {
-    for (int round = 0; round < 3; ++round) {
-      for (int d = 0; d < num_devices; ++d) device_params[d] = PoseParameters::From(master_from_device[d]);
-      for (int v = 0; v < num_views; ++v) {
-        if (master_from_board[v]) view_params[v] = PoseParameters::From(*master_from_board[v]);
-      }
-      const std::vector<Observation*> list = shared_observations();
-      outcome = Refine(corners, models, list, &device_params, &view_params, options, false);
-      if (!outcome.usable) break;
-      for (int d = 1; d < num_devices; ++d) master_from_device[d] = device_params[d].ToRigid();
-      for (int v = 0; v < num_views; ++v) {
-        if (master_from_board[v]) master_from_board[v] = view_params[v].ToRigid();
-      }
-      bool rejected = false;
-      for (Observation* o : list) {
-        const Rigid3d device_from_board = master_from_device[o->device].Inverse() * *master_from_board[o->view];
-        if (ReprojectionRms(models[o->device], corners, *o, device_from_board) > options.max_view_rms_px) {
-          o->used = false;
-          ++summary.devices[o->device].views_rejected;
-          rejected = true;
-        }
-      }
-      rebuild_index();
-      summary.refined = true;
-      if (!rejected) break;
-    }
-    summary.solver_report = outcome.report;
-    if (options.estimate_uncertainty && summary.refined) {
-      // One more solve from the final poses (converges at once) to evaluate the covariance.
-      for (int d = 0; d < num_devices; ++d) device_params[d] = PoseParameters::From(master_from_device[d]);
-      for (int v = 0; v < num_views; ++v) {
-        if (master_from_board[v]) view_params[v] = PoseParameters::From(*master_from_board[v]);
-      }
-      outcome = Refine(corners, models, shared_observations(), &device_params, &view_params, options, true);
-      if (outcome.usable) {
-        for (int d = 1; d < num_devices; ++d) master_from_device[d] = device_params[d].ToRigid();
-        for (int v = 0; v < num_views; ++v) {
-          if (master_from_board[v]) master_from_board[v] = view_params[v].ToRigid();
-        }
-      }
-      if (!outcome.covariance_ok) {
-        summary.uncertainty_message = outcome.covariance_message.empty() ? "not estimated (solver failed)"
-                                                                         : outcome.covariance_message;
-      }
-    }
+// The used observations of the views seen by >= 2 devices that have a board pose.
+std::vector<Observation*> SharedObservations(const ViewIndex& by_view,
+                                             const std::vector<std::optional<Rigid3d>>& master_from_board) {
+  std::vector<Observation*> list;
+  for (std::size_t v = 0; v < by_view.size(); ++v) {
+    if (by_view[v].size() < 2 || !master_from_board[v]) continue;
+    for (Observation* o : by_view[v]) list.push_back(o);
   }
+  return list;
+}
 
-  // 7. Statistics and output.
-  const std::vector<Observation*> final_list = shared_observations();
-  std::vector<double> device_sum(num_devices, 0.0);
-  std::vector<int> device_count(num_devices, 0);
+// The poses being refined: all devices' and the boards' of the views that have one.
+struct RigPoses {
+  std::vector<Rigid3d>* master_from_device;
+  std::vector<std::optional<Rigid3d>>* master_from_board;
+};
+
+// Solver parameters of every device and view pose, allocated once for all solves (Ceres orders the
+// covariance's blocks by their addresses).
+struct PoseParameterSet {
+  std::vector<PoseParameters> devices;
+  std::vector<PoseParameters> views;
+};
+
+// Solver parameters started at the current poses.
+void LoadPoseParameters(const RigPoses& poses, PoseParameterSet* parameters) {
+  for (std::size_t d = 0; d < poses.master_from_device->size(); ++d) {
+    parameters->devices[d] = PoseParameters::From((*poses.master_from_device)[d]);
+  }
+  for (std::size_t v = 0; v < poses.master_from_board->size(); ++v) {
+    if ((*poses.master_from_board)[v])
+      parameters->views[v] = PoseParameters::From(*(*poses.master_from_board)[v]);
+  }
+}
+
+// The poses from solved parameters (the master stays the identity).
+void StorePoseParameters(const PoseParameterSet& parameters, const RigPoses& poses) {
+  for (std::size_t d = 1; d < poses.master_from_device->size(); ++d) {
+    (*poses.master_from_device)[d] = parameters.devices[d].ToRigid();
+  }
+  for (std::size_t v = 0; v < poses.master_from_board->size(); ++v) {
+    if ((*poses.master_from_board)[v]) (*poses.master_from_board)[v] = parameters.views[v].ToRigid();
+  }
+}
+
+// Stage 6: joint refinement in up to 3 rounds, each rejecting the observations whose RMS stays
+// above max_view_rms_px (and re-indexing the views); the outcome of the last round.
+RefinementOutcome RefineRejectingPoorViews(const RigInputs& in,
+                                           std::vector<Observation>* observations,
+                                           ViewIndex* by_view,
+                                           const RigPoses& poses,
+                                           PoseParameterSet* parameters,
+                                           TargetCalibrationSummary* summary) {
+  RefinementOutcome outcome;
+  for (int round = 0; round < 3; ++round) {
+    LoadPoseParameters(poses, parameters);
+    const std::vector<Observation*> list = SharedObservations(*by_view, *poses.master_from_board);
+    outcome =
+        Refine(in.corners, in.models, list, &parameters->devices, &parameters->views, in.options, false);
+    if (!outcome.usable) break;
+    StorePoseParameters(*parameters, poses);
+    bool rejected = false;
+    for (Observation* o : list) {
+      const Rigid3d device_from_board =
+          (*poses.master_from_device)[o->device].Inverse() * *(*poses.master_from_board)[o->view];
+      if (ReprojectionRms(in.models[o->device], in.corners, *o, device_from_board) >
+          in.options.max_view_rms_px) {
+        o->used = false;
+        ++summary->devices[o->device].views_rejected;
+        rejected = true;
+      }
+    }
+    *by_view = IndexUsedObservationsByView(observations, in.num_views);
+    summary->refined = true;
+    if (!rejected) break;
+  }
+  summary->solver_report = outcome.report;
+  return outcome;
+}
+
+// Stage 6b: one more solve from the final poses (it converges at once) that also evaluates the
+// device covariances; summary->uncertainty_message says why when they are not available.
+RefinementOutcome EstimateUncertainty(const RigInputs& in,
+                                      const ViewIndex& by_view,
+                                      const RigPoses& poses,
+                                      PoseParameterSet* parameters,
+                                      TargetCalibrationSummary* summary) {
+  LoadPoseParameters(poses, parameters);
+  const RefinementOutcome outcome = Refine(in.corners,
+                                           in.models,
+                                           SharedObservations(by_view, *poses.master_from_board),
+                                           &parameters->devices,
+                                           &parameters->views,
+                                           in.options,
+                                           true);
+  if (outcome.usable) StorePoseParameters(*parameters, poses);
+  if (!outcome.covariance_ok) {
+    summary->uncertainty_message =
+        outcome.covariance_message.empty() ? "not estimated (solver failed)" : outcome.covariance_message;
+  }
+  return outcome;
+}
+
+// Stage 7: corner reprojection RMS per device and overall over the shared views, which views are
+// used; the board poses of the other views are dropped. Error when a device has no used view left.
+Status ComputeReprojectionStatistics(const RigInputs& in,
+                                     const ViewIndex& by_view,
+                                     const std::vector<Rigid3d>& master_from_device,
+                                     std::vector<std::optional<Rigid3d>>* master_from_board,
+                                     TargetCalibrationSummary* summary) {
+  std::vector<double> device_sum(in.num_devices, 0.0);
+  std::vector<int> device_count(in.num_devices, 0);
   double total_sum = 0.0;
   int total_count = 0;
-  std::vector<bool> view_shared(num_views, false);
-  for (Observation* o : final_list) {
-    const Rigid3d device_from_board = master_from_device[o->device].Inverse() * *master_from_board[o->view];
+  std::vector<bool> view_shared(in.num_views, false);
+  for (Observation* o : SharedObservations(by_view, *master_from_board)) {
+    const Rigid3d device_from_board =
+        master_from_device[o->device].Inverse() * *(*master_from_board)[o->view];
     int count = 0;
-    const double sum = ReprojectionSquaredSum(models[o->device], corners, *o, device_from_board, &count);
+    const double sum =
+        ReprojectionSquaredSum(in.models[o->device], in.corners, *o, device_from_board, &count);
     device_sum[o->device] += sum;
     device_count[o->device] += count;
     total_sum += sum;
     total_count += count;
-    ++summary.devices[o->device].views_used;
+    ++summary->devices[o->device].views_used;
     view_shared[o->view] = true;
   }
-  for (int d = 0; d < num_devices; ++d) {
-    if (num_devices > 1 && summary.devices[d].views_used == 0) {
-      return FailedPreconditionError("device " + Quote(cameras[d].name) +
-                                     ": no board view shared with another device is left after rejecting poor views; "
-                                     "record more views in which it and another camera see the board at once");
+  for (int d = 0; d < in.num_devices; ++d) {
+    if (in.num_devices > 1 && summary->devices[d].views_used == 0) {
+      return FailedPreconditionError(
+          "device " + Quote(in.cameras[d].name) +
+          ": no board view shared with another device is left after rejecting poor views; "
+          "record more views in which it and another camera see the board at once");
     }
-    summary.devices[d].reprojection_rms_px = device_count[d] > 0 ? std::sqrt(device_sum[d] / device_count[d]) : 0.0;
+    summary->devices[d].reprojection_rms_px =
+        device_count[d] > 0 ? std::sqrt(device_sum[d] / device_count[d]) : 0.0;
   }
-  summary.reprojection_rms_px = total_count > 0 ? std::sqrt(total_sum / total_count) : 0.0;
-  summary.views_shared = static_cast<int>(std::count(view_shared.begin(), view_shared.end(), true));
-  for (int v = 0; v < num_views; ++v) {
-    if (!view_shared[v]) master_from_board[v].reset();
+  summary->reprojection_rms_px = total_count > 0 ? std::sqrt(total_sum / total_count) : 0.0;
+  summary->views_shared = static_cast<int>(std::count(view_shared.begin(), view_shared.end(), true));
+  for (int v = 0; v < in.num_views; ++v) {
+    if (!view_shared[v]) (*master_from_board)[v].reset();
   }
+  return Status::Ok();
+}
 
+// 1-sigma lengths of the rotation (deg) and translation (mm) errors of master_depth_from_device_depth
+// from the (omega, t) covariance of master_color_from_device_color.
+void PropagateDeviceCovariance(const Eigen::Matrix<double, 6, 6>& c,
+                               const Rigid3d& master_color_from_master_depth,
+                               const Rigid3d& master_color_from_device_color,
+                               const Rigid3d& device_color_from_device_depth,
+                               double* rotation_sigma_deg,
+                               double* translation_sigma_mm) {
+  // Rotation: a left increment in master colour maps to R_cm^T omega in master depth (same
+  // length). Translation of master_depth_from_device_depth:
+  //   t = R_cm^T (R_mc t_cd + t_mc − t_cm), dt = R_cm^T (−[R_mc t_cd]x domega + dt_mc).
+  const Eigen::Matrix3d r_cm = master_color_from_master_depth.RotationMatrix();
+  const Eigen::Vector3d lever =
+      master_color_from_device_color.RotationMatrix() * device_color_from_device_depth.translation_mm;
+  Eigen::Matrix3d skew;
+  skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
+  Eigen::Matrix<double, 3, 6> j;
+  j.leftCols<3>() = -r_cm.transpose() * skew;
+  j.rightCols<3>() = r_cm.transpose();
+  const Eigen::Matrix3d translation_covariance = j * c * j.transpose();
+  *rotation_sigma_deg = std::sqrt(std::max(0.0, c.topLeftCorner<3, 3>().trace())) * kDegPerRad;
+  *translation_sigma_mm = std::sqrt(std::max(0.0, translation_covariance.trace()));
+}
+
+// Stage 8: the rig in depth space (the P5 composition) with each device's statistics and, where
+// estimated, its uncertainty (also written to the summary).
+RigCalibration AssembleRig(const RigInputs& in,
+                           const std::vector<Rigid3d>& master_from_device,
+                           const RefinementOutcome& outcome,
+                           TargetCalibrationSummary* summary) {
+  const std::vector<TargetCamera>& cameras = in.cameras;
   const Rigid3d& master_color_from_master_depth = cameras[0].color_from_depth;
-  result.master_color_from_device_color = master_from_device;
-  result.master_color_from_board = master_from_board;
-  result.rig.master_color_from_master_depth = master_color_from_master_depth;
-  result.rig.master_factory = cameras[0].factory;
-  for (int d = 0; d < num_devices; ++d) {
+  RigCalibration rig;
+  rig.master_color_from_master_depth = master_color_from_master_depth;
+  rig.master_factory = cameras[0].factory;
+  for (int d = 0; d < in.num_devices; ++d) {
+    TargetDeviceSummary& s = summary->devices[d];
     DeviceExtrinsics e;
     e.serial = cameras[d].name;
     e.role = d == 0 ? DeviceRole::kMaster : cameras[d].role;
     e.master_depth_from_device_depth =
         d == 0 ? Rigid3d::Identity()
-               : MasterDepthFromDeviceDepth(master_color_from_master_depth, master_from_device[d],
-                                            cameras[d].color_from_depth);
-    e.method = d == 0 ? "identity" : std::string(BoardTypeName(board.type));
-    e.frames_used = summary.devices[d].views_used;
-    e.views_used = summary.devices[d].views_used;
-    e.views_rejected = summary.devices[d].views_rejected;
-    e.reprojection_rms_px = summary.devices[d].reprojection_rms_px;
+               : MasterDepthFromDeviceDepth(
+                     master_color_from_master_depth, master_from_device[d], cameras[d].color_from_depth);
+    e.method = d == 0 ? "identity" : std::string(BoardTypeName(in.board.type));
+    e.frames_used = s.views_used;
+    e.views_used = s.views_used;
+    e.views_rejected = s.views_rejected;
+    e.reprojection_rms_px = s.reprojection_rms_px;
     if (d > 0 && outcome.covariance_ok && d < static_cast<int>(outcome.device_covariance.size())) {
-      const Eigen::Matrix<double, 6, 6>& c = outcome.device_covariance[d];
-      // Rotation: a left increment in master colour maps to R_cm^T omega in master depth (same
-      // length). Translation of master_depth_from_device_depth:
-      //   t = R_cm^T (R_mc t_cd + t_mc − t_cm), dt = R_cm^T (−[R_mc t_cd]x domega + dt_mc).
-      const Eigen::Matrix3d r_cm = master_color_from_master_depth.RotationMatrix();
-      const Eigen::Vector3d lever = master_from_device[d].RotationMatrix() * cameras[d].color_from_depth.translation_mm;
-      Eigen::Matrix3d skew;
-      skew << 0, -lever.z(), lever.y(), lever.z(), 0, -lever.x(), -lever.y(), lever.x(), 0;
-      Eigen::Matrix<double, 3, 6> j;
-      j.leftCols<3>() = -r_cm.transpose() * skew;
-      j.rightCols<3>() = r_cm.transpose();
-      const Eigen::Matrix3d translation_covariance = j * c * j.transpose();
-      summary.devices[d].rotation_sigma_deg = std::sqrt(std::max(0.0, c.topLeftCorner<3, 3>().trace())) * kDegPerRad;
-      summary.devices[d].translation_sigma_mm = std::sqrt(std::max(0.0, translation_covariance.trace()));
-      e.rotation_sigma_deg = summary.devices[d].rotation_sigma_deg;
-      e.translation_sigma_mm = summary.devices[d].translation_sigma_mm;
+      PropagateDeviceCovariance(outcome.device_covariance[d],
+                                master_color_from_master_depth,
+                                master_from_device[d],
+                                cameras[d].color_from_depth,
+                                &s.rotation_sigma_deg,
+                                &s.translation_sigma_mm);
+      e.rotation_sigma_deg = s.rotation_sigma_deg;
+      e.translation_sigma_mm = s.translation_sigma_mm;
     }
-    result.rig.devices.push_back(e);
+    rig.devices.push_back(e);
   }
+  return rig;
+}
+
+}  // namespace
+
+StatusOr<TargetCalibrationResult> CalibrateRigFromDetections(const BoardSpec& board,
+                                                             const std::vector<TargetCamera>& cameras,
+                                                             const BoardDetectionTable& detections,
+                                                             const TargetCalibrationOptions& options) {
+  options.Check();
+  KINMOCAP_RETURN_IF_ERROR(ValidateInputs(board, cameras, detections));
+  const RigInputs in = MakeRigInputs(board, cameras, options, static_cast<int>(detections.size()));
+  TargetCalibrationResult result;
+  TargetCalibrationSummary& summary = result.summary;
+  InitializeSummary(in, &summary);
+  if (in.num_views == 0) {
+    return FailedPreconditionError("target calibration: no views (at least " +
+                                   std::to_string(options.min_shared_views) +
+                                   " views shared by each device with another camera are needed)");
+  }
+
+  std::vector<Observation> observations;
+  KINMOCAP_RETURN_IF_ERROR(CollectObservations(in, detections, &observations, &summary));
+  KINMOCAP_RETURN_IF_ERROR(EstimateBoardPosesByPnp(in, &observations, &summary));
+  ViewIndex by_view = IndexUsedObservationsByView(&observations, in.num_views);
+  const PairwisePoses pair_poses = EstimatePairwisePoses(in, by_view);
+  DeviceTree tree = BuildMaximumSpanningTree(in, pair_poses, &summary);
+  KINMOCAP_RETURN_IF_ERROR(CheckAllDevicesLinked(in, observations, pair_poses, tree));
+  std::vector<Rigid3d>& master_from_device = tree.master_from_device;
+  std::vector<std::optional<Rigid3d>> master_from_board =
+      ResolveBoardPosesInMaster(in, tree, by_view, &summary);
+  by_view = IndexUsedObservationsByView(&observations, in.num_views);
+
+  const RigPoses poses{&master_from_device, &master_from_board};
+  PoseParameterSet parameters{std::vector<PoseParameters>(in.num_devices),
+                              std::vector<PoseParameters>(in.num_views)};
+  RefinementOutcome outcome;
+  if (options.refine && in.num_devices > 1) {
+    outcome = RefineRejectingPoorViews(in, &observations, &by_view, poses, &parameters, &summary);
+    if (options.estimate_uncertainty && summary.refined) {
+      outcome = EstimateUncertainty(in, by_view, poses, &parameters, &summary);
+    }
+  }
+
+  KINMOCAP_RETURN_IF_ERROR(
+      ComputeReprojectionStatistics(in, by_view, master_from_device, &master_from_board, &summary));
+  result.master_color_from_device_color = master_from_device;
+  result.master_color_from_board = master_from_board;
+  result.rig = AssembleRig(in, master_from_device, outcome, &summary);
   if (!options.estimate_uncertainty) summary.uncertainty_message = "not requested";
   if (!options.refine) summary.uncertainty_message = "not estimated without refinement";
   return result;

@@ -31,6 +31,12 @@
 //     solution, scaled by the a-posteriori residual variance 2·cost/(m − n), propagated to
 //     master_depth_from_device_depth; reported as sqrt(trace) of the rotation block (deg)
 //     and of the translation block (mm), i.e. the 1-sigma length of the error vector.
+// In target_calibration.cc these are the stages CollectObservations, EstimateBoardPosesByPnp (1),
+// EstimatePairwisePoses (2), BuildMaximumSpanningTree and CheckAllDevicesLinked (3),
+// ResolveBoardPosesInMaster (turned labelings), RefineRejectingPoorViews (4), EstimateUncertainty (5),
+// ComputeReprojectionStatistics and AssembleRig. Corners are projected with the one distortion model
+// of camera/projection.h (DistortNormalized, also under Ceres' automatic differentiation); a corner
+// beyond the camera's metric radius is invalid there too.
 //
 // Frames and composition (docs/azure-kinect.md §4.5, pitfall P5): the fit gives
 // master_color_from_device_color; the output is

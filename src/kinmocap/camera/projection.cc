@@ -16,50 +16,47 @@ constexpr double kConvergedResidual = 1e-13;
 // Accept the result only below this normalized residual (~1e-6 px at f = 1000 px).
 constexpr double kAcceptedResidual = 1e-9;
 
+// Throws unless the model is one the SDK can project (Brown-Conrady, Rational6KT).
 void CheckProjectable(const CameraIntrinsics& intrinsics) {
   THROW_CHECK(intrinsics.model == DistortionModel::kBrownConrady || intrinsics.model == DistortionModel::kRational6KT,
               "only Brown-Conrady and Rational6KT intrinsics can be projected");
 }
 
+// Throws unless fx and fy are positive.
 void CheckFocalLengths(const CameraIntrinsics& intrinsics) {
   THROW_CHECK_GT(intrinsics.fx, 0.0, "fx must be positive");
   THROW_CHECK_GT(intrinsics.fy, 0.0, "fy must be positive");
 }
 
-// Distort without the model check (the public entry points check once).
+// d(distorted)/d(normalized) of the model from its evaluated terms.
+Eigen::Matrix2d DistortionJacobian(const CameraIntrinsics& intrinsics, const DistortionTerms<double>& terms) {
+  const auto& k = intrinsics.k;
+  const double x = terms.x, y = terms.y, rs = terms.rs, rss = terms.rss;
+  const double a = terms.numerator, b = terms.denominator, d = terms.radial;
+  const double t = TangentialCrossFactor(intrinsics.model);
+  const double p1 = intrinsics.p1;
+  const double p2 = intrinsics.p2;
+  const double da = k[0] + 2.0 * k[1] * rs + 3.0 * k[2] * rss;
+  const double db = k[3] + 2.0 * k[4] * rs + 3.0 * k[5] * rss;
+  const double dd = (da * b - a * db) / (b * b);  // d(radial)/d(r^2)
+  Eigen::Matrix2d jacobian;
+  jacobian(0, 0) = d + 2.0 * terms.x2 * dd + 6.0 * x * p2 + t * y * p1;
+  jacobian(0, 1) = 2.0 * terms.xy * dd + 2.0 * y * p2 + t * x * p1;
+  jacobian(1, 0) = 2.0 * terms.xy * dd + 2.0 * x * p1 + t * y * p2;
+  jacobian(1, 1) = d + 2.0 * terms.y2 * dd + 6.0 * y * p1 + t * x * p2;
+  return jacobian;
+}
+
+// Distort without the model check (the public entry points check once); the Jacobian is
+// analytic, from the same terms as the value.
 std::optional<Eigen::Vector2d> DistortUnchecked(const CameraIntrinsics& intrinsics,
                                                 const Eigen::Vector2d& normalized,
                                                 Eigen::Matrix2d* jacobian) {
-  const double x = normalized.x() - intrinsics.codx;
-  const double y = normalized.y() - intrinsics.cody;
-  const double x2 = x * x;
-  const double y2 = y * y;
-  const double xy = x * y;
-  const double rs = x2 + y2;
-  // Written so that NaN input is invalid too.
-  if (!(rs <= intrinsics.metric_radius * intrinsics.metric_radius)) return std::nullopt;
-  const double rss = rs * rs;
-  const double rsc = rss * rs;
-  const auto& k = intrinsics.k;
-  const double a = 1.0 + k[0] * rs + k[1] * rss + k[2] * rsc;
-  const double b = 1.0 + k[3] * rs + k[4] * rss + k[5] * rsc;
-  if (b == 0.0) return std::nullopt;
-  const double d = a / b;
-  // Brown-Conrady has 2xy on the tangential cross terms; the deprecated Rational6KT has xy.
-  const double t = intrinsics.model == DistortionModel::kRational6KT ? 1.0 : 2.0;
-  const double p1 = intrinsics.p1;
-  const double p2 = intrinsics.p2;
-  const Eigen::Vector2d distorted(x * d + (rs + 2.0 * x2) * p2 + t * xy * p1 + intrinsics.codx,
-                                  y * d + (rs + 2.0 * y2) * p1 + t * xy * p2 + intrinsics.cody);
-  if (jacobian != nullptr) {
-    const double da = k[0] + 2.0 * k[1] * rs + 3.0 * k[2] * rss;
-    const double db = k[3] + 2.0 * k[4] * rs + 3.0 * k[5] * rss;
-    const double dd = (da * b - a * db) / (b * b);  // d(radial)/d(r^2)
-    (*jacobian)(0, 0) = d + 2.0 * x2 * dd + 6.0 * x * p2 + t * y * p1;
-    (*jacobian)(0, 1) = 2.0 * xy * dd + 2.0 * y * p2 + t * x * p1;
-    (*jacobian)(1, 0) = 2.0 * xy * dd + 2.0 * x * p1 + t * y * p2;
-    (*jacobian)(1, 1) = d + 2.0 * y2 * dd + 6.0 * y * p1 + t * x * p2;
-  }
+  DistortionTerms<double> terms;
+  if (!EvaluateDistortionTerms(intrinsics, normalized.x(), normalized.y(), &terms)) return std::nullopt;
+  Eigen::Vector2d distorted;
+  ApplyDistortion(intrinsics, terms, &distorted.x(), &distorted.y());
+  if (jacobian != nullptr) *jacobian = DistortionJacobian(intrinsics, terms);
   return distorted;
 }
 

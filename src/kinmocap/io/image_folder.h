@@ -9,8 +9,9 @@
 // - kTimestamp: the last run of digits in each stem is a timestamp in `timestamp_unit_us`
 //   ("color_1000160.png", "1585000123456789.jpg" with timestamp_unit_us = 0.001 for ns).
 //   Images of different folders whose timestamps differ by at most the tolerance form one view
-//   (nearest first); the default tolerance is a quarter of the smallest median frame spacing of
-//   the folders, so per-device offsets such as the 160 µs subordinate delay match.
+//   (nearest first, sync/timestamp_matcher.h); the default tolerance is a quarter of the smallest
+//   median frame spacing of the folders, so per-device offsets such as the 160 µs subordinate delay
+//   match.
 // - kAuto: kName when every folder holds the same stems, else kTimestamp when every stem has
 //   digits, else an error.
 // A view may lack some devices (a dropped frame); views are sorted by timestamp (kTimestamp) or
