@@ -3,15 +3,14 @@
 // (3 x 18,000 frames in, 18,000 fused sets out) at >= 500x real time, i.e. < 1.2 s in total.
 // Each benchmark processes one device's 10-minute stream (18,000 frames, 1 body) or the
 // session's 18,000 fused frames; items = frames.
-#include <benchmark/benchmark.h>
-#include <unistd.h>
+#include "kinmocap/io/body_stream.h"
+#include "kinmocap/io/fused_stream.h"
 
+#include <benchmark/benchmark.h>
 #include <filesystem>
 #include <random>
 #include <string>
-
-#include "kinmocap/io/body_stream.h"
-#include "kinmocap/io/fused_stream.h"
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -140,7 +139,8 @@ void BM_WriteFusedStreamAndCsv(benchmark::State& state) {
   const std::filesystem::path dir = std::filesystem::temp_directory_path();
   const std::string stem = "kinmocap_bench_" + std::to_string(::getpid());
   for (auto _ : state) {
-    if (!WriteFusedStream(dir / (stem + ".jsonl"), session).ok() || !WriteFusedCsv(dir / (stem + ".csv"), session).ok()) {
+    if (!WriteFusedStream(dir / (stem + ".jsonl"), session).ok() ||
+        !WriteFusedCsv(dir / (stem + ".csv"), session).ok()) {
       state.SkipWithError("cannot write");
     }
   }

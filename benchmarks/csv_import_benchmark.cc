@@ -2,18 +2,18 @@
 // tests/data/pymocapviewer-azure-vicon/azure_positions.csv (+ azure_orientations.csv, 1,105 frames).
 // Goal (issue 4 §6): >= 100,000 frames/s. The counter "frames/s" is frames parsed per second of
 // wall time (positions + orientations, both already in memory, unless the name says "FromDisk").
-#include <benchmark/benchmark.h>
-
-#include <filesystem>
-#include <string>
-
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/k4abt_csv_reader.h"
+
+#include <benchmark/benchmark.h>
+#include <filesystem>
+#include <string>
 
 namespace kinmocap {
 namespace {
 
-const std::filesystem::path kDir = std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pymocapviewer-azure-vicon";
+const std::filesystem::path kDir =
+    std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "pymocapviewer-azure-vicon";
 
 std::string ReadOrEmpty(const std::filesystem::path& path) {
   StatusOr<std::string> text = ReadFileToString(path);
@@ -26,7 +26,8 @@ void Run(benchmark::State& state, bool with_orientations) {
   std::size_t frames = 0;
   for (auto _ : state) {
     StatusOr<DeviceStream> stream =
-        ParseK4abtCsv(positions, with_orientations ? std::optional<std::string_view>(orientations) : std::nullopt,
+        ParseK4abtCsv(positions,
+                      with_orientations ? std::optional<std::string_view>(orientations) : std::nullopt,
                       "azure_positions.csv");
     if (!stream.ok()) {
       state.SkipWithError(stream.status().ToString().c_str());
@@ -36,8 +37,9 @@ void Run(benchmark::State& state, bool with_orientations) {
     benchmark::DoNotOptimize(stream->frames.data());
   }
   state.counters["frames/s"] = benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
-  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations()) *
-                          static_cast<std::int64_t>(positions.size() + (with_orientations ? orientations.size() : 0)));
+  state.SetBytesProcessed(
+      static_cast<std::int64_t>(state.iterations()) *
+      static_cast<std::int64_t>(positions.size() + (with_orientations ? orientations.size() : 0)));
 }
 
 void BM_ParseK4abtCsvPositionsAndOrientations(benchmark::State& state) { Run(state, true); }

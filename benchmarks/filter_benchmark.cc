@@ -4,15 +4,14 @@
 // is a realistic, continuous frame (timestamps keep increasing across the repeated motion).
 // Variants: the default stage (positions, orientations, streaming gap fill, bone lengths), positions
 // only, and the single building blocks per call.
-#include <benchmark/benchmark.h>
-
-#include <cmath>
-#include <random>
-#include <vector>
-
 #include "kinmocap/filter/bone_length.h"
 #include "kinmocap/filter/one_euro.h"
 #include "kinmocap/filter/temporal_filter.h"
+
+#include <benchmark/benchmark.h>
+#include <cmath>
+#include <random>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -21,7 +20,8 @@ constexpr int kFrames = 900;  // 30 s at 30 fps, one lap of the circle
 constexpr int kPeople = 2;
 
 std::chrono::microseconds FrameTime(std::int64_t i) {
-  return std::chrono::microseconds(static_cast<std::int64_t>(std::llround(static_cast<double>(i) * 1e6 / 30.0)));
+  return std::chrono::microseconds(
+      static_cast<std::int64_t>(std::llround(static_cast<double>(i) * 1e6 / 30.0)));
 }
 
 // A crude standing skeleton: each joint a fixed offset from its parent (mm).
@@ -30,9 +30,11 @@ std::array<Eigen::Vector3f, kNumJoints> Skeleton() {
   for (JointId j : AllJoints()) {
     const std::optional<JointId> parent = JointParent(j);
     const int i = Index(j);
-    const Eigen::Vector3f offset(static_cast<float>((i % 5) * 30 - 60), parent ? -120.0f - 5.0f * static_cast<float>(i % 7) : 0.0f,
+    const Eigen::Vector3f offset(static_cast<float>((i % 5) * 30 - 60),
+                                 parent ? -120.0f - 5.0f * static_cast<float>(i % 7) : 0.0f,
                                  static_cast<float>((i % 3) * 20));
-    local[static_cast<std::size_t>(i)] = (parent ? local[static_cast<std::size_t>(Index(*parent))] : Eigen::Vector3f::Zero()) + offset;
+    local[static_cast<std::size_t>(i)] =
+        (parent ? local[static_cast<std::size_t>(Index(*parent))] : Eigen::Vector3f::Zero()) + offset;
   }
   return local;
 }
@@ -49,9 +51,11 @@ std::vector<FusedFrame> Frames() {
       FusedBody& body = frame.bodies.emplace_back();
       body.person_id = static_cast<std::uint32_t>(p + 1);
       const double angle = 2.0 * M_PI * i / kFrames + p * M_PI;
-      const Eigen::Vector3f pelvis(static_cast<float>(1500.0 * std::cos(angle)), 0.0f,
+      const Eigen::Vector3f pelvis(static_cast<float>(1500.0 * std::cos(angle)),
+                                   0.0f,
                                    static_cast<float>(3000.0 + 1500.0 * std::sin(angle)));
-      const Eigen::Quaternionf heading(Eigen::AngleAxisf(static_cast<float>(angle), Eigen::Vector3f::UnitY()));
+      const Eigen::Quaternionf heading(
+          Eigen::AngleAxisf(static_cast<float>(angle), Eigen::Vector3f::UnitY()));
       for (int j = 0; j < kNumJoints; ++j) {
         FusedJoint& joint = body.joints[static_cast<std::size_t>(j)];
         joint.position_mm = pelvis + heading * local[static_cast<std::size_t>(j)] +
@@ -121,7 +125,8 @@ void BM_OneEuroQuaternionFilter(benchmark::State& state) {
   std::mt19937 rng(3);
   std::normal_distribution<double> noise(0.0, 0.05);
   std::vector<Eigen::Quaterniond> samples(1024);
-  for (Eigen::Quaterniond& q : samples) q = Eigen::Quaterniond(1.0, noise(rng), noise(rng), noise(rng)).normalized();
+  for (Eigen::Quaterniond& q : samples)
+    q = Eigen::Quaterniond(1.0, noise(rng), noise(rng), noise(rng)).normalized();
   std::int64_t k = 0;
   for (auto _ : state) {
     benchmark::DoNotOptimize(filter.Filter(samples[static_cast<std::size_t>(k & 1023)], FrameTime(k)));

@@ -3,13 +3,12 @@
 // (issue 3 §8; the 30 fps budget is 33,333 us). Inputs: 16 different sets cycled, each device's
 // body a noisy view of one person with ~80% MEDIUM / 15% LOW / 5% NONE joints, so that the rule
 // averages, picks single devices and emits NONE joints. Items = synchronized sets.
-#include <benchmark/benchmark.h>
-
-#include <random>
-#include <vector>
-
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/kinematics/joint_angles.h"
+
+#include <benchmark/benchmark.h>
+#include <random>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -38,8 +37,10 @@ Workload MakeWorkload(int num_devices, int bodies_per_device) {
     std::vector<Body> people_in_master_color(bodies_per_device);
     for (int b = 0; b < bodies_per_device; ++b) {
       for (Joint& joint : people_in_master_color[b].joints) {
-        joint.position_mm = Eigen::Vector3f(300 * uniform(rng) + 1500 * b, 800 * uniform(rng), 2600 + 200 * uniform(rng));
-        joint.orientation = Eigen::Quaternionf(Eigen::AngleAxisf(static_cast<float>(uniform(rng)), Eigen::Vector3f::UnitY()));
+        joint.position_mm =
+            Eigen::Vector3f(300 * uniform(rng) + 1500 * b, 800 * uniform(rng), 2600 + 200 * uniform(rng));
+        joint.orientation =
+            Eigen::Quaternionf(Eigen::AngleAxisf(static_cast<float>(uniform(rng)), Eigen::Vector3f::UnitY()));
       }
     }
     for (int d = 0; d < num_devices; ++d) {
@@ -51,7 +52,8 @@ Workload MakeWorkload(int num_devices, int bodies_per_device) {
         for (Joint& joint : body.joints) {
           joint.position_mm += Eigen::Vector3f(15 * uniform(rng), 15 * uniform(rng), 15 * uniform(rng));
           const double r = unit(rng);
-          joint.confidence = r < 0.80 ? Confidence::kMedium : (r < 0.95 ? Confidence::kLow : Confidence::kNone);
+          joint.confidence =
+              r < 0.80 ? Confidence::kMedium : (r < 0.95 ? Confidence::kLow : Confidence::kNone);
         }
         body.joint(JointId::kPelvis).confidence = Confidence::kMedium;
         frame.bodies.push_back(body);
@@ -70,7 +72,8 @@ void BM_FusePaper(benchmark::State& state) {
   const FusionOptions options;
   std::size_t i = 0;
   for (auto _ : state) {
-    FusedFrame fused = Fuse(w.frame_pointers[i], w.master_color_from_device_depth, std::chrono::microseconds(0), options);
+    FusedFrame fused =
+        Fuse(w.frame_pointers[i], w.master_color_from_device_depth, std::chrono::microseconds(0), options);
     benchmark::DoNotOptimize(fused);
     i = (i + 1) % kNumSets;
   }
@@ -84,8 +87,8 @@ void BM_FusePaperWithStats(benchmark::State& state) {
   FusionStats stats;
   std::size_t i = 0;
   for (auto _ : state) {
-    FusedFrame fused =
-        Fuse(w.frame_pointers[i], w.master_color_from_device_depth, std::chrono::microseconds(0), options, &stats);
+    FusedFrame fused = Fuse(
+        w.frame_pointers[i], w.master_color_from_device_depth, std::chrono::microseconds(0), options, &stats);
     benchmark::DoNotOptimize(fused);
     i = (i + 1) % kNumSets;
   }

@@ -1,10 +1,9 @@
 // The paper's 12 joint angles (kinematics/joint_angles.h) per body: a tracker Body and a
 // FusedBody with every joint MEDIUM. Items = bodies.
-#include <benchmark/benchmark.h>
-
-#include <random>
-
 #include "kinmocap/kinematics/joint_angles.h"
+
+#include <benchmark/benchmark.h>
+#include <random>
 
 namespace kinmocap {
 namespace {

@@ -2,12 +2,13 @@
 // synchronized sets of the synthetic walking-person fixture (tests/calib/synthetic_joint_rig.h):
 // 30 % of device 1's frames and all of device 2's frames left/right swapped, 4 % outlier joints.
 // Goal (issue 3 §8): 3,000 sets in < 1 s on one core. Items = synchronized sets.
-#include <benchmark/benchmark.h>
-
-#include "../tests/calib/synthetic_joint_rig.h"
 #include "kinmocap/calib/joint_calibration.h"
 #include "kinmocap/calib/kabsch.h"
 #include "kinmocap/sync/synchronizer.h"
+
+#include "../tests/calib/synthetic_joint_rig.h"
+
+#include <benchmark/benchmark.h>
 
 namespace kinmocap {
 namespace {
@@ -27,10 +28,12 @@ void BM_CalibrateFromJoints(benchmark::State& state) {
       return;
     }
     for (int d = 1; d < 3; ++d) {
-      worst_mm = std::max(worst_mm, TranslationDistanceMm(calibration->devices[d].master_depth_from_device_depth,
-                                                          rig.master_depth_from_device_depth[d]));
-      worst_deg = std::max(worst_deg, RotationDistanceDeg(calibration->devices[d].master_depth_from_device_depth,
-                                                          rig.master_depth_from_device_depth[d]));
+      worst_mm = std::max(worst_mm,
+                          TranslationDistanceMm(calibration->devices[d].master_depth_from_device_depth,
+                                                rig.master_depth_from_device_depth[d]));
+      worst_deg = std::max(worst_deg,
+                           RotationDistanceDeg(calibration->devices[d].master_depth_from_device_depth,
+                                               rig.master_depth_from_device_depth[d]));
     }
     benchmark::DoNotOptimize(calibration);
   }

@@ -8,16 +8,15 @@
 //   BM_NextCaptureColorDepth Rewind + NextCapture (what a long recording costs per capture)
 //   BM_OpenHeader          header, tags and calibration only
 //   BM_MjpegOnly / BM_DepthOnly  the two halves of a capture
-#include <benchmark/benchmark.h>
+#include "kinmocap/io/mkv_reader.h"
 
+#include <benchmark/benchmark.h>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <sstream>
 #include <string>
-
-#include "kinmocap/io/mkv_reader.h"
 
 namespace kinmocap {
 namespace {
@@ -45,7 +44,8 @@ MkvReaderOptions ColorDepthOptions() {
 
 void SetCounters(benchmark::State& state, std::int64_t captures, std::int64_t frames) {
   state.SetItemsProcessed(captures);
-  state.counters["frames_per_s"] = benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
+  state.counters["frames_per_s"] =
+      benchmark::Counter(static_cast<double>(frames), benchmark::Counter::kIsRate);
   state.counters["realtime_x_30fps"] =
       benchmark::Counter(static_cast<double>(captures) / 30.0, benchmark::Counter::kIsRate);
   state.counters["realtime_x_5fps"] =
@@ -86,8 +86,8 @@ void BM_ReadColorDepth(benchmark::State& state) { ReadAll(state, ColorDepthOptio
 BENCHMARK(BM_ReadColorDepth)->Unit(benchmark::kMillisecond);
 
 void BM_NextCaptureColorDepth(benchmark::State& state) {
-  StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::OpenMemory("recording.mkv", RecordingBytes(),
-                                                                      ColorDepthOptions());
+  StatusOr<std::unique_ptr<MkvReader>> reader =
+      MkvReader::OpenMemory("recording.mkv", RecordingBytes(), ColorDepthOptions());
   if (!reader.ok()) {
     state.SkipWithError(reader.status().ToString().c_str());
     return;
@@ -110,7 +110,8 @@ BENCHMARK(BM_NextCaptureColorDepth)->Unit(benchmark::kMillisecond);
 void BM_OpenHeader(benchmark::State& state) {
   const std::shared_ptr<const std::string> bytes = RecordingBytes();
   for (auto _ : state) {
-    StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::OpenMemory("recording.mkv", bytes, ColorDepthOptions());
+    StatusOr<std::unique_ptr<MkvReader>> reader =
+        MkvReader::OpenMemory("recording.mkv", bytes, ColorDepthOptions());
     if (!reader.ok()) {
       state.SkipWithError(reader.status().ToString().c_str());
       return;

@@ -1,16 +1,15 @@
 // Whole-session throughput: fusing a simulated 10-minute, 3-device session (18,000 sets), in memory and as
 // the `kinmocap fuse` command (read the .kmbs streams, fuse, angles, projections, write every output).
 // Goal (seed-system issue): >= 500x real time, i.e. a 10-minute session in < 1.2 s.
-#include <benchmark/benchmark.h>
-
-#include <filesystem>
-#include <sstream>
-
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/pipeline/commands.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
+
+#include <benchmark/benchmark.h>
+#include <filesystem>
+#include <sstream>
 
 namespace kinmocap {
 namespace {
@@ -65,7 +64,8 @@ void BM_FuseSessionInMemory(benchmark::State& state) {
     StatusOr<FuseSessionResult> result = FuseSession(session.sim.streams, session.rig, FuseSessionOptions());
     benchmark::DoNotOptimize(result);
   }
-  state.counters["x_real_time"] = benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["x_real_time"] =
+      benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_FuseSessionInMemory)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -74,12 +74,14 @@ BENCHMARK(BM_FuseSessionInMemory)->Unit(benchmark::kMillisecond)->UseRealTime();
 void BM_FuseSessionWithDepthOffsets(benchmark::State& state) {
   const Session& session = TenMinuteSession();
   RigCalibration rig = session.rig;
-  for (std::size_t d = 0; d < rig.devices.size(); ++d) rig.devices[d].depth_offset_mm = -10.0 - 5.0 * static_cast<double>(d);
+  for (std::size_t d = 0; d < rig.devices.size(); ++d)
+    rig.devices[d].depth_offset_mm = -10.0 - 5.0 * static_cast<double>(d);
   for (auto _ : state) {
     StatusOr<FuseSessionResult> result = FuseSession(session.sim.streams, rig, FuseSessionOptions());
     benchmark::DoNotOptimize(result);
   }
-  state.counters["x_real_time"] = benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["x_real_time"] =
+      benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_FuseSessionWithDepthOffsets)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -94,7 +96,8 @@ void BM_FuseCommandFiles(benchmark::State& state) {
     const Status status = RunFuseImpl(options, out);
     if (!status.ok()) state.SkipWithError(status.ToString().c_str());
   }
-  state.counters["x_real_time"] = benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
+  state.counters["x_real_time"] =
+      benchmark::Counter(kSessionSeconds * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_FuseCommandFiles)->Unit(benchmark::kMillisecond)->UseRealTime();
 

@@ -1,12 +1,11 @@
 // Throughput of Project / Unproject with the real Azure Kinect lens models (unit 001514394512,
 // docs/azure-kinect.md §4.6): colour 720P and depth NFOV_UNBINNED. Items = points.
-#include <benchmark/benchmark.h>
-
-#include <random>
-#include <vector>
-
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/camera/projection.h"
+
+#include <benchmark/benchmark.h>
+#include <random>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -21,8 +20,12 @@ CameraIntrinsics Color720p() {
   k.fy = 611.9269752502441;
   k.cx = 639.3043441772461;
   k.cy = 365.85290145874023;
-  k.k = {0.33012130856513977, -2.4893965721130371, 1.453670859336853,
-         0.20891207456588745, -2.302915096282959,  1.3751275539398193};
+  k.k = {0.33012130856513977,
+         -2.4893965721130371,
+         1.453670859336853,
+         0.20891207456588745,
+         -2.302915096282959,
+         1.3751275539398193};
   k.p1 = -0.00016178244550246745;
   k.p2 = -0.00012944525224156678;
   k.metric_radius = 1.7;
@@ -37,8 +40,12 @@ CameraIntrinsics DepthNfovUnbinned() {
   k.fy = 504.7325134277344;
   k.cx = 332.78106689453125;
   k.cy = 348.8297119140625;
-  k.k = {0.54793977737426758, -0.020971370860934258, -0.0026522316038608551,
-         0.88967907428741455, 0.086130209267139435,  -0.013910384848713875};
+  k.k = {0.54793977737426758,
+         -0.020971370860934258,
+         -0.0026522316038608551,
+         0.88967907428741455,
+         0.086130209267139435,
+         -0.013910384848713875};
   k.p1 = 2.0557534298859537E-5;
   k.p2 = -7.2104157879948616E-5;
   k.metric_radius = 1.7399997711181641;

@@ -2,15 +2,17 @@
 // (gated Hungarian per device + grouping of new people), flip check and robust weighted fusion.
 // Issue 6 §7 goal: 4 devices x 2 people < 50 us per set on one core for association + flip check +
 // robust fusion + temporal filter: BM_RobustFuseAndFilter (the whole per-set path of `kinmocap fuse
-// --fusion kinmocap`, with the pipeline's FusedStreamFilterOptions); BM_RobustFuse without the filter. Inputs: a simulated take (sim/, the "two_people" preset: one person walks a
-// 1.3 m circle around a second who squats, cross-person occlusion, id changes, frame drops) on a ring
-// of N devices, 10 s = 300 sets, fused in order and cycled (the time base moves on by the take's
-// length per cycle, so a cycle restart looks like both people jumping: new tracks, as in a real
-// take). For comparison the paper's rule on the same sets. Items = synchronized sets.
+// --fusion kinmocap`, with the pipeline's FusedStreamFilterOptions); BM_RobustFuse without the filter.
+// Inputs: a simulated take (sim/, the "two_people" preset: one person walks a 1.3 m circle around a second
+// who squats, cross-person occlusion, id changes, frame drops) on a ring of N devices, 10 s = 300 sets, fused
+// in order and cycled (the time base moves on by the take's length per cycle, so a cycle restart looks like
+// both people jumping: new tracks, as in a real take). For comparison the paper's rule on the same sets.
+// Items = synchronized sets.
 #include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/sim/simulator.h"
+
 #include "../tests/fusion/simulated_take.h"
 
 #include <benchmark/benchmark.h>
@@ -57,8 +59,13 @@ void RobustFuse(benchmark::State& state, const std::string& preset, bool filter)
       benchmark::Counter(static_cast<double>(bodies) / static_cast<double>(state.iterations()));
 }
 void BM_RobustFuse(benchmark::State& state, const std::string& preset) { RobustFuse(state, preset, false); }
-void BM_RobustFuseAndFilter(benchmark::State& state, const std::string& preset) { RobustFuse(state, preset, true); }
-BENCHMARK_CAPTURE(BM_RobustFuseAndFilter, two_people, std::string("two_people"))->ArgName("devices")->Arg(4)->Arg(3);
+void BM_RobustFuseAndFilter(benchmark::State& state, const std::string& preset) {
+  RobustFuse(state, preset, true);
+}
+BENCHMARK_CAPTURE(BM_RobustFuseAndFilter, two_people, std::string("two_people"))
+    ->ArgName("devices")
+    ->Arg(4)
+    ->Arg(3);
 BENCHMARK_CAPTURE(BM_RobustFuse, two_people, std::string("two_people"))->ArgName("devices")->Arg(4)->Arg(3);
 BENCHMARK_CAPTURE(BM_RobustFuse, turning, std::string("turning"))->ArgName("devices")->Arg(3)->Arg(4);
 

@@ -4,13 +4,13 @@
 // image; each view shows the board to 2 of the 3 cameras) + PnP, pairwise averaging and the joint
 // Ceres refinement with covariance. Goal (issue 5 §7): < 20 s on this 2-core machine.
 // Items = images. Counters: worst device error against the truth (mm, deg).
-#include <benchmark/benchmark.h>
-
-#include <memory>
-#include <opencv2/core.hpp>
+#include "kinmocap/calib/target_calibration.h"
 
 #include "../tests/calib/board_rig.h"
-#include "kinmocap/calib/target_calibration.h"
+
+#include <benchmark/benchmark.h>
+#include <memory>
+#include <opencv2/core.hpp>
 
 namespace kinmocap {
 namespace {
@@ -54,8 +54,10 @@ void Calibrate(benchmark::State& state, const Scene* scene) {
     }
     for (int d = 1; d < 3; ++d) {
       const Rigid3d& estimate = result->rig.devices[d].master_depth_from_device_depth;
-      worst_mm = std::max(worst_mm, TranslationDistanceMm(estimate, scene->rig.master_depth_from_device_depth[d]));
-      worst_deg = std::max(worst_deg, RotationDistanceDeg(estimate, scene->rig.master_depth_from_device_depth[d]));
+      worst_mm =
+          std::max(worst_mm, TranslationDistanceMm(estimate, scene->rig.master_depth_from_device_depth[d]));
+      worst_deg =
+          std::max(worst_deg, RotationDistanceDeg(estimate, scene->rig.master_depth_from_device_depth[d]));
     }
     benchmark::DoNotOptimize(result);
   }

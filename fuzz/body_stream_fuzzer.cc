@@ -2,13 +2,13 @@
 // crash, and whatever it accepts must be valid and re-encode to a stream that reads back.
 // Inputs whose first byte is odd get their checksums repaired first (the input minus that
 // byte is parsed), so the fuzzer also reaches the header and value checks behind the CRCs.
+#include "kinmocap/io/body_stream.h"
+
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/io/body_stream.h"
 
 namespace {
 
@@ -34,7 +34,8 @@ void RepairChecksums(std::string& bytes) {
     if (body_count > 32) return;
     const std::size_t length = 12 + body_count * kinmocap::kBodyStreamBodyBytes;
     if (bytes.size() - offset < length + 4) return;
-    StoreU32(bytes, offset + length, kinmocap::internal::Crc32(std::string_view(bytes).substr(offset, length)));
+    StoreU32(
+        bytes, offset + length, kinmocap::internal::Crc32(std::string_view(bytes).substr(offset, length)));
     offset += length + 4;
   }
 }

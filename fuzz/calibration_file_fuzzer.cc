@@ -2,19 +2,20 @@
 // it accepts is inside the physical limits (camera/physical_limits.h: translations within 100 m,
 // subordinates at least 10 mm from the master, unit quaternions), and it must write out to JSON that
 // it accepts again.
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/io/calibration_file.h"
+
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <string>
 #include <string_view>
 
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/io/calibration_file.h"
-
 namespace {
 
 bool WithinLimits(const kinmocap::Rigid3d& t) {
-  return t.translation_mm.allFinite() && t.translation_mm.cwiseAbs().maxCoeff() <= kinmocap::kMaxPlausibleDistanceMm &&
+  return t.translation_mm.allFinite() &&
+         t.translation_mm.cwiseAbs().maxCoeff() <= kinmocap::kMaxPlausibleDistanceMm &&
          std::abs(t.rotation.norm() - 1.0) <= kinmocap::kUnitQuaternionTolerance;
 }
 
@@ -22,7 +23,8 @@ bool WithinLimits(const kinmocap::Rigid3d& t) {
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view text(reinterpret_cast<const char*>(data), size);
-  const kinmocap::StatusOr<kinmocap::RigCalibration> rig = kinmocap::ParseRigCalibrationJson(text, "fuzz.json");
+  const kinmocap::StatusOr<kinmocap::RigCalibration> rig =
+      kinmocap::ParseRigCalibrationJson(text, "fuzz.json");
   if (!rig.ok()) return 0;
   if (!WithinLimits(rig->master_color_from_master_depth)) __builtin_trap();
   for (std::size_t i = 0; i < rig->devices.size(); ++i) {

@@ -1,6 +1,8 @@
 // libFuzzer target for the k4abt semicolon CSV reader (io/k4abt_csv_reader.h): ParseK4abtCsv must
 // never crash, and whatever it accepts must hold valid values and survive FormatK4abtCsv -> parse.
 // Input: the positions text, optionally followed by a NUL byte and the orientations text.
+#include "kinmocap/io/k4abt_csv_reader.h"
+
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -8,14 +10,13 @@
 #include <optional>
 #include <string_view>
 
-#include "kinmocap/io/k4abt_csv_reader.h"
-
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view input(reinterpret_cast<const char*>(data), size);
   const std::size_t split = input.find('\0');
   const std::string_view positions = input.substr(0, split);
   const std::optional<std::string_view> orientations =
-      split == std::string_view::npos ? std::nullopt : std::optional<std::string_view>(input.substr(split + 1));
+      split == std::string_view::npos ? std::nullopt
+                                      : std::optional<std::string_view>(input.substr(split + 1));
   const kinmocap::StatusOr<kinmocap::DeviceStream> stream =
       kinmocap::ParseK4abtCsv(positions, orientations, "fuzz_positions.csv");
   if (!stream.ok()) {

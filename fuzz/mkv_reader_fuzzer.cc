@@ -6,18 +6,18 @@
 // Build: clang++ -fsanitize=fuzzer,address,undefined, linked against kinmocap::io.
 // Seed corpus: tests/data/pyk4a-recording/recording.mkv plus truncated copies of it.
 //   ./mkv_reader_fuzzer -max_len=2000000 -max_total_time=60 corpus/
+#include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/recording_summary.h"
+
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
 
-#include "kinmocap/io/mkv_reader.h"
-#include "kinmocap/io/recording_summary.h"
-
 namespace {
 
-constexpr int kMaxCaptures = 8;       // bounds the time per input
+constexpr int kMaxCaptures = 8;  // bounds the time per input
 constexpr int kMaxImuSamples = 4096;
 
 void ReadSome(kinmocap::MkvReader& reader) {
@@ -46,7 +46,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if ((*reader)->Rewind().ok()) ReadSome(**reader);
     }
   }
-  kinmocap::StatusOr<kinmocap::RecordingSummary> summary = kinmocap::SummarizeRecordingMemory("fuzz.mkv", bytes);
+  kinmocap::StatusOr<kinmocap::RecordingSummary> summary =
+      kinmocap::SummarizeRecordingMemory("fuzz.mkv", bytes);
   if (summary.ok()) {
     (void)kinmocap::FormatRecordingSummary(*summary);
     (void)kinmocap::RecordingSummaryToJson(*summary);

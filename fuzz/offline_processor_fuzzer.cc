@@ -1,16 +1,17 @@
 // libFuzzer target for the offline_processor JSON reader (io/offline_processor_reader.h):
 // ParseOfflineProcessorJson must never crash (nor throw), and whatever it accepts must survive
 // FormatOfflineProcessorJson -> parse with the same frames, bodies and positions.
+#include "kinmocap/io/offline_processor_reader.h"
+
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <string_view>
 
-#include "kinmocap/io/offline_processor_reader.h"
-
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view input(reinterpret_cast<const char*>(data), size);
-  const kinmocap::StatusOr<kinmocap::DeviceStream> stream = kinmocap::ParseOfflineProcessorJson(input, "fuzz.json");
+  const kinmocap::StatusOr<kinmocap::DeviceStream> stream =
+      kinmocap::ParseOfflineProcessorJson(input, "fuzz.json");
   if (!stream.ok()) {
     if (stream.status().message().empty()) std::abort();
     return 0;

@@ -1,19 +1,18 @@
 // kinmocap: one binary, one subcommand per job. Each subcommand only parses its arguments and calls
 // the typed, unit-tested Run<Command>Impl in pipeline/commands.h. Errors: one line on stderr naming the
 // file/field, exit code 1 (2 for bad command-line usage).
-#include <CLI/CLI.hpp>
-#include <spdlog/sinks/stdout_color_sinks.h>
-#include <spdlog/spdlog.h>
+#include "kinmocap/io/output_set.h"
+#include "kinmocap/pipeline/board_commands.h"
+#include "kinmocap/pipeline/commands.h"
 
+#include <CLI/CLI.hpp>
 #include <cstdlib>
 #include <exception>
 #include <iostream>
 #include <optional>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
 #include <string>
-
-#include "kinmocap/pipeline/board_commands.h"
-#include "kinmocap/io/output_set.h"
-#include "kinmocap/pipeline/commands.h"
 
 namespace {
 
@@ -26,23 +25,30 @@ int Finish(const Status& status) {
 }
 
 void AddSyncOptions(CLI::App* command, kinmocap::SyncCommandOptions* sync) {
-  command->add_option("--sync-tolerance-us", sync->match_tolerance_us,
-                      "Frames of different devices within this many µs (after removing configured delays) "
-                      "form one synchronized set")
+  command
+      ->add_option("--sync-tolerance-us",
+                   sync->match_tolerance_us,
+                   "Frames of different devices within this many µs (after removing configured delays) "
+                   "form one synchronized set")
       ->capture_default_str()
       ->check(CLI::Range(1, 16000));
-  command->add_option("--sync", sync->mode,
-                      "Clock alignment: 'device' (device timestamps and configured delays), 'auto' (also detect a "
-                      "constant sub-frame offset), 'motion' (estimate each subordinate's clock offset from motion)")
+  command
+      ->add_option(
+          "--sync",
+          sync->mode,
+          "Clock alignment: 'device' (device timestamps and configured delays), 'auto' (also detect a "
+          "constant sub-frame offset), 'motion' (estimate each subordinate's clock offset from motion)")
       ->capture_default_str()
       ->check(CLI::IsMember({"device", "auto", "motion"}));
 }
 
 void AddStrictFlag(CLI::App* command, bool* strict) {
-  command->add_flag("--strict", *strict,
-                    "Make an impossible sample in an input (a joint beyond 100 m or not finite, a zero quaternion, "
-                    "a duplicate body id, a timestamp going backwards) an error; by default it is dropped, "
-                    "counted and reported in one warning per kind");
+  command->add_flag(
+      "--strict",
+      *strict,
+      "Make an impossible sample in an input (a joint beyond 100 m or not finite, a zero quaternion, "
+      "a duplicate body id, a timestamp going backwards) an error; by default it is dropped, "
+      "counted and reported in one warning per kind");
 }
 
 }  // namespace
@@ -74,18 +80,21 @@ int main(int argc, char** argv) {
       "simulate",
       "Simulate a rig of Azure Kinects watching people; write per-device body streams (.kmbs), per-device "
       "factory calibrations, the ground truth and the effective options");
-  auto* scenario_option = simulate->add_option("--scenario", simulate_options.scenario_path,
-                                               "Scenario file (JSON, docs/formats.md)")
-                              ->check(CLI::ExistingFile);
+  auto* scenario_option =
+      simulate
+          ->add_option("--scenario", simulate_options.scenario_path, "Scenario file (JSON, docs/formats.md)")
+          ->check(CLI::ExistingFile);
   simulate->add_option("--preset", simulate_options.preset, "Built-in scenario (see --list-presets)")
       ->capture_default_str()
       ->excludes(scenario_option);
   simulate->add_flag("--list-presets", simulate_options.list_presets, "List the built-in scenarios and exit");
   simulate->add_option("--out", simulate_options.out_dir, "Output folder")->capture_default_str();
-  simulate->add_flag("--force", simulate_options.force,
-                     "Remove the files of another simulated take from the output folder (device streams, factory "
-                     "calibrations, truth, options that this run would not replace); without it such a folder is "
-                     "refused. Other files are never touched");
+  simulate->add_flag(
+      "--force",
+      simulate_options.force,
+      "Remove the files of another simulated take from the output folder (device streams, factory "
+      "calibrations, truth, options that this run would not replace); without it such a folder is "
+      "refused. Other files are never touched");
   simulate->add_option("--seed", simulate_options.seed, "Override the scenario's random seed");
   simulate->add_option("--duration", simulate_options.duration_s, "Override the duration, seconds")
       ->check(CLI::PositiveNumber);
@@ -95,83 +104,108 @@ int main(int argc, char** argv) {
   kinmocap::CalibrateBoardCommandOptions calibrate_board_options;
   CLI::App* calibrate = app.add_subcommand(
       "calibrate",
-      "Estimate every device's extrinsics relative to the master, either from the body joints seen by several "
+      "Estimate every device's extrinsics relative to the master, either from the body joints seen by "
+      "several "
       "devices at once (one robust least-squares fit per device over the whole take), or with --board from a "
       "printed chessboard / ChArUco board seen by the colour cameras:\n"
       "  kinmocap calibrate dev0.kmbs dev1.kmbs dev2.kmbs --out calib.json\n"
       "  kinmocap calibrate --board charuco:5x7:150mm:90mm:DICT_4X4_50 --images master/ sub1/ sub2/ "
       "--device-calibration master.json sub1.json sub2.json --out calib.json\n"
       "  kinmocap calibrate --board chessboard:9x6:80mm master.mkv sub1.mkv sub2.mkv --out calib.json");
-  calibrate->add_option("streams", calibrate_options.streams,
-                        "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON); with "
-                        "--board: k4arecorder recordings (.mkv), one per device")
+  calibrate
+      ->add_option("streams",
+                   calibrate_options.streams,
+                   "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON); with "
+                   "--board: k4arecorder recordings (.mkv), one per device")
       ->check(CLI::ExistingFile);
   calibrate->add_option("--out", calibrate_options.out, "Calibration file to write (JSON)")->required();
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
   AddStrictFlag(calibrate, &calibrate_options.strict);
-  calibrate->add_option("--depth-offsets", calibrate_options.depth_offsets,
-                        "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
-                        "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
-                        "translation error): auto = when the take makes them observable (the person walks through "
-                        "the capture volume; else the rigid fit is kept with a warning), on, off")
+  calibrate
+      ->add_option("--depth-offsets",
+                   calibrate_options.depth_offsets,
+                   "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
+                   "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
+                   "translation error): auto = when the take makes them observable (the person walks through "
+                   "the capture volume; else the rigid fit is kept with a warning), on, off")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   AddSyncOptions(calibrate, &calibrate_options.sync);
   auto* board_option = calibrate->add_option(
-      "--board", calibrate_board_options.board,
+      "--board",
+      calibrate_board_options.board,
       "Calibrate from a board instead of body joints: chessboard:<W>x<H>:<square> (W x H INNER corners, e.g. "
       "chessboard:9x6:80mm) or charuco:<X>x<Y>:<square>:<marker>[:<dictionary>] (X x Y squares, e.g. "
       "charuco:5x7:150mm:90mm:DICT_4X4_50); inputs: --images or --recordings (or positional .mkv files)");
   auto* images_option =
-      calibrate->add_option("--images", calibrate_board_options.image_folders,
-                            "With --board: one folder of colour images per device, master first (images matched "
-                            "by file name or the timestamp in it)")
+      calibrate
+          ->add_option("--images",
+                       calibrate_board_options.image_folders,
+                       "With --board: one folder of colour images per device, master first (images matched "
+                       "by file name or the timestamp in it)")
           ->needs(board_option);
-  calibrate->add_option("--recordings", calibrate_board_options.recordings,
-                        "With --board: k4arecorder recordings (.mkv), one per device (the MASTER file is the master)")
+  calibrate
+      ->add_option(
+          "--recordings",
+          calibrate_board_options.recordings,
+          "With --board: k4arecorder recordings (.mkv), one per device (the MASTER file is the master)")
       ->needs(board_option)
       ->excludes(images_option)
       ->check(CLI::ExistingFile);
-  calibrate->add_option("--device-calibration", calibrate_board_options.device_calibrations,
-                        "With --board: factory calibration.json per device, in input order (default: a "
-                        "recording's attachment; DIR.calibration.json or DIR/calibration.json for a folder DIR)")
+  calibrate
+      ->add_option("--device-calibration",
+                   calibrate_board_options.device_calibrations,
+                   "With --board: factory calibration.json per device, in input order (default: a "
+                   "recording's attachment; DIR.calibration.json or DIR/calibration.json for a folder DIR)")
       ->needs(board_option)
       ->check(CLI::ExistingFile);
-  calibrate->add_flag("--estimate-intrinsics", calibrate_board_options.estimate_intrinsics,
-                      "With --board: non-Kinect cameras: estimate each camera's intrinsics from its views too")
+  calibrate
+      ->add_flag("--estimate-intrinsics",
+                 calibrate_board_options.estimate_intrinsics,
+                 "With --board: non-Kinect cameras: estimate each camera's intrinsics from its views too")
       ->needs(board_option);
-  calibrate->add_option("--preview", calibrate_board_options.preview_dir,
-                        "With --board: write PNGs of the detected (green) and reprojected (blue) corners per device "
-                        "into this folder")
+  calibrate
+      ->add_option(
+          "--preview",
+          calibrate_board_options.preview_dir,
+          "With --board: write PNGs of the detected (green) and reprojected (blue) corners per device "
+          "into this folder")
       ->needs(board_option);
-  calibrate->add_option("--compare", calibrate_board_options.compare,
-                        "With --board: report the disagreement (mm, degrees per device) with another calibration "
-                        "file, e.g. the joint-based one or the truth")
+  calibrate
+      ->add_option("--compare",
+                   calibrate_board_options.compare,
+                   "With --board: report the disagreement (mm, degrees per device) with another calibration "
+                   "file, e.g. the joint-based one or the truth")
       ->needs(board_option)
       ->check(CLI::ExistingFile);
-  calibrate->add_option("--threads", calibrate_board_options.num_threads,
-                        "With --board: threads for board detection and the solver")
+  calibrate
+      ->add_option("--threads",
+                   calibrate_board_options.num_threads,
+                   "With --board: threads for board detection and the solver")
       ->capture_default_str()
       ->check(CLI::Range(1, 64));
-  calibrate->add_option("--chessboard-detector", calibrate_board_options.chessboard_detector,
-                        "With --board: chessboard detector: auto (fast stages first), classic "
-                        "(findChessboardCorners only) or sector (findChessboardCornersSB, exhaustive: slow, finds "
-                        "oblique or blurred boards)")
+  calibrate
+      ->add_option("--chessboard-detector",
+                   calibrate_board_options.chessboard_detector,
+                   "With --board: chessboard detector: auto (fast stages first), classic "
+                   "(findChessboardCorners only) or sector (findChessboardCornersSB, exhaustive: slow, finds "
+                   "oblique or blurred boards)")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "classic", "sector"}))
       ->needs(board_option);
   calibrate->callback([&] {
     if (calibrate_board_options.board.empty()) {
       if (calibrate_options.streams.empty()) {
-        throw CLI::RequiredError("calibrate: the body streams (positional), or --board with --images or recordings");
+        throw CLI::RequiredError(
+            "calibrate: the body streams (positional), or --board with --images or recordings");
       }
       return;
     }
     for (const auto& path : calibrate_options.streams) {
       if (path.extension() != ".mkv" && path.extension() != ".MKV") {
         throw CLI::ValidationError("calibrate --board",
-                                   "positional inputs must be k4arecorder recordings (.mkv), got '" + path.string() +
-                                       "'; use --images DIR... for image folders");
+                                   "positional inputs must be k4arecorder recordings (.mkv), got '" +
+                                       path.string() + "'; use --images DIR... for image folders");
       }
       calibrate_board_options.recordings.push_back(path);
     }
@@ -185,12 +219,14 @@ int main(int argc, char** argv) {
 
   // simulate-board
   kinmocap::SimulateBoardCommandOptions simulate_board_options;
-  CLI::App* simulate_board = app.add_subcommand(
-      "simulate-board",
-      "Render a calibration board moved through the simulated rig (real Kinect intrinsics and distortion, blur, "
-      "noise, partial views) into one image folder per device (OUT/<device>/<timestamp>.png), write each device's "
-      "factory calibration (OUT/<device>.calibration.json) and the true rig (OUT/truth_calibration.json), and print "
-      "the `kinmocap calibrate --board` command to run next");
+  CLI::App* simulate_board = app.add_subcommand("simulate-board",
+                                                "Render a calibration board moved through the simulated rig "
+                                                "(real Kinect intrinsics and distortion, blur, "
+                                                "noise, partial views) into one image folder per device "
+                                                "(OUT/<device>/<timestamp>.png), write each device's "
+                                                "factory calibration (OUT/<device>.calibration.json) and the "
+                                                "true rig (OUT/truth_calibration.json), and print "
+                                                "the `kinmocap calibrate --board` command to run next");
   simulate_board->add_option("--board", simulate_board_options.board, "Board spec (see calibrate --board)")
       ->capture_default_str();
   simulate_board->add_option("--views", simulate_board_options.views, "Board poses (synchronized views)")
@@ -199,8 +235,10 @@ int main(int argc, char** argv) {
   simulate_board->add_option("--out", simulate_board_options.out_dir, "Output folder")->capture_default_str();
   simulate_board->add_option("--seed", simulate_board_options.seed, "Random seed (rig units, poses, noise)")
       ->capture_default_str();
-  simulate_board->add_option("--preset", simulate_board_options.preset,
-                             "Simulator preset whose rig is used (see simulate --list-presets)")
+  simulate_board
+      ->add_option("--preset",
+                   simulate_board_options.preset,
+                   "Simulator preset whose rig is used (see simulate --list-presets)")
       ->capture_default_str();
   simulate_board->add_option("--threads", simulate_board_options.num_threads, "Rendering threads")
       ->capture_default_str()
@@ -220,21 +258,26 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   fuse->add_option("--out", fuse_options.out_dir, "Output folder")->required();
   AddStrictFlag(fuse, &fuse_options.strict);
-  fuse->add_option("--fusion", fuse_options.fusion_method,
-                   "Fusion rule: kinmocap (people associated across devices with stable ids, left/right flips "
-                   "undone, joints weighted by their expected error with outliers rejected, then the temporal "
-                   "filter) or paper (Jeong et al. 2020: highest confidence level wins, one person, no filter)")
+  fuse->add_option(
+          "--fusion",
+          fuse_options.fusion_method,
+          "Fusion rule: kinmocap (people associated across devices with stable ids, left/right flips "
+          "undone, joints weighted by their expected error with outliers rejected, then the temporal "
+          "filter) or paper (Jeong et al. 2020: highest confidence level wins, one person, no filter)")
       ->capture_default_str()
       ->check(CLI::IsMember({"kinmocap", "paper"}));
-  fuse->add_flag("--no-filter", fuse_options.no_filter,
+  fuse->add_flag("--no-filter",
+                 fuse_options.no_filter,
                  "kinmocap fusion without the temporal filter (no smoothing, gap filling or bone lengths)");
-  fuse->add_flag("--no-distortion", fuse_options.zero_distortion,
+  fuse->add_flag("--no-distortion",
+                 fuse_options.zero_distortion,
                  "Project with zero distortion (the paper's s = 1) instead of the factory model");
   AddSyncOptions(fuse, &fuse_options.sync);
 
   // angles
   kinmocap::AnglesCommandOptions angles_options;
-  CLI::App* angles = app.add_subcommand("angles", "Joint angles A-L (paper Table 2) of a fused stream, as CSV");
+  CLI::App* angles =
+      app.add_subcommand("angles", "Joint angles A-L (paper Table 2) of a fused stream, as CSV");
   angles->add_option("fused", angles_options.fused, "fused.jsonl from `kinmocap fuse`")
       ->required()
       ->check(CLI::ExistingFile);
@@ -253,55 +296,67 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingPath);
   eval->add_option("--streams", eval_options.streams, "Device streams, to also evaluate each device alone")
       ->check(CLI::ExistingFile);
-  eval->add_option("--calib", eval_options.calib, "Calibration used for the device streams and extrinsic error")
+  eval->add_option(
+          "--calib", eval_options.calib, "Calibration used for the device streams and extrinsic error")
       ->check(CLI::ExistingFile);
   eval->add_option("--out", eval_options.report, "report.json to write")->capture_default_str();
   AddStrictFlag(eval, &eval_options.strict);
 
   // demo
   kinmocap::DemoCommandOptions demo_options;
-  CLI::App* demo = app.add_subcommand(
-      "demo",
-      "The whole system on 3 simulated Azure Kinects (paper's four phases): simulate, calibrate, fuse, angles, "
-      "evaluate; print the accuracy table and write every output");
+  CLI::App* demo = app.add_subcommand("demo",
+                                      "The whole system on 3 simulated Azure Kinects (paper's four phases): "
+                                      "simulate, calibrate, fuse, angles, "
+                                      "evaluate; print the accuracy table and write every output");
   demo->add_option("--out", demo_options.out_dir, "Output folder")->capture_default_str();
   demo->add_option("--seed", demo_options.seed, "Override the simulator seed");
 
   // import
   kinmocap::ImportCommandOptions import_options;
   CLI::App* import_command = app.add_subcommand(
-      "import", "Convert a body-tracking export (k4abt semicolon CSV, offline_processor JSON) into a body stream");
-  import_command->add_option("input", import_options.input, "positions CSV (its orientations sibling is found) or JSON")
+      "import",
+      "Convert a body-tracking export (k4abt semicolon CSV, offline_processor JSON) into a body stream");
+  import_command
+      ->add_option("input", import_options.input, "positions CSV (its orientations sibling is found) or JSON")
       ->required()
       ->check(CLI::ExistingFile);
-  import_command->add_option("--sidecar", import_options.sidecar,
-                     "Device metadata JSON (serial, role, delays, calibration); default <input>.device.json")
+  import_command
+      ->add_option("--sidecar",
+                   import_options.sidecar,
+                   "Device metadata JSON (serial, role, delays, calibration); default <input>.device.json")
       ->check(CLI::ExistingFile);
-  import_command->add_option("--recording", import_options.recording,
-                             "k4arecorder .mkv of the same device: takes its serial, role, delays, modes and "
-                             "factory calibration (a --sidecar, applied after, can override)")
+  import_command
+      ->add_option("--recording",
+                   import_options.recording,
+                   "k4arecorder .mkv of the same device: takes its serial, role, delays, modes and "
+                   "factory calibration (a --sidecar, applied after, can override)")
       ->check(CLI::ExistingFile);
   import_command->add_option("--out", import_options.out, ".kmbs body stream to write")->required();
   AddStrictFlag(import_command, &import_options.strict);
 
   // info
   kinmocap::InfoCommandOptions info_options;
-  CLI::App* info = app.add_subcommand("info", "Summarize a recording (.mkv), body stream (.kmbs) or calibration");
+  CLI::App* info =
+      app.add_subcommand("info", "Summarize a recording (.mkv), body stream (.kmbs) or calibration");
   info->add_option("file", info_options.file, "File to describe")->required()->check(CLI::ExistingFile);
   info->add_flag("--json", info_options.json, "Machine-readable JSON instead of text");
   AddStrictFlag(info, &info_options.strict);
 
   // bench-accuracy
   kinmocap::BenchAccuracyCommandOptions bench_options;
-  CLI::App* bench = app.add_subcommand(
-      "bench-accuracy",
-      "Run the simulated scenario suite (paper phases, turning, back view, walking, two people crossing, range "
-      "limit, frame drops, clock offset, standing, CMU motion) and compare the best single device, the paper's "
-      "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
+  CLI::App* bench =
+      app.add_subcommand("bench-accuracy",
+                         "Run the simulated scenario suite (paper phases, turning, back view, walking, two "
+                         "people crossing, range "
+                         "limit, frame drops, clock offset, standing, CMU motion) and compare the best "
+                         "single device, the paper's "
+                         "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
   bench->add_flag("--small", bench_options.small, "Short takes (the CI form, ~2 min under sanitizers)");
   bench->add_option("--scenario", bench_options.scenarios, "Run only these scenarios (see --list)");
-  bench->add_option("--cmu-scenario", bench_options.cmu_scenario,
-                    "Scenario file with the CMU BVH motion (default: scenarios/cmu_walk.json if present)")
+  bench
+      ->add_option("--cmu-scenario",
+                   bench_options.cmu_scenario,
+                   "Scenario file with the CMU BVH motion (default: scenarios/cmu_walk.json if present)")
       ->check(CLI::ExistingFile);
   bench->add_option("--json", bench_options.json, "Also write every figure as JSON to this file");
   bench->add_option("--seed", bench_options.seed, "Base random seed")->capture_default_str();

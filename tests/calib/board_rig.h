@@ -13,18 +13,18 @@
 //   // rig.master_color_from_device_color[d] / master_depth_from_device_depth[d] are the truth.
 #pragma once
 
+#include "kinmocap/calib/board.h"
+#include "kinmocap/calib/target_calibration.h"
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/sim/board_renderer.h"
+#include "kinmocap/sim/reference_calibration.h"
+
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
 #include <random>
 #include <string>
 #include <vector>
-
-#include "kinmocap/calib/board.h"
-#include "kinmocap/calib/target_calibration.h"
-#include "kinmocap/camera/projection.h"
-#include "kinmocap/sim/board_renderer.h"
-#include "kinmocap/sim/reference_calibration.h"
 
 namespace kinmocap::testing {
 
@@ -36,8 +36,8 @@ struct BoardRigOptions {
 };
 
 struct BoardRig {
-  std::vector<TargetCamera> cameras;               // [0] = master
-  std::vector<BoardRenderCamera> render_cameras;   // same order
+  std::vector<TargetCamera> cameras;                    // [0] = master
+  std::vector<BoardRenderCamera> render_cameras;        // same order
   std::vector<Rigid3d> master_color_from_device_color;  // truth
   std::vector<Rigid3d> master_depth_from_device_depth;  // truth
 };
@@ -70,14 +70,15 @@ inline BoardRig MakeBoardRig(const BoardRigOptions& options) {
     camera.intrinsics.cx += 2.0 * (d - 1);
     camera.intrinsics.cy -= 1.5 * (d - 1);
     camera.color_from_depth =
-        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.002 * d, Eigen::Vector3d::UnitY())), Eigen::Vector3d(0.3 * d, -0.2 * d, 0.1 * d)) *
+        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.002 * d, Eigen::Vector3d::UnitY())),
+                Eigen::Vector3d(0.3 * d, -0.2 * d, 0.1 * d)) *
         real.color_from_depth;
     FactoryCalibration factory = real;
     factory.serial = camera.name;
     factory.color_from_depth = camera.color_from_depth;
     camera.factory = factory;
-    const Eigen::Vector3d position(options.radius_mm * std::cos(azimuth), options.radius_mm * std::sin(azimuth),
-                                   options.height_mm);
+    const Eigen::Vector3d position(
+        options.radius_mm * std::cos(azimuth), options.radius_mm * std::sin(azimuth), options.height_mm);
     world_from_color.push_back(LookAtFrom(position, Eigen::Vector3d(0, 0, options.look_at_height_mm)));
     BoardRenderCamera render;
     render.name = camera.name;
@@ -90,7 +91,8 @@ inline BoardRig MakeBoardRig(const BoardRigOptions& options) {
     const Rigid3d master_color_from_device_color = world_from_color[0].Inverse() * world_from_color[d];
     rig.master_color_from_device_color.push_back(master_color_from_device_color);
     rig.master_depth_from_device_depth.push_back(rig.cameras[0].color_from_depth.Inverse() *
-                                                 master_color_from_device_color * rig.cameras[d].color_from_depth);
+                                                 master_color_from_device_color *
+                                                 rig.cameras[d].color_from_depth);
   }
   return rig;
 }
@@ -117,9 +119,12 @@ inline ViewImageLoader LoaderFor(const BoardSequence& sequence, const BoardRig& 
 
 // Detections made by projecting the true corners (no images): a device "finds" the board when it
 // sees at least `min_fraction` of the corners; pixel noise N(0, noise_px) per axis.
-inline BoardDetectionTable ProjectedDetections(const BoardRig& rig, const BoardSpec& spec,
-                                               const std::vector<Rigid3d>& world_from_board, double noise_px,
-                                               std::uint32_t seed, double min_fraction = 1.0) {
+inline BoardDetectionTable ProjectedDetections(const BoardRig& rig,
+                                               const BoardSpec& spec,
+                                               const std::vector<Rigid3d>& world_from_board,
+                                               double noise_px,
+                                               std::uint32_t seed,
+                                               double min_fraction = 1.0) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, noise_px);
   const std::vector<Eigen::Vector3d> corners = spec.CornerPositions();
@@ -128,7 +133,8 @@ inline BoardDetectionTable ProjectedDetections(const BoardRig& rig, const BoardS
     for (std::size_t d = 0; d < rig.cameras.size(); ++d) {
       BoardDetection& det = table[v][d];
       det.source = ImageName(rig.cameras[d].name, static_cast<int>(v));
-      const Rigid3d camera_from_board = rig.render_cameras[d].world_from_camera.Inverse() * world_from_board[v];
+      const Rigid3d camera_from_board =
+          rig.render_cameras[d].world_from_camera.Inverse() * world_from_board[v];
       const CameraIntrinsics& in = rig.cameras[d].intrinsics;
       if (CountVisibleCorners(in, camera_from_board, corners) < min_fraction * corners.size()) {
         det.message = "not visible";

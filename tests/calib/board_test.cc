@@ -2,7 +2,6 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -62,7 +61,8 @@ TEST(BoardSpecTest, ErrorsNameTheProblem) {
   EXPECT_THAT(ParseError("charuco:5x7:40mm"), HasSubstr("missing the marker size"));
   EXPECT_THAT(ParseError("charuco:5x7:40mm:40mm"), HasSubstr("must be smaller than the square size"));
   EXPECT_THAT(ParseError("charuco:5x7:40mm:30mm:DICT_9X9_1"), HasSubstr("unknown dictionary 'DICT_9X9_1'"));
-  EXPECT_THAT(ParseError("charuco:12x12:40mm:30mm:DICT_4X4_50"), HasSubstr("needs 72 markers but DICT_4X4_50 has 50"));
+  EXPECT_THAT(ParseError("charuco:12x12:40mm:30mm:DICT_4X4_50"),
+              HasSubstr("needs 72 markers but DICT_4X4_50 has 50"));
   EXPECT_THAT(ParseError("circles:4x11:20mm"), HasSubstr("unknown board type 'circles'"));
 }
 
@@ -96,7 +96,8 @@ cv::Mat OnCanvas(const BoardDrawing& drawing, int border) {
 
 // Pixel (pixel-centre coordinates) of a board point in a canvas holding `drawing` at `border`.
 Eigen::Vector2d PixelOf(const BoardDrawing& drawing, int border, const Eigen::Vector3d& p) {
-  return drawing.origin_px + drawing.pixels_per_mm * p.head<2>() + Eigen::Vector2d(border - 0.5, border - 0.5);
+  return drawing.origin_px + drawing.pixels_per_mm * p.head<2>() +
+         Eigen::Vector2d(border - 0.5, border - 0.5);
 }
 
 TEST(BoardDetectorTest, ChessboardFrontalAndTurnedKeepsPhysicalLabels) {
@@ -214,8 +215,8 @@ TEST(BoardDetectorTest, CharucoWholeAndPartial) {
 }
 
 TEST(BoardDetectorTest, RealStereoImage) {
-  const cv::Mat image = cv::imread(std::string(KINMOCAP_TEST_DATA_DIR) + "/opencv-stereo-chessboard/left01.jpg",
-                                   cv::IMREAD_GRAYSCALE);
+  const cv::Mat image = cv::imread(
+      std::string(KINMOCAP_TEST_DATA_DIR) + "/opencv-stereo-chessboard/left01.jpg", cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(image.empty());
   const BoardDetection detection = BoardDetector(Parse("chessboard:9x6:25mm")).Detect(image);
   ASSERT_TRUE(detection.found) << detection.message;
@@ -241,7 +242,8 @@ TEST(BoardDetectorTest, SectorBasedDetector) {
   ASSERT_TRUE(detection.found) << detection.message;
   const std::vector<Eigen::Vector3d> corners = spec.CornerPositions();
   for (std::size_t i = 0; i < corners.size(); ++i) {
-    EXPECT_LT((detection.corners_px[i] - PixelOf(drawing, 30, corners[detection.corner_ids[i]])).norm(), 0.15);
+    EXPECT_LT((detection.corners_px[i] - PixelOf(drawing, 30, corners[detection.corner_ids[i]])).norm(),
+              0.15);
   }
 }
 

@@ -1,15 +1,14 @@
 #include "kinmocap/calib/depth_offset_refinement.h"
 
-#include <gtest/gtest.h>
+#include "kinmocap/eval/metrics.h"
+#include "kinmocap/skeleton/joints.h"
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <gtest/gtest.h>
 #include <random>
 #include <stdexcept>
 #include <vector>
-
-#include "kinmocap/eval/metrics.h"
-#include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap {
 namespace {
@@ -29,13 +28,15 @@ Scene MakeScene(const std::vector<double>& offsets) {
   for (int d = 0; d < 3; ++d) {
     const double angle = 2.0 * M_PI * d / 3.0;
     // Master at angle 0 = origin; device positions on the ring around the centre (Y down).
-    const Eigen::Vector3d position = centre + 2500.0 * Eigen::Vector3d(std::sin(angle), 0.0, -std::cos(angle));
+    const Eigen::Vector3d position =
+        centre + 2500.0 * Eigen::Vector3d(std::sin(angle), 0.0, -std::cos(angle));
     const Eigen::Vector3d z = (centre - position).normalized();
     const Eigen::Vector3d x = Eigen::Vector3d(0.0, 1.0, 0.0).cross(z).normalized();
     const Eigen::Vector3d y = z.cross(x);
     Eigen::Matrix3d rotation;
     rotation << x, y, z;
-    scene.master_from_device.push_back(d == 0 ? Rigid3d::Identity() : Rigid3d::FromRotationMatrix(rotation, position));
+    scene.master_from_device.push_back(d == 0 ? Rigid3d::Identity()
+                                              : Rigid3d::FromRotationMatrix(rotation, position));
   }
   scene.offset_mm = offsets;
   return scene;
@@ -55,7 +56,8 @@ std::vector<DeviceJointPairs> MakePairs(const Scene& scene, const Options& o, co
   std::normal_distribution<double> normal(0.0, 1.0);
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   std::vector<Eigen::Vector3d> body(kNumJoints);
-  for (Eigen::Vector3d& joint : body) joint = Eigen::Vector3d(300.0 * uniform(rng), 900.0 * uniform(rng), 150.0 * uniform(rng));
+  for (Eigen::Vector3d& joint : body)
+    joint = Eigen::Vector3d(300.0 * uniform(rng), 900.0 * uniform(rng), 150.0 * uniform(rng));
   // Zero-mean per device and joint biases (device frame).
   std::vector<std::vector<Eigen::Vector3d>> bias(3, std::vector<Eigen::Vector3d>(kNumJoints));
   for (auto& device : bias) {
@@ -74,8 +76,9 @@ std::vector<DeviceJointPairs> MakePairs(const Scene& scene, const Options& o, co
   const Eigen::Vector3d centre(0.0, 0.0, 2500.0);
   for (int s = 0; s < o.sets; ++s) {
     const double phase = 2.0 * M_PI * s / 100.0;
-    const Eigen::Vector3d step = o.walk ? Eigen::Vector3d(1000.0 * std::cos(phase), 0.0, 1000.0 * std::sin(phase))
-                                        : Eigen::Vector3d::Zero();
+    const Eigen::Vector3d step =
+        o.walk ? Eigen::Vector3d(1000.0 * std::cos(phase), 0.0, 1000.0 * std::sin(phase))
+               : Eigen::Vector3d::Zero();
     const Eigen::Vector3d where = centre + step;
     for (int j = 0; j < kNumJoints; ++j) {
       const Eigen::Vector3d x = where + body[j];
@@ -97,17 +100,20 @@ std::vector<DeviceJointPairs> MakePairs(const Scene& scene, const Options& o, co
   return pairs;
 }
 
-const Rigid3d kStartError(Eigen::Quaterniond(Eigen::AngleAxisd(0.01, Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
+const Rigid3d kStartError(Eigen::Quaterniond(Eigen::AngleAxisd(0.01,
+                                                               Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
                           Eigen::Vector3d(15.0, -10.0, 20.0));
 
 TEST(DepthOffsetRefinement, RecoversOffsetsAndTransformsFromAWalkWithoutNoise) {
   const Scene scene = MakeScene({-10.0, -5.0, -25.0});
-  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, Options{}, kStartError), DepthOffsetOptions{});
+  const DepthOffsetResult r =
+      RefineWithDepthOffsets(MakePairs(scene, Options{}, kStartError), DepthOffsetOptions{});
   ASSERT_TRUE(r.solved) << r.report;
   EXPECT_TRUE(r.well_conditioned) << r.report;
   for (int d = 0; d < 3; ++d) EXPECT_NEAR(r.offset_mm[d], scene.offset_mm[d], 0.05) << d;
   for (int d = 1; d < 3; ++d) {
-    const ExtrinsicError e = ComputeExtrinsicError(r.master_depth_from_device_depth[d], scene.master_from_device[d]);
+    const ExtrinsicError e =
+        ComputeExtrinsicError(r.master_depth_from_device_depth[d], scene.master_from_device[d]);
     EXPECT_LT(e.translation_mm, 0.05) << d;
     EXPECT_LT(e.rotation_deg, 0.001) << d;
     EXPECT_LT(r.residual_rms_mm[d], 0.05) << d;
@@ -119,7 +125,8 @@ TEST(DepthOffsetRefinement, PerJointBiasesAndNoiseDoNotLeakIntoTheOffsets) {
   Options options;
   options.noise_mm = 10.0;
   options.joint_bias_mm = 6.0;
-  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
+  const DepthOffsetResult r =
+      RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
   ASSERT_TRUE(r.solved) << r.report;
   EXPECT_TRUE(r.well_conditioned) << r.report;
   for (int d = 0; d < 3; ++d) {
@@ -128,7 +135,8 @@ TEST(DepthOffsetRefinement, PerJointBiasesAndNoiseDoNotLeakIntoTheOffsets) {
     EXPECT_LT(r.offset_sigma_mm[d], DepthOffsetOptions{}.max_offset_sigma_mm) << d;
   }
   for (int d = 1; d < 3; ++d) {
-    const ExtrinsicError e = ComputeExtrinsicError(r.master_depth_from_device_depth[d], scene.master_from_device[d]);
+    const ExtrinsicError e =
+        ComputeExtrinsicError(r.master_depth_from_device_depth[d], scene.master_from_device[d]);
     EXPECT_LT(e.translation_mm, 3.0) << d;
   }
   // Without the per-joint bias terms the biases leak: the offsets are worse.
@@ -149,7 +157,8 @@ TEST(DepthOffsetRefinement, APersonStayingAtTheCentreIsNotWellConditioned) {
   options.walk = false;
   options.noise_mm = 10.0;
   options.joint_bias_mm = 6.0;
-  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
+  const DepthOffsetResult r =
+      RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
   EXPECT_FALSE(r.well_conditioned);
   EXPECT_NE(r.report.find("not separable"), std::string::npos) << r.report;
   EXPECT_GT(*std::max_element(r.offset_sigma_mm.begin(), r.offset_sigma_mm.end()),

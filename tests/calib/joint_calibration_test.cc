@@ -1,18 +1,19 @@
 #include "kinmocap/calib/joint_calibration.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/sync/synchronizer.h"
 
 #include "calib/synthetic_joint_rig.h"
-#include "kinmocap/sync/synchronizer.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 
 namespace kinmocap {
 namespace {
 
-using ::testing::HasSubstr;
 using kinmocap::testing::MakeSyntheticJointRig;
 using kinmocap::testing::SyntheticJointRig;
 using kinmocap::testing::SyntheticJointRigOptions;
+using ::testing::HasSubstr;
 
 std::vector<SyncedSet> Sync(const SyntheticJointRig& rig) {
   return Synchronize(rig.streams, SyncOptions{}).sets;
@@ -31,7 +32,8 @@ TEST(CalibrateFromJoints, Nominal) {
   const SyntheticJointRig rig = MakeSyntheticJointRig(SyntheticJointRigOptions{});
   const std::vector<SyncedSet> sets = Sync(rig);
   JointCalibrationSummary summary;
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{}, &summary);
+  const StatusOr<RigCalibration> calibration =
+      CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{}, &summary);
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
   ASSERT_EQ(calibration->devices.size(), 3u);
   EXPECT_EQ(calibration->devices[0].method, "identity");
@@ -62,7 +64,8 @@ TEST(CalibrateFromJoints, Nominal) {
   }
   // The swapped frames were recognized: device 2 all of them, device 1 about 30 %.
   EXPECT_GT(summary.devices[2].frames_mirrored, summary.devices[2].frames_used * 98 / 100);
-  const double mirrored_1 = static_cast<double>(summary.devices[1].frames_mirrored) / summary.devices[1].frames_used;
+  const double mirrored_1 =
+      static_cast<double>(summary.devices[1].frames_mirrored) / summary.devices[1].frames_used;
   EXPECT_NEAR(mirrored_1, static_cast<double>(rig.frames_mirrored[1]) / rig.streams[1].frames.size(), 0.03);
   // No factory calibration on the master: identity and a warning.
   EXPECT_LT(TranslationDistanceMm(calibration->master_color_from_master_depth, Rigid3d()), 1e-12);
@@ -74,7 +77,8 @@ TEST(CalibrateFromJoints, Nominal) {
   EXPECT_FALSE(summary.depth_offsets_estimated);
   for (int d = 0; d < 3; ++d) {
     EXPECT_GT(summary.devices[d].depth_offset_sigma_mm, 0.5) << d;
-    EXPECT_LT(std::abs(summary.devices[d].depth_offset_mm), 3.0 * summary.devices[d].depth_offset_sigma_mm) << d;
+    EXPECT_LT(std::abs(summary.devices[d].depth_offset_mm), 3.0 * summary.devices[d].depth_offset_sigma_mm)
+        << d;
     EXPECT_EQ(calibration->devices[d].depth_offset_mm, 0.0) << d;
   }
   EXPECT_FALSE(calibration->master_factory.has_value());
@@ -97,7 +101,9 @@ TEST(CalibrateFromJoints, ForcedDepthOffsetsStayNearZeroWhereThereAreNone) {
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
   EXPECT_TRUE(summary.depth_offsets_estimated) << summary.depth_offset_report;
   for (int d = 0; d < 3; ++d) {
-    EXPECT_LT(std::abs(calibration->devices[d].depth_offset_mm), 3.0 * calibration->devices[d].depth_offset_sigma_mm) << d;
+    EXPECT_LT(std::abs(calibration->devices[d].depth_offset_mm),
+              3.0 * calibration->devices[d].depth_offset_sigma_mm)
+        << d;
   }
   for (int d = 1; d < 3; ++d) ExpectCalibrated(rig, *calibration, d);
 }
@@ -135,7 +141,8 @@ TEST(CalibrateFromJoints, SameSeedSameResult) {
   const StatusOr<RigCalibration> b = CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{});
   ASSERT_TRUE(a.ok() && b.ok());
   for (int d = 1; d < 3; ++d) {
-    EXPECT_EQ(a->devices[d].master_depth_from_device_depth.ToMatrix4(), b->devices[d].master_depth_from_device_depth.ToMatrix4());
+    EXPECT_EQ(a->devices[d].master_depth_from_device_depth.ToMatrix4(),
+              b->devices[d].master_depth_from_device_depth.ToMatrix4());
     EXPECT_EQ(a->devices[d].joint_pairs_used, b->devices[d].joint_pairs_used);
     ExpectCalibrated(rig, *a, d);
   }
@@ -149,7 +156,8 @@ TEST(CalibrateFromJoints, DeviceOrderOfSubordinatesDoesNotMatter) {
   std::swap(swapped.streams[1], swapped.streams[2]);
   std::swap(swapped.master_depth_from_device_depth[1], swapped.master_depth_from_device_depth[2]);
   const StatusOr<RigCalibration> a = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{});
-  const StatusOr<RigCalibration> b = CalibrateFromJoints(swapped.streams, Sync(swapped), JointCalibrationOptions{});
+  const StatusOr<RigCalibration> b =
+      CalibrateFromJoints(swapped.streams, Sync(swapped), JointCalibrationOptions{});
   ASSERT_TRUE(a.ok() && b.ok());
   for (int d = 1; d < 3; ++d) {
     const int other = 3 - d;
@@ -167,8 +175,8 @@ TEST(CalibrateFromJoints, MasterColourFromFactoryCalibration) {
   SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
   FactoryCalibration factory;
   factory.serial = "000001";
-  factory.color_from_depth =
-      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX())), Eigen::Vector3d(-32.0, -2.0, 4.0));
+  factory.color_from_depth = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX())),
+                                     Eigen::Vector3d(-32.0, -2.0, 4.0));
   rig.streams[0].info.calibration = factory;
   JointCalibrationSummary summary;
   JointCalibrationOptions options;
@@ -186,12 +194,14 @@ TEST(CalibrateFromJoints, TooFewPairsNamesTheDeviceAndTheCounts) {
   rig_options.num_frames = 5;
   const SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
   JointCalibrationSummary summary;
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{}, &summary);
+  const StatusOr<RigCalibration> calibration =
+      CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{}, &summary);
   ASSERT_FALSE(calibration.ok());
   EXPECT_EQ(calibration.status().code(), StatusCode::kFailedPrecondition);
   const std::string message = calibration.status().message();
   EXPECT_THAT(message, HasSubstr("device 1 (serial 000002)"));
-  EXPECT_THAT(message, HasSubstr("found " + std::to_string(summary.devices[1].candidate_pairs) + " joint pairs"));
+  EXPECT_THAT(message,
+              HasSubstr("found " + std::to_string(summary.devices[1].candidate_pairs) + " joint pairs"));
   EXPECT_THAT(message, HasSubstr("MEDIUM"));
   EXPECT_THAT(message, HasSubstr("at least 100 pairs in at least 10 frames"));
   EXPECT_GT(summary.devices[1].candidate_pairs, 0);
@@ -202,7 +212,8 @@ TEST(CalibrateFromJoints, MostlyLowConfidenceIsTooFew) {
   rig_options.num_frames = 100;
   rig_options.devices[2].low_fraction = 0.995;  // the device predicts nearly every joint
   const SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{});
+  const StatusOr<RigCalibration> calibration =
+      CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{});
   ASSERT_FALSE(calibration.ok());
   EXPECT_THAT(calibration.status().message(), HasSubstr("serial 000003"));
   EXPECT_THAT(calibration.status().message(), HasSubstr("found"));
@@ -214,7 +225,8 @@ TEST(CalibrateFromJoints, DifferentPersonFailsAfterOutlierRejection) {
   rig_options.devices[2].other_person = true;
   const SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
   JointCalibrationSummary summary;
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{}, &summary);
+  const StatusOr<RigCalibration> calibration =
+      CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{}, &summary);
   ASSERT_FALSE(calibration.ok());
   EXPECT_EQ(calibration.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_THAT(calibration.status().message(), HasSubstr("serial 000003"));
@@ -228,7 +240,8 @@ TEST(CalibrateFromJoints, MasterOnlyRig) {
   rig_options.num_frames = 10;
   rig_options.devices.resize(1);
   const SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
-  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{});
+  const StatusOr<RigCalibration> calibration =
+      CalibrateFromJoints(rig.streams, Sync(rig), JointCalibrationOptions{});
   ASSERT_TRUE(calibration.ok());
   ASSERT_EQ(calibration->devices.size(), 1u);
   EXPECT_EQ(calibration->devices[0].method, "identity");
@@ -242,10 +255,12 @@ TEST(CalibrateFromJoints, BadInputThrows) {
   EXPECT_THROW((void)CalibrateFromJoints({}, {}, JointCalibrationOptions{}), std::invalid_argument);
   std::vector<SyncedSet> wrong_count = sets;
   wrong_count[0].frame_index.pop_back();
-  EXPECT_THROW((void)CalibrateFromJoints(rig.streams, wrong_count, JointCalibrationOptions{}), std::invalid_argument);
+  EXPECT_THROW((void)CalibrateFromJoints(rig.streams, wrong_count, JointCalibrationOptions{}),
+               std::invalid_argument);
   std::vector<SyncedSet> out_of_range = sets;
   out_of_range[0].frame_index[1] = 100000;
-  EXPECT_THROW((void)CalibrateFromJoints(rig.streams, out_of_range, JointCalibrationOptions{}), std::invalid_argument);
+  EXPECT_THROW((void)CalibrateFromJoints(rig.streams, out_of_range, JointCalibrationOptions{}),
+               std::invalid_argument);
   JointCalibrationOptions options;
   options.min_confidence = Confidence::kNone;
   EXPECT_THROW(options.Check(), std::invalid_argument);

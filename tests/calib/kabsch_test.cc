@@ -1,8 +1,7 @@
 #include "kinmocap/calib/kabsch.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
+#include <gtest/gtest.h>
 #include <numeric>
 #include <random>
 #include <vector>
@@ -29,7 +28,9 @@ std::vector<Eigen::Vector3d> Apply(const Rigid3d& t, const std::vector<Eigen::Ve
   return out;
 }
 
-double Rms(const Rigid3d& t, const std::vector<Eigen::Vector3d>& source, const std::vector<Eigen::Vector3d>& target) {
+double Rms(const Rigid3d& t,
+           const std::vector<Eigen::Vector3d>& source,
+           const std::vector<Eigen::Vector3d>& target) {
   double sum = 0.0;
   for (std::size_t i = 0; i < source.size(); ++i) sum += (t * source[i] - target[i]).squaredNorm();
   return std::sqrt(sum / static_cast<double>(source.size()));
@@ -43,7 +44,8 @@ TEST(FitRigidTransform, RecoversRandomRigidTransformExactly) {
     const StatusOr<RigidFit> fit = FitRigidTransform(source, Apply(truth, source));
     ASSERT_TRUE(fit.ok()) << fit.status().ToString();
     EXPECT_LT(TranslationDistanceMm(fit->target_from_source, truth), 1e-6) << "trial " << trial;
-    EXPECT_LT((fit->target_from_source.RotationMatrix() - truth.RotationMatrix()).norm(), 1e-9) << "trial " << trial;
+    EXPECT_LT((fit->target_from_source.RotationMatrix() - truth.RotationMatrix()).norm(), 1e-9)
+        << "trial " << trial;
     EXPECT_LT(fit->rms_mm, 1e-6);
     if (source.size() > 3) {
       EXPECT_FALSE(fit->reflection_fixed);  // 3 points are always coplanar
@@ -72,7 +74,8 @@ TEST(FitRigidTransform, IgnoresPointOrder) {
   const StatusOr<RigidFit> shuffled = FitRigidTransform(shuffled_source, shuffled_target);
   ASSERT_TRUE(shuffled.ok());
   EXPECT_LT(TranslationDistanceMm(fit->target_from_source, shuffled->target_from_source), 1e-6);
-  EXPECT_LT((fit->target_from_source.RotationMatrix() - shuffled->target_from_source.RotationMatrix()).norm(), 1e-9);
+  EXPECT_LT((fit->target_from_source.RotationMatrix() - shuffled->target_from_source.RotationMatrix()).norm(),
+            1e-9);
   EXPECT_NEAR(fit->rms_mm, shuffled->rms_mm, 1e-9);
   // With noise the fit is close to the truth, and no worse than the truth on its own data.
   EXPECT_LT(TranslationDistanceMm(fit->target_from_source, truth), 20.0);
@@ -107,8 +110,9 @@ TEST(FitRigidTransform, ZeroWeightsIgnoreOutliersAndWeightsActLikeRepeats) {
   const StatusOr<RigidFit> repeated = FitRigidTransform(repeated_source, repeated_target);
   ASSERT_TRUE(weighted.ok() && repeated.ok());
   EXPECT_LT(TranslationDistanceMm(weighted->target_from_source, repeated->target_from_source), 1e-6);
-  EXPECT_LT((weighted->target_from_source.RotationMatrix() - repeated->target_from_source.RotationMatrix()).norm(),
-            1e-9);
+  EXPECT_LT(
+      (weighted->target_from_source.RotationMatrix() - repeated->target_from_source.RotationMatrix()).norm(),
+      1e-9);
   EXPECT_NEAR(weighted->rms_mm, repeated->rms_mm, 1e-9);
 }
 
@@ -124,7 +128,8 @@ TEST(FitRigidTransform, CoplanarPointsGiveAProperRotation) {
     const StatusOr<RigidFit> fit = FitRigidTransform(source, Apply(truth, source));
     ASSERT_TRUE(fit.ok());
     EXPECT_NEAR(fit->target_from_source.RotationMatrix().determinant(), 1.0, 1e-9);
-    EXPECT_LT((fit->target_from_source.RotationMatrix() - truth.RotationMatrix()).norm(), 1e-9) << "trial " << trial;
+    EXPECT_LT((fit->target_from_source.RotationMatrix() - truth.RotationMatrix()).norm(), 1e-9)
+        << "trial " << trial;
     EXPECT_LT(TranslationDistanceMm(fit->target_from_source, truth), 1e-6) << "trial " << trial;
   }
 }

@@ -14,6 +14,10 @@
 //   // rig.master_depth_from_device_depth[d] is the truth for device d.
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
@@ -21,10 +25,6 @@
 #include <random>
 #include <span>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap::testing {
 
@@ -101,9 +101,15 @@ inline std::array<Eigen::Vector3d, kNumJoints> RestPose() {
   return p;
 }
 
-inline Eigen::Matrix3d Rx(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix(); }
-inline Eigen::Matrix3d Ry(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix(); }
-inline Eigen::Matrix3d Rz(double a) { return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+inline Eigen::Matrix3d Rx(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()).toRotationMatrix();
+}
+inline Eigen::Matrix3d Ry(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitY()).toRotationMatrix();
+}
+inline Eigen::Matrix3d Rz(double a) {
+  return Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
 
 // Rotates joints `chain` of `pose` by `rotation` about `pivot`.
 inline void RotateChain(std::array<Eigen::Vector3d, kNumJoints>& pose,
@@ -114,7 +120,9 @@ inline void RotateChain(std::array<Eigen::Vector3d, kNumJoints>& pose,
 }
 
 // The person's joints in the room at time t (s); `phase` varies the person (for distractors).
-inline std::array<Eigen::Vector3d, kNumJoints> PoseInRoom(double t, double phase, const Eigen::Vector3d& offset) {
+inline std::array<Eigen::Vector3d, kNumJoints> PoseInRoom(double t,
+                                                          double phase,
+                                                          const Eigen::Vector3d& offset) {
   std::array<Eigen::Vector3d, kNumJoints> pose = RestPose();
   const double gait = 2.0 * M_PI * 0.9 * t + phase;
   for (const double side : {1.0, -1.0}) {
@@ -127,10 +135,10 @@ inline std::array<Eigen::Vector3d, kNumJoints> PoseInRoom(double t, double phase
     const Eigen::Vector3d hip = pose[Index(left ? J::kHipLeft : J::kHipRight)];
     const Eigen::Vector3d knee = pose[Index(left ? J::kKneeLeft : J::kKneeRight)];
     // Distal joints first, so that a limb's chain is a prefix-extended version of the hand/foot one.
-    static constexpr std::array<J, 5> kLeftArm = {J::kWristLeft, J::kHandLeft, J::kHandtipLeft, J::kThumbLeft,
-                                                  J::kElbowLeft};
-    static constexpr std::array<J, 5> kRightArm = {J::kWristRight, J::kHandRight, J::kHandtipRight, J::kThumbRight,
-                                                   J::kElbowRight};
+    static constexpr std::array<J, 5> kLeftArm = {
+        J::kWristLeft, J::kHandLeft, J::kHandtipLeft, J::kThumbLeft, J::kElbowLeft};
+    static constexpr std::array<J, 5> kRightArm = {
+        J::kWristRight, J::kHandRight, J::kHandtipRight, J::kThumbRight, J::kElbowRight};
     static constexpr std::array<J, 3> kLeftLeg = {J::kAnkleLeft, J::kFootLeft, J::kKneeLeft};
     static constexpr std::array<J, 3> kRightLeg = {J::kAnkleRight, J::kFootRight, J::kKneeRight};
     const std::span<const J> arm = left ? std::span<const J>(kLeftArm) : std::span<const J>(kRightArm);
@@ -138,14 +146,15 @@ inline std::array<Eigen::Vector3d, kNumJoints> PoseInRoom(double t, double phase
     const std::span<const J> hand = arm.first(4);
     const std::span<const J> foot = leg.first(2);
     RotateChain(pose, hand, elbow, Rx(-0.4 - 0.5 * (1.0 + std::sin(gait + 1.0))));  // elbow flex
-    RotateChain(pose, arm, shoulder, Rz(side * raise) * Rx(-swing));                 // arm swing, abduction
+    RotateChain(pose, arm, shoulder, Rz(side * raise) * Rx(-swing));                // arm swing, abduction
     RotateChain(pose, foot, knee, Rx(0.6 * (1.0 + std::sin(gait + side))));         // knee flex
-    RotateChain(pose, leg, hip, Rx(swing));                                           // leg swing
+    RotateChain(pose, leg, hip, Rx(swing));                                         // leg swing
   }
   // Trunk lean, then place in the room: a figure-eight in front of the master, facing it +-45 deg.
   const Eigen::Matrix3d lean = Rx(0.15 * std::sin(0.31 * t + phase));
   const double w = 2.0 * M_PI / 20.0;
-  const Eigen::Vector3d root(700.0 * std::sin(w * t + phase), 0.0, 2800.0 + 500.0 * std::sin(2.0 * w * t + phase));
+  const Eigen::Vector3d root(
+      700.0 * std::sin(w * t + phase), 0.0, 2800.0 + 500.0 * std::sin(2.0 * w * t + phase));
   const Eigen::Matrix3d yaw = Ry(M_PI + 0.8 * std::sin(0.37 * t + phase));
   const Eigen::Vector3d pelvis = pose[Index(JointId::kPelvis)];
   for (Eigen::Vector3d& p : pose) p = root + offset + yaw * (pelvis + lean * (p - pelvis));
@@ -191,7 +200,8 @@ inline SyntheticJointRig MakeSyntheticJointRig(const SyntheticJointRigOptions& o
   const double period_s = 1.0 / 30.0;
   for (int f = 0; f < options.num_frames; ++f) {
     const double t = f * period_s;
-    const std::array<Eigen::Vector3d, kNumJoints> person = internal::PoseInRoom(t, 0.0, Eigen::Vector3d::Zero());
+    const std::array<Eigen::Vector3d, kNumJoints> person =
+        internal::PoseInRoom(t, 0.0, Eigen::Vector3d::Zero());
     auto stranger = [t] { return internal::PoseInRoom(t, 2.0, Eigen::Vector3d(1500.0, 0.0, 800.0)); };
     auto impostor = [t] { return internal::PoseInRoom(t + 7.3, 4.0, Eigen::Vector3d::Zero()); };
     for (int d = 0; d < num_devices; ++d) {
@@ -205,11 +215,12 @@ inline SyntheticJointRig MakeSyntheticJointRig(const SyntheticJointRigOptions& o
           Eigen::Vector3d p = camera_from_room[d] * joints[Index(j)];
           p += device.noise_sigma_mm * Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
           const double u = uniform(rng);
-          joint.confidence = u < device.none_fraction                        ? Confidence::kNone
+          joint.confidence = u < device.none_fraction                         ? Confidence::kNone
                              : u < device.none_fraction + device.low_fraction ? Confidence::kLow
                                                                               : Confidence::kMedium;
           if (joint.confidence == Confidence::kMedium && uniform(rng) < device.outlier_fraction) {
-            const Eigen::Vector3d direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+            const Eigen::Vector3d direction =
+                Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
             p += (150.0 + 250.0 * uniform(rng)) * direction;
             if (count_outliers) ++rig.outliers_injected[d];
           }

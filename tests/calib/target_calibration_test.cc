@@ -1,22 +1,20 @@
 #include "kinmocap/calib/target_calibration.h"
 
+#include "board_rig.h"
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
 #include <map>
 #include <memory>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
-
-#include "board_rig.h"
 
 namespace kinmocap {
 namespace {
 
 using ::testing::AllOf;
-using ::testing::HasSubstr;
 using testing::BoardRig;
+using ::testing::HasSubstr;
 using testing::MakeBoardRig;
 
 BoardSpec Spec(const std::string& text) {
@@ -26,7 +24,10 @@ BoardSpec Spec(const std::string& text) {
 }
 
 // Checks every device of the result against the rig's truth, in colour and in depth space.
-void ExpectRigNear(const TargetCalibrationResult& result, const BoardRig& rig, double max_mm, double max_deg) {
+void ExpectRigNear(const TargetCalibrationResult& result,
+                   const BoardRig& rig,
+                   double max_mm,
+                   double max_deg) {
   ASSERT_EQ(result.rig.devices.size(), rig.cameras.size());
   for (std::size_t d = 1; d < rig.cameras.size(); ++d) {
     const Rigid3d& colour = result.master_color_from_device_color[d];
@@ -38,13 +39,18 @@ void ExpectRigNear(const TargetCalibrationResult& result, const BoardRig& rig, d
   }
 }
 
-std::vector<Rigid3d> Poses(const BoardRig& rig, const BoardSpec& spec, int views, double min_fraction,
-                           std::uint64_t seed, double max_obliquity_deg = 65.0) {
+std::vector<Rigid3d> Poses(const BoardRig& rig,
+                           const BoardSpec& spec,
+                           int views,
+                           double min_fraction,
+                           std::uint64_t seed,
+                           double max_obliquity_deg = 65.0) {
   BoardMotionOptions motion;
   motion.min_visible_fraction = min_fraction;
   motion.max_obliquity_deg = max_obliquity_deg;
   motion.random_seed = seed;
-  const StatusOr<std::vector<Rigid3d>> poses = GenerateBoardPoses(rig.render_cameras, spec.CornerPositions(), views, motion);
+  const StatusOr<std::vector<Rigid3d>> poses =
+      GenerateBoardPoses(rig.render_cameras, spec.CornerPositions(), views, motion);
   EXPECT_TRUE(poses.ok()) << poses.status().ToString();
   return poses.ok() ? *poses : std::vector<Rigid3d>();
 }
@@ -58,14 +64,15 @@ TEST(MasterDepthFromDeviceDepthTest, HandCaseComposesInTheP5Order) {
   const Rigid3d master_color_from_depth(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-32, 0, 0));
   const Rigid3d device_color_from_depth(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 10));
   const Rigid3d master_color_from_device_color(ry90, Eigen::Vector3d(1958, 0, 2000));
-  const Rigid3d result =
-      MasterDepthFromDeviceDepth(master_color_from_depth, master_color_from_device_color, device_color_from_depth);
+  const Rigid3d result = MasterDepthFromDeviceDepth(
+      master_color_from_depth, master_color_from_device_color, device_color_from_depth);
   EXPECT_LT(RotationDistanceDeg(result, Rigid3d(ry90, Eigen::Vector3d::Zero())), 1e-9);
   EXPECT_LT((result.translation_mm - Eigen::Vector3d(2000, 0, 2000)).norm(), 1e-9);
   // A point 1 m in front of the device's depth camera lands at (3000, 0, 2000) in master depth.
   EXPECT_LT((result * Eigen::Vector3d(0, 0, 1000) - Eigen::Vector3d(3000, 0, 2000)).norm(), 1e-9);
   // The factory transforms on the wrong sides (P5) give something else.
-  const Rigid3d wrong = device_color_from_depth.Inverse() * master_color_from_device_color * master_color_from_depth;
+  const Rigid3d wrong =
+      device_color_from_depth.Inverse() * master_color_from_device_color * master_color_from_depth;
   EXPECT_GT(TranslationDistanceMm(wrong, result), 30.0);
 }
 
@@ -109,7 +116,8 @@ TEST(TargetCalibrationTest, ProjectedCornersRecoverTheRig) {
   for (std::size_t v = 0; v < table.size(); ++v) {
     for (std::size_t d = 0; d < rig.cameras.size(); ++d) {
       if (!table[v][d].found) continue;
-      const std::optional<Rigid3d> pose = result->DeviceColorFromBoard(static_cast<int>(v), static_cast<int>(d));
+      const std::optional<Rigid3d> pose =
+          result->DeviceColorFromBoard(static_cast<int>(v), static_cast<int>(d));
       ASSERT_TRUE(pose.has_value());
       const auto pixels = ProjectBoardCorners(spec, rig.cameras[d].intrinsics, *pose);
       const int id = table[v][d].corner_ids[0];
@@ -126,7 +134,8 @@ TEST(TargetCalibrationTest, InitialAveragingAloneIsClose) {
   const BoardDetectionTable table = testing::ProjectedDetections(rig, spec, poses, 0.1, 5);
   TargetCalibrationOptions options;
   options.refine = false;
-  const StatusOr<TargetCalibrationResult> result = CalibrateRigFromDetections(spec, rig.cameras, table, options);
+  const StatusOr<TargetCalibrationResult> result =
+      CalibrateRigFromDetections(spec, rig.cameras, table, options);
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   EXPECT_FALSE(result->summary.refined);
   ExpectRigNear(*result, rig, 5.0, 0.2);
@@ -192,7 +201,8 @@ TEST(TargetCalibrationTest, TooFewViewsIsACleanError) {
   EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_THAT(result.status().message(),
               AllOf(HasSubstr("device 'sub1'"), HasSubstr("at least 3"), HasSubstr("record more views")));
-  EXPECT_EQ(CalibrateRigFromDetections(spec, rig.cameras, {}).status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_EQ(CalibrateRigFromDetections(spec, rig.cameras, {}).status().code(),
+            StatusCode::kFailedPrecondition);
 }
 
 TEST(TargetCalibrationTest, DeviceWithoutPathToTheMasterIsNamed) {
@@ -209,8 +219,9 @@ TEST(TargetCalibrationTest, DeviceWithoutPathToTheMasterIsNamed) {
   const StatusOr<TargetCalibrationResult> result = CalibrateRigFromDetections(spec, rig.cameras, table);
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_THAT(result.status().message(), AllOf(HasSubstr("device 'sub2' has no path to the master 'master'"),
-                                               HasSubstr("shares at most 0")));
+  EXPECT_THAT(
+      result.status().message(),
+      AllOf(HasSubstr("device 'sub2' has no path to the master 'master'"), HasSubstr("shares at most 0")));
   EXPECT_THAT(result.status().message(), ::testing::Not(HasSubstr("'sub1' has no path")));
 }
 
@@ -228,8 +239,10 @@ TEST(TargetCalibrationTest, NoBoardInAnyViewOfADeviceNamesItAndSuggests) {
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), StatusCode::kNotFound);
   EXPECT_THAT(result.status().message(),
-              AllOf(HasSubstr("in any of the 12 views of device 'sub1'"), HasSubstr("sub1/0000.png"),
-                    HasSubstr("INNER corners"), HasSubstr("sector-based detector")));
+              AllOf(HasSubstr("in any of the 12 views of device 'sub1'"),
+                    HasSubstr("sub1/0000.png"),
+                    HasSubstr("INNER corners"),
+                    HasSubstr("sector-based detector")));
 }
 
 TEST(TargetCalibrationTest, CompareWithAnotherCalibration) {
@@ -268,10 +281,12 @@ TEST(TargetCalibrationTest, InvalidOptionsAndInputs) {
   options.max_view_rms_px = 0.0;
   EXPECT_THROW((void)CalibrateRigFromDetections(spec, rig.cameras, {}, options), std::invalid_argument);
   BoardDetectionTable ragged(1, std::vector<BoardDetection>(2));
-  EXPECT_EQ(CalibrateRigFromDetections(spec, rig.cameras, ragged).status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(CalibrateRigFromDetections(spec, rig.cameras, ragged).status().code(),
+            StatusCode::kInvalidArgument);
   std::vector<TargetCamera> no_intrinsics = rig.cameras;
   no_intrinsics[1].intrinsics.fx = 0.0;
-  EXPECT_THAT(CalibrateRigFromDetections(spec, no_intrinsics, {}).status().message(), HasSubstr("device 'sub1'"));
+  EXPECT_THAT(CalibrateRigFromDetections(spec, no_intrinsics, {}).status().message(),
+              HasSubstr("device 'sub1'"));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -297,7 +312,10 @@ const BoardRenderer& RendererFor(const BoardRig& rig, const BoardSpec& spec) {
   return *renderer;
 }
 
-RenderedRig Render(const std::string& spec_text, int views, double min_fraction, std::uint64_t seed,
+RenderedRig Render(const std::string& spec_text,
+                   int views,
+                   double min_fraction,
+                   std::uint64_t seed,
                    double max_obliquity_deg = 65.0) {
   RenderedRig r;
   r.rig = MakeBoardRig({});
@@ -406,8 +424,11 @@ TEST(TargetCalibrationRenderedTest, WrongCornerCountIsAClearError) {
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument);
   EXPECT_THAT(result.status().message(),
-              AllOf(HasSubstr("does not match"), HasSubstr("device 'master'"), HasSubstr("a 9x6 chessboard"),
-                    HasSubstr("master/0000.png"), HasSubstr("chessboard:9x6:80mm")));
+              AllOf(HasSubstr("does not match"),
+                    HasSubstr("device 'master'"),
+                    HasSubstr("a 9x6 chessboard"),
+                    HasSubstr("master/0000.png"),
+                    HasSubstr("chessboard:9x6:80mm")));
 }
 
 TEST(TargetCalibrationRenderedTest, NoBoardInAnyImageOfADeviceNamesIt) {
@@ -422,7 +443,9 @@ TEST(TargetCalibrationRenderedTest, NoBoardInAnyImageOfADeviceNamesIt) {
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), StatusCode::kNotFound);
   EXPECT_THAT(result.status().message(),
-              AllOf(HasSubstr("device 'sub2'"), HasSubstr("sub2/0000.png"), HasSubstr("DICT_4X4_50"),
+              AllOf(HasSubstr("device 'sub2'"),
+                    HasSubstr("sub2/0000.png"),
+                    HasSubstr("DICT_4X4_50"),
                     HasSubstr("X x Y counts SQUARES")));
 }
 
@@ -433,21 +456,25 @@ TEST(TargetCalibrationRenderedTest, ImageOfAnotherSizeNamesTheFile) {
     if (device == 1 && view == 2) return ViewImage{small, "sub1/0002.png"};
     return ViewImage{r.sequence.images[device][view], testing::ImageName(r.rig.cameras[device].name, view)};
   };
-  const StatusOr<BoardDetectionTable> table = DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, loader);
+  const StatusOr<BoardDetectionTable> table =
+      DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, loader);
   ASSERT_FALSE(table.ok());
   EXPECT_EQ(table.status().code(), StatusCode::kInvalidArgument);
   EXPECT_THAT(table.status().message(),
-              AllOf(HasSubstr("device 'sub1'"), HasSubstr("'sub1/0002.png' is 1920x1080"),
+              AllOf(HasSubstr("device 'sub1'"),
+                    HasSubstr("'sub1/0002.png' is 1920x1080"),
                     HasSubstr("expects 1280x720")));
   // A loader failure (an unreadable file) is passed on with the device and view.
   const ViewImageLoader failing = [&](int view, int device) -> StatusOr<ViewImage> {
     if (device == 2 && view == 1) return DataLossError("cannot decode 'sub2/0001.png'");
     return ViewImage{r.sequence.images[device][view], ""};
   };
-  const StatusOr<BoardDetectionTable> failed = DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, failing);
+  const StatusOr<BoardDetectionTable> failed =
+      DetectBoardsInViews(BoardDetector(r.spec), r.rig.cameras, 3, failing);
   ASSERT_FALSE(failed.ok());
   EXPECT_EQ(failed.status().code(), StatusCode::kDataLoss);
-  EXPECT_THAT(failed.status().message(), AllOf(HasSubstr("device 'sub2', view 1"), HasSubstr("sub2/0001.png")));
+  EXPECT_THAT(failed.status().message(),
+              AllOf(HasSubstr("device 'sub2', view 1"), HasSubstr("sub2/0001.png")));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -460,7 +487,8 @@ double AngleBetweenDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
   const BoardSpec spec = Spec("chessboard:9x6:25mm");  // square size unknown: translation up to scale
   const BoardDetector detector(spec);
-  const std::vector<std::string> numbers = {"01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"};
+  const std::vector<std::string> numbers = {
+      "01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"};
   BoardDetectionTable table;
   const std::string folder = std::string(KINMOCAP_TEST_DATA_DIR) + "/opencv-stereo-chessboard/";
   for (const std::string& n : numbers) {
@@ -475,16 +503,15 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
     table.push_back(view);
   }
   std::vector<IntrinsicsCalibrationResult> intrinsics;
-  const StatusOr<TargetCalibrationResult> result =
-      CalibrateRigWithIntrinsics(spec, {"left", "right"}, {ImageSize{640, 480}, ImageSize{640, 480}}, table, {}, {},
-                                 &intrinsics);
+  const StatusOr<TargetCalibrationResult> result = CalibrateRigWithIntrinsics(
+      spec, {"left", "right"}, {ImageSize{640, 480}, ImageSize{640, 480}}, table, {}, {}, &intrinsics);
   ASSERT_TRUE(result.ok()) << result.status().ToString();
   ASSERT_EQ(intrinsics.size(), 2u);
   std::cout << result->summary.Report();
   for (const IntrinsicsCalibrationResult& in : intrinsics) {
-    std::cout << "intrinsics fx " << in.intrinsics.fx << " fy " << in.intrinsics.fy << " cx " << in.intrinsics.cx
-              << " cy " << in.intrinsics.cy << " k1 " << in.intrinsics.k[0] << " rms " << in.rms_px << " px, views "
-              << in.views_used << "\n";
+    std::cout << "intrinsics fx " << in.intrinsics.fx << " fy " << in.intrinsics.fy << " cx "
+              << in.intrinsics.cx << " cy " << in.intrinsics.cy << " k1 " << in.intrinsics.k[0] << " rms "
+              << in.rms_px << " px, views " << in.views_used << "\n";
     EXPECT_LT(in.rms_px, 0.5);
     EXPECT_GE(in.views_used, 10);
     EXPECT_GT(in.intrinsics.fx, 400.0);
@@ -502,8 +529,10 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
     std::vector<cv::Point2f> l, r;
     for (int i = 0; i < spec.NumCorners(); ++i) {
       o.emplace_back(static_cast<float>(corners[i].x()), static_cast<float>(corners[i].y()), 0.f);
-      l.emplace_back(static_cast<float>(view[0].corners_px[i].x()), static_cast<float>(view[0].corners_px[i].y()));
-      r.emplace_back(static_cast<float>(view[1].corners_px[i].x()), static_cast<float>(view[1].corners_px[i].y()));
+      l.emplace_back(static_cast<float>(view[0].corners_px[i].x()),
+                     static_cast<float>(view[0].corners_px[i].y()));
+      r.emplace_back(static_cast<float>(view[1].corners_px[i].x()),
+                     static_cast<float>(view[1].corners_px[i].y()));
     }
     object.push_back(o);
     left.push_back(l);
@@ -521,10 +550,21 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
     auto [k1, d1] = matrices(intrinsics[0].intrinsics);
     auto [k2, d2] = matrices(intrinsics[1].intrinsics);
     cv::Mat r, t, e, f;
-    const double rms = cv::stereoCalibrate(
-        object, left, right, k1, d1, k2, d2, cv::Size(640, 480), r, t, e, f,
-        fix_intrinsics ? cv::CALIB_FIX_INTRINSIC : cv::CALIB_USE_INTRINSIC_GUESS,
-        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-12));
+    const double rms =
+        cv::stereoCalibrate(object,
+                            left,
+                            right,
+                            k1,
+                            d1,
+                            k2,
+                            d2,
+                            cv::Size(640, 480),
+                            r,
+                            t,
+                            e,
+                            f,
+                            fix_intrinsics ? cv::CALIB_FIX_INTRINSIC : cv::CALIB_USE_INTRINSIC_GUESS,
+                            cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 200, 1e-12));
     Eigen::Matrix3d rotation;
     for (int i = 0; i < 3; ++i) {
       for (int j = 0; j < 3; ++j) rotation(i, j) = r.at<double>(i, j);
@@ -533,10 +573,11 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
     const Rigid3d opencv = Rigid3d::FromRotationMatrix(rotation, translation);
     const double rotation_deg = RotationDistanceDeg(opencv, right_from_left);
     const double direction_deg = AngleBetweenDeg(opencv.translation_mm, right_from_left.translation_mm);
-    std::cout << (fix_intrinsics ? "stereoCalibrate (fixed intrinsics)" : "stereoCalibrate (intrinsics refined)")
-              << ": RMS " << rms << " px, rotation differs by " << rotation_deg << " deg, translation direction by "
-              << direction_deg << " deg, baseline " << translation.norm() << " vs " << right_from_left.translation_mm.norm()
-              << " (25 mm squares)\n";
+    std::cout << (fix_intrinsics ? "stereoCalibrate (fixed intrinsics)"
+                                 : "stereoCalibrate (intrinsics refined)")
+              << ": RMS " << rms << " px, rotation differs by " << rotation_deg
+              << " deg, translation direction by " << direction_deg << " deg, baseline " << translation.norm()
+              << " vs " << right_from_left.translation_mm.norm() << " (25 mm squares)\n";
     EXPECT_LT(rotation_deg, 0.1) << fix_intrinsics;
     EXPECT_LT(direction_deg, 0.5) << fix_intrinsics;
   }
@@ -545,7 +586,8 @@ TEST(TargetCalibrationRealTest, StereoPairAgreesWithOpenCvStereoCalibrate) {
 TEST(TargetCalibrationRealTest, TooFewViewsForIntrinsicsNamesTheCamera) {
   const BoardSpec spec = Spec("chessboard:9x6:25mm");
   std::vector<BoardDetection> detections(5);  // nothing found
-  const StatusOr<IntrinsicsCalibrationResult> result = EstimateIntrinsics(spec, "left", ImageSize{640, 480}, detections);
+  const StatusOr<IntrinsicsCalibrationResult> result =
+      EstimateIntrinsics(spec, "left", ImageSize{640, 480}, detections);
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_THAT(result.status().message(), AllOf(HasSubstr("camera 'left'"), HasSubstr("at least 3")));

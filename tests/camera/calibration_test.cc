@@ -1,12 +1,11 @@
 #include "kinmocap/camera/calibration.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
-
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -256,7 +255,8 @@ TEST(FactoryCalibrationToJson, RoundTripsTheRealCalibration) {
   for (const DepthMode mode : {DepthMode::kNfovUnbinned, DepthMode::kWfov2x2Binned}) {
     ExpectSameIntrinsics(Real().DepthIntrinsics(mode), back.DepthIntrinsics(mode), 1e-9);
   }
-  ExpectSameIntrinsics(Real().ColorIntrinsics(ColorResolution::k720p), back.ColorIntrinsics(ColorResolution::k720p), 1e-9);
+  ExpectSameIntrinsics(
+      Real().ColorIntrinsics(ColorResolution::k720p), back.ColorIntrinsics(ColorResolution::k720p), 1e-9);
 }
 
 TEST(FactoryCalibrationToJson, WritesTheRawSchema) {
@@ -307,8 +307,8 @@ TEST(FactoryCalibrationToJson, RoundTripsAModifiedCalibration) {
   c.depth.camera_from_depth =
       Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.01, Eigen::Vector3d(1, 2, 3).normalized())),
               Eigen::Vector3d(1.5, -0.25, 2.0));
-  c.color_from_depth =
-      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX())), Eigen::Vector3d(-30, -2, 4));
+  c.color_from_depth = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitX())),
+                               Eigen::Vector3d(-30, -2, 4));
   const FactoryCalibration back = ParseOrDie(FactoryCalibrationToJson(c));
   EXPECT_EQ(back.serial, c.serial);
   EXPECT_EQ(back.depth.model, DistortionModel::kRational6KT);
@@ -321,8 +321,9 @@ TEST(FactoryCalibrationToJson, RoundTripsAModifiedCalibration) {
   EXPECT_LT(TranslationDistanceMm(back.color_from_depth, c.color_from_depth), 1e-12);
   EXPECT_LT(RotationDistanceDeg(back.color_from_depth, c.color_from_depth), 1e-6);
   // color_from_depth is authoritative: the PV0 Rt is rebuilt from it.
-  EXPECT_LT(TranslationDistanceMm(back.color.camera_from_depth, c.color_from_depth * c.depth.camera_from_depth),
-            1e-12);
+  EXPECT_LT(
+      TranslationDistanceMm(back.color.camera_from_depth, c.color_from_depth * c.depth.camera_from_depth),
+      1e-12);
 }
 
 // --- Legacy 16:9 colour calibrations ----------------------------------------------------------------
@@ -334,7 +335,8 @@ TEST(FactoryCalibration, Legacy16x9ColorCalibrationIsRemappedLikeTheSdk) {
   legacy.color.sensor_height = 2304;
   legacy.color.cy = (Real().color.cy * 3072.0 - 384.0) / 2304.0;
   legacy.color.fy = Real().color.fy * 3072.0 / 2304.0;
-  for (const ColorResolution resolution : {ColorResolution::k720p, ColorResolution::k1536p, ColorResolution::k3072p}) {
+  for (const ColorResolution resolution :
+       {ColorResolution::k720p, ColorResolution::k1536p, ColorResolution::k3072p}) {
     SCOPED_TRACE(std::string(ColorResolutionName(resolution)));
     ExpectSameIntrinsics(legacy.ColorIntrinsics(resolution), Real().ColorIntrinsics(resolution), 1e-9);
   }
@@ -414,51 +416,82 @@ std::vector<BadInputCase> BadInputCases() {
       {"Truncated", RealText().substr(0, 200), "not valid JSON at byte"},
       {"TopLevelArray", "[1, 2]", "(root): expected an object, got array"},
       {"MissingCalibrationInformation", R"({"Foo": {}})", "CalibrationInformation: missing"},
-      {"MissingCameras", edit([](Json& j) { j["CalibrationInformation"].erase("Cameras"); }),
+      {"MissingCameras",
+       edit([](Json& j) { j["CalibrationInformation"].erase("Cameras"); }),
        "CalibrationInformation.Cameras: missing"},
-      {"CamerasNotArray", edit([](Json& j) { j["CalibrationInformation"]["Cameras"] = Json::object(); }),
+      {"CamerasNotArray",
+       edit([](Json& j) { j["CalibrationInformation"]["Cameras"] = Json::object(); }),
        "CalibrationInformation.Cameras: expected an array, got object"},
-      {"MissingColorCamera", edit([](Json& j) { Camera(j, 1)["Location"] = "CALIBRATION_CameraLocationPV1"; }),
+      {"MissingColorCamera",
+       edit([](Json& j) { Camera(j, 1)["Location"] = "CALIBRATION_CameraLocationPV1"; }),
        "CalibrationInformation.Cameras: no camera with Location CALIBRATION_CameraLocationPV0"},
-      {"MissingDepthCamera", edit([](Json& j) { j["CalibrationInformation"]["Cameras"].erase(0); }),
+      {"MissingDepthCamera",
+       edit([](Json& j) { j["CalibrationInformation"]["Cameras"].erase(0); }),
        "no camera with Location CALIBRATION_CameraLocationD0"},
-      {"MissingLocation", edit([](Json& j) { Camera(j, 0).erase("Location"); }),
+      {"MissingLocation",
+       edit([](Json& j) { Camera(j, 0).erase("Location"); }),
        "CalibrationInformation.Cameras[0].Location: missing"},
       {"WrongParameterCount",
-       edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelParameters"] = {0.5, 0.5, 0.5, 0.6, 0, 0, 0, 0, 0}; }),
+       edit([](Json& j) {
+         Camera(j, 1)["Intrinsics"]["ModelParameters"] = {0.5, 0.5, 0.5, 0.6, 0, 0, 0, 0, 0};
+       }),
        "CalibrationInformation.Cameras[1].Intrinsics.ModelParameters: expected 14 or 15 numbers, got 9"},
-      {"CountDisagrees", edit([](Json& j) { Camera(j, 0)["Intrinsics"]["ModelParameterCount"] = 15; }),
+      {"CountDisagrees",
+       edit([](Json& j) { Camera(j, 0)["Intrinsics"]["ModelParameterCount"] = 15; }),
        "CalibrationInformation.Cameras[0].Intrinsics.ModelParameterCount: 15 does not match the 14 entries"},
-      {"NonNumericParameter", edit([](Json& j) { Camera(j, 0)["Intrinsics"]["ModelParameters"][4] = "abc"; }),
+      {"NonNumericParameter",
+       edit([](Json& j) { Camera(j, 0)["Intrinsics"]["ModelParameters"][4] = "abc"; }),
        "CalibrationInformation.Cameras[0].Intrinsics.ModelParameters[4]: expected a number, got string"},
-      {"NullParameter", edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelParameters"][13] = nullptr; }),
+      {"NullParameter",
+       edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelParameters"][13] = nullptr; }),
        "Cameras[1].Intrinsics.ModelParameters[13]: expected a number, got null"},
-      {"ZeroFocalLength", edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelParameters"][3] = 0; }),
+      {"ZeroFocalLength",
+       edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelParameters"][3] = 0; }),
        "Cameras[1].Intrinsics.ModelParameters[3]: focal length must be positive"},
-      {"UnknownModelType", edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelType"] = "Fisheye"; }),
+      {"UnknownModelType",
+       edit([](Json& j) { Camera(j, 1)["Intrinsics"]["ModelType"] = "Fisheye"; }),
        "Cameras[1].Intrinsics.ModelType: unknown lens distortion model \"Fisheye\""},
-      {"ShortRotation", edit([](Json& j) { Camera(j, 1)["Rt"]["Rotation"] = {1, 0, 0}; }),
+      {"ShortRotation",
+       edit([](Json& j) {
+         Camera(j, 1)["Rt"]["Rotation"] = {1, 0, 0};
+       }),
        "CalibrationInformation.Cameras[1].Rt.Rotation: expected 9 numbers, got 3"},
-      {"NotARotation", edit([](Json& j) { Camera(j, 1)["Rt"]["Rotation"] = {2, 0, 0, 0, 2, 0, 0, 0, 2}; }),
+      {"NotARotation",
+       edit([](Json& j) {
+         Camera(j, 1)["Rt"]["Rotation"] = {2, 0, 0, 0, 2, 0, 0, 0, 2};
+       }),
        "CalibrationInformation.Cameras[1].Rt.Rotation: not a rotation matrix"},
-      {"Reflection", edit([](Json& j) { Camera(j, 0)["Rt"]["Rotation"] = {-1, 0, 0, 0, 1, 0, 0, 0, 1}; }),
+      {"Reflection",
+       edit([](Json& j) {
+         Camera(j, 0)["Rt"]["Rotation"] = {-1, 0, 0, 0, 1, 0, 0, 0, 1};
+       }),
        "Cameras[0].Rt.Rotation: not a rotation matrix"},
-      {"NullTranslation", edit([](Json& j) { Camera(j, 1)["Rt"]["Translation"] = nullptr; }),
+      {"NullTranslation",
+       edit([](Json& j) { Camera(j, 1)["Rt"]["Translation"] = nullptr; }),
        "Cameras[1].Rt.Translation: expected an array of 3 numbers, got null"},
-      {"MissingRt", edit([](Json& j) { Camera(j, 1).erase("Rt"); }), "CalibrationInformation.Cameras[1].Rt: missing"},
-      {"StringSensorWidth", edit([](Json& j) { Camera(j, 0)["SensorWidth"] = "1024"; }),
+      {"MissingRt",
+       edit([](Json& j) { Camera(j, 1).erase("Rt"); }),
+       "CalibrationInformation.Cameras[1].Rt: missing"},
+      {"StringSensorWidth",
+       edit([](Json& j) { Camera(j, 0)["SensorWidth"] = "1024"; }),
        "Cameras[0].SensorWidth: expected a number, got string"},
-      {"FractionalSensorHeight", edit([](Json& j) { Camera(j, 0)["SensorHeight"] = 1023.5; }),
+      {"FractionalSensorHeight",
+       edit([](Json& j) { Camera(j, 0)["SensorHeight"] = 1023.5; }),
        "Cameras[0].SensorHeight: expected a positive integer"},
-      {"WrongDepthSensor", edit([](Json& j) { Camera(j, 0)["SensorWidth"] = 512; }),
+      {"WrongDepthSensor",
+       edit([](Json& j) { Camera(j, 0)["SensorWidth"] = 512; }),
        "Cameras[0].SensorWidth: depth sensor must be 1024x1024, got 512x1024"},
-      {"WrongColorAspect", edit([](Json& j) { Camera(j, 1)["SensorHeight"] = 3000; }),
+      {"WrongColorAspect",
+       edit([](Json& j) { Camera(j, 1)["SensorHeight"] = 3000; }),
        "Cameras[1].SensorWidth: colour sensor must be 4:3 (or legacy 16:9), got 4096x3000"},
-      {"StringMetricRadius", edit([](Json& j) { Camera(j, 0)["MetricRadius"] = "1.7"; }),
+      {"StringMetricRadius",
+       edit([](Json& j) { Camera(j, 0)["MetricRadius"] = "1.7"; }),
        "Cameras[0].MetricRadius: expected a number, got string"},
-      {"NoRadiusAnywhere", edit([](Json& j) { Camera(j, 0).erase("MetricRadius"); }),
+      {"NoRadiusAnywhere",
+       edit([](Json& j) { Camera(j, 0).erase("MetricRadius"); }),
        "Cameras[0].MetricRadius: missing (and no 15th model parameter)"},
-      {"NumericSerial", edit([](Json& j) { j["CalibrationInformation"]["Metadata"]["SerialId"] = 1514394512; }),
+      {"NumericSerial",
+       edit([](Json& j) { j["CalibrationInformation"]["Metadata"]["SerialId"] = 1514394512; }),
        "CalibrationInformation.Metadata.SerialId: expected a string, got number"},
   };
 }
@@ -476,10 +509,13 @@ TEST_P(BadCalibrationInput, ReturnsInvalidArgumentNamingTheField) {
 INSTANTIATE_TEST_SUITE_P(ParseFactoryCalibrationJson,
                          BadCalibrationInput,
                          ::testing::ValuesIn(BadInputCases()),
-                         [](const ::testing::TestParamInfo<BadInputCase>& param_info) { return param_info.param.name; });
+                         [](const ::testing::TestParamInfo<BadInputCase>& param_info) {
+                           return param_info.param.name;
+                         });
 
 TEST(ParseFactoryCalibrationJson, MetadataIsOptional) {
-  const FactoryCalibration c = ParseOrDie(EditedRealText([](Json& j) { j["CalibrationInformation"].erase("Metadata"); }));
+  const FactoryCalibration c =
+      ParseOrDie(EditedRealText([](Json& j) { j["CalibrationInformation"].erase("Metadata"); }));
   EXPECT_EQ(c.serial, "");
   ExpectSameRawCamera(c.color, Real().color, 0.0);
 }

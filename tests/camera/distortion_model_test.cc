@@ -2,20 +2,19 @@
 // evaluates, bit for bit, in the operation order the committed output digests were made with, and it
 // differentiates correctly when instantiated with a dual-number scalar (as ceres::Jet does in the
 // board calibration).
-#include <gtest/gtest.h>
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/camera/projection.h"
 
 #include <bit>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <gtest/gtest.h>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/camera/projection.h"
 
 namespace kinmocap {
 namespace {
@@ -67,7 +66,8 @@ std::vector<Eigen::Vector2d> NormalizedGrid() {
 
 // The distortion exactly as camera/projection.cc computed it before the model became a template
 // (the operation order of the committed output digests).
-std::optional<Eigen::Vector2d> ReferenceDistort(const CameraIntrinsics& intrinsics, const Eigen::Vector2d& normalized) {
+std::optional<Eigen::Vector2d> ReferenceDistort(const CameraIntrinsics& intrinsics,
+                                                const Eigen::Vector2d& normalized) {
   const double x = normalized.x() - intrinsics.codx;
   const double y = normalized.y() - intrinsics.cody;
   const double x2 = x * x;
@@ -148,7 +148,9 @@ struct Dual {
 Dual operator+(const Dual& f, const Dual& g) { return Dual(f.a + g.a, f.v + g.v); }
 Dual operator-(const Dual& f, const Dual& g) { return Dual(f.a - g.a, f.v - g.v); }
 Dual operator*(const Dual& f, const Dual& g) { return Dual(f.a * g.a, f.a * g.v + f.v * g.a); }
-Dual operator/(const Dual& f, const Dual& g) { return Dual(f.a / g.a, (f.v * g.a - f.a * g.v) / (g.a * g.a)); }
+Dual operator/(const Dual& f, const Dual& g) {
+  return Dual(f.a / g.a, (f.v * g.a - f.a * g.v) / (g.a * g.a));
+}
 bool operator<=(const Dual& f, const Dual& g) { return f.a <= g.a; }
 bool operator==(const Dual& f, const Dual& g) { return f.a == g.a; }
 
@@ -158,8 +160,8 @@ TEST(DistortNormalized, DifferentiatesLikeTheAnalyticJacobian) {
       Eigen::Matrix2d jacobian;
       const std::optional<Eigen::Vector2d> distorted = DistortWithJacobian(k, x, &jacobian);
       Dual xd, yd;
-      const bool ok = DistortNormalized(k, Dual(x.x(), Eigen::Vector2d(1, 0)), Dual(x.y(), Eigen::Vector2d(0, 1)),
-                                        &xd, &yd);
+      const bool ok = DistortNormalized(
+          k, Dual(x.x(), Eigen::Vector2d(1, 0)), Dual(x.y(), Eigen::Vector2d(0, 1)), &xd, &yd);
       ASSERT_EQ(ok, distorted.has_value()) << x.transpose();
       if (!ok) continue;
       EXPECT_EQ(Bits(xd.a), Bits(distorted->x())) << x.transpose();

@@ -1,9 +1,8 @@
 #include "kinmocap/camera/physical_limits.h"
 
+#include <cmath>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
-#include <cmath>
 #include <limits>
 
 namespace kinmocap {
@@ -21,7 +20,8 @@ TEST(PhysicalLimitsTest, FpsBounds) {
     EXPECT_EQ(status.code(), StatusCode::kInvalidArgument) << fps;
     EXPECT_THAT(status.message(), HasSubstr("fps: must be in [1, 240] frames/s, got ")) << fps;
   }
-  EXPECT_THAT(CheckFps(1e308, "header: key 'fps'").message(), HasSubstr("header: key 'fps': must be in [1, 240]"));
+  EXPECT_THAT(CheckFps(1e308, "header: key 'fps'").message(),
+              HasSubstr("header: key 'fps': must be in [1, 240]"));
   EXPECT_THAT(CheckFps(1e308, "fps").message(), HasSubstr("got 1e+308"));
 }
 
@@ -34,8 +34,9 @@ TEST(PhysicalLimitsTest, SubordinateDelayWithinOneFrame) {
   EXPECT_TRUE(CheckSubordinateDelay(199999, 5.0, "d").ok());  // 5 fps: period 200000 us
   EXPECT_FALSE(CheckSubordinateDelay(200000, 5.0, "d").ok());
   const Status negative = CheckSubordinateDelay(-5, 30.0, "subordinate_delay_off_master_us");
-  EXPECT_EQ(negative.message(),
-            "subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), got -5");
+  EXPECT_EQ(
+      negative.message(),
+      "subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), got -5");
   EXPECT_THAT(CheckSubordinateDelay(1'000'000'000'000, 30.0, "d").message(), HasSubstr("got 1000000000000"));
 }
 
@@ -45,9 +46,10 @@ TEST(PhysicalLimitsTest, DepthDelayWithinOneFrameEitherWay) {
   EXPECT_TRUE(CheckDepthDelay(33333, 30.0, "d").ok());
   EXPECT_FALSE(CheckDepthDelay(-33334, 30.0, "d").ok());
   EXPECT_FALSE(CheckDepthDelay(33334, 30.0, "d").ok());
-  EXPECT_THAT(CheckDepthDelay(1'000'000'000'000, 30.0, "depth_delay_off_color_us").message(),
-              HasSubstr("depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
-                        "fps, got 1000000000000"));
+  EXPECT_THAT(
+      CheckDepthDelay(1'000'000'000'000, 30.0, "depth_delay_off_color_us").message(),
+      HasSubstr("depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
+                "fps, got 1000000000000"));
 }
 
 TEST(PhysicalLimitsTest, SerialNotEmpty) {
@@ -58,8 +60,10 @@ TEST(PhysicalLimitsTest, SerialNotEmpty) {
 TEST(PhysicalLimitsTest, TranslationWithin100Metres) {
   EXPECT_TRUE(CheckTranslation(Eigen::Vector3d(2391.4, -41.7, 1512.9), "t").ok());
   EXPECT_TRUE(CheckTranslation(Eigen::Vector3d(1e5, -1e5, 0), "t").ok());  // exactly 100 m per axis
-  for (const Eigen::Vector3d& t : {Eigen::Vector3d(1e308, 0, 0), Eigen::Vector3d(0, 1e30, 0),
-                                   Eigen::Vector3d(0, 0, -100000.5), Eigen::Vector3d(kNaN, 0, 0),
+  for (const Eigen::Vector3d& t : {Eigen::Vector3d(1e308, 0, 0),
+                                   Eigen::Vector3d(0, 1e30, 0),
+                                   Eigen::Vector3d(0, 0, -100000.5),
+                                   Eigen::Vector3d(kNaN, 0, 0),
                                    Eigen::Vector3d(0, kInf, 0)}) {
     const Status status = CheckTranslation(t, "devices[1].m");
     EXPECT_EQ(status.code(), StatusCode::kInvalidArgument) << t.transpose();
@@ -90,10 +94,12 @@ TEST(PhysicalLimitsTest, DeviceInfoLimitsNameTheField) {
   EXPECT_THAT(CheckDeviceInfoLimits(bad).message(), HasSubstr("fps: must be in [1, 240]"));
   bad = info;
   bad.subordinate_delay_off_master_us = -5;
-  EXPECT_THAT(CheckDeviceInfoLimits(bad).message(), HasSubstr("subordinate_delay_off_master_us: must be in [0, "));
+  EXPECT_THAT(CheckDeviceInfoLimits(bad).message(),
+              HasSubstr("subordinate_delay_off_master_us: must be in [0, "));
   bad = info;
   bad.depth_delay_off_color_us = 1'000'000'000'000;
-  EXPECT_THAT(CheckDeviceInfoLimits(bad).message(), HasSubstr("depth_delay_off_color_us: must be within one frame"));
+  EXPECT_THAT(CheckDeviceInfoLimits(bad).message(),
+              HasSubstr("depth_delay_off_color_us: must be within one frame"));
 }
 
 }  // namespace

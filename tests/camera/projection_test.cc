@@ -1,10 +1,11 @@
 #include "kinmocap/camera/projection.h"
 
-#include <gtest/gtest.h>
+#include "kinmocap/camera/calibration.h"
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <gtest/gtest.h>
 #include <limits>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -13,8 +14,6 @@
 #include <stdexcept>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
 
 namespace kinmocap {
 namespace {
@@ -50,7 +49,9 @@ std::vector<NamedIntrinsics> RealCameras() {
 }
 
 // Random 3-D points (mm) whose projection is valid and inside the image.
-std::vector<Eigen::Vector3d> RandomPointsInView(const CameraIntrinsics& intrinsics, int count, std::mt19937& rng) {
+std::vector<Eigen::Vector3d> RandomPointsInView(const CameraIntrinsics& intrinsics,
+                                                int count,
+                                                std::mt19937& rng) {
   std::uniform_real_distribution<double> normalized(-2.0, 2.0);
   std::uniform_real_distribution<double> depth_mm(250.0, 5000.0);
   std::vector<Eigen::Vector3d> points;
@@ -76,14 +77,16 @@ TEST(Project, AgreesWithOpenCvRationalModel) {
     const std::array<double, 8> coefficients = k.OpenCvDistortion();
     const std::vector<double> distortion(coefficients.begin(), coefficients.end());
     std::vector<cv::Point2d> image_points;
-    cv::projectPoints(object_points, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), camera_matrix, distortion, image_points);
+    cv::projectPoints(
+        object_points, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), camera_matrix, distortion, image_points);
 
     double max_error_px = 0.0;
     Eigen::Vector2d min_pixel = Eigen::Vector2d::Constant(std::numeric_limits<double>::max());
     Eigen::Vector2d max_pixel = -min_pixel;
     for (size_t i = 0; i < points.size(); ++i) {
       const Eigen::Vector2d pixel = *Project(k, points[i]);
-      max_error_px = std::max(max_error_px, (pixel - Eigen::Vector2d(image_points[i].x, image_points[i].y)).norm());
+      max_error_px =
+          std::max(max_error_px, (pixel - Eigen::Vector2d(image_points[i].x, image_points[i].y)).norm());
       min_pixel = min_pixel.cwiseMin(pixel);
       max_pixel = max_pixel.cwiseMax(pixel);
     }
@@ -105,7 +108,8 @@ TEST(Project, DepthPointOnColorImageAgreesWithOpenCv) {
   }
   cv::Vec3d rvec;
   cv::Rodrigues(rotation, rvec);
-  const cv::Vec3d tvec(color_from_depth.translation_mm.x(), color_from_depth.translation_mm.y(),
+  const cv::Vec3d tvec(color_from_depth.translation_mm.x(),
+                       color_from_depth.translation_mm.y(),
                        color_from_depth.translation_mm.z());
   const cv::Matx33d camera_matrix(color.fx, 0, color.cx, 0, color.fy, color.cy, 0, 0, 1);
   const std::array<double, 8> coefficients = color.OpenCvDistortion();
@@ -187,7 +191,7 @@ TEST(Undistort, InvertsDistort) {
 
 TEST(Project, BehindTheCameraOrBeyondTheMetricRadiusIsInvalid) {
   const CameraIntrinsics depth = Real().DepthIntrinsics(DepthMode::kWfovUnbinned);  // radius 1.74
-  const CameraIntrinsics color = Real().ColorIntrinsics(ColorResolution::k720p);     // radius 1.7
+  const CameraIntrinsics color = Real().ColorIntrinsics(ColorResolution::k720p);    // radius 1.7
   EXPECT_FALSE(Project(depth, Eigen::Vector3d(0, 0, 0)).has_value());
   EXPECT_FALSE(Project(depth, Eigen::Vector3d(10, 20, -1000)).has_value());
   EXPECT_FALSE(Project(depth, Eigen::Vector3d(10, 20, std::nan(""))).has_value());
@@ -258,7 +262,8 @@ TEST(Distort, Rational6KTDropsTheFactorTwoOnTheCrossTerms) {
   brown_conrady.p2 = -0.02;
   CameraIntrinsics rational_6kt = brown_conrady;
   rational_6kt.model = DistortionModel::kRational6KT;
-  for (const Eigen::Vector2d& x : {Eigen::Vector2d(0.3, -0.4), Eigen::Vector2d(-0.7, -0.2), Eigen::Vector2d(0.5, 0.0)}) {
+  for (const Eigen::Vector2d& x :
+       {Eigen::Vector2d(0.3, -0.4), Eigen::Vector2d(-0.7, -0.2), Eigen::Vector2d(0.5, 0.0)}) {
     const Eigen::Vector2d difference = *Distort(brown_conrady, x) - *Distort(rational_6kt, x);
     const double xy = x.x() * x.y();
     EXPECT_NEAR(difference.x(), xy * brown_conrady.p1, 1e-15);
@@ -332,7 +337,8 @@ TEST(Unproject, RealDepthLensMatchesTheNominalFieldOfView) {
   double left = wfov.cx, right = wfov.cx;
   while (Unproject(wfov, Eigen::Vector2d(left - 1.0, wfov.cy), 1.0)) left -= 1.0;
   while (Unproject(wfov, Eigen::Vector2d(right + 1.0, wfov.cy), 1.0)) right += 1.0;
-  EXPECT_NEAR(RayAngleDeg(wfov, {left, wfov.cy}, {right, wfov.cy}), DepthModeFov(DepthMode::kWfovUnbinned).horizontal_deg,
+  EXPECT_NEAR(RayAngleDeg(wfov, {left, wfov.cy}, {right, wfov.cy}),
+              DepthModeFov(DepthMode::kWfovUnbinned).horizontal_deg,
               5.0);
 }
 

@@ -1,15 +1,14 @@
 #include "kinmocap/camera/stream_sanitizer.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
-#include <cmath>
-#include <limits>
-#include <set>
-
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/sim/motion.h"
 #include "kinmocap/sim/rig.h"
+
+#include <cmath>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <limits>
+#include <set>
 
 namespace kinmocap {
 namespace {
@@ -72,9 +71,10 @@ TEST(StreamSanitizerTest, JointAt3e38BecomesNoneAndIsCounted) {
   ASSERT_TRUE(report.ok());
   EXPECT_EQ(report->positions_dropped, 1);
   EXPECT_EQ(report->total_dropped(), 1);
-  EXPECT_THAT(report->warnings,
-              ElementsAre("positions non-finite or beyond ±100 m: 1 joint sample dropped (first: frame 12 at 400011 "
-                          "us, body 1, WRIST_LEFT)"));
+  EXPECT_THAT(
+      report->warnings,
+      ElementsAre("positions non-finite or beyond ±100 m: 1 joint sample dropped (first: frame 12 at 400011 "
+                  "us, body 1, WRIST_LEFT)"));
   const Joint& joint = JointOf(stream, 12, 0, JointId::kWristLeft);
   EXPECT_EQ(joint.confidence, Confidence::kNone);
   EXPECT_EQ(joint.position_mm, Eigen::Vector3f::Zero());
@@ -87,7 +87,7 @@ TEST(StreamSanitizerTest, JointAt3e38BecomesNoneAndIsCounted) {
 
 TEST(StreamSanitizerTest, PositionLimitIsPerAxisAt100Metres) {
   DeviceStream stream = MakeStream(3);
-  stream.frames[0].bodies[0].joints[0].position_mm = Eigen::Vector3f(0, 0, 1e5f);       // exactly 100 m: kept
+  stream.frames[0].bodies[0].joints[0].position_mm = Eigen::Vector3f(0, 0, 1e5f);  // exactly 100 m: kept
   stream.frames[0].bodies[0].joints[1].position_mm = Eigen::Vector3f(-100001.0f, 0, 0);  // beyond
   stream.frames[1].bodies[1].joints[2].position_mm.z() = kNaN;
   stream.frames[2].bodies[1].joints[3].position_mm.x() = std::numeric_limits<float>::infinity();
@@ -136,8 +136,9 @@ TEST(StreamSanitizerTest, DuplicateBodyIdSkipsTheLaterBody) {
   StatusOr<SanitizeReport> report = SanitizeDeviceStream(&stream, {});
   ASSERT_TRUE(report.ok());
   EXPECT_EQ(report->duplicate_bodies_dropped, 1);
-  EXPECT_THAT(report->warnings, ElementsAre(HasSubstr("duplicate body ids in a frame: 1 body skipped (first: frame 7 "
-                                                      "at ")));
+  EXPECT_THAT(report->warnings,
+              ElementsAre(HasSubstr("duplicate body ids in a frame: 1 body skipped (first: frame 7 "
+                                    "at ")));
   ASSERT_EQ(stream.frames[7].bodies.size(), 1u);
   EXPECT_EQ(stream.frames[7].bodies[0].id, 1u);
   EXPECT_NE(stream.frames[7].bodies[0].joints[0].position_mm.x(), 777.0f);  // the earlier body stays
@@ -148,13 +149,14 @@ TEST(StreamSanitizerTest, BackwardsAndEqualTimestampsSkipFrames) {
   DeviceStream stream = MakeStream(10);
   const auto t = [&](int f) { return stream.frames[f].device_timestamp; };
   std::swap(stream.frames[3].device_timestamp, stream.frames[4].device_timestamp);  // 4 goes backwards
-  stream.frames[7].device_timestamp = t(6);                                          // 7 repeats 6
+  stream.frames[7].device_timestamp = t(6);                                         // 7 repeats 6
   const auto kept_first = t(3), repeated = t(6);
   StatusOr<SanitizeReport> report = SanitizeDeviceStream(&stream, {});
   ASSERT_TRUE(report.ok());
   EXPECT_EQ(report->frames_dropped, 2);
   ASSERT_EQ(report->warnings.size(), 1u);
-  EXPECT_THAT(report->warnings[0], HasSubstr("device timestamps not increasing: 2 frames skipped (first: frame 4 at "));
+  EXPECT_THAT(report->warnings[0],
+              HasSubstr("device timestamps not increasing: 2 frames skipped (first: frame 4 at "));
   ASSERT_EQ(stream.frames.size(), 8u);
   for (std::size_t f = 1; f < stream.frames.size(); ++f) {
     EXPECT_GT(stream.frames[f].device_timestamp, stream.frames[f - 1].device_timestamp) << f;
@@ -191,9 +193,10 @@ TEST(StreamSanitizerTest, StrictIsAnErrorAndLeavesTheStreamUnchanged) {
   StatusOr<SanitizeReport> report = SanitizeDeviceStream(&stream, SanitizeOptions{.strict = true});
   ASSERT_FALSE(report.ok());
   EXPECT_EQ(report.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(report.status().message(),
-              HasSubstr("impossible samples (strict): positions non-finite or beyond ±100 m: 1 joint sample dropped "
-                        "(first: frame 12 at 400011 us, body 1, WRIST_LEFT); orientations not a unit quaternion"));
+  EXPECT_THAT(
+      report.status().message(),
+      HasSubstr("impossible samples (strict): positions non-finite or beyond ±100 m: 1 joint sample dropped "
+                "(first: frame 12 at 400011 us, body 1, WRIST_LEFT); orientations not a unit quaternion"));
   EXPECT_EQ(JointOf(stream, 12, 0, JointId::kWristLeft).position_mm.x(), 3e38f);
   EXPECT_EQ(JointOf(stream, 12, 0, JointId::kWristLeft).confidence, Confidence::kMedium);
   // A clean stream passes strict.
@@ -212,7 +215,8 @@ struct FusionOutcome {
 // Two devices 2.5 m from a standing person, at azimuths 0 and 90 degrees (world = master colour frame).
 Rigid3d WorldFromDevice(int d) {
   const double a = d * M_PI / 2.0;
-  return LookAtPose(Eigen::Vector3d(2500 * std::cos(a), 2500 * std::sin(a), 1200.0), Eigen::Vector3d(0, 0, 1000));
+  return LookAtPose(Eigen::Vector3d(2500 * std::cos(a), 2500 * std::sin(a), 1200.0),
+                    Eigen::Vector3d(0, 0, 1000));
 }
 
 std::vector<DeviceStream> StandingPersonTake(int num_frames) {
@@ -249,7 +253,8 @@ FusionOutcome FuseTake(const std::vector<DeviceStream>& streams) {
     for (const FusedBody& body : fused.bodies) {
       outcome.person_ids.insert(body.person_id);
       for (const FusedJoint& joint : body.joints) {
-        if (joint.confidence != Confidence::kNone && !joint.position_mm.allFinite()) ++outcome.confident_non_finite;
+        if (joint.confidence != Confidence::kNone && !joint.position_mm.allFinite())
+          ++outcome.confident_non_finite;
       }
     }
   }

@@ -1,9 +1,8 @@
 #include "kinmocap/eval/metrics.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
+#include <gtest/gtest.h>
 
 namespace kinmocap {
 namespace {
@@ -140,8 +139,10 @@ TEST(Mpjpe, InvalidOptionsAndWindowsThrow) {
   options = MpjpeOptions();
   options.joint_mask = 0;
   EXPECT_THROW(ComputeMpjpe(f.predicted, f.truth, options), std::invalid_argument);
-  EXPECT_THROW(ComputeMpjpe(f.predicted, f.truth, MpjpeOptions(), PhaseWindow{"bad", microseconds(5), microseconds(4)}),
-               std::invalid_argument);
+  EXPECT_THROW(
+      ComputeMpjpe(
+          f.predicted, f.truth, MpjpeOptions(), PhaseWindow{"bad", microseconds(5), microseconds(4)}),
+      std::invalid_argument);
 }
 
 TEST(PoseSample, FromBodyMapsIntoMasterColour) {
@@ -149,8 +150,8 @@ TEST(PoseSample, FromBodyMapsIntoMasterColour) {
   body.joint(JointId::kHead).position_mm = Eigen::Vector3f(100, 0, 2000);
   body.joint(JointId::kHead).confidence = Confidence::kLow;
   // 90 degrees about Y: (x, y, z) -> (z, y, -x); then +(0, 0, 500).
-  const Rigid3d master_color_from_device(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())),
-                                         Eigen::Vector3d(0, 0, 500));
+  const Rigid3d master_color_from_device(
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitY())), Eigen::Vector3d(0, 0, 500));
   const PoseSample sample = PoseSampleFromBody(body, master_color_from_device, microseconds(42));
   EXPECT_EQ(sample.timestamp, microseconds(42));
   EXPECT_LT((sample.position_mm[Index(JointId::kHead)] - Eigen::Vector3f(2000, 0, 400)).norm(), 1e-3f);
@@ -172,7 +173,8 @@ TEST(PoseSample, FromFusedFramesSkipsFramesWithoutBody) {
   EXPECT_EQ(samples[1].position_mm[Index(JointId::kNeck)], Eigen::Vector3f(1, 2, 3));
 }
 
-AngleSeries MakeSeries(std::vector<std::string> names, std::vector<std::vector<std::optional<double>>> values) {
+AngleSeries MakeSeries(std::vector<std::string> names,
+                       std::vector<std::vector<std::optional<double>>> values) {
   AngleSeries series;
   series.names = std::move(names);
   series.values_deg = std::move(values);
@@ -183,12 +185,10 @@ AngleSeries MakeSeries(std::vector<std::string> names, std::vector<std::vector<s
 }
 
 TEST(AngleError, HandComputedRmsePerAngleAndPooled) {
-  const AngleSeries truth = MakeSeries({"A", "B", "C"}, {{90.0, 100.0, std::nullopt},
-                                                         {10.0, 20.0, 30.0},
-                                                         {45.0, 45.0, 45.0}});
-  const AngleSeries predicted = MakeSeries({"B", "A", "Z"}, {{14.0, 17.0, 30.0},
-                                                             {93.0, std::nullopt, 50.0},
-                                                             {1.0, 2.0, 3.0}});
+  const AngleSeries truth =
+      MakeSeries({"A", "B", "C"}, {{90.0, 100.0, std::nullopt}, {10.0, 20.0, 30.0}, {45.0, 45.0, 45.0}});
+  const AngleSeries predicted =
+      MakeSeries({"B", "A", "Z"}, {{14.0, 17.0, 30.0}, {93.0, std::nullopt, 50.0}, {1.0, 2.0, 3.0}});
   const AngleErrorSummary s = ComputeAngleError(predicted, truth, AngleErrorOptions());
   ASSERT_EQ(s.per_angle.size(), 3u);
   const AngleErrorStats& a = s.per_angle[0];
@@ -211,7 +211,9 @@ TEST(AngleError, HandComputedRmsePerAngleAndPooled) {
   EXPECT_NEAR(*s.overall.rmse_deg, std::sqrt(34.0 / 4.0), 1e-9);
 
   const std::vector<AngleErrorSummary> phases = ComputeAngleErrorPerPhase(
-      predicted, truth, {{"first", microseconds(0), microseconds(1)}, {"rest", microseconds(1), microseconds(100000)}},
+      predicted,
+      truth,
+      {{"first", microseconds(0), microseconds(1)}, {"rest", microseconds(1), microseconds(100000)}},
       AngleErrorOptions());
   ASSERT_EQ(phases.size(), 2u);
   EXPECT_NEAR(*phases[0].per_angle[1].rmse_deg, 4.0, 1e-9);
@@ -238,7 +240,8 @@ TEST(ExtrinsicError, TranslationAndRotationDistances) {
   EXPECT_NEAR(error.rotation_deg, 2.0, 1e-9);
 
   const Eigen::Quaterniond tiny(Eigen::AngleAxisd(1e-3 * M_PI / 180.0, Eigen::Vector3d::UnitX()));
-  EXPECT_NEAR(ComputeExtrinsicError(Rigid3d(tiny * truth.rotation, truth.translation_mm), truth).rotation_deg, 1e-3,
+  EXPECT_NEAR(ComputeExtrinsicError(Rigid3d(tiny * truth.rotation, truth.translation_mm), truth).rotation_deg,
+              1e-3,
               1e-9);
   // The sign of the quaternion does not matter.
   const Rigid3d negated(Eigen::Quaterniond(-truth.rotation.coeffs()), truth.translation_mm);

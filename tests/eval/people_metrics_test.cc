@@ -1,8 +1,7 @@
 #include "kinmocap/eval/people_metrics.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
+#include <gtest/gtest.h>
 
 namespace kinmocap {
 namespace {
@@ -14,7 +13,9 @@ std::array<Eigen::Vector3f, kNumJoints> Skeleton(const Eigen::Vector3f& offset) 
   return p;
 }
 
-PredictedBody Body(std::uint32_t id, const std::array<Eigen::Vector3f, kNumJoints>& p, const Eigen::Vector3f& error) {
+PredictedBody Body(std::uint32_t id,
+                   const std::array<Eigen::Vector3f, kNumJoints>& p,
+                   const Eigen::Vector3f& error) {
   PredictedBody b;
   b.id = id;
   for (int j = 0; j < kNumJoints; ++j) {
@@ -43,7 +44,8 @@ TEST(PeopleMetricsTest, ExactOutputHasZeroErrorAndNoSwitches) {
   const auto truth = TwoPeople(10);
   std::vector<PredictedFrame> predicted;
   for (const auto& s : truth) {
-    predicted.push_back({s.timestamp, {Body(7, s.position_mm[1], {0, 0, 0}), Body(3, s.position_mm[0], {0, 0, 0})}});
+    predicted.push_back(
+        {s.timestamp, {Body(7, s.position_mm[1], {0, 0, 0}), Body(3, s.position_mm[0], {0, 0, 0})}});
   }
   const PeopleEvaluation e = EvaluatePeople(predicted, truth, {});
   EXPECT_EQ(e.num_frames, 10);
@@ -64,8 +66,9 @@ TEST(PeopleMetricsTest, ConstantOffsetIsErrorNotJitterAlternatingNoiseIsJitter) 
   std::vector<PredictedFrame> predicted;
   for (std::size_t f = 0; f < truth.size(); ++f) {
     const float sign = f % 2 == 0 ? 1.0f : -1.0f;
-    predicted.push_back({truth[f].timestamp,
-                         {Body(1, truth[f].position_mm[0], {30, 0, 0}), Body(2, truth[f].position_mm[1], {0, sign * 5, 0})}});
+    predicted.push_back(
+        {truth[f].timestamp,
+         {Body(1, truth[f].position_mm[0], {30, 0, 0}), Body(2, truth[f].position_mm[1], {0, sign * 5, 0})}});
   }
   const PeopleEvaluation e = EvaluatePeople(predicted, truth, {});
   ASSERT_TRUE(e.overall.mean_mm);
@@ -135,8 +138,9 @@ TEST(PeopleMetricsLagTest, DelayedOutputOfAMovingPersonGivesItsDelay) {
     s.position_mm = {Skeleton(Eigen::Vector3f(static_cast<float>(1000.0 * t_s), 0, 0))};
     s.tracked = {true};
     truth.push_back(s);
-    predicted.push_back({s.timestamp, {Body(1, Skeleton(Eigen::Vector3f(static_cast<float>(1000.0 * (t_s - 0.020)), 0, 0)),
-                                            {0, 0, 0})}});
+    predicted.push_back(
+        {s.timestamp,
+         {Body(1, Skeleton(Eigen::Vector3f(static_cast<float>(1000.0 * (t_s - 0.020)), 0, 0)), {0, 0, 0})}});
   }
   const PeopleEvaluation e = EvaluatePeople(predicted, truth, {});
   ASSERT_TRUE(e.lag_ms);

@@ -1,13 +1,12 @@
 #include "kinmocap/eval/quality.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/io/k4abt_csv_reader.h"
 
 #include <cmath>
 #include <filesystem>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <random>
-
-#include "kinmocap/io/k4abt_csv_reader.h"
 
 namespace kinmocap {
 namespace {
@@ -22,7 +21,8 @@ Body BaseBody() {
   body.id = 1;
   for (int j = 0; j < kNumJoints; ++j) {
     body.joints[j].position_mm = Eigen::Vector3f(static_cast<float>((37 * j) % 200) - 100.0f,
-                                                 static_cast<float>((23 * j) % 150) - 75.0f, 2000.0f + 3.0f * j);
+                                                 static_cast<float>((23 * j) % 150) - 75.0f,
+                                                 2000.0f + 3.0f * j);
     body.joints[j].confidence = Confidence::kMedium;
   }
   return body;
@@ -71,7 +71,8 @@ const Rigid3d kCommonFromDevice1(Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen
 Body SeenByDevice1(const Body& body_in_common, const Eigen::Vector3d& error) {
   Body out = body_in_common;
   for (Joint& joint : out.joints) {
-    joint.position_mm = (kCommonFromDevice1.Inverse() * (joint.position_mm.cast<double>() + error)).cast<float>();
+    joint.position_mm =
+        (kCommonFromDevice1.Inverse() * (joint.position_mm.cast<double>() + error)).cast<float>();
   }
   return out;
 }
@@ -92,8 +93,8 @@ TEST(CalibrationResidual, KnownOffsetOnHeldOutSets) {
   sets[3].frame_index[1].reset();  // device 1 dropped a frame
   std::vector<std::size_t> held_out;
   for (std::size_t s = 1; s < 50; s += 2) held_out.push_back(s);  // 25 sets, set 3 among them
-  const CalibrationResidualReport report =
-      CalibrationResidual(streams, sets, {Rigid3d::Identity(), kCommonFromDevice1}, held_out, QualityOptions{});
+  const CalibrationResidualReport report = CalibrationResidual(
+      streams, sets, {Rigid3d::Identity(), kCommonFromDevice1}, held_out, QualityOptions{});
   EXPECT_EQ(report.sets_evaluated, 25);
   const DeviceResidual& residual = report.devices[1];
   EXPECT_EQ(residual.sets_used, 24);
@@ -106,7 +107,8 @@ TEST(CalibrationResidual, KnownOffsetOnHeldOutSets) {
   EXPECT_NEAR(residual.per_joint[Index(JointId::kHead)].mean_mm, 5.0, 1e-3);
   EXPECT_EQ(report.devices[0].overall.samples, 0);
   // A wrong calibration shows: 10 mm more translation -> residual |(3, 4, 0) + (10, 0, 0)|.
-  const Rigid3d wrong(kCommonFromDevice1.rotation, kCommonFromDevice1.translation_mm + Eigen::Vector3d(10, 0, 0));
+  const Rigid3d wrong(kCommonFromDevice1.rotation,
+                      kCommonFromDevice1.translation_mm + Eigen::Vector3d(10, 0, 0));
   const CalibrationResidualReport worse =
       CalibrationResidual(streams, sets, {Rigid3d::Identity(), wrong}, held_out, QualityOptions{});
   EXPECT_NEAR(worse.devices[1].overall.rms_mm, std::hypot(13.0, 4.0), 1e-3);
@@ -125,7 +127,8 @@ TEST(CalibrationResidual, MirrorSwappedViewsAreScoredSwappedOnRequest) {
   const std::vector<DeviceStream> streams = {StreamOf(bodies0), StreamOf(bodies1)};
   const std::vector<SyncedSet> sets = IdentitySets(40, 2);
   QualityOptions options;
-  const CalibrationResidualReport plain = CalibrationResidual(streams, sets, {Rigid3d(), kCommonFromDevice1}, {}, options);
+  const CalibrationResidualReport plain =
+      CalibrationResidual(streams, sets, {Rigid3d(), kCommonFromDevice1}, {}, options);
   EXPECT_GT(plain.devices[1].overall.max_mm, 50.0);
   EXPECT_EQ(plain.devices[1].sets_mirror_swapped, 0);
   options.allow_mirror_swap = true;
@@ -139,7 +142,8 @@ TEST(CalibrationResidual, Preconditions) {
   const std::vector<DeviceStream> streams = {StreamOf({BaseBody()}), StreamOf({BaseBody()})};
   const std::vector<SyncedSet> sets = IdentitySets(1, 2);
   EXPECT_THROW(CalibrationResidual(streams, sets, {Rigid3d()}, {}, QualityOptions{}), std::invalid_argument);
-  EXPECT_THROW(CalibrationResidual(streams, sets, {Rigid3d(), Rigid3d()}, {5}, QualityOptions{}), std::invalid_argument);
+  EXPECT_THROW(CalibrationResidual(streams, sets, {Rigid3d(), Rigid3d()}, {5}, QualityOptions{}),
+               std::invalid_argument);
   QualityOptions bad;
   bad.min_confidence = Confidence::kNone;
   EXPECT_THROW(bad.Check(), std::invalid_argument);
@@ -170,7 +174,8 @@ TEST(BoneLengthVariation, RigidMotionHasNoVariationAndScalingIsMeasured) {
     const bool touches_knee = bone.bone.parent == JointId::kKneeLeft || bone.bone.child == JointId::kKneeLeft;
     EXPECT_EQ(bone.samples, touches_knee ? 59 : 60);
     const double expected =
-        (BaseBody().joint(bone.bone.parent).position_mm - BaseBody().joint(bone.bone.child).position_mm).norm();
+        (BaseBody().joint(bone.bone.parent).position_mm - BaseBody().joint(bone.bone.child).position_mm)
+            .norm();
     EXPECT_NEAR(bone.mean_mm, expected, 1e-3);
   }
   const BoneLengthReport s = MeasureBoneLengthVariation(StreamOf(scaled), QualityOptions{});
@@ -187,7 +192,8 @@ TEST(BoneLengthVariation, RigidMotionHasNoVariationAndScalingIsMeasured) {
 TEST(ConfidenceFractions, CountsLevelsOverFramesWithABody) {
   std::vector<Body> bodies(10, BaseBody());
   for (int k = 0; k < 10; ++k) {
-    for (int j = 0; j < k; ++j) bodies[k].joints[j].confidence = (j % 2) ? Confidence::kLow : Confidence::kNone;
+    for (int j = 0; j < k; ++j)
+      bodies[k].joints[j].confidence = (j % 2) ? Confidence::kLow : Confidence::kNone;
   }
   DeviceStream stream = StreamOf(bodies);
   stream.frames[9].bodies.clear();  // a frame without a body
@@ -220,7 +226,8 @@ TEST(Jitter, WhiteNoiseOnAStillBody) {
   EXPECT_EQ(stats.candidates, (1500 - 14) * 32);
   EXPECT_GT(stats.still_fraction, 0.999);
   EXPECT_NEAR(stats.mean_mm_per_frame2, expected, 0.01 * expected);
-  EXPECT_NEAR(Jitter(FusedOf(StreamOf(bodies)), QualityOptions{}).mean_mm_per_frame2, stats.mean_mm_per_frame2, 1e-9);
+  EXPECT_NEAR(
+      Jitter(FusedOf(StreamOf(bodies)), QualityOptions{}).mean_mm_per_frame2, stats.mean_mm_per_frame2, 1e-9);
 }
 
 TEST(Jitter, ConstantAccelerationNearRestIsMeasuredExactly) {
@@ -288,16 +295,26 @@ TEST(QualityOnRealCsv, SingleDeviceFigures) {
   EXPECT_GT(quality.jitter.samples, 1000);
   EXPECT_GT(quality.jitter.mean_mm_per_frame2, 0.1);
   EXPECT_LT(quality.jitter.mean_mm_per_frame2, 20.0);
-  std::printf("[ real CSV ] MEDIUM fraction %.4f; bone CV mean %.4f median %.4f (%d bones); jitter mean %.3f "
-              "median %.3f mm/frame^2 over %lld still joint samples (%.1f %% of %lld)\n",
-              quality.confidence.fraction_medium, quality.bones.mean_cv, quality.bones.median_cv,
-              quality.bones.bones_used, quality.jitter.mean_mm_per_frame2, quality.jitter.median_mm_per_frame2,
-              static_cast<long long>(quality.jitter.samples), 100.0 * quality.jitter.still_fraction,
-              static_cast<long long>(quality.jitter.candidates));
+  std::printf(
+      "[ real CSV ] MEDIUM fraction %.4f; bone CV mean %.4f median %.4f (%d bones); jitter mean %.3f "
+      "median %.3f mm/frame^2 over %lld still joint samples (%.1f %% of %lld)\n",
+      quality.confidence.fraction_medium,
+      quality.bones.mean_cv,
+      quality.bones.median_cv,
+      quality.bones.bones_used,
+      quality.jitter.mean_mm_per_frame2,
+      quality.jitter.median_mm_per_frame2,
+      static_cast<long long>(quality.jitter.samples),
+      100.0 * quality.jitter.still_fraction,
+      static_cast<long long>(quality.jitter.candidates));
   for (const BoneLengthStats& bone : quality.bones.bones) {
     std::printf("[ real CSV ] bone %s-%s: %lld samples, mean %.1f mm, std %.2f mm, CV %.4f\n",
-                std::string(JointName(bone.bone.parent)).c_str(), std::string(JointName(bone.bone.child)).c_str(),
-                static_cast<long long>(bone.samples), bone.mean_mm, bone.std_mm, bone.cv);
+                std::string(JointName(bone.bone.parent)).c_str(),
+                std::string(JointName(bone.bone.child)).c_str(),
+                static_cast<long long>(bone.samples),
+                bone.mean_mm,
+                bone.std_mm,
+                bone.cv);
   }
 }
 
@@ -311,7 +328,8 @@ TEST(QualityOnRealCsv, ResidualOfANoisedRigidCopy) {
   for (BodyFrame& frame : copy.frames) {
     for (Body& body : frame.bodies) {
       body = TransformBody(kCommonFromDevice1.Inverse(), body);
-      for (Joint& joint : body.joints) joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+      for (Joint& joint : body.joints)
+        joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
     }
   }
   const std::vector<DeviceStream> streams = {RealStream(), copy};
@@ -319,8 +337,8 @@ TEST(QualityOnRealCsv, ResidualOfANoisedRigidCopy) {
   std::vector<std::size_t> held_out;
   for (std::size_t s = 0; s < sets.size(); s += 3) held_out.push_back(s);
   const std::vector<FusedFrame> fused = FusedOf(RealStream());
-  const QualityReport report =
-      EvaluateQuality(streams, sets, {Rigid3d::Identity(), kCommonFromDevice1}, held_out, &fused, QualityOptions{});
+  const QualityReport report = EvaluateQuality(
+      streams, sets, {Rigid3d::Identity(), kCommonFromDevice1}, held_out, &fused, QualityOptions{});
   const DeviceResidual& residual = report.residual.devices[1];
   EXPECT_EQ(residual.sets_used, static_cast<int>(held_out.size()));
   EXPECT_NEAR(residual.overall.rms_mm, std::sqrt(3.0) * kSigma, 0.03 * std::sqrt(3.0) * kSigma);

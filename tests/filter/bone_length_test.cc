@@ -1,12 +1,11 @@
 #include "kinmocap/filter/bone_length.h"
 
-#include <gtest/gtest.h>
+#include "filter/filter_signals.h"
 
 #include <cmath>
+#include <gtest/gtest.h>
 #include <iostream>
 #include <random>
-
-#include "filter/filter_signals.h"
 
 namespace kinmocap {
 namespace {
@@ -15,7 +14,8 @@ using testing::StandingBody;
 
 BoneLengths TrueLengths(const FusedBody& body) {
   BoneLengths lengths{};
-  for (int b = 0; b < kNumBones; ++b) lengths[static_cast<std::size_t>(b)] = *BoneLengthSample(body, b, Confidence::kLow);
+  for (int b = 0; b < kNumBones; ++b)
+    lengths[static_cast<std::size_t>(b)] = *BoneLengthSample(body, b, Confidence::kLow);
   return lengths;
 }
 
@@ -40,7 +40,8 @@ double MaxLengthError(const FusedBody& body, const BoneLengths& lengths) {
 double MeanLengthError(const FusedBody& body, const BoneLengths& lengths) {
   double sum = 0.0;
   for (int b = 0; b < kNumBones; ++b) {
-    sum += std::abs(static_cast<double>(*BoneLengthSample(body, b, Confidence::kLow)) - lengths[static_cast<std::size_t>(b)]);
+    sum += std::abs(static_cast<double>(*BoneLengthSample(body, b, Confidence::kLow)) -
+                    lengths[static_cast<std::size_t>(b)]);
   }
   return sum / kNumBones;
 }
@@ -48,7 +49,9 @@ double MeanLengthError(const FusedBody& body, const BoneLengths& lengths) {
 double Mpjpe(const FusedBody& body, const FusedBody& truth) {
   double sum = 0.0;
   for (int j = 0; j < kNumJoints; ++j) {
-    sum += (body.joints[static_cast<std::size_t>(j)].position_mm - truth.joints[static_cast<std::size_t>(j)].position_mm).norm();
+    sum += (body.joints[static_cast<std::size_t>(j)].position_mm -
+            truth.joints[static_cast<std::size_t>(j)].position_mm)
+               .norm();
   }
   return sum / kNumJoints;
 }
@@ -74,7 +77,8 @@ TEST(BoneLengthSample, NeedsBothJointsAtTheThreshold) {
   const int forearm = Index(JointId::kWristLeft) - 1;  // Bones() is in child index order
   ASSERT_EQ(Bones()[static_cast<std::size_t>(forearm)].child, JointId::kWristLeft);
   ASSERT_TRUE(BoneLengthSample(body, forearm, Confidence::kMedium).has_value());
-  EXPECT_NEAR(*BoneLengthSample(body, forearm, Confidence::kMedium), std::sqrt(250.0 * 250.0 + 30.0 * 30.0), 1e-3);
+  EXPECT_NEAR(
+      *BoneLengthSample(body, forearm, Confidence::kMedium), std::sqrt(250.0 * 250.0 + 30.0 * 30.0), 1e-3);
   body.joint(JointId::kElbowLeft).confidence = Confidence::kLow;
   EXPECT_FALSE(BoneLengthSample(body, forearm, Confidence::kMedium).has_value());
   EXPECT_TRUE(BoneLengthSample(body, forearm, Confidence::kLow).has_value());
@@ -88,7 +92,8 @@ TEST(MedianBoneLengths, IgnoresOutliersAndLowConfidence) {
   std::vector<FusedBody> bodies;
   for (int i = 0; i < 200; ++i) {
     FusedBody body = NoisyBody(truth, 3.0, rng);
-    if (i % 5 == 0) body.joint(JointId::kHandLeft).position_mm += Eigen::Vector3f(300, 0, 0);  // 20 % gross errors
+    if (i % 5 == 0)
+      body.joint(JointId::kHandLeft).position_mm += Eigen::Vector3f(300, 0, 0);  // 20 % gross errors
     if (i % 7 == 0) {
       body.joint(JointId::kKneeRight).position_mm += Eigen::Vector3f(0, 500, 0);
       body.joint(JointId::kKneeRight).confidence = Confidence::kLow;  // not sampled at MEDIUM
@@ -117,7 +122,10 @@ TEST(AdjustBoneLengths, ConsistentSkeletonIsUnchanged) {
   EXPECT_EQ(result.num_adjusted, kNumBones);
   EXPECT_EQ(result.num_skipped, 0);
   for (int j = 0; j < kNumJoints; ++j) {
-    EXPECT_LT((adjusted.joints[static_cast<std::size_t>(j)].position_mm - body.joints[static_cast<std::size_t>(j)].position_mm).norm(), 1e-3);
+    EXPECT_LT((adjusted.joints[static_cast<std::size_t>(j)].position_mm -
+               body.joints[static_cast<std::size_t>(j)].position_mm)
+                  .norm(),
+              1e-3);
   }
 }
 
@@ -139,9 +147,12 @@ TEST(AdjustBoneLengths, MatchesTheTargetLengthsOfANoisySkeleton) {
   EXPECT_LT(MaxLengthError(converged, lengths), 0.05) << "before: " << MaxLengthError(before, lengths);
   // Confidences, orientations and provenance untouched.
   for (int j = 0; j < kNumJoints; ++j) {
-    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].confidence, before.joints[static_cast<std::size_t>(j)].confidence);
-    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].contributing_devices, before.joints[static_cast<std::size_t>(j)].contributing_devices);
-    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].orientation.coeffs(), before.joints[static_cast<std::size_t>(j)].orientation.coeffs());
+    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].confidence,
+              before.joints[static_cast<std::size_t>(j)].confidence);
+    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].contributing_devices,
+              before.joints[static_cast<std::size_t>(j)].contributing_devices);
+    EXPECT_EQ(body.joints[static_cast<std::size_t>(j)].orientation.coeffs(),
+              before.joints[static_cast<std::size_t>(j)].orientation.coeffs());
   }
 }
 
@@ -150,7 +161,8 @@ TEST(AdjustBoneLengths, LowConfidenceJointAbsorbsTheCorrection) {
   const BoneLengths lengths = TrueLengths(truth);
   // The elbow pushed 20 mm along the upper arm: upper arm too long, forearm too short.
   const Eigen::Vector3f along =
-      (truth.joint(JointId::kElbowRight).position_mm - truth.joint(JointId::kShoulderRight).position_mm).normalized();
+      (truth.joint(JointId::kElbowRight).position_mm - truth.joint(JointId::kShoulderRight).position_mm)
+          .normalized();
   auto moved = [&](Confidence elbow_confidence) {
     FusedBody body = truth;
     body.joint(JointId::kElbowRight).position_mm += 20.0f * along;
@@ -162,7 +174,9 @@ TEST(AdjustBoneLengths, LowConfidenceJointAbsorbsTheCorrection) {
     EXPECT_LT(MaxLengthError(body, lengths), 0.5);  // of a 20 mm error
     std::array<double, 3> distance{};
     const JointId joints[3] = {JointId::kShoulderRight, JointId::kElbowRight, JointId::kWristRight};
-    for (int k = 0; k < 3; ++k) distance[static_cast<std::size_t>(k)] = (body.joint(joints[k]).position_mm - before.joint(joints[k]).position_mm).norm();
+    for (int k = 0; k < 3; ++k)
+      distance[static_cast<std::size_t>(k)] =
+          (body.joint(joints[k]).position_mm - before.joint(joints[k]).position_mm).norm();
     return distance;
   };
   const std::array<double, 3> low = moved(Confidence::kLow);
@@ -178,9 +192,9 @@ TEST(AdjustBoneLengths, LeavesNoneJointsUnknownBonesAndGrossErrorsAlone) {
   const FusedBody truth = StandingBody(Eigen::Vector3d(0, 0, 2500));
   BoneLengths lengths = TrueLengths(truth);
   FusedBody body = truth;
-  body.joint(JointId::kHandLeft) = FusedJoint();                                  // NONE, at the origin
-  body.joint(JointId::kKneeLeft).position_mm += Eigen::Vector3f(0, -300, 0);       // gross error
-  lengths[static_cast<std::size_t>(Index(JointId::kNeck) - 1)] = 0.0f;             // unknown neck
+  body.joint(JointId::kHandLeft) = FusedJoint();                              // NONE, at the origin
+  body.joint(JointId::kKneeLeft).position_mm += Eigen::Vector3f(0, -300, 0);  // gross error
+  lengths[static_cast<std::size_t>(Index(JointId::kNeck) - 1)] = 0.0f;        // unknown neck
   body.joint(JointId::kNeck).position_mm += Eigen::Vector3f(0, 15, 0);
   const FusedBody before = body;
   const BoneAdjustResult result = AdjustBoneLengths(lengths, BoneLengthOptions(), &body);
@@ -189,7 +203,9 @@ TEST(AdjustBoneLengths, LeavesNoneJointsUnknownBonesAndGrossErrorsAlone) {
   // Hip-knee (+300 of 420) and knee-ankle (-300 of 400): both > 50 % off, left alone.
   EXPECT_EQ(result.num_skipped, 2);
   EXPECT_EQ(result.num_adjusted, kNumBones - 2 /*hand, handtip*/ - 2 /*knee*/ - 1 /*neck*/);
-  EXPECT_LT((body.joint(JointId::kKneeLeft).position_mm - before.joint(JointId::kKneeLeft).position_mm).norm(), 1e-3);
+  EXPECT_LT(
+      (body.joint(JointId::kKneeLeft).position_mm - before.joint(JointId::kKneeLeft).position_mm).norm(),
+      1e-3);
   EXPECT_THROW(AdjustBoneLengths(lengths, BoneLengthOptions(), nullptr), std::invalid_argument);
 }
 
@@ -226,8 +242,9 @@ TEST(BoneLengthVariation, AdjustmentReducesTheCoefficientOfVariation) {
   const int kWarmUp = options.min_samples + options.update_interval_frames;
   for (int i = 0; i < n; ++i) {
     const double s = i / 30.0;
-    const FusedBody truth = StandingBody(Eigen::Vector3d(1000.0 * s, 0.0, 2500.0),
-                                         Eigen::AngleAxisd(0.5 * s, Eigen::Vector3d::UnitY()).toRotationMatrix());
+    const FusedBody truth =
+        StandingBody(Eigen::Vector3d(1000.0 * s, 0.0, 2500.0),
+                     Eigen::AngleAxisd(0.5 * s, Eigen::Vector3d::UnitY()).toRotationMatrix());
     FusedBody body = NoisyBody(truth, 10.0, rng);
     window.Add(body);
     const FusedBody before = body;
@@ -238,13 +255,14 @@ TEST(BoneLengthVariation, AdjustmentReducesTheCoefficientOfVariation) {
     mpjpe_after += Mpjpe(body, truth) / (n - kWarmUp);
   }
   const BoneLengthSummary summary = variation.Summary();
-  std::cout << "[figures] bone-length CV (mean over 31 bones, 10 mm joint noise): " << summary.mean_cv_before << " -> "
-            << summary.mean_cv_after << "; forearm " << summary.cv_before[6] << " -> " << summary.cv_after[6]
-            << "; MPJPE " << mpjpe_before << " -> " << mpjpe_after << " mm\n";
+  std::cout << "[figures] bone-length CV (mean over 31 bones, 10 mm joint noise): " << summary.mean_cv_before
+            << " -> " << summary.mean_cv_after << "; forearm " << summary.cv_before[6] << " -> "
+            << summary.cv_after[6] << "; MPJPE " << mpjpe_before << " -> " << mpjpe_after << " mm\n";
   EXPECT_EQ(summary.num_samples[0], n - kWarmUp);
   EXPECT_LT(summary.mean_cv_after, 0.2 * summary.mean_cv_before);
   EXPECT_NEAR(summary.mean_mm[6], truth_lengths[6], 5.0);
-  for (int b = 0; b < kNumBones; ++b) EXPECT_LT(summary.cv_after[static_cast<std::size_t>(b)], summary.cv_before[static_cast<std::size_t>(b)]);
+  for (int b = 0; b < kNumBones; ++b)
+    EXPECT_LT(summary.cv_after[static_cast<std::size_t>(b)], summary.cv_before[static_cast<std::size_t>(b)]);
   EXPECT_GT(summary.num_bones_adjusted, 0);
   // Holding lengths to the (correct) estimates also removes part of the noise.
   EXPECT_LT(mpjpe_after, mpjpe_before);

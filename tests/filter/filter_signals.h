@@ -6,6 +6,9 @@
 // joints (ANKLE_LEFT / FOOT_LEFT horizontal axes, high-passed: ~0.67, ~0.36, ~0.03).
 #pragma once
 
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/skeleton/joints.h"
+
 #include <Eigen/Core>
 #include <chrono>
 #include <cmath>
@@ -13,9 +16,6 @@
 #include <functional>
 #include <random>
 #include <vector>
-
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap::testing {
 
@@ -71,7 +71,8 @@ inline double BestAlignmentLag(const std::vector<Eigen::Vector3d>& filtered,
   double best_cost = INFINITY;
   for (double tau = 0.0; tau <= max_shift_s; tau += 1e-4) {
     double cost = 0.0;
-    for (std::size_t i = from; i < filtered.size(); ++i) cost += (filtered[i] - truth(times_s[i] - tau)).squaredNorm();
+    for (std::size_t i = from; i < filtered.size(); ++i)
+      cost += (filtered[i] - truth(times_s[i] - tau)).squaredNorm();
     if (cost < best_cost) {
       best_cost = cost;
       best_tau = tau;
@@ -83,38 +84,70 @@ inline double BestAlignmentLag(const std::vector<Eigen::Vector3d>& filtered,
 // Offset of every joint from its parent in a standing pose (mm, +Y up, facing +Z; left = +X).
 inline Eigen::Vector3d OffsetFromParent(JointId joint) {
   switch (joint) {
-    case JointId::kPelvis: return {0, 0, 0};
-    case JointId::kSpineNavel: return {0, 200, 0};
-    case JointId::kSpineChest: return {0, 180, 10};
-    case JointId::kNeck: return {0, 220, 0};
-    case JointId::kClavicleLeft: return {40, 150, 0};
-    case JointId::kShoulderLeft: return {150, 0, 0};
-    case JointId::kElbowLeft: return {20, -280, 0};
-    case JointId::kWristLeft: return {0, -250, 30};
-    case JointId::kHandLeft: return {0, -80, 0};
-    case JointId::kHandtipLeft: return {0, -90, 0};
-    case JointId::kThumbLeft: return {-30, -60, 20};
-    case JointId::kClavicleRight: return {-40, 150, 0};
-    case JointId::kShoulderRight: return {-150, 0, 0};
-    case JointId::kElbowRight: return {-20, -280, 0};
-    case JointId::kWristRight: return {0, -250, 30};
-    case JointId::kHandRight: return {0, -80, 0};
-    case JointId::kHandtipRight: return {0, -90, 0};
-    case JointId::kThumbRight: return {30, -60, 20};
-    case JointId::kHipLeft: return {90, -20, 0};
-    case JointId::kKneeLeft: return {0, -420, 10};
-    case JointId::kAnkleLeft: return {0, -400, -20};
-    case JointId::kFootLeft: return {0, -60, 140};
-    case JointId::kHipRight: return {-90, -20, 0};
-    case JointId::kKneeRight: return {0, -420, 10};
-    case JointId::kAnkleRight: return {0, -400, -20};
-    case JointId::kFootRight: return {0, -60, 140};
-    case JointId::kHead: return {0, 160, 20};
-    case JointId::kNose: return {0, 20, 100};
-    case JointId::kEyeLeft: return {35, 40, 80};
-    case JointId::kEarLeft: return {75, 10, -10};
-    case JointId::kEyeRight: return {-35, 40, 80};
-    case JointId::kEarRight: return {-75, 10, -10};
+    case JointId::kPelvis:
+      return {0, 0, 0};
+    case JointId::kSpineNavel:
+      return {0, 200, 0};
+    case JointId::kSpineChest:
+      return {0, 180, 10};
+    case JointId::kNeck:
+      return {0, 220, 0};
+    case JointId::kClavicleLeft:
+      return {40, 150, 0};
+    case JointId::kShoulderLeft:
+      return {150, 0, 0};
+    case JointId::kElbowLeft:
+      return {20, -280, 0};
+    case JointId::kWristLeft:
+      return {0, -250, 30};
+    case JointId::kHandLeft:
+      return {0, -80, 0};
+    case JointId::kHandtipLeft:
+      return {0, -90, 0};
+    case JointId::kThumbLeft:
+      return {-30, -60, 20};
+    case JointId::kClavicleRight:
+      return {-40, 150, 0};
+    case JointId::kShoulderRight:
+      return {-150, 0, 0};
+    case JointId::kElbowRight:
+      return {-20, -280, 0};
+    case JointId::kWristRight:
+      return {0, -250, 30};
+    case JointId::kHandRight:
+      return {0, -80, 0};
+    case JointId::kHandtipRight:
+      return {0, -90, 0};
+    case JointId::kThumbRight:
+      return {30, -60, 20};
+    case JointId::kHipLeft:
+      return {90, -20, 0};
+    case JointId::kKneeLeft:
+      return {0, -420, 10};
+    case JointId::kAnkleLeft:
+      return {0, -400, -20};
+    case JointId::kFootLeft:
+      return {0, -60, 140};
+    case JointId::kHipRight:
+      return {-90, -20, 0};
+    case JointId::kKneeRight:
+      return {0, -420, 10};
+    case JointId::kAnkleRight:
+      return {0, -400, -20};
+    case JointId::kFootRight:
+      return {0, -60, 140};
+    case JointId::kHead:
+      return {0, 160, 20};
+    case JointId::kNose:
+      return {0, 20, 100};
+    case JointId::kEyeLeft:
+      return {35, 40, 80};
+    case JointId::kEarLeft:
+      return {75, 10, -10};
+    case JointId::kEyeRight:
+      return {-35, 40, 80};
+    case JointId::kEarRight:
+      return {-75, 10, -10};
   }
   return {0, 0, 0};
 }

@@ -1,12 +1,11 @@
 #include "kinmocap/filter/gap_filler.h"
 
-#include <gtest/gtest.h>
+#include "filter/filter_signals.h"
 
 #include <cmath>
 #include <functional>
+#include <gtest/gtest.h>
 #include <set>
-
-#include "filter/filter_signals.h"
 
 namespace kinmocap {
 namespace {
@@ -77,7 +76,8 @@ TEST(FillGaps, ShortGapOnAStraightLineIsFilledExactlyAndMarked) {
     for (int i = 10; i < 14; ++i) {
       const FusedJoint& j = frames[static_cast<std::size_t>(i)].bodies[0].joint(kWrist);
       const Eigen::Vector3d truth = Line(Seconds(FrameTime(i))) + Eigen::Vector3d(Index(kWrist), 0, 0);
-      EXPECT_LT((j.position_mm.cast<double>() - truth).norm(), 0.05) << GapInterpolationName(interpolation) << " " << i;
+      EXPECT_LT((j.position_mm.cast<double>() - truth).norm(), 0.05)
+          << GapInterpolationName(interpolation) << " " << i;
       EXPECT_TRUE(j.predicted);
       EXPECT_EQ(j.confidence, Confidence::kLow);
       EXPECT_EQ(j.contributing_devices, 0u);
@@ -103,7 +103,8 @@ TEST(FillGaps, CubicInterpolationBeatsLinearOnACurve) {
       const Eigen::Vector3d truth = Curve(Seconds(FrameTime(i))) + Eigen::Vector3d(Index(kWrist), 0, 0);
       error[static_cast<int>(interpolation)] = std::max(
           error[static_cast<int>(interpolation)],
-          (frames[static_cast<std::size_t>(i)].bodies[0].joint(kWrist).position_mm.cast<double>() - truth).norm());
+          (frames[static_cast<std::size_t>(i)].bodies[0].joint(kWrist).position_mm.cast<double>() - truth)
+              .norm());
     }
   }
   EXPECT_LT(error[1], 0.5 * error[0]) << "linear " << error[0] << " cubic " << error[1];
@@ -120,7 +121,8 @@ TEST(FillGaps, LongGapsAreLeftEmptyByFramesAndByTime) {
     EXPECT_EQ(summary.num_gaps_filled, 0);
     EXPECT_EQ(summary.num_gaps_left, 1);
     EXPECT_EQ(summary.num_joints_left, 6);
-    for (int i = 10; i < 16; ++i) EXPECT_EQ(frames[static_cast<std::size_t>(i)].bodies[0].joint(kWrist).confidence, Confidence::kNone);
+    for (int i = 10; i < 16; ++i)
+      EXPECT_EQ(frames[static_cast<std::size_t>(i)].bodies[0].joint(kWrist).confidence, Confidence::kNone);
   }
   {
     // 15 fps: 3 missing frames end 200 ms after the last observation > 150 ms.
@@ -152,7 +154,8 @@ TEST(FillGaps, FramesWithoutThePersonGetAPredictedBody) {
   const std::vector<FusedFrame> other = Track(30, Curve, 9);
   for (std::size_t i = 0; i < frames.size(); ++i) frames[i].bodies.push_back(other[i].bodies[0]);
   // Person 4 missing from frames 12 and 13.
-  for (int i : {12, 13}) frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
+  for (int i : {12, 13})
+    frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
   std::vector<FusedFrame> without = frames;
 
   const GapFillSummary summary = FillGaps(GapFillOptions(), &frames);

@@ -1,12 +1,11 @@
 #include "kinmocap/filter/one_euro.h"
 
-#include <gtest/gtest.h>
+#include "filter/filter_signals.h"
 
 #include <cmath>
+#include <gtest/gtest.h>
 #include <iostream>
 #include <vector>
-
-#include "filter/filter_signals.h"
 
 namespace kinmocap {
 namespace {
@@ -18,9 +17,9 @@ using testing::MeanAcceleration;
 using testing::PositionStd;
 using testing::Seconds;
 
-constexpr int kFrames = 1800;           // 60 s at 30 fps
-constexpr std::size_t kSettle = 60;     // skip the first 2 s in every figure
-constexpr double kNoiseMm = 10.0;       // per-axis noise std
+constexpr int kFrames = 1800;        // 60 s at 30 fps
+constexpr std::size_t kSettle = 60;  // skip the first 2 s in every figure
+constexpr double kNoiseMm = 10.0;    // per-axis noise std
 constexpr double kWalkingMmPerS = 1400.0;
 constexpr double kOneFrameS = 1.0 / 30.0;
 
@@ -96,7 +95,8 @@ TEST(OneEuroFilter, ConstantSignalPassesUnchanged) {
   OneEuroVectorFilter vector;
   OneEuroQuaternionFilter quaternion;
   const Eigen::Vector3d p(123.25, -456.5, 2789.0);
-  const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
+  const Eigen::Quaterniond q =
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()));
   for (int i = 0; i < 300; ++i) {
     const microseconds t = FrameTime(i) + microseconds(i % 3 == 0 ? 5000 : 0);  // uneven steps
     EXPECT_DOUBLE_EQ(scalar.Filter(-42.5, t), -42.5);
@@ -116,9 +116,9 @@ TEST(OneEuroFilter, JitterAtRestReducedAtLeastThreeTimes) {
   const double std_filtered = PositionStd(filtered, kSettle);
   const double acc_raw = MeanAcceleration(raw, kSettle);
   const double acc_filtered = MeanAcceleration(filtered, kSettle);
-  std::cout << "[figures] still joint, 10 mm correlated noise: position std " << std_raw << " -> " << std_filtered
-            << " mm (x" << std_raw / std_filtered << "), mean acceleration " << acc_raw << " -> " << acc_filtered
-            << " mm/frame^2 (x" << acc_raw / acc_filtered << ")\n";
+  std::cout << "[figures] still joint, 10 mm correlated noise: position std " << std_raw << " -> "
+            << std_filtered << " mm (x" << std_raw / std_filtered << "), mean acceleration " << acc_raw
+            << " -> " << acc_filtered << " mm/frame^2 (x" << acc_raw / acc_filtered << ")\n";
   EXPECT_NEAR(std_raw, kNoiseMm * std::sqrt(3.0), 1.5);  // the signal is what it claims
   EXPECT_GE(std_raw / std_filtered, 3.0);
   EXPECT_GE(acc_raw / acc_filtered, 3.0);
@@ -136,7 +136,9 @@ TEST(OneEuroFilter, LagAtWalkingSpeedUnderOneFrameOnAStraightLine) {
   const Eigen::Vector3d start(-1500.0, 0.0, 2000.0);
   const std::vector<microseconds> t = Times(kFrames);
   std::vector<Eigen::Vector3d> raw = CorrelatedNoise(kFrames, kNoiseMm, 11);
-  for (int i = 0; i < kFrames; ++i) raw[static_cast<std::size_t>(i)] += start + direction * kWalkingMmPerS * Seconds(t[static_cast<std::size_t>(i)]);
+  for (int i = 0; i < kFrames; ++i)
+    raw[static_cast<std::size_t>(i)] +=
+        start + direction * kWalkingMmPerS * Seconds(t[static_cast<std::size_t>(i)]);
   const std::vector<Eigen::Vector3d> filtered = FilterAll(raw, t, OneEuroOptions());
   double along_mm = 0.0;
   for (std::size_t i = kSettle; i < filtered.size(); ++i) {
@@ -181,7 +183,8 @@ TEST(OneEuroFilter, DroppedFramesGiveTheContinuousResultAtTheSameTimes) {
   // A smooth movement (reach-like sinusoid plus drift), no noise: the filter fed every frame and the
   // filter fed only some frames (every 4th dropped, plus a 5-frame hole) must agree at the kept times.
   const auto truth = [](double s) {
-    return Eigen::Vector3d(300.0 * std::sin(2.0 * M_PI * 0.5 * s), 200.0 * s, 2500.0 + 100.0 * std::cos(2.0 * M_PI * 0.3 * s));
+    return Eigen::Vector3d(
+        300.0 * std::sin(2.0 * M_PI * 0.5 * s), 200.0 * s, 2500.0 + 100.0 * std::cos(2.0 * M_PI * 0.3 * s));
   };
   const int n = 300;
   std::vector<microseconds> t_all;
@@ -201,7 +204,8 @@ TEST(OneEuroFilter, DroppedFramesGiveTheContinuousResultAtTheSameTimes) {
   const std::vector<Eigen::Vector3d> y_all = FilterAll(x_all, t_all, OneEuroOptions());
   const std::vector<Eigen::Vector3d> y_kept = FilterAll(x_kept, t_kept, OneEuroOptions());
   // The same kept samples treated as if they were consecutive 30 fps frames (timestamps ignored).
-  const std::vector<Eigen::Vector3d> y_naive = FilterAll(x_kept, Times(static_cast<int>(x_kept.size())), OneEuroOptions());
+  const std::vector<Eigen::Vector3d> y_naive =
+      FilterAll(x_kept, Times(static_cast<int>(x_kept.size())), OneEuroOptions());
   double max_diff = 0.0;
   double max_naive = 0.0;
   std::size_t k = 0;
@@ -224,7 +228,8 @@ TEST(OneEuroFilter, LongGapRestartsAndDuplicatesAreIgnored) {
   OneEuroOptions options;
   options.reset_gap = std::chrono::milliseconds(500);
   OneEuroVectorFilter filter(options);
-  for (int i = 0; i < 30; ++i) filter.Filter(Eigen::Vector3d(0.0, 0.0, 1000.0 + (i % 2) * 20.0), FrameTime(i));
+  for (int i = 0; i < 30; ++i)
+    filter.Filter(Eigen::Vector3d(0.0, 0.0, 1000.0 + (i % 2) * 20.0), FrameTime(i));
   const Eigen::Vector3d before = filter.value();
   // Duplicate timestamp: previous output, state unchanged.
   EXPECT_EQ(filter.Filter(Eigen::Vector3d(500.0, 0.0, 0.0), FrameTime(29)), before);
@@ -246,7 +251,8 @@ TEST(OneEuroFilter, LongGapRestartsAndDuplicatesAreIgnored) {
 TEST(OneEuroVectorFilter, PredictHoldsAStillJointAndExtrapolatesAMovingOne) {
   OneEuroVectorFilter still;
   std::vector<Eigen::Vector3d> noise = CorrelatedNoise(300, kNoiseMm, 19);
-  for (int i = 0; i < 300; ++i) still.Filter(Eigen::Vector3d(0, 0, 2000) + noise[static_cast<std::size_t>(i)], FrameTime(i));
+  for (int i = 0; i < 300; ++i)
+    still.Filter(Eigen::Vector3d(0, 0, 2000) + noise[static_cast<std::size_t>(i)], FrameTime(i));
   // 150 ms later: the noise-level velocity is inside the dead band, so the joint is held.
   EXPECT_LT((still.Predict(FrameTime(299) + std::chrono::milliseconds(150)) - still.value()).norm(), 2.0);
 
@@ -287,7 +293,8 @@ TEST(OneEuroQuaternionFilter, ReducesOrientationJitterAndIgnoresSign) {
   }
   const double raw_deg = std::sqrt(raw_sq / n) * 180.0 / M_PI;
   const double filtered_deg = std::sqrt(filtered_sq / n) * 180.0 / M_PI;
-  std::cout << "[figures] still orientation, 3 deg noise: RMS angle error " << raw_deg << " -> " << filtered_deg << " deg\n";
+  std::cout << "[figures] still orientation, 3 deg noise: RMS angle error " << raw_deg << " -> "
+            << filtered_deg << " deg\n";
   EXPECT_GE(raw_deg / filtered_deg, 3.0);
 }
 

@@ -1,13 +1,12 @@
 #include "kinmocap/filter/temporal_filter.h"
 
-#include <gtest/gtest.h>
+#include "filter/filter_signals.h"
 
 #include <cmath>
 #include <functional>
+#include <gtest/gtest.h>
 #include <iostream>
 #include <random>
-
-#include "filter/filter_signals.h"
 
 namespace kinmocap {
 namespace {
@@ -54,11 +53,14 @@ Motion Still(std::uint32_t id, const Eigen::Vector3d& where) {
 }
 Motion Walking(std::uint32_t id, double speed_mm_s) {
   return [id, speed_mm_s](double s) {
-    return StandingBody(Eigen::Vector3d(-2000.0 + speed_mm_s * s, 0.0, 2500.0), Eigen::Matrix3d::Identity(), id);
+    return StandingBody(
+        Eigen::Vector3d(-2000.0 + speed_mm_s * s, 0.0, 2500.0), Eigen::Matrix3d::Identity(), id);
   };
 }
 
-std::vector<Eigen::Vector3d> JointSeries(const std::vector<FusedFrame>& frames, std::uint32_t person, JointId joint) {
+std::vector<Eigen::Vector3d> JointSeries(const std::vector<FusedFrame>& frames,
+                                         std::uint32_t person,
+                                         JointId joint) {
   std::vector<Eigen::Vector3d> out;
   for (const FusedFrame& frame : frames) {
     for (const FusedBody& body : frame.bodies) {
@@ -133,7 +135,8 @@ TEST(TemporalFilter, DisabledIsTheIdentity) {
 
 TEST(TemporalFilter, ConstantSignalPassesUnchanged) {
   const FusedBody still = StandingBody(Eigen::Vector3d(300, -100, 2800),
-                                       Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()).toRotationMatrix(), 3);
+                                       Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitY()).toRotationMatrix(),
+                                       3);
   std::vector<FusedFrame> frames(400);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     frames[i].timestamp = FrameTime(static_cast<int>(i));
@@ -164,8 +167,10 @@ TEST(TemporalFilter, ConstantSignalPassesUnchanged) {
 TEST(TemporalFilter, DroppedFrameGivesTheContinuousResultAtTheSameTimes) {
   // A smoothly moving and turning person, no noise; frames 100, 101, 150 and every 7th dropped.
   const Motion motion = [](double s) {
-    return StandingBody(Eigen::Vector3d(600.0 * std::sin(0.8 * s), 0.0, 2500.0 + 400.0 * s),
-                        Eigen::AngleAxisd(0.5 * std::sin(0.6 * s), Eigen::Vector3d::UnitY()).toRotationMatrix(), 1);
+    return StandingBody(
+        Eigen::Vector3d(600.0 * std::sin(0.8 * s), 0.0, 2500.0 + 400.0 * s),
+        Eigen::AngleAxisd(0.5 * std::sin(0.6 * s), Eigen::Vector3d::UnitY()).toRotationMatrix(),
+        1);
   };
   const std::vector<FusedFrame> all = Take(300, {motion}, 0.0, 1);
   std::vector<FusedFrame> kept;
@@ -184,15 +189,18 @@ TEST(TemporalFilter, DroppedFrameGivesTheContinuousResultAtTheSameTimes) {
       ASSERT_EQ(y_kept[k].bodies.size(), 1u);  // no gap: nothing predicted, the person is present
       if (i >= 60) {
         for (int j = 0; j < kNumJoints; ++j) {
-          worst = std::max(worst, static_cast<double>((y_kept[k].bodies[0].joints[static_cast<std::size_t>(j)].position_mm -
-                                                       y_all[i].bodies[0].joints[static_cast<std::size_t>(j)].position_mm)
-                                                          .norm()));
+          worst = std::max(
+              worst,
+              static_cast<double>((y_kept[k].bodies[0].joints[static_cast<std::size_t>(j)].position_mm -
+                                   y_all[i].bodies[0].joints[static_cast<std::size_t>(j)].position_mm)
+                                      .norm()));
         }
       }
       ++k;
     }
   }
-  std::cout << "[figures] skeleton with dropped frames: max joint difference to the continuous path " << worst << " mm\n";
+  std::cout << "[figures] skeleton with dropped frames: max joint difference to the continuous path " << worst
+            << " mm\n";
   EXPECT_LT(worst, 3.0);
 }
 
@@ -227,10 +235,11 @@ TEST(TemporalFilter, JitterLagAndBoneVariationOnSimulatedPeople) {
   }
   const double lag_s = along_mm / static_cast<double>(pelvis.size() - settle) / 1400.0;
   const TemporalFilterSummary& summary = filter.summary();
-  std::cout << "[figures] skeleton at rest, mean over 32 joints: position std " << mean_std_raw << " -> " << mean_std_out
-            << " mm, acceleration " << mean_acc_raw << " -> " << mean_acc_out << " mm/frame^2 (worst joint x"
-            << worst_std_ratio << " std, x" << worst_acc_ratio << " acc); walking pelvis lag " << lag_s * 1e3
-            << " ms; bone CV " << summary.bones.mean_cv_before << " -> " << summary.bones.mean_cv_after << "\n";
+  std::cout << "[figures] skeleton at rest, mean over 32 joints: position std " << mean_std_raw << " -> "
+            << mean_std_out << " mm, acceleration " << mean_acc_raw << " -> " << mean_acc_out
+            << " mm/frame^2 (worst joint x" << worst_std_ratio << " std, x" << worst_acc_ratio
+            << " acc); walking pelvis lag " << lag_s * 1e3 << " ms; bone CV " << summary.bones.mean_cv_before
+            << " -> " << summary.bones.mean_cv_after << "\n";
   EXPECT_GE(worst_std_ratio, 3.0);
   EXPECT_GE(worst_acc_ratio, 3.0);
   EXPECT_LT(lag_s, kOneFrameS);
@@ -274,9 +283,10 @@ TEST(TemporalFilter, StreamingFillsShortGapsAndLeavesLongOnesEmpty) {
     EXPECT_EQ(j.confidence, Confidence::kLow);
     EXPECT_EQ(j.contributing_devices, 0u);
     // Constant-velocity prediction of a joint walking at constant velocity: close to the truth.
-    const Eigen::Vector3d truth = StandingBody(Eigen::Vector3d(-2000.0 + 1400.0 * Seconds(FrameTime(i)), 0, 2500))
-                                      .joint(JointId::kWristLeft)
-                                      .position_mm.cast<double>();
+    const Eigen::Vector3d truth =
+        StandingBody(Eigen::Vector3d(-2000.0 + 1400.0 * Seconds(FrameTime(i)), 0, 2500))
+            .joint(JointId::kWristLeft)
+            .position_mm.cast<double>();
     EXPECT_LT((j.position_mm.cast<double>() - truth).norm(), 15.0) << i;
   }
   for (int i = 80; i < 90; ++i) {
@@ -295,8 +305,10 @@ TEST(TemporalFilter, AbsentPersonIsPredictedBrieflyThenDroppedAndRestartsFresh) 
   std::vector<FusedFrame> frames = Take(200, {Walking(1, 1000.0), Still(2, {0, 0, 2000})}, 5.0, 41);
   // Person 1 absent in frames 50-51 (short) and from 100 to 179 (long: > drop_person_after = 2 s? no,
   // 80 frames = 2.67 s > 2 s).
-  for (int i = 50; i < 52; ++i) frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
-  for (int i = 100; i < 180; ++i) frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
+  for (int i = 50; i < 52; ++i)
+    frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
+  for (int i = 100; i < 180; ++i)
+    frames[static_cast<std::size_t>(i)].bodies.erase(frames[static_cast<std::size_t>(i)].bodies.begin());
   TemporalFilter filter;
   const std::vector<FusedFrame> out = ProcessAll(filter, frames);
   for (int i : {50, 51}) {
@@ -304,12 +316,14 @@ TEST(TemporalFilter, AbsentPersonIsPredictedBrieflyThenDroppedAndRestartsFresh) 
     EXPECT_EQ(out[static_cast<std::size_t>(i)].bodies[1].person_id, 1u);
     EXPECT_TRUE(out[static_cast<std::size_t>(i)].bodies[1].joint(JointId::kPelvis).predicted);
   }
-  for (int i = 100; i < 104; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].bodies.size(), 2u) << i;  // <= 150 ms
+  for (int i = 100; i < 104; ++i)
+    EXPECT_EQ(out[static_cast<std::size_t>(i)].bodies.size(), 2u) << i;  // <= 150 ms
   for (int i = 105; i < 180; ++i) EXPECT_EQ(out[static_cast<std::size_t>(i)].bodies.size(), 1u) << i;
   EXPECT_EQ(filter.summary().num_persons_dropped, 1);
   EXPECT_EQ(filter.summary().num_persons_started, 3);
   // Back at frame 180 with fresh filters: the first output is the input itself.
-  EXPECT_EQ(out[180].bodies[0].joint(JointId::kPelvis).position_mm, frames[180].bodies[0].joint(JointId::kPelvis).position_mm);
+  EXPECT_EQ(out[180].bodies[0].joint(JointId::kPelvis).position_mm,
+            frames[180].bodies[0].joint(JointId::kPelvis).position_mm);
   EXPECT_EQ(filter.num_tracked_persons(), 2);
 }
 
@@ -319,20 +333,24 @@ TEST(TemporalFilter, BackwardsTimestampResetsAndDuplicatePersonPassesThrough) {
   ProcessAll(filter, frames);
   const FusedFrame again = filter.Process(frames[0]);  // clock restarted
   EXPECT_EQ(filter.summary().num_timestamp_resets, 1);
-  EXPECT_EQ(again.bodies[0].joint(JointId::kPelvis).position_mm, frames[0].bodies[0].joint(JointId::kPelvis).position_mm);
+  EXPECT_EQ(again.bodies[0].joint(JointId::kPelvis).position_mm,
+            frames[0].bodies[0].joint(JointId::kPelvis).position_mm);
   FusedFrame twice = frames[1];
   twice.bodies.push_back(twice.bodies[0]);
   twice.bodies[1].joint(JointId::kPelvis).position_mm += Eigen::Vector3f(50, 0, 0);
   const FusedFrame out = filter.Process(twice);
   ASSERT_EQ(out.bodies.size(), 2u);
   EXPECT_EQ(filter.summary().num_duplicate_bodies, 1);
-  EXPECT_EQ(out.bodies[1].joint(JointId::kPelvis).position_mm, twice.bodies[1].joint(JointId::kPelvis).position_mm);
+  EXPECT_EQ(out.bodies[1].joint(JointId::kPelvis).position_mm,
+            twice.bodies[1].joint(JointId::kPelvis).position_mm);
 }
 
 TEST(FilterSequence, InterpolatesGapsFiltersAndHoldsBoneLengths) {
   std::vector<FusedFrame> frames = Take(600, {Walking(1, 1000.0), Still(2, {500, 0, 3000})}, 10.0, 61);
-  for (int i = 200; i < 203; ++i) frames[static_cast<std::size_t>(i)].bodies[0].joint(JointId::kAnkleRight) = FusedJoint();
-  for (int i = 300; i < 320; ++i) frames[static_cast<std::size_t>(i)].bodies[1].joint(JointId::kHead) = FusedJoint();
+  for (int i = 200; i < 203; ++i)
+    frames[static_cast<std::size_t>(i)].bodies[0].joint(JointId::kAnkleRight) = FusedJoint();
+  for (int i = 300; i < 320; ++i)
+    frames[static_cast<std::size_t>(i)].bodies[1].joint(JointId::kHead) = FusedJoint();
   TemporalFilterSummary summary;
   const std::vector<FusedFrame> out = FilterSequence(frames, TemporalFilterOptions(), &summary);
   ASSERT_EQ(out.size(), frames.size());
@@ -344,13 +362,15 @@ TEST(FilterSequence, InterpolatesGapsFiltersAndHoldsBoneLengths) {
     const FusedJoint& j = out[static_cast<std::size_t>(i)].bodies[0].joint(JointId::kAnkleRight);
     EXPECT_TRUE(j.predicted);
     EXPECT_EQ(j.confidence, Confidence::kLow);
-    const Eigen::Vector3d truth = StandingBody(Eigen::Vector3d(-2000.0 + 1000.0 * Seconds(FrameTime(i)), 0, 2500))
-                                      .joint(JointId::kAnkleRight)
-                                      .position_mm.cast<double>();
+    const Eigen::Vector3d truth =
+        StandingBody(Eigen::Vector3d(-2000.0 + 1000.0 * Seconds(FrameTime(i)), 0, 2500))
+            .joint(JointId::kAnkleRight)
+            .position_mm.cast<double>();
     EXPECT_LT((j.position_mm.cast<double>() - truth).norm(), 25.0);
   }
   EXPECT_EQ(out[310].bodies[1].joint(JointId::kHead).confidence, Confidence::kNone);
-  std::cout << "[figures] batch bone CV " << summary.bones.mean_cv_before << " -> " << summary.bones.mean_cv_after << "\n";
+  std::cout << "[figures] batch bone CV " << summary.bones.mean_cv_before << " -> "
+            << summary.bones.mean_cv_after << "\n";
   EXPECT_LT(summary.bones.mean_cv_after, 0.5 * summary.bones.mean_cv_before);
   EXPECT_GT(summary.bones.num_bones_adjusted, 0);
 

@@ -41,7 +41,8 @@ TEST(SelectMostConfidentBody, MostJointsWinsTiesGoToLowestId) {
   bodies[0] = MakeBody(7, Eigen::Vector3f(0, 0, 2000), 21);
   EXPECT_EQ(SelectMostConfidentBody(bodies, Confidence::kLow), 0u);
   EXPECT_FALSE(SelectMostConfidentBody({}, Confidence::kLow).has_value());
-  EXPECT_FALSE(SelectMostConfidentBody({MakeBody(1, Eigen::Vector3f::Zero(), 0)}, Confidence::kLow).has_value());
+  EXPECT_FALSE(
+      SelectMostConfidentBody({MakeBody(1, Eigen::Vector3f::Zero(), 0)}, Confidence::kLow).has_value());
 }
 
 TEST(SelectNearestBody, UsesTheTransformedAnchor) {
@@ -58,19 +59,23 @@ TEST(SelectNearestBody, EqualDistanceGoesToLowestIdAndBodiesWithoutAnchorAreSkip
   const std::vector<Body> bodies = {MakeBody(9, Eigen::Vector3f(100, 0, 2000)),
                                     MakeBody(4, Eigen::Vector3f(-100, 0, 2000)),
                                     MakeBody(0, Eigen::Vector3f(0, 0, 2000), 0)};
-  EXPECT_EQ(SelectNearestBody(bodies, Rigid3d::Identity(), Eigen::Vector3f(0, 0, 2000), Confidence::kLow), 1u);
+  EXPECT_EQ(SelectNearestBody(bodies, Rigid3d::Identity(), Eigen::Vector3f(0, 0, 2000), Confidence::kLow),
+            1u);
 }
 
 TEST(SelectOneBodyPerDevice, MasterGivesTheReference) {
   BodyFrame master, sub1, sub2;
-  master.bodies = {MakeBody(2, Eigen::Vector3f(0, 0, 2000), 10), MakeBody(5, Eigen::Vector3f(800, 0, 2500), 30)};
+  master.bodies = {MakeBody(2, Eigen::Vector3f(0, 0, 2000), 10),
+                   MakeBody(5, Eigen::Vector3f(800, 0, 2500), 30)};
   // Sub 1 sees the same two people 1 m further along its x axis.
   sub1.bodies = {MakeBody(0, Eigen::Vector3f(1000, 0, 2000)), MakeBody(1, Eigen::Vector3f(1800, 0, 2500))};
   sub2.bodies = {};
   const std::vector<Rigid3d> transforms = {
-      Rigid3d::Identity(), Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-1000, 0, 0)),
+      Rigid3d::Identity(),
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-1000, 0, 0)),
       Rigid3d::Identity()};
-  const BodySelection selection = SelectOneBodyPerDevice({&master, &sub1, &sub2}, transforms, Confidence::kLow);
+  const BodySelection selection =
+      SelectOneBodyPerDevice({&master, &sub1, &sub2}, transforms, Confidence::kLow);
   EXPECT_EQ(selection.reference_device, 0);
   ASSERT_EQ(selection.num_devices(), 3);
   EXPECT_EQ(selection.body_index[0], 1u);  // 30 confident joints beat 10
@@ -85,7 +90,8 @@ TEST(SelectOneBodyPerDevice, MissingOrEmptyMasterFallsBackToFirstPresentDevice) 
   sub2.bodies = {MakeBody(0, Eigen::Vector3f(0, 0, 2000)), MakeBody(1, Eigen::Vector3f(880, 0, 2000), 3)};
   const std::vector<Rigid3d> transforms(3, Rigid3d::Identity());
   for (const BodyFrame* master : std::vector<const BodyFrame*>{nullptr, &empty_master}) {
-    const BodySelection selection = SelectOneBodyPerDevice({master, &sub1, &sub2}, transforms, Confidence::kLow);
+    const BodySelection selection =
+        SelectOneBodyPerDevice({master, &sub1, &sub2}, transforms, Confidence::kLow);
     EXPECT_EQ(selection.reference_device, 1);
     EXPECT_FALSE(selection.body_index[0].has_value());
     EXPECT_EQ(selection.body_index[1], 1u);
@@ -104,7 +110,8 @@ TEST(SelectOneBodyPerDevice, NoUsableBodyAnywhere) {
 
 TEST(SelectOneBodyPerDevice, SizeMismatchThrows) {
   BodyFrame a;
-  EXPECT_THROW(SelectOneBodyPerDevice({&a, &a}, std::vector<Rigid3d>(1), Confidence::kLow), std::invalid_argument);
+  EXPECT_THROW(SelectOneBodyPerDevice({&a, &a}, std::vector<Rigid3d>(1), Confidence::kLow),
+               std::invalid_argument);
 }
 
 }  // namespace

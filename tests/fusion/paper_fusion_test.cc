@@ -1,10 +1,9 @@
 #include "kinmocap/fusion/paper_fusion.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <gtest/gtest.h>
 #include <numeric>
 #include <random>
 
@@ -14,7 +13,8 @@ namespace {
 constexpr int kElbow = Index(JointId::kElbowLeft);
 
 Eigen::Quaternionf AboutZ(double degrees) {
-  return Eigen::Quaternionf(Eigen::AngleAxisf(static_cast<float>(degrees * M_PI / 180.0), Eigen::Vector3f::UnitZ()));
+  return Eigen::Quaternionf(
+      Eigen::AngleAxisf(static_cast<float>(degrees * M_PI / 180.0), Eigen::Vector3f::UnitZ()));
 }
 
 // Every joint at `offset + (j, 2j, 3j)`, the given confidence, identity orientation.
@@ -59,10 +59,11 @@ TEST(FusionMethod, NameRoundTrip) {
 TEST(MasterColorFromDeviceDepth, ComposesDeviceToMasterDepthFirst) {
   RigCalibration rig;
   // Master colour: rotated 90 degrees about Z from master depth, 32 mm baseline along x.
-  rig.master_color_from_master_depth =
-      Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(-32, 0, 0));
+  rig.master_color_from_master_depth = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitZ())), Eigen::Vector3d(-32, 0, 0));
   rig.devices.resize(2);
-  rig.devices[1].master_depth_from_device_depth = Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1000, 0, 0));
+  rig.devices[1].master_depth_from_device_depth =
+      Rigid3d(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1000, 0, 0));
   const std::vector<Rigid3d> transforms = MasterColorFromDeviceDepth(rig);
   ASSERT_EQ(transforms.size(), 2u);
 
@@ -98,7 +99,8 @@ TEST(FuseBodiesPaper, HighestLevelWinsAndTiesAreAveraged) {
   for (int j = 0; j < kNumJoints; ++j) {
     const FusedJoint& joint = fused.joints[j];
     EXPECT_EQ(joint.confidence, Confidence::kMedium);
-    const Eigen::Vector3f expected = Eigen::Vector3f(50, 20, 2100) + Eigen::Vector3f(1.0f * j, 2.0f * j, 3.0f * j);
+    const Eigen::Vector3f expected =
+        Eigen::Vector3f(50, 20, 2100) + Eigen::Vector3f(1.0f * j, 2.0f * j, 3.0f * j);
     EXPECT_LT((joint.position_mm - expected).norm(), 1e-3f) << "joint " << j;
     EXPECT_EQ(joint.contributing_devices, 0b101u);
     EXPECT_EQ(joint.rejected_devices, 0b010u);
@@ -176,12 +178,14 @@ TEST(FuseBodiesPaper, HighIsUsedWhenPresentButNeverRequired) {
 
 TEST(FuseBodiesPaper, OppositeSignQuaternionsAverageToTheRotationNotZero) {
   // P7: q and -q are the same rotation; raw component averaging cancels them.
-  const Eigen::Quaternionf q = AboutZ(40.0) * Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitX()));
+  const Eigen::Quaternionf q =
+      AboutZ(40.0) * Eigen::Quaternionf(Eigen::AngleAxisf(0.3f, Eigen::Vector3f::UnitX()));
   std::vector<Body> bodies = {UniformBody(Eigen::Vector3f(0, 0, 2000), Confidence::kMedium),
                               UniformBody(Eigen::Vector3f(0, 0, 2000), Confidence::kMedium)};
   bodies[0].joints[kElbow].orientation = q;
   bodies[1].joints[kElbow].orientation = Eigen::Quaternionf(-q.w(), -q.x(), -q.y(), -q.z());
-  const Eigen::Quaternionf fused = FuseBodiesPaper(Pointers(bodies), FusionOptions()).joints[kElbow].orientation;
+  const Eigen::Quaternionf fused =
+      FuseBodiesPaper(Pointers(bodies), FusionOptions()).joints[kElbow].orientation;
   ASSERT_GT(q.w(), 0.0f);
   EXPECT_NEAR(fused.norm(), 1.0f, 1e-6f);
   EXPECT_LT((fused.coeffs() - q.coeffs()).norm(), 1e-6f);
@@ -190,7 +194,8 @@ TEST(FuseBodiesPaper, OppositeSignQuaternionsAverageToTheRotationNotZero) {
   bodies[0].joints[kElbow].orientation = AboutZ(0.0);
   const Eigen::Quaternionf q60 = AboutZ(60.0);
   bodies[1].joints[kElbow].orientation = Eigen::Quaternionf(-q60.w(), -q60.x(), -q60.y(), -q60.z());
-  const Eigen::Quaternionf mean = FuseBodiesPaper(Pointers(bodies), FusionOptions()).joints[kElbow].orientation;
+  const Eigen::Quaternionf mean =
+      FuseBodiesPaper(Pointers(bodies), FusionOptions()).joints[kElbow].orientation;
   EXPECT_NEAR(mean.angularDistance(AboutZ(30.0)), 0.0f, 1e-5f);
   EXPECT_GE(mean.w(), 0.0f);
 }
@@ -205,8 +210,8 @@ TEST(FuseBodiesPaper, MissingDevicesAreSkipped) {
 TEST(FusePaper, TransformsIntoMasterColourAndRecordsPresence) {
   // The same person seen by two devices; sub 1's depth frame is 1 m to the left of the master's.
   const Rigid3d master_color_from_master_depth(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-32, 0, 0));
-  const Rigid3d master_depth_from_sub_depth(Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY())),
-                                            Eigen::Vector3d(-1000, 0, 0));
+  const Rigid3d master_depth_from_sub_depth(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY())), Eigen::Vector3d(-1000, 0, 0));
   const std::vector<Rigid3d> transforms = {master_color_from_master_depth,
                                            master_color_from_master_depth * master_depth_from_sub_depth};
   const Body in_master_depth = UniformBody(Eigen::Vector3f(0, 0, 2500), Confidence::kMedium, 4);
@@ -215,9 +220,11 @@ TEST(FusePaper, TransformsIntoMasterColourAndRecordsPresence) {
   const BodyFrame sub = FrameWith(in_sub_depth, 1);
 
   FusionStats stats;
-  const FusedFrame fused =
-      FusePaper({&master, &sub, nullptr}, {transforms[0], transforms[1], Rigid3d()}, std::chrono::microseconds(33366),
-                FusionOptions(), &stats);
+  const FusedFrame fused = FusePaper({&master, &sub, nullptr},
+                                     {transforms[0], transforms[1], Rigid3d()},
+                                     std::chrono::microseconds(33366),
+                                     FusionOptions(),
+                                     &stats);
   EXPECT_EQ(fused.timestamp, std::chrono::microseconds(33366));
   EXPECT_EQ(fused.devices_present, 0b011u);
   ASSERT_EQ(fused.bodies.size(), 1u);
@@ -254,9 +261,10 @@ TEST(FusePaper, BadInputThrows) {
   EXPECT_THROW(FusePaper({&frame}, std::vector<Rigid3d>(1), std::chrono::microseconds(0), bad),
                std::invalid_argument);
   std::vector<const BodyFrame*> too_many(kMaxDevices + 1, &frame);
-  EXPECT_THROW(FusePaper(too_many, std::vector<Rigid3d>(too_many.size()), std::chrono::microseconds(0),
-                         FusionOptions()),
-               std::invalid_argument);
+  EXPECT_THROW(
+      FusePaper(
+          too_many, std::vector<Rigid3d>(too_many.size()), std::chrono::microseconds(0), FusionOptions()),
+      std::invalid_argument);
 }
 
 // A random rig of 3 devices looking at one person (plus a far-away, less visible bystander), random
@@ -289,7 +297,8 @@ TEST(FusePaper, InvariantToDeviceOrder) {
     for (int j = 0; j < kNumJoints; ++j) {
       person.joints[j].confidence = static_cast<Confidence>(level(rng));
       // Per-device noise so that averaging is visible.
-      person.joints[j].position_mm += Eigen::Vector3f(20 * uniform(rng), 20 * uniform(rng), 20 * uniform(rng));
+      person.joints[j].position_mm +=
+          Eigen::Vector3f(20 * uniform(rng), 20 * uniform(rng), 20 * uniform(rng));
       bystander.joints[j].confidence = j < 3 ? Confidence::kMedium : Confidence::kNone;
     }
     person.joint(JointId::kPelvis).confidence = Confidence::kMedium;
@@ -312,7 +321,8 @@ TEST(FusePaper, InvariantToDeviceOrder) {
   const FusedFrame reference = fuse(order);
   ASSERT_EQ(reference.bodies.size(), 1u);
   int num_averaged = 0;
-  for (const FusedJoint& joint : reference.bodies[0].joints) num_averaged += std::popcount(joint.contributing_devices) > 1;
+  for (const FusedJoint& joint : reference.bodies[0].joints)
+    num_averaged += std::popcount(joint.contributing_devices) > 1;
   EXPECT_GT(num_averaged, 0);
 
   while (std::next_permutation(order.begin(), order.end())) {

@@ -4,6 +4,7 @@
 #include "kinmocap/sim/motion.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
+
 #include "fusion/simulated_take.h"
 
 #include <algorithm>

@@ -11,23 +11,25 @@
 //   for (std::size_t k = 0; k < take.frames.size(); ++k) fuser.Fuse(take.frames[k], take.Timestamp(k));
 #pragma once
 
+#include "kinmocap/fusion/robust_fusion.h"
+#include "kinmocap/sim/simulator.h"
+
 #include <chrono>
 #include <cstddef>
 #include <vector>
-
-#include "kinmocap/fusion/robust_fusion.h"
-#include "kinmocap/sim/simulator.h"
 
 namespace kinmocap::testing {
 
 struct SimulatedTake {
   SimulationResult result;
-  std::vector<DeviceGeometry> devices;                 // true extrinsics, session order
+  std::vector<DeviceGeometry> devices;                  // true extrinsics, session order
   std::vector<Rigid3d> master_color_from_device_depth;  // the same transforms
-  std::vector<std::vector<const BodyFrame*>> frames;  // per truth sample, per device (nullptr: dropped)
+  std::vector<std::vector<const BodyFrame*>> frames;    // per truth sample, per device (nullptr: dropped)
 
   // The master timestamp of truth sample k (the set time the fusion gets).
-  std::chrono::microseconds Timestamp(std::size_t k) const { return result.truth.samples[k].master_timestamp; }
+  std::chrono::microseconds Timestamp(std::size_t k) const {
+    return result.truth.samples[k].master_timestamp;
+  }
 };
 
 inline SimulatedTake SimulateTake(const SimulatorOptions& options) {

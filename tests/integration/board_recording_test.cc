@@ -7,7 +7,17 @@
 // (the MASTER must be found by its tag), sub1's recording starts one frame early with a board view
 // of its own, and sub2 drops a frame, so views must be matched by device timestamp, not by index.
 // The written rig calibration must match the true rig.
-#include <gtest/gtest.h>
+#include "kinmocap/calib/board.h"
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/pipeline/board_commands.h"
+#include "kinmocap/sim/board_renderer.h"
+#include "kinmocap/sim/rig.h"
+#include "kinmocap/sim/simulator.h"
+
+#include "io/synthetic_recording.h"
 
 #include <algorithm>
 #include <chrono>
@@ -15,23 +25,13 @@
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <gtest/gtest.h>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include "io/synthetic_recording.h"
-#include "kinmocap/calib/board.h"
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/io/calibration_file.h"
-#include "kinmocap/io/mkv_reader.h"
-#include "kinmocap/pipeline/board_commands.h"
-#include "kinmocap/sim/board_renderer.h"
-#include "kinmocap/sim/rig.h"
-#include "kinmocap/sim/simulator.h"
 
 namespace kinmocap {
 namespace {
@@ -77,8 +77,8 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
   const BoardDrawing drawing = DrawBoard(*spec, 60.0 / spec->square_mm, spec->square_mm);
   BoardRendererOptions render_options;
   render_options.occlusion_probability = 0.15;
-  const BoardRenderer renderer(BoardTexture{drawing.image, drawing.pixels_per_mm, drawing.origin_px}, cameras,
-                               render_options);
+  const BoardRenderer renderer(
+      BoardTexture{drawing.image, drawing.pixels_per_mm, drawing.origin_px}, cameras, render_options);
   BoardSequenceOptions sequence_options;
   sequence_options.start = microseconds(rig.device_clock_start_us);
   sequence_options.frame_period = kFramePeriod;
@@ -92,7 +92,8 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
   for (int d = 0; d < num_devices; ++d) {
     const microseconds delay = microseconds(d * rig.subordinate_delay_step_us);
     for (int v = 0; v < kViews; ++v) {
-      ASSERT_EQ(sequence.timestamps[d][v], sequence_options.start + v * kFramePeriod + delay) << d << " " << v;
+      ASSERT_EQ(sequence.timestamps[d][v], sequence_options.start + v * kFramePeriod + delay)
+          << d << " " << v;
     }
     testing::SyntheticSpec recording;
     recording.role = d == 0 ? "MASTER" : "SUBORDINATE";
@@ -139,7 +140,8 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
   ASSERT_TRUE(calibrated->master_factory.has_value());
   EXPECT_EQ(calibrated->master_factory->serial, devices[0].info.calibration->serial);
   EXPECT_LT((calibrated->master_color_from_master_depth.translation_mm -
-             devices[0].info.calibration->color_from_depth.translation_mm).norm(),
+             devices[0].info.calibration->color_from_depth.translation_mm)
+                .norm(),
             1e-6);
 
   for (int d = 1; d < num_devices; ++d) {
@@ -154,12 +156,13 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
     const double translation_error_mm =
         (device.master_depth_from_device_depth.translation_mm - truth.translation_mm).norm();
     const double rotation_error_deg = RotationDeg(device.master_depth_from_device_depth, truth);
-    std::cout << "device " << serial << ": " << device.views_used << " views used, error " << translation_error_mm
-              << " mm, " << rotation_error_deg << " deg\n";
+    std::cout << "device " << serial << ": " << device.views_used << " views used, error "
+              << translation_error_mm << " mm, " << rotation_error_deg << " deg\n";
     EXPECT_LT(translation_error_mm, 2.0);
     EXPECT_LT(rotation_error_deg, 0.1);
     EXPECT_GE(device.views_used, 4);
-    EXPECT_NE(summary.find("device '" + serial + "' in the master depth frame: t = ("), std::string::npos) << summary;
+    EXPECT_NE(summary.find("device '" + serial + "' in the master depth frame: t = ("), std::string::npos)
+        << summary;
   }
 
   // The summary names every device with its views: detected of kViews, used.
@@ -171,7 +174,8 @@ TEST(BoardRecording, CalibratesTheDefaultRigFromShuffledRecordings) {
     const std::size_t at = summary.find(prefix);
     ASSERT_NE(at, std::string::npos) << serial << " in\n" << summary;
     int detected = -1, total = -1, used = -1;
-    ASSERT_EQ(std::sscanf(summary.c_str() + at + prefix.size(), "%d/%d, used %d", &detected, &total, &used), 3)
+    ASSERT_EQ(std::sscanf(summary.c_str() + at + prefix.size(), "%d/%d, used %d", &detected, &total, &used),
+              3)
         << summary;
     EXPECT_GT(detected, 0) << summary;
     EXPECT_EQ(total, kViews) << summary;

@@ -2,13 +2,12 @@
 // 2,345,678 µs ahead of the master's (not a whole number of frames). Device-timestamp matching then pairs
 // frames 70 captures apart; the motion-based estimate must recover the offset within one frame period and
 // refine it to < 5 ms, and the synchronized sets must then hold the right captures.
-#include <gtest/gtest.h>
-
-#include <cstdlib>
-
 #include "kinmocap/io/scenario_reader.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
+
+#include <cstdlib>
+#include <gtest/gtest.h>
 
 namespace kinmocap {
 namespace {
@@ -25,7 +24,9 @@ void SimulateWithOffset(SimulationResult* sim) {
 
 // device2_tolerance_us: the motion estimate for the device without an offset is only within one frame
 // (measured 11.9 ms); in auto mode that device's timestamps line up and it keeps offset 0.
-void ExpectRecovered(const SessionSync& sync, const SimulationResult& sim, std::int64_t device2_tolerance_us) {
+void ExpectRecovered(const SessionSync& sync,
+                     const SimulationResult& sim,
+                     std::int64_t device2_tolerance_us) {
   ASSERT_EQ(sync.clock.clock_offset_us.size(), 3u);
   EXPECT_EQ(sync.clock.method, "motion");
   EXPECT_LT(std::abs(sync.clock.clock_offset_us[1] - kOffsetUs), 5000) << sync.clock.clock_offset_us[1];
@@ -36,7 +37,8 @@ void ExpectRecovered(const SessionSync& sync, const SimulationResult& sim, std::
     if (!set.Has(0) || !set.Has(1)) continue;
     const auto t0 = sim.streams[0].frames[*set.frame_index[0]].device_timestamp;
     const auto t1 = sim.streams[1].frames[*set.frame_index[1]].device_timestamp;
-    const std::int64_t apart_us = (t1 - t0).count() - kOffsetUs - sim.streams[1].info.subordinate_delay_off_master_us;
+    const std::int64_t apart_us =
+        (t1 - t0).count() - kOffsetUs - sim.streams[1].info.subordinate_delay_off_master_us;
     EXPECT_LT(std::abs(apart_us), 1000) << "set pairs captures " << apart_us << " us apart";
     ++checked;
   }
@@ -77,7 +79,8 @@ TEST(ClockOffset, PeriodicMotionIsReportedAsAmbiguousNotApplied) {
   // wrong offset.
   const bool right = std::abs(sync->clock.clock_offset_us[1] - kOffsetUs) < 5000;
   bool warned = false;
-  for (const std::string& line : sync->clock.lines) warned = warned || line.find("ambiguous") != std::string::npos;
+  for (const std::string& line : sync->clock.lines)
+    warned = warned || line.find("ambiguous") != std::string::npos;
   EXPECT_TRUE(right || (warned && sync->clock.clock_offset_us[1] == 0)) << sync->clock.clock_offset_us[1];
   EXPECT_TRUE(warned) << "a 6 s periodic motion makes shifts by a period look alike: the report must say so";
 }

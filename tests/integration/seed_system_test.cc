@@ -1,15 +1,14 @@
 // End to end on the default simulated rig (3 Azure Kinects, the paper's four phases): simulate the
 // experiment and the rig's calibration walk → synchronize → calibrate from joints (on the walk) → fuse
 // → evaluate against ground truth. Asserts the measured results of the seed-system issue.
-#include <gtest/gtest.h>
-
-#include <algorithm>
-#include <string>
-
 #include "kinmocap/eval/metrics.h"
 #include "kinmocap/pipeline/evaluation.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
+
+#include <algorithm>
+#include <gtest/gtest.h>
+#include <string>
 
 namespace kinmocap {
 namespace {
@@ -36,8 +35,11 @@ class SeedSystem : public ::testing::Test {
     inputs.master_depth_delay_us = sim_->streams[0].info.depth_delay_off_color_us;
     inputs.calibration = calibration_->rig;
     for (std::size_t d = 0; d < sim_->streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses("device" + std::to_string(d), placed->streams[d], static_cast<int>(d),
-                                           fused_->sync.result.sets, placed->master_color_from_device_depth[d]));
+      inputs.sources.push_back(DevicePoses("device" + std::to_string(d),
+                                           placed->streams[d],
+                                           static_cast<int>(d),
+                                           fused_->sync.result.sets,
+                                           placed->master_color_from_device_depth[d]));
     }
     inputs.sources.push_back(FusedPoses("fused", fused_->fused.frames));
     evaluation_ = new SessionEvaluation(EvaluateSession(inputs, EvaluationOptions()));
@@ -107,12 +109,14 @@ TEST_F(SeedSystem, JointCalibrationOnTheCalibrationWalkWithinFiveMillimetresAndH
 TEST_F(SeedSystem, StandingTakeKeepsTheRigidFitAndSaysWhy) {
   EXPECT_FALSE(standing_->summary.depth_offsets_estimated);
   bool warned = false;
-  for (const std::string& w : standing_->summary.warnings) warned |= w.find("depth offsets not estimated") != std::string::npos;
+  for (const std::string& w : standing_->summary.warnings)
+    warned |= w.find("depth offsets not estimated") != std::string::npos;
   EXPECT_TRUE(warned);
   for (std::size_t d = 1; d < standing_->rig.devices.size(); ++d) {
     EXPECT_EQ(standing_->rig.devices[d].depth_offset_mm, 0.0);
-    const ExtrinsicError error = ComputeExtrinsicError(standing_->rig.devices[d].master_depth_from_device_depth,
-                                                       sim_->truth.devices[d].master_depth_from_device_depth);
+    const ExtrinsicError error =
+        ComputeExtrinsicError(standing_->rig.devices[d].master_depth_from_device_depth,
+                              sim_->truth.devices[d].master_depth_from_device_depth);
     EXPECT_LT(error.rotation_deg, 0.5) << d;
     EXPECT_LT(error.translation_mm, 40.0) << d;
     EXPECT_GT(error.translation_mm, 5.0) << d;  // what the walk is for
@@ -120,8 +124,8 @@ TEST_F(SeedSystem, StandingTakeKeepsTheRigidFitAndSaysWhy) {
 }
 
 TEST_F(SeedSystem, FusedNoWorseThanBestSingleDeviceInNormalPhase) {
-  const double best = std::min({PhaseMpjpe("device0", "normal"), PhaseMpjpe("device1", "normal"),
-                                PhaseMpjpe("device2", "normal")});
+  const double best = std::min(
+      {PhaseMpjpe("device0", "normal"), PhaseMpjpe("device1", "normal"), PhaseMpjpe("device2", "normal")});
   EXPECT_LE(PhaseMpjpe("fused", "normal"), best);
 }
 

@@ -1,18 +1,17 @@
 #include "kinmocap/io/body_stream.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "kinmocap/io/file_util.h"
 
 #include <bit>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <limits>
 #include <random>
 #include <string>
-
-#include "kinmocap/io/file_util.h"
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -78,7 +77,8 @@ void ExpectSameFrames(const DeviceStream& expected, const DeviceStream& actual) 
       for (int j = 0; j < kNumJoints; ++j) {
         const Joint& x = a.bodies[k].joints[j];
         const Joint& y = b.bodies[k].joints[j];
-        for (int i = 0; i < 3; ++i) ASSERT_TRUE(SameBits(x.position_mm[i], y.position_mm[i])) << f << " " << j;
+        for (int i = 0; i < 3; ++i)
+          ASSERT_TRUE(SameBits(x.position_mm[i], y.position_mm[i])) << f << " " << j;
         ASSERT_TRUE(SameBits(x.orientation.w(), y.orientation.w()));
         ASSERT_TRUE(SameBits(x.orientation.x(), y.orientation.x()));
         ASSERT_TRUE(SameBits(x.orientation.y(), y.orientation.y()));
@@ -120,7 +120,9 @@ std::string WithHeader(const std::string& bytes, const std::string& header) {
   const std::size_t old_length = HeaderLength(bytes);
   std::string out = bytes.substr(0, kPreamble) + header + "0000" + bytes.substr(kPreamble + old_length + 4);
   StoreU32(out, kHeaderLengthOffset, static_cast<std::uint32_t>(header.size()));
-  StoreU32(out, kPreamble + header.size(), internal::Crc32(std::string_view(out).substr(0, kPreamble + header.size())));
+  StoreU32(out,
+           kPreamble + header.size(),
+           internal::Crc32(std::string_view(out).substr(0, kPreamble + header.size())));
   return out;
 }
 
@@ -150,7 +152,8 @@ TEST(Crc32Test, CheckValue) {
     std::uint32_t reference = 0xFFFFFFFFu;
     for (unsigned char c : text) {
       reference ^= c;
-      for (int bit = 0; bit < 8; ++bit) reference = (reference & 1u) ? (reference >> 1) ^ 0xEDB88320u : reference >> 1;
+      for (int bit = 0; bit < 8; ++bit)
+        reference = (reference & 1u) ? (reference >> 1) ^ 0xEDB88320u : reference >> 1;
     }
     EXPECT_EQ(internal::Crc32(text), reference ^ 0xFFFFFFFFu) << "length " << n;
     text += static_cast<char>(n * 37 + 11);
@@ -266,7 +269,8 @@ TEST(BodyStreamTest, FileRoundTrip) {
   ASSERT_TRUE(WriteFileAtomically(dir / "cut.kmbs", SerializeBodyStream(stream).substr(0, 2000)).ok());
   const StatusOr<DeviceStream> cut = ReadBodyStream(dir / "cut.kmbs");
   EXPECT_EQ(cut.status().code(), StatusCode::kOutOfRange);
-  EXPECT_THAT(cut.status().message(), HasSubstr((dir / "cut.kmbs").string() + ": truncated at byte 2000 in frame"));
+  EXPECT_THAT(cut.status().message(),
+              HasSubstr((dir / "cut.kmbs").string() + ": truncated at byte 2000 in frame"));
   fs::remove_all(dir);
 }
 
@@ -282,7 +286,8 @@ TEST(BodyStreamTest, TruncationAtEveryOffsetIsReported) {
     const StatusOr<DeviceStream> result = ParseBodyStream(std::string_view(bytes).substr(0, size), "t.kmbs");
     ASSERT_FALSE(result.ok()) << "accepted a file cut at byte " << size;
     ASSERT_EQ(result.status().code(), StatusCode::kOutOfRange) << result.status().ToString();
-    ASSERT_THAT(result.status().message(), HasSubstr("t.kmbs: truncated at byte " + std::to_string(size) + " in "));
+    ASSERT_THAT(result.status().message(),
+                HasSubstr("t.kmbs: truncated at byte " + std::to_string(size) + " in "));
     if (size >= frame1 && size < frame2) {
       ASSERT_THAT(result.status().message(), HasSubstr("in frame 1 of 3")) << size;
     }
@@ -373,7 +378,8 @@ TEST(BodyStreamTest, NonFiniteNumbersWithValidChecksum) {
       FixFrameCrc(bytes, FirstFrameOffset(bytes), 1);
       const StatusOr<DeviceStream> result = ParseBodyStream(bytes, "n.kmbs");
       EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument);
-      EXPECT_THAT(result.status().message(), HasSubstr("joint EAR_RIGHT: position or orientation is not finite"));
+      EXPECT_THAT(result.status().message(),
+                  HasSubstr("joint EAR_RIGHT: position or orientation is not finite"));
     }
   }
 }
@@ -386,8 +392,9 @@ TEST(BodyStreamTest, DecreasingTimestampRejected) {
   FixFrameCrc(bytes, frame1, 1);
   const StatusOr<DeviceStream> result = ParseBodyStream(bytes, "d.kmbs");
   EXPECT_EQ(result.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(result.status().message(),
-              HasSubstr("frame 1 of 3 (byte " + std::to_string(frame1) + "): device timestamp 5 us is before"));
+  EXPECT_THAT(
+      result.status().message(),
+      HasSubstr("frame 1 of 3 (byte " + std::to_string(frame1) + "): device timestamp 5 us is before"));
 
   DeviceStream stream = OneBodyStream(3);
   stream.frames[2].device_timestamp = std::chrono::microseconds(1);
@@ -449,11 +456,13 @@ TEST(BodyStreamTest, HeaderContentErrorsNameTheKey) {
   };
   const Case cases[] = {
       {"{" + base + R"(,"role":"BOSS","fps":30})", "header: key 'role': unknown role 'BOSS'"},
-      {"{" + base + R"(,"role":"MASTER","fps":-30})", "header: key 'fps': must be in [1, 240] frames/s, got -30"},
+      {"{" + base + R"(,"role":"MASTER","fps":-30})",
+       "header: key 'fps': must be in [1, 240] frames/s, got -30"},
       {"{" + base + R"(,"role":"MASTER","fps":"30"})", "header: key 'fps': expected a number"},
       {"{" + base + R"(,"role":"MASTER"})", "header: key 'fps': missing"},
       {"{" + base + R"(,"role":"MASTER","fps":30,"notes":"x"})", "header: key 'notes': expected an array"},
-      {"{" + base + R"(,"role":"MASTER","fps":30,"factory_calibration":{}})", "header: key 'factory_calibration'"},
+      {"{" + base + R"(,"role":"MASTER","fps":30,"factory_calibration":{}})",
+       "header: key 'factory_calibration'"},
       {R"({"serial":1})", "header: key 'serial': expected a string"},
       {"[1, 2]", "header: expected a JSON object"},
       {"{\"serial\": ", "header: invalid JSON"},
@@ -464,8 +473,8 @@ TEST(BodyStreamTest, HeaderContentErrorsNameTheKey) {
     EXPECT_THAT(result.status().message(), HasSubstr("k.kmbs: " + c.expected)) << c.header;
   }
   // A minimal valid header: optional keys default; unknown keys are ignored.
-  const StatusOr<DeviceStream> minimal =
-      ParseBodyStream(WithHeader(bytes, "{" + base + R"(,"role":"sub","fps":15,"future_key":[1]})"), "k.kmbs");
+  const StatusOr<DeviceStream> minimal = ParseBodyStream(
+      WithHeader(bytes, "{" + base + R"(,"role":"sub","fps":15,"future_key":[1]})"), "k.kmbs");
   ASSERT_TRUE(minimal.ok()) << minimal.status().ToString();
   EXPECT_EQ(minimal->info.role, DeviceRole::kSubordinate);
   EXPECT_EQ(minimal->info.fps, 15.0);
@@ -491,27 +500,34 @@ TEST(BodyStreamTest, ValidateRejectsBadMetadata) {
 TEST(BodyStreamTest, HeaderOutsidePhysicalLimitsIsRejected) {
   const std::string bytes = SerializeBodyStream(OneBodyStream(1));
   const std::string modes = R"("depth_mode":"NFOV_UNBINNED","color_resolution":"720P")";
-  const auto header = [&](const std::string& serial, const std::string& role, const std::string& sub_delay,
-                          const std::string& depth_delay, const std::string& fps) {
-    return "{\"serial\":\"" + serial + "\",\"role\":\"" + role + "\",\"subordinate_delay_off_master_us\":" +
-           sub_delay + ",\"depth_delay_off_color_us\":" + depth_delay + "," + modes + ",\"fps\":" + fps + "}";
+  const auto header = [&](const std::string& serial,
+                          const std::string& role,
+                          const std::string& sub_delay,
+                          const std::string& depth_delay,
+                          const std::string& fps) {
+    return "{\"serial\":\"" + serial + "\",\"role\":\"" + role +
+           "\",\"subordinate_delay_off_master_us\":" + sub_delay +
+           ",\"depth_delay_off_color_us\":" + depth_delay + "," + modes + ",\"fps\":" + fps + "}";
   };
   struct Case {
     std::string header;
     std::string expected;
   };
   const Case cases[] = {
-      {header("A", "MASTER", "0", "0", "1e308"), "k.kmbs: header: key 'fps': must be in [1, 240] frames/s, got 1e+308"},
+      {header("A", "MASTER", "0", "0", "1e308"),
+       "k.kmbs: header: key 'fps': must be in [1, 240] frames/s, got 1e+308"},
       {header("A", "MASTER", "0", "0", "0.5"), "header: key 'fps': must be in [1, 240] frames/s, got 0.5"},
       {header("A", "MASTER", "0", "0", "241"), "header: key 'fps': must be in [1, 240]"},
       {header("A", "SUBORDINATE", "-5", "0", "30"),
-       "k.kmbs: header: key 'subordinate_delay_off_master_us': must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "k.kmbs: header: key 'subordinate_delay_off_master_us': must be in [0, 33333.3) us (one frame period "
+       "at 30 fps), "
        "got -5"},
       {header("A", "SUBORDINATE", "1000000000000", "0", "30"),
        "header: key 'subordinate_delay_off_master_us': must be in [0, 33333.3) us"},
       {header("A", "SUBORDINATE", "33334", "0", "30"), "header: key 'subordinate_delay_off_master_us'"},
       {header("A", "MASTER", "0", "1000000000000", "30"),
-       "k.kmbs: header: key 'depth_delay_off_color_us': must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "k.kmbs: header: key 'depth_delay_off_color_us': must be within one frame period, (-33333.3, 33333.3) "
+       "us at 30 "
        "fps, got 1000000000000"},
       {header("A", "MASTER", "0", "-1000000000000", "30"), "header: key 'depth_delay_off_color_us'"},
       {header("", "MASTER", "0", "0", "30"), "k.kmbs: header: key 'serial': must not be empty"},
@@ -523,7 +539,8 @@ TEST(BodyStreamTest, HeaderOutsidePhysicalLimitsIsRejected) {
   }
   // At the limits: accepted (a negative depth delay is legal).
   for (const std::string& ok : {header("A", "SUBORDINATE", "33333", "-33333", "30"),
-                                header("A", "MASTER", "0", "-5", "240"), header("A", "MASTER", "0", "0", "1")}) {
+                                header("A", "MASTER", "0", "-5", "240"),
+                                header("A", "MASTER", "0", "0", "1")}) {
     EXPECT_TRUE(ParseBodyStream(WithHeader(bytes, ok), "k.kmbs").ok()) << ok;
   }
 
@@ -532,10 +549,12 @@ TEST(BodyStreamTest, HeaderOutsidePhysicalLimitsIsRejected) {
   EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("fps: must be in [1, 240]"));
   stream.info.fps = 30.0;
   stream.info.subordinate_delay_off_master_us = -5;
-  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("subordinate_delay_off_master_us: must be in [0, "));
+  EXPECT_THAT(ValidateBodyStream(stream).message(),
+              HasSubstr("subordinate_delay_off_master_us: must be in [0, "));
   stream.info.subordinate_delay_off_master_us = 0;
   stream.info.depth_delay_off_color_us = 1'000'000'000'000;
-  EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("depth_delay_off_color_us: must be within one frame"));
+  EXPECT_THAT(ValidateBodyStream(stream).message(),
+              HasSubstr("depth_delay_off_color_us: must be within one frame"));
   stream.info.depth_delay_off_color_us = 0;
   stream.info.serial = "";
   EXPECT_THAT(ValidateBodyStream(stream).message(), HasSubstr("serial: must not be empty"));

@@ -1,17 +1,16 @@
 #include "kinmocap/io/calibration_file.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "kinmocap/io/file_util.h"
 
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <string>
-
-#include "kinmocap/io/file_util.h"
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -21,7 +20,8 @@ using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
 Rigid3d MakeRigid(double angle_deg, const Eigen::Vector3d& axis, const Eigen::Vector3d& translation_mm) {
-  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * M_PI / 180.0, axis.normalized())), translation_mm);
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * M_PI / 180.0, axis.normalized())),
+                 translation_mm);
 }
 
 FactoryCalibration RealFactoryCalibration() {
@@ -123,7 +123,9 @@ TEST(CalibrationFileTest, Nominal) {
   ExpectSameTransform(rig.master_color_from_master_depth, back->master_color_from_master_depth);
   ASSERT_TRUE(back->master_factory.has_value());
   EXPECT_EQ(back->master_factory->serial, rig.master_factory->serial);
-  EXPECT_LT(TranslationDistanceMm(back->master_factory->color_from_depth, rig.master_factory->color_from_depth), 1e-9);
+  EXPECT_LT(
+      TranslationDistanceMm(back->master_factory->color_from_depth, rig.master_factory->color_from_depth),
+      1e-9);
   EXPECT_NEAR(back->master_factory->ColorIntrinsics(ColorResolution::k720p).fx, 611.80, 0.01);
   // Writing what was read gives the same text (the factory blob aside: its own parser
   // re-orthonormalizes rotations, which may change last digits).
@@ -216,7 +218,8 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
       {"null element",
        [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][0][0] = nullptr; },
        sub1 + "master_depth_from_device_depth_mm: expected 4x4 numbers"},
-      {"scaled rotation", [&](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"] = Rows(scaled); },
+      {"scaled rotation",
+       [&](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"] = Rows(scaled); },
        sub1 + "master_depth_from_device_depth_mm: rotation block is not orthonormal"},
       {"reflection",
        [&](Json& j) {
@@ -224,46 +227,70 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
          j["devices"][1].erase("master_depth_from_device_depth_rotation_wxyz");
        },
        sub1 + "master_depth_from_device_depth_mm: rotation block is a reflection"},
-      {"last row", [&](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"] = Rows(bad_last_row); },
+      {"last row",
+       [&](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"] = Rows(bad_last_row); },
        sub1 + "master_depth_from_device_depth_mm: last row must be 0 0 0 1"},
       {"quaternion disagrees",
-       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {1.0, 0.0, 0.0, 0.0}; },
-       sub1 + "master_depth_from_device_depth_rotation_wxyz: disagrees with master_depth_from_device_depth_mm"},
+       [](Json& j) {
+         j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {1.0, 0.0, 0.0, 0.0};
+       },
+       sub1 +
+           "master_depth_from_device_depth_rotation_wxyz: disagrees with master_depth_from_device_depth_mm"},
       {"quaternion not unit",
-       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {2.0, 0.0, 0.0, 0.0}; },
+       [](Json& j) {
+         j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {2.0, 0.0, 0.0, 0.0};
+       },
        sub1 + "master_depth_from_device_depth_rotation_wxyz: not a unit quaternion"},
       {"quaternion length",
-       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {1.0, 0.0, 0.0}; },
+       [](Json& j) {
+         j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {1.0, 0.0, 0.0};
+       },
        sub1 + "master_depth_from_device_depth_rotation_wxyz: expected 4 numbers w, x, y, z"},
       {"rodrigues disagrees",
-       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rodrigues_rad"] = {0.0, 0.1, 0.0}; },
+       [](Json& j) {
+         j["devices"][1]["master_depth_from_device_depth_rodrigues_rad"] = {0.0, 0.1, 0.0};
+       },
        sub1 + "master_depth_from_device_depth_rodrigues_rad: disagrees"},
-      {"missing matrix", [](Json& j) { j["devices"][1].erase("master_depth_from_device_depth_mm"); },
+      {"missing matrix",
+       [](Json& j) { j["devices"][1].erase("master_depth_from_device_depth_mm"); },
        sub1 + "master_depth_from_device_depth_mm: missing"},
-      {"unknown device key", [](Json& j) { j["devices"][1]["resdual_rms_mm"] = 1.0; },
+      {"unknown device key",
+       [](Json& j) { j["devices"][1]["resdual_rms_mm"] = 1.0; },
        sub1 + "resdual_rms_mm: unknown key"},
       {"unknown top key", [](Json& j) { j["extrinsics"] = 1; }, "calib.json: extrinsics: unknown key"},
-      {"negative residual", [](Json& j) { j["devices"][1]["residual_rms_mm"] = -1.0; },
+      {"negative residual",
+       [](Json& j) { j["devices"][1]["residual_rms_mm"] = -1.0; },
        sub1 + "residual_rms_mm: expected a non-negative number"},
-      {"fractional count", [](Json& j) { j["devices"][1]["frames_used"] = 1.5; },
+      {"fractional count",
+       [](Json& j) { j["devices"][1]["frames_used"] = 1.5; },
        sub1 + "frames_used: expected a non-negative integer"},
-      {"negative count", [](Json& j) { j["devices"][1]["joint_pairs_rejected"] = -3; },
+      {"negative count",
+       [](Json& j) { j["devices"][1]["joint_pairs_rejected"] = -3; },
        sub1 + "joint_pairs_rejected: expected a non-negative integer"},
-      {"negative sigma", [](Json& j) { j["devices"][1]["translation_sigma_mm"] = -0.1; },
+      {"negative sigma",
+       [](Json& j) { j["devices"][1]["translation_sigma_mm"] = -0.1; },
        sub1 + "translation_sigma_mm: expected a non-negative number"},
-      {"implausible depth offset", [](Json& j) { j["devices"][1]["depth_offset_mm"] = 250.0; },
+      {"implausible depth offset",
+       [](Json& j) { j["devices"][1]["depth_offset_mm"] = 250.0; },
        sub1 + "depth_offset_mm: expected a number in [-200, 200] (mm along the viewing ray)"},
-      {"depth offset not a number", [](Json& j) { j["devices"][1]["depth_offset_mm"] = "x"; },
+      {"depth offset not a number",
+       [](Json& j) { j["devices"][1]["depth_offset_mm"] = "x"; },
        sub1 + "depth_offset_mm: expected a number in [-200, 200] (mm along the viewing ray)"},
-      {"string views", [](Json& j) { j["devices"][1]["views_used"] = "3"; },
+      {"string views",
+       [](Json& j) { j["devices"][1]["views_used"] = "3"; },
        sub1 + "views_used: expected a non-negative integer"},
       {"bad role", [](Json& j) { j["devices"][1]["role"] = "boss"; }, sub1 + "role: expected"},
-      {"empty serial", [](Json& j) { j["devices"][1]["serial"] = ""; }, sub1 + "serial: expected a non-empty string"},
-      {"duplicate serial", [](Json& j) { j["devices"][2]["serial"] = "000222"; },
+      {"empty serial",
+       [](Json& j) { j["devices"][1]["serial"] = ""; },
+       sub1 + "serial: expected a non-empty string"},
+      {"duplicate serial",
+       [](Json& j) { j["devices"][2]["serial"] = "000222"; },
        "calib.json: devices[2].serial: duplicate serial '000222'"},
-      {"subordinate master", [](Json& j) { j["devices"][0]["role"] = "SUBORDINATE"; },
+      {"subordinate master",
+       [](Json& j) { j["devices"][0]["role"] = "SUBORDINATE"; },
        "calib.json: devices[0].role: devices[0] is the master"},
-      {"second master", [](Json& j) { j["devices"][2]["role"] = "MASTER"; },
+      {"second master",
+       [](Json& j) { j["devices"][2]["role"] = "MASTER"; },
        "calib.json: devices[2].role: only devices[0] may be the MASTER"},
       {"master not identity",
        [](Json& j) {
@@ -271,22 +298,33 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
          j["devices"][0]["role"] = "MASTER";
          j["devices"][0]["serial"] = "X";
        },
-       "calib.json: devices[0].master_depth_from_device_depth_mm: devices[0] is the master: its transform must be "
+       "calib.json: devices[0].master_depth_from_device_depth_mm: devices[0] is the master: its transform "
+       "must be "
        "identity"},
-      {"no devices", [](Json& j) { j["devices"] = Json::array(); }, "calib.json: devices: expected a non-empty array"},
+      {"no devices",
+       [](Json& j) { j["devices"] = Json::array(); },
+       "calib.json: devices: expected a non-empty array"},
       {"missing devices", [](Json& j) { j.erase("devices"); }, "calib.json: devices: missing"},
-      {"missing colour transform", [](Json& j) { j.erase("master_color_from_master_depth_mm"); },
+      {"missing colour transform",
+       [](Json& j) { j.erase("master_color_from_master_depth_mm"); },
        "calib.json: master_color_from_master_depth_mm: missing"},
-      {"bad colour transform", [](Json& j) { j["master_color_from_master_depth_mm"] = {1, 2, 3}; },
+      {"bad colour transform",
+       [](Json& j) {
+         j["master_color_from_master_depth_mm"] = {1, 2, 3};
+       },
        "calib.json: master_color_from_master_depth_mm: expected 4x4 numbers"},
       {"units", [](Json& j) { j["units"] = "m"; }, "calib.json: units: expected \"mm\""},
       {"format name", [](Json& j) { j["format"] = "something else"; }, "calib.json: format: expected"},
       {"missing version", [](Json& j) { j.erase("format_version"); }, "calib.json: format_version: missing"},
-      {"bad factory", [](Json& j) { j["master_factory_calibration"] = Json::object(); },
+      {"bad factory",
+       [](Json& j) { j["master_factory_calibration"] = Json::object(); },
        "calib.json: master_factory_calibration: "},
-      {"factory not object", [](Json& j) { j["master_factory_calibration"] = 3; },
+      {"factory not object",
+       [](Json& j) { j["master_factory_calibration"] = 3; },
        "calib.json: master_factory_calibration: expected an object or null"},
-      {"device not object", [](Json& j) { j["devices"][1] = 5; }, "calib.json: devices[1]: expected an object"},
+      {"device not object",
+       [](Json& j) { j["devices"][1] = 5; },
+       "calib.json: devices[1]: expected an object"},
       {"top not object", [](Json& j) { j = Json::array(); }, "calib.json: expected a JSON object"},
   };
   for (const ErrorCase& c : cases) {
@@ -313,18 +351,25 @@ TEST(CalibrationFileTest, ErrorsNameTheKey) {
 TEST(CalibrationFileTest, PhysicalLimits) {
   const std::string sub1 = "calib.json: devices[1].";
   const std::vector<ErrorCase> cases = {
-      {"translation 1e308", [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][0][3] = 1e308; },
-       sub1 + "master_depth_from_device_depth_mm: translation (1e+308, -35.25, 1830.12) mm is beyond the physical "
+      {"translation 1e308",
+       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][0][3] = 1e308; },
+       sub1 + "master_depth_from_device_depth_mm: translation (1e+308, -35.25, 1830.12) mm is beyond the "
+              "physical "
               "limit of 100 m (1e5 mm) per axis"},
-      {"translation 1e30", [](Json& j) { j["devices"][2]["master_depth_from_device_depth_mm"][2][3] = 1e30; },
-       "calib.json: devices[2].master_depth_from_device_depth_mm: translation (-150, 10, 1e+30) mm is beyond"},
+      {"translation 1e30",
+       [](Json& j) { j["devices"][2]["master_depth_from_device_depth_mm"][2][3] = 1e30; },
+       "calib.json: devices[2].master_depth_from_device_depth_mm: translation (-150, 10, 1e+30) mm is "
+       "beyond"},
       {"translation just beyond 100 m",
        [](Json& j) { j["devices"][1]["master_depth_from_device_depth_mm"][1][3] = -100000.5; },
        sub1 + "master_depth_from_device_depth_mm: translation (2412.5, -100000, 1830.12) mm is beyond"},
-      {"colour extrinsic 1e30", [](Json& j) { j["master_color_from_master_depth_mm"][0][3] = 1e30; },
+      {"colour extrinsic 1e30",
+       [](Json& j) { j["master_color_from_master_depth_mm"][0][3] = 1e30; },
        "calib.json: master_color_from_master_depth_mm: translation (1e+30, -2.2, 3.9) mm is beyond"},
       {"zero quaternion",
-       [](Json& j) { j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {0.0, 0.0, 0.0, 0.0}; },
+       [](Json& j) {
+         j["devices"][1]["master_depth_from_device_depth_rotation_wxyz"] = {0.0, 0.0, 0.0, 0.0};
+       },
        sub1 + "master_depth_from_device_depth_rotation_wxyz: not a unit quaternion (norm 0, tolerance 1e-3)"},
       {"quaternion norm 1.002",
        [](Json& j) {
@@ -341,7 +386,8 @@ TEST(CalibrationFileTest, PhysicalLimits) {
            }
          }
        },
-       sub1 + "master_depth_from_device_depth_mm: translation 3.028326 mm off the master is below 10 mm: units look "
+       sub1 + "master_depth_from_device_depth_mm: translation 3.028326 mm off the master is below 10 mm: "
+              "units look "
               "like metres: kinmocap calibrations are in mm"},
       {"subordinate at the master",
        [](Json& j) {
@@ -349,7 +395,8 @@ TEST(CalibrationFileTest, PhysicalLimits) {
          j["devices"][2].erase("master_depth_from_device_depth_rotation_wxyz");
          j["devices"][2].erase("master_depth_from_device_depth_rodrigues_rad");
        },
-       "calib.json: devices[2].master_depth_from_device_depth_mm: translation 0.000000 mm off the master is below 10 "
+       "calib.json: devices[2].master_depth_from_device_depth_mm: translation 0.000000 mm off the master is "
+       "below 10 "
        "mm: units look like metres"},
   };
   for (const ErrorCase& c : cases) {
@@ -377,7 +424,8 @@ TEST(CalibrationFileTest, PhysicalLimits) {
   // The writer refuses what the reader rejects.
   RigCalibration rig = MakeRig();
   rig.devices[1].master_depth_from_device_depth.translation_mm /= 1000.0;
-  const fs::path path = fs::temp_directory_path() / ("kinmocap_calib_metres_" + std::to_string(::getpid()) + ".json");
+  const fs::path path =
+      fs::temp_directory_path() / ("kinmocap_calib_metres_" + std::to_string(::getpid()) + ".json");
   const Status written = WriteRigCalibration(path, rig);
   EXPECT_THAT(written.message(), HasSubstr("units look like metres"));
   EXPECT_FALSE(fs::exists(path));
@@ -386,7 +434,8 @@ TEST(CalibrationFileTest, PhysicalLimits) {
 TEST(CalibrationFileTest, OtherVersionAndInvalidJson) {
   const StatusOr<RigCalibration> version = ParseEdited([](Json& j) { j["format_version"] = 2; });
   EXPECT_EQ(version.status().code(), StatusCode::kUnimplemented);
-  EXPECT_THAT(version.status().message(), HasSubstr("calib.json: format_version: version 2 is not supported"));
+  EXPECT_THAT(version.status().message(),
+              HasSubstr("calib.json: format_version: version 2 is not supported"));
 
   const StatusOr<RigCalibration> broken = ParseRigCalibrationJson("{\n  \"devices\": [\n  }", "calib.json");
   EXPECT_EQ(broken.status().code(), StatusCode::kInvalidArgument);
@@ -397,14 +446,16 @@ TEST(CalibrationFileTest, OtherVersionAndInvalidJson) {
 }
 
 TEST(CalibrationFileTest, FileRoundTripAndRefusals) {
-  const fs::path dir = fs::temp_directory_path() / ("kinmocap_calibration_file_" + std::to_string(::getpid()));
+  const fs::path dir =
+      fs::temp_directory_path() / ("kinmocap_calibration_file_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   ASSERT_TRUE(EnsureDirectory(dir).ok());
   const RigCalibration rig = MakeRig();
   ASSERT_TRUE(WriteRigCalibration(dir / "calib.json", rig).ok());
   StatusOr<RigCalibration> back = ReadRigCalibration(dir / "calib.json");
   ASSERT_TRUE(back.ok()) << back.status().ToString();
-  ExpectSameTransform(back->devices[2].master_depth_from_device_depth, rig.devices[2].master_depth_from_device_depth);
+  ExpectSameTransform(back->devices[2].master_depth_from_device_depth,
+                      rig.devices[2].master_depth_from_device_depth);
 
   // A rig that would not read back is not written.
   RigCalibration duplicate = rig;

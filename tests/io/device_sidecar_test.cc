@@ -1,12 +1,11 @@
 #include "kinmocap/io/device_sidecar.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/io/file_util.h"
 
 #include <filesystem>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <string>
-
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -14,15 +13,16 @@ namespace {
 using ::testing::Contains;
 using ::testing::HasSubstr;
 
-const std::filesystem::path kCalibration =
-    std::filesystem::path(KINMOCAP_TEST_DATA_DIR) / "azure-kinect-calibrations" /
-    "factory_calibration_001514394512.json";
+const std::filesystem::path kCalibration = std::filesystem::path(KINMOCAP_TEST_DATA_DIR) /
+                                           "azure-kinect-calibrations" /
+                                           "factory_calibration_001514394512.json";
 
 class SidecarTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = std::filesystem::temp_directory_path() /
-           ("kinmocap_sidecar_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("kinmocap_sidecar_test_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
   }
@@ -64,8 +64,9 @@ TEST_F(SidecarTest, Nominal) {
   EXPECT_EQ(info.color_resolution, ColorResolution::k1080p);
   EXPECT_DOUBLE_EQ(info.fps, 15.0);
   EXPECT_FALSE(info.calibration.has_value());
-  EXPECT_THAT(info.notes, ::testing::ElementsAre("imported", "left of the master",
-                                                 "device metadata from sidecar '" + path.string() + "'"));
+  EXPECT_THAT(info.notes,
+              ::testing::ElementsAre(
+                  "imported", "left of the master", "device metadata from sidecar '" + path.string() + "'"));
 }
 
 TEST_F(SidecarTest, OnlyGivenFieldsChange) {
@@ -82,7 +83,8 @@ TEST_F(SidecarTest, OnlyGivenFieldsChange) {
 }
 
 TEST_F(SidecarTest, NamingConventionAndIfPresent) {
-  EXPECT_EQ(DeviceSidecarPathFor("take1/azure_positions.csv"), std::filesystem::path("take1/azure_positions.device.json"));
+  EXPECT_EQ(DeviceSidecarPathFor("take1/azure_positions.csv"),
+            std::filesystem::path("take1/azure_positions.device.json"));
   EXPECT_EQ(DeviceSidecarPathFor("sub1.json"), std::filesystem::path("sub1.device.json"));
   const std::filesystem::path import_path = Write("sub1.json", "{}");
   DeviceInfo info;
@@ -97,7 +99,8 @@ TEST_F(SidecarTest, NamingConventionAndIfPresent) {
   Write("sub1.device.json", R"({"serial": 42})");
   applied = ApplySidecarIfPresent(import_path, &info);
   ASSERT_FALSE(applied.ok());
-  EXPECT_THAT(applied.status().message(), HasSubstr("sub1.device.json: serial: expected a string, got number"));
+  EXPECT_THAT(applied.status().message(),
+              HasSubstr("sub1.device.json: serial: expected a string, got number"));
 }
 
 TEST_F(SidecarTest, CalibrationFileRelativeToTheSidecar) {
@@ -105,8 +108,8 @@ TEST_F(SidecarTest, CalibrationFileRelativeToTheSidecar) {
   ASSERT_TRUE(blob.ok()) << blob.status().ToString();
   std::filesystem::create_directories(dir_ / "calib");
   Write("calib/master.json", *blob);
-  const std::filesystem::path path = Write("master.device.json",
-                                           R"({"role": "MASTER", "factory_calibration_file": "calib/master.json"})");
+  const std::filesystem::path path =
+      Write("master.device.json", R"({"role": "MASTER", "factory_calibration_file": "calib/master.json"})");
   DeviceInfo info;
   ASSERT_TRUE(ApplySidecar(path, &info).ok());
   ASSERT_TRUE(info.calibration.has_value());
@@ -161,7 +164,8 @@ TEST_F(SidecarTest, FormatRoundTripWithEmbeddedCalibration) {
   ASSERT_TRUE(back.calibration.has_value());
   EXPECT_LT(TranslationDistanceMm(back.calibration->color_from_depth, calibration->color_from_depth), 1e-6);
   EXPECT_NEAR(back.calibration->ColorIntrinsics(ColorResolution::k720p).fx,
-              calibration->ColorIntrinsics(ColorResolution::k720p).fx, 1e-9);
+              calibration->ColorIntrinsics(ColorResolution::k720p).fx,
+              1e-9);
 }
 
 TEST_F(SidecarTest, BadInput) {
@@ -172,11 +176,13 @@ TEST_F(SidecarTest, BadInput) {
   const std::vector<Case> cases = {
       {"", "cam2.device.json: empty file"},
       {"[]", "cam2.device.json: expected a JSON object, got array"},
-      {R"({"serail": "1"})", "cam2.device.json: unknown key 'serail' (known: version, serial, role, "
-                             "subordinate_delay_off_master_us, depth_delay_off_color_us, depth_mode, "
-                             "color_resolution, fps, factory_calibration_file, factory_calibration, notes)"},
+      {R"({"serail": "1"})",
+       "cam2.device.json: unknown key 'serail' (known: version, serial, role, "
+       "subordinate_delay_off_master_us, depth_delay_off_color_us, depth_mode, "
+       "color_resolution, fps, factory_calibration_file, factory_calibration, notes)"},
       {R"({"version": 2})", "cam2.device.json: version: unsupported version 2 (this reader knows 1)"},
-      {R"({"role": "SLAVE"})", "cam2.device.json: role: unknown role 'SLAVE' (STANDALONE, MASTER or SUBORDINATE)"},
+      {R"({"role": "SLAVE"})",
+       "cam2.device.json: role: unknown role 'SLAVE' (STANDALONE, MASTER or SUBORDINATE)"},
       {R"({"subordinate_delay_off_master_us": "160"})",
        "cam2.device.json: subordinate_delay_off_master_us: expected an integer number of microseconds"},
       {R"({"depth_delay_off_color_us": 80.5})",
@@ -197,22 +203,28 @@ TEST_F(SidecarTest, BadInput) {
       {R"({"role": "MASTER", "subordinate_delay_off_master_us": 160})",
        "cam2.device.json: subordinate_delay_off_master_us: must be 0 on a MASTER device, got 160"},
       {R"({"role": "SUBORDINATE", "subordinate_delay_off_master_us": 40000})",
-       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at "
+       "30 fps), "
        "got 40000"},
       {R"({"subordinate_delay_off_master_us": -5})",
-       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at "
+       "30 fps), "
        "got -5"},
       {R"({"subordinate_delay_off_master_us": 1000000000000})",
-       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at 30 fps), "
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 33333.3) us (one frame period at "
+       "30 fps), "
        "got 1000000000000"},
       {R"({"fps": 5, "subordinate_delay_off_master_us": 200000})",
-       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 200000) us (one frame period at 5 fps), "
+       "cam2.device.json: subordinate_delay_off_master_us: must be in [0, 200000) us (one frame period at 5 "
+       "fps), "
        "got 200000"},
       {R"({"depth_delay_off_color_us": -34000})",
-       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us "
+       "at 30 "
        "fps, got -34000"},
       {R"({"depth_delay_off_color_us": 1000000000000})",
-       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us at 30 "
+       "cam2.device.json: depth_delay_off_color_us: must be within one frame period, (-33333.3, 33333.3) us "
+       "at 30 "
        "fps, got 1000000000000"},
   };
   for (const Case& c : cases) {
@@ -225,7 +237,8 @@ TEST_F(SidecarTest, BadInput) {
   }
   // A JSON syntax error and an embedded blob that is not a calibration.
   DeviceInfo info;
-  EXPECT_THAT(ApplyText("{\"serial\": ", &info).message(), ::testing::StartsWith("cam2.device.json: JSON syntax error"));
+  EXPECT_THAT(ApplyText("{\"serial\": ", &info).message(),
+              ::testing::StartsWith("cam2.device.json: JSON syntax error"));
   EXPECT_THAT(ApplyText(R"({"factory_calibration": {"CalibrationInformation": {}}})", &info).message(),
               ::testing::StartsWith("cam2.device.json: factory_calibration: "));
   EXPECT_THROW((void)ApplySidecar(dir_ / "x.json", nullptr), std::invalid_argument);
@@ -238,8 +251,9 @@ TEST_F(SidecarTest, SerialMustMatchTheCalibration) {
   Write("s.device.json", R"({"serial": "000999", "factory_calibration_file": "c.json"})");
   DeviceInfo info;
   const Status status = ApplySidecar(dir_ / "s.device.json", &info);
-  EXPECT_EQ(status.message(), (dir_ / "s.device.json").string() +
-                                  ": serial '000999' does not match the factory calibration's '001514394512'");
+  EXPECT_EQ(status.message(),
+            (dir_ / "s.device.json").string() +
+                ": serial '000999' does not match the factory calibration's '001514394512'");
 }
 
 }  // namespace

@@ -1,14 +1,13 @@
 #include "kinmocap/io/file_util.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
-
 #include <filesystem>
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <random>
 #include <set>
 #include <string>
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {

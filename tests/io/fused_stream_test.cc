@@ -1,20 +1,19 @@
 #include "kinmocap/io/fused_stream.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "kinmocap/io/file_util.h"
 
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <string>
+#include <unistd.h>
 #include <vector>
-
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -121,7 +120,9 @@ std::vector<std::string> Split(const std::string& line) {
 }
 
 // The JSONL text of a session with line `line_index` (0 = header) edited as JSON.
-std::string EditLine(const FusedSession& session, std::size_t line_index, const std::function<void(Json&)>& edit) {
+std::string EditLine(const FusedSession& session,
+                     std::size_t line_index,
+                     const std::function<void(Json&)>& edit) {
   std::vector<std::string> lines = Lines(FusedSessionToJsonLines(session));
   Json json = Json::parse(lines.at(line_index));
   edit(json);
@@ -293,8 +294,10 @@ TEST(FusedStreamTest, ReaderDemotesConfidentNullsToNone) {
   EXPECT_EQ(back->frames[1].bodies[0].joints[7].confidence, Confidence::kNone);
   ASSERT_EQ(warnings.size(), 1u);
   EXPECT_EQ(warnings[0],
-            "f.jsonl: joints with a confidence but a null position: 1 joint sample set to NONE (first: frame 1 (line "
-            "3) at " + std::to_string(session.frames[1].timestamp.count()) + " us, person 0, " +
+            "f.jsonl: joints with a confidence but a null position: 1 joint sample set to NONE (first: frame "
+            "1 (line "
+            "3) at " +
+                std::to_string(session.frames[1].timestamp.count()) + " us, person 0, " +
                 std::string(JointName(JointFromIndex(7))) + ")");
   EXPECT_FALSE(ParseFusedStream(text, "f.jsonl", FusedStreamReadOptions{.strict = true}).ok());
 }
@@ -318,12 +321,14 @@ TEST(FusedStreamTest, NegativeAndBackwardsTimestampsAreDropped) {
   const auto t = [&](int f) { return session.frames[f].timestamp; };
   EXPECT_EQ(back->frames[0].timestamp, t(0));
   EXPECT_EQ(back->frames[1].timestamp, t(1));
-  EXPECT_EQ(back->frames[2].timestamp, t(3));  // the frame that jumped ahead is kept, the one after it dropped
+  EXPECT_EQ(back->frames[2].timestamp,
+            t(3));  // the frame that jumped ahead is kept, the one after it dropped
   EXPECT_EQ(back->frames[3].timestamp, t(4));
   ASSERT_EQ(warnings.size(), 2u);
   EXPECT_EQ(warnings[0], "f.jsonl: negative timestamps: 1 frame dropped (first: frame 5 (line 7) at -5 us)");
-  EXPECT_EQ(warnings[1], "f.jsonl: timestamps not increasing: 1 frame dropped (first: frame 3 (line 5) at " +
-                             std::to_string(t(2).count()) + " us, after " + std::to_string(t(3).count()) + " us)");
+  EXPECT_EQ(warnings[1],
+            "f.jsonl: timestamps not increasing: 1 frame dropped (first: frame 3 (line 5) at " +
+                std::to_string(t(2).count()) + " us, after " + std::to_string(t(3).count()) + " us)");
 
   // Equal timestamps: the later frame is dropped.
   std::vector<std::string> repeated = Lines(FusedSessionToJsonLines(session));
@@ -334,18 +339,22 @@ TEST(FusedStreamTest, NegativeAndBackwardsTimestampsAreDropped) {
   back = ParseFusedStream(text, "f.jsonl", {}, &warnings);
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->frames.size(), 5u);
-  EXPECT_THAT(warnings, ::testing::ElementsAre(HasSubstr("timestamps not increasing: 1 frame dropped (first: frame 2 "
-                                                         "(line 4)")));
+  EXPECT_THAT(warnings,
+              ::testing::ElementsAre(HasSubstr("timestamps not increasing: 1 frame dropped (first: frame 2 "
+                                               "(line 4)")));
 
   // Strict: an error naming the file, line and count; the default ParseFusedStream(text, name) drops silently
   // for callers that pass no warnings vector.
-  const StatusOr<FusedSession> strict = ParseFusedStream(text, "f.jsonl", FusedStreamReadOptions{.strict = true});
+  const StatusOr<FusedSession> strict =
+      ParseFusedStream(text, "f.jsonl", FusedStreamReadOptions{.strict = true});
   EXPECT_EQ(strict.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(strict.status().message(),
-              HasSubstr("f.jsonl: impossible frames (strict): timestamps not increasing: 1 frame dropped (first: "
-                        "frame 2 (line 4)"));
-  EXPECT_TRUE(ParseFusedStream(FusedSessionToJsonLines(session), "f.jsonl", FusedStreamReadOptions{.strict = true})
-                  .ok());
+  EXPECT_THAT(
+      strict.status().message(),
+      HasSubstr("f.jsonl: impossible frames (strict): timestamps not increasing: 1 frame dropped (first: "
+                "frame 2 (line 4)"));
+  EXPECT_TRUE(
+      ParseFusedStream(FusedSessionToJsonLines(session), "f.jsonl", FusedStreamReadOptions{.strict = true})
+          .ok());
 }
 
 // The frame-by-frame reader keeps, drops and warns exactly as ParseFusedStream, on a file with swapped,
@@ -361,8 +370,10 @@ TEST(FusedStreamReaderTest, SameFramesAndWarningsAsTheWholeFileParser) {
   negative["timestamp_us"] = -1;
   lines[20] = negative.dump();
   std::string text;
-  for (std::size_t i = 0; i < lines.size(); ++i) text += lines[i] + (i % 3 == 0 ? "\r\n" : "\n") + (i == 5 ? "\n" : "");
-  const fs::path path = fs::temp_directory_path() / ("kinmocap_fused_reader_" + std::to_string(::getpid()) + ".jsonl");
+  for (std::size_t i = 0; i < lines.size(); ++i)
+    text += lines[i] + (i % 3 == 0 ? "\r\n" : "\n") + (i == 5 ? "\n" : "");
+  const fs::path path =
+      fs::temp_directory_path() / ("kinmocap_fused_reader_" + std::to_string(::getpid()) + ".jsonl");
   ASSERT_TRUE(WriteFileAtomically(path, text).ok());
 
   std::vector<std::string> whole_warnings, reader_warnings;
@@ -423,7 +434,8 @@ TEST(FusedStreamTest, TruncatedFileDetectedByFrameCount) {
   for (int i = 0; i < 4; ++i) cut += lines[i] + "\n";
   StatusOr<FusedSession> result = ParseFusedStream(cut, "cut.jsonl");
   EXPECT_EQ(result.status().code(), StatusCode::kOutOfRange);
-  EXPECT_THAT(result.status().message(), HasSubstr("cut.jsonl: header says 5 frames, found 3: file is truncated"));
+  EXPECT_THAT(result.status().message(),
+              HasSubstr("cut.jsonl: header says 5 frames, found 3: file is truncated"));
 
   // Cut inside a line: a JSON error naming the line.
   cut += lines[4].substr(0, lines[4].size() / 2);
@@ -432,8 +444,7 @@ TEST(FusedStreamTest, TruncatedFileDetectedByFrameCount) {
   EXPECT_THAT(result.status().message(), HasSubstr("cut.jsonl:5: invalid JSON"));
 
   // Without frame_count (a streaming writer), a shorter file is accepted.
-  const std::string no_count =
-      EditLine(session, 0, [](Json& header) { header.erase("frame_count"); });
+  const std::string no_count = EditLine(session, 0, [](Json& header) { header.erase("frame_count"); });
   const std::vector<std::string> no_count_lines = Lines(no_count);
   result = ParseFusedStream(no_count_lines[0] + "\n" + no_count_lines[1] + "\n", "s.jsonl");
   ASSERT_TRUE(result.ok()) << result.status().ToString();
@@ -450,41 +461,87 @@ struct ErrorCase {
 TEST(FusedStreamTest, MalformedLinesNameLineAndKey) {
   const FusedSession session = OneBodySession(3);
   const std::vector<ErrorCase> cases = {
-      {"31 joint names", 0, [](Json& h) { h["joint_names"].erase(31); },
+      {"31 joint names",
+       0,
+       [](Json& h) { h["joint_names"].erase(31); },
        "f.jsonl:1: joint_names: expected the 32 Azure Kinect joint names in SDK order, got 31 names"},
-      {"wrong joint name", 0, [](Json& h) { h["joint_names"][3] = "NECK_X"; },
+      {"wrong joint name",
+       0,
+       [](Json& h) { h["joint_names"][3] = "NECK_X"; },
        "f.jsonl:1: joint_names[3]: expected NECK, got \"NECK_X\""},
       {"wrong format", 0, [](Json& h) { h["format"] = "x"; }, "f.jsonl:1: not a kinmocap fused stream"},
-      {"wrong frame", 0, [](Json& h) { h["frame"] = "world"; }, "f.jsonl:1: frame: expected \"master_color\""},
+      {"wrong frame",
+       0,
+       [](Json& h) { h["frame"] = "world"; },
+       "f.jsonl:1: frame: expected \"master_color\""},
       {"wrong units", 0, [](Json& h) { h["units"] = "m"; }, "f.jsonl:1: units: expected \"mm\""},
-      {"serials not strings", 0, [](Json& h) { h["device_serials"] = {1, 2}; },
+      {"serials not strings",
+       0,
+       [](Json& h) {
+         h["device_serials"] = {1, 2};
+       },
        "f.jsonl:1: device_serials: expected an array of strings"},
-      {"31 positions", 2, [](Json& l) { l["bodies"][0]["position_mm"].erase(0); },
+      {"31 positions",
+       2,
+       [](Json& l) { l["bodies"][0]["position_mm"].erase(0); },
        "f.jsonl:3: bodies[0].position_mm: expected 32 [x, y, z] (one per joint), got 31 values"},
-      {"33 confidences", 1, [](Json& l) { l["bodies"][0]["confidence"].push_back(1); },
+      {"33 confidences",
+       1,
+       [](Json& l) { l["bodies"][0]["confidence"].push_back(1); },
        "f.jsonl:2: bodies[0].confidence: expected 32 integers 0..3 (one per joint), got 33 values"},
-      {"confidence 4", 1, [](Json& l) { l["bodies"][0]["confidence"][6] = 4; },
+      {"confidence 4",
+       1,
+       [](Json& l) { l["bodies"][0]["confidence"][6] = 4; },
        "f.jsonl:2: bodies[0].confidence[6]: expected an integer 0..3, got 4"},
-      {"position pair", 1, [](Json& l) { l["bodies"][0]["position_mm"][9] = {1.0, 2.0}; },
+      {"position pair",
+       1,
+       [](Json& l) {
+         l["bodies"][0]["position_mm"][9] = {1.0, 2.0};
+       },
        "f.jsonl:2: bodies[0].position_mm[9]: expected [x, y, z] numbers"},
-      {"orientation string", 1, [](Json& l) { l["bodies"][0]["orientation_wxyz"][2][0] = "1"; },
+      {"orientation string",
+       1,
+       [](Json& l) { l["bodies"][0]["orientation_wxyz"][2][0] = "1"; },
        "f.jsonl:2: bodies[0].orientation_wxyz[2]: expected [w, x, y, z] numbers"},
-      {"device 3 of 3", 1, [](Json& l) { l["bodies"][0]["contributing_devices"][0] = {0, 3}; },
+      {"device 3 of 3",
+       1,
+       [](Json& l) {
+         l["bodies"][0]["contributing_devices"][0] = {0, 3};
+       },
        "f.jsonl:2: bodies[0].contributing_devices[0]: expected device indices 0..2 (device_serials), got 3"},
-      {"rejected not list", 1, [](Json& l) { l["bodies"][0]["rejected_devices"][0] = 1; },
+      {"rejected not list",
+       1,
+       [](Json& l) { l["bodies"][0]["rejected_devices"][0] = 1; },
        "f.jsonl:2: bodies[0].rejected_devices[0]: expected an array of device indices"},
-      {"negative sigma", 1, [](Json& l) { l["bodies"][0]["sigma_mm"][0] = -1.0; },
+      {"negative sigma",
+       1,
+       [](Json& l) { l["bodies"][0]["sigma_mm"][0] = -1.0; },
        "f.jsonl:2: bodies[0].sigma_mm[0]: expected a non-negative number"},
-      {"predicted int", 1, [](Json& l) { l["bodies"][0]["predicted"][0] = 1; },
+      {"predicted int",
+       1,
+       [](Json& l) { l["bodies"][0]["predicted"][0] = 1; },
        "f.jsonl:2: bodies[0].predicted[0]: expected true or false"},
-      {"person id negative", 1, [](Json& l) { l["bodies"][0]["person_id"] = -1; },
+      {"person id negative",
+       1,
+       [](Json& l) { l["bodies"][0]["person_id"] = -1; },
        "f.jsonl:2: bodies[0].person_id: expected an integer"},
-      {"missing sigma", 1, [](Json& l) { l["bodies"][0].erase("sigma_mm"); }, "f.jsonl:2: bodies[0].sigma_mm: missing"},
+      {"missing sigma",
+       1,
+       [](Json& l) { l["bodies"][0].erase("sigma_mm"); },
+       "f.jsonl:2: bodies[0].sigma_mm: missing"},
       {"missing timestamp", 3, [](Json& l) { l.erase("timestamp_us"); }, "f.jsonl:4: timestamp_us: missing"},
-      {"float timestamp", 3, [](Json& l) { l["timestamp_us"] = 1.5; }, "f.jsonl:4: timestamp_us: expected an integer"},
-      {"present device 5", 3, [](Json& l) { l["devices_present"] = {5}; },
+      {"float timestamp",
+       3,
+       [](Json& l) { l["timestamp_us"] = 1.5; },
+       "f.jsonl:4: timestamp_us: expected an integer"},
+      {"present device 5",
+       3,
+       [](Json& l) { l["devices_present"] = {5}; },
        "f.jsonl:4: devices_present: expected device indices 0..2"},
-      {"bodies object", 3, [](Json& l) { l["bodies"] = Json::object(); }, "f.jsonl:4: bodies: expected an array"},
+      {"bodies object",
+       3,
+       [](Json& l) { l["bodies"] = Json::object(); },
+       "f.jsonl:4: bodies: expected an array"},
       {"frame not object", 2, [](Json& l) { l = Json::array(); }, "f.jsonl:3: expected a JSON object"},
   };
   for (const ErrorCase& c : cases) {
@@ -511,7 +568,8 @@ TEST(FusedStreamTest, ValidateRejectsMasksBeyondSerials) {
   session.frames[1].bodies[0].joints[3].rejected_devices = 0b1000;
   Status status = ValidateFusedSession(session);
   EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(status.message(), HasSubstr("frame 1 body 0 joint NECK: device mask names a device beyond the 3"));
+  EXPECT_THAT(status.message(),
+              HasSubstr("frame 1 body 0 joint NECK: device mask names a device beyond the 3"));
   session = OneBodySession(2);
   session.frames[0].devices_present = 0b10000;
   EXPECT_THAT(ValidateFusedSession(session).message(), HasSubstr("frame 0: devices_present"));
@@ -564,7 +622,8 @@ TEST(FusedCsvTest, Nominal) {
       EXPECT_EQ(first[column], "");
       EXPECT_EQ(first[column + 2], "");
     } else {
-      for (int i = 0; i < 3; ++i) EXPECT_TRUE(Near(joint.position_mm[i], std::stof(first[column + i]), kMmStep)) << j;
+      for (int i = 0; i < 3; ++i)
+        EXPECT_TRUE(Near(joint.position_mm[i], std::stof(first[column + i]), kMmStep)) << j;
     }
   }
   const std::vector<std::string> empty_set = Split(lines[4]);

@@ -1,13 +1,12 @@
 #include "kinmocap/io/image_folder.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "kinmocap/calib/board.h"
 
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
-
-#include "kinmocap/calib/board.h"
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -19,9 +18,8 @@ using ::testing::HasSubstr;
 class ImageFolderTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("kinmocap_image_folder_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() / ("kinmocap_image_folder_" + std::to_string(::getpid()) + "_" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -147,7 +145,8 @@ TEST_F(ImageFolderTest, ReadImageNamesUnreadableAndWrongSizedFiles) {
   EXPECT_THAT(broken.status().message(), HasSubstr("broken.png"));
   const StatusOr<cv::Mat> wrong = ReadImage(folder / "ok.png", ImageSize{1280, 720});
   EXPECT_EQ(wrong.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(wrong.status().message(), AllOf(HasSubstr("ok.png' is 64x48"), HasSubstr("1280x720 is expected")));
+  EXPECT_THAT(wrong.status().message(),
+              AllOf(HasSubstr("ok.png' is 64x48"), HasSubstr("1280x720 is expected")));
   EXPECT_EQ(ReadImage(folder / "gone.png").status().code(), StatusCode::kNotFound);
 }
 
@@ -177,7 +176,8 @@ TEST_F(ImageFolderTest, LoaderFeedsTheTargetCalibration) {
     cameras[d].intrinsics.cy = canvas.rows / 2.0;
   }
   const BoardDetector detector(spec);
-  const StatusOr<BoardDetectionTable> table = DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
+  const StatusOr<BoardDetectionTable> table =
+      DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
   ASSERT_TRUE(table.ok()) << table.status().ToString();
   EXPECT_TRUE((*table)[0][0].found);
   EXPECT_TRUE((*table)[0][1].found);
@@ -187,12 +187,14 @@ TEST_F(ImageFolderTest, LoaderFeedsTheTargetCalibration) {
 
   // A wrong-sized image: the error names the device and the file.
   ASSERT_TRUE(cv::imwrite((sub / "img_2.png").string(), cv::Mat(100, 100, CV_8U, cv::Scalar(0))));
-  const StatusOr<BoardDetectionTable> sized = DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
+  const StatusOr<BoardDetectionTable> sized =
+      DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
   ASSERT_FALSE(sized.ok());
   EXPECT_THAT(sized.status().message(), AllOf(HasSubstr("device 'sub'"), HasSubstr("img_2.png' is 100x100")));
   // An unreadable image.
   std::ofstream(sub / "img_2.png", std::ios::trunc) << "garbage";
-  const StatusOr<BoardDetectionTable> broken = DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
+  const StatusOr<BoardDetectionTable> broken =
+      DetectBoardsInViews(detector, cameras, 3, MakeImageFolderLoader(*set));
   ASSERT_FALSE(broken.ok());
   EXPECT_EQ(broken.status().code(), StatusCode::kDataLoss);
   EXPECT_THAT(broken.status().message(), AllOf(HasSubstr("device 'sub', view 2"), HasSubstr("img_2.png")));

@@ -1,18 +1,17 @@
 #include "kinmocap/io/k4abt_csv_reader.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/camera/stream_sanitizer.h"
+#include "kinmocap/io/file_util.h"
 
 #include <algorithm>
 #include <array>
 #include <filesystem>
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <random>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/stream_sanitizer.h"
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -142,7 +141,10 @@ TEST_F(RealCsv, WithoutOrientationsGivesIdentityAndANote) {
   const StatusOr<DeviceStream> stream = ParseK4abtCsv(*positions_, std::nullopt, "azure_positions.csv");
   ASSERT_TRUE(stream.ok()) << stream.status().ToString();
   EXPECT_EQ(stream->frames.size(), 1105u);
-  EXPECT_TRUE(stream->frames[10].bodies[0].joint(JointId::kNeck).orientation.isApprox(Eigen::Quaternionf::Identity()));
+  EXPECT_TRUE(stream->frames[10]
+                  .bodies[0]
+                  .joint(JointId::kNeck)
+                  .orientation.isApprox(Eigen::Quaternionf::Identity()));
   EXPECT_THAT(stream->info.notes, ::testing::Contains(HasSubstr("no orientations file")));
 }
 
@@ -224,7 +226,8 @@ TEST(K4abtCsv, NoBodyLinesAndSeveralBodiesPerFrame) {
   EXPECT_EQ(back->frames[1].device_timestamp.count(), 1033333);
   ASSERT_EQ(back->frames[2].bodies.size(), 2u);
   EXPECT_EQ(back->frames[2].bodies[1].id, 8u);
-  EXPECT_EQ(back->frames[2].bodies[1].joints[5].confidence, original.frames[2].bodies[1].joints[5].confidence);
+  EXPECT_EQ(back->frames[2].bodies[1].joints[5].confidence,
+            original.frames[2].bodies[1].joints[5].confidence);
   EXPECT_LT(back->frames[2].bodies[1].joints[5].orientation.angularDistance(
                 original.frames[2].bodies[1].joints[5].orientation),
             1e-4f);
@@ -245,7 +248,8 @@ TEST(K4abtCsv, ColumnsAreFoundByNameAndExtraColumnsIgnored) {
   const StatusOr<DeviceStream> back = ParseK4abtCsv(JoinLines(lines), text.orientations, "shuffled.csv");
   ASSERT_TRUE(back.ok()) << back.status().ToString();
   ASSERT_EQ(back->frames.size(), 4u);
-  EXPECT_EQ(back->frames[3].bodies[0].joints[31].position_mm, original.frames[3].bodies[0].joints[31].position_mm);
+  EXPECT_EQ(back->frames[3].bodies[0].joints[31].position_mm,
+            original.frames[3].bodies[0].joints[31].position_mm);
   EXPECT_EQ(back->frames[2].bodies[1].id, 8u);
 }
 
@@ -309,10 +313,16 @@ TEST_F(RealCsv, BadCellsOfEveryKind) {
       {0, "12.5", "azure_positions.csv:5: column 'timestamp': not an integer: '12.5'"},
       {1, "x", "azure_positions.csv:5: column 'body_idx': not an integer: 'x'"},
       {1, "-7", "azure_positions.csv:5: column 'body_idx': body id out of range: '-7'"},
-      {PositionsColumn(JointId::kHead, 0), "7", "azure_positions.csv:5: column 'HEAD (c)': confidence not in 0..3: '7'"},
+      {PositionsColumn(JointId::kHead, 0),
+       "7",
+       "azure_positions.csv:5: column 'HEAD (c)': confidence not in 0..3: '7'"},
       {PositionsColumn(JointId::kHead, 3), "", "azure_positions.csv:5: column 'HEAD (z)': not a number: ''"},
-      {PositionsColumn(JointId::kHead, 3), "nan", "azure_positions.csv:5: column 'HEAD (z)': not finite: 'nan'"},
-      {PositionsColumn(JointId::kHead, 2), "1.5.3", "azure_positions.csv:5: column 'HEAD (y)': not a number: '1.5.3'"},
+      {PositionsColumn(JointId::kHead, 3),
+       "nan",
+       "azure_positions.csv:5: column 'HEAD (z)': not finite: 'nan'"},
+      {PositionsColumn(JointId::kHead, 2),
+       "1.5.3",
+       "azure_positions.csv:5: column 'HEAD (y)': not a number: '1.5.3'"},
   };
   for (const Case& c : cases) {
     std::vector<std::string> lines = SplitLines(*positions_);
@@ -329,10 +339,12 @@ TEST_F(RealCsv, WrongColumnCount) {
   std::vector<std::string> cells = SplitCells(lines[4]);
   cells.pop_back();
   lines[4] = JoinCells(cells);
-  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(), "azure_positions.csv:5: expected 130 columns, got 129");
+  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(),
+            "azure_positions.csv:5: expected 130 columns, got 129");
   lines = SplitLines(*positions_);
   lines[7] += ";1;2";
-  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(), "azure_positions.csv:8: expected 130 columns, got 132");
+  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(),
+            "azure_positions.csv:8: expected 130 columns, got 132");
 }
 
 TEST(K4abtCsv, EmptyFileAndHeaderOnly) {
@@ -352,14 +364,16 @@ TEST(K4abtCsv, HeaderErrors) {
   std::vector<std::string> lines = SplitLines(text.positions);
   std::vector<std::string> header = SplitCells(lines[0]);
   // The orientations file given as positions: no (c) columns.
-  EXPECT_EQ(ParsePositions(text.orientations).message(), "azure_positions.csv:1: missing column 'PELVIS (c)'");
+  EXPECT_EQ(ParsePositions(text.orientations).message(),
+            "azure_positions.csv:1: missing column 'PELVIS (c)'");
   header[0] = "time";
   lines[0] = JoinCells(header);
   EXPECT_EQ(ParsePositions(JoinLines(lines)).message(), "azure_positions.csv:1: missing column 'timestamp'");
   header[0] = "timestamp";
   header[9] = "SPINE_NAVEL (y)";  // SPINE_NAVEL (z) -> a second SPINE_NAVEL (y)
   lines[0] = JoinCells(header);
-  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(), "azure_positions.csv:1: duplicate column 'SPINE_NAVEL (y)'");
+  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(),
+            "azure_positions.csv:1: duplicate column 'SPINE_NAVEL (y)'");
 }
 
 TEST(K4abtCsv, OrientationErrorsNameTheOrientationsFile) {
@@ -377,12 +391,14 @@ TEST(K4abtCsv, OrientationErrorsNameTheOrientationsFile) {
   // SanitizeDeviceStream (run by LoadDeviceStream) makes that joint NONE.
   StatusOr<DeviceStream> stream = ParseK4abtCsv(text.positions, JoinLines(lines), "p.csv", "q.csv");
   ASSERT_TRUE(stream.ok()) << stream.status().ToString();
-  EXPECT_EQ(stream->frames[2].bodies[0].joints[Index(JointId::kNose)].orientation.coeffs(), Eigen::Vector4f::Zero());
+  EXPECT_EQ(stream->frames[2].bodies[0].joints[Index(JointId::kNose)].orientation.coeffs(),
+            Eigen::Vector4f::Zero());
   StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, {});
   ASSERT_TRUE(report.ok());
   EXPECT_EQ(report->orientations_dropped, 1);
-  EXPECT_THAT(report->warnings, ::testing::ElementsAre(::testing::HasSubstr(
-                                    "1 joint sample dropped (first: frame 2 at 1066666 us, body 7, NOSE)")));
+  EXPECT_THAT(report->warnings,
+              ::testing::ElementsAre(::testing::HasSubstr(
+                  "1 joint sample dropped (first: frame 2 at 1066666 us, body 7, NOSE)")));
   EXPECT_EQ(stream->frames[2].bodies[0].joints[Index(JointId::kNose)].confidence, Confidence::kNone);
 }
 
@@ -392,8 +408,9 @@ TEST(K4abtCsv, NoBodyLineMixedWithBodyLinesIsAnError) {
   std::vector<std::string> cells = SplitCells(lines[2]);  // the "-1" line of frame 1
   cells[0] = SplitCells(lines[1])[0];                     // same timestamp as frame 0
   lines[2] = JoinCells(cells);
-  EXPECT_EQ(ParsePositions(JoinLines(lines)).message(),
-            "azure_positions.csv:3: timestamp 1000000 has both a 'no body' line (body_idx -1) and body lines");
+  EXPECT_EQ(
+      ParsePositions(JoinLines(lines)).message(),
+      "azure_positions.csv:3: timestamp 1000000 has both a 'no body' line (body_idx -1) and body lines");
 }
 
 TEST_F(RealCsv, TruncatedAndCorruptedInputNeverCrashes) {
@@ -402,7 +419,8 @@ TEST_F(RealCsv, TruncatedAndCorruptedInputNeverCrashes) {
   const std::string& text = *positions_;
   for (int trial = 0; trial < 60; ++trial) {
     const std::size_t cut = std::uniform_int_distribution<std::size_t>(0, text.size())(rng);
-    const StatusOr<DeviceStream> stream = ParseK4abtCsv(std::string_view(text).substr(0, cut), std::nullopt, "cut.csv");
+    const StatusOr<DeviceStream> stream =
+        ParseK4abtCsv(std::string_view(text).substr(0, cut), std::nullopt, "cut.csv");
     if (!stream.ok()) {
       EXPECT_THAT(stream.status().message(), ::testing::StartsWith("cut.csv"));
     }

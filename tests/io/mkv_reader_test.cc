@@ -1,4 +1,5 @@
 #include "kinmocap/io/mkv_reader.h"
+
 #include "kinmocap/io/recording_summary.h"
 
 extern "C" {
@@ -7,21 +8,20 @@ extern "C" {
 #include <libavutil/mem.h>
 }
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "io/synthetic_recording.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
-
-#include "io/synthetic_recording.h"
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -339,8 +339,14 @@ TEST(RecordingSummary, RealFile) {
   EXPECT_NEAR(summary->color_intrinsics->fx, 612.0, 10.0);
 
   const std::string text = FormatRecordingSummary(*summary);
-  for (const char* needle : {"001514394512", "STANDALONE", "MJPG 720P", "NFOV_UNBINNED", "800222", "336277",
-                             "463945", "5.00 fps"}) {
+  for (const char* needle : {"001514394512",
+                             "STANDALONE",
+                             "MJPG 720P",
+                             "NFOV_UNBINNED",
+                             "800222",
+                             "336277",
+                             "463945",
+                             "5.00 fps"}) {
     EXPECT_NE(text.find(needle), std::string::npos) << needle << " missing in:\n" << text;
   }
   const nlohmann::json json = nlohmann::json::parse(RecordingSummaryToJson(*summary));
@@ -356,13 +362,15 @@ TEST(RecordingSummary, RealFile) {
   EXPECT_EQ(json["tags"]["K4A_DEPTH_FIRMWARE_VERSION"], "1.6.79");
 }
 
-// --- Bad input -----------------------------------------------------------------------------------------------
+// --- Bad input
+// -----------------------------------------------------------------------------------------------
 
 TEST(MkvReaderBadInput, TruncatedCopiesFailWithTheCutOffset) {
   const std::string bytes = ReadBytes(kRecording);
   TempDir dir;
   const std::size_t n = bytes.size();
-  for (const std::size_t cut : {std::size_t{0}, std::size_t{100}, std::size_t{1000}, n / 10, n / 2, n * 9 / 10}) {
+  for (const std::size_t cut :
+       {std::size_t{0}, std::size_t{100}, std::size_t{1000}, n / 10, n / 2, n * 9 / 10}) {
     const fs::path path = dir.path() / ("cut_" + std::to_string(cut) + ".mkv");
     WriteBytes(path, std::string_view(bytes).substr(0, cut));
     StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::Open(path);
@@ -388,7 +396,8 @@ TEST(MkvReaderBadInput, AllowTruncatedReadsWhatIsThere) {
   MkvReaderOptions options;
   options.allow_truncated = true;
   // 90 %: colour and depth blocks complete, the IR block cut. 50 %: only colour.
-  for (const auto& [cut, expect_depth] : {std::pair{bytes.size() * 9 / 10, true}, std::pair{bytes.size() / 2, false}}) {
+  for (const auto& [cut, expect_depth] :
+       {std::pair{bytes.size() * 9 / 10, true}, std::pair{bytes.size() / 2, false}}) {
     const fs::path path = dir.path() / ("cut_" + std::to_string(cut) + ".mkv");
     WriteBytes(path, std::string_view(bytes).substr(0, cut));
     StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::Open(path, options);
@@ -415,7 +424,8 @@ TEST(MkvReaderBadInput, FlippedDepthByteChangesExactlyOnePixelByTheHighByte) {
   const cv::Mat depth = (*capture)->depth->image;
   // Locate the depth data: the first 64 pixels written big-endian.
   std::vector<std::uint16_t> head(depth.ptr<std::uint16_t>(0), depth.ptr<std::uint16_t>(0) + 64);
-  const std::size_t data = bytes.find(BigEndian16(head), static_cast<std::size_t>((*capture)->depth->block_offset_bytes));
+  const std::size_t data =
+      bytes.find(BigEndian16(head), static_cast<std::size_t>((*capture)->depth->block_offset_bytes));
   ASSERT_NE(data, std::string::npos);
   // Flip the high byte of pixel (row 300, column 320).
   const int row = 300, col = 320;
@@ -437,8 +447,8 @@ TEST(MkvReaderBadInput, FlippedBytesNeverCrashAndErrorsNameTheFile) {
   const std::string bytes = ReadBytes(kRecording);
   // Header elements (EBML, Segment size, SeekHead, Info, Tracks, Attachments, Tags), cluster
   // headers, block payloads, the Cues, plus a few seeded random offsets.
-  std::vector<std::size_t> offsets{0, 4, 45, 60, 1100, 1400, 1760, 3000, 5700, 7490, 7500, 7550, 100000, 224672,
-                                   bytes.size() - 20};
+  std::vector<std::size_t> offsets{
+      0, 4, 45, 60, 1100, 1400, 1760, 3000, 5700, 7490, 7500, 7550, 100000, 224672, bytes.size() - 20};
   std::mt19937 rng(20240601u);
   std::uniform_int_distribution<std::size_t> pick(0, bytes.size() - 1);
   for (int i = 0; i < 6; ++i) offsets.push_back(pick(rng));
@@ -480,7 +490,8 @@ TEST(MkvReaderBadInput, DamagedBlockSizesAreDataLossWithTheirPosition) {
     ASSERT_TRUE(reader.ok()) << reader.status().ToString();
     const Status status = ReadEverything(**reader);
     EXPECT_EQ(status.code(), StatusCode::kDataLoss) << status.ToString();
-    EXPECT_EQ(status.message().rfind(name + ": corrupt Matroska data near byte ", 0), 0u) << status.ToString();
+    EXPECT_EQ(status.message().rfind(name + ": corrupt Matroska data near byte ", 0), 0u)
+        << status.ToString();
   }
 }
 
@@ -565,8 +576,9 @@ TEST(MkvReaderBadInput, WrongDepthSizeForModeAndMissingCalibration) {
   ASSERT_TRUE(lenient.ok()) << lenient.status().ToString();
   EXPECT_FALSE((*lenient)->info().calibration.has_value());
   const auto& warnings = (*lenient)->info().warnings;
-  EXPECT_TRUE(std::any_of(warnings.begin(), warnings.end(),
-                          [](const std::string& w) { return w.find("no calibration.json") != std::string::npos; }));
+  EXPECT_TRUE(std::any_of(warnings.begin(), warnings.end(), [](const std::string& w) {
+    return w.find("no calibration.json") != std::string::npos;
+  }));
   EXPECT_EQ((*lenient)->info().calibration_error, "no calibration.json attachment");
   MkvReaderOptions options;
   options.require_calibration = true;
@@ -606,7 +618,9 @@ TEST(MkvReaderBadInput, DamagedCalibrationAttachmentIsReported) {
   const std::vector<Case> cases = {
       {"cut in half", real.substr(0, real.size() / 2), "calibration.json attachment does not parse: "},
       {"not JSON", "\x01\x02garbage", "calibration.json attachment does not parse: "},
-      {"implausible translation", implausible, "Translation: translation (1e+33, 0, 0) mm is beyond the physical limit"},
+      {"implausible translation",
+       implausible,
+       "Translation: translation (1e+33, 0, 0) mm is beyond the physical limit"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
@@ -618,7 +632,8 @@ TEST(MkvReaderBadInput, DamagedCalibrationAttachmentIsReported) {
     ASSERT_TRUE(reader.ok()) << reader.status().ToString();
     const RecordingInfo& info = (*reader)->info();
     EXPECT_FALSE(info.calibration.has_value());
-    EXPECT_THAT(info.calibration_error, ::testing::StartsWith("calibration.json attachment does not parse: "));
+    EXPECT_THAT(info.calibration_error,
+                ::testing::StartsWith("calibration.json attachment does not parse: "));
     EXPECT_THAT(info.calibration_error, ::testing::HasSubstr(c.reason));
     EXPECT_THAT(info.warnings, ::testing::Contains(info.calibration_error));
     EXPECT_THAT(ToDeviceInfo(info).notes,
@@ -653,7 +668,8 @@ TEST(MkvReaderBadInput, DamagedCalibrationAttachmentIsReported) {
 
 TEST(MkvReaderSynthetic, RawColorFormatsAndB16gRoundTrip) {
   TempDir dir;
-  for (const ColorFormat format : {ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra, ColorFormat::kMjpg}) {
+  for (const ColorFormat format :
+       {ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra, ColorFormat::kMjpg}) {
     SCOPED_TRACE(std::string(ColorFormatName(format)));
     SyntheticSpec spec;
     spec.color = format;
@@ -686,8 +702,9 @@ TEST(MkvReaderSynthetic, RawColorFormatsAndB16gRoundTrip) {
         ASSERT_TRUE(expected.ok());
         EXPECT_EQ(cv::norm(bgr, *expected, cv::NORM_INF), 0.0);
       }
-      for (const auto& [point, label] : {std::pair{cv::Point(0, 0), "origin"}, std::pair{cv::Point(319, 287), "corner"},
-                                          std::pair{cv::Point(123, 45), "inside"}}) {
+      for (const auto& [point, label] : {std::pair{cv::Point(0, 0), "origin"},
+                                         std::pair{cv::Point(319, 287), "corner"},
+                                         std::pair{cv::Point(123, 45), "inside"}}) {
         EXPECT_EQ(c.depth->image.at<std::uint16_t>(point), SyntheticDepth(i, point.x, point.y)) << label;
         EXPECT_EQ(c.ir->image.at<std::uint16_t>(point), SyntheticIr(i, point.x, point.y)) << label;
       }
@@ -770,7 +787,8 @@ TEST(MkvReaderSynthetic, SummaryCountsFrames) {
   EXPECT_EQ(summary->depth_intrinsics->width, 320);
 }
 
-// --- Recording sets ---------------------------------------------------------------------------------------------
+// --- Recording sets
+// ---------------------------------------------------------------------------------------------
 
 RecordingInfo InfoWithRole(const std::string& path, DeviceRole role) {
   RecordingInfo info;
@@ -781,9 +799,9 @@ RecordingInfo InfoWithRole(const std::string& path, DeviceRole role) {
 
 TEST(RecordingSetRoles, ExactlyOneMasterOthersSubordinate) {
   using R = DeviceRole;
-  StatusOr<std::vector<int>> order =
-      CheckRecordingSetRoles({InfoWithRole("s1.mkv", R::kSubordinate), InfoWithRole("m.mkv", R::kMaster),
-                              InfoWithRole("s2.mkv", R::kSubordinate)});
+  StatusOr<std::vector<int>> order = CheckRecordingSetRoles({InfoWithRole("s1.mkv", R::kSubordinate),
+                                                             InfoWithRole("m.mkv", R::kMaster),
+                                                             InfoWithRole("s2.mkv", R::kSubordinate)});
   ASSERT_TRUE(order.ok());
   EXPECT_EQ(*order, (std::vector<int>{1, 0, 2}));
   EXPECT_TRUE(CheckRecordingSetRoles({InfoWithRole("a.mkv", R::kStandalone)}).ok());
@@ -796,8 +814,8 @@ TEST(RecordingSetRoles, ExactlyOneMasterOthersSubordinate) {
   EXPECT_NE(two_masters.status().message().find("a.mkv (MASTER)"), std::string::npos);
   EXPECT_NE(two_masters.status().message().find("b.mkv (MASTER)"), std::string::npos);
 
-  StatusOr<std::vector<int>> no_master =
-      CheckRecordingSetRoles({InfoWithRole("a.mkv", R::kSubordinate), InfoWithRole("b.mkv", R::kSubordinate)});
+  StatusOr<std::vector<int>> no_master = CheckRecordingSetRoles(
+      {InfoWithRole("a.mkv", R::kSubordinate), InfoWithRole("b.mkv", R::kSubordinate)});
   ASSERT_FALSE(no_master.ok());
   EXPECT_NE(no_master.status().message().find("found 0"), std::string::npos);
 
@@ -847,21 +865,28 @@ TEST(RecordingSet, MergesDevicesInDeviceTimestampOrderMasterFirst) {
     order.emplace_back((*next)->device_index, (*next)->capture.timestamp.count());
   }
   const std::int64_t t0 = 5'000'000;
-  const std::vector<std::pair<int, std::int64_t>> expected{
-      {0, t0},           {2, t0 + 160},           {1, t0 + 320},
-      {0, t0 + 200'000}, {2, t0 + 200'160},       {1, t0 + 200'320},
-      {0, t0 + 400'000}, {2, t0 + 400'160}};
+  const std::vector<std::pair<int, std::int64_t>> expected{{0, t0},
+                                                           {2, t0 + 160},
+                                                           {1, t0 + 320},
+                                                           {0, t0 + 200'000},
+                                                           {2, t0 + 200'160},
+                                                           {1, t0 + 200'320},
+                                                           {0, t0 + 400'000},
+                                                           {2, t0 + 400'160}};
   EXPECT_EQ(order, expected);
 
   // Two masters: a clear error naming both files.
   StatusOr<std::unique_ptr<RecordingSet>> bad = RecordingSet::Open({m, m});
   ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find(m.string() + " (MASTER)"), std::string::npos) << bad.status().message();
+  EXPECT_NE(bad.status().message().find(m.string() + " (MASTER)"), std::string::npos)
+      << bad.status().message();
 }
 
-// --- Track selection and EBML checks (pure) ------------------------------------------------------------------
+// --- Track selection and EBML checks (pure)
+// ------------------------------------------------------------------
 
-internal::TrackCandidate Candidate(internal::TrackCandidate::Kind kind, std::string name,
+internal::TrackCandidate Candidate(internal::TrackCandidate::Kind kind,
+                                   std::string name,
                                    std::map<std::string, std::string> tags = {}) {
   static int next_index = 0;
   internal::TrackCandidate c;
@@ -876,9 +901,13 @@ TEST(SelectK4aTracks, TagsFirstThenNames) {
   using K = internal::TrackCandidate::Kind;
   // The tag wins over a track that is merely named DEPTH.
   const std::vector<internal::TrackCandidate> candidates{
-      Candidate(K::kVideo, "DEPTH"), Candidate(K::kVideo, "renamed", {{"K4A_DEPTH_TRACK", "77"}}),
-      Candidate(K::kVideo, "COLOR"), Candidate(K::kVideo, "DEPTH_IR"), Candidate(K::kSubtitle, "IMU"),
-      Candidate(K::kAttachment, "calibration.json"), Candidate(K::kSubtitle, "K4A_CUSTOM")};
+      Candidate(K::kVideo, "DEPTH"),
+      Candidate(K::kVideo, "renamed", {{"K4A_DEPTH_TRACK", "77"}}),
+      Candidate(K::kVideo, "COLOR"),
+      Candidate(K::kVideo, "DEPTH_IR"),
+      Candidate(K::kSubtitle, "IMU"),
+      Candidate(K::kAttachment, "calibration.json"),
+      Candidate(K::kSubtitle, "K4A_CUSTOM")};
   const internal::K4aTrackSelection s = internal::SelectK4aTracks(candidates);
   EXPECT_EQ(s.depth, 1);
   EXPECT_TRUE(s.depth_by_tag);
@@ -891,9 +920,10 @@ TEST(SelectK4aTracks, TagsFirstThenNames) {
 
 TEST(SelectK4aTracks, NoDepthTrackAndWrongKinds) {
   using K = internal::TrackCandidate::Kind;
-  const std::vector<internal::TrackCandidate> candidates{
-      Candidate(K::kVideo, "COLOR"), Candidate(K::kVideo, "IR"), Candidate(K::kVideo, "IMU"),
-      Candidate(K::kSubtitle, "DEPTH")};
+  const std::vector<internal::TrackCandidate> candidates{Candidate(K::kVideo, "COLOR"),
+                                                         Candidate(K::kVideo, "IR"),
+                                                         Candidate(K::kVideo, "IMU"),
+                                                         Candidate(K::kSubtitle, "DEPTH")};
   const internal::K4aTrackSelection s = internal::SelectK4aTracks(candidates);
   EXPECT_EQ(s.color, 0);
   EXPECT_EQ(s.ir, 1);
@@ -924,13 +954,15 @@ TEST(CheckEbmlLayout, MagicSegmentSizeAndUnknownSize) {
   EXPECT_EQ(internal::CheckEbmlLayout("", 0, false, &cut).code(), StatusCode::kInvalidArgument);
 }
 
-// --- Raw converters on synthetic buffers ---------------------------------------------------------------------
+// --- Raw converters on synthetic buffers
+// ---------------------------------------------------------------------
 
 // BT.601 limited range (what libyuv and OpenCV use), rounded and clamped.
 cv::Vec3b ReferenceYuvToBgr(int y, int u, int v) {
   const double c = 1.164 * (y - 16);
   auto clamp = [](double x) { return static_cast<std::uint8_t>(std::clamp(std::lround(x), 0L, 255L)); };
-  return cv::Vec3b(clamp(c + 2.018 * (u - 128)), clamp(c - 0.813 * (v - 128) - 0.391 * (u - 128)),
+  return cv::Vec3b(clamp(c + 2.018 * (u - 128)),
+                   clamp(c - 0.813 * (v - 128) - 0.391 * (u - 128)),
                    clamp(c + 1.596 * (v - 128)));
 }
 
@@ -944,7 +976,8 @@ TEST(DecodeRawColor, Nv12PlanesAndChromaPlacement) {
   const int w = 8, h = 4;
   std::vector<std::uint8_t> nv12(static_cast<std::size_t>(w * h * 3 / 2));
   for (int y = 0; y < h; ++y) {
-    for (int x = 0; x < w; ++x) nv12[static_cast<std::size_t>(y * w + x)] = static_cast<std::uint8_t>(60 + 10 * x + 5 * y);
+    for (int x = 0; x < w; ++x)
+      nv12[static_cast<std::size_t>(y * w + x)] = static_cast<std::uint8_t>(60 + 10 * x + 5 * y);
   }
   // Left half of the chroma: red-ish (U 90, V 240); right half: blue-ish (U 240, V 110).
   for (int cy = 0; cy < h / 2; ++cy) {
@@ -969,7 +1002,8 @@ TEST(DecodeRawColor, Nv12PlanesAndChromaPlacement) {
 TEST(DecodeRawColor, Yuy2) {
   const int w = 4, h = 2;
   // Y0 U Y1 V per pixel pair.
-  const std::vector<std::uint8_t> yuy2{50, 90, 80, 240, 120, 200, 150, 60, 200, 128, 30, 128, 16, 100, 235, 180};
+  const std::vector<std::uint8_t> yuy2{
+      50, 90, 80, 240, 120, 200, 150, 60, 200, 128, 30, 128, 16, 100, 235, 180};
   StatusOr<cv::Mat> bgr = DecodeRawColor(ColorFormat::kYuy2, yuy2.data(), yuy2.size(), w, h);
   ASSERT_TRUE(bgr.ok()) << bgr.status().ToString();
   for (int y = 0; y < h; ++y) {
@@ -977,7 +1011,9 @@ TEST(DecodeRawColor, Yuy2) {
       const std::size_t at = static_cast<std::size_t>((y * w / 2 + pair) * 4);
       for (int k = 0; k < 2; ++k) {
         ExpectNearBgr(bgr->at<cv::Vec3b>(y, 2 * pair + k),
-                      ReferenceYuvToBgr(yuy2[at + 2 * k], yuy2[at + 1], yuy2[at + 3]), 2 * pair + k, y);
+                      ReferenceYuvToBgr(yuy2[at + 2 * k], yuy2[at + 1], yuy2[at + 3]),
+                      2 * pair + k,
+                      y);
       }
     }
   }
@@ -997,7 +1033,8 @@ TEST(DecodeRawColor, WrongSizesAreErrors) {
   std::vector<std::uint8_t> bytes(100);
   EXPECT_EQ(DecodeRawColor(ColorFormat::kBgra, bytes.data(), bytes.size(), 4, 4).status().code(),
             StatusCode::kDataLoss);
-  EXPECT_EQ(DecodeRawColor(ColorFormat::kNv12, bytes.data(), 99, 10, 6).status().code(), StatusCode::kDataLoss);
+  EXPECT_EQ(DecodeRawColor(ColorFormat::kNv12, bytes.data(), 99, 10, 6).status().code(),
+            StatusCode::kDataLoss);
   EXPECT_EQ(DecodeRawColor(ColorFormat::kYuy2, bytes.data(), 30, 3, 5).status().code(),
             StatusCode::kInvalidArgument);  // odd width
   EXPECT_EQ(DecodeRawColor(ColorFormat::kMjpg, bytes.data(), bytes.size(), 5, 5).status().code(),
@@ -1006,7 +1043,8 @@ TEST(DecodeRawColor, WrongSizesAreErrors) {
 }
 
 TEST(DecodeB16g, BigEndianToHostOrder) {
-  const std::vector<std::uint8_t> bytes{0x01, 0x02, 0xFF, 0x00, 0x00, 0x00, 0x12, 0x34, 0xAB, 0xCD, 0x00, 0x07};
+  const std::vector<std::uint8_t> bytes{
+      0x01, 0x02, 0xFF, 0x00, 0x00, 0x00, 0x12, 0x34, 0xAB, 0xCD, 0x00, 0x07};
   StatusOr<cv::Mat> image = DecodeB16g(bytes.data(), bytes.size(), 3, 2);
   ASSERT_TRUE(image.ok());
   ASSERT_EQ(image->type(), CV_16UC1);
@@ -1056,7 +1094,8 @@ TEST(ParseImuBlock, LittleEndianSamplesWithNanosecondTimestamps) {
 }
 
 TEST(ColorFormat, Names) {
-  for (const ColorFormat f : {ColorFormat::kMjpg, ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra}) {
+  for (const ColorFormat f :
+       {ColorFormat::kMjpg, ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra}) {
     EXPECT_EQ(ColorFormatFromName(ColorFormatName(f)), f);
   }
   EXPECT_EQ(ColorFormatFromName("nv12"), ColorFormat::kNv12);

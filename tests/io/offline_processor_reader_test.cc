@@ -1,16 +1,15 @@
 #include "kinmocap/io/offline_processor_reader.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/camera/stream_sanitizer.h"
+#include "kinmocap/io/file_util.h"
 
 #include <filesystem>
 #include <functional>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
-
-#include "kinmocap/camera/stream_sanitizer.h"
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -44,7 +43,8 @@ Json MakeDocument() {
         const Eigen::Quaterniond q(Eigen::AngleAxisd(0.05 * j + b, Eigen::Vector3d::UnitX()));
         orientations.push_back({q.w(), q.x(), q.y(), q.z()});
       }
-      bodies.push_back({{"body_id", 3 + b}, {"joint_positions", positions}, {"joint_orientations", orientations}});
+      bodies.push_back(
+          {{"body_id", 3 + b}, {"joint_positions", positions}, {"joint_orientations", orientations}});
     }
     frame["bodies"] = bodies;
     frames.push_back(frame);
@@ -53,7 +53,9 @@ Json MakeDocument() {
   return root;
 }
 
-Status Parse(const Json& document) { return ParseOfflineProcessorJson(document.dump(), "run1.json").status(); }
+Status Parse(const Json& document) {
+  return ParseOfflineProcessorJson(document.dump(), "run1.json").status();
+}
 
 TEST(OfflineProcessorJson, Nominal) {
   const StatusOr<DeviceStream> stream = ParseOfflineProcessorJson(MakeDocument().dump(4), "run1.json");
@@ -98,7 +100,8 @@ TEST(OfflineProcessorJson, OptionalKeys) {
   document["frames"][2].erase("num_bodies");
   const StatusOr<DeviceStream> stream = ParseOfflineProcessorJson(document.dump(), "run1.json");
   ASSERT_TRUE(stream.ok()) << stream.status().ToString();
-  EXPECT_TRUE(stream->frames[1].bodies[0].joint(JointId::kHead).orientation.isApprox(Eigen::Quaternionf::Identity()));
+  EXPECT_TRUE(
+      stream->frames[1].bodies[0].joint(JointId::kHead).orientation.isApprox(Eigen::Quaternionf::Identity()));
   EXPECT_THAT(stream->info.notes, Contains(HasSubstr("1 bodies without joint_orientations")));
 }
 
@@ -115,13 +118,14 @@ TEST(OfflineProcessorJson, RoundTripFromAStream) {
       body.id = 100 + b;
       for (Joint& joint : body.joints) {
         joint.position_mm = Eigen::Vector3f(noise(rng), noise(rng), 2500.0f + noise(rng));
-        joint.orientation = Eigen::Quaternionf(Eigen::AngleAxisf(noise(rng) / 300.0f,
-                                                                 Eigen::Vector3f(noise(rng), 1.0f, 2.0f).normalized()));
+        joint.orientation = Eigen::Quaternionf(
+            Eigen::AngleAxisf(noise(rng) / 300.0f, Eigen::Vector3f(noise(rng), 1.0f, 2.0f).normalized()));
         joint.confidence = Confidence::kMedium;
       }
     }
   }
-  const std::filesystem::path path = std::filesystem::temp_directory_path() / "kinmocap_offline_processor_test.json";
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / "kinmocap_offline_processor_test.json";
   ASSERT_TRUE(WriteFileAtomically(path, FormatOfflineProcessorJson(original)).ok());
   const StatusOr<DeviceStream> back = ReadOfflineProcessorJson(path);
   std::filesystem::remove(path);
@@ -147,12 +151,14 @@ TEST(OfflineProcessorJson, RoundTripFromAStream) {
 TEST(OfflineProcessorJson, WrongJointCountNamesFrameAndBody) {
   Json document = MakeDocument();
   document["frames"][2]["bodies"][1]["joint_positions"].erase(31);
-  EXPECT_EQ(Parse(document).message(),
-            "run1.json: frames[2] (frame_id 4) bodies[1] (body_id 4): joint_positions: expected 32 joints, got 31");
+  EXPECT_EQ(
+      Parse(document).message(),
+      "run1.json: frames[2] (frame_id 4) bodies[1] (body_id 4): joint_positions: expected 32 joints, got 31");
   document = MakeDocument();
   document["frames"][1]["bodies"][0]["joint_orientations"].push_back({1, 0, 0, 0});
   EXPECT_EQ(Parse(document).message(),
-            "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_orientations: expected 32 joints, got 33");
+            "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_orientations: expected 32 "
+            "joints, got 33");
 }
 
 TEST(OfflineProcessorJson, BadValues) {
@@ -161,11 +167,14 @@ TEST(OfflineProcessorJson, BadValues) {
     std::string message;
   };
   const std::vector<Case> cases = {
-      {[](Json& d) { d["frames"][1]["bodies"][0]["joint_positions"][5] = {1, 2}; },
+      {[](Json& d) {
+         d["frames"][1]["bodies"][0]["joint_positions"][5] = {1, 2};
+       },
        "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_positions[5]: expected an array of 3 "
        "numbers, got 2 entries"},
       {[](Json& d) { d["frames"][1]["bodies"][0]["joint_positions"][5][2] = "abc"; },
-       "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_positions[5][2]: expected a number, got "
+       "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): joint_positions[5][2]: expected a number, "
+       "got "
        "string"},
       {[](Json& d) { d["frames"][1]["bodies"][0].erase("joint_positions"); },
        "run1.json: frames[1] (frame_id 1) bodies[0] (body_id 3): missing 'joint_positions'"},
@@ -173,14 +182,16 @@ TEST(OfflineProcessorJson, BadValues) {
        "run1.json: frames[1] (frame_id 1) bodies[0]: body_id: expected an integer in 0..4294967295"},
       {[](Json& d) { d["frames"][2]["num_bodies"] = 3; },
        "run1.json: frames[2] (frame_id 4): num_bodies is 3 but 'bodies' has 2 entries"},
-      {[](Json& d) { d["frames"][0].erase("timestamp_usec"); }, "run1.json: frames[0] (frame_id 0): missing 'timestamp_usec'"},
+      {[](Json& d) { d["frames"][0].erase("timestamp_usec"); },
+       "run1.json: frames[0] (frame_id 0): missing 'timestamp_usec'"},
       {[](Json& d) { d["frames"][0]["timestamp_usec"] = 12.5; },
        "run1.json: frames[0] (frame_id 0): timestamp_usec: expected a non-negative integer (µs)"},
       {[](Json& d) { d["frames"][1] = 5; }, "run1.json: frames[1]: expected an object, got number"},
       {[](Json& d) { d.erase("frames"); }, "run1.json: missing 'frames'"},
       {[](Json& d) { d["frames"] = Json::object(); }, "run1.json: frames: expected an array, got object"},
       {[](Json& d) { d["joint_names"].erase(3); }, "run1.json: joint_names: expected 32 names, got 31"},
-      {[](Json& d) { d["joint_names"][3] = "NECKLACE"; }, "run1.json: joint_names[3]: unknown joint 'NECKLACE'"},
+      {[](Json& d) { d["joint_names"][3] = "NECKLACE"; },
+       "run1.json: joint_names[3]: unknown joint 'NECKLACE'"},
       {[](Json& d) { d["joint_names"][3] = "HEAD"; }, "run1.json: joint_names[26]: duplicate joint 'HEAD'"},
   };
   for (const Case& c : cases) {
@@ -206,7 +217,8 @@ TEST(OfflineProcessorJson, ZeroQuaternionIsLeftToTheSanitizer) {
   EXPECT_THAT(report->warnings.at(0), ::testing::HasSubstr("(first: frame 1 at "));
   EXPECT_THAT(report->warnings.at(0), ::testing::HasSubstr(", body 3, "));
   int none = 0;
-  for (const Joint& joint : stream->frames[1].bodies[0].joints) none += joint.confidence == Confidence::kNone ? 1 : 0;
+  for (const Joint& joint : stream->frames[1].bodies[0].joints)
+    none += joint.confidence == Confidence::kNone ? 1 : 0;
   EXPECT_EQ(none, 1);
 }
 
@@ -214,7 +226,8 @@ TEST(OfflineProcessorJson, EmptyAndMalformedText) {
   EXPECT_EQ(ParseOfflineProcessorJson("", "run1.json").status().message(), "run1.json: empty file");
   EXPECT_EQ(ParseOfflineProcessorJson("[1, 2]", "run1.json").status().message(),
             "run1.json: expected a JSON object, got array");
-  const Status truncated = ParseOfflineProcessorJson(MakeDocument().dump().substr(0, 300), "run1.json").status();
+  const Status truncated =
+      ParseOfflineProcessorJson(MakeDocument().dump().substr(0, 300), "run1.json").status();
   EXPECT_THAT(truncated.message(), ::testing::StartsWith("run1.json: JSON syntax error at byte "));
   // No frames at all is a valid, empty stream.
   const StatusOr<DeviceStream> empty = ParseOfflineProcessorJson(R"({"frames": []})", "run1.json");

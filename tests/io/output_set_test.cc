@@ -1,16 +1,15 @@
 #include "kinmocap/io/output_set.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "kinmocap/io/file_util.h"
 
 #include <filesystem>
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <set>
 #include <string>
-
-#include "kinmocap/io/file_util.h"
+#include <sys/stat.h>
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -22,8 +21,8 @@ class OutputSetTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("kinmocap_output_set_" + std::string(info->name()) + "_" +
-                                        std::to_string(::getpid()));
+    dir_ = fs::temp_directory_path() /
+           ("kinmocap_output_set_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -40,7 +39,8 @@ class OutputSetTest : public ::testing::Test {
   // Every entry below `dir`, hidden ones included, relative.
   static std::set<std::string> Tree(const fs::path& dir) {
     std::set<std::string> names;
-    for (const auto& entry : fs::recursive_directory_iterator(dir)) names.insert(fs::relative(entry.path(), dir).string());
+    for (const auto& entry : fs::recursive_directory_iterator(dir))
+      names.insert(fs::relative(entry.path(), dir).string());
     return names;
   }
 
@@ -69,7 +69,8 @@ TEST_F(OutputSetTest, CommitReplacesEveryFileTogetherAndLeavesOthersAlone) {
   EXPECT_EQ(Read(out / "a.txt"), "new a");
   EXPECT_EQ(Read(out / "sub/b.txt"), "new b");
   EXPECT_EQ(Read(out / "mine.txt"), "the user's");
-  EXPECT_EQ(Tree(out), (std::set<std::string>{"a.txt", "sub", "sub/b.txt", "mine.txt"}));  // no lock, staging, journal
+  EXPECT_EQ(Tree(out),
+            (std::set<std::string>{"a.txt", "sub", "sub/b.txt", "mine.txt"}));  // no lock, staging, journal
 }
 
 TEST_F(OutputSetTest, AnUncommittedSetChangesNothing) {
@@ -106,7 +107,8 @@ TEST_F(OutputSetTest, OutputsThatAreInputsLinksOrSpecialFilesAreRefused) {
   EXPECT_THAT(CheckOutputPath(dir_ / "input.kmbs", inputs).message(), HasSubstr("is the input"));
   EXPECT_THAT(CheckOutputPath(dir_ / "." / "input.kmbs", inputs).message(), HasSubstr("is the input"));
   EXPECT_THAT(CheckOutputPath(dir_ / "hard.kmbs", inputs).message(), HasSubstr("is the input"));
-  EXPECT_THAT(CheckOutputPath(dir_ / "input.kmbs", {dir_}).message(), HasSubstr("is the input"));  // a folder input
+  EXPECT_THAT(CheckOutputPath(dir_ / "input.kmbs", {dir_}).message(),
+              HasSubstr("is the input"));  // a folder input
   EXPECT_THAT(CheckOutputPath(dir_ / "link.kmbs", {}).message(), HasSubstr("symbolic link"));
   EXPECT_THAT(CheckOutputPath(dir_ / "fifo", {}).message(), HasSubstr("not a regular file"));
   EXPECT_THAT(CheckOutputPath(dir_ / "folder", {}).message(), HasSubstr("is a folder"));
@@ -169,7 +171,8 @@ TEST_F(OutputSetTest, AnIncompleteJournalIsNotApplied) {
   const fs::path out = dir_ / "out";
   Write(out / "b.txt", "old b");
   Write(out / ".kinmocap-staging-42-0/b.txt", "new b");
-  Write(out / ".kinmocap-journal", "kinmocap journal 1\nS\t.kinmocap-staging-42-0\nM\tb.txt\n");  // no end mark
+  Write(out / ".kinmocap-journal",
+        "kinmocap journal 1\nS\t.kinmocap-staging-42-0\nM\tb.txt\n");  // no end mark
   StatusOr<OutputSet> set = OutputSet::Begin(out, {});
   ASSERT_TRUE(set.ok());
   EXPECT_EQ(Read(out / "b.txt"), "old b");

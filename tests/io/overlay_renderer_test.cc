@@ -1,10 +1,9 @@
 #include "kinmocap/io/overlay_renderer.h"
 
-#include <gtest/gtest.h>
-#include <unistd.h>
-
 #include <filesystem>
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -36,8 +35,8 @@ OverlaySkeleton OneJoint(JointId joint, const Eigen::Vector3f& position_mm, Conf
 }
 
 std::filesystem::path TestDir() {
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("kinmocap_overlay_test_" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("kinmocap_overlay_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   return dir;
 }
@@ -88,10 +87,10 @@ TEST(RenderOverlay, LowIsHollowMediumIsFilledAndBonesNeedBothEnds) {
   set(JointId::kPelvis, 400, 360, Confidence::kMedium);
   set(JointId::kSpineNavel, 400, 260, Confidence::kMedium);  // bone PELVIS -> SPINE_NAVEL drawn
   set(JointId::kHandLeft, 800, 200, Confidence::kNone);
-  set(JointId::kHandtipLeft, 900, 200, Confidence::kLow);    // LOW, its parent NONE: a lone ring
+  set(JointId::kHandtipLeft, 900, 200, Confidence::kLow);  // LOW, its parent NONE: a lone ring
   set(JointId::kHipLeft, 600, 360, Confidence::kNone);
-  set(JointId::kKneeLeft, 600, 480, Confidence::kMedium);    // bone HIP_LEFT -> KNEE_LEFT not drawn
-  input.device_skeletons = {std::nullopt, skeleton};  // device 1: the second palette colour
+  set(JointId::kKneeLeft, 600, 480, Confidence::kMedium);  // bone HIP_LEFT -> KNEE_LEFT not drawn
+  input.device_skeletons = {std::nullopt, skeleton};       // device 1: the second palette colour
   OverlayOptions options;
   options.device_joint_radius_px = 6;
   options.draw_legend = false;
@@ -113,7 +112,7 @@ TEST(RenderOverlay, BoneBetweenDrawnJoints) {
   input.master_color = Intrinsics();
   OverlaySkeleton skeleton;
   skeleton.label = "master";
-  skeleton.position_mm[Index(JointId::kPelvis)] = Eigen::Vector3f(-800, 0, 2000);        // (400, 360)
+  skeleton.position_mm[Index(JointId::kPelvis)] = Eigen::Vector3f(-800, 0, 2000);         // (400, 360)
   skeleton.position_mm[Index(JointId::kHipLeft)] = Eigen::Vector3f(-133.3333f, 0, 2000);  // (600, 360)
   skeleton.confidence[Index(JointId::kPelvis)] = Confidence::kMedium;
   skeleton.confidence[Index(JointId::kHipLeft)] = Confidence::kLow;
@@ -140,8 +139,8 @@ TEST(RenderOverlay, FloorGridOnPlainBackgroundOnly) {
 }
 
 TEST(RenderOverlay, FloorPlaneFromRigidUsesTheGivenNormalAxis) {
-  const Rigid3d master_color_from_floor(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX())),
-                                        Eigen::Vector3d(0, 1000, 0));
+  const Rigid3d master_color_from_floor(
+      Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX())), Eigen::Vector3d(0, 1000, 0));
   const FloorPlane z_up = FloorPlaneFromRigid(master_color_from_floor);
   EXPECT_LT((z_up.point_mm - Eigen::Vector3d(0, 1000, 0)).norm(), 1e-9);
   EXPECT_LT((z_up.normal - Eigen::Vector3d(0, -1, 0)).norm(), 1e-9);  // Rx(90) maps +Z to -Y

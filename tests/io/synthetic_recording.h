@@ -26,14 +26,15 @@ extern "C" {
 #include <libavutil/mem.h>
 }
 
-#include <gtest/gtest.h>
-#include <unistd.h>
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/io/mkv_reader.h"
 
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
@@ -41,10 +42,8 @@ extern "C" {
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <unistd.h>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/io/mkv_reader.h"
 
 namespace kinmocap::testing {
 
@@ -158,11 +157,13 @@ inline std::string SyntheticColorBytes(ColorFormat format, int frame, int width,
       break;
     case ColorFormat::kNv12:
       bytes.resize(static_cast<std::size_t>(width * height * 3 / 2));
-      for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(16 + (i * 7 + frame * 13) % 220);
+      for (std::size_t i = 0; i < bytes.size(); ++i)
+        bytes[i] = static_cast<char>(16 + (i * 7 + frame * 13) % 220);
       break;
     case ColorFormat::kYuy2:
       bytes.resize(static_cast<std::size_t>(width * height * 2));
-      for (std::size_t i = 0; i < bytes.size(); ++i) bytes[i] = static_cast<char>(16 + (i * 5 + frame * 11) % 220);
+      for (std::size_t i = 0; i < bytes.size(); ++i)
+        bytes[i] = static_cast<char>(16 + (i * 5 + frame * 11) % 220);
       break;
   }
   return bytes;
@@ -184,8 +185,14 @@ inline std::string ColorImageBytes(ColorFormat format, const cv::Mat& image, int
   return std::string(reinterpret_cast<const char*>(bgra.data), bgra.total() * bgra.elemSize());
 }
 
-inline AVStream* AddVideoStream(AVFormatContext* format, AVCodecID codec, std::uint32_t tag,
-                                AVPixelFormat pixel_format, int width, int height, int fps, const char* name) {
+inline AVStream* AddVideoStream(AVFormatContext* format,
+                                AVCodecID codec,
+                                std::uint32_t tag,
+                                AVPixelFormat pixel_format,
+                                int width,
+                                int height,
+                                int fps,
+                                const char* name) {
   AVStream* stream = avformat_new_stream(format, nullptr);
   stream->codecpar->codec_type = AVMEDIA_TYPE_VIDEO;
   stream->codecpar->codec_id = codec;
@@ -199,7 +206,10 @@ inline AVStream* AddVideoStream(AVFormatContext* format, AVCodecID codec, std::u
   return stream;
 }
 
-inline bool WritePacket(AVFormatContext* format, int stream_index, std::int64_t time_ms, std::int64_t duration_ms,
+inline bool WritePacket(AVFormatContext* format,
+                        int stream_index,
+                        std::int64_t time_ms,
+                        std::int64_t duration_ms,
                         const std::string& bytes) {
   AVPacket* packet = av_packet_alloc();
   if (av_new_packet(packet, static_cast<int>(bytes.size())) < 0) {
@@ -254,31 +264,59 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
   av_dict_set(&format->metadata, "K4A_COLOR_FIRMWARE_VERSION", "1.6.110", 0);
   av_dict_set(&format->metadata, "K4A_DEPTH_FIRMWARE_VERSION", "1.6.79", 0);
   if (spec.role == "SUBORDINATE") {
-    av_dict_set(&format->metadata, "K4A_SUBORDINATE_DELAY_NS", std::to_string(spec.subordinate_delay_ns).c_str(), 0);
+    av_dict_set(
+        &format->metadata, "K4A_SUBORDINATE_DELAY_NS", std::to_string(spec.subordinate_delay_ns).c_str(), 0);
   }
   const ImageSize depth_size = DepthModeSize(*DepthModeFromName(spec.depth_mode));
   int color_index = -1, depth_index = -1, ir_index = -1;
   if (spec.color) {
     const ColorFormat f = *spec.color;
-    AVStream* s = f == ColorFormat::kMjpg
-                      ? AddVideoStream(format, AV_CODEC_ID_MJPEG, 0, AV_PIX_FMT_YUVJ422P, spec.color_width,
-                                       spec.color_height, spec.fps, "COLOR")
-                  : f == ColorFormat::kNv12
-                      ? AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('N', 'V', '1', '2'), AV_PIX_FMT_NV12,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR")
-                  : f == ColorFormat::kYuy2
-                      ? AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('Y', 'U', 'Y', '2'), AV_PIX_FMT_YUYV422,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR")
-                      : AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('B', 'G', 'R', 'A'), AV_PIX_FMT_BGRA,
-                                       spec.color_width, spec.color_height, spec.fps, "COLOR");
+    AVStream* s = f == ColorFormat::kMjpg   ? AddVideoStream(format,
+                                                           AV_CODEC_ID_MJPEG,
+                                                           0,
+                                                           AV_PIX_FMT_YUVJ422P,
+                                                           spec.color_width,
+                                                           spec.color_height,
+                                                           spec.fps,
+                                                           "COLOR")
+                  : f == ColorFormat::kNv12 ? AddVideoStream(format,
+                                                             AV_CODEC_ID_RAWVIDEO,
+                                                             MKTAG('N', 'V', '1', '2'),
+                                                             AV_PIX_FMT_NV12,
+                                                             spec.color_width,
+                                                             spec.color_height,
+                                                             spec.fps,
+                                                             "COLOR")
+                  : f == ColorFormat::kYuy2 ? AddVideoStream(format,
+                                                             AV_CODEC_ID_RAWVIDEO,
+                                                             MKTAG('Y', 'U', 'Y', '2'),
+                                                             AV_PIX_FMT_YUYV422,
+                                                             spec.color_width,
+                                                             spec.color_height,
+                                                             spec.fps,
+                                                             "COLOR")
+                                            : AddVideoStream(format,
+                                                             AV_CODEC_ID_RAWVIDEO,
+                                                             MKTAG('B', 'G', 'R', 'A'),
+                                                             AV_PIX_FMT_BGRA,
+                                                             spec.color_width,
+                                                             spec.color_height,
+                                                             spec.fps,
+                                                             "COLOR");
     if (spec.track_tags) av_dict_set(&s->metadata, "K4A_COLOR_TRACK", "1001", 0);
     const std::string mode = std::string(ColorFormatName(f)) + "_720P";
     av_dict_set(&s->metadata, "K4A_COLOR_MODE", mode.c_str(), 0);
     color_index = s->index;
   }
   if (spec.depth) {
-    AVStream* s = AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('b', '1', '6', 'g'), AV_PIX_FMT_GRAY16BE,
-                                 depth_size.width, depth_size.height, spec.fps, "DEPTH");
+    AVStream* s = AddVideoStream(format,
+                                 AV_CODEC_ID_RAWVIDEO,
+                                 MKTAG('b', '1', '6', 'g'),
+                                 AV_PIX_FMT_GRAY16BE,
+                                 depth_size.width,
+                                 depth_size.height,
+                                 spec.fps,
+                                 "DEPTH");
     if (spec.track_tags) av_dict_set(&s->metadata, "K4A_DEPTH_TRACK", "1002", 0);
     av_dict_set(&s->metadata, "K4A_DEPTH_MODE", spec.depth_mode.c_str(), 0);
     depth_index = s->index;
@@ -286,18 +324,26 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
     av_dict_set(&format->metadata, "K4A_DEPTH_MODE", spec.depth_mode.c_str(), 0);
   }
   if (spec.ir) {
-    AVStream* s = AddVideoStream(format, AV_CODEC_ID_RAWVIDEO, MKTAG('b', '1', '6', 'g'), AV_PIX_FMT_GRAY16BE,
-                                 depth_size.width, depth_size.height, spec.fps, "IR");
+    AVStream* s = AddVideoStream(format,
+                                 AV_CODEC_ID_RAWVIDEO,
+                                 MKTAG('b', '1', '6', 'g'),
+                                 AV_PIX_FMT_GRAY16BE,
+                                 depth_size.width,
+                                 depth_size.height,
+                                 spec.fps,
+                                 "IR");
     if (spec.track_tags) av_dict_set(&s->metadata, "K4A_IR_TRACK", "1003", 0);
     av_dict_set(&s->metadata, "K4A_IR_MODE", "ACTIVE", 0);
     ir_index = s->index;
   }
   if (spec.calibration) {
-    const std::string json =
-        spec.calibration_json.empty() ? ReadBytes(PyK4aRecordingDir() / "calibration.json") : spec.calibration_json;
+    const std::string json = spec.calibration_json.empty()
+                                 ? ReadBytes(PyK4aRecordingDir() / "calibration.json")
+                                 : spec.calibration_json;
     AVStream* s = avformat_new_stream(format, nullptr);
     s->codecpar->codec_type = AVMEDIA_TYPE_ATTACHMENT;
-    s->codecpar->extradata = static_cast<std::uint8_t*>(av_mallocz(json.size() + AV_INPUT_BUFFER_PADDING_SIZE));
+    s->codecpar->extradata =
+        static_cast<std::uint8_t*>(av_mallocz(json.size() + AV_INPUT_BUFFER_PADDING_SIZE));
     std::memcpy(s->codecpar->extradata, json.data(), json.size());
     s->codecpar->extradata_size = static_cast<int>(json.size());
     av_dict_set(&s->metadata, "filename", "calibration.json", 0);
@@ -316,9 +362,13 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
     const std::int64_t t = base_ms + i * period_ms;
     const bool drop = std::find(spec.drop_color.begin(), spec.drop_color.end(), i) != spec.drop_color.end();
     if (color_index >= 0 && !drop) {
-      ok = WritePacket(format, color_index, t, period_ms,
-                       given_images ? ColorImageBytes(*spec.color, spec.color_images[i], spec.jpeg_quality)
-                                    : SyntheticColorBytes(*spec.color, i, spec.color_width, spec.color_height));
+      ok = WritePacket(format,
+                       color_index,
+                       t,
+                       period_ms,
+                       given_images
+                           ? ColorImageBytes(*spec.color, spec.color_images[i], spec.jpeg_quality)
+                           : SyntheticColorBytes(*spec.color, i, spec.color_width, spec.color_height));
     }
     if (depth_index < 0 && ir_index < 0) continue;
     std::vector<std::uint16_t> depth, ir;
@@ -328,7 +378,8 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
         ir.push_back(SyntheticIr(i, x, y));
       }
     }
-    if (ok && depth_index >= 0) ok = WritePacket(format, depth_index, t + delay_ms, period_ms, BigEndian16(depth));
+    if (ok && depth_index >= 0)
+      ok = WritePacket(format, depth_index, t + delay_ms, period_ms, BigEndian16(depth));
     if (ok && ir_index >= 0) ok = WritePacket(format, ir_index, t + delay_ms, period_ms, BigEndian16(ir));
   }
   ok = ok && av_write_trailer(format) >= 0;

@@ -1,8 +1,7 @@
 #include "kinmocap/kinematics/joint_angles.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
+#include <gtest/gtest.h>
 #include <random>
 #include <set>
 #include <string>
@@ -10,7 +9,10 @@
 namespace kinmocap {
 namespace {
 
-void SetJoint(Body& body, JointId j, const Eigen::Vector3f& position, Confidence confidence = Confidence::kMedium) {
+void SetJoint(Body& body,
+              JointId j,
+              const Eigen::Vector3f& position,
+              Confidence confidence = Confidence::kMedium) {
   body.joint(j).position_mm = position;
   body.joint(j).confidence = confidence;
 }
@@ -26,9 +28,18 @@ Body RightArm(const Eigen::Vector3f& forearm) {
 
 TEST(JointAngleDefinitions, MatchThePaperTable) {
   // Table 2 of the paper in k4abt indices (docs/azure-kinect.md §8).
-  const int expected[kNumJointAngles][3] = {{12, 13, 14}, {5, 6, 7},   {11, 12, 13}, {4, 5, 6},
-                                            {1, 0, 22},   {1, 0, 18},  {0, 22, 23},  {0, 18, 19},
-                                            {22, 23, 24}, {18, 19, 20}, {23, 24, 25}, {19, 20, 21}};
+  const int expected[kNumJointAngles][3] = {{12, 13, 14},
+                                            {5, 6, 7},
+                                            {11, 12, 13},
+                                            {4, 5, 6},
+                                            {1, 0, 22},
+                                            {1, 0, 18},
+                                            {0, 22, 23},
+                                            {0, 18, 19},
+                                            {22, 23, 24},
+                                            {18, 19, 20},
+                                            {23, 24, 25},
+                                            {19, 20, 21}};
   std::set<std::string_view> names;
   for (int a = 0; a < kNumJointAngles; ++a) {
     const JointAngleDefinition& d = JointAngleDefinitions()[a];
@@ -60,7 +71,8 @@ TEST(AngleBetweenDeg, HandMadeGeometry) {
   EXPECT_NEAR(*AngleBetweenDeg(x, Eigen::Vector3d(-1, 1, 0)), 135.0, 1e-12);
   EXPECT_NEAR(*AngleBetweenDeg(x, Eigen::Vector3d(-1, -1, 0)), 135.0, 1e-12);  // range is 0..180
   EXPECT_NEAR(*AngleBetweenDeg(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, std::sqrt(3.0))), 30.0, 1e-12);
-  EXPECT_NEAR(*AngleBetweenDeg(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, -std::sqrt(3.0))), 150.0, 1e-12);
+  EXPECT_NEAR(
+      *AngleBetweenDeg(Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, 0, -std::sqrt(3.0))), 150.0, 1e-12);
 }
 
 TEST(AngleBetweenDeg, AccurateNearZeroAndStraight) {
@@ -98,9 +110,11 @@ TEST(AngleBetweenDeg, ZeroLengthOrNonFiniteIsUndefined) {
 
 TEST(ComputeJointAngleDeg, ElbowFromHandMadeArms) {
   // p1 = shoulder - elbow points to -x.
-  EXPECT_NEAR(*ComputeJointAngleDeg(RightArm({300, 0, 0}), JointAngle::kRightElbow), 180.0, 1e-9);  // straight
+  EXPECT_NEAR(
+      *ComputeJointAngleDeg(RightArm({300, 0, 0}), JointAngle::kRightElbow), 180.0, 1e-9);  // straight
   EXPECT_NEAR(*ComputeJointAngleDeg(RightArm({0, 250, 0}), JointAngle::kRightElbow), 90.0, 1e-9);
-  EXPECT_NEAR(*ComputeJointAngleDeg(RightArm({-200, 0, 1e-3f}), JointAngle::kRightElbow), 0.0, 1e-3);  // folded
+  EXPECT_NEAR(
+      *ComputeJointAngleDeg(RightArm({-200, 0, 1e-3f}), JointAngle::kRightElbow), 0.0, 1e-3);  // folded
   EXPECT_NEAR(*ComputeJointAngleDeg(RightArm({-200, 0, 200}), JointAngle::kRightElbow), 45.0, 1e-5);
   EXPECT_NEAR(*ComputeJointAngleDeg(RightArm({200, -200, 0}), JointAngle::kRightElbow), 135.0, 1e-5);
   // The other angles have NONE joints (a default Body): undefined.
@@ -137,7 +151,7 @@ TEST(ComputeJointAngles, KneeHipAndTheConstantPelvisAngles) {
   JointAngles angles = ComputeJointAngles(body);
   EXPECT_NEAR(*angles[Index(JointAngle::kLeftKnee)], 180.0, 1e-9);
   EXPECT_NEAR(*angles[Index(JointAngle::kRightKnee)], 180.0, 1e-9);
-  EXPECT_NEAR(*angles[Index(JointAngle::kLeftHip)], 90.0, 1e-9);    // pelvis-hip horizontal, thigh down
+  EXPECT_NEAR(*angles[Index(JointAngle::kLeftHip)], 90.0, 1e-9);        // pelvis-hip horizontal, thigh down
   EXPECT_NEAR(*angles[Index(JointAngle::kPelvisLeftHip)], 90.0, 1e-9);  // E/F: 90 as in the authors' data
   EXPECT_NEAR(*angles[Index(JointAngle::kPelvisRightHip)], 90.0, 1e-9);
   const double ankle = 180.0 - std::atan2(120.0, 50.0) * 180.0 / M_PI;  // shin down, foot forward-down

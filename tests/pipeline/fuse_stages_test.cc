@@ -4,16 +4,15 @@
 // its seconds and rewinds the sources.
 #include "kinmocap/pipeline/fuse_stages.h"
 
-#include <gtest/gtest.h>
-#include <unistd.h>
-
-#include <filesystem>
-#include <fstream>
-
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/sim/simulator.h"
+
+#include <filesystem>
+#include <fstream>
+#include <gtest/gtest.h>
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -74,8 +73,9 @@ class FuseStages : public ::testing::Test {
     EXPECT_EQ(Read(dir_ / "projections.csv"), ProjectionsToCsv(memory->projections, options.zero_distortion));
     EXPECT_EQ(streamed->quality, memory->quality);
     EXPECT_EQ(streamed->sync.result.sets.size(), memory->fused.frames.size());
-    EXPECT_EQ(SyncReportToJson(streamed->sync.result.report, streamed->fused.device_serials, streamed->sync.clock),
-              SyncReportToJson(memory->sync.result.report, memory->fused.device_serials, memory->sync.clock));
+    EXPECT_EQ(
+        SyncReportToJson(streamed->sync.result.report, streamed->fused.device_serials, streamed->sync.clock),
+        SyncReportToJson(memory->sync.result.report, memory->fused.device_serials, memory->sync.clock));
     EXPECT_EQ(streamed->robust_stats.num_output_bodies, memory->robust_stats.num_output_bodies);
     EXPECT_GT(memory->fused.frames.size(), 1000u);
   }
@@ -135,7 +135,8 @@ TEST_F(FuseStages, DamagedFrameMidTakeIsAnErrorAndLeavesNoOutput) {
     FileFuseSink sink(OutputPaths(), false);
     StatusOr<FuseSessionResult> result = FuseSources(*sources, *rig_, {}, &sink);
     ASSERT_FALSE(result.ok());
-    EXPECT_NE(result.status().message().find(paths_[1].string()), std::string::npos) << result.status().ToString();
+    EXPECT_NE(result.status().message().find(paths_[1].string()), std::string::npos)
+        << result.status().ToString();
     EXPECT_NE(result.status().message().find("frame"), std::string::npos) << result.status().ToString();
   }
   for (const fs::path& output : {dir_ / "fused.jsonl", dir_ / "fused.csv", dir_ / "angles.csv"}) {
@@ -191,7 +192,8 @@ TEST_F(FuseStages, FileSourcesAreSanitizedLikeLoadedStreams) {
     ASSERT_EQ(frames[f].bodies.size(), loaded->frames[f].bodies.size());
     for (std::size_t b = 0; b < frames[f].bodies.size(); ++b) {
       for (int j = 0; j < kNumJoints; ++j) {
-        ASSERT_EQ(frames[f].bodies[b].joints[j].position_mm, loaded->frames[f].bodies[b].joints[j].position_mm);
+        ASSERT_EQ(frames[f].bodies[b].joints[j].position_mm,
+                  loaded->frames[f].bodies[b].joints[j].position_mm);
         ASSERT_EQ(frames[f].bodies[b].joints[j].confidence, loaded->frames[f].bodies[b].joints[j].confidence);
       }
     }

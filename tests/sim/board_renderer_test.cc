@@ -1,15 +1,14 @@
 #include "kinmocap/sim/board_renderer.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/camera/projection.h"
 
 #include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/camera/projection.h"
 
 namespace kinmocap {
 namespace {
@@ -23,11 +22,13 @@ constexpr int kTexelsPerSquare = 32;
 // span [-s, 9s] x [-s, 6s], square (0, 0) black, one square of white margin.
 BoardTexture ChessboardTexture() {
   const int squares_x = kColumns + 1, squares_y = kRows + 1;
-  cv::Mat image((squares_y + 2) * kTexelsPerSquare, (squares_x + 2) * kTexelsPerSquare, CV_8U, cv::Scalar(255));
+  cv::Mat image(
+      (squares_y + 2) * kTexelsPerSquare, (squares_x + 2) * kTexelsPerSquare, CV_8U, cv::Scalar(255));
   for (int b = 0; b < squares_y; ++b) {
     for (int a = 0; a < squares_x; ++a) {
       if ((a + b) % 2 != 0) continue;
-      image(cv::Rect((a + 1) * kTexelsPerSquare, (b + 1) * kTexelsPerSquare, kTexelsPerSquare, kTexelsPerSquare))
+      image(cv::Rect(
+                (a + 1) * kTexelsPerSquare, (b + 1) * kTexelsPerSquare, kTexelsPerSquare, kTexelsPerSquare))
           .setTo(cv::Scalar(0));
     }
   }
@@ -70,14 +71,18 @@ Rigid3d LookAt(const Eigen::Vector3d& position, const Eigen::Vector3d& target) {
 }
 
 // Board (centre at `centre`) facing the camera at `camera_position`, turned by `roll_deg`.
-Rigid3d BoardFacing(const Eigen::Vector3d& centre, const Eigen::Vector3d& camera_position, double tilt_deg,
+Rigid3d BoardFacing(const Eigen::Vector3d& centre,
+                    const Eigen::Vector3d& camera_position,
+                    double tilt_deg,
                     double roll_deg) {
   const Rigid3d facing = LookAt(centre, camera_position);  // +z toward the camera
   // The board's z points away from the camera: turn the look-at frame by 180° about its x.
-  Eigen::Matrix3d r = facing.RotationMatrix() * Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  Eigen::Matrix3d r =
+      facing.RotationMatrix() * Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
   r = r * Eigen::AngleAxisd(tilt_deg * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() *
       Eigen::AngleAxisd(roll_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const Eigen::Vector3d board_centre_in_board(0.5 * (kColumns - 1) * kSquareMm, 0.5 * (kRows - 1) * kSquareMm, 0);
+  const Eigen::Vector3d board_centre_in_board(
+      0.5 * (kColumns - 1) * kSquareMm, 0.5 * (kRows - 1) * kSquareMm, 0);
   return Rigid3d::FromRotationMatrix(r, centre - r * board_centre_in_board);
 }
 
@@ -97,13 +102,20 @@ Fixture OneCamera() {
 
 // Detected corners vs the true projections: RMS over corners for the better of the two
 // OpenCV orderings (the detector may start at either end).
-double DetectionRmsPx(const cv::Mat& image, const CameraIntrinsics& intrinsics, const Rigid3d& camera_from_board) {
+double DetectionRmsPx(const cv::Mat& image,
+                      const CameraIntrinsics& intrinsics,
+                      const Rigid3d& camera_from_board) {
   std::vector<cv::Point2f> found;
-  if (!cv::findChessboardCorners(image, cv::Size(kColumns, kRows), found,
+  if (!cv::findChessboardCorners(image,
+                                 cv::Size(kColumns, kRows),
+                                 found,
                                  cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) {
     return -1.0;
   }
-  cv::cornerSubPix(image, found, cv::Size(5, 5), cv::Size(-1, -1),
+  cv::cornerSubPix(image,
+                   found,
+                   cv::Size(5, 5),
+                   cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3));
   const std::vector<Eigen::Vector3d> corners = Corners();
   double best = 1e9;
@@ -128,9 +140,12 @@ TEST(BoardRendererTest, NominalCornersLandWhereTheLensModelProjectsThem) {
   const BoardRenderer renderer(ChessboardTexture(), f.cameras, options);
   // Oblique views near the image centre and towards a corner (strong rational distortion there).
   const std::vector<std::pair<Eigen::Vector3d, double>> placements = {
-      {Eigen::Vector3d(300, 0, 1000), 0.0}, {Eigen::Vector3d(600, 500, 1300), 35.0}, {Eigen::Vector3d(900, -700, 700), -50.0}};
+      {Eigen::Vector3d(300, 0, 1000), 0.0},
+      {Eigen::Vector3d(600, 500, 1300), 35.0},
+      {Eigen::Vector3d(900, -700, 700), -50.0}};
   for (const auto& [centre, tilt] : placements) {
-    const Rigid3d world_from_board = BoardFacing(centre, f.camera.world_from_camera.translation_mm, tilt, 20.0);
+    const Rigid3d world_from_board =
+        BoardFacing(centre, f.camera.world_from_camera.translation_mm, tilt, 20.0);
     const cv::Mat image = renderer.Render(0, world_from_board, 7);
     ASSERT_EQ(image.type(), CV_8UC1);
     ASSERT_EQ(image.cols, f.camera.intrinsics.width);
@@ -159,10 +174,12 @@ TEST(BoardRendererTest, BackOfTheBoardIsAPlainPlate) {
   const Rigid3d camera_from_board = f.camera.world_from_camera.Inverse() * world_from_board;
   EXPECT_EQ(CountVisibleCorners(f.camera.intrinsics, camera_from_board, Corners()), 0);
   EXPECT_LT(DetectionRmsPx(image, f.camera.intrinsics, camera_from_board), 0.0);  // not found
-  const std::optional<Eigen::Vector2d> centre_px = Project(f.camera.intrinsics, f.camera.world_from_camera.Inverse() * centre);
+  const std::optional<Eigen::Vector2d> centre_px =
+      Project(f.camera.intrinsics, f.camera.world_from_camera.Inverse() * centre);
   ASSERT_TRUE(centre_px.has_value());
   EXPECT_NEAR(image.at<std::uint8_t>(static_cast<int>(centre_px->y()), static_cast<int>(centre_px->x())),
-              options.back_level, 1.0);
+              options.back_level,
+              1.0);
   EXPECT_NEAR(image.at<std::uint8_t>(5, 5), options.background_level, 1.0);
 }
 
@@ -188,7 +205,8 @@ TEST(BoardRendererTest, PartlyOutOfFrameAndOccluded) {
   options.blur_sigma_px = 0.0;
   const BoardRenderer renderer(ChessboardTexture(), f.cameras, options);
   // Shifted sideways so that part of the board leaves the image.
-  const Rigid3d world_from_board = BoardFacing(Eigen::Vector3d(800, 1400, 1000), f.camera.world_from_camera.translation_mm, 0, 0);
+  const Rigid3d world_from_board =
+      BoardFacing(Eigen::Vector3d(800, 1400, 1000), f.camera.world_from_camera.translation_mm, 0, 0);
   const Rigid3d camera_from_board = f.camera.world_from_camera.Inverse() * world_from_board;
   const int visible = CountVisibleCorners(f.camera.intrinsics, camera_from_board, Corners());
   EXPECT_GT(visible, 0);
@@ -198,7 +216,8 @@ TEST(BoardRendererTest, PartlyOutOfFrameAndOccluded) {
   int occluded_columns = 0;
   for (int col = 0; col < image.cols; ++col) {
     bool all = true;
-    for (int row = 0; row < image.rows && all; row += 7) all = image.at<std::uint8_t>(row, col) == options.occluder_level;
+    for (int row = 0; row < image.rows && all; row += 7)
+      all = image.at<std::uint8_t>(row, col) == options.occluder_level;
     occluded_columns += all ? 1 : 0;
   }
   EXPECT_GT(occluded_columns, 10);
@@ -207,7 +226,8 @@ TEST(BoardRendererTest, PartlyOutOfFrameAndOccluded) {
 TEST(BoardRendererTest, DeterministicPerSeed) {
   const Fixture f = OneCamera();
   const BoardRenderer renderer(ChessboardTexture(), f.cameras, {});
-  const Rigid3d pose = BoardFacing(Eigen::Vector3d(300, 0, 1000), f.camera.world_from_camera.translation_mm, 10, 5);
+  const Rigid3d pose =
+      BoardFacing(Eigen::Vector3d(300, 0, 1000), f.camera.world_from_camera.translation_mm, 10, 5);
   const cv::Mat a = renderer.Render(0, pose, 11);
   const cv::Mat b = renderer.Render(0, pose, 11);
   const cv::Mat c = renderer.Render(0, pose, 12);
@@ -224,7 +244,8 @@ TEST(BoardRendererTest, GeneratedPosesAreSeenByTheirPairAndSequencesCarryTimesta
     camera.name = "cam" + std::to_string(i);
     camera.intrinsics = intrinsics;
     camera.world_from_camera =
-        LookAt(Eigen::Vector3d(2500 * std::cos(azimuth), 2500 * std::sin(azimuth), 1200), Eigen::Vector3d(0, 0, 1000));
+        LookAt(Eigen::Vector3d(2500 * std::cos(azimuth), 2500 * std::sin(azimuth), 1200),
+               Eigen::Vector3d(0, 0, 1000));
     cameras.push_back(camera);
   }
   BoardMotionOptions motion;
@@ -244,7 +265,8 @@ TEST(BoardRendererTest, GeneratedPosesAreSeenByTheirPairAndSequencesCarryTimesta
   BoardMotionOptions impossible = motion;
   impossible.max_obliquity_deg = 5.0;
   impossible.max_attempts_per_view = 50;
-  EXPECT_EQ(GenerateBoardPoses(cameras, Corners(), 1, impossible).status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_EQ(GenerateBoardPoses(cameras, Corners(), 1, impossible).status().code(),
+            StatusCode::kFailedPrecondition);
 
   BoardRendererOptions options;
   const BoardRenderer renderer(ChessboardTexture(), cameras, options);

@@ -383,12 +383,12 @@ TEST(SimulatorTest, FacingAwaySkeletonHasItsFaceTurnedToTheCamera) {
     }
     // The nose is on the camera's side of the ears (nearer the device than the ears' midpoint), as for
     // a person facing it, while the true nose is on the far side; the ears stay where they are.
-    const Eigen::Vector3d ears =
-        0.5 * (truth[Index(JointId::kEarLeft)] + truth[Index(JointId::kEarRight)]);
+    const Eigen::Vector3d ears = 0.5 * (truth[Index(JointId::kEarLeft)] + truth[Index(JointId::kEarRight)]);
     EXPECT_LT(body.joint(JointId::kNose).position_mm.cast<double>().z(), ears.z() - 50.0);
     EXPECT_GT(truth[Index(JointId::kNose)].z(), ears.z() + 50.0);
-    EXPECT_LT((body.joint(JointId::kEarLeft).position_mm.cast<double>() - truth[Index(JointId::kEarRight)]).norm(),
-              5.0);
+    EXPECT_LT(
+        (body.joint(JointId::kEarLeft).position_mm.cast<double>() - truth[Index(JointId::kEarRight)]).norm(),
+        5.0);
   }
 }
 

@@ -1,7 +1,6 @@
 #include "kinmocap/skeleton/joints.h"
 
 #include <gtest/gtest.h>
-
 #include <set>
 
 namespace kinmocap {

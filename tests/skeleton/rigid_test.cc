@@ -1,7 +1,6 @@
 #include "kinmocap/skeleton/rigid.h"
 
 #include <gtest/gtest.h>
-
 #include <random>
 
 namespace kinmocap {
@@ -46,16 +45,22 @@ TEST(Rigid3d, RodriguesRoundTrip) {
     const Rigid3d t = RandomRigid(rng);
     const Eigen::Vector3d r = RotationToRodrigues(t.rotation);
     EXPECT_LE(r.norm(), M_PI + 1e-9);
-    EXPECT_LT(RotationDistanceDeg(Rigid3d(RodriguesToRotation(r), Eigen::Vector3d::Zero()), Rigid3d(t.rotation, Eigen::Vector3d::Zero())), 1e-6);
+    EXPECT_LT(RotationDistanceDeg(Rigid3d(RodriguesToRotation(r), Eigen::Vector3d::Zero()),
+                                  Rigid3d(t.rotation, Eigen::Vector3d::Zero())),
+              1e-6);
   }
-  const Eigen::Vector3d r = RotationToRodrigues(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX())));
+  const Eigen::Vector3d r =
+      RotationToRodrigues(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX())));
   EXPECT_NEAR(r.x(), 0.3, 1e-12);
 }
 
 TEST(Rigid3d, RotationDistanceIgnoresQuaternionSign) {
   const Eigen::Quaterniond q(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitY()));
   const Eigen::Quaterniond minus_q(-q.w(), -q.x(), -q.y(), -q.z());
-  EXPECT_NEAR(RotationDistanceDeg(Rigid3d(q, Eigen::Vector3d::Zero()), Rigid3d(minus_q, Eigen::Vector3d::Zero())), 0.0, 1e-6);
+  EXPECT_NEAR(
+      RotationDistanceDeg(Rigid3d(q, Eigen::Vector3d::Zero()), Rigid3d(minus_q, Eigen::Vector3d::Zero())),
+      0.0,
+      1e-6);
   EXPECT_NEAR(RotationDistanceDeg(Rigid3d(q, Eigen::Vector3d::Zero()), Rigid3d()), 0.5 * 180 / M_PI, 1e-6);
 }
 

@@ -1,14 +1,13 @@
 #include "kinmocap/sync/clock_offset.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
+#include "kinmocap/io/k4abt_csv_reader.h"
+#include "kinmocap/sync/synchronizer.h"
 
 #include <cmath>
 #include <filesystem>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <random>
-
-#include "kinmocap/io/k4abt_csv_reader.h"
-#include "kinmocap/sync/synchronizer.h"
 
 namespace kinmocap {
 namespace {
@@ -61,8 +60,8 @@ struct SubordinateSpec {
   double drop_fraction = 0.05;
   int trim_front = 60;
   int trim_back = 40;
-  double timestamp_jitter_us = 0;  // uniform +-
-  double clock_rate_ppm = 0;       // clock runs fast by this
+  double timestamp_jitter_us = 0;        // uniform +-
+  double clock_rate_ppm = 0;             // clock runs fast by this
   std::int64_t configured_delay_us = 0;  // in the file's timestamps and in DeviceInfo
   std::uint32_t seed = 1;
 };
@@ -74,8 +73,9 @@ DeviceStream MakeSubordinate(const DeviceStream& master, const SubordinateSpec& 
   std::normal_distribution<float> noise(0.0f, static_cast<float>(spec.noise_mm));
   std::uniform_real_distribution<double> jitter(-spec.timestamp_jitter_us, spec.timestamp_jitter_us);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const Rigid3d sub_from_master(Eigen::Quaterniond(Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.1, 1.0, 0.2).normalized())),
-                                Eigen::Vector3d(1500.0, -200.0, 800.0));
+  const Rigid3d sub_from_master(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.1, 1.0, 0.2).normalized())),
+      Eigen::Vector3d(1500.0, -200.0, 800.0));
   DeviceStream sub;
   sub.info.serial = "sub";
   sub.info.role = DeviceRole::kSubordinate;
@@ -93,7 +93,8 @@ DeviceStream MakeSubordinate(const DeviceStream& master, const SubordinateSpec& 
     frame.device_timestamp = std::chrono::microseconds(std::llround(
         clock + static_cast<double>(spec.clock_offset_us + spec.configured_delay_us) + jitter(rng)));
     Body moved = TransformBody(sub_from_master, *body);
-    for (Joint& joint : moved.joints) joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+    for (Joint& joint : moved.joints)
+      joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
     frame.bodies.push_back(moved);
   }
   return sub;
@@ -219,13 +220,18 @@ TEST_P(MotionClockOffset, RecoversALargeOffsetFromTheRealRecording) {
   EXPECT_GT(estimate.peak_correlation, 0.8);
   EXPECT_GE(estimate.margin, options.min_peak_margin);
   EXPECT_GT(estimate.overlap_samples, 500);
-  std::printf("[ real CSV, %s ] offset 1234567 us: coarse %lld, refined %lld us (error %+lld us), peak %.3f, "
-              "second %.3f at %+lld us, margin %.3f, %d offsets tested\n",
-              std::string(MotionSignalName(GetParam())).c_str(), static_cast<long long>(estimate.coarse_offset_us),
-              static_cast<long long>(estimate.offset_us),
-              static_cast<long long>(estimate.offset_us - spec.clock_offset_us), estimate.peak_correlation,
-              estimate.second_peak_correlation.value_or(-9), static_cast<long long>(estimate.second_peak_offset_us),
-              estimate.margin, estimate.offsets_tested);
+  std::printf(
+      "[ real CSV, %s ] offset 1234567 us: coarse %lld, refined %lld us (error %+lld us), peak %.3f, "
+      "second %.3f at %+lld us, margin %.3f, %d offsets tested\n",
+      std::string(MotionSignalName(GetParam())).c_str(),
+      static_cast<long long>(estimate.coarse_offset_us),
+      static_cast<long long>(estimate.offset_us),
+      static_cast<long long>(estimate.offset_us - spec.clock_offset_us),
+      estimate.peak_correlation,
+      estimate.second_peak_correlation.value_or(-9),
+      static_cast<long long>(estimate.second_peak_offset_us),
+      estimate.margin,
+      estimate.offsets_tested);
 }
 
 TEST_P(MotionClockOffset, RecoversASubFrameOffset) {
@@ -239,13 +245,18 @@ TEST_P(MotionClockOffset, RecoversASubFrameOffset) {
   EXPECT_TRUE(estimate.confident) << ::testing::PrintToString(estimate.warnings);
   EXPECT_LT(std::abs(estimate.offset_us - 517), 5000) << estimate.offset_us;
   std::printf("[ real CSV, %s ] offset 517 us: refined %lld us, peak %.3f, margin %.3f\n",
-              std::string(MotionSignalName(GetParam())).c_str(), static_cast<long long>(estimate.offset_us),
-              estimate.peak_correlation, estimate.margin);
+              std::string(MotionSignalName(GetParam())).c_str(),
+              static_cast<long long>(estimate.offset_us),
+              estimate.peak_correlation,
+              estimate.margin);
 }
 
-INSTANTIATE_TEST_SUITE_P(Signals, MotionClockOffset,
+INSTANTIATE_TEST_SUITE_P(Signals,
+                         MotionClockOffset,
                          ::testing::Values(MotionSignal::kJointDistances, MotionSignal::kJointSpeed),
-                         [](const auto& param_info) { return std::string(MotionSignalName(param_info.param)); });
+                         [](const auto& param_info) {
+                           return std::string(MotionSignalName(param_info.param));
+                         });
 
 TEST(MotionClockOffsetSession, ThreeDevicesThenSynchronize) {
   SubordinateSpec a;
@@ -255,7 +266,8 @@ TEST(MotionClockOffsetSession, ThreeDevicesThenSynchronize) {
   b.clock_offset_us = -2'500'000;
   b.phase_us = 4'000;
   b.seed = 3;
-  std::vector<DeviceStream> streams = {MakeSubordinate(RealMaster(), a), RealMaster(), MakeSubordinate(RealMaster(), b)};
+  std::vector<DeviceStream> streams = {
+      MakeSubordinate(RealMaster(), a), RealMaster(), MakeSubordinate(RealMaster(), b)};
   streams[2].info.serial = "sub2";
   const MotionOffsetSummary summary = EstimateMotionClockOffsets(streams, MotionOffsetOptions{});
   EXPECT_EQ(summary.reference_device, 1);
@@ -329,7 +341,8 @@ TEST(MotionClockOffsetSession, StillBodyIsReportedAsAmbiguous) {
   std::mt19937 rng(5);
   std::normal_distribution<float> noise(0.0f, 5.0f);
   for (BodyFrame& frame : master.frames) {
-    for (Joint& joint : frame.bodies[0].joints) joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
+    for (Joint& joint : frame.bodies[0].joints)
+      joint.position_mm += Eigen::Vector3f(noise(rng), noise(rng), noise(rng));
   }
   SubordinateSpec spec;
   spec.clock_offset_us = 500'000;
@@ -358,7 +371,8 @@ TEST(MotionClockOffsetSession, PeriodicMotionIsReportedAsAmbiguous) {
     BodyFrame& frame = master.frames.emplace_back();
     frame.device_timestamp = std::chrono::microseconds(k * kPeriodUs);
     Body body = base;
-    const float swing = 250.0f * static_cast<float>(std::sin(2 * M_PI * k * kPeriodUs * 1e-6 / 1.0));  // 1 s period
+    const float swing =
+        250.0f * static_cast<float>(std::sin(2 * M_PI * k * kPeriodUs * 1e-6 / 1.0));  // 1 s period
     for (const JointId j : {JointId::kElbowRight, JointId::kWristRight, JointId::kHandRight}) {
       body.joint(j).position_mm.y() += swing;
     }
@@ -389,7 +403,8 @@ TEST(MotionClockOffsetSession, OptionsAndDegenerateInput) {
   EXPECT_THROW(options.Check(), std::invalid_argument);
   EXPECT_EQ(MotionSignalFromName("joint_speed"), MotionSignal::kJointSpeed);
   EXPECT_EQ(MotionSignalFromName("pelvis"), std::nullopt);
-  const MotionOffsetEstimate empty = EstimateMotionOffset(DeviceStream{}, RealMaster(), MotionOffsetOptions{});
+  const MotionOffsetEstimate empty =
+      EstimateMotionOffset(DeviceStream{}, RealMaster(), MotionOffsetOptions{});
   EXPECT_FALSE(empty.confident);
   EXPECT_FALSE(empty.warnings.empty());
   // Frames without bodies only.

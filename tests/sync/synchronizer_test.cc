@@ -1,11 +1,10 @@
 #include "kinmocap/sync/synchronizer.h"
 
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <array>
 #include <functional>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <map>
 #include <numeric>
 #include <random>
@@ -63,9 +62,9 @@ std::vector<DeviceStream> MakeStreams(const Scenario& scenario) {
       frame.device_index = d;
       const auto jitter = device.jitter_us.find(tick);
       const std::int64_t jitter_us = jitter == device.jitter_us.end() ? 0 : jitter->second;
-      frame.device_timestamp = std::chrono::microseconds(
-          1000000 + tick * kPeriodUs + info.subordinate_delay_off_master_us + info.depth_delay_off_color_us +
-          jitter_us + device.clock_ahead_us);
+      frame.device_timestamp =
+          std::chrono::microseconds(1000000 + tick * kPeriodUs + info.subordinate_delay_off_master_us +
+                                    info.depth_delay_off_color_us + jitter_us + device.clock_ahead_us);
       frame.bodies.emplace_back().id = static_cast<std::uint32_t>(tick + 1000);
       streams[d].frames.push_back(frame);
     }
@@ -223,7 +222,8 @@ TEST_P(SynchronizerScenarioTest, GroupsByTimeForEveryDeviceOrder) {
       << (base.report.warnings.empty() ? "" : base.report.warnings[0]);
   EXPECT_LE(base.report.max_residual_us, scenario.options.match_tolerance_us);
   ExpectGroupedByTick(base_streams, base);
-  for (std::size_t i = 1; i < base.sets.size(); ++i) EXPECT_LE(base.sets[i - 1].timestamp, base.sets[i].timestamp);
+  for (std::size_t i = 1; i < base.sets.size(); ++i)
+    EXPECT_LE(base.sets[i - 1].timestamp, base.sets[i].timestamp);
 
   // Every permutation of the device order gives the same sets, devices permuted.
   std::array<int, kNumDevices> permutation{0, 1, 2};
@@ -232,7 +232,8 @@ TEST_P(SynchronizerScenarioTest, GroupsByTimeForEveryDeviceOrder) {
     SyncOptions options = scenario.options;
     for (int i = 0; i < kNumDevices; ++i) {
       streams[i] = base_streams[permutation[i]];
-      if (!options.clock_offset_us.empty()) options.clock_offset_us[i] = scenario.options.clock_offset_us[permutation[i]];
+      if (!options.clock_offset_us.empty())
+        options.clock_offset_us[i] = scenario.options.clock_offset_us[permutation[i]];
     }
     const SyncResult result = Synchronize(streams, options);
     SCOPED_TRACE("permutation " + std::to_string(permutation[0]) + std::to_string(permutation[1]) +
@@ -241,7 +242,8 @@ TEST_P(SynchronizerScenarioTest, GroupsByTimeForEveryDeviceOrder) {
     for (std::size_t k = 0; k < base.sets.size(); ++k) {
       EXPECT_EQ(result.sets[k].timestamp, base.sets[k].timestamp);
       EXPECT_EQ(result.sets[k].max_residual_us, base.sets[k].max_residual_us);
-      for (int i = 0; i < kNumDevices; ++i) EXPECT_EQ(result.sets[k].frame_index[i], base.sets[k].frame_index[permutation[i]]);
+      for (int i = 0; i < kNumDevices; ++i)
+        EXPECT_EQ(result.sets[k].frame_index[i], base.sets[k].frame_index[permutation[i]]);
     }
     for (int i = 0; i < kNumDevices; ++i) {
       EXPECT_EQ(result.report.frames_matched_per_device[i], e.matched[permutation[i]]);
@@ -252,8 +254,12 @@ TEST_P(SynchronizerScenarioTest, GroupsByTimeForEveryDeviceOrder) {
   } while (std::next_permutation(permutation.begin(), permutation.end()));
 }
 
-INSTANTIATE_TEST_SUITE_P(Scenarios, SynchronizerScenarioTest, ::testing::ValuesIn(Scenarios()),
-                         [](const ::testing::TestParamInfo<Scenario>& param_info) { return param_info.param.name; });
+INSTANTIATE_TEST_SUITE_P(Scenarios,
+                         SynchronizerScenarioTest,
+                         ::testing::ValuesIn(Scenarios()),
+                         [](const ::testing::TestParamInfo<Scenario>& param_info) {
+                           return param_info.param.name;
+                         });
 
 TEST(Synchronizer, NominalSetTimestampIsMasterColourTime) {
   Scenario scenario;

@@ -1,9 +1,8 @@
 #include "kinmocap/sync/timestamp_matcher.h"
 
+#include <cstdint>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-
-#include <cstdint>
 #include <optional>
 #include <random>
 #include <stdexcept>

@@ -1,7 +1,6 @@
 #include "kinmocap/util/statistics.h"
 
 #include <gtest/gtest.h>
-
 #include <vector>
 
 namespace kinmocap {

@@ -1,8 +1,8 @@
 #include "kinmocap/util/status.h"
 
-#include <gtest/gtest.h>
-
 #include "kinmocap/util/check.h"
+
+#include <gtest/gtest.h>
 
 namespace kinmocap {
 namespace {

@@ -1,5 +1,8 @@
 #include "kinmocap/calib/board.h"
 
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -9,9 +12,6 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <utility>
-
-#include "kinmocap/camera/projection.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -90,8 +90,8 @@ std::optional<int> ParseInt(std::string_view text) {
 
 // "15mm", "1.5cm", "0.015m" -> mm.
 StatusOr<double> ParseLength(std::string_view spec, std::string_view what, std::string_view text) {
-  const std::string prefix = "board spec '" + std::string(spec) + "': " + std::string(what) + " '" +
-                             std::string(text) + "'";
+  const std::string prefix =
+      "board spec '" + std::string(spec) + "': " + std::string(what) + " '" + std::string(text) + "'";
   double value = 0.0;
   const auto result = std::from_chars(text.data(), text.data() + text.size(), value);
   if (result.ec != std::errc() || result.ptr == text.data()) {
@@ -116,11 +116,13 @@ StatusOr<double> ParseLength(std::string_view spec, std::string_view what, std::
 }
 
 // "9x6" -> (9, 6).
-StatusOr<std::pair<int, int>> ParseCounts(std::string_view spec, std::string_view what, std::string_view text) {
+StatusOr<std::pair<int, int>> ParseCounts(std::string_view spec,
+                                          std::string_view what,
+                                          std::string_view text) {
   const std::string lower = ToLower(text);
   const std::size_t x = lower.find('x');
-  const std::string prefix = "board spec '" + std::string(spec) + "': " + std::string(what) + " '" +
-                             std::string(text) + "'";
+  const std::string prefix =
+      "board spec '" + std::string(spec) + "': " + std::string(what) + " '" + std::string(text) + "'";
   if (x == std::string::npos) return InvalidArgumentError(prefix + ": expected <columns>x<rows>, e.g. 9x6");
   const std::optional<int> columns = ParseInt(std::string_view(lower).substr(0, x));
   const std::optional<int> rows = ParseInt(std::string_view(lower).substr(x + 1));
@@ -165,8 +167,11 @@ std::optional<double> SquareValue(const cv::Mat& grey, const std::array<cv::Poin
   const cv::Point2d centre = 0.25 * (corners[0] + corners[1] + corners[2] + corners[3]);
   double sum = 0.0;
   int count = 0;
-  std::array<cv::Point2d, 5> samples = {centre, 0.5 * (centre + corners[0]), 0.5 * (centre + corners[1]),
-                                        0.5 * (centre + corners[2]), 0.5 * (centre + corners[3])};
+  std::array<cv::Point2d, 5> samples = {centre,
+                                        0.5 * (centre + corners[0]),
+                                        0.5 * (centre + corners[1]),
+                                        0.5 * (centre + corners[2]),
+                                        0.5 * (centre + corners[3])};
   for (const cv::Point2d& p : samples) {
     const std::optional<double> v = SampleGrey(grey, p);
     if (!v) return std::nullopt;
@@ -183,16 +188,20 @@ cv::Point2d ApplyHomography(const cv::Matx33d& h, double x, double y) {
 
 // Chessboard corner search. kAuto: cv::findChessboardCorners with a global threshold (a few ms
 // on evenly lit boards), then cv::findChessboardCornersSB (~0.2 s on 720P, copes with oblique and
-// blurred boards; only when cv::checkChessboard sees a pattern), then findChessboardCorners with the adaptive threshold (~0.5-1 s) and, if
-// asked, histogram equalization (can take seconds on flat, noisy backgrounds). kClassic: the
-// findChessboardCorners stages only. CALIB_CB_FAST_CHECK makes those return quickly when no
+// blurred boards; only when cv::checkChessboard sees a pattern), then findChessboardCorners with the adaptive
+// threshold (~0.5-1 s) and, if asked, histogram equalization (can take seconds on flat, noisy backgrounds).
+// kClassic: the findChessboardCorners stages only. CALIB_CB_FAST_CHECK makes those return quickly when no
 // board is in view. Sets *needs_refinement when the corners still need cv::cornerSubPix.
-bool FindChessboard(const cv::Mat& grey, cv::Size pattern, const BoardDetectorOptions& options,
-                    std::vector<cv::Point2f>* corners, bool* needs_refinement) {
+bool FindChessboard(const cv::Mat& grey,
+                    cv::Size pattern,
+                    const BoardDetectorOptions& options,
+                    std::vector<cv::Point2f>* corners,
+                    bool* needs_refinement) {
   *needs_refinement = true;
   if (options.chessboard_detector == ChessboardDetectorKind::kSectorBased) {
     *needs_refinement = false;
-    return cv::findChessboardCornersSB(grey, pattern, *corners, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY);
+    return cv::findChessboardCornersSB(
+        grey, pattern, *corners, cv::CALIB_CB_EXHAUSTIVE | cv::CALIB_CB_ACCURACY);
   }
   if (cv::findChessboardCorners(grey, pattern, *corners, cv::CALIB_CB_FAST_CHECK)) return true;
   // The sector-based search has no quick rejection of its own: gate it with OpenCV's fast check.
@@ -200,12 +209,16 @@ bool FindChessboard(const cv::Mat& grey, cv::Size pattern, const BoardDetectorOp
       cv::findChessboardCornersSB(grey, pattern, *corners, 0)) {
     return true;
   }
-  if (cv::findChessboardCorners(grey, pattern, *corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_FAST_CHECK)) {
+  if (cv::findChessboardCorners(
+          grey, pattern, *corners, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_FAST_CHECK)) {
     return true;
   }
   return options.normalize_image &&
-         cv::findChessboardCorners(grey, pattern, *corners,
-                                   cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
+         cv::findChessboardCorners(
+             grey,
+             pattern,
+             *corners,
+             cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK);
 }
 
 int AutoHalfWindow(double spacing_px) {
@@ -280,11 +293,13 @@ Eigen::Vector2d BoardSpec::PatternMin() const {
   return type == BoardType::kChessboard ? Eigen::Vector2d(-square_mm, -square_mm) : Eigen::Vector2d::Zero();
 }
 
-Eigen::Vector2d BoardSpec::PatternMax() const { return Eigen::Vector2d(columns * square_mm, rows * square_mm); }
+Eigen::Vector2d BoardSpec::PatternMax() const {
+  return Eigen::Vector2d(columns * square_mm, rows * square_mm);
+}
 
 std::string BoardSpec::ToString() const {
-  std::string out = std::string(BoardTypeName(type)) + ":" + std::to_string(columns) + "x" + std::to_string(rows) +
-                    ":" + FormatLength(square_mm);
+  std::string out = std::string(BoardTypeName(type)) + ":" + std::to_string(columns) + "x" +
+                    std::to_string(rows) + ":" + FormatLength(square_mm);
   if (type == BoardType::kCharuco) out += ":" + FormatLength(marker_mm) + ":" + dictionary;
   return out;
 }
@@ -307,7 +322,8 @@ StatusOr<BoardSpec> ParseBoardSpec(std::string_view text) {
   const std::string type = ToLower(parts[0]);
   BoardSpec spec;
   if (type == "chessboard" || type == "checkerboard") {
-    const std::string usage = " (expected chessboard:<W>x<H>:<square>, W x H inner corners, e.g. chessboard:9x6:15mm)";
+    const std::string usage =
+        " (expected chessboard:<W>x<H>:<square>, W x H inner corners, e.g. chessboard:9x6:15mm)";
     if (parts.size() < 2) return InvalidArgumentError(quoted + ": missing the corner counts" + usage);
     if (parts.size() < 3) return InvalidArgumentError(quoted + ": missing the square size" + usage);
     if (parts.size() > 3) return InvalidArgumentError(quoted + ": too many fields" + usage);
@@ -321,8 +337,9 @@ StatusOr<BoardSpec> ParseBoardSpec(std::string_view text) {
                                   "' must be 3..100 each (a board of 10x7 squares has 9x6 inner corners)");
     }
     if (spec.columns == spec.rows) {
-      return InvalidArgumentError(quoted + ": inner corners '" + std::string(parts[1]) +
-                                  "': a square chessboard has no defined orientation; use a board with W != H");
+      return InvalidArgumentError(
+          quoted + ": inner corners '" + std::string(parts[1]) +
+          "': a square chessboard has no defined orientation; use a board with W != H");
     }
     return spec;
   }
@@ -363,13 +380,14 @@ StatusOr<BoardSpec> ParseBoardSpec(std::string_view text) {
     }
     if (spec.NumMarkers() > entry->size) {
       return InvalidArgumentError(quoted + ": a " + std::string(parts[1]) + " board needs " +
-                                  std::to_string(spec.NumMarkers()) + " markers but " + spec.dictionary + " has " +
-                                  std::to_string(entry->size));
+                                  std::to_string(spec.NumMarkers()) + " markers but " + spec.dictionary +
+                                  " has " + std::to_string(entry->size));
     }
     return spec;
   }
-  return InvalidArgumentError(quoted + ": unknown board type '" + std::string(parts[0]) +
-                              "' (use chessboard:<W>x<H>:<square> or charuco:<X>x<Y>:<square>:<marker>[:<dictionary>])");
+  return InvalidArgumentError(
+      quoted + ": unknown board type '" + std::string(parts[0]) +
+      "' (use chessboard:<W>x<H>:<square> or charuco:<X>x<Y>:<square>:<marker>[:<dictionary>])");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -394,8 +412,11 @@ BoardDetector::BoardDetector(BoardSpec spec, BoardDetectorOptions options)
   auto impl = std::make_shared<Impl>();
   if (spec_.type == BoardType::kCharuco) {
     impl->dictionary = cv::aruco::getPredefinedDictionary(FindDictionary(spec_.dictionary)->id);
-    impl->charuco = cv::aruco::CharucoBoard::create(spec_.columns, spec_.rows, static_cast<float>(spec_.square_mm),
-                                                    static_cast<float>(spec_.marker_mm), impl->dictionary);
+    impl->charuco = cv::aruco::CharucoBoard::create(spec_.columns,
+                                                    spec_.rows,
+                                                    static_cast<float>(spec_.square_mm),
+                                                    static_cast<float>(spec_.marker_mm),
+                                                    impl->dictionary);
   }
   impl_ = std::move(impl);
 }
@@ -410,8 +431,15 @@ struct CameraMatrices {
 std::optional<CameraMatrices> ToOpenCv(const CameraIntrinsics* intrinsics) {
   if (intrinsics == nullptr || !(intrinsics->fx > 0.0) || !(intrinsics->fy > 0.0)) return std::nullopt;
   CameraMatrices m;
-  m.camera_matrix = (cv::Mat_<double>(3, 3) << intrinsics->fx, 0, intrinsics->cx, 0, intrinsics->fy, intrinsics->cy,
-                     0, 0, 1);
+  m.camera_matrix = (cv::Mat_<double>(3, 3) << intrinsics->fx,
+                     0,
+                     intrinsics->cx,
+                     0,
+                     intrinsics->fy,
+                     intrinsics->cy,
+                     0,
+                     0,
+                     1);
   const std::array<double, 8> d = intrinsics->OpenCvDistortion();
   m.dist_coeffs = cv::Mat(1, 8, CV_64F);
   for (int i = 0; i < 8; ++i) m.dist_coeffs.at<double>(0, i) = d[i];
@@ -420,7 +448,9 @@ std::optional<CameraMatrices> ToOpenCv(const CameraIntrinsics* intrinsics) {
 
 // Orders the W x H grid so that board x, board y and the image have the board's handedness and
 // (for W + H odd) the even inner squares are the dark ones.
-void OrientChessboard(const BoardSpec& spec, const cv::Mat& grey, std::vector<cv::Point2f>* corners,
+void OrientChessboard(const BoardSpec& spec,
+                      const cv::Mat& grey,
+                      std::vector<cv::Point2f>* corners,
                       BoardDetection* detection) {
   const int w = spec.columns;
   const int h = spec.rows;
@@ -462,14 +492,17 @@ void OrientChessboard(const BoardSpec& spec, const cv::Mat& grey, std::vector<cv
 
 // True if the checker pattern continues (in phase) one square beyond the board's outer squares on
 // some side, i.e. the printed board has more inner corners than the spec.
-bool ChessboardExtendsBeyondSpec(const BoardSpec& spec, const cv::Mat& grey, const std::vector<cv::Point2f>& corners) {
+bool ChessboardExtendsBeyondSpec(const BoardSpec& spec,
+                                 const cv::Mat& grey,
+                                 const std::vector<cv::Point2f>& corners) {
   const int w = spec.columns;
   const int h = spec.rows;
   const double s = spec.square_mm;
   std::vector<cv::Point2f> board_points;
   board_points.reserve(corners.size());
   for (int row = 0; row < h; ++row) {
-    for (int col = 0; col < w; ++col) board_points.emplace_back(static_cast<float>(col * s), static_cast<float>(row * s));
+    for (int col = 0; col < w; ++col)
+      board_points.emplace_back(static_cast<float>(col * s), static_cast<float>(row * s));
   }
   const cv::Mat hm = cv::findHomography(board_points, corners, 0);
   if (hm.empty()) return false;
@@ -478,8 +511,11 @@ bool ChessboardExtendsBeyondSpec(const BoardSpec& spec, const cv::Mat& grey, con
     // Square with index (a, b): spans [(a - 1) s, a s] x [(b - 1) s, b s]; (0, 0) is the black
     // corner square.
     const double x0 = (a - 1) * s, y0 = (b - 1) * s;
-    return SquareValue(grey, {ApplyHomography(homography, x0, y0), ApplyHomography(homography, x0 + s, y0),
-                              ApplyHomography(homography, x0 + s, y0 + s), ApplyHomography(homography, x0, y0 + s)});
+    return SquareValue(grey,
+                       {ApplyHomography(homography, x0, y0),
+                        ApplyHomography(homography, x0 + s, y0),
+                        ApplyHomography(homography, x0 + s, y0 + s),
+                        ApplyHomography(homography, x0, y0 + s)});
   };
   // Contrast of the detected squares.
   double black = 0.0, white = 0.0;
@@ -528,7 +564,9 @@ bool ChessboardExtendsBeyondSpec(const BoardSpec& spec, const cv::Mat& grey, con
   return false;
 }
 
-void DetectChessboard(const BoardSpec& spec, const BoardDetectorOptions& options, const cv::Mat& grey,
+void DetectChessboard(const BoardSpec& spec,
+                      const BoardDetectorOptions& options,
+                      const cv::Mat& grey,
                       BoardDetection* detection) {
   const cv::Size pattern(spec.columns, spec.rows);
   std::vector<cv::Point2f> corners;
@@ -544,16 +582,23 @@ void DetectChessboard(const BoardSpec& spec, const BoardDetectorOptions& options
     for (int row = 0; row < spec.rows; ++row) {
       for (int col = 0; col < spec.columns; ++col) {
         const cv::Point2f& p = corners[row * spec.columns + col];
-        if (col + 1 < spec.columns) min_spacing = std::min<double>(min_spacing, cv::norm(corners[row * spec.columns + col + 1] - p));
-        if (row + 1 < spec.rows) min_spacing = std::min<double>(min_spacing, cv::norm(corners[(row + 1) * spec.columns + col] - p));
+        if (col + 1 < spec.columns)
+          min_spacing = std::min<double>(min_spacing, cv::norm(corners[row * spec.columns + col + 1] - p));
+        if (row + 1 < spec.rows)
+          min_spacing = std::min<double>(min_spacing, cv::norm(corners[(row + 1) * spec.columns + col] - p));
       }
     }
-    const int half = options.subpixel_half_window_px > 0 ? options.subpixel_half_window_px : AutoHalfWindow(min_spacing);
-    cv::cornerSubPix(grey, corners, cv::Size(half, half), cv::Size(-1, -1),
+    const int half =
+        options.subpixel_half_window_px > 0 ? options.subpixel_half_window_px : AutoHalfWindow(min_spacing);
+    cv::cornerSubPix(grey,
+                     corners,
+                     cv::Size(half, half),
+                     cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3));
   }
   OrientChessboard(spec, grey, &corners, detection);
-  if (options.check_board_extent) detection->board_larger_than_spec = ChessboardExtendsBeyondSpec(spec, grey, corners);
+  if (options.check_board_extent)
+    detection->board_larger_than_spec = ChessboardExtendsBeyondSpec(spec, grey, corners);
   detection->found = true;
   detection->corner_ids.resize(corners.size());
   detection->corners_px.resize(corners.size());
@@ -563,9 +608,13 @@ void DetectChessboard(const BoardSpec& spec, const BoardDetectorOptions& options
   }
 }
 
-void DetectCharuco(const BoardSpec& spec, const BoardDetectorOptions& options, const cv::Mat& grey,
-                   const cv::Ptr<cv::aruco::Dictionary>& dictionary, const cv::Ptr<cv::aruco::CharucoBoard>& board,
-                   const CameraIntrinsics* intrinsics, BoardDetection* detection) {
+void DetectCharuco(const BoardSpec& spec,
+                   const BoardDetectorOptions& options,
+                   const cv::Mat& grey,
+                   const cv::Ptr<cv::aruco::Dictionary>& dictionary,
+                   const cv::Ptr<cv::aruco::CharucoBoard>& board,
+                   const CameraIntrinsics* intrinsics,
+                   BoardDetection* detection) {
   cv::Ptr<cv::aruco::DetectorParameters> parameters = cv::aruco::DetectorParameters::create();
   parameters->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
   std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
@@ -585,29 +634,44 @@ void DetectCharuco(const BoardSpec& spec, const BoardDetectorOptions& options, c
   const std::optional<CameraMatrices> camera = ToOpenCv(intrinsics);
   if (options.refine_charuco_markers && !kept_ids.empty()) {
     if (camera) {
-      cv::aruco::refineDetectedMarkers(grey, board, kept_corners, kept_ids, rejected, camera->camera_matrix,
-                                       camera->dist_coeffs);
+      cv::aruco::refineDetectedMarkers(
+          grey, board, kept_corners, kept_ids, rejected, camera->camera_matrix, camera->dist_coeffs);
     } else {
       cv::aruco::refineDetectedMarkers(grey, board, kept_corners, kept_ids, rejected);
     }
   }
   detection->markers_detected = static_cast<int>(kept_ids.size());
   if (kept_ids.empty()) {
-    detection->message = "no " + spec.dictionary + " marker of the board found" +
-                         (detection->unknown_marker_ids > 0
-                              ? " (" + std::to_string(detection->unknown_marker_ids) + " markers with ids not on a " +
-                                    std::to_string(spec.columns) + "x" + std::to_string(spec.rows) + " board)"
-                              : "");
+    detection->message =
+        "no " + spec.dictionary + " marker of the board found" +
+        (detection->unknown_marker_ids > 0
+             ? " (" + std::to_string(detection->unknown_marker_ids) + " markers with ids not on a " +
+                   std::to_string(spec.columns) + "x" + std::to_string(spec.rows) + " board)"
+             : "");
     return;
   }
   std::vector<cv::Point2f> charuco_corners;
   std::vector<int> charuco_ids;
   if (camera) {
-    cv::aruco::interpolateCornersCharuco(kept_corners, kept_ids, grey, board, charuco_corners, charuco_ids,
-                                         camera->camera_matrix, camera->dist_coeffs, options.charuco_min_markers);
+    cv::aruco::interpolateCornersCharuco(kept_corners,
+                                         kept_ids,
+                                         grey,
+                                         board,
+                                         charuco_corners,
+                                         charuco_ids,
+                                         camera->camera_matrix,
+                                         camera->dist_coeffs,
+                                         options.charuco_min_markers);
   } else {
-    cv::aruco::interpolateCornersCharuco(kept_corners, kept_ids, grey, board, charuco_corners, charuco_ids,
-                                         cv::noArray(), cv::noArray(), options.charuco_min_markers);
+    cv::aruco::interpolateCornersCharuco(kept_corners,
+                                         kept_ids,
+                                         grey,
+                                         board,
+                                         charuco_corners,
+                                         charuco_ids,
+                                         cv::noArray(),
+                                         cv::noArray(),
+                                         options.charuco_min_markers);
   }
   if (static_cast<int>(charuco_ids.size()) < options.min_charuco_corners) {
     detection->message = "only " + std::to_string(charuco_ids.size()) + " ChArUco corners (need " +
@@ -630,7 +694,8 @@ void DetectCharuco(const BoardSpec& spec, const BoardDetectorOptions& options, c
     const int col = id % corner_columns;
     const int row = id / corner_columns;
     double spacing = 1e9;
-    const std::array<std::pair<int, int>, 4> neighbours = {{{col - 1, row}, {col + 1, row}, {col, row - 1}, {col, row + 1}}};
+    const std::array<std::pair<int, int>, 4> neighbours = {
+        {{col - 1, row}, {col + 1, row}, {col, row - 1}, {col, row + 1}}};
     for (const auto& [c, r] : neighbours) {
       if (c < 0 || r < 0 || c >= corner_columns || r >= spec.CornerRows()) continue;
       const int j = index_of[r * corner_columns + c];
@@ -641,16 +706,22 @@ void DetectCharuco(const BoardSpec& spec, const BoardDetectorOptions& options, c
     if (half == 0) {
       // The nearest marker corners sit diagonally at (gap, gap) from the chessboard corner: keep the
       // window well clear of the markers (0.6 gap; smaller windows measured best on rendered boards).
-      half = std::clamp(static_cast<int>(std::floor(0.6 * marker_gap_fraction * spacing)), 2, AutoHalfWindow(spacing));
+      half = std::clamp(
+          static_cast<int>(std::floor(0.6 * marker_gap_fraction * spacing)), 2, AutoHalfWindow(spacing));
     }
     std::vector<cv::Point2f> one = {charuco_corners[i]};
-    cv::cornerSubPix(grey, one, cv::Size(half, half), cv::Size(-1, -1),
+    cv::cornerSubPix(grey,
+                     one,
+                     cv::Size(half, half),
+                     cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-3));
     if (cv::norm(one[0] - charuco_corners[i]) < 0.5 * half) refined[i] = one[0];
   }
   std::vector<std::size_t> order(charuco_ids.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return charuco_ids[a] < charuco_ids[b]; });
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return charuco_ids[a] < charuco_ids[b];
+  });
   detection->found = true;
   for (std::size_t i : order) {
     detection->corner_ids.push_back(charuco_ids[i]);
@@ -686,7 +757,8 @@ std::optional<BoardSpec> GuessChessboardSize(const cv::Mat& image, const BoardSp
     std::vector<cv::Point2f> corners;
     cv::Mat meta;
     try {
-      if (!cv::findChessboardCornersSB(grey, seed, corners, cv::CALIB_CB_LARGER, meta) || meta.empty()) continue;
+      if (!cv::findChessboardCornersSB(grey, seed, corners, cv::CALIB_CB_LARGER, meta) || meta.empty())
+        continue;
     } catch (const cv::Exception&) {
       continue;
     }
@@ -726,7 +798,8 @@ BoardDrawing DrawBoard(const BoardSpec& spec, double pixels_per_mm, double margi
                            (v + 0.5 - drawing.origin_px.y()) / pixels_per_mm);
   };
   auto inside = [&](const Eigen::Vector2d& p) {
-    return p.x() >= pattern_min.x() && p.y() >= pattern_min.y() && p.x() < pattern_max.x() && p.y() < pattern_max.y();
+    return p.x() >= pattern_min.x() && p.y() >= pattern_min.y() && p.x() < pattern_max.x() &&
+           p.y() < pattern_max.y();
   };
   for (int v = 0; v < rows; ++v) {
     std::uint8_t* row = drawing.image.ptr<std::uint8_t>(v);
@@ -741,9 +814,14 @@ BoardDrawing DrawBoard(const BoardSpec& spec, double pixels_per_mm, double margi
   }
   if (spec.type == BoardType::kCharuco) {
     // Markers from OpenCV's own layout (corner 0 = the marker image's top-left, then clockwise).
-    cv::Ptr<cv::aruco::Dictionary> dictionary = cv::aruco::getPredefinedDictionary(FindDictionary(spec.dictionary)->id);
-    cv::Ptr<cv::aruco::CharucoBoard> board = cv::aruco::CharucoBoard::create(
-        spec.columns, spec.rows, static_cast<float>(spec.square_mm), static_cast<float>(spec.marker_mm), dictionary);
+    cv::Ptr<cv::aruco::Dictionary> dictionary =
+        cv::aruco::getPredefinedDictionary(FindDictionary(spec.dictionary)->id);
+    cv::Ptr<cv::aruco::CharucoBoard> board =
+        cv::aruco::CharucoBoard::create(spec.columns,
+                                        spec.rows,
+                                        static_cast<float>(spec.square_mm),
+                                        static_cast<float>(spec.marker_mm),
+                                        dictionary);
     const int cells = dictionary->markerSize + 2;
     for (std::size_t m = 0; m < board->objPoints.size(); ++m) {
       cv::Mat bits;
@@ -759,10 +837,14 @@ BoardDrawing DrawBoard(const BoardSpec& spec, double pixels_per_mm, double margi
         max_x = std::max<double>(max_x, q.x);
         max_y = std::max<double>(max_y, q.y);
       }
-      const int u0 = std::max(0, static_cast<int>(std::floor(min_x * pixels_per_mm + drawing.origin_px.x())) - 1);
-      const int u1 = std::min(cols - 1, static_cast<int>(std::ceil(max_x * pixels_per_mm + drawing.origin_px.x())) + 1);
-      const int v0 = std::max(0, static_cast<int>(std::floor(min_y * pixels_per_mm + drawing.origin_px.y())) - 1);
-      const int v1 = std::min(rows - 1, static_cast<int>(std::ceil(max_y * pixels_per_mm + drawing.origin_px.y())) + 1);
+      const int u0 =
+          std::max(0, static_cast<int>(std::floor(min_x * pixels_per_mm + drawing.origin_px.x())) - 1);
+      const int u1 =
+          std::min(cols - 1, static_cast<int>(std::ceil(max_x * pixels_per_mm + drawing.origin_px.x())) + 1);
+      const int v0 =
+          std::max(0, static_cast<int>(std::floor(min_y * pixels_per_mm + drawing.origin_px.y())) - 1);
+      const int v1 =
+          std::min(rows - 1, static_cast<int>(std::ceil(max_y * pixels_per_mm + drawing.origin_px.y())) + 1);
       for (int v = v0; v <= v1; ++v) {
         for (int u = u0; u <= u1; ++u) {
           const Eigen::Vector2d d = board_of(u, v) - c0;
@@ -810,8 +892,10 @@ cv::Mat DrawBoardDetection(const cv::Mat& image,
   for (const std::optional<Eigen::Vector2d>& p : reprojected) {
     if (!p) continue;
     const cv::Point2d c(p->x(), p->y());
-    cv::line(out, c - cv::Point2d(radius, 0), c + cv::Point2d(radius, 0), cv::Scalar(255, 0, 0), 1, cv::LINE_AA);
-    cv::line(out, c - cv::Point2d(0, radius), c + cv::Point2d(0, radius), cv::Scalar(255, 0, 0), 1, cv::LINE_AA);
+    cv::line(
+        out, c - cv::Point2d(radius, 0), c + cv::Point2d(radius, 0), cv::Scalar(255, 0, 0), 1, cv::LINE_AA);
+    cv::line(
+        out, c - cv::Point2d(0, radius), c + cv::Point2d(0, radius), cv::Scalar(255, 0, 0), 1, cv::LINE_AA);
   }
   return out;
 }

@@ -38,6 +38,10 @@
 //   if (detection.found) UsePoints(detection.corner_ids, detection.corners_px);
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <memory>
 #include <opencv2/core.hpp>
@@ -45,10 +49,6 @@
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -149,10 +149,10 @@ struct BoardDetection {
   bool orientation_ambiguous = false;
   // Chessboard: the checker pattern continues beyond the spec's corners on some side.
   bool board_larger_than_spec = false;
-  int markers_detected = 0;     // ChArUco: markers of the board's dictionary found
-  int unknown_marker_ids = 0;   // ChArUco: markers found whose id is not on the board
-  std::string source;           // where the image came from (file, frame), for messages
-  std::string message;          // why nothing was found, e.g. "no 9x6 chessboard found"
+  int markers_detected = 0;    // ChArUco: markers of the board's dictionary found
+  int unknown_marker_ids = 0;  // ChArUco: markers found whose id is not on the board
+  std::string source;          // where the image came from (file, frame), for messages
+  std::string message;         // why nothing was found, e.g. "no 9x6 chessboard found"
 };
 
 // Detects one board spec in images. Thread-safe: Detect may be called concurrently.
@@ -187,7 +187,7 @@ std::optional<BoardSpec> GuessChessboardSize(const cv::Mat& image, const BoardSp
 // (0, 0)) map to board coordinates X = (u − origin_px.x) / pixels_per_mm,
 // Y = (v − origin_px.y) / pixels_per_mm.
 struct BoardDrawing {
-  cv::Mat image;             // CV_8U, black 0 and white 255, white margin around the squares
+  cv::Mat image;  // CV_8U, black 0 and white 255, white margin around the squares
   double pixels_per_mm = 0.0;
   Eigen::Vector2d origin_px = Eigen::Vector2d::Zero();
 };

@@ -1,20 +1,19 @@
 #include "kinmocap/calib/depth_offset_refinement.h"
 
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
 #include <cmath>
 #include <memory>
 #include <sstream>
 #include <unordered_map>
 #include <unordered_set>
-
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/util/check.h"
-#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -34,7 +33,8 @@ void Displace(const T* p, const T& offset, T* out) {
 // P = T_d⁻¹ X = R_startᵀ exp(−omega) (X − t) for a subordinate, pose = (omega, t); beta is the
 // device's constant bias of this joint (device frame; held at 0 when per-joint biases are off).
 template <typename T>
-void ObservationResidual(const Eigen::Vector3d& q, const T* in_device, const T* offset, const T* beta, T* residual) {
+void ObservationResidual(
+    const Eigen::Vector3d& q, const T* in_device, const T* offset, const T* beta, T* residual) {
   T predicted[3];
   Displace(in_device, offset[0], predicted);
   for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k] - beta[k];

@@ -32,13 +32,13 @@
 //   if (r.well_conditioned) use(r.master_depth_from_device_depth, r.offset_mm);
 #pragma once
 
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
 
@@ -79,10 +79,10 @@ struct DepthOffsetOptions {
 
 // The inlier joint pairs of one subordinate under its rigid calibration.
 struct DeviceJointPairs {
-  int device = 0;                               // index in the session, >= 1
-  Rigid3d master_depth_from_device_depth;       // the rigid estimate (start of the refinement)
-  std::vector<Eigen::Vector3d> device_points;   // in the device's depth frame, mm
-  std::vector<Eigen::Vector3d> master_points;   // the same joints seen by the master, mm
+  int device = 0;                              // index in the session, >= 1
+  Rigid3d master_depth_from_device_depth;      // the rigid estimate (start of the refinement)
+  std::vector<Eigen::Vector3d> device_points;  // in the device's depth frame, mm
+  std::vector<Eigen::Vector3d> master_points;  // the same joints seen by the master, mm
   // Per pair: the master observation, key = set index · kNumJoints + master joint (>= 0; the same key
   // in two entries = the same master joint in the same set, with the same master point). The pairs of
   // one set are contiguous.
@@ -93,21 +93,22 @@ struct DeviceJointPairs {
 };
 
 struct DepthOffsetResult {
-  bool solved = false;             // Ceres returned a usable solution
-  bool well_conditioned = false;   // solved, every σ <= max_offset_sigma_mm and |b| <= max_offset_mm
+  bool solved = false;            // Ceres returned a usable solution
+  bool well_conditioned = false;  // solved, every σ <= max_offset_sigma_mm and |b| <= max_offset_mm
   // Indexed by session device (size = 1 + the largest device index of the input); [0] = master.
   std::vector<Rigid3d> master_depth_from_device_depth;  // identity for the master
-  std::vector<double> offset_mm;   // b_d: positive = the device reports joints farther than they are
+  std::vector<double> offset_mm;  // b_d: positive = the device reports joints farther than they are
   std::vector<double> offset_sigma_mm;
-  std::vector<double> residual_rms_mm;     // per subordinate, over its pairs, after the refinement
+  std::vector<double> residual_rms_mm;  // per subordinate, over its pairs, after the refinement
   std::vector<double> residual_median_mm;
-  std::string report;              // one line: why not well conditioned, or the solver's brief report
+  std::string report;  // one line: why not well conditioned, or the solver's brief report
 };
 
 // Refines every subordinate's transform with per-device depth offsets (see above). `pairs` holds one
 // entry per calibrated subordinate. Throws std::invalid_argument when options fail Check(), a device
 // index is < 1 or repeats, an entry's lists differ in size, or one key has two master points.
-DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs, const DepthOffsetOptions& options);
+DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs,
+                                         const DepthOffsetOptions& options);
 
 // RemoveDepthOffset (the reported q = P (1 + b/|P|) for the true P, so P = q (1 − b/|q|)) is defined
 // once, in model/rig_calibration.h, next to the DeviceJointMap that applies it for every consumer.

@@ -1,5 +1,9 @@
 #include "kinmocap/calib/joint_calibration.h"
 
+#include "kinmocap/calib/kabsch.h"
+#include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -7,10 +11,6 @@
 #include <random>
 #include <span>
 #include <sstream>
-
-#include "kinmocap/calib/kabsch.h"
-#include "kinmocap/util/check.h"
-#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -33,14 +33,14 @@ struct FramePairs {
 struct PairData {
   std::vector<Eigen::Vector3d> device_points;  // source (subordinate depth frame)
   std::vector<Eigen::Vector3d> master_points;  // target (master depth frame)
-  std::vector<std::int64_t> keys;              // the master observation: set index · kNumJoints + master joint
+  std::vector<std::int64_t> keys;  // the master observation: set index · kNumJoints + master joint
   std::vector<Candidate> candidates;
   std::vector<FramePairs> frames;
 };
 
 struct FrameScore {
   double cost = std::numeric_limits<double>::infinity();  // MSAC cost of the best candidate
-  int candidate = -1;                                       // index into PairData::candidates
+  int candidate = -1;                                     // index into PairData::candidates
   int inliers = 0;
 };
 
@@ -109,7 +109,8 @@ PairData CollectPairs(const std::vector<DeviceStream>& streams,
         for (JointId j : AllJoints()) {
           const Joint& master_joint = master_body.joint(j);
           const Joint& device_joint = body.joint(mirrored ? JointMirror(j) : j);
-          if (master_joint.confidence < options.min_confidence || device_joint.confidence < options.min_confidence) {
+          if (master_joint.confidence < options.min_confidence ||
+              device_joint.confidence < options.min_confidence) {
             continue;
           }
           data.device_points.push_back(device_joint.position_mm.cast<double>());
@@ -159,7 +160,8 @@ FrameScore ScoreFrame(const PairData& data, const FramePairs& frame, const Hypot
 
 bool FrameAccepted(const FrameScore& score, const PairData& data, double min_fraction) {
   if (score.candidate < 0 || score.inliers == 0) return false;
-  return static_cast<double>(score.inliers) >= min_fraction * static_cast<double>(data.candidates[score.candidate].count);
+  return static_cast<double>(score.inliers) >=
+         min_fraction * static_cast<double>(data.candidates[score.candidate].count);
 }
 
 Hypothesis FromRigid(const Rigid3d& t) { return {t.RotationMatrix(), t.translation_mm}; }
@@ -229,8 +231,8 @@ InlierSet CollectInliers(const PairData& data,
 }
 
 std::string NeedText(const JointCalibrationOptions& options) {
-  return "joint calibration needs at least " + std::to_string(options.min_joint_pairs) + " pairs in at least " +
-         std::to_string(options.min_frames) + " frames";
+  return "joint calibration needs at least " + std::to_string(options.min_joint_pairs) +
+         " pairs in at least " + std::to_string(options.min_frames) + " frames";
 }
 
 std::string ConfidenceText(const JointCalibrationOptions& options) {
@@ -248,17 +250,17 @@ struct DeviceFit {
 
 // Calibrates one subordinate; fills `stats` as far as it gets.
 StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
-                                  const std::vector<SyncedSet>& sets,
-                                  int device,
-                                  const JointCalibrationOptions& options,
-                                  JointCalibrationDeviceSummary* stats) {
+                                    const std::vector<SyncedSet>& sets,
+                                    int device,
+                                    const JointCalibrationOptions& options,
+                                    JointCalibrationDeviceSummary* stats) {
   const PairData data = CollectPairs(streams, sets, device, options, stats);
   if (stats->candidate_pairs < options.min_joint_pairs || stats->frames_with_pairs < options.min_frames) {
-    return FailedPreconditionError(DeviceLabel(streams, device) + ": found " + std::to_string(stats->candidate_pairs) +
-                                   " joint pairs with " + ConfidenceText(options) +
-                                   " confidence on both devices in " + std::to_string(stats->frames_with_pairs) +
-                                   " frames (of " + std::to_string(stats->sets_with_master) +
-                                   " synchronized sets holding it and the master); " + NeedText(options));
+    return FailedPreconditionError(
+        DeviceLabel(streams, device) + ": found " + std::to_string(stats->candidate_pairs) +
+        " joint pairs with " + ConfidenceText(options) + " confidence on both devices in " +
+        std::to_string(stats->frames_with_pairs) + " frames (of " + std::to_string(stats->sets_with_master) +
+        " synchronized sets holding it and the master); " + NeedText(options));
   }
   const double threshold2 = options.inlier_threshold_mm * options.inlier_threshold_mm;
   const double min_fraction = options.min_frame_inlier_fraction;
@@ -270,21 +272,23 @@ StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
     if (data.frames[f].max_pairs >= options.min_pairs_per_hypothesis) seed_frames.push_back(f);
   }
   if (seed_frames.empty()) {
-    return FailedPreconditionError(DeviceLabel(streams, device) + ": no frame has " +
-                                   std::to_string(options.min_pairs_per_hypothesis) + " or more joint pairs with " +
-                                   ConfidenceText(options) + " confidence on both devices");
+    return FailedPreconditionError(
+        DeviceLabel(streams, device) + ": no frame has " + std::to_string(options.min_pairs_per_hypothesis) +
+        " or more joint pairs with " + ConfidenceText(options) + " confidence on both devices");
   }
   std::vector<int> scoring_frames;
   if (num_frames <= options.max_scoring_frames) {
     for (int f = 0; f < num_frames; ++f) scoring_frames.push_back(f);
   } else {
     for (int k = 0; k < options.max_scoring_frames; ++k) {
-      scoring_frames.push_back(static_cast<int>(static_cast<long long>(k) * num_frames / options.max_scoring_frames));
+      scoring_frames.push_back(
+          static_cast<int>(static_cast<long long>(k) * num_frames / options.max_scoring_frames));
     }
   }
 
   // The same seed for every device: a device's result does not depend on its position in the session.
-  std::mt19937 rng(options.random_seed < 0 ? std::random_device{}() : static_cast<unsigned>(options.random_seed));
+  std::mt19937 rng(options.random_seed < 0 ? std::random_device{}()
+                                           : static_cast<unsigned>(options.random_seed));
   std::uniform_int_distribution<std::size_t> pick(0, seed_frames.size() - 1);
   Hypothesis best;
   double best_cost = std::numeric_limits<double>::infinity();
@@ -336,7 +340,8 @@ StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
   for (int round = 0; round < options.refit_iterations; ++round) {
     const StatusOr<RigidFit> refit = FitRigidTransform(inliers.device_points, inliers.master_points);
     if (!refit.ok()) break;
-    InlierSet next = CollectInliers(data, all_frames, FromRigid(refit->target_from_source), threshold2, min_fraction);
+    InlierSet next =
+        CollectInliers(data, all_frames, FromRigid(refit->target_from_source), threshold2, min_fraction);
     if (next.cost > inliers.cost) break;
     const bool stable = next.signature == inliers.signature;
     inliers = std::move(next);
@@ -397,9 +402,12 @@ StatusOr<DeviceFit> CalibrateDevice(const std::vector<DeviceStream>& streams,
 
 std::string_view DepthOffsetModeName(DepthOffsetMode mode) {
   switch (mode) {
-    case DepthOffsetMode::kAuto: return "auto";
-    case DepthOffsetMode::kOn: return "on";
-    case DepthOffsetMode::kOff: return "off";
+    case DepthOffsetMode::kAuto:
+      return "auto";
+    case DepthOffsetMode::kOn:
+      return "on";
+    case DepthOffsetMode::kOff:
+      return "off";
   }
   return "auto";
 }
@@ -417,7 +425,8 @@ void JointCalibrationOptions::Check() const {
   THROW_CHECK_GE(min_frame_inlier_fraction, 0.0, "min_frame_inlier_fraction must be in [0, 1]");
   THROW_CHECK_LE(min_frame_inlier_fraction, 1.0, "min_frame_inlier_fraction must be in [0, 1]");
   THROW_CHECK_GE(ransac_min_iterations, 1, "ransac_min_iterations must be at least 1");
-  THROW_CHECK_LE(ransac_min_iterations, ransac_max_iterations, "ransac_min_iterations must not exceed the max");
+  THROW_CHECK_LE(
+      ransac_min_iterations, ransac_max_iterations, "ransac_min_iterations must not exceed the max");
   THROW_CHECK_GT(ransac_confidence, 0.0, "ransac_confidence must be in (0, 1)");
   THROW_CHECK_LT(ransac_confidence, 1.0, "ransac_confidence must be in (0, 1)");
   THROW_CHECK_GE(max_scoring_frames, 1, "max_scoring_frames must be at least 1");
@@ -439,9 +448,11 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
   THROW_CHECK(!streams.empty(), "joint calibration needs at least the master stream");
   const int num_devices = static_cast<int>(streams.size());
   for (const SyncedSet& set : sets) {
-    THROW_CHECK_EQ(set.num_devices(), num_devices, "synchronized set and streams disagree on the device count");
+    THROW_CHECK_EQ(
+        set.num_devices(), num_devices, "synchronized set and streams disagree on the device count");
     for (int d = 0; d < num_devices; ++d) {
-      if (set.Has(d)) THROW_CHECK_LT(*set.frame_index[d], streams[d].frames.size(), "frame index out of range");
+      if (set.Has(d))
+        THROW_CHECK_LT(*set.frame_index[d], streams[d].frames.size(), "frame index out of range");
     }
   }
   JointCalibrationSummary local_summary;
@@ -455,8 +466,9 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
   if (streams[0].info.calibration) {
     rig.master_color_from_master_depth = streams[0].info.calibration->color_from_depth;
   } else {
-    out.warnings.push_back(DeviceLabel(streams, 0) +
-                           " (master) has no factory calibration: master_color_from_master_depth set to identity");
+    out.warnings.push_back(
+        DeviceLabel(streams, 0) +
+        " (master) has no factory calibration: master_color_from_master_depth set to identity");
   }
   DeviceExtrinsics& master = rig.devices.emplace_back();
   master.serial = streams[0].info.serial;
@@ -478,13 +490,18 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
     extrinsics.joint_pairs_used = stats.joint_pairs_used;
     extrinsics.joint_pairs_rejected = stats.joint_pairs_rejected;
     extrinsics.method = "joints";
-    fits.push_back(DeviceJointPairs{d, fit.master_from_device, std::move(fit.device_points), std::move(fit.master_points),
-                                    std::move(fit.keys), std::move(fit.mirrored)});
+    fits.push_back(DeviceJointPairs{d,
+                                    fit.master_from_device,
+                                    std::move(fit.device_points),
+                                    std::move(fit.master_points),
+                                    std::move(fit.keys),
+                                    std::move(fit.mirrored)});
   }
   if (options.depth_offsets != DepthOffsetMode::kOff && !fits.empty()) {
     const DepthOffsetResult refined = RefineWithDepthOffsets(fits, options.depth_offset);
     out.depth_offset_report = refined.report;
-    out.depth_offsets_estimated = refined.solved && (refined.well_conditioned || options.depth_offsets == DepthOffsetMode::kOn);
+    out.depth_offsets_estimated =
+        refined.solved && (refined.well_conditioned || options.depth_offsets == DepthOffsetMode::kOn);
     for (int d = 0; d < num_devices; ++d) {
       out.devices[d].depth_offset_mm = refined.offset_mm[d];
       out.devices[d].depth_offset_sigma_mm = refined.offset_sigma_mm[d];

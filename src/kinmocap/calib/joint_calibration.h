@@ -40,22 +40,22 @@
 // Example:
 //   SyncResult sync = Synchronize(streams, SyncOptions{});
 //   JointCalibrationSummary summary;
-//   StatusOr<RigCalibration> rig = CalibrateFromJoints(streams, sync.sets, JointCalibrationOptions{}, &summary);
-//   if (!rig.ok()) return rig.status();  // e.g. too few MEDIUM pairs for a device
-//   std::cout << rig->devices[1].residual_rms_mm << " mm over " << rig->devices[1].joint_pairs_used << " pairs\n";
+//   StatusOr<RigCalibration> rig = CalibrateFromJoints(streams, sync.sets, JointCalibrationOptions{},
+//   &summary); if (!rig.ok()) return rig.status();  // e.g. too few MEDIUM pairs for a device std::cout <<
+//   rig->devices[1].residual_rms_mm << " mm over " << rig->devices[1].joint_pairs_used << " pairs\n";
 #pragma once
+
+#include "kinmocap/calib/depth_offset_refinement.h"
+#include "kinmocap/camera/device.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/util/status.h"
 
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/calib/depth_offset_refinement.h"
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/camera/device.h"
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/model/synced_set.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -111,27 +111,27 @@ struct JointCalibrationOptions {
 
 struct JointCalibrationDeviceSummary {
   std::string serial;
-  int sets_with_master = 0;        // synchronized sets holding this device and the master
-  int frames_with_pairs = 0;       // of them, sets with at least 3 pairs in some candidate
-  int candidate_pairs = 0;         // pairs found: per such set, the most of any candidate
-  int ransac_iterations = 0;       // frames sampled
-  int frames_used = 0;             // frames contributing inliers to the final fit
-  int frames_mirrored = 0;         // of them, frames fit with the mirror-swapped labeling
-  int frames_rejected = 0;         // frames with pairs that were rejected whole
-  int joint_pairs_used = 0;        // inlier pairs of the final fit
-  int joint_pairs_rejected = 0;    // candidate_pairs - joint_pairs_used
-  double residual_rms_mm = 0.0;    // over the inlier pairs (after stage 4: over its pairs, offsets removed)
+  int sets_with_master = 0;      // synchronized sets holding this device and the master
+  int frames_with_pairs = 0;     // of them, sets with at least 3 pairs in some candidate
+  int candidate_pairs = 0;       // pairs found: per such set, the most of any candidate
+  int ransac_iterations = 0;     // frames sampled
+  int frames_used = 0;           // frames contributing inliers to the final fit
+  int frames_mirrored = 0;       // of them, frames fit with the mirror-swapped labeling
+  int frames_rejected = 0;       // frames with pairs that were rejected whole
+  int joint_pairs_used = 0;      // inlier pairs of the final fit
+  int joint_pairs_rejected = 0;  // candidate_pairs - joint_pairs_used
+  double residual_rms_mm = 0.0;  // over the inlier pairs (after stage 4: over its pairs, offsets removed)
   double residual_median_mm = 0.0;
   double depth_offset_mm = 0.0;        // stage 4 estimate (also when not used, see depth_offsets_estimated)
   double depth_offset_sigma_mm = 0.0;  // its 1-sigma uncertainty
-  bool ok = false;                 // this device was calibrated
+  bool ok = false;                     // this device was calibrated
 };
 
 struct JointCalibrationSummary {
   std::vector<JointCalibrationDeviceSummary> devices;  // session order; [0] is the master
   std::vector<std::string> warnings;                   // one line each
-  bool depth_offsets_estimated = false;  // stage 4 ran and its result is in the rig
-  std::string depth_offset_report;       // stage 4: why not used, or the solver's report
+  bool depth_offsets_estimated = false;                // stage 4 ran and its result is in the rig
+  std::string depth_offset_report;                     // stage 4: why not used, or the solver's report
 };
 
 // Calibrates every device of `streams` against device 0 (the master) from the joint pairs of

@@ -1,11 +1,11 @@
 #include "kinmocap/calib/kabsch.h"
 
+#include "kinmocap/util/check.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <cmath>
 #include <string>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -36,7 +36,8 @@ StatusOr<RigidFit> FitRigidTransform(std::span<const Eigen::Vector3d> source_poi
                                      std::span<const Eigen::Vector3d> target_points,
                                      std::span<const double> weights) {
   THROW_CHECK_EQ(source_points.size(), target_points.size(), "source and target need one point each");
-  THROW_CHECK(weights.empty() || weights.size() == source_points.size(), "weights must be empty or one per point");
+  THROW_CHECK(weights.empty() || weights.size() == source_points.size(),
+              "weights must be empty or one per point");
   const std::size_t n = source_points.size();
   int positive = 0;
   double weight_sum = 0.0;
@@ -65,16 +66,17 @@ StatusOr<RigidFit> FitRigidTransform(std::span<const Eigen::Vector3d> source_poi
   const std::string target_problem = SpreadProblem(target_points, weights, target_centroid);
   if (!source_problem.empty() || !target_problem.empty()) {
     const bool source = !source_problem.empty();
-    return FailedPreconditionError(std::string("rigid fit is degenerate: the ") + (source ? "source" : "target") +
-                                   " points are " + (source ? source_problem : target_problem) + " (" +
-                                   std::to_string(positive) + " pairs)");
+    return FailedPreconditionError(
+        std::string("rigid fit is degenerate: the ") + (source ? "source" : "target") + " points are " +
+        (source ? source_problem : target_problem) + " (" + std::to_string(positive) + " pairs)");
   }
 
   // Cross-covariance H = sum w (s - s0)(t - t0)^T; R = V D U^T with H = U S V^T.
   Eigen::Matrix3d cross = Eigen::Matrix3d::Zero();
   for (std::size_t i = 0; i < n; ++i) {
     const double w = weights.empty() ? 1.0 : weights[i];
-    cross.noalias() += w * (source_points[i] - source_centroid) * (target_points[i] - target_centroid).transpose();
+    cross.noalias() +=
+        w * (source_points[i] - source_centroid) * (target_points[i] - target_centroid).transpose();
   }
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(cross, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::Matrix3d& u = svd.matrixU();

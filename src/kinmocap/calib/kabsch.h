@@ -17,12 +17,12 @@
 //   const Rigid3d master_from_sub = fit->target_from_source;  // fit->rms_mm: residual
 #pragma once
 
+#include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <span>
 #include <vector>
-
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -1,11 +1,14 @@
 #include "kinmocap/calib/target_calibration.h"
 
-#include <ceres/ceres.h>
-#include <ceres/rotation.h>
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 #include <Eigen/SVD>
 #include <algorithm>
 #include <atomic>
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -16,10 +19,6 @@
 #include <sstream>
 #include <thread>
 #include <utility>
-
-#include "kinmocap/camera/projection.h"
-#include "kinmocap/util/check.h"
-#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -94,9 +93,13 @@ Eigen::Matrix3d ExpRotation(const Eigen::Vector3d& v) {
   return Eigen::AngleAxisd(angle, v / angle).toRotationMatrix();
 }
 
-double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) { return LogRotation(a.transpose() * b).norm() * kDegPerRad; }
+double AngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return LogRotation(a.transpose() * b).norm() * kDegPerRad;
+}
 
-Rigid3d MakeRigid(const Eigen::Matrix3d& r, const Eigen::Vector3d& t) { return Rigid3d(Eigen::Quaterniond(r), t); }
+Rigid3d MakeRigid(const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
+  return Rigid3d(Eigen::Quaterniond(r), t);
+}
 
 // ---------------------------------------------------------------------------------------------
 // Observations
@@ -112,8 +115,11 @@ struct Observation {
   bool used = true;
 };
 
-double ReprojectionSquaredSum(const ProjectionModel& model, const std::vector<Eigen::Vector3d>& corners,
-                              const Observation& obs, const Rigid3d& device_from_board, int* count) {
+double ReprojectionSquaredSum(const ProjectionModel& model,
+                              const std::vector<Eigen::Vector3d>& corners,
+                              const Observation& obs,
+                              const Rigid3d& device_from_board,
+                              int* count) {
   double sum = 0.0;
   *count = 0;
   for (std::size_t i = 0; i < obs.ids.size(); ++i) {
@@ -126,15 +132,18 @@ double ReprojectionSquaredSum(const ProjectionModel& model, const std::vector<Ei
   return sum;
 }
 
-double ReprojectionRms(const ProjectionModel& model, const std::vector<Eigen::Vector3d>& corners,
-                       const Observation& obs, const Rigid3d& device_from_board) {
+double ReprojectionRms(const ProjectionModel& model,
+                       const std::vector<Eigen::Vector3d>& corners,
+                       const Observation& obs,
+                       const Rigid3d& device_from_board) {
   int count = 0;
   const double sum = ReprojectionSquaredSum(model, corners, obs, device_from_board, &count);
   return count > 0 ? std::sqrt(sum / count) : std::numeric_limits<double>::infinity();
 }
 
 // Board pose by IPPE + LM refinement; nullopt when OpenCV finds none.
-std::optional<Rigid3d> SolveBoardPose(const std::vector<Eigen::Vector3d>& corners, const Observation& obs,
+std::optional<Rigid3d> SolveBoardPose(const std::vector<Eigen::Vector3d>& corners,
+                                      const Observation& obs,
                                       const CameraMatrices& camera) {
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> image;
@@ -146,8 +155,17 @@ std::optional<Rigid3d> SolveBoardPose(const std::vector<Eigen::Vector3d>& corner
   try {
     std::vector<cv::Mat> rvecs, tvecs;
     cv::Mat errors;
-    const int solutions = cv::solvePnPGeneric(object, image, camera.camera_matrix, camera.dist_coeffs, rvecs, tvecs,
-                                              false, cv::SOLVEPNP_IPPE, cv::noArray(), cv::noArray(), errors);
+    const int solutions = cv::solvePnPGeneric(object,
+                                              image,
+                                              camera.camera_matrix,
+                                              camera.dist_coeffs,
+                                              rvecs,
+                                              tvecs,
+                                              false,
+                                              cv::SOLVEPNP_IPPE,
+                                              cv::noArray(),
+                                              cv::noArray(),
+                                              errors);
     if (solutions <= 0) return std::nullopt;
     int best = 0;
     for (int i = 1; i < solutions; ++i) {
@@ -291,7 +309,9 @@ struct PoseParameters {
 
 // Residual of one corner seen by the master: pixel(master_from_board * X) − observed.
 struct MasterCornerCost {
-  MasterCornerCost(const ProjectionModel& model, const Eigen::Vector3d& rotated_corner, const Eigen::Vector2d& observed)
+  MasterCornerCost(const ProjectionModel& model,
+                   const Eigen::Vector3d& rotated_corner,
+                   const Eigen::Vector2d& observed)
       : model_(model), rotated_corner_(rotated_corner), observed_(observed) {}
 
   template <typename T>
@@ -314,9 +334,14 @@ struct MasterCornerCost {
 
 // Residual of one corner seen by device d: pixel(device_from_master * master_from_board * X).
 struct DeviceCornerCost {
-  DeviceCornerCost(const ProjectionModel& model, const Eigen::Vector3d& rotated_corner, const Eigen::Vector2d& observed,
+  DeviceCornerCost(const ProjectionModel& model,
+                   const Eigen::Vector3d& rotated_corner,
+                   const Eigen::Vector2d& observed,
                    const Eigen::Matrix3d& device_base)
-      : model_(model), rotated_corner_(rotated_corner), observed_(observed), base_transposed_(device_base.transpose()) {}
+      : model_(model),
+        rotated_corner_(rotated_corner),
+        observed_(observed),
+        base_transposed_(device_base.transpose()) {}
 
   template <typename T>
   bool operator()(const T* board, const T* device, T* residual) const {
@@ -329,7 +354,8 @@ struct DeviceCornerCost {
     ceres::AngleAxisRotatePoint(inverse_omega, in_master, q);
     T p[3];
     for (int i = 0; i < 3; ++i) {
-      p[i] = T(base_transposed_(i, 0)) * q[0] + T(base_transposed_(i, 1)) * q[1] + T(base_transposed_(i, 2)) * q[2];
+      p[i] = T(base_transposed_(i, 0)) * q[0] + T(base_transposed_(i, 1)) * q[1] +
+             T(base_transposed_(i, 2)) * q[2];
     }
     T pixel[2];
     if (!model_.Project(p, pixel)) return false;
@@ -352,9 +378,12 @@ struct RefinementOutcome {
   std::string covariance_message;
 };
 
-RefinementOutcome Refine(const std::vector<Eigen::Vector3d>& corners, const std::vector<ProjectionModel>& models,
-                         const std::vector<Observation*>& observations, std::vector<PoseParameters>* devices,
-                         std::vector<PoseParameters>* views, const TargetCalibrationOptions& options,
+RefinementOutcome Refine(const std::vector<Eigen::Vector3d>& corners,
+                         const std::vector<ProjectionModel>& models,
+                         const std::vector<Observation*>& observations,
+                         std::vector<PoseParameters>* devices,
+                         std::vector<PoseParameters>* views,
+                         const TargetCalibrationOptions& options,
                          bool compute_covariance) {
   RefinementOutcome outcome;
   ceres::Problem::Options problem_options;
@@ -371,13 +400,17 @@ RefinementOutcome Refine(const std::vector<Eigen::Vector3d>& corners, const std:
       if (obs->device == 0) {
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<MasterCornerCost, 2, 6>(
                                      new MasterCornerCost(models[0], rotated, obs->pixels[i])),
-                                 &loss, view.values.data());
+                                 &loss,
+                                 view.values.data());
       } else {
         PoseParameters& device = (*devices)[obs->device];
         device_used[obs->device] = true;
-        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<DeviceCornerCost, 2, 6, 6>(
-                                     new DeviceCornerCost(models[obs->device], rotated, obs->pixels[i], device.base)),
-                                 &loss, view.values.data(), device.values.data());
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<DeviceCornerCost, 2, 6, 6>(
+                new DeviceCornerCost(models[obs->device], rotated, obs->pixels[i], device.base)),
+            &loss,
+            view.values.data(),
+            device.values.data());
       }
     }
   }
@@ -441,25 +474,31 @@ std::string NoBoardAdvice(const BoardSpec& board) {
     return "Check that the spec matches the printed board (W x H counts INNER corners: a board of " +
            std::to_string(board.columns + 1) + "x" + std::to_string(board.rows + 1) + " squares is " +
            std::to_string(board.columns) + "x" + std::to_string(board.rows) +
-           "), that this camera sees the whole board (a chessboard must be fully visible; a ChArUco board may be "
-           "partly hidden), evenly lit, in focus and not too small or oblique in its image (less than ~60 deg "
+           "), that this camera sees the whole board (a chessboard must be fully visible; a ChArUco board "
+           "may be "
+           "partly hidden), evenly lit, in focus and not too small or oblique in its image (less than ~60 "
+           "deg "
            "from facing the camera); or try the exhaustive sector-based detector (kinmocap calibrate "
            "--chessboard-detector sector)";
   }
-  return "Check that the spec matches the printed board (X x Y counts SQUARES, the dictionary " + board.dictionary +
-         " and the marker/square sizes), that this camera sees at least part of the board well lit, in focus and "
+  return "Check that the spec matches the printed board (X x Y counts SQUARES, the dictionary " +
+         board.dictionary +
+         " and the marker/square sizes), that this camera sees at least part of the board well lit, in focus "
+         "and "
          "with markers of several pixels per bit";
 }
 
-Status ValidateInputs(const BoardSpec& board, const std::vector<TargetCamera>& cameras,
+Status ValidateInputs(const BoardSpec& board,
+                      const std::vector<TargetCamera>& cameras,
                       const BoardDetectionTable& detections) {
   board.Check();
   if (cameras.empty()) return InvalidArgumentError("target calibration: no cameras");
   for (std::size_t d = 0; d < cameras.size(); ++d) {
     const CameraIntrinsics& in = cameras[d].intrinsics;
     if (!(in.fx > 0.0) || !(in.fy > 0.0) || in.width <= 0 || in.height <= 0) {
-      return InvalidArgumentError("device " + Quote(cameras[d].name) +
-                                  ": colour intrinsics are missing or invalid (fx, fy, width, height must be positive)");
+      return InvalidArgumentError(
+          "device " + Quote(cameras[d].name) +
+          ": colour intrinsics are missing or invalid (fx, fy, width, height must be positive)");
     }
     if (in.model != DistortionModel::kBrownConrady && in.model != DistortionModel::kRational6KT) {
       return InvalidArgumentError("device " + Quote(cameras[d].name) + ": distortion model " +
@@ -519,17 +558,19 @@ std::string TargetCalibrationSummary::Report() const {
   out << "\n";
   for (std::size_t d = 0; d < devices.size(); ++d) {
     const TargetDeviceSummary& s = devices[d];
-    out << "  device " << Quote(s.name) << (d == 0 ? " (master)" : "") << ": views detected " << s.views_detected
-        << "/" << s.views_total << ", used " << s.views_used << ", rejected " << s.views_rejected;
+    out << "  device " << Quote(s.name) << (d == 0 ? " (master)" : "") << ": views detected "
+        << s.views_detected << "/" << s.views_total << ", used " << s.views_used << ", rejected "
+        << s.views_rejected;
     if (s.corners_rejected > 0) out << " (+" << s.corners_rejected << " single corners)";
     out << ", RMS " << Format("%.3f", s.reprojection_rms_px) << " px";
     if (d > 0) {
       if (std::isfinite(s.rotation_sigma_deg)) {
-        out << ", sigma " << Format("%.4f", s.rotation_sigma_deg) << " deg / " << Format("%.2f", s.translation_sigma_mm)
-            << " mm";
+        out << ", sigma " << Format("%.4f", s.rotation_sigma_deg) << " deg / "
+            << Format("%.2f", s.translation_sigma_mm) << " mm";
       }
       if (s.parent >= 0 && s.parent < static_cast<int>(devices.size())) {
-        out << ", linked to " << Quote(devices[s.parent].name) << " by " << s.shared_views_with_parent << " views";
+        out << ", linked to " << Quote(devices[s.parent].name) << " by " << s.shared_views_with_parent
+            << " views";
       }
     }
     out << "\n";
@@ -549,7 +590,8 @@ std::optional<Rigid3d> TargetCalibrationResult::DeviceColorFromBoard(int view, i
 Rigid3d MasterDepthFromDeviceDepth(const Rigid3d& master_color_from_master_depth,
                                    const Rigid3d& master_color_from_device_color,
                                    const Rigid3d& device_color_from_device_depth) {
-  return master_color_from_master_depth.Inverse() * master_color_from_device_color * device_color_from_device_depth;
+  return master_color_from_master_depth.Inverse() * master_color_from_device_color *
+         device_color_from_device_depth;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -591,8 +633,9 @@ StatusOr<BoardDetectionTable> DetectBoardsInViews(const BoardDetector& detector,
       try {
         StatusOr<ViewImage> loaded = load(view, device);
         if (!loaded.ok()) {
-          record_error(item, loaded.status().WithPrefix("device " + Quote(camera.name) + ", view " +
-                                                         std::to_string(view)));
+          record_error(
+              item,
+              loaded.status().WithPrefix("device " + Quote(camera.name) + ", view " + std::to_string(view)));
           return;
         }
         BoardDetection& detection = table[view][device];
@@ -603,25 +646,28 @@ StatusOr<BoardDetectionTable> DetectBoardsInViews(const BoardDetector& detector,
         }
         const cv::Mat& image = loaded->image;
         if (image.cols != camera.intrinsics.width || image.rows != camera.intrinsics.height) {
-          record_error(item, InvalidArgumentError(
-                                 "device " + Quote(camera.name) + ": image " +
-                                 Quote(loaded->source.empty() ? "view " + std::to_string(view) : loaded->source) +
-                                 " is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                                 " but the calibration expects " + std::to_string(camera.intrinsics.width) + "x" +
-                                 std::to_string(camera.intrinsics.height) +
-                                 " (the colour resolution of its intrinsics)"));
+          record_error(
+              item,
+              InvalidArgumentError(
+                  "device " + Quote(camera.name) + ": image " +
+                  Quote(loaded->source.empty() ? "view " + std::to_string(view) : loaded->source) + " is " +
+                  std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                  " but the calibration expects " + std::to_string(camera.intrinsics.width) + "x" +
+                  std::to_string(camera.intrinsics.height) + " (the colour resolution of its intrinsics)"));
           return;
         }
         if (image.depth() != CV_8U) {
-          record_error(item, InvalidArgumentError("device " + Quote(camera.name) + ": image " +
-                                                  Quote(loaded->source) + " is not 8-bit"));
+          record_error(item,
+                       InvalidArgumentError("device " + Quote(camera.name) + ": image " +
+                                            Quote(loaded->source) + " is not 8-bit"));
           return;
         }
         detection = detector.Detect(image, &camera.intrinsics);
         detection.source = loaded->source;
       } catch (const std::exception& e) {
-        record_error(item, InternalError("device " + Quote(camera.name) + ", view " + std::to_string(view) + ": " +
-                                         e.what()));
+        record_error(item,
+                     InternalError("device " + Quote(camera.name) + ", view " + std::to_string(view) + ": " +
+                                   e.what()));
         return;
       }
     }
@@ -1325,17 +1371,19 @@ StatusOr<TargetCalibrationResult> CalibrateRigFromImages(const BoardDetector& de
         ++tried;
         const std::optional<BoardSpec> guess = GuessChessboardSize(loaded->image, board);
         if (guess) {
-          return InvalidArgumentError(
-              "board spec " + Quote(board.ToString()) + " does not match: no " + std::to_string(board.columns) + "x" +
-              std::to_string(board.rows) + " chessboard in any view of device " + Quote(cameras[d].name) +
-              ", but a " + std::to_string(guess->columns) + "x" + std::to_string(guess->rows) +
-              " chessboard (inner corners) is found in " + Quote(loaded->source) + "; use --board " +
-              guess->ToString() + " if that is the printed board");
+          return InvalidArgumentError("board spec " + Quote(board.ToString()) + " does not match: no " +
+                                      std::to_string(board.columns) + "x" + std::to_string(board.rows) +
+                                      " chessboard in any view of device " + Quote(cameras[d].name) +
+                                      ", but a " + std::to_string(guess->columns) + "x" +
+                                      std::to_string(guess->rows) +
+                                      " chessboard (inner corners) is found in " + Quote(loaded->source) +
+                                      "; use --board " + guess->ToString() + " if that is the printed board");
         }
       }
     }
   }
-  KINMOCAP_ASSIGN_OR_RETURN(TargetCalibrationResult result, CalibrateRigFromDetections(board, cameras, table, options));
+  KINMOCAP_ASSIGN_OR_RETURN(TargetCalibrationResult result,
+                            CalibrateRigFromDetections(board, cameras, table, options));
   result.detections = std::move(table);
   return result;
 }
@@ -1348,8 +1396,10 @@ StatusOr<RigDisagreement> CompareRigCalibrations(const RigCalibration& a, const 
     const DeviceExtrinsics& db = b.devices[*index];
     RigDisagreement::Device d;
     d.serial = da.serial;
-    d.rotation_deg = RotationDistanceDeg(da.master_depth_from_device_depth, db.master_depth_from_device_depth);
-    d.translation_mm = TranslationDistanceMm(da.master_depth_from_device_depth, db.master_depth_from_device_depth);
+    d.rotation_deg =
+        RotationDistanceDeg(da.master_depth_from_device_depth, db.master_depth_from_device_depth);
+    d.translation_mm =
+        TranslationDistanceMm(da.master_depth_from_device_depth, db.master_depth_from_device_depth);
     out.max_rotation_deg = std::max(out.max_rotation_deg, d.rotation_deg);
     out.max_translation_mm = std::max(out.max_translation_mm, d.translation_mm);
     out.devices.push_back(d);
@@ -1385,9 +1435,10 @@ StatusOr<IntrinsicsCalibrationResult> EstimateIntrinsics(const BoardSpec& board,
     image.push_back(std::move(p));
   }
   if (static_cast<int>(object.size()) < options.min_views) {
-    return FailedPreconditionError("camera " + Quote(camera_name) + ": the board was found in " +
-                                   std::to_string(object.size()) + " views; estimating intrinsics needs at least " +
-                                   std::to_string(options.min_views) + " (more, at varied angles, are better)");
+    return FailedPreconditionError(
+        "camera " + Quote(camera_name) + ": the board was found in " + std::to_string(object.size()) +
+        " views; estimating intrinsics needs at least " + std::to_string(options.min_views) +
+        " (more, at varied angles, are better)");
   }
   int flags = 0;
   if (options.rational_model) flags |= cv::CALIB_RATIONAL_MODEL;
@@ -1402,10 +1453,21 @@ StatusOr<IntrinsicsCalibrationResult> EstimateIntrinsics(const BoardSpec& board,
     std::vector<cv::Mat> rvecs, tvecs;
     cv::Mat std_intrinsics, std_extrinsics, per_view;
     try {
-      result.rms_px = cv::calibrateCamera(object, image, size, camera_matrix, dist, rvecs, tvecs, std_intrinsics,
-                                          std_extrinsics, per_view, flags, criteria);
+      result.rms_px = cv::calibrateCamera(object,
+                                          image,
+                                          size,
+                                          camera_matrix,
+                                          dist,
+                                          rvecs,
+                                          tvecs,
+                                          std_intrinsics,
+                                          std_extrinsics,
+                                          per_view,
+                                          flags,
+                                          criteria);
     } catch (const cv::Exception& e) {
-      return FailedPreconditionError("camera " + Quote(camera_name) + ": intrinsics calibration failed: " + e.what());
+      return FailedPreconditionError("camera " + Quote(camera_name) +
+                                     ": intrinsics calibration failed: " + e.what());
     }
     if (round == 1) break;
     std::vector<std::vector<cv::Point3f>> kept_object;
@@ -1437,10 +1499,11 @@ StatusOr<IntrinsicsCalibrationResult> EstimateIntrinsics(const BoardSpec& board,
   in.p2 = d[3];
   in.model = DistortionModel::kBrownConrady;
   // Valid radius: beyond the image corners the fitted polynomial is unconstrained.
-  std::vector<cv::Point2f> image_corners = {{0.f, 0.f},
-                                            {static_cast<float>(in.width - 1), 0.f},
-                                            {0.f, static_cast<float>(in.height - 1)},
-                                            {static_cast<float>(in.width - 1), static_cast<float>(in.height - 1)}};
+  std::vector<cv::Point2f> image_corners = {
+      {0.f, 0.f},
+      {static_cast<float>(in.width - 1), 0.f},
+      {0.f, static_cast<float>(in.height - 1)},
+      {static_cast<float>(in.width - 1), static_cast<float>(in.height - 1)}};
   std::vector<cv::Point2f> normalized;
   cv::undistortPoints(image_corners, normalized, camera_matrix, dist);
   double max_radius = 0.0;
@@ -1449,13 +1512,14 @@ StatusOr<IntrinsicsCalibrationResult> EstimateIntrinsics(const BoardSpec& board,
   return result;
 }
 
-StatusOr<TargetCalibrationResult> CalibrateRigWithIntrinsics(const BoardSpec& board,
-                                                             const std::vector<std::string>& camera_names,
-                                                             const std::vector<ImageSize>& image_sizes,
-                                                             const BoardDetectionTable& detections,
-                                                             const IntrinsicsCalibrationOptions& intrinsics_options,
-                                                             const TargetCalibrationOptions& options,
-                                                             std::vector<IntrinsicsCalibrationResult>* intrinsics_out) {
+StatusOr<TargetCalibrationResult> CalibrateRigWithIntrinsics(
+    const BoardSpec& board,
+    const std::vector<std::string>& camera_names,
+    const std::vector<ImageSize>& image_sizes,
+    const BoardDetectionTable& detections,
+    const IntrinsicsCalibrationOptions& intrinsics_options,
+    const TargetCalibrationOptions& options,
+    std::vector<IntrinsicsCalibrationResult>* intrinsics_out) {
   THROW_CHECK_EQ(camera_names.size(), image_sizes.size(), "one image size per camera");
   std::vector<TargetCamera> cameras;
   if (intrinsics_out != nullptr) intrinsics_out->clear();
@@ -1468,8 +1532,9 @@ StatusOr<TargetCalibrationResult> CalibrateRigWithIntrinsics(const BoardSpec& bo
       }
       column.push_back(view[d]);
     }
-    KINMOCAP_ASSIGN_OR_RETURN(IntrinsicsCalibrationResult estimate,
-                              EstimateIntrinsics(board, camera_names[d], image_sizes[d], column, intrinsics_options));
+    KINMOCAP_ASSIGN_OR_RETURN(
+        IntrinsicsCalibrationResult estimate,
+        EstimateIntrinsics(board, camera_names[d], image_sizes[d], column, intrinsics_options));
     TargetCamera camera;
     camera.name = camera_names[d];
     camera.role = d == 0 ? DeviceRole::kMaster : DeviceRole::kSubordinate;

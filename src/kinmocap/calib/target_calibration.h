@@ -53,28 +53,28 @@
 //   WriteRigCalibration(path, result.rig);  // io/calibration_file.h
 #pragma once
 
-#include <functional>
-#include <optional>
-#include <opencv2/core.hpp>
-#include <string>
-#include <vector>
-
 #include "kinmocap/calib/board.h"
-#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/camera/device.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/skeleton/rigid.h"
 #include "kinmocap/util/status.h"
+
+#include <functional>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
 // One device of the rig as the target calibration sees it; cameras[0] is the master.
 struct TargetCamera {
-  std::string name;                             // serial or label; names the device in messages
-  DeviceRole role = DeviceRole::kSubordinate;   // copied to the output (the master gets kMaster)
-  CameraIntrinsics intrinsics;                  // colour camera at the images' resolution; fixed
-  Rigid3d color_from_depth;                     // factory depth -> colour extrinsic (mm)
-  std::optional<FactoryCalibration> factory;    // cameras[0]'s becomes RigCalibration::master_factory
+  std::string name;                            // serial or label; names the device in messages
+  DeviceRole role = DeviceRole::kSubordinate;  // copied to the output (the master gets kMaster)
+  CameraIntrinsics intrinsics;                 // colour camera at the images' resolution; fixed
+  Rigid3d color_from_depth;                    // factory depth -> colour extrinsic (mm)
+  std::optional<FactoryCalibration> factory;   // cameras[0]'s becomes RigCalibration::master_factory
 };
 
 // Board detections of synchronized views: table[view][device] (a default BoardDetection,
@@ -133,14 +133,14 @@ struct TargetCalibrationOptions {
 
 struct TargetDeviceSummary {
   std::string name;
-  int views_total = 0;      // views in the table
-  int views_detected = 0;   // board found with >= min_corners corners
-  int views_used = 0;       // observations in the final fit (shared with another device)
-  int views_rejected = 0;   // detected but left out: reprojection RMS too high or inconsistent pose
-  int corners_rejected = 0; // single corners dropped (max_corner_error_px) from views that were kept
+  int views_total = 0;               // views in the table
+  int views_detected = 0;            // board found with >= min_corners corners
+  int views_used = 0;                // observations in the final fit (shared with another device)
+  int views_rejected = 0;            // detected but left out: reprojection RMS too high or inconsistent pose
+  int corners_rejected = 0;          // single corners dropped (max_corner_error_px) from views that were kept
   double reprojection_rms_px = 0.0;  // over the corners of the used views, after refinement
   double median_pnp_rms_px = 0.0;    // median single-view PnP RMS of the detected views
-  int parent = -1;              // device it was linked through (spanning tree); -1 for the master
+  int parent = -1;                   // device it was linked through (spanning tree); -1 for the master
   int shared_views_with_parent = 0;
   // 1-sigma uncertainty of master_depth_from_device_depth (see the file comment); NaN when not
   // estimated, 0 for the master.
@@ -149,15 +149,15 @@ struct TargetDeviceSummary {
 };
 
 struct TargetCalibrationSummary {
-  std::string board;                  // canonical spec string
+  std::string board;  // canonical spec string
   std::vector<TargetDeviceSummary> devices;
   int views_total = 0;
-  int views_shared = 0;               // views used in the joint fit (seen by >= 2 devices)
-  int turned_labelings = 0;           // symmetric boards: detections relabeled by 180°
-  double reprojection_rms_px = 0.0;   // all used corners
+  int views_shared = 0;              // views used in the joint fit (seen by >= 2 devices)
+  int turned_labelings = 0;          // symmetric boards: detections relabeled by 180°
+  double reprojection_rms_px = 0.0;  // all used corners
   bool refined = false;
-  std::string solver_report;          // Ceres BriefReport of the last round ("" without refinement)
-  std::string uncertainty_message;    // why the uncertainty is NaN, "" when estimated
+  std::string solver_report;        // Ceres BriefReport of the last round ("" without refinement)
+  std::string uncertainty_message;  // why the uncertainty is NaN, "" when estimated
 
   // Human-readable lines, one per device ("views detected 28/30, used 25, rejected 1,
   // RMS 0.14 px, sigma 0.01 deg / 0.3 mm, linked to 'master' by 18 views").
@@ -165,8 +165,8 @@ struct TargetCalibrationSummary {
 };
 
 struct TargetCalibrationResult {
-  RigCalibration rig;                                   // depth space, devices in camera order
-  std::vector<Rigid3d> master_color_from_device_color;  // per device (identity for the master)
+  RigCalibration rig;                                           // depth space, devices in camera order
+  std::vector<Rigid3d> master_color_from_device_color;          // per device (identity for the master)
   std::vector<std::optional<Rigid3d>> master_color_from_board;  // per view; nullopt if unused
   TargetCalibrationSummary summary;
   // CalibrateRigFromImages: the detections it made, table[view][device] (for previews with
@@ -226,20 +226,20 @@ StatusOr<RigDisagreement> CompareRigCalibrations(const RigCalibration& a, const 
 // "A flexible new technique for camera calibration", PAMI 2000), then the rig as above.
 
 struct IntrinsicsCalibrationOptions {
-  bool rational_model = false;      // k1..k6 (CALIB_RATIONAL_MODEL) instead of k1, k2, p1, p2, k3
-  bool fix_k3 = false;              // CALIB_FIX_K3
-  bool zero_tangential = false;     // CALIB_ZERO_TANGENT_DIST
-  bool fix_aspect_ratio = false;    // CALIB_FIX_ASPECT_RATIO (fx / fy from the first estimate)
+  bool rational_model = false;    // k1..k6 (CALIB_RATIONAL_MODEL) instead of k1, k2, p1, p2, k3
+  bool fix_k3 = false;            // CALIB_FIX_K3
+  bool zero_tangential = false;   // CALIB_ZERO_TANGENT_DIST
+  bool fix_aspect_ratio = false;  // CALIB_FIX_ASPECT_RATIO (fx / fy from the first estimate)
   // Views whose RMS after the first calibration exceeds this are dropped and it is rerun (px, > 0).
   double max_view_rms_px = 2.0;
-  int min_views = 3;                // views needed per camera (>= 2)
+  int min_views = 3;  // views needed per camera (>= 2)
 
   void Check() const;
 };
 
 struct IntrinsicsCalibrationResult {
-  CameraIntrinsics intrinsics;   // width/height from the images; codx = cody = 0
-  double rms_px = 0.0;           // cv::calibrateCamera RMS of the final run
+  CameraIntrinsics intrinsics;  // width/height from the images; codx = cody = 0
+  double rms_px = 0.0;          // cv::calibrateCamera RMS of the final run
   int views_used = 0;
   int views_rejected = 0;
 };

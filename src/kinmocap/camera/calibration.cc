@@ -1,6 +1,7 @@
 #include "kinmocap/camera/calibration.h"
 
-#include <nlohmann/json.hpp>
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/util/check.h"
 
 #include <Eigen/Core>
 #include <Eigen/LU>
@@ -9,12 +10,10 @@
 #include <cmath>
 #include <exception>
 #include <initializer_list>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -48,11 +47,14 @@ bool EqualsIgnoreCase(std::string_view a, std::string_view b) {
 std::string Child(const std::string& path, std::string_view key) {
   return path.empty() ? std::string(key) : path + "." + std::string(key);
 }
-std::string Element(const std::string& path, size_t index) { return path + "[" + std::to_string(index) + "]"; }
+std::string Element(const std::string& path, size_t index) {
+  return path + "[" + std::to_string(index) + "]";
+}
 std::string Shown(const std::string& path) { return path.empty() ? "(root)" : path; }
 
 Status TypeError(const std::string& path, std::string_view expected, const Json& value) {
-  return InvalidArgumentError(Shown(path) + ": expected " + std::string(expected) + ", got " + value.type_name());
+  return InvalidArgumentError(Shown(path) + ": expected " + std::string(expected) + ", got " +
+                              value.type_name());
 }
 
 // `object` (at `path`) must be an object holding `key`.
@@ -126,9 +128,9 @@ StatusOr<Rigid3d> ParseRt(const Json& rt, const std::string& path) {
   const double orthonormality_error = (rotation.transpose() * rotation - Eigen::Matrix3d::Identity()).norm();
   const double determinant = rotation.determinant();
   if (orthonormality_error > 1e-3 || determinant <= 0) {
-    return InvalidArgumentError(rotation_path + ": not a rotation matrix (|R^T R - I| = " +
-                                std::to_string(orthonormality_error) +
-                                ", det = " + std::to_string(determinant) + ")");
+    return InvalidArgumentError(
+        rotation_path + ": not a rotation matrix (|R^T R - I| = " + std::to_string(orthonormality_error) +
+        ", det = " + std::to_string(determinant) + ")");
   }
   const Eigen::Vector3d translation_mm = Eigen::Vector3d(t[0], t[1], t[2]) * 1000.0;
   KINMOCAP_RETURN_IF_ERROR(CheckTranslation(translation_mm, Child(path, "Translation")));
@@ -145,13 +147,15 @@ StatusOr<RawCameraCalibration> ParseCamera(const Json& camera, const std::string
   KINMOCAP_ASSIGN_OR_RETURN(const std::string type_name, String(*type_json, type_path));
   const std::optional<DistortionModel> model = DistortionModelFromName(type_name);
   if (!model) {
-    return InvalidArgumentError(type_path + ": unknown lens distortion model \"" + type_name +
-                                "\" (expected CALIBRATION_LensDistortionModel BrownConrady, Rational6KT, Theta "
-                                "or Polynomial3K)");
+    return InvalidArgumentError(
+        type_path + ": unknown lens distortion model \"" + type_name +
+        "\" (expected CALIBRATION_LensDistortionModel BrownConrady, Rational6KT, Theta "
+        "or Polynomial3K)");
   }
   raw.model = *model;
 
-  KINMOCAP_ASSIGN_OR_RETURN(const Json* parameters_json, Member(*intrinsics, intrinsics_path, "ModelParameters"));
+  KINMOCAP_ASSIGN_OR_RETURN(const Json* parameters_json,
+                            Member(*intrinsics, intrinsics_path, "ModelParameters"));
   const std::string parameters_path = Child(intrinsics_path, "ModelParameters");
   KINMOCAP_ASSIGN_OR_RETURN(const std::vector<double> p,
                             Numbers(*parameters_json, parameters_path, {14, 15}, "14 or 15"));
@@ -523,7 +527,8 @@ StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text) 
       const Json& camera = (*cameras)[i];
       const std::string camera_path = Element(cameras_path, i);
       KINMOCAP_ASSIGN_OR_RETURN(const Json* location_json, Member(camera, camera_path, "Location"));
-      KINMOCAP_ASSIGN_OR_RETURN(const std::string location, String(*location_json, Child(camera_path, "Location")));
+      KINMOCAP_ASSIGN_OR_RETURN(const std::string location,
+                                String(*location_json, Child(camera_path, "Location")));
       // First camera per location wins, as in the SDK.
       if (location == kDepthLocation && !depth_index) {
         KINMOCAP_ASSIGN_OR_RETURN(calibration.depth, ParseCamera(camera, camera_path));
@@ -545,15 +550,17 @@ StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text) 
     // Sensor sizes the SDK's mode conversion accepts.
     const RawCameraCalibration& depth = calibration.depth;
     if (depth.sensor_width != kDepthSensorSize || depth.sensor_height != kDepthSensorSize) {
-      return InvalidArgumentError(Element(cameras_path, *depth_index) + ".SensorWidth: depth sensor must be 1024x1024, got " +
-                                  std::to_string(depth.sensor_width) + "x" + std::to_string(depth.sensor_height));
+      return InvalidArgumentError(
+          Element(cameras_path, *depth_index) + ".SensorWidth: depth sensor must be 1024x1024, got " +
+          std::to_string(depth.sensor_width) + "x" + std::to_string(depth.sensor_height));
     }
     const RawCameraCalibration& color = calibration.color;
     if (!IsLegacyColorSensor(color.sensor_width, color.sensor_height) &&
         !IsColorSensor43(color.sensor_width, color.sensor_height)) {
       return InvalidArgumentError(Element(cameras_path, *color_index) +
                                   ".SensorWidth: colour sensor must be 4:3 (or legacy 16:9), got " +
-                                  std::to_string(color.sensor_width) + "x" + std::to_string(color.sensor_height));
+                                  std::to_string(color.sensor_width) + "x" +
+                                  std::to_string(color.sensor_height));
     }
 
     // extrinsics[DEPTH][COLOR] = Rt_color * Rt_depth^-1 (world = depth camera).
@@ -580,7 +587,8 @@ std::string FactoryCalibrationToJson(const FactoryCalibration& calibration) {
                                  calibration.depth.camera_from_depth,
                                  kDepthLocation,
                                  "CALIBRATION_CameraPurposeDepth"));
-  cameras.push_back(CameraToJson(calibration.color, color_rt, kColorLocation, "CALIBRATION_CameraPurposePhotoVideo"));
+  cameras.push_back(
+      CameraToJson(calibration.color, color_rt, kColorLocation, "CALIBRATION_CameraPurposePhotoVideo"));
   Json metadata;
   metadata["SerialId"] = calibration.serial;
   metadata["Notes"] = "written by kinmocap";

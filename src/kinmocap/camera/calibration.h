@@ -24,13 +24,13 @@
 //   Eigen::Vector3d joint_in_color = calibration->color_from_depth * joint_in_depth;
 #pragma once
 
+#include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
+
 #include <array>
 #include <optional>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -65,8 +65,8 @@ struct ImageSize {
   int width = 0;
   int height = 0;
 };
-ImageSize DepthModeSize(DepthMode mode);              // e.g. 640x576 for NFOV unbinned
-ImageSize ColorResolutionSize(ColorResolution res);    // e.g. 1280x720 for 720P
+ImageSize DepthModeSize(DepthMode mode);             // e.g. 640x576 for NFOV unbinned
+ImageSize ColorResolutionSize(ColorResolution res);  // e.g. 1280x720 for 720P
 
 // Operating range of a depth mode, mm (docs/azure-kinect.md §1.1); PASSIVE_IR/OFF: {0, 0}.
 struct DepthRange {
@@ -103,7 +103,7 @@ struct CameraIntrinsics {
   std::array<double, 6> k{};  // k1..k6 radial (k4..k6 in the denominator)
   double p1 = 0.0;            // tangential, OpenCV order (the raw file stores p2 first)
   double p2 = 0.0;
-  double metric_radius = 1.7; // normalized radius validity limit
+  double metric_radius = 1.7;  // normalized radius validity limit
   DistortionModel model = DistortionModel::kBrownConrady;
   // Centre of distortion on the Z = 1 plane (normalized; 0 on retail Brown-Conrady devices,
   // used by early Rational6KT units). Not representable in OpenCV's model.
@@ -118,12 +118,12 @@ struct CameraIntrinsics {
 
 // One camera of the raw blob, still normalized (0-cornered, divided by sensor size).
 struct RawCameraCalibration {
-  int sensor_width = 0;     // pixels of the full sensor (depth 1024, colour 4096)
+  int sensor_width = 0;  // pixels of the full sensor (depth 1024, colour 4096)
   int sensor_height = 0;
   double cx = 0, cy = 0, fx = 0, fy = 0;  // normalized
   std::array<double, 6> k{};
   double codx = 0, cody = 0;
-  double p1 = 0, p2 = 0;     // OpenCV order (already swapped from the file's p2, p1)
+  double p1 = 0, p2 = 0;  // OpenCV order (already swapped from the file's p2, p1)
   double metric_radius = 1.7;
   DistortionModel model = DistortionModel::kBrownConrady;
   Rigid3d camera_from_depth;  // the camera's Rt (world = depth camera), translation in mm

@@ -8,9 +8,12 @@ namespace kinmocap {
 
 std::string_view DeviceRoleName(DeviceRole role) {
   switch (role) {
-    case DeviceRole::kStandalone: return "STANDALONE";
-    case DeviceRole::kMaster: return "MASTER";
-    case DeviceRole::kSubordinate: return "SUBORDINATE";
+    case DeviceRole::kStandalone:
+      return "STANDALONE";
+    case DeviceRole::kMaster:
+      return "MASTER";
+    case DeviceRole::kSubordinate:
+      return "SUBORDINATE";
   }
   return "STANDALONE";
 }

@@ -16,12 +16,12 @@
 //   // "cam2.device.json: fps: must be in [1, 240] frames/s, got 1e+308"
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <cstdint>
 #include <string_view>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -1,9 +1,9 @@
 #include "kinmocap/camera/projection.h"
 
+#include "kinmocap/util/check.h"
+
 #include <Eigen/LU>
 #include <cmath>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -18,8 +18,9 @@ constexpr double kAcceptedResidual = 1e-9;
 
 // Throws unless the model is one the SDK can project (Brown-Conrady, Rational6KT).
 void CheckProjectable(const CameraIntrinsics& intrinsics) {
-  THROW_CHECK(intrinsics.model == DistortionModel::kBrownConrady || intrinsics.model == DistortionModel::kRational6KT,
-              "only Brown-Conrady and Rational6KT intrinsics can be projected");
+  THROW_CHECK(
+      intrinsics.model == DistortionModel::kBrownConrady || intrinsics.model == DistortionModel::kRational6KT,
+      "only Brown-Conrady and Rational6KT intrinsics can be projected");
 }
 
 // Throws unless fx and fy are positive.
@@ -62,7 +63,8 @@ std::optional<Eigen::Vector2d> DistortUnchecked(const CameraIntrinsics& intrinsi
 
 }  // namespace
 
-std::optional<Eigen::Vector2d> Distort(const CameraIntrinsics& intrinsics, const Eigen::Vector2d& normalized) {
+std::optional<Eigen::Vector2d> Distort(const CameraIntrinsics& intrinsics,
+                                       const Eigen::Vector2d& normalized) {
   CheckProjectable(intrinsics);
   return DistortUnchecked(intrinsics, normalized, nullptr);
 }
@@ -74,7 +76,8 @@ std::optional<Eigen::Vector2d> DistortWithJacobian(const CameraIntrinsics& intri
   return DistortUnchecked(intrinsics, normalized, d_distorted_d_normalized);
 }
 
-std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics, const Eigen::Vector2d& distorted) {
+std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics,
+                                         const Eigen::Vector2d& distorted) {
   CheckProjectable(intrinsics);
   if (!distorted.allFinite()) return std::nullopt;
   const double max_rs = intrinsics.metric_radius * intrinsics.metric_radius;
@@ -95,7 +98,8 @@ std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics, con
   if (!value) return std::nullopt;
   Eigen::Vector2d residual = distorted - *value;
   double residual_norm = residual.norm();
-  for (int iteration = 0; iteration < kMaxUndistortIterations && residual_norm > kConvergedResidual; ++iteration) {
+  for (int iteration = 0; iteration < kMaxUndistortIterations && residual_norm > kConvergedResidual;
+       ++iteration) {
     const double determinant = jacobian.determinant();
     if (!(std::abs(determinant) > 1e-12)) break;
     const Eigen::Vector2d step = jacobian.inverse() * residual;
@@ -126,15 +130,17 @@ std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics, con
   return estimate;
 }
 
-std::optional<Eigen::Vector2d> Project(const CameraIntrinsics& intrinsics, const Eigen::Vector3d& point_in_camera_mm) {
+std::optional<Eigen::Vector2d> Project(const CameraIntrinsics& intrinsics,
+                                       const Eigen::Vector3d& point_in_camera_mm) {
   CheckProjectable(intrinsics);
   CheckFocalLengths(intrinsics);
   const double z = point_in_camera_mm.z();
   if (!(z > 0.0)) return std::nullopt;
-  const std::optional<Eigen::Vector2d> distorted =
-      DistortUnchecked(intrinsics, Eigen::Vector2d(point_in_camera_mm.x() / z, point_in_camera_mm.y() / z), nullptr);
+  const std::optional<Eigen::Vector2d> distorted = DistortUnchecked(
+      intrinsics, Eigen::Vector2d(point_in_camera_mm.x() / z, point_in_camera_mm.y() / z), nullptr);
   if (!distorted) return std::nullopt;
-  return Eigen::Vector2d(intrinsics.fx * distorted->x() + intrinsics.cx, intrinsics.fy * distorted->y() + intrinsics.cy);
+  return Eigen::Vector2d(intrinsics.fx * distorted->x() + intrinsics.cx,
+                         intrinsics.fy * distorted->y() + intrinsics.cy);
 }
 
 std::optional<Eigen::Vector3d> Unproject(const CameraIntrinsics& intrinsics,
@@ -142,7 +148,8 @@ std::optional<Eigen::Vector3d> Unproject(const CameraIntrinsics& intrinsics,
                                          double depth_mm) {
   CheckFocalLengths(intrinsics);
   if (!(depth_mm > 0.0) || !std::isfinite(depth_mm)) return std::nullopt;
-  const Eigen::Vector2d distorted((pixel.x() - intrinsics.cx) / intrinsics.fx, (pixel.y() - intrinsics.cy) / intrinsics.fy);
+  const Eigen::Vector2d distorted((pixel.x() - intrinsics.cx) / intrinsics.fx,
+                                  (pixel.y() - intrinsics.cy) / intrinsics.fy);
   const std::optional<Eigen::Vector2d> normalized = Undistort(intrinsics, distorted);
   if (!normalized) return std::nullopt;
   return Eigen::Vector3d(normalized->x() * depth_mm, normalized->y() * depth_mm, depth_mm);

@@ -21,10 +21,10 @@
 //   std::optional<Eigen::Vector3d> point = Unproject(depth_intrinsics, *pixel, depth_mm);
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+
 #include <Eigen/Core>
 #include <optional>
-
-#include "kinmocap/camera/calibration.h"
 
 namespace kinmocap {
 
@@ -70,7 +70,10 @@ bool EvaluateDistortionTerms(const CameraIntrinsics& intrinsics,
 
 // Applies radial and tangential distortion to evaluated terms (the model in the file comment).
 template <typename T>
-void ApplyDistortion(const CameraIntrinsics& intrinsics, const DistortionTerms<T>& t, T* x_distorted, T* y_distorted) {
+void ApplyDistortion(const CameraIntrinsics& intrinsics,
+                     const DistortionTerms<T>& t,
+                     T* x_distorted,
+                     T* y_distorted) {
   const T cross(TangentialCrossFactor(intrinsics.model));
   const T p1(intrinsics.p1);
   const T p2(intrinsics.p2);
@@ -101,11 +104,13 @@ std::optional<Eigen::Vector2d> DistortWithJacobian(const CameraIntrinsics& intri
                                                    const Eigen::Vector2d& normalized,
                                                    Eigen::Matrix2d* d_distorted_d_normalized);
 // Inverse of Distort (iterative); nullopt if it does not converge or is outside the valid radius.
-std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics, const Eigen::Vector2d& distorted);
+std::optional<Eigen::Vector2d> Undistort(const CameraIntrinsics& intrinsics,
+                                         const Eigen::Vector2d& distorted);
 
 // Projects a 3-D point in the camera frame (mm) to pixels. nullopt if Z <= 0 or outside
 // the metric radius. Does not check the image bounds (see IsInImage).
-std::optional<Eigen::Vector2d> Project(const CameraIntrinsics& intrinsics, const Eigen::Vector3d& point_in_camera_mm);
+std::optional<Eigen::Vector2d> Project(const CameraIntrinsics& intrinsics,
+                                       const Eigen::Vector3d& point_in_camera_mm);
 // Pixel + depth along Z (mm) to a 3-D point in the camera frame; nullopt if depth_mm <= 0 or
 // the pixel does not undistort to a valid ray.
 std::optional<Eigen::Vector3d> Unproject(const CameraIntrinsics& intrinsics,

@@ -1,11 +1,11 @@
 #include "kinmocap/camera/stream_sanitizer.h"
 
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <optional>
-
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -24,7 +24,8 @@ std::string FrameWhere(std::size_t f, const BodyFrame& frame) {
 }
 
 std::string BodyWhere(std::size_t f, const BodyFrame& frame, const Body& body) {
-  return FrameWhere(f, frame) + ", body " + (body.id == kInvalidBodyId ? std::string("without id") : std::to_string(body.id));
+  return FrameWhere(f, frame) + ", body " +
+         (body.id == kInvalidBodyId ? std::string("without id") : std::to_string(body.id));
 }
 
 // Orientations closer to unit norm than this are float rounding and left alone.
@@ -41,11 +42,14 @@ bool PositionPossible(const Eigen::Vector3f& p) {
   return true;
 }
 
-void AddWarning(const Finding& finding, const std::string& what, const std::string& unit, const std::string& action,
+void AddWarning(const Finding& finding,
+                const std::string& what,
+                const std::string& unit,
+                const std::string& action,
                 std::vector<std::string>* warnings) {
   if (finding.count == 0) return;
-  warnings->push_back(what + ": " + std::to_string(finding.count) + " " + unit + (finding.count == 1 ? "" : "s") +
-                      " " + action + " (first: " + finding.first + ")");
+  warnings->push_back(what + ": " + std::to_string(finding.count) + " " + unit +
+                      (finding.count == 1 ? "" : "s") + " " + action + " (first: " + finding.first + ")");
 }
 
 }  // namespace
@@ -57,12 +61,13 @@ std::vector<bool> KeepStrictlyIncreasing(const std::vector<std::int64_t>& timest
   // Longest strictly increasing subsequence, built from the right as the longest strictly
   // decreasing one of the reversed sequence (values negated): an element equal to a tail replaces
   // it, so among equal timestamps the earliest frame wins.
-  std::vector<std::size_t> tails;              // tails[len - 1]: element ending the best run of that length
-  std::vector<std::size_t> previous(n, n);     // chain link (n = none)
+  std::vector<std::size_t> tails;           // tails[len - 1]: element ending the best run of that length
+  std::vector<std::size_t> previous(n, n);  // chain link (n = none)
   const auto value = [&](std::size_t i) { return -static_cast<long double>(timestamps[i]); };
   for (std::size_t k = n; k-- > 0;) {
-    const auto at = std::lower_bound(tails.begin(), tails.end(), k,
-                                     [&](std::size_t tail, std::size_t i) { return value(tail) < value(i); });
+    const auto at = std::lower_bound(tails.begin(), tails.end(), k, [&](std::size_t tail, std::size_t i) {
+      return value(tail) < value(i);
+    });
     const std::size_t length = static_cast<std::size_t>(at - tails.begin());
     if (length > 0) previous[k] = tails[length - 1];
     if (at == tails.end()) {
@@ -102,7 +107,8 @@ struct SanitizeFindings {
     for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
       const Body& body = frame.bodies[b];
       if (body.id != kInvalidBodyId &&
-          std::any_of(frame.bodies.begin(), frame.bodies.begin() + static_cast<std::ptrdiff_t>(b),
+          std::any_of(frame.bodies.begin(),
+                      frame.bodies.begin() + static_cast<std::ptrdiff_t>(b),
                       [&](const Body& earlier) { return earlier.id == body.id; })) {
         duplicates.Add(BodyWhere(f, frame, body));
         duplicate_bodies.emplace_back(fix_index, b);
@@ -115,7 +121,8 @@ struct SanitizeFindings {
         const bool bad_orientation = !(std::abs(static_cast<double>(norm) - 1.0) <= kUnitQuaternionTolerance);
         if (!bad_orientation && NeedsNormalising(joint.orientation)) ++normalised;
         if (!bad_position && !bad_orientation) continue;
-        const std::string where = BodyWhere(f, frame, body) + ", " + std::string(JointName(JointFromIndex(j)));
+        const std::string where =
+            BodyWhere(f, frame, body) + ", " + std::string(JointName(JointFromIndex(j)));
         if (bad_position) positions.Add(where);
         if (bad_orientation) orientations.Add(where);
         joint_fixes.push_back({fix_index, b, j, bad_position, bad_orientation});
@@ -130,9 +137,13 @@ struct SanitizeFindings {
     report.orientations_normalised = normalised;
     report.duplicate_bodies_dropped = duplicates.count;
     report.frames_dropped = timestamps.count;
-    AddWarning(positions, "positions non-finite or beyond ±100 m", "joint sample", "dropped", &report.warnings);
-    AddWarning(orientations, "orientations not a unit quaternion (zero, non-finite or norm off by > 1e-3)",
-               "joint sample", "dropped", &report.warnings);
+    AddWarning(
+        positions, "positions non-finite or beyond ±100 m", "joint sample", "dropped", &report.warnings);
+    AddWarning(orientations,
+               "orientations not a unit quaternion (zero, non-finite or norm off by > 1e-3)",
+               "joint sample",
+               "dropped",
+               &report.warnings);
     AddWarning(duplicates, "duplicate body ids in a frame", "body", "skipped", &report.warnings);
     AddWarning(timestamps, "device timestamps not increasing", "frame", "skipped", &report.warnings);
     return report;
@@ -169,7 +180,8 @@ struct SanitizeFindings {
 
 Status StrictSanitizeError(const SanitizeReport& report) {
   std::string message = "impossible samples (strict)";
-  for (std::size_t i = 0; i < report.warnings.size(); ++i) message += (i == 0 ? ": " : "; ") + report.warnings[i];
+  for (std::size_t i = 0; i < report.warnings.size(); ++i)
+    message += (i == 0 ? ": " : "; ") + report.warnings[i];
   return InvalidArgumentError(message);
 }
 

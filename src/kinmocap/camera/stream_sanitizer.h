@@ -27,14 +27,14 @@
 //   for (const std::string& line : report.warnings) spdlog::warn("{}: {}", path.string(), line);
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -46,12 +46,12 @@ struct SanitizeOptions {
 };
 
 struct SanitizeReport {
-  std::int64_t positions_dropped = 0;     // joint samples set to NONE for their position
-  std::int64_t orientations_dropped = 0;  // joint samples set to NONE for their orientation
+  std::int64_t positions_dropped = 0;        // joint samples set to NONE for their position
+  std::int64_t orientations_dropped = 0;     // joint samples set to NONE for their orientation
   std::int64_t orientations_normalised = 0;  // norm off by 1e-5..1e-3, normalised (not a drop)
   std::int64_t duplicate_bodies_dropped = 0;
-  std::int64_t frames_dropped = 0;        // device timestamp not increasing
-  std::vector<std::string> warnings;      // one line per kind with drops, in the order above
+  std::int64_t frames_dropped = 0;    // device timestamp not increasing
+  std::vector<std::string> warnings;  // one line per kind with drops, in the order above
 
   std::int64_t total_dropped() const {
     return positions_dropped + orientations_dropped + duplicate_bodies_dropped + frames_dropped;

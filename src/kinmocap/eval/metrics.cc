@@ -1,11 +1,11 @@
 #include "kinmocap/eval/metrics.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <set>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -19,13 +19,15 @@ std::vector<std::optional<std::size_t>> MatchNearest(const std::vector<microseco
                                                      microseconds tolerance) {
   std::vector<std::size_t> order(predicted_times.size());
   std::iota(order.begin(), order.end(), std::size_t{0});
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return predicted_times[a] < predicted_times[b]; });
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return predicted_times[a] < predicted_times[b];
+  });
   std::vector<std::optional<std::size_t>> match(truth_times.size());
   for (std::size_t i = 0; i < truth_times.size(); ++i) {
     const microseconds t = truth_times[i];
-    const auto it = std::lower_bound(order.begin(), order.end(), t,
-                                     [&](std::size_t p, microseconds value) { return predicted_times[p] < value; });
+    const auto it = std::lower_bound(order.begin(), order.end(), t, [&](std::size_t p, microseconds value) {
+      return predicted_times[p] < value;
+    });
     std::optional<std::size_t> best;
     microseconds best_dt{0};
     const auto consider = [&](std::size_t p) {
@@ -53,7 +55,8 @@ bool InWindow(microseconds t, const std::optional<PhaseWindow>& window) {
 }
 
 void CheckWindow(const std::optional<PhaseWindow>& window) {
-  if (window) THROW_CHECK_GE(window->end.count(), window->start.count(), "phase window '" + window->name + "'");
+  if (window)
+    THROW_CHECK_GE(window->end.count(), window->start.count(), "phase window '" + window->name + "'");
 }
 
 using ErrorAccumulator = ErrorSums;
@@ -65,7 +68,8 @@ AngleErrorStats ToAngleStats(const std::string& name, const ErrorAccumulator& a)
   out.name = name;
   out.num_truth = a.num_truth;
   out.num_evaluated = a.num_evaluated;
-  out.coverage = a.num_truth > 0 ? static_cast<double>(a.num_evaluated) / static_cast<double>(a.num_truth) : 0.0;
+  out.coverage =
+      a.num_truth > 0 ? static_cast<double>(a.num_evaluated) / static_cast<double>(a.num_truth) : 0.0;
   if (a.num_evaluated > 0) {
     const double n = static_cast<double>(a.num_evaluated);
     out.rmse_deg = std::sqrt(a.sum_sq / n);
@@ -197,7 +201,8 @@ std::vector<MpjpeSummary> ComputeMpjpePerPhase(const std::vector<PoseSample>& pr
 void AngleSeries::Check() const {
   THROW_CHECK_EQ(values_deg.size(), names.size(), "AngleSeries: one row of values per angle name");
   for (std::size_t a = 0; a < values_deg.size(); ++a) {
-    THROW_CHECK_EQ(values_deg[a].size(), timestamps.size(),
+    THROW_CHECK_EQ(values_deg[a].size(),
+                   timestamps.size(),
                    "AngleSeries: angle '" + names[a] + "' needs one value per timestamp");
   }
   const std::set<std::string> unique(names.begin(), names.end());
@@ -250,14 +255,16 @@ std::vector<AngleErrorSummary> ComputeAngleErrorPerPhase(const AngleSeries& pred
                                                          const AngleErrorOptions& options) {
   std::vector<AngleErrorSummary> out;
   out.reserve(windows.size());
-  for (const PhaseWindow& window : windows) out.push_back(ComputeAngleError(predicted, truth, options, window));
+  for (const PhaseWindow& window : windows)
+    out.push_back(ComputeAngleError(predicted, truth, options, window));
   return out;
 }
 
 ExtrinsicError ComputeExtrinsicError(const Rigid3d& estimated, const Rigid3d& truth) {
   ExtrinsicError error;
   error.translation_mm = (estimated.translation_mm - truth.translation_mm).norm();
-  const Eigen::Quaterniond relative = estimated.rotation.normalized() * truth.rotation.normalized().conjugate();
+  const Eigen::Quaterniond relative =
+      estimated.rotation.normalized() * truth.rotation.normalized().conjugate();
   // atan2 keeps small angles exact (acos loses them near 1).
   error.rotation_deg = 2.0 * std::atan2(relative.vec().norm(), std::abs(relative.w())) * 180.0 / M_PI;
   return error;

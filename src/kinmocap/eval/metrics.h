@@ -23,6 +23,11 @@
 //   std::cout << "fused MPJPE " << *all.overall.mean_mm << " mm, coverage " << all.overall.coverage << "\n";
 #pragma once
 
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <Eigen/Core>
 #include <array>
 #include <chrono>
@@ -30,11 +35,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
 
@@ -107,10 +107,10 @@ struct ErrorSums {
 };
 
 struct MpjpeSummary {
-  std::string name;                             // phase name; "all" for the whole take
-  std::int64_t num_truth_samples = 0;           // truth samples in the window
-  std::int64_t num_matched_samples = 0;         // of those, with a prediction within tolerance
-  PositionErrorStats overall;                   // pooled over every evaluated (sample, joint) pair
+  std::string name;                      // phase name; "all" for the whole take
+  std::int64_t num_truth_samples = 0;    // truth samples in the window
+  std::int64_t num_matched_samples = 0;  // of those, with a prediction within tolerance
+  PositionErrorStats overall;            // pooled over every evaluated (sample, joint) pair
   std::array<PositionErrorStats, kNumJoints> per_joint{};
 };
 
@@ -129,8 +129,8 @@ std::vector<MpjpeSummary> ComputeMpjpePerPhase(const std::vector<PoseSample>& pr
 
 // Time series of named angles (degrees); an undefined angle (a joint was NONE) is nullopt.
 struct AngleSeries {
-  std::vector<std::chrono::microseconds> timestamps;          // one per sample
-  std::vector<std::string> names;                             // one per angle, unique
+  std::vector<std::chrono::microseconds> timestamps;           // one per sample
+  std::vector<std::string> names;                              // one per angle, unique
   std::vector<std::vector<std::optional<double>>> values_deg;  // values_deg[angle][sample]
 
   // Throws std::invalid_argument unless values_deg has one row per name and every row one value per
@@ -146,19 +146,19 @@ struct AngleErrorOptions {
 };
 
 struct AngleErrorStats {
-  std::string name;                     // the angle's name
-  std::int64_t num_truth = 0;           // truth samples in scope where the truth defines the angle
-  std::int64_t num_evaluated = 0;       // of those, with a matched prediction that defines it too
-  double coverage = 0.0;                // num_evaluated / num_truth; 0 when num_truth == 0
-  std::optional<double> rmse_deg;       // nullopt when nothing was evaluated
-  std::optional<double> mean_abs_deg;   // mean |error|
-  std::optional<double> max_abs_deg;    // largest |error|
+  std::string name;                    // the angle's name
+  std::int64_t num_truth = 0;          // truth samples in scope where the truth defines the angle
+  std::int64_t num_evaluated = 0;      // of those, with a matched prediction that defines it too
+  double coverage = 0.0;               // num_evaluated / num_truth; 0 when num_truth == 0
+  std::optional<double> rmse_deg;      // nullopt when nothing was evaluated
+  std::optional<double> mean_abs_deg;  // mean |error|
+  std::optional<double> max_abs_deg;   // largest |error|
 };
 
 struct AngleErrorSummary {
-  std::string name;                       // phase name; "all" for the whole take
+  std::string name;                        // phase name; "all" for the whole take
   std::vector<AngleErrorStats> per_angle;  // in the truth's angle order
-  AngleErrorStats overall;                // pooled over every angle (name "all")
+  AngleErrorStats overall;                 // pooled over every angle (name "all")
 };
 
 // Joint-angle error of `predicted` against `truth`, per angle of the truth matched by name (a

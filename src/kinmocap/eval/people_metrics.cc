@@ -1,27 +1,31 @@
 #include "kinmocap/eval/people_metrics.h"
 
+#include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <tuple>
 
-#include "kinmocap/kinematics/joint_angles.h"
-#include "kinmocap/util/check.h"
-
 namespace kinmocap {
 namespace {
 
 // Index of the truth sample nearest `timestamp` within the tolerance, or -1.
-std::ptrdiff_t NearestTruth(const std::vector<TruthPeopleSample>& truth, std::chrono::microseconds timestamp,
+std::ptrdiff_t NearestTruth(const std::vector<TruthPeopleSample>& truth,
+                            std::chrono::microseconds timestamp,
                             std::chrono::microseconds tolerance) {
-  const auto it = std::lower_bound(truth.begin(), truth.end(), timestamp,
-                                   [](const TruthPeopleSample& s, std::chrono::microseconds t) { return s.timestamp < t; });
+  const auto it = std::lower_bound(
+      truth.begin(), truth.end(), timestamp, [](const TruthPeopleSample& s, std::chrono::microseconds t) {
+        return s.timestamp < t;
+      });
   std::ptrdiff_t best = -1;
   std::chrono::microseconds best_distance = tolerance;
   for (auto candidate : {it, it == truth.begin() ? truth.end() : std::prev(it)}) {
     if (candidate == truth.end()) continue;
-    const std::chrono::microseconds distance =
-        candidate->timestamp > timestamp ? candidate->timestamp - timestamp : timestamp - candidate->timestamp;
+    const std::chrono::microseconds distance = candidate->timestamp > timestamp
+                                                   ? candidate->timestamp - timestamp
+                                                   : timestamp - candidate->timestamp;
     if (distance <= best_distance) {
       best_distance = distance;
       best = candidate - truth.begin();
@@ -41,37 +45,60 @@ struct JitterHistory {
 
 std::string_view JointGroupName(JointGroup group) {
   switch (group) {
-    case JointGroup::kTorso: return "torso";
-    case JointGroup::kHead: return "head";
-    case JointGroup::kArms: return "arms";
-    case JointGroup::kHands: return "hands";
-    case JointGroup::kLegs: return "legs";
-    case JointGroup::kFeet: return "feet";
+    case JointGroup::kTorso:
+      return "torso";
+    case JointGroup::kHead:
+      return "head";
+    case JointGroup::kArms:
+      return "arms";
+    case JointGroup::kHands:
+      return "hands";
+    case JointGroup::kLegs:
+      return "legs";
+    case JointGroup::kFeet:
+      return "feet";
   }
   return "?";
 }
 
 JointGroup GroupOf(JointId joint) {
   switch (joint) {
-    case JointId::kShoulderLeft: case JointId::kElbowLeft: case JointId::kWristLeft:
-    case JointId::kShoulderRight: case JointId::kElbowRight: case JointId::kWristRight:
+    case JointId::kShoulderLeft:
+    case JointId::kElbowLeft:
+    case JointId::kWristLeft:
+    case JointId::kShoulderRight:
+    case JointId::kElbowRight:
+    case JointId::kWristRight:
       return JointGroup::kArms;
-    case JointId::kHandLeft: case JointId::kHandtipLeft: case JointId::kThumbLeft:
-    case JointId::kHandRight: case JointId::kHandtipRight: case JointId::kThumbRight:
+    case JointId::kHandLeft:
+    case JointId::kHandtipLeft:
+    case JointId::kThumbLeft:
+    case JointId::kHandRight:
+    case JointId::kHandtipRight:
+    case JointId::kThumbRight:
       return JointGroup::kHands;
-    case JointId::kKneeLeft: case JointId::kAnkleLeft: case JointId::kKneeRight: case JointId::kAnkleRight:
+    case JointId::kKneeLeft:
+    case JointId::kAnkleLeft:
+    case JointId::kKneeRight:
+    case JointId::kAnkleRight:
       return JointGroup::kLegs;
-    case JointId::kFootLeft: case JointId::kFootRight:
+    case JointId::kFootLeft:
+    case JointId::kFootRight:
       return JointGroup::kFeet;
-    case JointId::kHead: case JointId::kNose: case JointId::kEyeLeft: case JointId::kEarLeft:
-    case JointId::kEyeRight: case JointId::kEarRight:
+    case JointId::kHead:
+    case JointId::kNose:
+    case JointId::kEyeLeft:
+    case JointId::kEarLeft:
+    case JointId::kEyeRight:
+    case JointId::kEarRight:
       return JointGroup::kHead;
     default:
       return JointGroup::kTorso;
   }
 }
 
-std::vector<TruthPeopleSample> TruthPeopleSamples(const GroundTruth& truth, std::int64_t master_depth_delay_us) {
+std::vector<TruthPeopleSample> TruthPeopleSamples(const GroundTruth& truth,
+                                                  std::int64_t master_depth_delay_us) {
   std::vector<TruthPeopleSample> out;
   out.reserve(truth.samples.size());
   for (std::size_t i = 0; i < truth.samples.size(); ++i) {
@@ -91,8 +118,9 @@ std::vector<TruthPeopleSample> TruthPeopleSamples(const GroundTruth& truth, std:
     }
     out.push_back(std::move(s));
   }
-  std::stable_sort(out.begin(), out.end(),
-                   [](const TruthPeopleSample& a, const TruthPeopleSample& b) { return a.timestamp < b.timestamp; });
+  std::stable_sort(out.begin(), out.end(), [](const TruthPeopleSample& a, const TruthPeopleSample& b) {
+    return a.timestamp < b.timestamp;
+  });
   return out;
 }
 
@@ -160,7 +188,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
         double sum = 0.0;
         int n = 0;
         for (int j = 0; j < kNumJoints; ++j) {
-          if (body.confidence[j] < options.min_confidence || body.confidence[j] == Confidence::kNone) continue;
+          if (body.confidence[j] < options.min_confidence || body.confidence[j] == Confidence::kNone)
+            continue;
           sum += (body.position_mm[j] - sample.position_mm[p][j]).norm();
           ++n;
         }
@@ -186,8 +215,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
       const PredictedBody& body = frame.bodies[b];
       if (body.confidence[Index(JointId::kPelvis)] == Confidence::kNone) continue;
       for (std::size_t p = 0; p < num_people; ++p) {
-        if ((body.position_mm[Index(JointId::kPelvis)] - sample.position_mm[p][Index(JointId::kPelvis)]).norm() <
-            options.duplicate_radius_mm) {
+        if ((body.position_mm[Index(JointId::kPelvis)] - sample.position_mm[p][Index(JointId::kPelvis)])
+                .norm() < options.duplicate_radius_mm) {
           duplicate = true;
         }
       }
@@ -228,7 +257,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
         groups[static_cast<int>(GroupOf(joint))].Add(e);
       }
       if (tracked) {
-        const JointAngles predicted_angles = ComputeJointAngles(BodyFromPose(body.position_mm, body.confidence));
+        const JointAngles predicted_angles =
+            ComputeJointAngles(BodyFromPose(body.position_mm, body.confidence));
         const JointAngles truth_angles = ComputeJointAngles(BodyFromPose(sample.position_mm[p], kAllMedium));
         for (int a = 0; a < kNumJointAngles; ++a) {
           if (!predicted_angles[a] || !truth_angles[a]) continue;
@@ -246,7 +276,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
         const double dt_s = std::chrono::duration<double>(after.timestamp - before.timestamp).count();
         if (p < before.position_mm.size() && p < after.position_mm.size() && dt_s > 0.0 &&
             dt_s <= 2.0 * std::chrono::duration<double>(options.jitter_max_span).count()) {
-          const Eigen::Vector3d v = (after.position_mm[p][pelvis] - before.position_mm[p][pelvis]).cast<double>() / dt_s;
+          const Eigen::Vector3d v =
+              (after.position_mm[p][pelvis] - before.position_mm[p][pelvis]).cast<double>() / dt_s;
           if (v.norm() > options.lag_min_speed_mm_per_s) {
             lag_dot += error[pelvis].cast<double>().dot(v);
             lag_speed2 += v.squaredNorm();
@@ -279,7 +310,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
   }
   out.overall = overall.PositionStats();
   for (int g = 0; g < kNumJointGroups; ++g) out.per_group[g] = groups[g].PositionStats();
-  if (out.angle_samples > 0) out.angle_rmse_deg = std::sqrt(angle_sum_squares / static_cast<double>(out.angle_samples));
+  if (out.angle_samples > 0)
+    out.angle_rmse_deg = std::sqrt(angle_sum_squares / static_cast<double>(out.angle_samples));
   if (out.jitter_samples > 0) out.jitter_mm_per_frame2 = jitter_sum / static_cast<double>(out.jitter_samples);
   if (out.lag_samples > 0 && lag_speed2 > 0.0) out.lag_ms = -1000.0 * lag_dot / lag_speed2;
   return out;

@@ -30,16 +30,16 @@
 //   std::cout << *e.overall.mean_mm << " mm, " << e.id_switches << " id switches\n";
 #pragma once
 
+#include "kinmocap/eval/metrics.h"
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/sim/ground_truth.h"
+
 #include <array>
 #include <chrono>
 #include <cstdint>
 #include <optional>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/eval/metrics.h"
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/sim/ground_truth.h"
 
 namespace kinmocap {
 
@@ -58,7 +58,8 @@ struct TruthPeopleSample {
 
 // Every truth sample with every person (master colour frame; timestamps minus the master's
 // depth delay, as TruthPoses in pipeline/evaluation.h).
-std::vector<TruthPeopleSample> TruthPeopleSamples(const GroundTruth& truth, std::int64_t master_depth_delay_us);
+std::vector<TruthPeopleSample> TruthPeopleSamples(const GroundTruth& truth,
+                                                  std::int64_t master_depth_delay_us);
 
 struct PredictedBody {
   std::uint32_t id = 0;  // output person id (fused) or tracker id (one device)
@@ -91,20 +92,20 @@ struct PeopleMetricsOptions {
 };
 
 struct PeopleEvaluation {
-  std::int64_t num_frames = 0;                // predicted frames compared with a truth sample
-  PositionErrorStats overall;                 // over matched (frame, person) pairs; coverage over tracked pairs
+  std::int64_t num_frames = 0;  // predicted frames compared with a truth sample
+  PositionErrorStats overall;   // over matched (frame, person) pairs; coverage over tracked pairs
   std::array<PositionErrorStats, kNumJointGroups> per_group{};
-  std::int64_t angle_samples = 0;             // (pair, angle) values compared
-  std::optional<double> angle_rmse_deg;       // pooled over angles A-L
+  std::int64_t angle_samples = 0;        // (pair, angle) values compared
+  std::optional<double> angle_rmse_deg;  // pooled over angles A-L
   std::int64_t jitter_samples = 0;
-  std::optional<double> jitter_mm_per_frame2; // mean |Δ² error| over joints and samples
+  std::optional<double> jitter_mm_per_frame2;  // mean |Δ² error| over joints and samples
   std::int64_t id_switches = 0;
-  std::int64_t duplicate_frames = 0;          // frames with at least one duplicate body
-  std::int64_t missed_person_frames = 0;      // tracked true person without a matched body
-  std::int64_t unmatched_bodies = 0;          // bodies matched to nobody (duplicates included)
-  std::int64_t person_frames_tracked = 0;     // (frame, person) pairs tracked by some device
+  std::int64_t duplicate_frames = 0;       // frames with at least one duplicate body
+  std::int64_t missed_person_frames = 0;   // tracked true person without a matched body
+  std::int64_t unmatched_bodies = 0;       // bodies matched to nobody (duplicates included)
+  std::int64_t person_frames_tracked = 0;  // (frame, person) pairs tracked by some device
   std::int64_t lag_samples = 0;
-  std::optional<double> lag_ms;               // see the file comment; nullopt without moving samples
+  std::optional<double> lag_ms;  // see the file comment; nullopt without moving samples
 };
 
 // Throws std::invalid_argument for invalid options.

@@ -1,15 +1,15 @@
 #include "kinmocap/eval/quality.h"
 
+#include "kinmocap/fusion/body_selection.h"
+#include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
 #include <limits>
 #include <numeric>
-
-#include "kinmocap/fusion/body_selection.h"
-#include "kinmocap/util/check.h"
-#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -65,8 +65,9 @@ std::vector<TrackSample> TrackFromStream(const DeviceStream& stream, Confidence 
   std::vector<TrackSample> track;
   track.reserve(stream.frames.size());
   for (const BodyFrame& frame : stream.frames) track.push_back(SampleOfFrame(frame, min_confidence));
-  std::stable_sort(track.begin(), track.end(),
-                   [](const TrackSample& a, const TrackSample& b) { return a.time_us < b.time_us; });
+  std::stable_sort(track.begin(), track.end(), [](const TrackSample& a, const TrackSample& b) {
+    return a.time_us < b.time_us;
+  });
   return track;
 }
 
@@ -74,8 +75,9 @@ std::vector<TrackSample> TrackFromFused(const std::vector<FusedFrame>& frames, C
   std::vector<TrackSample> track;
   track.reserve(frames.size());
   for (const FusedFrame& frame : frames) track.push_back(SampleOfFrame(frame, min_confidence));
-  std::stable_sort(track.begin(), track.end(),
-                   [](const TrackSample& a, const TrackSample& b) { return a.time_us < b.time_us; });
+  std::stable_sort(track.begin(), track.end(), [](const TrackSample& a, const TrackSample& b) {
+    return a.time_us < b.time_us;
+  });
   return track;
 }
 
@@ -188,7 +190,8 @@ struct StreamQualityAccumulator::Impl {
     }
     for (int j = 0; j < kNumJoints; ++j) {
       bool joint_ok = true;
-      for (int i = 0; i <= 2 * w && joint_ok; ++i) joint_ok = window[i].confidence[j] >= options.min_confidence;
+      for (int i = 0; i <= 2 * w && joint_ok; ++i)
+        joint_ok = window[i].confidence[j] >= options.min_confidence;
       if (!joint_ok) continue;
       Eigen::Vector3d b = Eigen::Vector3d::Zero();
       Eigen::Vector3d c = Eigen::Vector3d::Zero();
@@ -204,7 +207,8 @@ struct StreamQualityAccumulator::Impl {
           2.0 * c.norm() > options.still_max_acceleration_mm_per_frame2) {
         continue;
       }
-      const double value = (window[w + 1].position[j] - 2.0 * centre.position[j] + window[w - 1].position[j]).norm();
+      const double value =
+          (window[w + 1].position[j] - 2.0 * centre.position[j] + window[w - 1].position[j]).norm();
       jitter_sum += value;
       jitter_values.Add(value);
     }
@@ -235,7 +239,8 @@ struct StreamQualityAccumulator::Impl {
   ConfidenceStats ConfidenceResult() const {
     ConfidenceStats stats = confidence;
     stats.joints = stats.frames_with_body * kNumJoints;
-    if (stats.joints > 0) stats.fraction_medium = static_cast<double>(medium) / static_cast<double>(stats.joints);
+    if (stats.joints > 0)
+      stats.fraction_medium = static_cast<double>(medium) / static_cast<double>(stats.joints);
     return stats;
   }
 
@@ -310,26 +315,36 @@ std::string Format(const char* format, double a, double b = 0.0, double c = 0.0,
 }
 
 std::string StreamLine(const std::string& label, const StreamQuality& quality) {
-  return label + Format(": MEDIUM %.1f %% of joints (%.0f frames with a body of %.0f)",
-                        100.0 * quality.confidence.fraction_medium,
-                        static_cast<double>(quality.confidence.frames_with_body),
-                        static_cast<double>(quality.confidence.frames)) +
-         Format("; bone-length CV mean %.4f, median %.4f over %.0f bones", quality.bones.mean_cv,
-                quality.bones.median_cv, quality.bones.bones_used) +
-         Format("; jitter %.2f mm/frame^2 (median %.2f) over %.0f still joint samples", quality.jitter.mean_mm_per_frame2,
-                quality.jitter.median_mm_per_frame2, static_cast<double>(quality.jitter.samples)) +
-         Format(" (%.1f %% of %.0f)", 100.0 * quality.jitter.still_fraction, static_cast<double>(quality.jitter.candidates));
+  return label +
+         Format(": MEDIUM %.1f %% of joints (%.0f frames with a body of %.0f)",
+                100.0 * quality.confidence.fraction_medium,
+                static_cast<double>(quality.confidence.frames_with_body),
+                static_cast<double>(quality.confidence.frames)) +
+         Format("; bone-length CV mean %.4f, median %.4f over %.0f bones",
+                quality.bones.mean_cv,
+                quality.bones.median_cv,
+                quality.bones.bones_used) +
+         Format("; jitter %.2f mm/frame^2 (median %.2f) over %.0f still joint samples",
+                quality.jitter.mean_mm_per_frame2,
+                quality.jitter.median_mm_per_frame2,
+                static_cast<double>(quality.jitter.samples)) +
+         Format(" (%.1f %% of %.0f)",
+                100.0 * quality.jitter.still_fraction,
+                static_cast<double>(quality.jitter.candidates));
 }
 
 }  // namespace
 
 void QualityOptions::Check() const {
-  THROW_CHECK_GE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kLow), "min_confidence must be LOW..HIGH");
+  THROW_CHECK_GE(static_cast<int>(min_confidence),
+                 static_cast<int>(Confidence::kLow),
+                 "min_confidence must be LOW..HIGH");
   THROW_CHECK_GE(min_bone_samples, 2, "min_bone_samples must be >= 2");
   THROW_CHECK_GE(still_half_window_frames, 2, "still_half_window_frames must be in 2..30");
   THROW_CHECK_LE(still_half_window_frames, 30, "still_half_window_frames must be in 2..30");
   THROW_CHECK_GT(still_max_speed_mm_per_frame, 0.0, "still_max_speed_mm_per_frame must be positive");
-  THROW_CHECK_GT(still_max_acceleration_mm_per_frame2, 0.0, "still_max_acceleration_mm_per_frame2 must be positive");
+  THROW_CHECK_GT(
+      still_max_acceleration_mm_per_frame2, 0.0, "still_max_acceleration_mm_per_frame2 must be positive");
   THROW_CHECK_GE(max_frame_gap, 1.0, "max_frame_gap must be >= 1");
 }
 
@@ -455,7 +470,8 @@ BoneLengthReport MeasureBoneLengthVariation(const DeviceStream& stream, const Qu
   return QualityOfTrack(TrackFromStream(stream, options.min_confidence), options).bones;
 }
 
-BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options) {
+BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames,
+                                            const QualityOptions& options) {
   options.Check();
   return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options).bones;
 }
@@ -490,9 +506,11 @@ StreamQuality EvaluateStreamQuality(const std::vector<FusedFrame>& frames, const
   return QualityOfTrack(TrackFromFused(frames, options.min_confidence), options);
 }
 
-QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams, const std::vector<SyncedSet>& sets,
+QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams,
+                              const std::vector<SyncedSet>& sets,
                               const std::vector<Rigid3d>& common_from_device,
-                              const std::vector<std::size_t>& set_indices, const std::vector<FusedFrame>* fused,
+                              const std::vector<std::size_t>& set_indices,
+                              const std::vector<FusedFrame>* fused,
                               const QualityOptions& options) {
   QualityReport report;
   report.residual = CalibrationResidual(streams, sets, common_from_device, set_indices, options);
@@ -508,10 +526,14 @@ std::vector<std::string> FormatQualityReport(const QualityReport& report) {
     const DeviceResidual& residual = report.residual.devices[d];
     lines.push_back("calibration residual device " + std::to_string(d) + " vs device " +
                     std::to_string(report.residual.reference_device) +
-                    Format(": RMS %.1f mm, median %.1f mm, max %.1f mm", residual.overall.rms_mm,
-                           residual.overall.median_mm, residual.overall.max_mm) +
-                    Format(" over %.0f joint pairs in %.0f of %.0f sets", static_cast<double>(residual.overall.samples),
-                           residual.sets_used, report.residual.sets_evaluated) +
+                    Format(": RMS %.1f mm, median %.1f mm, max %.1f mm",
+                           residual.overall.rms_mm,
+                           residual.overall.median_mm,
+                           residual.overall.max_mm) +
+                    Format(" over %.0f joint pairs in %.0f of %.0f sets",
+                           static_cast<double>(residual.overall.samples),
+                           residual.sets_used,
+                           report.residual.sets_evaluated) +
                     (residual.sets_mirror_swapped > 0
                          ? Format(" (%.0f scored mirror-swapped)", residual.sets_mirror_swapped)
                          : std::string()));

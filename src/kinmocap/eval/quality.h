@@ -38,18 +38,18 @@
 //   for (const std::string& line : FormatQualityReport(report)) std::cout << line << "\n";
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 
@@ -113,24 +113,24 @@ struct BoneLengthStats {
 
 struct BoneLengthReport {
   std::array<BoneLengthStats, kNumJoints - 1> bones{};  // in Bones() order
-  int bones_used = 0;     // bones with >= min_bone_samples
-  double mean_cv = 0.0;   // over those bones
+  int bones_used = 0;                                   // bones with >= min_bone_samples
+  double mean_cv = 0.0;                                 // over those bones
   double median_cv = 0.0;
 };
 
 struct ConfidenceStats {
-  std::int64_t frames = 0;             // frames looked at
-  std::int64_t frames_with_body = 0;   // frames with a body (the followed one is counted)
-  std::int64_t joints = 0;             // 32 x frames_with_body
+  std::int64_t frames = 0;            // frames looked at
+  std::int64_t frames_with_body = 0;  // frames with a body (the followed one is counted)
+  std::int64_t joints = 0;            // 32 x frames_with_body
   std::array<std::int64_t, kNumConfidenceLevels> joints_by_confidence{};
-  double fraction_medium = 0.0;        // joints >= MEDIUM / joints (0 without joints)
+  double fraction_medium = 0.0;  // joints >= MEDIUM / joints (0 without joints)
 };
 
 struct JitterStats {
-  std::int64_t candidates = 0;  // joint samples with a complete window
-  std::int64_t samples = 0;     // of those, nearly still
-  double still_fraction = 0.0;  // samples / candidates
-  double mean_mm_per_frame2 = 0.0;    // 0 without samples
+  std::int64_t candidates = 0;      // joint samples with a complete window
+  std::int64_t samples = 0;         // of those, nearly still
+  double still_fraction = 0.0;      // samples / candidates
+  double mean_mm_per_frame2 = 0.0;  // 0 without samples
   double median_mm_per_frame2 = 0.0;
 };
 
@@ -141,7 +141,8 @@ struct StreamQuality {
 };
 
 BoneLengthReport MeasureBoneLengthVariation(const DeviceStream& stream, const QualityOptions& options);
-BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames, const QualityOptions& options);
+BoneLengthReport MeasureBoneLengthVariation(const std::vector<FusedFrame>& frames,
+                                            const QualityOptions& options);
 ConfidenceStats ConfidenceFractions(const DeviceStream& stream, const QualityOptions& options);
 ConfidenceStats ConfidenceFractions(const std::vector<FusedFrame>& frames, const QualityOptions& options);
 JitterStats Jitter(const DeviceStream& stream, const QualityOptions& options);
@@ -157,9 +158,11 @@ struct QualityReport {
 };
 
 // Everything above; `fused` may be null. Same preconditions as CalibrationResidual.
-QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams, const std::vector<SyncedSet>& sets,
+QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams,
+                              const std::vector<SyncedSet>& sets,
                               const std::vector<Rigid3d>& common_from_device,
-                              const std::vector<std::size_t>& set_indices, const std::vector<FusedFrame>* fused,
+                              const std::vector<std::size_t>& set_indices,
+                              const std::vector<FusedFrame>* fused,
                               const QualityOptions& options);
 
 // The residual of CalibrationResidual, one synchronized set at a time (the streaming fuse): sums,

@@ -1,9 +1,9 @@
 #include "kinmocap/filter/bone_length.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -96,7 +96,9 @@ void BoneLengthWindow::Add(const FusedBody& body) {
   }
 }
 
-BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths, const BoneLengthOptions& options, FusedBody* body) {
+BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths,
+                                   const BoneLengthOptions& options,
+                                   FusedBody* body) {
   options.Check();
   THROW_CHECK(body != nullptr, "AdjustBoneLengths: body must not be null");
   BoneAdjustResult result;
@@ -179,7 +181,9 @@ void BoneLengthVariation::Moments::Add(double value) {
   sum_sq += d * d;
 }
 
-double BoneLengthVariation::Moments::Mean() const { return n > 0 ? shift + sum / static_cast<double>(n) : 0.0; }
+double BoneLengthVariation::Moments::Mean() const {
+  return n > 0 ? shift + sum / static_cast<double>(n) : 0.0;
+}
 
 double BoneLengthVariation::Moments::Cv() const {
   const double mean = Mean();

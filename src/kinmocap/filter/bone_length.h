@@ -32,16 +32,17 @@
 //     AdjustBoneLengths(window.lengths(), options, &body);
 //     variation.Add(before, body);
 //   }
-//   std::cout << "mean CV " << variation.Summary().mean_cv_before << " -> " << variation.Summary().mean_cv_after;
+//   std::cout << "mean CV " << variation.Summary().mean_cv_before << " -> " <<
+//   variation.Summary().mean_cv_after;
 #pragma once
+
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/skeleton/joints.h"
 
 #include <array>
 #include <cstdint>
 #include <optional>
 #include <vector>
-
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap {
 
@@ -106,14 +107,16 @@ struct BoneAdjustResult {
 
 // Adjusts `body` in place so its bone lengths match `lengths` (see the file comment). Throws
 // std::invalid_argument for invalid options or a null body.
-BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths, const BoneLengthOptions& options, FusedBody* body);
+BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths,
+                                   const BoneLengthOptions& options,
+                                   FusedBody* body);
 
 struct BoneLengthSummary {
   std::array<std::int64_t, kNumBones> num_samples{};  // frames in which the bone was sampled
   std::array<double, kNumBones> mean_mm{};            // mean length before adjustment
   std::array<double, kNumBones> cv_before{};          // std / mean before (0 with < 2 samples)
   std::array<double, kNumBones> cv_after{};           // std / mean after
-  double mean_cv_before = 0.0;  // mean over bones with >= 2 samples
+  double mean_cv_before = 0.0;                        // mean over bones with >= 2 samples
   double mean_cv_after = 0.0;
   std::int64_t num_bones_adjusted = 0;  // summed BoneAdjustResult over the bodies
   std::int64_t num_bones_skipped = 0;

@@ -1,9 +1,9 @@
 #include "kinmocap/filter/gap_filler.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <map>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -105,7 +105,8 @@ GapFillSummary FillGaps(const GapFillOptions& options, std::vector<FusedFrame>* 
   GapFillSummary summary;
   std::vector<FusedFrame>& f = *frames;
   for (std::size_t i = 1; i < f.size(); ++i) {
-    THROW_CHECK_GE(f[i].timestamp.count(), f[i - 1].timestamp.count(),
+    THROW_CHECK_GE(f[i].timestamp.count(),
+                   f[i - 1].timestamp.count(),
                    "FillGaps: frames must be in non-decreasing timestamp order");
   }
 
@@ -140,7 +141,8 @@ GapFillSummary FillGaps(const GapFillOptions& options, std::vector<FusedFrame>* 
     const int span_frames = static_cast<int>(span.body_index.size());
     auto body_at = [&](int frame) -> const FusedBody* {
       const int index = span.body_index[static_cast<std::size_t>(frame - span.first_frame)];
-      return index < 0 ? nullptr : &f[static_cast<std::size_t>(frame)].bodies[static_cast<std::size_t>(index)];
+      return index < 0 ? nullptr
+                       : &f[static_cast<std::size_t>(frame)].bodies[static_cast<std::size_t>(index)];
     };
     for (int j = 0; j < kNumJoints; ++j) {
       std::vector<Observation> obs;
@@ -194,8 +196,8 @@ GapFillSummary FillGaps(const GapFillOptions& options, std::vector<FusedFrame>* 
         bool any = false;
         for (int frame = a + 1; frame < b; ++frame) {
           const double t_s = Seconds(f[static_cast<std::size_t>(frame)].timestamp - t_a);
-          const FusedJoint value = Interpolate(*obs[i].joint, *obs[i + 1].joint, t_s, h_s, tangent_a, tangent_b,
-                                               options.interpolation);
+          const FusedJoint value = Interpolate(
+              *obs[i].joint, *obs[i + 1].joint, t_s, h_s, tangent_a, tangent_b, options.interpolation);
           const int body_index = span.body_index[static_cast<std::size_t>(frame - span.first_frame)];
           if (body_index >= 0) {
             pending.push_back({frame, body_index, j, value});
@@ -215,8 +217,9 @@ GapFillSummary FillGaps(const GapFillOptions& options, std::vector<FusedFrame>* 
   }
 
   for (const PendingJoint& p : pending) {
-    f[static_cast<std::size_t>(p.frame)].bodies[static_cast<std::size_t>(p.body)].joints[static_cast<std::size_t>(p.joint)] =
-        p.value;
+    f[static_cast<std::size_t>(p.frame)]
+        .bodies[static_cast<std::size_t>(p.body)]
+        .joints[static_cast<std::size_t>(p.joint)] = p.value;
   }
   // std::map order: by frame, then person_id.
   for (auto& [key, body] : added) {

@@ -27,12 +27,12 @@
 //   std::cout << summary.num_joints_filled << " joints filled in " << summary.num_gaps_filled << " gaps\n";
 #pragma once
 
+#include "kinmocap/model/fused_body.h"
+
 #include <chrono>
 #include <cstdint>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/model/fused_body.h"
 
 namespace kinmocap {
 
@@ -59,11 +59,11 @@ struct GapFillOptions {
 };
 
 struct GapFillSummary {
-  std::int64_t num_gaps_filled = 0;      // (person, joint) gaps that were filled
-  std::int64_t num_joints_filled = 0;    // joint samples filled (predicted = true, LOW)
-  std::int64_t num_gaps_left = 0;        // gaps left NONE: too long, or no observation on one side
-  std::int64_t num_joints_left = 0;      // joint samples in those gaps (inside present bodies only)
-  std::int64_t num_bodies_added = 0;     // bodies added to frames where the person was missing
+  std::int64_t num_gaps_filled = 0;    // (person, joint) gaps that were filled
+  std::int64_t num_joints_filled = 0;  // joint samples filled (predicted = true, LOW)
+  std::int64_t num_gaps_left = 0;      // gaps left NONE: too long, or no observation on one side
+  std::int64_t num_joints_left = 0;    // joint samples in those gaps (inside present bodies only)
+  std::int64_t num_bodies_added = 0;   // bodies added to frames where the person was missing
 };
 
 // Fills the short gaps of every (person_id, joint) track in place (batch mode). Frames must be in

@@ -1,9 +1,9 @@
 #include "kinmocap/filter/one_euro.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -205,7 +205,8 @@ void OneEuroQuaternionFilter::Reset() {
 
 Eigen::Quaterniond OneEuroQuaternionFilter::Filter(const Eigen::Quaterniond& value, microseconds timestamp) {
   const double norm_sq = value.squaredNorm();
-  THROW_CHECK(norm_sq > 0.0 && std::isfinite(norm_sq), "OneEuroQuaternionFilter: zero or non-finite quaternion");
+  THROW_CHECK(norm_sq > 0.0 && std::isfinite(norm_sq),
+              "OneEuroQuaternionFilter: zero or non-finite quaternion");
   Eigen::Quaterniond q = value;
   if (std::abs(norm_sq - 1.0) > 1e-6) q.coeffs() /= std::sqrt(norm_sq);
   double dt_s = 0.0;

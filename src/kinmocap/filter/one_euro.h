@@ -155,7 +155,7 @@ class OneEuroFilter {
   void Reset();
 
   bool initialized() const { return last_time_.has_value(); }
-  double value() const { return value_; }                  // last output; 0 before the first sample
+  double value() const { return value_; }                    // last output; 0 before the first sample
   double velocity() const { return cutoff_.velocity()(0); }  // low-passed derivative, unit/s
   const OneEuroOptions& options() const { return options_; }
   std::int64_t num_restarts() const { return num_restarts_; }  // kStart steps after the first
@@ -182,7 +182,7 @@ class OneEuroVectorFilter {
   Eigen::Vector3d Predict(std::chrono::microseconds timestamp) const;
 
   bool initialized() const { return last_time_.has_value(); }
-  const Eigen::Vector3d& value() const { return value_; }  // last output
+  const Eigen::Vector3d& value() const { return value_; }                 // last output
   const Eigen::Vector3d& velocity() const { return cutoff_.velocity(); }  // unit/s
   Eigen::Vector3d SignificantVelocity() const { return cutoff_.SignificantVelocity(); }
   double dead_band() const { return cutoff_.dead_band(); }

@@ -1,11 +1,11 @@
 #include "kinmocap/filter/temporal_filter.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <map>
 #include <optional>
 #include <utility>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -25,8 +25,7 @@ struct JointTrack {
 };
 
 struct PersonTrack {
-  PersonTrack(std::uint32_t id, const TemporalFilterOptions& options)
-      : person_id(id), bones(options.bones) {
+  PersonTrack(std::uint32_t id, const TemporalFilterOptions& options) : person_id(id), bones(options.bones) {
     joints.reserve(kNumJoints);
     for (int j = 0; j < kNumJoints; ++j) joints.emplace_back(options);
   }
@@ -140,8 +139,10 @@ FusedFrame TemporalFilter::Process(const FusedFrame& frame) {
 
   for (const FusedBody& body : frame.bodies) {
     ++summary.num_bodies;
-    auto it = std::lower_bound(persons.begin(), persons.end(), body.person_id,
-                               [](const PersonTrack& p, std::uint32_t id) { return p.person_id < id; });
+    auto it = std::lower_bound(
+        persons.begin(), persons.end(), body.person_id, [](const PersonTrack& p, std::uint32_t id) {
+          return p.person_id < id;
+        });
     if (it != persons.end() && it->person_id == body.person_id && it->seen_this_frame) {
       ++summary.num_duplicate_bodies;
       out.bodies.push_back(body);
@@ -161,7 +162,8 @@ FusedFrame TemporalFilter::Process(const FusedFrame& frame) {
       JointTrack& track = person.joints[static_cast<std::size_t>(j)];
       FusedJoint& output = result.joints[static_cast<std::size_t>(j)];
       if (input.confidence == Confidence::kNone) {
-        output = PredictJoint(track, input, t, options_.gap, /*fill=*/true, /*count_left=*/true, &summary.gaps);
+        output =
+            PredictJoint(track, input, t, options_.gap, /*fill=*/true, /*count_left=*/true, &summary.gaps);
         continue;
       }
       const std::int64_t restarts = track.position.num_restarts();
@@ -199,8 +201,13 @@ FusedFrame TemporalFilter::Process(const FusedFrame& frame) {
     bool any = false;
     for (int j = 0; j < kNumJoints; ++j) {
       FusedJoint& joint = predicted.joints[static_cast<std::size_t>(j)];
-      joint = PredictJoint(it->joints[static_cast<std::size_t>(j)], joint, t, options_.gap,
-                           options_.gap.fill_missing_bodies, /*count_left=*/false, &summary.gaps);
+      joint = PredictJoint(it->joints[static_cast<std::size_t>(j)],
+                           joint,
+                           t,
+                           options_.gap,
+                           options_.gap.fill_missing_bodies,
+                           /*count_left=*/false,
+                           &summary.gaps);
       any = any || joint.predicted;
     }
     if (any) {
@@ -261,12 +268,14 @@ std::vector<FusedFrame> FilterSequence(const std::vector<FusedFrame>& frames,
       }
       for (int i = 0; i < n; ++i) {
         variation.AddAdjustment(AdjustBoneLengths(block_lengths[static_cast<std::size_t>(i / interval)],
-                                                  options.bones, bodies[static_cast<std::size_t>(i)]));
+                                                  options.bones,
+                                                  bodies[static_cast<std::size_t>(i)]));
       }
     }
   }
   for (std::size_t i = 0; i < frames.size(); ++i) {
-    for (std::size_t b = 0; b < frames[i].bodies.size(); ++b) variation.Add(frames[i].bodies[b], out[i].bodies[b]);
+    for (std::size_t b = 0; b < frames[i].bodies.size(); ++b)
+      variation.Add(frames[i].bodies[b], out[i].bodies[b]);
   }
   local.bones = variation.Summary();
   if (summary != nullptr) *summary = local;

@@ -45,15 +45,15 @@
 //             << " -> " << s.bones.mean_cv_after << "\n";
 #pragma once
 
-#include <chrono>
-#include <cstdint>
-#include <memory>
-#include <vector>
-
 #include "kinmocap/filter/bone_length.h"
 #include "kinmocap/filter/gap_filler.h"
 #include "kinmocap/filter/one_euro.h"
 #include "kinmocap/model/fused_body.h"
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <vector>
 
 namespace kinmocap {
 
@@ -77,16 +77,16 @@ struct TemporalFilterOptions {
 };
 
 struct TemporalFilterSummary {
-  std::int64_t num_frames = 0;               // frames processed
-  std::int64_t num_bodies = 0;               // input bodies
-  std::int64_t num_joints_filtered = 0;      // non-NONE input joints passed through the filters
-  std::int64_t num_filter_restarts = 0;      // position filters restarted after a gap > reset_gap
-  std::int64_t num_persons_started = 0;      // person tracks created
-  std::int64_t num_persons_dropped = 0;      // person tracks forgotten (absent > drop_person_after)
-  std::int64_t num_duplicate_bodies = 0;     // bodies passed through unfiltered: person_id repeated in a frame
-  std::int64_t num_timestamp_resets = 0;     // frames earlier than the previous frame (all tracks reset)
-  GapFillSummary gaps;                       // filled / left gaps (streaming: counted as they happen)
-  BoneLengthSummary bones;                   // CV of the input (before) and the output (after)
+  std::int64_t num_frames = 0;            // frames processed
+  std::int64_t num_bodies = 0;            // input bodies
+  std::int64_t num_joints_filtered = 0;   // non-NONE input joints passed through the filters
+  std::int64_t num_filter_restarts = 0;   // position filters restarted after a gap > reset_gap
+  std::int64_t num_persons_started = 0;   // person tracks created
+  std::int64_t num_persons_dropped = 0;   // person tracks forgotten (absent > drop_person_after)
+  std::int64_t num_duplicate_bodies = 0;  // bodies passed through unfiltered: person_id repeated in a frame
+  std::int64_t num_timestamp_resets = 0;  // frames earlier than the previous frame (all tracks reset)
+  GapFillSummary gaps;                    // filled / left gaps (streaming: counted as they happen)
+  BoneLengthSummary bones;                // CV of the input (before) and the output (after)
 };
 
 // Streaming filter; one instance per fused stream. Not thread-safe.

@@ -1,8 +1,8 @@
 #include "kinmocap/fusion/body_selection.h"
 
-#include <limits>
-
 #include "kinmocap/util/check.h"
+
+#include <limits>
 
 namespace kinmocap {
 namespace {
@@ -29,7 +29,8 @@ std::optional<Eigen::Vector3f> BodyAnchor(const Body& body, Confidence min_confi
   return (sum / count).cast<float>();
 }
 
-std::optional<std::size_t> SelectMostConfidentBody(const std::vector<Body>& bodies, Confidence min_confidence) {
+std::optional<std::size_t> SelectMostConfidentBody(const std::vector<Body>& bodies,
+                                                   Confidence min_confidence) {
   std::optional<std::size_t> best;
   int best_count = 0;
   for (std::size_t i = 0; i < bodies.size(); ++i) {
@@ -68,7 +69,8 @@ std::optional<std::size_t> SelectNearestBody(const std::vector<Body>& bodies,
 BodySelection SelectOneBodyPerDevice(const std::vector<const BodyFrame*>& frames,
                                      const std::vector<Rigid3d>& master_color_from_device_depth,
                                      Confidence min_confidence) {
-  THROW_CHECK_EQ(frames.size(), master_color_from_device_depth.size(),
+  THROW_CHECK_EQ(frames.size(),
+                 master_color_from_device_depth.size(),
                  "one master_color_from_device_depth transform per device");
   BodySelection selection;
   selection.body_index.assign(frames.size(), std::nullopt);
@@ -90,8 +92,8 @@ BodySelection SelectOneBodyPerDevice(const std::vector<const BodyFrame*>& frames
 
   for (std::size_t d = 0; d < frames.size(); ++d) {
     if (frames[d] == nullptr || static_cast<int>(d) == selection.reference_device) continue;
-    selection.body_index[d] =
-        SelectNearestBody(frames[d]->bodies, master_color_from_device_depth[d], reference_anchor, min_confidence);
+    selection.body_index[d] = SelectNearestBody(
+        frames[d]->bodies, master_color_from_device_depth[d], reference_anchor, min_confidence);
   }
   return selection;
 }

@@ -22,13 +22,13 @@
 //     if (selection.body_index[d]) Use(frames[d]->bodies[*selection.body_index[d]]);
 #pragma once
 
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <Eigen/Core>
 #include <cstddef>
 #include <optional>
 #include <vector>
-
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
 
@@ -38,7 +38,8 @@ std::optional<Eigen::Vector3f> BodyAnchor(const Body& body, Confidence min_confi
 
 // Index into `bodies` of the body with the most joints >= min_confidence (ties: lowest tracker
 // id, then lowest index); nullopt when no body has any such joint.
-std::optional<std::size_t> SelectMostConfidentBody(const std::vector<Body>& bodies, Confidence min_confidence);
+std::optional<std::size_t> SelectMostConfidentBody(const std::vector<Body>& bodies,
+                                                   Confidence min_confidence);
 
 // Index into `bodies` (in device depth frame) of the body whose anchor, mapped by
 // master_color_from_device_depth, is nearest reference_anchor_in_master_color (mm); ties: lowest

@@ -19,8 +19,10 @@ void ResizeStats(std::size_t num_devices, FusionStats& stats) {
 
 std::string_view FusionMethodName(FusionMethod method) {
   switch (method) {
-    case FusionMethod::kPaper: return "paper";
-    case FusionMethod::kKinmocap: return "kinmocap";
+    case FusionMethod::kPaper:
+      return "paper";
+    case FusionMethod::kKinmocap:
+      return "kinmocap";
   }
   return "invalid";
 }
@@ -33,9 +35,11 @@ std::optional<FusionMethod> FusionMethodFromName(std::string_view name) {
 
 void FusionOptions::Check() const {
   THROW_CHECK(method == FusionMethod::kPaper || method == FusionMethod::kKinmocap, "unknown fusion method");
-  THROW_CHECK_GE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kLow),
+  THROW_CHECK_GE(static_cast<int>(min_confidence),
+                 static_cast<int>(Confidence::kLow),
                  "min_confidence must be LOW, MEDIUM or HIGH");
-  THROW_CHECK_LE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kHigh),
+  THROW_CHECK_LE(static_cast<int>(min_confidence),
+                 static_cast<int>(Confidence::kHigh),
                  "min_confidence must be LOW, MEDIUM or HIGH");
 }
 
@@ -57,7 +61,8 @@ std::vector<const BodyFrame*> FramesOfSet(const SyncedSet& set, const std::vecto
   return frames;
 }
 
-FusedBody FuseBodiesPaper(const std::vector<const Body*>& bodies_in_master_color, const FusionOptions& options) {
+FusedBody FuseBodiesPaper(const std::vector<const Body*>& bodies_in_master_color,
+                          const FusionOptions& options) {
   const std::size_t num_devices = bodies_in_master_color.size();
   THROW_CHECK_LE(num_devices, static_cast<std::size_t>(kMaxDevices), "too many devices for provenance masks");
   FusedBody fused;
@@ -111,9 +116,11 @@ FusedFrame FusePaper(const std::vector<const BodyFrame*>& frames,
                      const FusionOptions& options,
                      FusionStats* stats) {
   options.Check();
-  THROW_CHECK_EQ(frames.size(), master_color_from_device_depth.size(),
+  THROW_CHECK_EQ(frames.size(),
+                 master_color_from_device_depth.size(),
                  "one master_color_from_device_depth transform per device");
-  THROW_CHECK_LE(frames.size(), static_cast<std::size_t>(kMaxDevices), "too many devices for provenance masks");
+  THROW_CHECK_LE(
+      frames.size(), static_cast<std::size_t>(kMaxDevices), "too many devices for provenance masks");
   const std::size_t num_devices = frames.size();
 
   FusedFrame fused;
@@ -144,7 +151,8 @@ FusedFrame FusePaper(const std::vector<const BodyFrame*>& frames,
   std::vector<const Body*> bodies(num_devices, nullptr);
   for (std::size_t d = 0; d < num_devices; ++d) {
     if (!selection.body_index[d]) continue;
-    transformed[d] = TransformBody(master_color_from_device_depth[d], frames[d]->bodies[*selection.body_index[d]]);
+    transformed[d] =
+        TransformBody(master_color_from_device_depth[d], frames[d]->bodies[*selection.body_index[d]]);
     bodies[d] = &transformed[d];
   }
   fused.bodies.push_back(FuseBodiesPaper(bodies, options));
@@ -171,7 +179,8 @@ FusedFrame Fuse(const std::vector<const BodyFrame*>& frames,
     case FusionMethod::kPaper:
       return FusePaper(frames, master_color_from_device_depth, timestamp, options, stats);
     case FusionMethod::kKinmocap:
-      THROW_CHECK(false, "FusionMethod::kKinmocap keeps state across sets: use RobustFuser (fusion/robust_fusion.h)");
+      THROW_CHECK(
+          false, "FusionMethod::kKinmocap keeps state across sets: use RobustFuser (fusion/robust_fusion.h)");
   }
   THROW_CHECK(false, "unknown fusion method");
   return FusedFrame();

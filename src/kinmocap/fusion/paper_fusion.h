@@ -36,19 +36,19 @@
 //   }
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <array>
 #include <chrono>
 #include <cstdint>
 #include <optional>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/camera/device.h"
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 
@@ -80,7 +80,8 @@ struct FusionStats {
   std::vector<std::int64_t> num_bodies_selected;     // a body of the device was selected
   std::vector<std::int64_t> num_reference;           // the device gave the reference body
   std::vector<std::int64_t> num_joints_contributed;  // joints of the device used in the output
-  std::vector<std::int64_t> num_joints_outranked;    // usable joints not used: another device was more confident
+  std::vector<std::int64_t>
+      num_joints_outranked;  // usable joints not used: another device was more confident
 };
 
 // master_color_from_device_depth for every device of the rig, session order:
@@ -94,7 +95,8 @@ std::vector<const BodyFrame*> FramesOfSet(const SyncedSet& set, const std::vecto
 
 // The paper's per-joint rule on bodies already in the master colour frame: bodies[d] is device d's
 // selected body or nullptr. Throws std::invalid_argument for more than kMaxDevices devices.
-FusedBody FuseBodiesPaper(const std::vector<const Body*>& bodies_in_master_color, const FusionOptions& options);
+FusedBody FuseBodiesPaper(const std::vector<const Body*>& bodies_in_master_color,
+                          const FusionOptions& options);
 
 // One synchronized set through the paper's rule (steps 1-4 above). frames[d]: device d's frame or
 // nullptr; master_color_from_device_depth[d]: its transform; timestamp: the set's time

@@ -1,5 +1,9 @@
 #include "kinmocap/io/body_stream.h"
 
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -10,17 +14,13 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/util/check.h"
-
 namespace kinmocap {
 namespace {
 
 constexpr std::string_view kMagic = "KMBS";
 constexpr std::string_view kEndMarker = "KMBE";
-constexpr std::size_t kPreambleBytes = 20;     // magic, version, frame count, header length
-constexpr std::size_t kFrameFixedBytes = 12;   // timestamp + body count
+constexpr std::size_t kPreambleBytes = 20;    // magic, version, frame count, header length
+constexpr std::size_t kFrameFixedBytes = 12;  // timestamp + body count
 constexpr std::size_t kJointBytes = 7 * 4 + 1;
 constexpr std::size_t kCrcBytes = 4;
 constexpr std::size_t kMinFrameBytes = kFrameFixedBytes + kCrcBytes;
@@ -78,9 +78,9 @@ std::uint32_t Crc32Bytes(const unsigned char* p, std::size_t n) {
   while (n >= 8) {
     const std::uint32_t one = LoadLe<std::uint32_t>(p) ^ crc;
     const std::uint32_t two = LoadLe<std::uint32_t>(p + 4);
-    crc = kCrcTables[7][one & 0xFFu] ^ kCrcTables[6][(one >> 8) & 0xFFu] ^ kCrcTables[5][(one >> 16) & 0xFFu] ^
-          kCrcTables[4][one >> 24] ^ kCrcTables[3][two & 0xFFu] ^ kCrcTables[2][(two >> 8) & 0xFFu] ^
-          kCrcTables[1][(two >> 16) & 0xFFu] ^ kCrcTables[0][two >> 24];
+    crc = kCrcTables[7][one & 0xFFu] ^ kCrcTables[6][(one >> 8) & 0xFFu] ^
+          kCrcTables[5][(one >> 16) & 0xFFu] ^ kCrcTables[4][one >> 24] ^ kCrcTables[3][two & 0xFFu] ^
+          kCrcTables[2][(two >> 8) & 0xFFu] ^ kCrcTables[1][(two >> 16) & 0xFFu] ^ kCrcTables[0][two >> 24];
     p += 8;
     n -= 8;
   }
@@ -109,7 +109,9 @@ std::string PrintableMagic(std::string_view bytes) {
   return out;
 }
 
-bool IsFinite(const Eigen::Vector3f& v) { return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z()); }
+bool IsFinite(const Eigen::Vector3f& v) {
+  return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z());
+}
 bool IsFinite(const Eigen::Quaternionf& q) {
   return std::isfinite(q.w()) && std::isfinite(q.x()) && std::isfinite(q.y()) && std::isfinite(q.z());
 }
@@ -123,7 +125,8 @@ Status CheckBody(const Body& body, int body_index, const std::string& where) {
   for (int j = 0; j < kNumJoints; ++j) {
     const Joint& joint = body.joints[j];
     const auto label = [&] {
-      return where + ": body " + std::to_string(body_index) + " joint " + std::string(JointName(JointFromIndex(j)));
+      return where + ": body " + std::to_string(body_index) + " joint " +
+             std::string(JointName(JointFromIndex(j)));
     };
     const int confidence = static_cast<int>(joint.confidence);
     if (confidence < 0 || confidence >= kNumConfidenceLevels) {
@@ -145,7 +148,8 @@ Status CheckFrames(const DeviceStream& stream) {
                                   " bodies, at most 32 per frame");
     }
     if (f > 0 && frame.device_timestamp < stream.frames[f - 1].device_timestamp) {
-      return InvalidArgumentError(where + ": device timestamp " + std::to_string(frame.device_timestamp.count()) +
+      return InvalidArgumentError(where + ": device timestamp " +
+                                  std::to_string(frame.device_timestamp.count()) +
                                   " us is before the previous frame's " +
                                   std::to_string(stream.frames[f - 1].device_timestamp.count()) + " us");
     }
@@ -185,7 +189,8 @@ StatusOr<std::string> BuildHeader(const DeviceInfo& info) {
   try {
     return header.dump();  // strict: throws on strings that are not valid UTF-8
   } catch (const nlohmann::json::exception& e) {
-    return InvalidArgumentError(std::string("header strings (serial, source, notes) must be UTF-8: ") + e.what());
+    return InvalidArgumentError(std::string("header strings (serial, source, notes) must be UTF-8: ") +
+                                e.what());
   }
 }
 
@@ -193,7 +198,10 @@ Status HeaderKeyError(const std::string& key, const std::string& what) {
   return InvalidArgumentError("header: key '" + key + "': " + what);
 }
 
-Status ReadHeaderString(const nlohmann::json& header, const std::string& key, bool required, std::string* out) {
+Status ReadHeaderString(const nlohmann::json& header,
+                        const std::string& key,
+                        bool required,
+                        std::string* out) {
   const auto it = header.find(key);
   if (it == header.end()) return required ? HeaderKeyError(key, "missing") : Status::Ok();
   if (!it->is_string()) return HeaderKeyError(key, "expected a string");
@@ -230,14 +238,16 @@ Status ParseHeader(std::string_view text, DeviceInfo* info) {
   info->role = *role;
   KINMOCAP_RETURN_IF_ERROR(
       ReadHeaderInt64(header, "subordinate_delay_off_master_us", &info->subordinate_delay_off_master_us));
-  KINMOCAP_RETURN_IF_ERROR(ReadHeaderInt64(header, "depth_delay_off_color_us", &info->depth_delay_off_color_us));
+  KINMOCAP_RETURN_IF_ERROR(
+      ReadHeaderInt64(header, "depth_delay_off_color_us", &info->depth_delay_off_color_us));
   KINMOCAP_RETURN_IF_ERROR(ReadHeaderString(header, "depth_mode", true, &name));
   const std::optional<DepthMode> depth_mode = DepthModeFromName(name);
   if (!depth_mode) return HeaderKeyError("depth_mode", "unknown depth mode '" + name + "'");
   info->depth_mode = *depth_mode;
   KINMOCAP_RETURN_IF_ERROR(ReadHeaderString(header, "color_resolution", true, &name));
   const std::optional<ColorResolution> color_resolution = ColorResolutionFromName(name);
-  if (!color_resolution) return HeaderKeyError("color_resolution", "unknown colour resolution '" + name + "'");
+  if (!color_resolution)
+    return HeaderKeyError("color_resolution", "unknown colour resolution '" + name + "'");
   info->color_resolution = *color_resolution;
 
   const auto fps = header.find("fps");
@@ -247,8 +257,8 @@ Status ParseHeader(std::string_view text, DeviceInfo* info) {
   // Physical limits (camera/physical_limits.h): a serial, fps in [1, 240], delays within a frame.
   KINMOCAP_RETURN_IF_ERROR(CheckSerial(info->serial, "header: key 'serial'"));
   KINMOCAP_RETURN_IF_ERROR(CheckFps(info->fps, "header: key 'fps'"));
-  KINMOCAP_RETURN_IF_ERROR(CheckSubordinateDelay(info->subordinate_delay_off_master_us, info->fps,
-                                                 "header: key 'subordinate_delay_off_master_us'"));
+  KINMOCAP_RETURN_IF_ERROR(CheckSubordinateDelay(
+      info->subordinate_delay_off_master_us, info->fps, "header: key 'subordinate_delay_off_master_us'"));
   KINMOCAP_RETURN_IF_ERROR(
       CheckDepthDelay(info->depth_delay_off_color_us, info->fps, "header: key 'depth_delay_off_color_us'"));
 
@@ -344,8 +354,8 @@ Status BodyStreamDecoder::Open(std::string_view bytes, std::string_view name_for
 
   const std::size_t magic_bytes = std::min(size, kMagic.size());
   if (bytes.substr(0, magic_bytes) != kMagic.substr(0, magic_bytes)) {
-    return InvalidArgumentError(prefix_ + "not a kinmocap body stream (starts with '" + PrintableMagic(bytes) +
-                                "', expected 'KMBS')");
+    return InvalidArgumentError(prefix_ + "not a kinmocap body stream (starts with '" +
+                                PrintableMagic(bytes) + "', expected 'KMBS')");
   }
   if (size < kPreambleBytes) return Truncated("the preamble (20 bytes)");
   const std::uint32_t version = LoadLe<std::uint32_t>(data + 4);
@@ -397,7 +407,8 @@ StatusOr<bool> BodyStreamDecoder::Next(BodyFrame* frame) {
   }
   const auto* const data = reinterpret_cast<const unsigned char*>(bytes_.data());
   const std::size_t size = bytes_.size();
-  const std::string where = FrameLabel(static_cast<std::size_t>(next_frame_), static_cast<std::size_t>(frame_count_));
+  const std::string where =
+      FrameLabel(static_cast<std::size_t>(next_frame_), static_cast<std::size_t>(frame_count_));
   const std::size_t record = offset_;
   if (size - offset_ < kFrameFixedBytes) return Truncated(where);
   const std::int64_t timestamp_us = LoadLe<std::int64_t>(data + offset_);
@@ -416,8 +427,9 @@ StatusOr<bool> BodyStreamDecoder::Next(BodyFrame* frame) {
                          Hex32(crc) + ", computed " + Hex32(crc_computed) + "): file is corrupt");
   }
   if (previous_timestamp_us_ && timestamp_us < *previous_timestamp_us_) {
-    return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(record) + "): device timestamp " +
-                                std::to_string(timestamp_us) + " us is before the previous frame's " +
+    return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(record) +
+                                "): device timestamp " + std::to_string(timestamp_us) +
+                                " us is before the previous frame's " +
                                 std::to_string(*previous_timestamp_us_) + " us");
   }
 
@@ -432,17 +444,20 @@ StatusOr<bool> BodyStreamDecoder::Next(BodyFrame* frame) {
     for (int j = 0; j < kNumJoints; ++j) {
       Joint& joint = body.joints[j];
       joint.position_mm = Eigen::Vector3f(LoadF32(p), LoadF32(p + 4), LoadF32(p + 8));
-      joint.orientation = Eigen::Quaternionf(LoadF32(p + 12), LoadF32(p + 16), LoadF32(p + 20), LoadF32(p + 24));
+      joint.orientation =
+          Eigen::Quaternionf(LoadF32(p + 12), LoadF32(p + 16), LoadF32(p + 20), LoadF32(p + 24));
       const unsigned char confidence = p[28];
       if (confidence >= kNumConfidenceLevels) {
         return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p + 28 - data) + "): body " +
-                                    std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
-                                    ": confidence " + std::to_string(confidence) + " not in 0..3");
+                                    std::to_string(b) + " joint " +
+                                    std::string(JointName(JointFromIndex(j))) + ": confidence " +
+                                    std::to_string(confidence) + " not in 0..3");
       }
       joint.confidence = static_cast<Confidence>(confidence);
       if (!IsFinite(joint.position_mm) || !IsFinite(joint.orientation)) {
         return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p - data) + "): body " +
-                                    std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j))) +
+                                    std::to_string(b) + " joint " +
+                                    std::string(JointName(JointFromIndex(j))) +
                                     ": position or orientation is not finite");
       }
       p += kJointBytes;
@@ -461,8 +476,8 @@ Status BodyStreamDecoder::CheckEnd() const {
                      std::to_string(frame_count_));
   }
   if (bytes_.substr(offset_, kEndMarker.size()) != kEndMarker) {
-    return DataLossError(prefix_ + "expected the end marker 'KMBE' at byte " + std::to_string(offset_) + " after " +
-                         std::to_string(frame_count_) + " frames, found '" +
+    return DataLossError(prefix_ + "expected the end marker 'KMBE' at byte " + std::to_string(offset_) +
+                         " after " + std::to_string(frame_count_) + " frames, found '" +
                          PrintableMagic(bytes_.substr(offset_)) + "': frame count or file is corrupt");
   }
   const std::size_t end = offset_ + kEndMarker.size();

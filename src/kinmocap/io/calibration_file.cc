@@ -1,13 +1,13 @@
 #include "kinmocap/io/calibration_file.h"
 
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/io/file_util.h"
+
 #include <cmath>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <string>
-
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -16,7 +16,7 @@ using Json = nlohmann::json;
 using OrderedJson = nlohmann::ordered_json;
 
 constexpr std::string_view kFormatName = "kinmocap rig calibration";
-constexpr double kOrthonormalTolerance = 1e-3;   // max |R^T R - I|
+constexpr double kOrthonormalTolerance = 1e-3;  // max |R^T R - I|
 constexpr double kLastRowTolerance = 1e-9;
 constexpr double kRepresentationToleranceRad = 1e-3;  // quaternion / Rodrigues vs matrix
 constexpr double kMasterIdentityTolerance = 1e-6;     // mm and rad
@@ -109,7 +109,10 @@ class Reader {
   }
 
   // Every element a finite number (nlohmann turns NaN/inf into null when writing).
-  Status ReadNumbers(const Json& value, const std::string& path, std::size_t count, const std::string& expected,
+  Status ReadNumbers(const Json& value,
+                     const std::string& path,
+                     std::size_t count,
+                     const std::string& expected,
                      double* out) const {
     if (!value.is_array() || value.size() != count) return Error(path, "expected " + expected);
     for (std::size_t i = 0; i < count; ++i) {
@@ -139,7 +142,9 @@ class Reader {
   }
 
   // Reads base_mm (required) and the optional base_rotation_wxyz / base_rodrigues_rad.
-  StatusOr<Rigid3d> ReadTransform(const Json& object, const std::string& path, const std::string& base) const {
+  StatusOr<Rigid3d> ReadTransform(const Json& object,
+                                  const std::string& path,
+                                  const std::string& base) const {
     const std::string prefix = path.empty() ? "" : path + ".";
     const std::string matrix_key = base + "_mm";
     const auto matrix_it = object.find(matrix_key);
@@ -151,10 +156,12 @@ class Reader {
     const Eigen::Matrix3d r = m.block<3, 3>(0, 0);
     const double orthonormal_error = (r.transpose() * r - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
     if (orthonormal_error > kOrthonormalTolerance) {
-      return Error(prefix + matrix_key, "rotation block is not orthonormal (max |R^T R - I| = " +
-                                            std::to_string(orthonormal_error) + ", tolerance 1e-3): not rigid");
+      return Error(prefix + matrix_key,
+                   "rotation block is not orthonormal (max |R^T R - I| = " +
+                       std::to_string(orthonormal_error) + ", tolerance 1e-3): not rigid");
     }
-    if (r.determinant() < 0) return Error(prefix + matrix_key, "rotation block is a reflection (determinant < 0)");
+    if (r.determinant() < 0)
+      return Error(prefix + matrix_key, "rotation block is a reflection (determinant < 0)");
     KINMOCAP_RETURN_IF_ERROR(CheckTranslation(m.block<3, 1>(0, 3), prefix + matrix_key).WithPrefix(name_));
     Rigid3d transform = Rigid3d::FromRotationMatrix(r, m.block<3, 1>(0, 3));
 
@@ -166,28 +173,34 @@ class Reader {
       KINMOCAP_RETURN_IF_ERROR(
           CheckUnitQuaternion(wxyz[0], wxyz[1], wxyz[2], wxyz[3], prefix + quaternion_key).WithPrefix(name_));
       if (std::abs(q.norm() - 1.0) > 1e-12) q.normalize();
-      const double disagreement_rad = RotationDistanceDeg(Rigid3d(q, transform.translation_mm), transform) * M_PI / 180;
+      const double disagreement_rad =
+          RotationDistanceDeg(Rigid3d(q, transform.translation_mm), transform) * M_PI / 180;
       if (disagreement_rad > kRepresentationToleranceRad) {
-        return Error(prefix + quaternion_key, "disagrees with " + matrix_key + " by " +
-                                                  std::to_string(disagreement_rad) + " rad");
+        return Error(prefix + quaternion_key,
+                     "disagrees with " + matrix_key + " by " + std::to_string(disagreement_rad) + " rad");
       }
       transform.rotation = q;  // as written: exact round trip
     }
     const std::string rodrigues_key = base + "_rodrigues_rad";
     if (const auto it = object.find(rodrigues_key); it != object.end()) {
       double v[3];
-      KINMOCAP_RETURN_IF_ERROR(ReadNumbers(*it, prefix + rodrigues_key, 3, "3 numbers (axis * angle, rad)", v));
-      const Rigid3d from_rodrigues(RodriguesToRotation(Eigen::Vector3d(v[0], v[1], v[2])), transform.translation_mm);
+      KINMOCAP_RETURN_IF_ERROR(
+          ReadNumbers(*it, prefix + rodrigues_key, 3, "3 numbers (axis * angle, rad)", v));
+      const Rigid3d from_rodrigues(RodriguesToRotation(Eigen::Vector3d(v[0], v[1], v[2])),
+                                   transform.translation_mm);
       const double disagreement_rad = RotationDistanceDeg(from_rodrigues, transform) * M_PI / 180;
       if (disagreement_rad > kRepresentationToleranceRad) {
-        return Error(prefix + rodrigues_key, "disagrees with " + matrix_key + " by " +
-                                                 std::to_string(disagreement_rad) + " rad");
+        return Error(prefix + rodrigues_key,
+                     "disagrees with " + matrix_key + " by " + std::to_string(disagreement_rad) + " rad");
       }
     }
     return transform;
   }
 
-  Status ReadNonNegative(const Json& object, const std::string& path, const std::string& key, double* out) const {
+  Status ReadNonNegative(const Json& object,
+                         const std::string& path,
+                         const std::string& key,
+                         double* out) const {
     const auto it = object.find(key);
     if (it == object.end()) return Status::Ok();
     if (!it->is_number() || !std::isfinite(it->get<double>()) || it->get<double>() < 0) {
@@ -212,12 +225,26 @@ class Reader {
   StatusOr<DeviceExtrinsics> ReadDevice(const Json& object, const std::string& path) const {
     if (!object.is_object()) return Error(path, "expected an object");
     const std::string& base = kMasterDepthFromDeviceDepth;
-    KINMOCAP_RETURN_IF_ERROR(CheckKeys(object, path,
-                                       {"serial", "role", "method", base + "_mm", base + "_rotation_wxyz",
-                                        base + "_rodrigues_rad", "residual_rms_mm", "residual_median_mm",
-                                        "frames_used", "joint_pairs_used", "joint_pairs_rejected",
-                                        "reprojection_rms_px", "views_used", "views_rejected", "rotation_sigma_deg",
-                                        "translation_sigma_mm", "depth_offset_mm", "depth_offset_sigma_mm"}));
+    KINMOCAP_RETURN_IF_ERROR(CheckKeys(object,
+                                       path,
+                                       {"serial",
+                                        "role",
+                                        "method",
+                                        base + "_mm",
+                                        base + "_rotation_wxyz",
+                                        base + "_rodrigues_rad",
+                                        "residual_rms_mm",
+                                        "residual_median_mm",
+                                        "frames_used",
+                                        "joint_pairs_used",
+                                        "joint_pairs_rejected",
+                                        "reprojection_rms_px",
+                                        "views_used",
+                                        "views_rejected",
+                                        "rotation_sigma_deg",
+                                        "translation_sigma_mm",
+                                        "depth_offset_mm",
+                                        "depth_offset_sigma_mm"}));
     DeviceExtrinsics device;
     const auto serial = object.find("serial");
     if (serial == object.end()) return Error(path + ".serial", "missing");
@@ -241,19 +268,23 @@ class Reader {
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "frames_used", &device.frames_used));
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "joint_pairs_used", &device.joint_pairs_used));
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "joint_pairs_rejected", &device.joint_pairs_rejected));
-    KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "reprojection_rms_px", &device.reprojection_rms_px));
+    KINMOCAP_RETURN_IF_ERROR(
+        ReadNonNegative(object, path, "reprojection_rms_px", &device.reprojection_rms_px));
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "views_used", &device.views_used));
     KINMOCAP_RETURN_IF_ERROR(ReadCount(object, path, "views_rejected", &device.views_rejected));
     KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "rotation_sigma_deg", &device.rotation_sigma_deg));
-    KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "translation_sigma_mm", &device.translation_sigma_mm));
+    KINMOCAP_RETURN_IF_ERROR(
+        ReadNonNegative(object, path, "translation_sigma_mm", &device.translation_sigma_mm));
     if (const auto it = object.find("depth_offset_mm"); it != object.end()) {
       // Plausible: the spec's 11 mm systematic error plus the surface bias; a larger one is a typo.
       if (!it->is_number() || !std::isfinite(it->get<double>()) || std::abs(it->get<double>()) > 200.0) {
-        return Error(path + ".depth_offset_mm", "expected a number in [-200, 200] (mm along the viewing ray)");
+        return Error(path + ".depth_offset_mm",
+                     "expected a number in [-200, 200] (mm along the viewing ray)");
       }
       device.depth_offset_mm = it->get<double>();
     }
-    KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(object, path, "depth_offset_sigma_mm", &device.depth_offset_sigma_mm));
+    KINMOCAP_RETURN_IF_ERROR(
+        ReadNonNegative(object, path, "depth_offset_sigma_mm", &device.depth_offset_sigma_mm));
     return device;
   }
 
@@ -266,9 +297,16 @@ class Reader {
     }
     if (!root.is_object()) return InvalidArgumentError(name_ + ": expected a JSON object at the top level");
     const std::string& base = kMasterColorFromMasterDepth;
-    KINMOCAP_RETURN_IF_ERROR(CheckKeys(root, "",
-                                       {"format", "format_version", "units", "conventions", base + "_mm",
-                                        base + "_rotation_wxyz", base + "_rodrigues_rad", "devices",
+    KINMOCAP_RETURN_IF_ERROR(CheckKeys(root,
+                                       "",
+                                       {"format",
+                                        "format_version",
+                                        "units",
+                                        "conventions",
+                                        base + "_mm",
+                                        base + "_rotation_wxyz",
+                                        base + "_rodrigues_rad",
+                                        "devices",
                                         "master_factory_calibration"}));
     if (const auto format = root.find("format"); format != root.end()) {
       if (!format->is_string() || format->get<std::string>() != kFormatName) {
@@ -285,7 +323,8 @@ class Reader {
     if (const auto units = root.find("units"); units != root.end()) {
       if (!units->is_string() || units->get<std::string>() != "mm") return Error("units", "expected \"mm\"");
     }
-    if (const auto conventions = root.find("conventions"); conventions != root.end() && !conventions->is_string()) {
+    if (const auto conventions = root.find("conventions");
+        conventions != root.end() && !conventions->is_string()) {
       return Error("conventions", "expected a string");
     }
 
@@ -347,7 +386,8 @@ std::string RigCalibrationToJson(const RigCalibration& rig) {
   root["format_version"] = kRigCalibrationFormatVersion;
   root["units"] = "mm";
   root["conventions"] =
-      "transforms are target_from_source (x_in_target = T * x_in_source); *_mm: 4x4 row-major, translation mm; "
+      "transforms are target_from_source (x_in_target = T * x_in_source); *_mm: 4x4 row-major, translation "
+      "mm; "
       "*_rotation_wxyz: unit quaternion w,x,y,z; *_rodrigues_rad: axis * angle, radians; "
       "camera frames +X right, +Y down, +Z forward";
   PutTransform(root, kMasterColorFromMasterDepth, rig.master_color_from_master_depth);

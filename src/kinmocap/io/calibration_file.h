@@ -39,12 +39,12 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration("calib.json"));
 #pragma once
 
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -1,12 +1,12 @@
 #include "kinmocap/io/device_sidecar.h"
 
-#include <cmath>
-#include <nlohmann/json.hpp>
-#include <utility>
-
 #include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/util/check.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <utility>
 
 namespace kinmocap {
 namespace {
@@ -15,10 +15,17 @@ using Json = nlohmann::json;
 using OrderedJson = nlohmann::ordered_json;
 
 constexpr const char* kKnownKeys[] = {
-    "version",  "serial", "role",
-    "subordinate_delay_off_master_us", "depth_delay_off_color_us", "depth_mode",
-    "color_resolution", "fps", "factory_calibration_file",
-    "factory_calibration", "notes",
+    "version",
+    "serial",
+    "role",
+    "subordinate_delay_off_master_us",
+    "depth_delay_off_color_us",
+    "depth_mode",
+    "color_resolution",
+    "fps",
+    "factory_calibration_file",
+    "factory_calibration",
+    "notes",
 };
 
 std::string KnownKeysList() {
@@ -32,7 +39,8 @@ Status KeyError(std::string_view name, std::string_view key, const std::string& 
 }
 
 StatusOr<std::string> GetString(const Json& value, std::string_view name, std::string_view key) {
-  if (!value.is_string()) return KeyError(name, key, std::string("expected a string, got ") + value.type_name());
+  if (!value.is_string())
+    return KeyError(name, key, std::string("expected a string, got ") + value.type_name());
   return value.get<std::string>();
 }
 
@@ -65,7 +73,8 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
   for (auto it = root.begin(); it != root.end(); ++it) {
     bool known = false;
     for (const char* key : kKnownKeys) known = known || it.key() == key;
-    if (!known) return InvalidArgumentError(name + ": unknown key '" + it.key() + "' (known: " + KnownKeysList() + ")");
+    if (!known)
+      return InvalidArgumentError(name + ": unknown key '" + it.key() + "' (known: " + KnownKeysList() + ")");
   }
   DeviceSidecar sidecar;
   if (const auto it = root.find("version"); it != root.end()) {
@@ -89,7 +98,8 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
                               GetMicroseconds(*it, name, "subordinate_delay_off_master_us"));
   }
   if (const auto it = root.find("depth_delay_off_color_us"); it != root.end()) {
-    KINMOCAP_ASSIGN_OR_RETURN(sidecar.depth_delay_off_color_us, GetMicroseconds(*it, name, "depth_delay_off_color_us"));
+    KINMOCAP_ASSIGN_OR_RETURN(sidecar.depth_delay_off_color_us,
+                              GetMicroseconds(*it, name, "depth_delay_off_color_us"));
   }
   if (const auto it = root.find("depth_mode"); it != root.end()) {
     KINMOCAP_ASSIGN_OR_RETURN(const std::string mode, GetString(*it, name, "depth_mode"));
@@ -104,7 +114,8 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
     }
   }
   if (const auto it = root.find("fps"); it != root.end()) {
-    if (!it->is_number()) return KeyError(name, "fps", std::string("expected a number, got ") + it->type_name());
+    if (!it->is_number())
+      return KeyError(name, "fps", std::string("expected a number, got ") + it->type_name());
     const double fps = it->get<double>();
     KINMOCAP_RETURN_IF_ERROR(CheckFps(fps, "fps").WithPrefix(name));
     sidecar.fps = fps;
@@ -112,15 +123,19 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
   const auto file_it = root.find("factory_calibration_file");
   const auto blob_it = root.find("factory_calibration");
   if (file_it != root.end() && blob_it != root.end()) {
-    return InvalidArgumentError(name + ": give either factory_calibration_file or factory_calibration, not both");
+    return InvalidArgumentError(name +
+                                ": give either factory_calibration_file or factory_calibration, not both");
   }
   if (file_it != root.end()) {
-    KINMOCAP_ASSIGN_OR_RETURN(sidecar.factory_calibration_file, GetString(*file_it, name, "factory_calibration_file"));
-    if (sidecar.factory_calibration_file->empty()) return KeyError(name, "factory_calibration_file", "empty path");
+    KINMOCAP_ASSIGN_OR_RETURN(sidecar.factory_calibration_file,
+                              GetString(*file_it, name, "factory_calibration_file"));
+    if (sidecar.factory_calibration_file->empty())
+      return KeyError(name, "factory_calibration_file", "empty path");
   }
   if (blob_it != root.end()) {
     if (!blob_it->is_object()) {
-      return KeyError(name, "factory_calibration",
+      return KeyError(name,
+                      "factory_calibration",
                       std::string("expected the raw calibration object, got ") + blob_it->type_name());
     }
     StatusOr<FactoryCalibration> calibration = ParseFactoryCalibrationJson(blob_it->dump());
@@ -128,9 +143,11 @@ StatusOr<DeviceSidecar> ParseDeviceSidecar(std::string_view text, std::string_vi
     sidecar.factory_calibration = std::move(*calibration);
   }
   if (const auto it = root.find("notes"); it != root.end()) {
-    if (!it->is_array()) return KeyError(name, "notes", std::string("expected an array of strings, got ") + it->type_name());
+    if (!it->is_array())
+      return KeyError(name, "notes", std::string("expected an array of strings, got ") + it->type_name());
     for (std::size_t i = 0; i < it->size(); ++i) {
-      KINMOCAP_ASSIGN_OR_RETURN(std::string note, GetString((*it)[i], name, "notes[" + std::to_string(i) + "]"));
+      KINMOCAP_ASSIGN_OR_RETURN(std::string note,
+                                GetString((*it)[i], name, "notes[" + std::to_string(i) + "]"));
       sidecar.notes.push_back(std::move(note));
     }
   }
@@ -158,7 +175,8 @@ Status ApplyDeviceSidecar(const DeviceSidecar& sidecar, std::string_view name_fo
   DeviceInfo out = *info;
   if (sidecar.serial) out.serial = *sidecar.serial;
   if (sidecar.role) out.role = *sidecar.role;
-  if (sidecar.subordinate_delay_off_master_us) out.subordinate_delay_off_master_us = *sidecar.subordinate_delay_off_master_us;
+  if (sidecar.subordinate_delay_off_master_us)
+    out.subordinate_delay_off_master_us = *sidecar.subordinate_delay_off_master_us;
   if (sidecar.depth_delay_off_color_us) out.depth_delay_off_color_us = *sidecar.depth_delay_off_color_us;
   if (sidecar.depth_mode) out.depth_mode = *sidecar.depth_mode;
   if (sidecar.color_resolution) out.color_resolution = *sidecar.color_resolution;
@@ -169,15 +187,18 @@ Status ApplyDeviceSidecar(const DeviceSidecar& sidecar, std::string_view name_fo
       if (out.serial.empty()) {
         out.serial = calibration_serial;
       } else if (out.serial != calibration_serial) {
-        return InvalidArgumentError(name + ": serial '" + out.serial + "' does not match the factory calibration's '" +
-                                    calibration_serial + "'");
+        return InvalidArgumentError(name + ": serial '" + out.serial +
+                                    "' does not match the factory calibration's '" + calibration_serial +
+                                    "'");
       }
     }
     out.calibration = sidecar.factory_calibration;
   }
   if (out.role == DeviceRole::kMaster && out.subordinate_delay_off_master_us != 0) {
-    return KeyError(name, "subordinate_delay_off_master_us",
-                    "must be 0 on a MASTER device, got " + std::to_string(out.subordinate_delay_off_master_us));
+    return KeyError(
+        name,
+        "subordinate_delay_off_master_us",
+        "must be 0 on a MASTER device, got " + std::to_string(out.subordinate_delay_off_master_us));
   }
   // Physical limits of the combined metadata (camera/physical_limits.h); the serial may still be
   // empty here (LoadDeviceStream names such a stream after its file).
@@ -222,7 +243,8 @@ std::string FormatDeviceSidecar(const DeviceInfo& info) {
   root["depth_mode"] = std::string(DepthModeName(info.depth_mode));
   root["color_resolution"] = std::string(ColorResolutionName(info.color_resolution));
   root["fps"] = info.fps;
-  if (info.calibration) root["factory_calibration"] = OrderedJson::parse(FactoryCalibrationToJson(*info.calibration));
+  if (info.calibration)
+    root["factory_calibration"] = OrderedJson::parse(FactoryCalibrationToJson(*info.calibration));
   return root.dump(2, ' ', false, OrderedJson::error_handler_t::replace) + "\n";  // never throws on bad UTF-8
 }
 

@@ -40,16 +40,16 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(bool applied, ApplySidecarIfPresent("take1/sub1_positions.csv", &stream.info));
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

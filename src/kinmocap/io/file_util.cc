@@ -2,16 +2,15 @@
 
 #include "kinmocap/io/output_set.h"
 
-#include <fcntl.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <fcntl.h>
 #include <string>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <system_error>
+#include <unistd.h>
 
 namespace kinmocap {
 namespace {
@@ -69,9 +68,10 @@ StatusOr<AtomicFileWriter> AtomicFileWriter::Open(const std::filesystem::path& p
   struct stat existing {};
   if (::lstat(path.c_str(), &existing) == 0 && !S_ISREG(existing.st_mode)) {
     return InvalidArgumentError("cannot write " + Quoted(path) + ": " +
-                                (S_ISLNK(existing.st_mode)  ? "it is a symbolic link (name its target instead)"
-                                 : S_ISDIR(existing.st_mode) ? "it is a folder"
-                                                             : "it is not a regular file (a device, FIFO or socket)"));
+                                (S_ISLNK(existing.st_mode) ? "it is a symbolic link (name its target instead)"
+                                 : S_ISDIR(existing.st_mode)
+                                     ? "it is a folder"
+                                     : "it is not a regular file (a device, FIFO or socket)"));
   }
   AtomicFileWriter writer;
   writer.path_ = path;
@@ -238,7 +238,8 @@ StatusOr<MappedFile> MappedFile::Open(const std::filesystem::path& path, Access 
     const int flags = access == Access::kWhole ? MAP_PRIVATE | MAP_POPULATE : MAP_PRIVATE;
     void* mapped = ::mmap(nullptr, static_cast<std::size_t>(info.st_size), PROT_READ, flags, fd, 0);
     if (mapped != MAP_FAILED) {
-      if (access == Access::kSequential) ::madvise(mapped, static_cast<std::size_t>(info.st_size), MADV_SEQUENTIAL);
+      if (access == Access::kSequential)
+        ::madvise(mapped, static_cast<std::size_t>(info.st_size), MADV_SEQUENTIAL);
       file.mapped_ = mapped;
       file.size_ = static_cast<std::size_t>(info.st_size);
     }

@@ -15,11 +15,11 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(std::string bytes, ReadFileToString(out_dir / "calib.json"));
 #pragma once
 
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -91,9 +91,9 @@ class MappedFile {
   };
   static StatusOr<MappedFile> Open(const std::filesystem::path& path, Access access = Access::kWhole);
 
-  // Releases the pages of bytes [begin, end) (from the page holding `begin`) from this process's memory (madvise
-  // MADV_DONTNEED): a reader streaming through a large file keeps its resident memory bounded. The bytes
-  // stay readable (touching them again reads them from the file). No effect on the in-memory fallback.
+  // Releases the pages of bytes [begin, end) (from the page holding `begin`) from this process's memory
+  // (madvise MADV_DONTNEED): a reader streaming through a large file keeps its resident memory bounded. The
+  // bytes stay readable (touching them again reads them from the file). No effect on the in-memory fallback.
   void DropRange(std::size_t begin, std::size_t end);
 
   MappedFile() = default;  // no file: empty bytes
@@ -104,7 +104,9 @@ class MappedFile {
   MappedFile& operator=(const MappedFile&) = delete;
   ~MappedFile();
 
-  std::string_view bytes() const { return mapped_ ? std::string_view(static_cast<const char*>(mapped_), size_) : copy_; }
+  std::string_view bytes() const {
+    return mapped_ ? std::string_view(static_cast<const char*>(mapped_), size_) : copy_;
+  }
 
  private:
   void Release();

@@ -1,5 +1,10 @@
 #include "kinmocap/io/fused_stream.h"
 
+#include "kinmocap/camera/stream_sanitizer.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/io/output_set.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
@@ -11,11 +16,6 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
-
-#include "kinmocap/camera/stream_sanitizer.h"
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/io/output_set.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -33,7 +33,7 @@ constexpr std::size_t kChunkBytes = 1 << 20;
 constexpr std::size_t kMaxNumberBytes = 26;       // "-9000000000000000" + "." + 7 decimals, or to_chars
 constexpr std::size_t kMaxBodyJsonBytes = 20000;  // 32 joints x ~430 bytes at most, plus keys
 constexpr std::size_t kMaxFramePrefixBytes = 256;
-constexpr std::size_t kMaxCsvRowBytes = 8192;     // 32 joints x ~135 bytes at most, plus ids
+constexpr std::size_t kMaxCsvRowBytes = 8192;  // 32 joints x ~135 bytes at most, plus ids
 
 // Growable buffer written through pointers: Room(n) guarantees n writable bytes at the end,
 // SetEnd(p) commits up to p.
@@ -78,7 +78,8 @@ template <int kDecimals>
 char* PutFixed(char* p, float value, std::string_view non_finite) {
   if (!std::isfinite(value)) return Put(p, non_finite);
   constexpr std::int64_t kScale = PowerOfTen(kDecimals);
-  const double scaled = std::nearbyint(static_cast<double>(value) * static_cast<double>(kScale));  // exact product
+  const double scaled =
+      std::nearbyint(static_cast<double>(value) * static_cast<double>(kScale));  // exact product
   if (std::abs(scaled) >= 9e15) {  // beyond int64 fixed point: not a real coordinate, but stay correct
     return std::to_chars(p, p + kMaxNumberBytes, value).ptr;
   }
@@ -171,7 +172,8 @@ char* PutBody(char* p, const FusedBody& body) {
     return q;
   });
   p = Put(p, ",\"confidence\":");
-  p = PutJointArray(p, [&](char* q, int j) { return PutInt(q, static_cast<int>(WrittenConfidence(joints[j]))); });
+  p = PutJointArray(
+      p, [&](char* q, int j) { return PutInt(q, static_cast<int>(WrittenConfidence(joints[j]))); });
   p = Put(p, ",\"contributing_devices\":");
   p = PutJointArray(p, [&](char* q, int j) { return PutDeviceList(q, joints[j].contributing_devices); });
   p = Put(p, ",\"rejected_devices\":");
@@ -246,8 +248,11 @@ class LineReader {
     return true;
   }
 
-  const Json* JointArray(const Json& object, const std::string& path, const std::string& key,
-                         const std::string& expected, Status* status) const {
+  const Json* JointArray(const Json& object,
+                         const std::string& path,
+                         const std::string& key,
+                         const std::string& expected,
+                         Status* status) const {
     const auto it = object.find(key);
     if (it == object.end()) {
       *status = Error(path + "." + key, "missing");
@@ -267,8 +272,9 @@ class LineReader {
     for (const Json& index : value) {
       if (!index.is_number_integer() || index.get<std::int64_t>() < 0 ||
           index.get<std::int64_t>() >= num_devices_) {
-        return Error(path, "expected device indices 0.." + std::to_string(num_devices_ - 1) + " (device_serials), got " +
-                               index.dump());
+        return Error(path,
+                     "expected device indices 0.." + std::to_string(num_devices_ - 1) +
+                         " (device_serials), got " + index.dump());
       }
       *mask |= 1u << index.get<int>();
     }
@@ -279,7 +285,8 @@ class LineReader {
     if (!object.is_object()) return Error(path, "expected an object");
     const auto person = object.find("person_id");
     if (person == object.end()) return Error(path + ".person_id", "missing");
-    if (!person->is_number_unsigned() || person->get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max()) {
+    if (!person->is_number_unsigned() ||
+        person->get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max()) {
       return Error(path + ".person_id", "expected an integer 0..4294967295");
     }
     body->person_id = person->get<std::uint32_t>();
@@ -305,13 +312,14 @@ class LineReader {
       const std::string index = "[" + std::to_string(j) + "]";
       const Json& p = (*positions)[j];
       float v[4];
-      if (!p.is_array() || p.size() != 3 || !ToFloat(p[0], &v[0]) || !ToFloat(p[1], &v[1]) || !ToFloat(p[2], &v[2])) {
+      if (!p.is_array() || p.size() != 3 || !ToFloat(p[0], &v[0]) || !ToFloat(p[1], &v[1]) ||
+          !ToFloat(p[2], &v[2])) {
         return Error(path + ".position_mm" + index, "expected [x, y, z] numbers");
       }
       joint.position_mm = Eigen::Vector3f(v[0], v[1], v[2]);
       const Json& q = (*orientations)[j];
-      if (!q.is_array() || q.size() != 4 || !ToFloat(q[0], &v[0]) || !ToFloat(q[1], &v[1]) || !ToFloat(q[2], &v[2]) ||
-          !ToFloat(q[3], &v[3])) {
+      if (!q.is_array() || q.size() != 4 || !ToFloat(q[0], &v[0]) || !ToFloat(q[1], &v[1]) ||
+          !ToFloat(q[2], &v[2]) || !ToFloat(q[3], &v[3])) {
         return Error(path + ".orientation_wxyz" + index, "expected [w, x, y, z] numbers");
       }
       joint.orientation = Eigen::Quaternionf(v[0], v[1], v[2], v[3]);
@@ -320,8 +328,8 @@ class LineReader {
         return Error(path + ".confidence" + index, "expected an integer 0..3, got " + c.dump());
       }
       joint.confidence = static_cast<Confidence>(c.get<int>());
-      KINMOCAP_RETURN_IF_ERROR(
-          ReadDeviceMask((*contributing)[j], path + ".contributing_devices" + index, &joint.contributing_devices));
+      KINMOCAP_RETURN_IF_ERROR(ReadDeviceMask(
+          (*contributing)[j], path + ".contributing_devices" + index, &joint.contributing_devices));
       KINMOCAP_RETURN_IF_ERROR(
           ReadDeviceMask((*rejected)[j], path + ".rejected_devices" + index, &joint.rejected_devices));
       if (!ToFloat((*sigmas)[j], &joint.sigma_mm) || joint.sigma_mm < 0) {
@@ -340,7 +348,8 @@ class LineReader {
     if (timestamp == line.end()) return Error("timestamp_us", "missing");
     if (!timestamp->is_number_integer() ||
         (timestamp->is_number_unsigned() &&
-         timestamp->get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))) {
+         timestamp->get<std::uint64_t>() >
+             static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))) {
       return Error("timestamp_us", "expected an integer (us)");
     }
     frame->timestamp = std::chrono::microseconds(timestamp->get<std::int64_t>());
@@ -352,7 +361,8 @@ class LineReader {
     if (!bodies->is_array()) return Error("bodies", "expected an array");
     frame->bodies.resize(bodies->size());
     for (std::size_t b = 0; b < bodies->size(); ++b) {
-      KINMOCAP_RETURN_IF_ERROR(ReadBody((*bodies)[b], "bodies[" + std::to_string(b) + "]", &frame->bodies[b]));
+      KINMOCAP_RETURN_IF_ERROR(
+          ReadBody((*bodies)[b], "bodies[" + std::to_string(b) + "]", &frame->bodies[b]));
     }
     return Status::Ok();
   }
@@ -364,7 +374,9 @@ class LineReader {
   int num_devices_ = 0;
 };
 
-Status ReadHeader(const Json& header, std::string_view name, FusedSession* session,
+Status ReadHeader(const Json& header,
+                  std::string_view name,
+                  FusedSession* session,
                   std::optional<std::uint64_t>* frame_count) {
   const LineReader reader(name, 1, 0);
   if (!header.is_object()) return InvalidArgumentError(reader.prefix() + "expected the header object");
@@ -382,15 +394,17 @@ Status ReadHeader(const Json& header, std::string_view name, FusedSession* sessi
                               " is not supported (this build reads version 1)");
   }
   const auto frame = header.find("frame");
-  if (frame == header.end() || *frame != "master_color") return reader.Error("frame", "expected \"master_color\"");
+  if (frame == header.end() || *frame != "master_color")
+    return reader.Error("frame", "expected \"master_color\"");
   const auto units = header.find("units");
   if (units == header.end() || *units != "mm") return reader.Error("units", "expected \"mm\"");
 
   const auto names = header.find("joint_names");
   if (names == header.end()) return reader.Error("joint_names", "missing");
   if (!names->is_array() || names->size() != static_cast<std::size_t>(kNumJoints)) {
-    return reader.Error("joint_names", "expected the 32 Azure Kinect joint names in SDK order, got " +
-                                           (names->is_array() ? std::to_string(names->size()) + " names" : names->dump()));
+    return reader.Error("joint_names",
+                        "expected the 32 Azure Kinect joint names in SDK order, got " +
+                            (names->is_array() ? std::to_string(names->size()) + " names" : names->dump()));
   }
   for (int j = 0; j < kNumJoints; ++j) {
     const std::string expected(JointName(JointFromIndex(j)));
@@ -416,7 +430,6 @@ Status ReadHeader(const Json& header, std::string_view name, FusedSession* sessi
   return Status::Ok();
 }
 
-
 // One frame's line of the fused stream.
 void AppendFrameJson(const FusedFrame& frame, TextBuffer* buffer) {
   char* p = buffer->Room(kMaxFramePrefixBytes);
@@ -439,8 +452,10 @@ void AppendCsvHeader(const FusedCsvOptions& options, TextBuffer* buffer) {
   if (options.include_comment_line) {
     buffer->Append(
         "# kinmocap fused CSV v1; one row per synchronized set and person; positions mm in the master colour "
-        "camera frame (+X right, +Y down, +Z forward); timestamp_us: set time on the master device clock (us); "
-        "NAME_c: confidence 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH (x, y, z empty when NONE); quaternion order w,x,y,z");
+        "camera frame (+X right, +Y down, +Z forward); timestamp_us: set time on the master device clock "
+        "(us); "
+        "NAME_c: confidence 0 NONE, 1 LOW, 2 MEDIUM, 3 HIGH (x, y, z empty when NONE); quaternion order "
+        "w,x,y,z");
     buffer->Append(options.include_orientation ? " (NAME_qw, NAME_qx, NAME_qy, NAME_qz)\n"
                                                : " (orientations are in the fused JSONL stream)\n");
   }
@@ -448,7 +463,8 @@ void AppendCsvHeader(const FusedCsvOptions& options, TextBuffer* buffer) {
   for (JointId joint : AllJoints()) {
     const std::string name(JointName(joint));
     buffer->Append("," + name + "_x," + name + "_y," + name + "_z," + name + "_c");
-    if (options.include_orientation) buffer->Append("," + name + "_qw," + name + "_qx," + name + "_qy," + name + "_qz");
+    if (options.include_orientation)
+      buffer->Append("," + name + "_qw," + name + "_qx," + name + "_qy," + name + "_qz");
   }
   buffer->Append("\n");
 }
@@ -496,8 +512,8 @@ Status ValidateFusedFrame(const FusedFrame& frame, std::size_t f, std::size_t nu
   const auto outside = [&](std::uint32_t mask) { return (mask & ~allowed) != 0; };
   const std::string where = "frame " + std::to_string(f);
   if (outside(frame.devices_present)) {
-    return InvalidArgumentError(where + ": devices_present names a device beyond the " + std::to_string(num_devices) +
-                                " device serials");
+    return InvalidArgumentError(where + ": devices_present names a device beyond the " +
+                                std::to_string(num_devices) + " device serials");
   }
   for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
     for (int j = 0; j < kNumJoints; ++j) {
@@ -509,11 +525,11 @@ Status ValidateFusedFrame(const FusedFrame& frame, std::size_t f, std::size_t nu
       const std::string label =
           where + " body " + std::to_string(b) + " joint " + std::string(JointName(JointFromIndex(j)));
       if (static_cast<int>(joint.confidence) >= kNumConfidenceLevels) {
-        return InvalidArgumentError(label + ": confidence " + std::to_string(static_cast<int>(joint.confidence)) +
-                                    " not in 0..3");
+        return InvalidArgumentError(label + ": confidence " +
+                                    std::to_string(static_cast<int>(joint.confidence)) + " not in 0..3");
       }
-      return InvalidArgumentError(label + ": device mask names a device beyond the " + std::to_string(num_devices) +
-                                  " device serials");
+      return InvalidArgumentError(label + ": device mask names a device beyond the " +
+                                  std::to_string(num_devices) + " device serials");
     }
   }
   return Status::Ok();
@@ -523,7 +539,8 @@ Status ValidateFusedFrame(const FusedFrame& frame, std::size_t f, std::size_t nu
 
 namespace internal {
 
-Status FormatFusedJsonLines(const FusedSession& session, const std::function<Status(std::string_view)>& flush) {
+Status FormatFusedJsonLines(const FusedSession& session,
+                            const std::function<Status(std::string_view)>& flush) {
   TextBuffer buffer;
   buffer.Append(HeaderLine(session.device_serials, session.frames.size()));
   buffer.Append("\n");
@@ -537,7 +554,8 @@ Status FormatFusedJsonLines(const FusedSession& session, const std::function<Sta
   return flush(buffer.View());
 }
 
-Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& options,
+Status FormatFusedCsv(const FusedSession& session,
+                      const FusedCsvOptions& options,
                       const std::function<Status(std::string_view)>& flush) {
   options.Check();
   TextBuffer buffer;
@@ -587,11 +605,14 @@ struct Finding {
   void Add(const std::string& where) {
     if (count++ == 0) first = where;
   }
-  void Report(const std::string& name, const std::string& what, const std::string& unit, const std::string& action,
+  void Report(const std::string& name,
+              const std::string& what,
+              const std::string& unit,
+              const std::string& action,
               std::vector<std::string>* lines) const {
     if (count == 0) return;
-    lines->push_back(name + ": " + what + ": " + std::to_string(count) + " " + unit + (count == 1 ? "" : "s") + " " +
-                     action + " (first: " + first + ")");
+    lines->push_back(name + ": " + what + ": " + std::to_string(count) + " " + unit +
+                     (count == 1 ? "" : "s") + " " + action + " (first: " + first + ")");
   }
 };
 
@@ -619,7 +640,8 @@ FrameFacts FactsOf(const FusedFrame& frame, std::size_t line) {
 // Which frames to keep: frames with negative or non-increasing timestamps are dropped (the fewest, as
 // KeepStrictlyIncreasing), and the warnings (one line per kind) name the first of each. Strict: an error
 // instead.
-StatusOr<std::vector<bool>> DecideKeptFrames(std::string_view name_for_errors, const FusedStreamReadOptions& options,
+StatusOr<std::vector<bool>> DecideKeptFrames(std::string_view name_for_errors,
+                                             const FusedStreamReadOptions& options,
                                              const std::vector<FrameFacts>& frames,
                                              std::vector<std::string>* warnings) {
   const std::string name(name_for_errors);
@@ -644,8 +666,9 @@ StatusOr<std::vector<bool>> DecideKeptFrames(std::string_view name_for_errors, c
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     const std::size_t f = candidates[k];
     if (!keep_candidate[k]) {
-      backwards.Add(where(f) + (last_kept ? ", after " + std::to_string(frames[*last_kept].timestamp_us) + " us"
-                                          : std::string()));
+      backwards.Add(where(f) + (last_kept
+                                    ? ", after " + std::to_string(frames[*last_kept].timestamp_us) + " us"
+                                    : std::string()));
       continue;
     }
     keep[f] = true;
@@ -655,11 +678,13 @@ StatusOr<std::vector<bool>> DecideKeptFrames(std::string_view name_for_errors, c
   std::vector<std::string> lines;
   negative.Report(name, "negative timestamps", "frame", "dropped", &lines);
   backwards.Report(name, "timestamps not increasing", "frame", "dropped", &lines);
-  no_position.Report(name, "joints with a confidence but a null position", "joint sample", "set to NONE", &lines);
+  no_position.Report(
+      name, "joints with a confidence but a null position", "joint sample", "set to NONE", &lines);
   if (lines.empty()) return keep;
   if (options.strict) {
     std::string message = name + ": impossible frames (strict)";
-    for (std::size_t i = 0; i < lines.size(); ++i) message += (i == 0 ? ": " : "; ") + lines[i].substr(name.size() + 2);
+    for (std::size_t i = 0; i < lines.size(); ++i)
+      message += (i == 0 ? ": " : "; ") + lines[i].substr(name.size() + 2);
     return InvalidArgumentError(message);
   }
   if (warnings != nullptr) warnings->insert(warnings->end(), lines.begin(), lines.end());
@@ -724,7 +749,9 @@ class LineSource {
 
 // Reads the header line and then hands every frame (parsed and checked) with its line number to
 // `on_frame`; then checks the header's frame_count.
-Status ReadFusedLines(LineSource* source, std::string_view name_for_errors, FusedSession* header,
+Status ReadFusedLines(LineSource* source,
+                      std::string_view name_for_errors,
+                      FusedSession* header,
                       const std::function<Status(FusedFrame&&, std::size_t)>& on_frame) {
   std::optional<std::uint64_t> frame_count;
   bool have_header = false;
@@ -749,7 +776,8 @@ Status ReadFusedLines(LineSource* source, std::string_view name_for_errors, Fuse
       KINMOCAP_RETURN_IF_ERROR(ReadHeader(value, name_for_errors, header, &frame_count));
       have_header = true;
       if (frame_count && source->text_size() > 0) {
-        header->frames.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(*frame_count, source->text_size() / 64)));
+        header->frames.reserve(
+            static_cast<std::size_t>(std::min<std::uint64_t>(*frame_count, source->text_size() / 64)));
       }
       continue;
     }
@@ -759,11 +787,12 @@ Status ReadFusedLines(LineSource* source, std::string_view name_for_errors, Fuse
     KINMOCAP_RETURN_IF_ERROR(on_frame(std::move(frame), line_number));
   }
   if (!have_header) {
-    return InvalidArgumentError(std::string(name_for_errors) + ": empty file: expected the fused stream header line");
+    return InvalidArgumentError(std::string(name_for_errors) +
+                                ": empty file: expected the fused stream header line");
   }
   if (frame_count && *frame_count != frames) {
-    const std::string message = std::string(name_for_errors) + ": header says " + std::to_string(*frame_count) +
-                                " frames, found " + std::to_string(frames);
+    const std::string message = std::string(name_for_errors) + ": header says " +
+                                std::to_string(*frame_count) + " frames, found " + std::to_string(frames);
     if (*frame_count > frames) return OutOfRangeError(message + ": file is truncated");
     return InvalidArgumentError(message);
   }
@@ -772,19 +801,22 @@ Status ReadFusedLines(LineSource* source, std::string_view name_for_errors, Fuse
 
 }  // namespace
 
-StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
-                                        const FusedStreamReadOptions& options, std::vector<std::string>* warnings) {
+StatusOr<FusedSession> ParseFusedStream(std::string_view text,
+                                        std::string_view name_for_errors,
+                                        const FusedStreamReadOptions& options,
+                                        std::vector<std::string>* warnings) {
   options.Check();
   FusedSession session;
   std::vector<FrameFacts> facts;
   LineSource source(text);
-  KINMOCAP_RETURN_IF_ERROR(ReadFusedLines(&source, name_for_errors, &session,
-                                          [&](FusedFrame&& frame, std::size_t line) {
-                                            facts.push_back(FactsOf(frame, line));
-                                            session.frames.push_back(std::move(frame));
-                                            return Status::Ok();
-                                          }));
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<bool> keep, DecideKeptFrames(name_for_errors, options, facts, warnings));
+  KINMOCAP_RETURN_IF_ERROR(
+      ReadFusedLines(&source, name_for_errors, &session, [&](FusedFrame&& frame, std::size_t line) {
+        facts.push_back(FactsOf(frame, line));
+        session.frames.push_back(std::move(frame));
+        return Status::Ok();
+      }));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<bool> keep,
+                            DecideKeptFrames(name_for_errors, options, facts, warnings));
   std::size_t out = 0;
   for (std::size_t f = 0; f < session.frames.size(); ++f) {
     if (!keep[f]) continue;
@@ -828,11 +860,11 @@ StatusOr<FusedStreamReader> FusedStreamReader::Open(const std::filesystem::path&
   // Pass 1: every frame parsed and checked, only the facts the rules need kept.
   std::vector<FrameFacts> facts;
   LineSource pass1(impl.file);
-  KINMOCAP_RETURN_IF_ERROR(ReadFusedLines(&pass1, path.string(), &reader.header_,
-                                          [&](FusedFrame&& frame, std::size_t line) {
-                                            facts.push_back(FactsOf(frame, line));
-                                            return Status::Ok();
-                                          }));
+  KINMOCAP_RETURN_IF_ERROR(
+      ReadFusedLines(&pass1, path.string(), &reader.header_, [&](FusedFrame&& frame, std::size_t line) {
+        facts.push_back(FactsOf(frame, line));
+        return Status::Ok();
+      }));
   KINMOCAP_ASSIGN_OR_RETURN(impl.keep, DecideKeptFrames(path.string(), options, facts, warnings));
   reader.frames_kept_ = static_cast<std::size_t>(std::count(impl.keep.begin(), impl.keep.end(), true));
   std::rewind(impl.file);
@@ -858,7 +890,8 @@ StatusOr<bool> FusedStreamReader::Next(FusedFrame* frame) {
       continue;
     }
     const std::size_t f = impl.next_frame++;
-    if (f >= impl.keep.size()) return InternalError(impl.path.string() + ": the file changed while it was read");
+    if (f >= impl.keep.size())
+      return InternalError(impl.path.string() + ": the file changed while it was read");
     if (!impl.keep[f]) continue;
     const LineReader reader(impl.path.string(), line_number, static_cast<int>(header_.device_serials.size()));
     Json value;
@@ -883,7 +916,8 @@ Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& s
   return writer.Commit();
 }
 
-StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path, const FusedStreamReadOptions& options,
+StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path,
+                                       const FusedStreamReadOptions& options,
                                        std::vector<std::string>* warnings) {
   KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
   return ParseFusedStream(text, path.string(), options, warnings);
@@ -900,12 +934,14 @@ std::string FusedSessionToCsv(const FusedSession& session, const FusedCsvOptions
   return out;
 }
 
-Status WriteFusedCsv(const std::filesystem::path& path, const FusedSession& session, const FusedCsvOptions& options) {
+Status WriteFusedCsv(const std::filesystem::path& path,
+                     const FusedSession& session,
+                     const FusedCsvOptions& options) {
   Status valid = ValidateFusedSession(session);
   if (!valid.ok()) return valid.WithPrefix("cannot write " + path.string());
   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter writer, AtomicFileWriter::Open(path));
-  KINMOCAP_RETURN_IF_ERROR(
-      internal::FormatFusedCsv(session, options, [&](std::string_view chunk) { return writer.Append(chunk); }));
+  KINMOCAP_RETURN_IF_ERROR(internal::FormatFusedCsv(
+      session, options, [&](std::string_view chunk) { return writer.Append(chunk); }));
   return writer.Commit();
 }
 
@@ -925,13 +961,15 @@ struct FusedFileWriter::Impl {
   }
 };
 
-StatusOr<FusedFileWriter> FusedFileWriter::Open(const std::filesystem::path& path, Kind kind,
+StatusOr<FusedFileWriter> FusedFileWriter::Open(const std::filesystem::path& path,
+                                                Kind kind,
                                                 const std::vector<std::string>& device_serials,
-                                                std::size_t frame_count, const FusedCsvOptions& csv_options) {
+                                                std::size_t frame_count,
+                                                const FusedCsvOptions& csv_options) {
   csv_options.Check();
   if (device_serials.size() > static_cast<std::size_t>(kMaxDevices)) {
-    return InvalidArgumentError("cannot write " + path.string() + ": " + std::to_string(device_serials.size()) +
-                                " devices, at most 32");
+    return InvalidArgumentError("cannot write " + path.string() + ": " +
+                                std::to_string(device_serials.size()) + " devices, at most 32");
   }
   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file, AtomicFileWriter::Open(path));
   FusedFileWriter writer;

@@ -41,15 +41,15 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(FusedSession back, ReadFusedStream(out_dir / "fused.jsonl"));
 #pragma once
 
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -81,7 +81,8 @@ struct FusedStreamReadOptions {
 // appended to *warnings (when not null), e.g. "fused.jsonl: timestamps not increasing: 1 frame
 // dropped (first: frame 2 (line 4) at 100 us, after 200 us)"; with options.strict the first
 // findings are a kInvalidArgument "fused.jsonl: impossible frames (strict): ..." instead.
-StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view name_for_errors,
+StatusOr<FusedSession> ParseFusedStream(std::string_view text,
+                                        std::string_view name_for_errors,
                                         const FusedStreamReadOptions& options = {},
                                         std::vector<std::string>* warnings = nullptr);
 
@@ -90,7 +91,8 @@ StatusOr<FusedSession> ParseFusedStream(std::string_view text, std::string_view 
 // and the same dropped frames and warnings as ReadFusedStream); Next then gives the kept frames.
 class FusedStreamReader {
  public:
-  static StatusOr<FusedStreamReader> Open(const std::filesystem::path& path, const FusedStreamReadOptions& options = {},
+  static StatusOr<FusedStreamReader> Open(const std::filesystem::path& path,
+                                          const FusedStreamReadOptions& options = {},
                                           std::vector<std::string>* warnings = nullptr);
   FusedStreamReader();
   ~FusedStreamReader();
@@ -112,7 +114,8 @@ class FusedStreamReader {
 // ValidateFusedSession + FusedSessionToJsonLines, written atomically.
 Status WriteFusedStream(const std::filesystem::path& path, const FusedSession& session);
 // ReadFileToString + ParseFusedStream.
-StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path, const FusedStreamReadOptions& options = {},
+StatusOr<FusedSession> ReadFusedStream(const std::filesystem::path& path,
+                                       const FusedStreamReadOptions& options = {},
                                        std::vector<std::string>* warnings = nullptr);
 
 struct FusedCsvOptions {
@@ -126,7 +129,8 @@ struct FusedCsvOptions {
 std::string FusedSessionToCsv(const FusedSession& session, const FusedCsvOptions& options = {});
 
 // ValidateFusedSession + FusedSessionToCsv, written atomically.
-Status WriteFusedCsv(const std::filesystem::path& path, const FusedSession& session,
+Status WriteFusedCsv(const std::filesystem::path& path,
+                     const FusedSession& session,
                      const FusedCsvOptions& options = {});
 
 // The fused stream or CSV written one frame at a time (the `fuse` command's sinks): the same bytes as
@@ -135,8 +139,10 @@ Status WriteFusedCsv(const std::filesystem::path& path, const FusedSession& sess
 class FusedFileWriter {
  public:
   enum class Kind { kJsonLines, kCsv };
-  static StatusOr<FusedFileWriter> Open(const std::filesystem::path& path, Kind kind,
-                                        const std::vector<std::string>& device_serials, std::size_t frame_count,
+  static StatusOr<FusedFileWriter> Open(const std::filesystem::path& path,
+                                        Kind kind,
+                                        const std::vector<std::string>& device_serials,
+                                        std::size_t frame_count,
                                         const FusedCsvOptions& csv_options = {});
   FusedFileWriter();
   ~FusedFileWriter();  // without Close: nothing is written
@@ -155,8 +161,10 @@ class FusedFileWriter {
 namespace internal {
 // The writers' formatters: hand the text to `flush` in chunks of about 1 MB (the last one
 // possibly empty) and stop at the first error it returns.
-Status FormatFusedJsonLines(const FusedSession& session, const std::function<Status(std::string_view)>& flush);
-Status FormatFusedCsv(const FusedSession& session, const FusedCsvOptions& options,
+Status FormatFusedJsonLines(const FusedSession& session,
+                            const std::function<Status(std::string_view)>& flush);
+Status FormatFusedCsv(const FusedSession& session,
+                      const FusedCsvOptions& options,
                       const std::function<Status(std::string_view)>& flush);
 }  // namespace internal
 

@@ -1,5 +1,8 @@
 #include "kinmocap/io/image_folder.h"
 
+#include "kinmocap/sync/timestamp_matcher.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -10,9 +13,6 @@
 #include <set>
 #include <system_error>
 #include <utility>
-
-#include "kinmocap/sync/timestamp_matcher.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -27,7 +27,8 @@ std::string Lower(std::string text) {
 }
 
 bool IsImageFile(const fs::path& path) {
-  static const std::set<std::string> kExtensions = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"};
+  static const std::set<std::string> kExtensions = {
+      ".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm"};
   return kExtensions.count(Lower(path.extension().string())) > 0;
 }
 
@@ -83,8 +84,9 @@ StatusOr<FolderListing> ListFolder(const fs::path& folder) {
     const std::string stem = entry.path().stem().string();
     const auto [existing, inserted] = listing.by_stem.emplace(stem, entry.path());
     if (!inserted) {
-      return InvalidArgumentError("image folder " + Quote(folder) + " has two images named '" + stem + "': " +
-                                  Quote(existing->second.filename()) + " and " + Quote(entry.path().filename()));
+      return InvalidArgumentError("image folder " + Quote(folder) + " has two images named '" + stem +
+                                  "': " + Quote(existing->second.filename()) + " and " +
+                                  Quote(entry.path().filename()));
     }
   }
   if (listing.by_stem.empty()) {
@@ -100,7 +102,8 @@ void ImageFolderOptions::Check() const {
   THROW_CHECK(max_timestamp_difference >= 0.0, "max_timestamp_difference must be >= 0");
 }
 
-StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, const ImageFolderOptions& options) {
+StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders,
+                                          const ImageFolderOptions& options) {
   options.Check();
   if (folders.empty()) return InvalidArgumentError("no image folders given");
   std::vector<FolderListing> listings;
@@ -117,7 +120,8 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
   ImageFolderSet set;
   set.folders = folders;
   const int num_folders = static_cast<int>(folders.size());
-  for (const FolderListing& listing : listings) set.images_per_folder.push_back(static_cast<int>(listing.by_stem.size()));
+  for (const FolderListing& listing : listings)
+    set.images_per_folder.push_back(static_cast<int>(listing.by_stem.size()));
 
   ImageMatching matching = options.matching;
   if (matching == ImageMatching::kAuto) {
@@ -143,9 +147,10 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
     } else if (all_digits) {
       matching = ImageMatching::kTimestamp;
     } else {
-      return InvalidArgumentError("cannot match the image folders: their file names differ and '" + example +
-                                  "' has no number to use as a timestamp (use the same names in every folder, or "
-                                  "names ending in a timestamp)");
+      return InvalidArgumentError(
+          "cannot match the image folders: their file names differ and '" + example +
+          "' has no number to use as a timestamp (use the same names in every folder, or "
+          "names ending in a timestamp)");
     }
   }
   set.matching = matching;
@@ -162,7 +167,8 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
       view.name = stem;
       for (const FolderListing& listing : listings) {
         const auto it = listing.by_stem.find(stem);
-        view.paths.push_back(it == listing.by_stem.end() ? std::nullopt : std::optional<fs::path>(it->second));
+        view.paths.push_back(it == listing.by_stem.end() ? std::nullopt
+                                                         : std::optional<fs::path>(it->second));
       }
       set.views.push_back(std::move(view));
     }
@@ -173,16 +179,18 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
       for (const auto& [stem, path] : listings[f].by_stem) {
         const std::optional<double> t = TrailingNumber(stem);
         if (!t) {
-          return InvalidArgumentError("image " + Quote(path) +
-                                      ": the file name has no number to use as a timestamp (timestamp matching)");
+          return InvalidArgumentError(
+              "image " + Quote(path) +
+              ": the file name has no number to use as a timestamp (timestamp matching)");
         }
         stamps[f].emplace_back(*t, path);
       }
       std::sort(stamps[f].begin(), stamps[f].end());
       for (std::size_t i = 1; i < stamps[f].size(); ++i) {
         if (stamps[f][i].first == stamps[f][i - 1].first) {
-          return InvalidArgumentError("image folder " + Quote(folders[f]) + ": " + Quote(stamps[f][i - 1].second.filename()) +
-                                      " and " + Quote(stamps[f][i].second.filename()) + " have the same timestamp");
+          return InvalidArgumentError("image folder " + Quote(folders[f]) + ": " +
+                                      Quote(stamps[f][i - 1].second.filename()) + " and " +
+                                      Quote(stamps[f][i].second.filename()) + " have the same timestamp");
         }
       }
     }
@@ -193,7 +201,8 @@ StatusOr<ImageFolderSet> ScanImageFolders(const std::vector<fs::path>& folders, 
         if (list.size() < 2) continue;
         std::vector<double> gaps;
         for (std::size_t i = 1; i < list.size(); ++i) gaps.push_back(list[i].first - list[i - 1].first);
-        std::nth_element(gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2), gaps.end());
+        std::nth_element(
+            gaps.begin(), gaps.begin() + static_cast<std::ptrdiff_t>(gaps.size() / 2), gaps.end());
         const double median = gaps[gaps.size() / 2];
         if (smallest_spacing == 0.0 || median < smallest_spacing) smallest_spacing = median;
       }
@@ -246,11 +255,12 @@ StatusOr<cv::Mat> ReadImage(const fs::path& path, std::optional<ImageSize> expec
   } catch (const cv::Exception& e) {
     return DataLossError("cannot decode image " + Quote(path) + ": " + e.what());
   }
-  if (image.empty()) return DataLossError("cannot decode image " + Quote(path) + " (unreadable, corrupt or not an image)");
+  if (image.empty())
+    return DataLossError("cannot decode image " + Quote(path) + " (unreadable, corrupt or not an image)");
   if (expected_size && (image.cols != expected_size->width || image.rows != expected_size->height)) {
     return InvalidArgumentError("image " + Quote(path) + " is " + std::to_string(image.cols) + "x" +
-                                std::to_string(image.rows) + " but " + std::to_string(expected_size->width) + "x" +
-                                std::to_string(expected_size->height) + " is expected");
+                                std::to_string(image.rows) + " but " + std::to_string(expected_size->width) +
+                                "x" + std::to_string(expected_size->height) + " is expected");
   }
   return image;
 }

@@ -24,16 +24,16 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(auto table, DetectBoardsInViews(detector, cameras, set.views.size(), load));
 #pragma once
 
-#include <chrono>
-#include <filesystem>
-#include <optional>
-#include <opencv2/core.hpp>
-#include <string>
-#include <vector>
-
 #include "kinmocap/calib/target_calibration.h"
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/util/status.h"
+
+#include <chrono>
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
@@ -56,9 +56,9 @@ struct ImageFolderOptions {
 };
 
 struct ImageFolderView {
-  std::string name;                                        // stem (kName) or the first image's stem
-  std::optional<std::chrono::microseconds> timestamp;      // kTimestamp: the view's first timestamp
-  std::vector<std::optional<std::filesystem::path>> paths; // per folder; nullopt = no image
+  std::string name;                                         // stem (kName) or the first image's stem
+  std::optional<std::chrono::microseconds> timestamp;       // kTimestamp: the view's first timestamp
+  std::vector<std::optional<std::filesystem::path>> paths;  // per folder; nullopt = no image
 };
 
 struct ImageFolderSet {
@@ -66,7 +66,7 @@ struct ImageFolderSet {
   ImageMatching matching = ImageMatching::kName;  // the matching used (never kAuto)
   std::vector<ImageFolderView> views;
   std::vector<int> images_per_folder;
-  std::vector<int> views_missing_per_folder;      // views without an image of that folder
+  std::vector<int> views_missing_per_folder;  // views without an image of that folder
 };
 
 // Lists and matches the folders (folders[0] = master). Errors: InvalidArgument (no folder, the

@@ -1,5 +1,8 @@
 #include "kinmocap/io/k4abt_csv_reader.h"
 
+#include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/io/file_util.h"
+
 #include <algorithm>
 #include <array>
 #include <charconv>
@@ -12,9 +15,6 @@
 #include <unordered_map>
 #include <utility>
 #include <vector>
-
-#include "kinmocap/camera/physical_limits.h"
-#include "kinmocap/io/file_util.h"
 
 namespace kinmocap {
 namespace {
@@ -57,9 +57,7 @@ std::string Echo(std::string_view cell) {
   return std::string(cell.substr(0, kMaxCellEcho)) + "...";
 }
 
-std::string Where(std::string_view name, int line) {
-  return std::string(name) + ":" + std::to_string(line);
-}
+std::string Where(std::string_view name, int line) { return std::string(name) + ":" + std::to_string(line); }
 
 // Splits text into lines (LF or CRLF), skipping a UTF-8 BOM and blank lines; numbers lines from 1.
 class LineReader {
@@ -98,12 +96,18 @@ class LineReader {
 
 char AxisChar(Field field) {
   switch (field) {
-    case Field::kConfidence: return 'c';
-    case Field::kX: return 'x';
-    case Field::kY: return 'y';
-    case Field::kZ: return 'z';
-    case Field::kW: return 'w';
-    default: return '?';
+    case Field::kConfidence:
+      return 'c';
+    case Field::kX:
+      return 'x';
+    case Field::kY:
+      return 'y';
+    case Field::kZ:
+      return 'z';
+    case Field::kW:
+      return 'w';
+    default:
+      return '?';
   }
 }
 
@@ -180,14 +184,19 @@ bool ParseNumber(std::string_view cell, T* value) {
   return result.ec == std::errc() && result.ptr == end;
 }
 
-Status CellError(std::string_view name, int line, const Layout& layout, std::size_t column,
-                 std::string_view what, std::string_view cell) {
-  return InvalidArgumentError(Where(name, line) + ": column '" + std::string(layout.names[column]) + "': " +
-                              std::string(what) + ": '" + Echo(cell) + "'");
+Status CellError(std::string_view name,
+                 int line,
+                 const Layout& layout,
+                 std::size_t column,
+                 std::string_view what,
+                 std::string_view cell) {
+  return InvalidArgumentError(Where(name, line) + ": column '" + std::string(layout.names[column]) +
+                              "': " + std::string(what) + ": '" + Echo(cell) + "'");
 }
 
 // Parses one data line into `row`.
-Status ParseRow(std::string_view line, const Layout& layout, std::string_view name, int line_number, Row* row) {
+Status ParseRow(
+    std::string_view line, const Layout& layout, std::string_view name, int line_number, Row* row) {
   const std::size_t num_columns = layout.columns.size();
   const char* p = line.data();
   const char* const end = line.data() + line.size();
@@ -227,7 +236,8 @@ Status ParseRow(std::string_view line, const Layout& layout, std::string_view na
           break;
         default: {
           float value = 0.0f;
-          if (!ParseNumber(cell, &value)) return CellError(name, line_number, layout, column, "not a number", cell);
+          if (!ParseNumber(cell, &value))
+            return CellError(name, line_number, layout, column, "not a number", cell);
           if (!std::isfinite(value)) return CellError(name, line_number, layout, column, "not finite", cell);
           const int slot = spec.field == Field::kW   ? 0
                            : spec.field == Field::kX ? 1
@@ -257,12 +267,21 @@ Status CheckIds(const Row& row, const Layout& layout, std::string_view name, int
     }
     return std::size_t{0};
   };
-  if (row.body_id < -1 || row.body_id > static_cast<std::int64_t>(std::numeric_limits<std::uint32_t>::max())) {
-    return CellError(name, line_number, layout, column_of(Field::kBodyId), "body id out of range",
+  if (row.body_id < -1 ||
+      row.body_id > static_cast<std::int64_t>(std::numeric_limits<std::uint32_t>::max())) {
+    return CellError(name,
+                     line_number,
+                     layout,
+                     column_of(Field::kBodyId),
+                     "body id out of range",
                      std::to_string(row.body_id));
   }
   if (row.timestamp_us < 0) {
-    return CellError(name, line_number, layout, column_of(Field::kTimestamp), "negative timestamp",
+    return CellError(name,
+                     line_number,
+                     layout,
+                     column_of(Field::kTimestamp),
+                     "negative timestamp",
                      std::to_string(row.timestamp_us));
   }
   return Status::Ok();
@@ -378,7 +397,8 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
       BodyFrame& frame = stream.frames.emplace_back();
       frame.device_timestamp = timestamp;
     } else if (no_body != !last_line_was_body) {
-      return InvalidArgumentError(Where(name, line_number) + ": timestamp " + std::to_string(row.timestamp_us) +
+      return InvalidArgumentError(Where(name, line_number) + ": timestamp " +
+                                  std::to_string(row.timestamp_us) +
                                   " has both a 'no body' line (body_idx -1) and body lines");
     }
     last_line_was_body = !no_body;
@@ -388,7 +408,11 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
     for (int j = 0; j < kNumJoints; ++j) {
       const std::optional<Confidence> confidence = ConfidenceFromInt(row.confidence[j]);
       if (!confidence) {
-        return CellError(name, line_number, layout, ConfidenceColumn(layout, j), "confidence not in 0..3",
+        return CellError(name,
+                         line_number,
+                         layout,
+                         ConfidenceColumn(layout, j),
+                         "confidence not in 0..3",
                          std::to_string(row.confidence[j]));
       }
       Joint& joint = body.joints[j];
@@ -407,7 +431,8 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
     notes.push_back(std::to_string(frames_without_body) + " frames without a body (body_idx -1 lines)");
   }
   if (frames_out_of_order > 0) {
-    notes.push_back(std::to_string(frames_out_of_order) + " frames out of timestamp order (kept in file order)");
+    notes.push_back(std::to_string(frames_out_of_order) +
+                    " frames out of timestamp order (kept in file order)");
   }
 
   if (!orientations_text) {
@@ -423,7 +448,8 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
     std::unordered_map<std::uint64_t, std::vector<std::size_t>> lookup;
     bool lookup_built = false;
     auto key = [](std::int64_t timestamp_us, std::int64_t body_id) {
-      return (static_cast<std::uint64_t>(timestamp_us) * 0x9E3779B97F4A7C15ull) ^ static_cast<std::uint64_t>(body_id);
+      return (static_cast<std::uint64_t>(timestamp_us) * 0x9E3779B97F4A7C15ull) ^
+             static_cast<std::uint64_t>(body_id);
     };
     int bodies_without_orientation = 0;
     int matched = 0;
@@ -445,7 +471,8 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
           const auto it = lookup.find(key(ts, id));
           if (it != lookup.end()) {
             for (const std::size_t i : it->second) {
-              if (!orientations[i].used && orientations[i].timestamp_us == ts && orientations[i].body_id == id) {
+              if (!orientations[i].used && orientations[i].timestamp_us == ts &&
+                  orientations[i].body_id == id) {
                 found = i;
                 next = i + 1;
                 break;
@@ -464,8 +491,8 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
       }
     }
     if (bodies_without_orientation > 0) {
-      notes.push_back(std::to_string(bodies_without_orientation) + " bodies without a line in '" + orientations_name +
-                      "': identity orientations");
+      notes.push_back(std::to_string(bodies_without_orientation) + " bodies without a line in '" +
+                      orientations_name + "': identity orientations");
     }
     const std::size_t unused = orientations.size() - static_cast<std::size_t>(matched);
     if (unused > 0) {
@@ -503,14 +530,15 @@ void CheckEstimatedFps(DeviceInfo* info) {
   char text[32];
   std::snprintf(text, sizeof(text), "%.6g", info->fps);
   info->notes.push_back("warning: the frame spacing gives " + std::string(text) + " fps, outside [" +
-                        std::to_string(static_cast<int>(kMinFps)) + ", " + std::to_string(static_cast<int>(kMaxFps)) +
-                        "]: assumed 30 fps");
+                        std::to_string(static_cast<int>(kMinFps)) + ", " +
+                        std::to_string(static_cast<int>(kMaxFps)) + "]: assumed 30 fps");
   info->fps = 30.0;
 }
 
 }  // namespace internal
 
-std::optional<std::filesystem::path> K4abtOrientationsSiblingPath(const std::filesystem::path& positions_path) {
+std::optional<std::filesystem::path> K4abtOrientationsSiblingPath(
+    const std::filesystem::path& positions_path) {
   const std::string file = positions_path.filename().string();
   const std::size_t at = file.rfind("positions");
   if (at == std::string::npos) return std::nullopt;
@@ -534,7 +562,8 @@ StatusOr<DeviceStream> ReadK4abtCsv(const std::filesystem::path& positions_path,
   }
   return ParseK4abtCsv(positions,
                        orientation_file ? std::optional<std::string_view>(orientations) : std::nullopt,
-                       positions_path.string(), orientation_file ? orientation_file->string() : std::string());
+                       positions_path.string(),
+                       orientation_file ? orientation_file->string() : std::string());
 }
 
 K4abtCsvText FormatK4abtCsv(const DeviceStream& stream) {

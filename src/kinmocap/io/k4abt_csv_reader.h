@@ -41,14 +41,14 @@
 //   KINMOCAP_RETURN_IF_ERROR(ApplySidecar("take1/azure_positions.device.json", &stream->info));
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -66,12 +66,14 @@ StatusOr<DeviceStream> ParseK4abtCsv(std::string_view positions_text,
 // "positions" replaced by "orientations" (azure_positions.csv -> azure_orientations.csv,
 // positions_3d.csv -> orientations_3d.csv); nullopt when the name has no "positions".
 // Does not look at the disk.
-std::optional<std::filesystem::path> K4abtOrientationsSiblingPath(const std::filesystem::path& positions_path);
+std::optional<std::filesystem::path> K4abtOrientationsSiblingPath(
+    const std::filesystem::path& positions_path);
 
 // Reads a positions file; orientations from `orientations_path` when given (an error if it
 // cannot be read), else from the sibling file when it exists, else none. Errors name the path.
-StatusOr<DeviceStream> ReadK4abtCsv(const std::filesystem::path& positions_path,
-                                    const std::optional<std::filesystem::path>& orientations_path = std::nullopt);
+StatusOr<DeviceStream> ReadK4abtCsv(
+    const std::filesystem::path& positions_path,
+    const std::optional<std::filesystem::path>& orientations_path = std::nullopt);
 
 // The two files for a stream, in the format above (6 decimals, as the extractor writes them;
 // frames without bodies become a "-1" positions line). ParseK4abtCsv reads them back.

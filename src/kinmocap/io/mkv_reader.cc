@@ -9,6 +9,8 @@ extern "C" {
 #include <libswscale/swscale.h>
 }
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <array>
 #include <bit>
@@ -25,15 +27,13 @@ extern "C" {
 #include <system_error>
 #include <utility>
 
-#include "kinmocap/util/check.h"
-
 namespace kinmocap {
 namespace {
 
 using std::chrono::microseconds;
 using std::chrono::nanoseconds;
 
-constexpr int kMaxImageSide = 16384;          // larger track sizes are rejected (corrupt header)
+constexpr int kMaxImageSide = 16384;           // larger track sizes are rejected (corrupt header)
 constexpr std::size_t kImuSampleBytes = 40;    // u64 + 3 f32 + u64 + 3 f32
 constexpr std::size_t kMaxPendingBlocks = 64;  // capture look-ahead bound (blocks over all tracks)
 constexpr int kAvioBufferBytes = 1 << 16;
@@ -42,7 +42,7 @@ constexpr std::size_t kKeptLogLines = 8;
 // for years before reaching 2^60 ns).
 constexpr std::int64_t kMaxTimestampNs = std::int64_t{1} << 60;
 constexpr std::int64_t kMaxBlockTimeUs = std::int64_t{1} << 50;  // ~35 years
-constexpr std::int64_t kMaxDelayNs = 1'000'000'000'000;           // 1000 s
+constexpr std::int64_t kMaxDelayNs = 1'000'000'000'000;          // 1000 s
 
 // --- FFmpeg log capture ----------------------------------------------------------------------------
 // While a kinmocap call runs, FFmpeg's messages go to that reader's log (quoted in error messages)
@@ -210,9 +210,9 @@ class FileSource final : public ByteSource {
 
 // Where a recording's bytes come from; can open any number of independent sources.
 struct SourceSpec {
-  std::string name;                            // path or memory name, for messages
-  std::filesystem::path path;                  // when bytes is null
-  std::shared_ptr<const std::string> bytes;    // memory recording
+  std::string name;                          // path or memory name, for messages
+  std::filesystem::path path;                // when bytes is null
+  std::shared_ptr<const std::string> bytes;  // memory recording
 
   StatusOr<std::unique_ptr<ByteSource>> Open() const {
     if (bytes) return std::unique_ptr<ByteSource>(std::make_unique<MemorySource>(bytes));
@@ -259,7 +259,8 @@ class Demuxer {
   }
 
   // tolerate_errors: damaged data end the reading silently (a truncated file opened on purpose).
-  static StatusOr<std::unique_ptr<Demuxer>> Open(const SourceSpec& spec, std::deque<std::string>* log,
+  static StatusOr<std::unique_ptr<Demuxer>> Open(const SourceSpec& spec,
+                                                 std::deque<std::string>* log,
                                                  bool tolerate_errors) {
     InstallLogCallback();
     auto demuxer = std::unique_ptr<Demuxer>(new Demuxer());
@@ -318,13 +319,13 @@ class Demuxer {
     }
     if (error_ && !tolerate_errors_) {
       av_packet_unref(packet);
-      return DataLossError(name + ": corrupt Matroska data near byte " + std::to_string(error_->position) + ": " +
-                           error_->text);
+      return DataLossError(name + ": corrupt Matroska data near byte " + std::to_string(error_->position) +
+                           ": " + error_->text);
     }
     if (result == AVERROR_EOF) return 0;
     if (result < 0) {
-      return DataLossError(name + ": read error at byte " + std::to_string(Position()) + ": " + AvError(result) +
-                           LogSuffix(log));
+      return DataLossError(name + ": read error at byte " + std::to_string(Position()) + ": " +
+                           AvError(result) + LogSuffix(log));
     }
     return 1;
   }
@@ -421,8 +422,8 @@ Status ParseVideoTrack(const std::string& path,
   track->width = par->width;
   track->height = par->height;
   if (par->width <= 0 || par->height <= 0 || par->width > kMaxImageSide || par->height > kMaxImageSide) {
-    return InvalidArgumentError(path + ": " + label + " track has an invalid size " + std::to_string(par->width) +
-                                "x" + std::to_string(par->height));
+    return InvalidArgumentError(path + ": " + label + " track has an invalid size " +
+                                std::to_string(par->width) + "x" + std::to_string(par->height));
   }
   return Status::Ok();
 }
@@ -510,7 +511,8 @@ std::vector<internal::TrackCandidate> ReadStreams(const AVFormatContext* format,
         candidate.kind = internal::TrackCandidate::Kind::kAttachment;
         const auto filename = candidate.tags.find("filename");
         if (candidate.tags.count("K4A_CALIBRATION_FILE") != 0 && !calibration_stream) calibration_stream = i;
-        if (filename != candidate.tags.end() && filename->second == "calibration.json" && !calibration_by_name) {
+        if (filename != candidate.tags.end() && filename->second == "calibration.json" &&
+            !calibration_by_name) {
           calibration_by_name = i;
         }
         break;
@@ -531,16 +533,17 @@ Status SelectTracks(const std::string& path,
                     const std::vector<internal::TrackCandidate>& candidates,
                     RecordingInfo* info) {
   const internal::K4aTrackSelection selection = internal::SelectK4aTracks(candidates);
-  auto fill = [&](const std::optional<int>& index, bool by_tag, const char* label, RecordingTrackInfo* track) {
-    if (!index) return;
-    const internal::TrackCandidate& candidate = candidates[*index];
-    track->present = true;
-    track->stream_index = candidate.stream_index;
-    track->name = candidate.name;
-    track->found_by_tag = by_tag;
-    const auto uid = candidate.tags.find(std::string("K4A_") + label + "_TRACK");
-    if (uid != candidate.tags.end()) track->track_uid = uid->second;
-  };
+  auto fill =
+      [&](const std::optional<int>& index, bool by_tag, const char* label, RecordingTrackInfo* track) {
+        if (!index) return;
+        const internal::TrackCandidate& candidate = candidates[*index];
+        track->present = true;
+        track->stream_index = candidate.stream_index;
+        track->name = candidate.name;
+        track->found_by_tag = by_tag;
+        const auto uid = candidate.tags.find(std::string("K4A_") + label + "_TRACK");
+        if (uid != candidate.tags.end()) track->track_uid = uid->second;
+      };
   fill(selection.color, selection.color_by_tag, "COLOR", &info->color_track);
   fill(selection.depth, selection.depth_by_tag, "DEPTH", &info->depth_track);
   fill(selection.ir, selection.ir_by_tag, "IR", &info->ir_track);
@@ -551,9 +554,10 @@ Status SelectTracks(const std::string& path,
   }
   if (!info->color_track.present && !info->depth_track.present && !info->ir_track.present &&
       !info->imu_track.present) {
-    return InvalidArgumentError(path +
-                                ": not an Azure Kinect recording: no COLOR, DEPTH, IR or IMU track (by K4A_*_TRACK "
-                                "tag or track name)");
+    return InvalidArgumentError(
+        path +
+        ": not an Azure Kinect recording: no COLOR, DEPTH, IR or IMU track (by K4A_*_TRACK "
+        "tag or track name)");
   }
   return Status::Ok();
 }
@@ -580,14 +584,16 @@ Status ParseScalarTags(const std::string& path, RecordingInfo* info) {
   KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t start_offset_ns,
                             ParseIntegerTag(*info, "K4A_START_OFFSET_NS"));
   if (start_offset_ns < 0 || start_offset_ns > kMaxTimestampNs) {
-    return InvalidArgumentError(path + ": tag K4A_START_OFFSET_NS is out of range: " + std::to_string(start_offset_ns));
+    return InvalidArgumentError(
+        path + ": tag K4A_START_OFFSET_NS is out of range: " + std::to_string(start_offset_ns));
   }
   if (std::abs(depth_delay_ns) > kMaxDelayNs) {
-    return InvalidArgumentError(path + ": tag K4A_DEPTH_DELAY_NS is out of range: " + std::to_string(depth_delay_ns));
+    return InvalidArgumentError(
+        path + ": tag K4A_DEPTH_DELAY_NS is out of range: " + std::to_string(depth_delay_ns));
   }
   if (subordinate_delay_ns < 0 || subordinate_delay_ns > kMaxDelayNs) {
-    return InvalidArgumentError(path + ": tag K4A_SUBORDINATE_DELAY_NS is out of range: " +
-                                std::to_string(subordinate_delay_ns));
+    return InvalidArgumentError(
+        path + ": tag K4A_SUBORDINATE_DELAY_NS is out of range: " + std::to_string(subordinate_delay_ns));
   }
   info->depth_delay_off_color = nanoseconds(depth_delay_ns);
   info->start_offset = nanoseconds(start_offset_ns);
@@ -606,7 +612,8 @@ Status ParseDepthTracks(const std::string& path, const AVFormatContext* format, 
   const std::string depth_mode = TagValue(*info, "K4A_DEPTH_MODE");
   if (!depth_mode.empty()) {
     const std::optional<DepthMode> mode = DepthModeFromName(depth_mode);
-    if (!mode) return InvalidArgumentError(path + ": tag K4A_DEPTH_MODE has unknown value '" + depth_mode + "'");
+    if (!mode)
+      return InvalidArgumentError(path + ": tag K4A_DEPTH_MODE has unknown value '" + depth_mode + "'");
     info->depth_mode = *mode;
   } else if (info->depth_track.present || info->ir_track.present) {
     return InvalidArgumentError(path + ": tag K4A_DEPTH_MODE is missing although the recording has a " +
@@ -621,8 +628,9 @@ Status ParseDepthTracks(const std::string& path, const AVFormatContext* format, 
     track->codec = "b16g";
     if (track->width != depth_size.width || track->height != depth_size.height) {
       return InvalidArgumentError(path + ": " + label + " track is " + std::to_string(track->width) + "x" +
-                                  std::to_string(track->height) + " but K4A_DEPTH_MODE " + depth_mode + " is " +
-                                  std::to_string(depth_size.width) + "x" + std::to_string(depth_size.height));
+                                  std::to_string(track->height) + " but K4A_DEPTH_MODE " + depth_mode +
+                                  " is " + std::to_string(depth_size.width) + "x" +
+                                  std::to_string(depth_size.height));
     }
   }
   if (info->depth_mode == DepthMode::kPassiveIr && info->depth_track.present) {
@@ -781,7 +789,8 @@ StatusOr<std::unique_ptr<Demuxer>> OpenChecked(const SourceSpec& spec,
       filled += n;
     }
     head.resize(static_cast<std::size_t>(filled));
-    const Status layout = internal::CheckEbmlLayout(head, source->Size(), options.allow_truncated, truncated_at);
+    const Status layout =
+        internal::CheckEbmlLayout(head, source->Size(), options.allow_truncated, truncated_at);
     if (!layout.ok()) return layout.WithPrefix(spec.name);
   }
   return Demuxer::Open(spec, log, options.allow_truncated && *truncated_at >= 0);
@@ -789,15 +798,20 @@ StatusOr<std::unique_ptr<Demuxer>> OpenChecked(const SourceSpec& spec,
 
 // kDataLoss when the video data end more than two frame periods before the header's duration
 // (damaged clusters FFmpeg skipped). max_block_time_us < 0: no video block was read.
-Status EndOfDataStatus(const std::string& name, const RecordingInfo& info, std::int64_t max_block_time_us,
-                       std::int64_t blocks, std::int64_t last_good_end_byte, const std::deque<std::string>& log) {
+Status EndOfDataStatus(const std::string& name,
+                       const RecordingInfo& info,
+                       std::int64_t max_block_time_us,
+                       std::int64_t blocks,
+                       std::int64_t last_good_end_byte,
+                       const std::deque<std::string>& log) {
   if (info.duration.count() <= 0 || info.frame_period.count() <= 0) return Status::Ok();
-  if (blocks > 0 && max_block_time_us >= info.duration.count() - 2 * info.frame_period.count()) return Status::Ok();
-  const std::string where = blocks == 0 ? "no video block could be read"
-                                        : "the video data end after " + std::to_string(blocks) +
-                                              " blocks at block time " + Micros(microseconds(max_block_time_us)) +
-                                              " (last good block ends at byte " +
-                                              std::to_string(last_good_end_byte) + ")";
+  if (blocks > 0 && max_block_time_us >= info.duration.count() - 2 * info.frame_period.count())
+    return Status::Ok();
+  const std::string where =
+      blocks == 0 ? "no video block could be read"
+                  : "the video data end after " + std::to_string(blocks) + " blocks at block time " +
+                        Micros(microseconds(max_block_time_us)) + " (last good block ends at byte " +
+                        std::to_string(last_good_end_byte) + ")";
   return DataLossError(name + ": " + where + ", but the header's duration is " + Micros(info.duration) +
                        ": clusters are damaged or missing" + LogSuffix(log));
 }
@@ -846,15 +860,25 @@ class MjpegDecoder {
     }
     const AVFrame* frame = frame_.get();
     if (frame->width != width || frame->height != height) {
-      const std::string reason = "JPEG is " + std::to_string(frame->width) + "x" + std::to_string(frame->height) +
-                                 ", the track " + std::to_string(width) + "x" + std::to_string(height);
+      const std::string reason = "JPEG is " + std::to_string(frame->width) + "x" +
+                                 std::to_string(frame->height) + ", the track " + std::to_string(width) +
+                                 "x" + std::to_string(height);
       av_frame_unref(frame_.get());
       return reason;
     }
     const auto source_format = static_cast<AVPixelFormat>(frame->format);
     SwsContext* previous = sws_.release();
-    SwsContext* sws = sws_getCachedContext(previous, width, height, source_format, width, height, AV_PIX_FMT_BGR24,
-                                           SWS_BILINEAR, nullptr, nullptr, nullptr);
+    SwsContext* sws = sws_getCachedContext(previous,
+                                           width,
+                                           height,
+                                           source_format,
+                                           width,
+                                           height,
+                                           AV_PIX_FMT_BGR24,
+                                           SWS_BILINEAR,
+                                           nullptr,
+                                           nullptr,
+                                           nullptr);
     sws_.reset(sws);
     if (sws == nullptr) {
       av_frame_unref(frame_.get());
@@ -864,11 +888,11 @@ class MjpegDecoder {
     int* inv_table = nullptr;
     int* table = nullptr;
     int src_range = 0, dst_range = 0, brightness = 0, contrast = 0, saturation = 0;
-    if (sws_getColorspaceDetails(sws, &inv_table, &src_range, &table, &dst_range, &brightness, &contrast,
-                                 &saturation) >= 0 &&
+    if (sws_getColorspaceDetails(
+            sws, &inv_table, &src_range, &table, &dst_range, &brightness, &contrast, &saturation) >= 0 &&
         src_range != static_cast<int>(full_range)) {
-      sws_setColorspaceDetails(sws, inv_table, full_range ? 1 : 0, table, dst_range, brightness, contrast,
-                               saturation);
+      sws_setColorspaceDetails(
+          sws, inv_table, full_range ? 1 : 0, table, dst_range, brightness, contrast, saturation);
     }
     bgr->create(height, width, CV_8UC3);
     std::uint8_t* destination[4] = {bgr->data, nullptr, nullptr, nullptr};
@@ -919,7 +943,8 @@ std::string_view ColorFormatName(ColorFormat format) {
 
 std::optional<ColorFormat> ColorFormatFromName(std::string_view name) {
   const std::string upper = Upper(name);
-  for (const ColorFormat format : {ColorFormat::kMjpg, ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra}) {
+  for (const ColorFormat format :
+       {ColorFormat::kMjpg, ColorFormat::kNv12, ColorFormat::kYuy2, ColorFormat::kBgra}) {
     if (upper == ColorFormatName(format)) return format;
   }
   return std::nullopt;
@@ -959,7 +984,8 @@ DeviceInfo ToDeviceInfo(const RecordingInfo& info) {
   device.role = info.role;
   device.subordinate_delay_off_master_us =
       std::chrono::duration_cast<microseconds>(info.subordinate_delay_off_master).count();
-  device.depth_delay_off_color_us = std::chrono::duration_cast<microseconds>(info.depth_delay_off_color).count();
+  device.depth_delay_off_color_us =
+      std::chrono::duration_cast<microseconds>(info.depth_delay_off_color).count();
   device.depth_mode = info.depth_mode;
   device.color_resolution = info.color_resolution;
   device.fps = info.fps > 0.0 ? info.fps : 30.0;
@@ -967,7 +993,8 @@ DeviceInfo ToDeviceInfo(const RecordingInfo& info) {
   device.source = info.path;
   if (info.fps <= 0.0) device.notes.push_back("frame rate not in recording: assumed 30 fps");
   if (!info.calibration_error.empty()) {
-    device.notes.push_back("warning: " + info.calibration_error + ": no factory calibration from " + info.path);
+    device.notes.push_back("warning: " + info.calibration_error + ": no factory calibration from " +
+                           info.path);
   }
   return device;
 }
@@ -977,10 +1004,11 @@ void MkvReaderOptions::Check() const {
   THROW_CHECK_LE(decoder_threads, 64, "decoder_threads");
 }
 
-StatusOr<cv::Mat> DecodeRawColor(ColorFormat format, const std::uint8_t* data, std::size_t size, int width,
-                                 int height) {
+StatusOr<cv::Mat> DecodeRawColor(
+    ColorFormat format, const std::uint8_t* data, std::size_t size, int width, int height) {
   if (width <= 0 || height <= 0 || width > kMaxImageSide || height > kMaxImageSide) {
-    return InvalidArgumentError("invalid colour image size " + std::to_string(width) + "x" + std::to_string(height));
+    return InvalidArgumentError("invalid colour image size " + std::to_string(width) + "x" +
+                                std::to_string(height));
   }
   const auto w = static_cast<std::size_t>(width);
   const auto h = static_cast<std::size_t>(height);
@@ -1004,8 +1032,8 @@ StatusOr<cv::Mat> DecodeRawColor(ColorFormat format, const std::uint8_t* data, s
   }
   if (data == nullptr || size != expected) {
     return DataLossError(std::string(ColorFormatName(format)) + " block has " + std::to_string(size) +
-                         " bytes, expected " + std::to_string(expected) + " for " + std::to_string(width) + "x" +
-                         std::to_string(height));
+                         " bytes, expected " + std::to_string(expected) + " for " + std::to_string(width) +
+                         "x" + std::to_string(height));
   }
   cv::Mat bgr;
   auto* bytes = const_cast<std::uint8_t*>(data);  // cv::Mat header only; cvtColor reads it
@@ -1027,12 +1055,14 @@ StatusOr<cv::Mat> DecodeRawColor(ColorFormat format, const std::uint8_t* data, s
 
 StatusOr<cv::Mat> DecodeB16g(const std::uint8_t* data, std::size_t size, int width, int height) {
   if (width <= 0 || height <= 0 || width > kMaxImageSide || height > kMaxImageSide) {
-    return InvalidArgumentError("invalid b16g image size " + std::to_string(width) + "x" + std::to_string(height));
+    return InvalidArgumentError("invalid b16g image size " + std::to_string(width) + "x" +
+                                std::to_string(height));
   }
   const std::size_t expected = static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 2;
   if (data == nullptr || size != expected) {
-    return DataLossError("b16g block has " + std::to_string(size) + " bytes, expected " + std::to_string(expected) +
-                         " for " + std::to_string(width) + "x" + std::to_string(height));
+    return DataLossError("b16g block has " + std::to_string(size) + " bytes, expected " +
+                         std::to_string(expected) + " for " + std::to_string(width) + "x" +
+                         std::to_string(height));
   }
   cv::Mat image(height, width, CV_16UC1);
   for (int row = 0; row < height; ++row) {
@@ -1070,7 +1100,9 @@ namespace internal {
 
 K4aTrackSelection SelectK4aTracks(const std::vector<TrackCandidate>& candidates) {
   K4aTrackSelection selection;
-  auto find = [&](const std::string& tag, std::initializer_list<const char*> names, TrackCandidate::Kind kind,
+  auto find = [&](const std::string& tag,
+                  std::initializer_list<const char*> names,
+                  TrackCandidate::Kind kind,
                   bool* by_tag) -> std::optional<int> {
     for (std::size_t i = 0; i < candidates.size(); ++i) {
       if (candidates[i].kind == kind && candidates[i].tags.count(tag) != 0) {
@@ -1092,11 +1124,13 @@ K4aTrackSelection SelectK4aTracks(const std::vector<TrackCandidate>& candidates)
   selection.imu = find("K4A_IMU_TRACK", {"IMU"}, Kind::kSubtitle, &selection.imu_by_tag);
   // One stream cannot be two tracks (a file tagging one stream twice): keep the first role.
   if (selection.depth && selection.depth == selection.color) selection.depth.reset();
-  if (selection.ir && (selection.ir == selection.color || selection.ir == selection.depth)) selection.ir.reset();
+  if (selection.ir && (selection.ir == selection.color || selection.ir == selection.depth))
+    selection.ir.reset();
   for (std::size_t i = 0; i < candidates.size(); ++i) {
     const int index = static_cast<int>(i);
     if (candidates[i].kind != Kind::kVideo && candidates[i].kind != Kind::kSubtitle) continue;
-    if (index == selection.color || index == selection.depth || index == selection.ir || index == selection.imu) {
+    if (index == selection.color || index == selection.depth || index == selection.ir ||
+        index == selection.imu) {
       continue;
     }
     selection.custom.push_back(index);
@@ -1104,12 +1138,15 @@ K4aTrackSelection SelectK4aTracks(const std::vector<TrackCandidate>& candidates)
   return selection;
 }
 
-Status CheckEbmlLayout(std::string_view head, std::int64_t file_size, bool allow_truncated,
+Status CheckEbmlLayout(std::string_view head,
+                       std::int64_t file_size,
+                       bool allow_truncated,
                        std::int64_t* truncated_at) {
   if (truncated_at != nullptr) *truncated_at = -1;
   if (file_size == 0 || head.empty()) return InvalidArgumentError("not a Matroska file: the file is empty");
   auto byte = [&](std::size_t i) { return static_cast<std::uint8_t>(head[i]); };
-  const bool magic = head.size() >= 4 && byte(0) == 0x1A && byte(1) == 0x45 && byte(2) == 0xDF && byte(3) == 0xA3;
+  const bool magic =
+      head.size() >= 4 && byte(0) == 0x1A && byte(1) == 0x45 && byte(2) == 0xDF && byte(3) == 0xA3;
   if (!magic) {
     return InvalidArgumentError("not a Matroska file: no EBML header at byte 0 (expected 1A 45 DF A3)");
   }
@@ -1142,14 +1179,15 @@ Status CheckEbmlLayout(std::string_view head, std::int64_t file_size, bool allow
   const std::uint64_t segment_pos = 4 + length + *header_size;
   if (segment_pos >= static_cast<std::uint64_t>(file_size)) {
     return OutOfRangeError("truncated: the file has " + std::to_string(file_size) +
-                           " bytes and ends inside or right after the EBML header (" + std::to_string(segment_pos) +
-                           " bytes)");
+                           " bytes and ends inside or right after the EBML header (" +
+                           std::to_string(segment_pos) + " bytes)");
   }
   if (segment_pos + 12 > head.size()) return Status::Ok();  // header too long to check here; FFmpeg does
-  const bool segment = byte(segment_pos) == 0x18 && byte(segment_pos + 1) == 0x53 && byte(segment_pos + 2) == 0x80 &&
-                       byte(segment_pos + 3) == 0x67;
+  const bool segment = byte(segment_pos) == 0x18 && byte(segment_pos + 1) == 0x53 &&
+                       byte(segment_pos + 2) == 0x80 && byte(segment_pos + 3) == 0x67;
   if (!segment) {
-    return InvalidArgumentError("not a Matroska file: no Segment element at byte " + std::to_string(segment_pos));
+    return InvalidArgumentError("not a Matroska file: no Segment element at byte " +
+                                std::to_string(segment_pos));
   }
   const std::optional<std::uint64_t> segment_size = read_vint(segment_pos + 4, &length, &unknown);
   if (!segment_size) {
@@ -1163,8 +1201,9 @@ Status CheckEbmlLayout(std::string_view head, std::int64_t file_size, bool allow
       if (truncated_at != nullptr) *truncated_at = file_size;
       return Status::Ok();
     }
-    return OutOfRangeError("truncated: the Matroska Segment declares " + std::to_string(end) + " bytes but the file has " +
-                           std::to_string(file_size) + " (data missing from byte " + std::to_string(file_size) + ")");
+    return OutOfRangeError("truncated: the Matroska Segment declares " + std::to_string(end) +
+                           " bytes but the file has " + std::to_string(file_size) +
+                           " (data missing from byte " + std::to_string(file_size) + ")");
   }
   return Status::Ok();
 }
@@ -1225,7 +1264,8 @@ class MkvReader::Impl {
 
   // Keeps the enabled colour / depth / IR streams in the capture demuxer.
   void ConfigureCaptureStreams() {
-    const std::array<const RecordingTrackInfo*, kNumVideo> tracks{&info.color_track, &info.depth_track, &info.ir_track};
+    const std::array<const RecordingTrackInfo*, kNumVideo> tracks{
+        &info.color_track, &info.depth_track, &info.ir_track};
     const std::array<bool, kNumVideo> enabled{options.read_color, options.read_depth, options.read_ir};
     std::vector<int> keep;
     for (int v = 0; v < kNumVideo; ++v) {
@@ -1288,9 +1328,9 @@ class MkvReader::Impl {
       }
       const std::int64_t block_time_us = ToMicroseconds(packet->pts, stream->time_base);
       if (std::abs(block_time_us) > kMaxBlockTimeUs) {
-        return DataLossError(spec.name + ": " + TrackLabel(v) + " frame " + std::to_string(index) + " at byte " +
-                             std::to_string(packet->pos) + " has an implausible block time of " +
-                             std::to_string(block_time_us) + " us");
+        return DataLossError(spec.name + ": " + TrackLabel(v) + " frame " + std::to_string(index) +
+                             " at byte " + std::to_string(packet->pos) +
+                             " has an implausible block time of " + std::to_string(block_time_us) + " us");
       }
       PendingBlock block;
       block.device_timestamp_us = info.DeviceTimestamp(microseconds(block_time_us)).count();
@@ -1318,8 +1358,12 @@ class MkvReader::Impl {
     bool any_video = false;
     for (const int s : stream_of) any_video = any_video || s >= 0;
     if (!any_video || info.duration.count() <= 0 || info.frame_period.count() <= 0) return Status::Ok();
-    return EndOfDataStatus(spec.name, info, max_block_time_us, blocks_read[0] + blocks_read[1] + blocks_read[2],
-                           last_good_end_byte, log);
+    return EndOfDataStatus(spec.name,
+                           info,
+                           max_block_time_us,
+                           blocks_read[0] + blocks_read[1] + blocks_read[2],
+                           last_good_end_byte,
+                           log);
   }
 
   // Decodes one block into `image`; a message on failure.
@@ -1341,8 +1385,11 @@ class MkvReader::Impl {
         }
         return mjpeg->Decode(packet, track.width, track.height, &image->image);
       }
-      StatusOr<cv::Mat> bgr = DecodeRawColor(*info.color_format, packet->data,
-                                             static_cast<std::size_t>(packet->size), track.width, track.height);
+      StatusOr<cv::Mat> bgr = DecodeRawColor(*info.color_format,
+                                             packet->data,
+                                             static_cast<std::size_t>(packet->size),
+                                             track.width,
+                                             track.height);
       if (!bgr.ok()) return bgr.status().message();
       image->image = std::move(bgr).value();
       return "";
@@ -1374,8 +1421,9 @@ class MkvReader::Impl {
       RecordingImage image;
       const std::string failure = DecodeBlock(v, block, &image);
       if (!failure.empty()) {
-        const std::string message = spec.name + ": " + TrackLabel(v) + " frame " + std::to_string(block.frame_index) +
-                                    " (device " + Micros(microseconds(block.device_timestamp_us)) + ", block at byte " +
+        const std::string message = spec.name + ": " + TrackLabel(v) + " frame " +
+                                    std::to_string(block.frame_index) + " (device " +
+                                    Micros(microseconds(block.device_timestamp_us)) + ", block at byte " +
                                     std::to_string(block.packet->pos) + "): " + failure + LogSuffix(log);
         if (!options.skip_corrupt_frames) return DataLossError(message);
         warnings.push_back("skipped " + message);
@@ -1385,8 +1433,8 @@ class MkvReader::Impl {
       std::optional<RecordingImage>& slot = v == 0 ? capture.color : v == 1 ? capture.depth : capture.ir;
       slot = std::move(image);
     }
-    capture.timestamp = capture.color ? capture.color->device_timestamp
-                                      : microseconds(depth_or_ir_sync.value_or(*earliest));
+    capture.timestamp =
+        capture.color ? capture.color->device_timestamp : microseconds(depth_or_ir_sync.value_or(*earliest));
     return std::optional<Capture>(std::move(capture));
   }
 
@@ -1433,14 +1481,16 @@ const std::vector<std::string>& MkvReader::warnings() const { return impl_->warn
 
 namespace {
 
-StatusOr<std::unique_ptr<MkvReader::Impl>> OpenImpl(SourceSpec spec, const MkvReaderOptions& options,
+StatusOr<std::unique_ptr<MkvReader::Impl>> OpenImpl(SourceSpec spec,
+                                                    const MkvReaderOptions& options,
                                                     std::unique_ptr<Demuxer>* header_demuxer) {
   options.Check();
   auto impl = std::make_unique<MkvReader::Impl>();
   impl->spec = std::move(spec);
   impl->options = options;
   ScopedLogCapture capture(&impl->log);
-  KINMOCAP_ASSIGN_OR_RETURN(*header_demuxer, OpenChecked(impl->spec, options, &impl->log, &impl->truncated_at));
+  KINMOCAP_ASSIGN_OR_RETURN(*header_demuxer,
+                            OpenChecked(impl->spec, options, &impl->log, &impl->truncated_at));
   KINMOCAP_ASSIGN_OR_RETURN(ParsedHeader parsed, ParseHeader(impl->spec, **header_demuxer, options));
   impl->info = std::move(parsed.info);
   if (impl->truncated_at >= 0) {
@@ -1452,7 +1502,8 @@ StatusOr<std::unique_ptr<MkvReader::Impl>> OpenImpl(SourceSpec spec, const MkvRe
 
 StatusOr<std::unique_ptr<MkvReader::Impl>> OpenReaderImpl(SourceSpec spec, const MkvReaderOptions& options) {
   std::unique_ptr<Demuxer> demuxer;
-  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader::Impl> impl, OpenImpl(std::move(spec), options, &demuxer));
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader::Impl> impl,
+                            OpenImpl(std::move(spec), options, &demuxer));
   // The header demuxer becomes the capture demuxer (avoids parsing the header twice).
   ScopedLogCapture capture(&impl->log);
   impl->capture_demuxer = std::move(demuxer);
@@ -1511,16 +1562,20 @@ StatusOr<std::vector<int>> CheckRecordingSetRoles(const std::vector<RecordingInf
   for (std::size_t i = 0; i < infos.size(); ++i) {
     if (i > 0) listing += ", ";
     listing += infos[i].path + " (" + std::string(DeviceRoleName(infos[i].role)) + ")";
-    if (infos[i].role == DeviceRole::kMaster) masters.push_back(static_cast<int>(i));
-    else if (infos[i].role == DeviceRole::kSubordinate) subordinates.push_back(static_cast<int>(i));
-    else others.push_back(static_cast<int>(i));
+    if (infos[i].role == DeviceRole::kMaster)
+      masters.push_back(static_cast<int>(i));
+    else if (infos[i].role == DeviceRole::kSubordinate)
+      subordinates.push_back(static_cast<int>(i));
+    else
+      others.push_back(static_cast<int>(i));
   }
   if (masters.size() != 1) {
     return InvalidArgumentError("recording set needs exactly one MASTER file, found " +
                                 std::to_string(masters.size()) + ": " + listing);
   }
   if (!others.empty()) {
-    return InvalidArgumentError("recording set: every file except the master must be SUBORDINATE: " + listing);
+    return InvalidArgumentError("recording set: every file except the master must be SUBORDINATE: " +
+                                listing);
   }
   std::vector<int> order{masters.front()};
   order.insert(order.end(), subordinates.begin(), subordinates.end());
@@ -1537,7 +1592,8 @@ StatusOr<std::unique_ptr<RecordingSet>> RecordingSet::Open(const std::vector<std
   return FromReaders(std::move(readers));
 }
 
-StatusOr<std::unique_ptr<RecordingSet>> RecordingSet::FromReaders(std::vector<std::unique_ptr<MkvReader>> readers) {
+StatusOr<std::unique_ptr<RecordingSet>> RecordingSet::FromReaders(
+    std::vector<std::unique_ptr<MkvReader>> readers) {
   std::vector<RecordingInfo> infos;
   for (const auto& reader : readers) {
     THROW_CHECK(reader != nullptr, "RecordingSet::FromReaders: null reader");
@@ -1557,7 +1613,8 @@ StatusOr<std::unique_ptr<RecordingSet>> RecordingSet::FromReaders(std::vector<st
                                std::to_string(master.fps) + " fps)");
     }
     if (sub.depth_mode != master.depth_mode) {
-      set->warnings_.push_back("depth mode differs: " + std::string(DepthModeName(sub.depth_mode)) + " (" + who + ")");
+      set->warnings_.push_back("depth mode differs: " + std::string(DepthModeName(sub.depth_mode)) + " (" +
+                               who + ")");
     }
     if (sub.color_resolution != master.color_resolution) {
       set->warnings_.push_back("colour resolution differs: " +
@@ -1588,7 +1645,8 @@ StatusOr<std::optional<SetCapture>> RecordingSet::NextCapture() {
       KINMOCAP_ASSIGN_OR_RETURN(pending_[d], readers_[d]->NextCapture());
       if (!pending_[d]) exhausted_[d] = true;
     }
-    if (pending_[d] && (!best || pending_[d]->timestamp < pending_[*best]->timestamp)) best = static_cast<int>(d);
+    if (pending_[d] && (!best || pending_[d]->timestamp < pending_[*best]->timestamp))
+      best = static_cast<int>(d);
   }
   if (!best) return std::optional<SetCapture>();
   SetCapture out;
@@ -1604,14 +1662,17 @@ namespace {
 
 StatusOr<RecordingSummary> Summarize(SourceSpec spec, const MkvReaderOptions& options) {
   std::unique_ptr<Demuxer> demuxer;
-  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader::Impl> impl, OpenImpl(std::move(spec), options, &demuxer));
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader::Impl> impl,
+                            OpenImpl(std::move(spec), options, &demuxer));
   ScopedLogCapture capture(&impl->log);
   RecordingSummary summary;
   summary.info = impl->info;
   const RecordingInfo& info = summary.info;
   const std::array<std::pair<const RecordingTrackInfo*, TrackSummary*>, 4> tracks{
-      std::pair{&info.color_track, &summary.color}, std::pair{&info.depth_track, &summary.depth},
-      std::pair{&info.ir_track, &summary.ir}, std::pair{&info.imu_track, &summary.imu}};
+      std::pair{&info.color_track, &summary.color},
+      std::pair{&info.depth_track, &summary.depth},
+      std::pair{&info.ir_track, &summary.ir},
+      std::pair{&info.imu_track, &summary.imu}};
   std::vector<int> keep;
   for (const auto& [track, out] : tracks) {
     out->present = track->present;
@@ -1639,8 +1700,8 @@ StatusOr<RecordingSummary> Summarize(SourceSpec spec, const MkvReaderOptions& op
       const std::int64_t block_time_us = ToMicroseconds(packet->pts, stream->time_base);
       if (std::abs(block_time_us) > kMaxBlockTimeUs) {
         return DataLossError(impl->spec.name + ": " + track->name + " block " + std::to_string(out->count) +
-                             " at byte " + std::to_string(packet->pos) + " has an implausible block time of " +
-                             std::to_string(block_time_us) + " us");
+                             " at byte " + std::to_string(packet->pos) +
+                             " has an implausible block time of " + std::to_string(block_time_us) + " us");
       }
       if (track == &info.imu_track) {
         StatusOr<std::vector<ImuSample>> samples =
@@ -1677,7 +1738,8 @@ StatusOr<RecordingSummary> Summarize(SourceSpec spec, const MkvReaderOptions& op
   }
   if (info.calibration) {
     try {
-      if (info.depth_mode != DepthMode::kOff) summary.depth_intrinsics = info.calibration->DepthIntrinsics(info.depth_mode);
+      if (info.depth_mode != DepthMode::kOff)
+        summary.depth_intrinsics = info.calibration->DepthIntrinsics(info.depth_mode);
       if (info.color_resolution != ColorResolution::kOff) {
         summary.color_intrinsics = info.calibration->ColorIntrinsics(info.color_resolution);
       }
@@ -1691,7 +1753,8 @@ StatusOr<RecordingSummary> Summarize(SourceSpec spec, const MkvReaderOptions& op
 
 }  // namespace
 
-StatusOr<RecordingSummary> SummarizeRecording(const std::filesystem::path& path, const MkvReaderOptions& options) {
+StatusOr<RecordingSummary> SummarizeRecording(const std::filesystem::path& path,
+                                              const MkvReaderOptions& options) {
   SourceSpec spec;
   spec.name = path.string();
   spec.path = path;

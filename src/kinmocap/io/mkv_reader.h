@@ -39,6 +39,10 @@
 //   }
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <chrono>
 #include <cstddef>
@@ -46,16 +50,11 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include <opencv2/core.hpp>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -66,7 +65,7 @@ enum class ColorFormat {
   kYuy2,  // "YUY2": Y0 U Y1 V, stride = 2 * width
   kBgra,  // "BGRA": 4 bytes per pixel B, G, R, A, stride = 4 * width
 };
-std::string_view ColorFormatName(ColorFormat format);                  // "MJPG", "NV12", "YUY2", "BGRA"
+std::string_view ColorFormatName(ColorFormat format);                   // "MJPG", "NV12", "YUY2", "BGRA"
 std::optional<ColorFormat> ColorFormatFromName(std::string_view name);  // case-insensitive
 
 // One of the four built-in tracks of a recording.
@@ -75,13 +74,13 @@ std::string_view K4aTrackName(K4aTrack track);  // "COLOR", "DEPTH", "IR", "IMU"
 
 struct RecordingTrackInfo {
   bool present = false;
-  int stream_index = -1;         // FFmpeg stream index
-  std::string name;              // Matroska TrackName ("COLOR", ...)
-  std::string track_uid;         // value of its K4A_<NAME>_TRACK tag (the TrackUID), "" if untagged
-  std::string codec;             // "MJPG", "NV12", "YUY2", "BGRA", "b16g", "S_K4A/IMU"
-  int width = 0;                 // pixels (video tracks)
+  int stream_index = -1;  // FFmpeg stream index
+  std::string name;       // Matroska TrackName ("COLOR", ...)
+  std::string track_uid;  // value of its K4A_<NAME>_TRACK tag (the TrackUID), "" if untagged
+  std::string codec;      // "MJPG", "NV12", "YUY2", "BGRA", "b16g", "S_K4A/IMU"
+  int width = 0;          // pixels (video tracks)
   int height = 0;
-  bool found_by_tag = false;     // false: found by the track-name fallback
+  bool found_by_tag = false;  // false: found by the track-name fallback
 };
 
 // Everything the file header says about the recording.
@@ -89,26 +88,26 @@ struct RecordingInfo {
   std::string path;  // file path, or the name given to OpenMemory
   std::int64_t file_size_bytes = 0;
 
-  std::string serial;                                  // K4A_DEVICE_SERIAL_NUMBER ("" if absent)
-  DeviceRole role = DeviceRole::kStandalone;           // K4A_WIRED_SYNC_MODE (absent: STANDALONE)
+  std::string serial;                                        // K4A_DEVICE_SERIAL_NUMBER ("" if absent)
+  DeviceRole role = DeviceRole::kStandalone;                 // K4A_WIRED_SYNC_MODE (absent: STANDALONE)
   std::chrono::nanoseconds subordinate_delay_off_master{0};  // K4A_SUBORDINATE_DELAY_NS (subordinate)
   std::chrono::nanoseconds depth_delay_off_color{0};         // K4A_DEPTH_DELAY_NS
   std::chrono::nanoseconds start_offset{0};                  // K4A_START_OFFSET_NS
   std::string color_firmware_version;                        // K4A_COLOR_FIRMWARE_VERSION
   std::string depth_firmware_version;                        // K4A_DEPTH_FIRMWARE_VERSION
 
-  std::optional<ColorFormat> color_format;                 // nullopt: no colour track
+  std::optional<ColorFormat> color_format;                   // nullopt: no colour track
   ColorResolution color_resolution = ColorResolution::kOff;  // from the track size; kOff if none/unknown
-  std::string color_mode;                                  // K4A_COLOR_MODE verbatim ("MJPG_720P")
-  DepthMode depth_mode = DepthMode::kOff;                  // K4A_DEPTH_MODE (kOff if absent)
-  std::string ir_mode;                                     // K4A_IR_MODE ("ACTIVE" / "PASSIVE" / "")
-  std::string imu_mode;                                    // K4A_IMU_MODE ("ON" / "")
-  double fps = 0.0;                                        // from the tracks' DefaultDuration; 0 if unknown
-  std::chrono::microseconds frame_period{0};               // 1 / fps
-  std::chrono::microseconds duration{0};                   // Segment Info duration
+  std::string color_mode;                                    // K4A_COLOR_MODE verbatim ("MJPG_720P")
+  DepthMode depth_mode = DepthMode::kOff;                    // K4A_DEPTH_MODE (kOff if absent)
+  std::string ir_mode;                                       // K4A_IR_MODE ("ACTIVE" / "PASSIVE" / "")
+  std::string imu_mode;                                      // K4A_IMU_MODE ("ON" / "")
+  double fps = 0.0;                                          // from the tracks' DefaultDuration; 0 if unknown
+  std::chrono::microseconds frame_period{0};                 // 1 / fps
+  std::chrono::microseconds duration{0};                     // Segment Info duration
 
   RecordingTrackInfo color_track, depth_track, ir_track, imu_track;
-  std::vector<std::string> custom_tracks;   // names of other tracks (K4A_CUSTOM_TRACK_* etc.)
+  std::vector<std::string> custom_tracks;  // names of other tracks (K4A_CUSTOM_TRACK_* etc.)
 
   // Every K4A_* tag (global, per track, per attachment) by name; a name seen twice keeps the
   // global one, then the first track's.
@@ -119,7 +118,7 @@ struct RecordingInfo {
   // Why `calibration` is empty, one line ("no calibration.json attachment", "calibration.json
   // attachment does not parse: <field>: ..."); "" when it parsed. Also in `warnings`.
   std::string calibration_error;
-  std::vector<std::string> warnings;              // non-fatal findings (missing calibration, ...)
+  std::vector<std::string> warnings;  // non-fatal findings (missing calibration, ...)
 
   const RecordingTrackInfo& track(K4aTrack t) const;
   // The device timestamp of a block time: block time + start offset (µs, truncating the ns tag).
@@ -153,9 +152,9 @@ struct Capture {
 
 // One IMU sample (docs/azure-kinect.md §3.2; k4a_imu_sample_t). Axes are the IMU's own.
 struct ImuSample {
-  std::chrono::microseconds acc_device_timestamp{0};   // accelerometer, device clock
-  Eigen::Vector3f acc_mps2 = Eigen::Vector3f::Zero();  // m/s²
-  std::chrono::microseconds gyro_device_timestamp{0};  // gyroscope, device clock
+  std::chrono::microseconds acc_device_timestamp{0};     // accelerometer, device clock
+  Eigen::Vector3f acc_mps2 = Eigen::Vector3f::Zero();    // m/s²
+  std::chrono::microseconds gyro_device_timestamp{0};    // gyroscope, device clock
   Eigen::Vector3f gyro_radps = Eigen::Vector3f::Zero();  // rad/s
 };
 
@@ -267,10 +266,10 @@ StatusOr<std::vector<int>> CheckRecordingSetRoles(const std::vector<RecordingInf
 
 struct TrackSummary {
   bool present = false;
-  std::string codec;                               // as RecordingTrackInfo::codec
-  int width = 0, height = 0;                       // video tracks
-  std::int64_t count = 0;                          // blocks (video) or samples (IMU)
-  std::chrono::microseconds first_timestamp{0};    // device clock; IMU: first accelerometer time
+  std::string codec;                             // as RecordingTrackInfo::codec
+  int width = 0, height = 0;                     // video tracks
+  std::int64_t count = 0;                        // blocks (video) or samples (IMU)
+  std::chrono::microseconds first_timestamp{0};  // device clock; IMU: first accelerometer time
   std::chrono::microseconds last_timestamp{0};
 };
 
@@ -295,8 +294,8 @@ StatusOr<RecordingSummary> SummarizeRecordingMemory(std::string name,
 // Colour block → BGR image. MJPG is not handled here (needs libavcodec; MkvReader does it).
 // kDataLoss when `size` does not match width x height of the format (NV12: w*h*3/2, YUY2: w*h*2,
 // BGRA: w*h*4); kInvalidArgument for odd sizes where the format needs even ones.
-StatusOr<cv::Mat> DecodeRawColor(ColorFormat format, const std::uint8_t* data, std::size_t size, int width,
-                                 int height);
+StatusOr<cv::Mat> DecodeRawColor(
+    ColorFormat format, const std::uint8_t* data, std::size_t size, int width, int height);
 // b16g block (big-endian u16) → CV_16UC1 in host order. kDataLoss unless size == 2 * width * height.
 StatusOr<cv::Mat> DecodeB16g(const std::uint8_t* data, std::size_t size, int width, int height);
 // IMU block → samples (n x 40 bytes, little-endian; timestamps in the file are device ns).
@@ -309,14 +308,14 @@ namespace internal {
 struct TrackCandidate {
   int stream_index = -1;
   enum class Kind { kVideo, kSubtitle, kAttachment, kOther } kind = Kind::kOther;
-  std::string name;                           // TrackName (FFmpeg "title")
-  std::map<std::string, std::string> tags;    // the stream's metadata
+  std::string name;                         // TrackName (FFmpeg "title")
+  std::map<std::string, std::string> tags;  // the stream's metadata
 };
 
 struct K4aTrackSelection {
-  std::optional<int> color, depth, ir, imu;   // indices into the candidate vector
+  std::optional<int> color, depth, ir, imu;  // indices into the candidate vector
   bool color_by_tag = false, depth_by_tag = false, ir_by_tag = false, imu_by_tag = false;
-  std::vector<int> custom;                    // other video / subtitle tracks
+  std::vector<int> custom;  // other video / subtitle tracks
 };
 
 // The SDK's rule: a track carrying K4A_<NAME>_TRACK, else a track named <NAME> (IR also
@@ -327,7 +326,9 @@ K4aTrackSelection SelectK4aTracks(const std::vector<TrackCandidate>& candidates)
 // Minimal EBML check of a file's first bytes and size: the EBML magic, then the Segment's declared
 // size against the file size. kInvalidArgument (not Matroska / EBML), kOutOfRange with the byte
 // offset where the data stop when truncated (`*truncated_at` set, status OK, when allow_truncated).
-Status CheckEbmlLayout(std::string_view head, std::int64_t file_size, bool allow_truncated,
+Status CheckEbmlLayout(std::string_view head,
+                       std::int64_t file_size,
+                       bool allow_truncated,
                        std::int64_t* truncated_at);
 
 }  // namespace internal

@@ -1,5 +1,8 @@
 #include "kinmocap/io/offline_processor_reader.h"
 
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/io/k4abt_csv_reader.h"
+
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -8,9 +11,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/io/k4abt_csv_reader.h"
 
 namespace kinmocap {
 namespace {
@@ -33,7 +33,8 @@ std::optional<std::int64_t> AsInteger(const Json& value, std::int64_t min, std::
   }
   if (value.is_number_float()) {
     const double v = value.get<double>();
-    if (!std::isfinite(v) || v != std::floor(v) || v < static_cast<double>(min) || v > static_cast<double>(max)) {
+    if (!std::isfinite(v) || v != std::floor(v) || v < static_cast<double>(min) ||
+        v > static_cast<double>(max)) {
       return std::nullopt;
     }
     return static_cast<std::int64_t>(v);
@@ -44,13 +45,15 @@ std::optional<std::int64_t> AsInteger(const Json& value, std::int64_t min, std::
 // Reads `count` finite numbers from a JSON array into out[0..count).
 Status ReadNumbers(const Json& value, int count, const std::string& where, float* out) {
   if (!value.is_array() || static_cast<int>(value.size()) != count) {
-    return InvalidArgumentError(where + ": expected an array of " + std::to_string(count) + " numbers, got " +
-                                (value.is_array() ? std::to_string(value.size()) + " entries" : TypeName(value)));
+    return InvalidArgumentError(
+        where + ": expected an array of " + std::to_string(count) + " numbers, got " +
+        (value.is_array() ? std::to_string(value.size()) + " entries" : TypeName(value)));
   }
   for (int k = 0; k < count; ++k) {
     const Json& v = value[static_cast<std::size_t>(k)];
     if (!v.is_number()) {
-      return InvalidArgumentError(where + "[" + std::to_string(k) + "]: expected a number, got " + TypeName(v));
+      return InvalidArgumentError(where + "[" + std::to_string(k) + "]: expected a number, got " +
+                                  TypeName(v));
     }
     const double d = v.get<double>();
     if (!std::isfinite(d) || std::abs(d) > 1e30) {
@@ -62,16 +65,21 @@ Status ReadNumbers(const Json& value, int count, const std::string& where, float
 }
 
 // Per-joint arrays: 32 entries of `per_joint` numbers, entry i for joint order[i].
-Status ReadJointArray(const Json& value, int per_joint, const std::array<int, kNumJoints>& order,
-                      const std::string& where, std::array<std::array<float, 4>, kNumJoints>* out) {
+Status ReadJointArray(const Json& value,
+                      int per_joint,
+                      const std::array<int, kNumJoints>& order,
+                      const std::string& where,
+                      std::array<std::array<float, 4>, kNumJoints>* out) {
   if (!value.is_array()) return InvalidArgumentError(where + ": expected an array, got " + TypeName(value));
   if (value.size() != static_cast<std::size_t>(kNumJoints)) {
     return InvalidArgumentError(where + ": expected " + std::to_string(kNumJoints) + " joints, got " +
                                 std::to_string(value.size()));
   }
   for (int i = 0; i < kNumJoints; ++i) {
-    KINMOCAP_RETURN_IF_ERROR(ReadNumbers(value[static_cast<std::size_t>(i)], per_joint,
-                                         where + "[" + std::to_string(i) + "]", (*out)[order[i]].data()));
+    KINMOCAP_RETURN_IF_ERROR(ReadNumbers(value[static_cast<std::size_t>(i)],
+                                         per_joint,
+                                         where + "[" + std::to_string(i) + "]",
+                                         (*out)[order[i]].data()));
   }
   return Status::Ok();
 }
@@ -91,10 +99,12 @@ StatusOr<std::array<int, kNumJoints>> ReadJointOrder(const Json& root, const std
   for (int i = 0; i < kNumJoints; ++i) {
     const Json& entry = (*it)[static_cast<std::size_t>(i)];
     const std::string at = where + "[" + std::to_string(i) + "]";
-    if (!entry.is_string()) return InvalidArgumentError(at + ": expected a joint name, got " + TypeName(entry));
+    if (!entry.is_string())
+      return InvalidArgumentError(at + ": expected a joint name, got " + TypeName(entry));
     const std::optional<JointId> joint = JointFromName(entry.get<std::string>());
     if (!joint) return InvalidArgumentError(at + ": unknown joint '" + entry.get<std::string>() + "'");
-    if (seen[Index(*joint)]) return InvalidArgumentError(at + ": duplicate joint '" + entry.get<std::string>() + "'");
+    if (seen[Index(*joint)])
+      return InvalidArgumentError(at + ": duplicate joint '" + entry.get<std::string>() + "'");
     seen[Index(*joint)] = true;
     order[i] = Index(*joint);
   }
@@ -115,7 +125,8 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
   } catch (const Json::exception& error) {
     return InvalidArgumentError(name + ": invalid JSON: " + error.what());
   }
-  if (!root.is_object()) return InvalidArgumentError(name + ": expected a JSON object, got " + TypeName(root));
+  if (!root.is_object())
+    return InvalidArgumentError(name + ": expected a JSON object, got " + TypeName(root));
   using JointOrder = std::array<int, kNumJoints>;
   KINMOCAP_ASSIGN_OR_RETURN(const JointOrder order, ReadJointOrder(root, name));
   const auto frames_it = root.find("frames");
@@ -135,24 +146,29 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
   for (std::size_t f = 0; f < frames_it->size(); ++f) {
     const Json& frame_json = (*frames_it)[f];
     std::string where = name + ": frames[" + std::to_string(f) + "]";
-    if (!frame_json.is_object()) return InvalidArgumentError(where + ": expected an object, got " + TypeName(frame_json));
+    if (!frame_json.is_object())
+      return InvalidArgumentError(where + ": expected an object, got " + TypeName(frame_json));
     const auto id_it = frame_json.find("frame_id");
     if (id_it != frame_json.end()) {
-      const std::optional<std::int64_t> frame_id = AsInteger(*id_it, 0, std::numeric_limits<std::int64_t>::max() / 2);
+      const std::optional<std::int64_t> frame_id =
+          AsInteger(*id_it, 0, std::numeric_limits<std::int64_t>::max() / 2);
       if (!frame_id) return InvalidArgumentError(where + ": frame_id: expected a non-negative integer");
       where += " (frame_id " + std::to_string(*frame_id) + ")";
-      if (previous_frame_id && *frame_id > *previous_frame_id + 1) skipped_frame_ids += *frame_id - *previous_frame_id - 1;
+      if (previous_frame_id && *frame_id > *previous_frame_id + 1)
+        skipped_frame_ids += *frame_id - *previous_frame_id - 1;
       previous_frame_id = frame_id;
     }
     const auto ts_it = frame_json.find("timestamp_usec");
     if (ts_it == frame_json.end()) return InvalidArgumentError(where + ": missing 'timestamp_usec'");
     const std::optional<std::int64_t> timestamp_us =
         AsInteger(*ts_it, 0, std::numeric_limits<std::int64_t>::max() / 2);
-    if (!timestamp_us) return InvalidArgumentError(where + ": timestamp_usec: expected a non-negative integer (µs)");
+    if (!timestamp_us)
+      return InvalidArgumentError(where + ": timestamp_usec: expected a non-negative integer (µs)");
 
     BodyFrame& frame = stream.frames.emplace_back();
     frame.device_timestamp = std::chrono::microseconds(*timestamp_us);
-    if (stream.frames.size() > 1 && frame.device_timestamp < stream.frames[stream.frames.size() - 2].device_timestamp) {
+    if (stream.frames.size() > 1 &&
+        frame.device_timestamp < stream.frames[stream.frames.size() - 2].device_timestamp) {
       ++frames_out_of_order;
     }
     const auto bodies_it = frame_json.find("bodies");
@@ -170,8 +186,8 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
       return InvalidArgumentError(where + ": bodies: expected an array, got " + TypeName(*bodies_it));
     }
     if (num_bodies && static_cast<std::size_t>(*num_bodies) != bodies_it->size()) {
-      return InvalidArgumentError(where + ": num_bodies is " + std::to_string(*num_bodies) + " but 'bodies' has " +
-                                  std::to_string(bodies_it->size()) + " entries");
+      return InvalidArgumentError(where + ": num_bodies is " + std::to_string(*num_bodies) +
+                                  " but 'bodies' has " + std::to_string(bodies_it->size()) + " entries");
     }
     for (std::size_t b = 0; b < bodies_it->size(); ++b) {
       const Json& body_json = (*bodies_it)[b];
@@ -182,14 +198,17 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
       Body& body = frame.bodies.emplace_back();
       const auto body_id_it = body_json.find("body_id");
       if (body_id_it != body_json.end()) {
-        const std::optional<std::int64_t> id = AsInteger(*body_id_it, 0, std::numeric_limits<std::uint32_t>::max());
+        const std::optional<std::int64_t> id =
+            AsInteger(*body_id_it, 0, std::numeric_limits<std::uint32_t>::max());
         if (!id) return InvalidArgumentError(body_where + ": body_id: expected an integer in 0..4294967295");
         body.id = static_cast<std::uint32_t>(*id);
         body_where += " (body_id " + std::to_string(*id) + ")";
       }
       const auto positions_it = body_json.find("joint_positions");
-      if (positions_it == body_json.end()) return InvalidArgumentError(body_where + ": missing 'joint_positions'");
-      KINMOCAP_RETURN_IF_ERROR(ReadJointArray(*positions_it, 3, order, body_where + ": joint_positions", &values));
+      if (positions_it == body_json.end())
+        return InvalidArgumentError(body_where + ": missing 'joint_positions'");
+      KINMOCAP_RETURN_IF_ERROR(
+          ReadJointArray(*positions_it, 3, order, body_where + ": joint_positions", &values));
       for (int j = 0; j < kNumJoints; ++j) {
         body.joints[j].position_mm = Eigen::Vector3f(values[j][0], values[j][1], values[j][2]);
         body.joints[j].confidence = Confidence::kMedium;
@@ -215,21 +234,25 @@ StatusOr<DeviceStream> ParseOfflineProcessorJson(std::string_view text, std::str
   std::vector<std::string>& notes = stream.info.notes;
   notes.push_back("imported from offline_processor JSON '" + name +
                   "': the format has no joint confidence, every joint is set to MEDIUM");
-  notes.push_back("no device metadata (serial, role, delays, calibration) in the file; supply them with a device "
-                  "sidecar or the matching .mkv");
+  notes.push_back(
+      "no device metadata (serial, role, delays, calibration) in the file; supply them with a device "
+      "sidecar or the matching .mkv");
   for (const char* key : {"k4abt_sdk_version", "source_file"}) {
     const auto it = root.find(key);
-    if (it != root.end() && it->is_string()) notes.push_back(std::string(key) + ": " + it->get<std::string>());
+    if (it != root.end() && it->is_string())
+      notes.push_back(std::string(key) + ": " + it->get<std::string>());
   }
   if (skipped_frame_ids > 0) {
-    notes.push_back(std::to_string(skipped_frame_ids) + " frame_id values skipped (captures without a body frame)");
+    notes.push_back(std::to_string(skipped_frame_ids) +
+                    " frame_id values skipped (captures without a body frame)");
   }
   if (bodies_without_orientations > 0) {
     notes.push_back(std::to_string(bodies_without_orientations) +
                     " bodies without joint_orientations: identity orientations");
   }
   if (frames_out_of_order > 0) {
-    notes.push_back(std::to_string(frames_out_of_order) + " frames out of timestamp order (kept in file order)");
+    notes.push_back(std::to_string(frames_out_of_order) +
+                    " frames out of timestamp order (kept in file order)");
   }
   stream.info.fps = internal::EstimateFps(stream.frames);
   internal::CheckEstimatedFps(&stream.info);
@@ -265,7 +288,8 @@ std::string FormatOfflineProcessorJson(const DeviceStream& stream) {
       Json positions = Json::array();
       Json orientations = Json::array();
       for (const Joint& joint : body.joints) {
-        positions.push_back(Json::array({joint.position_mm.x(), joint.position_mm.y(), joint.position_mm.z()}));
+        positions.push_back(
+            Json::array({joint.position_mm.x(), joint.position_mm.y(), joint.position_mm.z()}));
         const Eigen::Quaternionf& q = joint.orientation;
         orientations.push_back(Json::array({q.w(), q.x(), q.y(), q.z()}));
       }

@@ -33,12 +33,12 @@
 //   KINMOCAP_RETURN_IF_ERROR(ApplySidecar("sub1.device.json", &stream.info));
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -1,11 +1,7 @@
 #include "kinmocap/io/output_set.h"
 
-#include <fcntl.h>
-#include <pthread.h>
-#include <signal.h>
-#include <sys/file.h>
-#include <sys/stat.h>
-#include <unistd.h>
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/util/check.h"
 
 #include <algorithm>
 #include <atomic>
@@ -13,15 +9,18 @@
 #include <cerrno>
 #include <csignal>
 #include <cstdlib>
+#include <fcntl.h>
 #include <mutex>
 #include <optional>
+#include <pthread.h>
+#include <signal.h>
 #include <sstream>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <system_error>
 #include <thread>
+#include <unistd.h>
 #include <utility>
-
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -34,7 +33,7 @@ std::string ErrnoMessage(int error) { return std::error_code(error, std::generic
 // ---- Cleanup registry (signal handling) ----------------------------------------------------------
 
 struct CleanupRegistry {
-  std::recursive_mutex mutex;  // recursive: Commit holds it while AtomicFileWriter registers
+  std::recursive_mutex mutex;                   // recursive: Commit holds it while AtomicFileWriter registers
   std::vector<std::pair<int, fs::path>> paths;  // handle, path
   int next_handle = 0;
 };
@@ -67,7 +66,8 @@ std::vector<std::pair<FileId, fs::path>> InputIdentities(const std::vector<fs::p
   std::vector<std::pair<FileId, fs::path>> ids;
   auto add = [&ids](const fs::path& path) {
     struct stat info {};
-    if (::stat(path.c_str(), &info) == 0 && S_ISREG(info.st_mode)) ids.push_back({{info.st_dev, info.st_ino}, path});
+    if (::stat(path.c_str(), &info) == 0 && S_ISREG(info.st_mode))
+      ids.push_back({{info.st_dev, info.st_ino}, path});
   };
   for (const fs::path& input : inputs) {
     if (input.empty()) continue;
@@ -103,7 +103,8 @@ bool IsTemporaryOf(const std::string& candidate, const std::string& name, std::s
   if (candidate.rfind(prefix, 0) != 0) return false;
   const std::string_view rest = std::string_view(candidate).substr(prefix.size());
   const std::size_t dash = rest.find('-');
-  return dash != std::string_view::npos && AllDigits(rest.substr(0, dash)) && AllDigits(rest.substr(dash + 1));
+  return dash != std::string_view::npos && AllDigits(rest.substr(0, dash)) &&
+         AllDigits(rest.substr(dash + 1));
 }
 
 void SyncPath(const fs::path& path) {
@@ -116,9 +117,9 @@ void SyncPath(const fs::path& path) {
 // ---- Journal --------------------------------------------------------------------------------------
 
 struct Journal {
-  std::string staging;                // staging folder name inside the unit folder
-  std::vector<fs::path> moves;        // relative paths: staging/rel -> rel
-  std::vector<fs::path> removals;     // relative paths removed
+  std::string staging;             // staging folder name inside the unit folder
+  std::vector<fs::path> moves;     // relative paths: staging/rel -> rel
+  std::vector<fs::path> removals;  // relative paths removed
 };
 
 std::string JournalText(const Journal& journal) {
@@ -167,7 +168,8 @@ Status ApplyJournal(const fs::path& folder, const Journal& journal) {
     if (!fs::exists(from, error)) continue;  // moved before the interruption
     fs::create_directories(to.parent_path(), error);
     if (::rename(from.c_str(), to.c_str()) != 0) {
-      return UnavailableError("cannot move " + Quoted(from) + " to " + Quoted(to) + ": " + ErrnoMessage(errno));
+      return UnavailableError("cannot move " + Quoted(from) + " to " + Quoted(to) + ": " +
+                              ErrnoMessage(errno));
     }
   }
   for (const fs::path& rel : journal.removals) {
@@ -206,7 +208,9 @@ std::string UserFacingMessage(std::string message) {
     while ((at = message.find(verb)) != std::string::npos) {
       const std::size_t open = at + std::string(verb).size();
       const std::size_t close = message.find('\'', open);
-      if (close == std::string::npos || message.substr(open, close - open).find(kTemporaryTag) == std::string::npos) break;
+      if (close == std::string::npos ||
+          message.substr(open, close - open).find(kTemporaryTag) == std::string::npos)
+        break;
       std::size_t end = close + 1;
       if (message.compare(end, 5, " to '") == 0) {
         const std::size_t second = message.find('\'', end + 5);
@@ -219,7 +223,9 @@ std::string UserFacingMessage(std::string message) {
   std::size_t at;
   while ((at = message.find(kStagingFolderPrefix)) != std::string::npos) {
     std::size_t end = at + std::string(kStagingFolderPrefix).size();
-    while (end < message.size() && (std::isdigit(static_cast<unsigned char>(message[end])) || message[end] == '-')) ++end;
+    while (end < message.size() &&
+           (std::isdigit(static_cast<unsigned char>(message[end])) || message[end] == '-'))
+      ++end;
     if (end < message.size() && message[end] == '/') ++end;
     message.erase(at, end - at);
   }
@@ -274,17 +280,19 @@ Status CheckOutputPath(const fs::path& output, const std::vector<fs::path>& inpu
   if (S_ISLNK(info.st_mode)) {
     std::error_code error;
     const fs::path target = fs::read_symlink(output, error);
-    return InvalidArgumentError("output " + Quoted(output) + " is a symbolic link (to " + Quoted(target) +
-                                "): kinmocap replaces outputs by rename, which would replace the link; name the "
-                                "link's target as the output instead");
+    return InvalidArgumentError(
+        "output " + Quoted(output) + " is a symbolic link (to " + Quoted(target) +
+        "): kinmocap replaces outputs by rename, which would replace the link; name the "
+        "link's target as the output instead");
   }
   if (S_ISDIR(info.st_mode)) {
     return InvalidArgumentError("output " + Quoted(output) + " is a folder; expected a file name");
   }
   if (!S_ISREG(info.st_mode)) {
-    return InvalidArgumentError("output " + Quoted(output) +
-                                " is not a regular file (a device, FIFO or socket); kinmocap writes regular files "
-                                "only");
+    return InvalidArgumentError(
+        "output " + Quoted(output) +
+        " is not a regular file (a device, FIFO or socket); kinmocap writes regular files "
+        "only");
   }
   const FileId id{info.st_dev, info.st_ino};
   for (const auto& [input_id, input] : InputIdentities(inputs)) {
@@ -308,11 +316,12 @@ Status CheckNotPartOfInterruptedWrite(const fs::path& path) {
         std::error_code error;
         const fs::path wanted = fs::weakly_canonical(path, error);
         for (const fs::path& rel : journal->moves) {
-          if (fs::weakly_canonical(unit / rel, error) == wanted && fs::exists(unit / journal->staging / rel, error)) {
-            return FailedPreconditionError(Quoted(path) + " belongs to an interrupted kinmocap write in " +
-                                           Quoted(unit) +
-                                           " (its replacement is still staged); run the command that writes " +
-                                           "there again to complete or replace it");
+          if (fs::weakly_canonical(unit / rel, error) == wanted &&
+              fs::exists(unit / journal->staging / rel, error)) {
+            return FailedPreconditionError(
+                Quoted(path) + " belongs to an interrupted kinmocap write in " + Quoted(unit) +
+                " (its replacement is still staged); run the command that writes " +
+                "there again to complete or replace it");
           }
         }
       }
@@ -323,7 +332,8 @@ Status CheckNotPartOfInterruptedWrite(const fs::path& path) {
   return Status::Ok();
 }
 
-StatusOr<OutputSet> OutputSet::Begin(const fs::path& folder, const std::vector<fs::path>& inputs,
+StatusOr<OutputSet> OutputSet::Begin(const fs::path& folder,
+                                     const std::vector<fs::path>& inputs,
                                      const OutputSetOptions& options) {
   if (folder.empty()) return InvalidArgumentError("output folder path is empty");
   OutputSet set;
@@ -344,8 +354,9 @@ StatusOr<OutputSet> OutputSet::Begin(const fs::path& folder, const std::vector<f
     if (locked != 0 && errno == EWOULDBLOCK) {
       if (!options.wait_for_lock) {
         ::close(fd);
-        return UnavailableError("output folder " + Quoted(folder) +
-                                " is in use by another kinmocap run; wait for it to finish or choose another folder");
+        return UnavailableError(
+            "output folder " + Quoted(folder) +
+            " is in use by another kinmocap run; wait for it to finish or choose another folder");
       }
       while ((locked = ::flock(fd, LOCK_EX)) != 0 && errno == EINTR) {
       }
@@ -355,9 +366,10 @@ StatusOr<OutputSet> OutputSet::Begin(const fs::path& folder, const std::vector<f
       ::close(fd);
       return UnavailableError("cannot lock output folder " + Quoted(folder) + ": " + ErrnoMessage(saved));
     }
-    struct stat held {}, current {};
-    if (::fstat(fd, &held) == 0 && ::stat(lock_path.c_str(), &current) == 0 && held.st_ino == current.st_ino &&
-        held.st_dev == current.st_dev) {
+    struct stat held {
+    }, current{};
+    if (::fstat(fd, &held) == 0 && ::stat(lock_path.c_str(), &current) == 0 &&
+        held.st_ino == current.st_ino && held.st_dev == current.st_dev) {
       set.lock_fd_ = fd;
       set.lock_handle_ = RegisterCleanupPath(lock_path);
       break;
@@ -462,7 +474,8 @@ void OutputSet::RemoveAtCommit(const fs::path& relative) {
 StatusOr<std::vector<fs::path>> OutputSet::StagedOutputs() const {
   std::vector<fs::path> out;
   std::error_code error;
-  for (auto it = fs::recursive_directory_iterator(staging_, error); !error && it != fs::recursive_directory_iterator();
+  for (auto it = fs::recursive_directory_iterator(staging_, error);
+       !error && it != fs::recursive_directory_iterator();
        it.increment(error)) {
     if (it->is_regular_file()) out.push_back(folder_ / fs::relative(it->path(), staging_));
   }
@@ -472,7 +485,8 @@ StatusOr<std::vector<fs::path>> OutputSet::StagedOutputs() const {
 }
 
 Status OutputSet::Commit() {
-  if (staging_.empty()) return FailedPreconditionError("output set for " + Quoted(folder_) + " already committed");
+  if (staging_.empty())
+    return FailedPreconditionError("output set for " + Quoted(folder_) + " already committed");
   Journal journal;
   journal.staging = staging_.filename().string();
   KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> finals, StagedOutputs());

@@ -36,11 +36,11 @@
 //   KINMOCAP_RETURN_IF_ERROR(outputs.Commit());   // destroyed uncommitted: nothing changes
 #pragma once
 
+#include "kinmocap/util/status.h"
+
 #include <filesystem>
 #include <string>
 #include <vector>
-
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -1,21 +1,21 @@
 #include "kinmocap/io/overlay_renderer.h"
 
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "kinmocap/camera/projection.h"
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/util/check.h"
-
 namespace kinmocap {
 namespace {
 
-constexpr int kShift = 4;                  // sub-pixel bits for OpenCV drawing
+constexpr int kShift = 4;  // sub-pixel bits for OpenCV drawing
 constexpr double kShiftScale = 1 << kShift;
-constexpr double kMinDepthMm = 100.0;      // grid pieces nearer the camera plane are skipped
-constexpr double kGridPieceMm = 100.0;     // grid lines are drawn in pieces this long
+constexpr double kMinDepthMm = 100.0;   // grid pieces nearer the camera plane are skipped
+constexpr double kGridPieceMm = 100.0;  // grid lines are drawn in pieces this long
 
 struct Canvas {
   cv::Mat image;
@@ -50,7 +50,8 @@ void DrawGrid(Canvas& canvas, const FloorPlane& floor, const OverlayOptions& opt
     std::optional<cv::Point> previous;
     for (int k = 0; k <= pieces; ++k) {
       const Eigen::Vector3d p = from + (to - from) * (static_cast<double>(k) / pieces);
-      const std::optional<cv::Point> current = p.z() > kMinDepthMm ? ProjectToCanvas(canvas, p) : std::nullopt;
+      const std::optional<cv::Point> current =
+          p.z() > kMinDepthMm ? ProjectToCanvas(canvas, p) : std::nullopt;
       if (previous && current) {
         cv::line(canvas.image, *previous, *current, options.grid_color_bgr, thickness, cv::LINE_AA, kShift);
       }
@@ -86,7 +87,9 @@ void DrawSkeleton(Canvas& canvas,
   for (int j = 0; j < kNumJoints; ++j) {
     if (!pixel[j]) continue;
     if (skeleton.confidence[j] >= Confidence::kMedium) {
-      if (outline) cv::circle(canvas.image, *pixel[j], radius + (1 << kShift), cv::Scalar(0, 0, 0), 2, cv::LINE_AA, kShift);
+      if (outline)
+        cv::circle(
+            canvas.image, *pixel[j], radius + (1 << kShift), cv::Scalar(0, 0, 0), 2, cv::LINE_AA, kShift);
       cv::circle(canvas.image, *pixel[j], radius, color, cv::FILLED, cv::LINE_AA, kShift);
     } else {
       cv::circle(canvas.image, *pixel[j], radius, color, 2, cv::LINE_AA, kShift);  // LOW: hollow ring
@@ -118,18 +121,32 @@ void DrawLegend(Canvas& canvas,
     text_width = std::max(text_width, cv::getTextSize(label, font, font_scale, thickness, &baseline).width);
   }
   const int pad = 8;
-  const cv::Rect box(10, 10, pad * 3 + swatch + text_width, pad * 2 + line_height * static_cast<int>(entries.size()));
+  const cv::Rect box(
+      10, 10, pad * 3 + swatch + text_width, pad * 2 + line_height * static_cast<int>(entries.size()));
   ShadeRect(canvas.image, box);
   for (std::size_t i = 0; i < entries.size(); ++i) {
     const int y = box.y + pad + static_cast<int>(i) * line_height + line_height / 2;
-    cv::line(canvas.image, cv::Point(box.x + pad, y), cv::Point(box.x + pad + swatch, y), entries[i].second,
-             std::max(2, line_height / 4), cv::LINE_AA);
-    cv::putText(canvas.image, entries[i].first, cv::Point(box.x + 2 * pad + swatch, y + probe.height / 2), font,
-                font_scale, options.text_color_bgr, thickness, cv::LINE_AA);
+    cv::line(canvas.image,
+             cv::Point(box.x + pad, y),
+             cv::Point(box.x + pad + swatch, y),
+             entries[i].second,
+             std::max(2, line_height / 4),
+             cv::LINE_AA);
+    cv::putText(canvas.image,
+                entries[i].first,
+                cv::Point(box.x + 2 * pad + swatch, y + probe.height / 2),
+                font,
+                font_scale,
+                options.text_color_bgr,
+                thickness,
+                cv::LINE_AA);
   }
 }
 
-void DrawCaption(Canvas& canvas, const std::string& caption, double font_scale, const OverlayOptions& options) {
+void DrawCaption(Canvas& canvas,
+                 const std::string& caption,
+                 double font_scale,
+                 const OverlayOptions& options) {
   if (caption.empty()) return;
   const int font = cv::FONT_HERSHEY_SIMPLEX;
   const int thickness = std::max(1, static_cast<int>(std::lround(font_scale * 1.7)));
@@ -138,8 +155,14 @@ void DrawCaption(Canvas& canvas, const std::string& caption, double font_scale, 
   const int pad = 8;
   const int strip_height = size.height + baseline + 2 * pad;
   ShadeRect(canvas.image, cv::Rect(0, canvas.image.rows - strip_height, canvas.image.cols, strip_height));
-  cv::putText(canvas.image, caption, cv::Point(pad + 2, canvas.image.rows - pad - baseline), font, font_scale,
-              options.text_color_bgr, thickness, cv::LINE_AA);
+  cv::putText(canvas.image,
+              caption,
+              cv::Point(pad + 2, canvas.image.rows - pad - baseline),
+              font,
+              font_scale,
+              options.text_color_bgr,
+              thickness,
+              cv::LINE_AA);
 }
 
 }  // namespace
@@ -166,7 +189,8 @@ OverlaySkeleton OverlaySkeletonFromFused(std::string label, const FusedBody& bod
   return skeleton;
 }
 
-FloorPlane FloorPlaneFromRigid(const Rigid3d& master_color_from_floor, const Eigen::Vector3d& normal_in_floor) {
+FloorPlane FloorPlaneFromRigid(const Rigid3d& master_color_from_floor,
+                               const Eigen::Vector3d& normal_in_floor) {
   THROW_CHECK_GT(normal_in_floor.norm(), 0.0, "floor normal must not be zero");
   FloorPlane floor;
   floor.point_mm = master_color_from_floor.translation_mm;
@@ -216,13 +240,23 @@ cv::Mat RenderOverlay(const OverlayInput& input, const OverlayOptions& options) 
   for (std::size_t d = 0; d < input.device_skeletons.size(); ++d) {
     if (!input.device_skeletons[d]) continue;
     const cv::Scalar& color = options.device_colors_bgr[d % options.device_colors_bgr.size()];
-    DrawSkeleton(canvas, *input.device_skeletons[d], color, options.device_bone_thickness_px,
-                 options.device_joint_radius_px, /*outline=*/false, options);
+    DrawSkeleton(canvas,
+                 *input.device_skeletons[d],
+                 color,
+                 options.device_bone_thickness_px,
+                 options.device_joint_radius_px,
+                 /*outline=*/false,
+                 options);
     legend.emplace_back(input.device_skeletons[d]->label, color);
   }
   if (input.fused) {
-    DrawSkeleton(canvas, *input.fused, options.fused_color_bgr, options.fused_bone_thickness_px,
-                 options.fused_joint_radius_px, /*outline=*/true, options);
+    DrawSkeleton(canvas,
+                 *input.fused,
+                 options.fused_color_bgr,
+                 options.fused_bone_thickness_px,
+                 options.fused_joint_radius_px,
+                 /*outline=*/true,
+                 options);
     legend.emplace_back(input.fused->label, options.fused_color_bgr);
   }
   const double font_scale = options.text_scale * height / 720.0;
@@ -241,7 +275,8 @@ Status WriteOverlayPng(const std::filesystem::path& path, const cv::Mat& image) 
   } catch (const cv::Exception& e) {
     return InvalidArgumentError("cannot write '" + path.string() + "': PNG encoding failed: " + e.what());
   }
-  return WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  return WriteFileAtomically(path,
+                             std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace kinmocap

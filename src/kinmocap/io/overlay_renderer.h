@@ -36,6 +36,12 @@
 //                                            RenderOverlay(input, OverlayOptions())));
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <array>
 #include <filesystem>
@@ -43,12 +49,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -107,11 +107,11 @@ struct OverlayOptions {
   double text_scale = 0.6;
   // BGR colours: per device (index d % size; non-empty), fused, background, grid, text.
   std::vector<cv::Scalar> device_colors_bgr = {cv::Scalar(0, 0, 255),     // red: master
-                                               cv::Scalar(255, 144, 30),   // blue
-                                               cv::Scalar(255, 0, 255),    // magenta
-                                               cv::Scalar(0, 200, 255),    // orange
-                                               cv::Scalar(255, 255, 0)};   // cyan
-  cv::Scalar fused_color_bgr = cv::Scalar(0, 255, 0);  // green
+                                               cv::Scalar(255, 144, 30),  // blue
+                                               cv::Scalar(255, 0, 255),   // magenta
+                                               cv::Scalar(0, 200, 255),   // orange
+                                               cv::Scalar(255, 255, 0)};  // cyan
+  cv::Scalar fused_color_bgr = cv::Scalar(0, 255, 0);                     // green
   cv::Scalar background_bgr = cv::Scalar(32, 32, 32);
   cv::Scalar grid_color_bgr = cv::Scalar(90, 90, 90);
   cv::Scalar text_color_bgr = cv::Scalar(235, 235, 235);

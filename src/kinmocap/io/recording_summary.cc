@@ -1,13 +1,13 @@
 #include "kinmocap/io/recording_summary.h"
 
+#include "kinmocap/skeleton/rigid.h"
+
 #include <array>
 #include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <utility>
-
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
 namespace {

@@ -9,9 +9,9 @@
 //   std::cout << (json ? RecordingSummaryToJson(summary) + "\n" : FormatRecordingSummary(summary));
 #pragma once
 
-#include <string>
-
 #include "kinmocap/io/mkv_reader.h"
+
+#include <string>
 
 namespace kinmocap {
 

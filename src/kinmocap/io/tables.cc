@@ -1,8 +1,7 @@
 #include "kinmocap/io/tables.h"
 
-#include <nlohmann/json.hpp>
-
 #include <cstdio>
+#include <nlohmann/json.hpp>
 
 namespace kinmocap {
 namespace {
@@ -45,7 +44,8 @@ std::string AnglesToCsv(const std::vector<AngleRow>& rows) {
 }
 
 std::string ProjectionsCsvHeader(bool zero_distortion) {
-  std::string out = "# kinmocap projections v1: master colour image pixels (origin = centre of the top-left pixel), ";
+  std::string out =
+      "# kinmocap projections v1: master colour image pixels (origin = centre of the top-left pixel), ";
   out += zero_distortion ? "zero distortion (paper s = 1)\n" : "factory distortion model\n";
   out += "timestamp_us,person_id";
   for (JointId joint : AllJoints()) {

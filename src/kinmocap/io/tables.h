@@ -11,16 +11,16 @@
 //   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "angles.csv", AnglesToCsv(rows)));
 #pragma once
 
+#include "kinmocap/kinematics/joint_angles.h"
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/sync/synchronizer.h"
+
 #include <Eigen/Core>
 #include <array>
 #include <chrono>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "kinmocap/kinematics/joint_angles.h"
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/sync/synchronizer.h"
 
 namespace kinmocap {
 
@@ -45,9 +45,9 @@ std::string ProjectionsCsvHeader(bool zero_distortion);
 void AppendProjectionRow(const ProjectionRow& row, std::string* out);
 
 struct ClockAlignmentReport {
-  std::string method;                        // "device", "constant_offset", "motion"
-  std::vector<std::int64_t> clock_offset_us; // per device (empty: none applied)
-  std::vector<std::string> lines;            // one line per device, human-readable
+  std::string method;                         // "device", "constant_offset", "motion"
+  std::vector<std::int64_t> clock_offset_us;  // per device (empty: none applied)
+  std::vector<std::string> lines;             // one line per device, human-readable
 };
 std::string SyncReportToJson(const SyncReport& report,
                              const std::vector<std::string>& serials,

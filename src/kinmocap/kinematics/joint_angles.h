@@ -23,9 +23,14 @@
 //
 // Example:
 //   const JointAngles angles = ComputeJointAngles(body);
-//   if (angles[Index(JointAngle::kRightElbow)]) std::cout << *angles[Index(JointAngle::kRightElbow)] << " deg\n";
-//   for (const JointAngleDefinition& d : JointAngleDefinitions()) std::cout << d.letter << " " << d.name << "\n";
+//   if (angles[Index(JointAngle::kRightElbow)]) std::cout << *angles[Index(JointAngle::kRightElbow)] << "
+//   deg\n"; for (const JointAngleDefinition& d : JointAngleDefinitions()) std::cout << d.letter << " " <<
+//   d.name << "\n";
 #pragma once
+
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/skeleton/body.h"
+#include "kinmocap/skeleton/joints.h"
 
 #include <Eigen/Core>
 #include <array>
@@ -33,37 +38,33 @@
 #include <optional>
 #include <string_view>
 
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/skeleton/body.h"
-#include "kinmocap/skeleton/joints.h"
-
 namespace kinmocap {
 
 // The paper's angles in table order (A..L).
 enum class JointAngle : std::uint8_t {
-  kRightElbow = 0,     // A: 12-13-14
-  kLeftElbow = 1,      // B: 5-6-7
-  kRightShoulder = 2,  // C: 11-12-13
-  kLeftShoulder = 3,   // D: 4-5-6
-  kPelvisRightHip = 4, // E: 1-0-22 (constant for k4abt, P11)
-  kPelvisLeftHip = 5,  // F: 1-0-18 (constant for k4abt, P11)
-  kRightHip = 6,       // G: 0-22-23
-  kLeftHip = 7,        // H: 0-18-19
-  kRightKnee = 8,      // I: 22-23-24
-  kLeftKnee = 9,       // J: 18-19-20
-  kRightAnkle = 10,    // K: 23-24-25
-  kLeftAnkle = 11,     // L: 19-20-21
+  kRightElbow = 0,      // A: 12-13-14
+  kLeftElbow = 1,       // B: 5-6-7
+  kRightShoulder = 2,   // C: 11-12-13
+  kLeftShoulder = 3,    // D: 4-5-6
+  kPelvisRightHip = 4,  // E: 1-0-22 (constant for k4abt, P11)
+  kPelvisLeftHip = 5,   // F: 1-0-18 (constant for k4abt, P11)
+  kRightHip = 6,        // G: 0-22-23
+  kLeftHip = 7,         // H: 0-18-19
+  kRightKnee = 8,       // I: 22-23-24
+  kLeftKnee = 9,        // J: 18-19-20
+  kRightAnkle = 10,     // K: 23-24-25
+  kLeftAnkle = 11,      // L: 19-20-21
 };
 inline constexpr int kNumJointAngles = 12;
 constexpr int Index(JointAngle angle) { return static_cast<int>(angle); }
 
 struct JointAngleDefinition {
   JointAngle angle;
-  char letter;            // 'A'..'L' as in the paper's Table 2
-  std::string_view name;  // snake_case, e.g. "right_elbow" (CSV column names)
-  JointId outer_first;    // p1 = outer_first - middle
-  JointId middle;         // where the angle is measured
-  JointId outer_second;   // p2 = outer_second - middle
+  char letter;              // 'A'..'L' as in the paper's Table 2
+  std::string_view name;    // snake_case, e.g. "right_elbow" (CSV column names)
+  JointId outer_first;      // p1 = outer_first - middle
+  JointId middle;           // where the angle is measured
+  JointId outer_second;     // p2 = outer_second - middle
   bool constant_for_k4abt;  // E and F: fixed by the skeleton model (P11)
 };
 
@@ -93,13 +94,15 @@ std::optional<double> ComputeJointAngleDeg(const BodyT& body, JointAngle angle) 
     return std::nullopt;
   }
   const Eigen::Vector3d m = middle.position_mm.template cast<double>();
-  return AngleBetweenDeg(first.position_mm.template cast<double>() - m, second.position_mm.template cast<double>() - m);
+  return AngleBetweenDeg(first.position_mm.template cast<double>() - m,
+                         second.position_mm.template cast<double>() - m);
 }
 
 template <typename BodyT>
 JointAngles ComputeJointAnglesOf(const BodyT& body) {
   JointAngles angles;
-  for (int a = 0; a < kNumJointAngles; ++a) angles[a] = ComputeJointAngleDeg(body, static_cast<JointAngle>(a));
+  for (int a = 0; a < kNumJointAngles; ++a)
+    angles[a] = ComputeJointAngleDeg(body, static_cast<JointAngle>(a));
   return angles;
 }
 

@@ -11,13 +11,13 @@
 //       if (body.joint(j).confidence >= Confidence::kMedium) Plot(body.joint(j).position_mm);
 #pragma once
 
+#include "kinmocap/skeleton/body.h"
+
 #include <array>
 #include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include "kinmocap/skeleton/body.h"
 
 namespace kinmocap {
 

@@ -12,13 +12,13 @@
 //   const Eigen::Vector3d p_mm = maps[d].MasterColorFromDeviceJoint(joint.position_mm);
 #pragma once
 
-#include <optional>
-#include <string>
-#include <vector>
-
 #include "kinmocap/camera/device.h"
 #include "kinmocap/skeleton/rigid.h"
 #include "kinmocap/util/status.h"
+
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
@@ -29,10 +29,10 @@ struct DeviceExtrinsics {
   // Quality over the inlier joint pairs used (mm); 0 for the master.
   double residual_rms_mm = 0.0;
   double residual_median_mm = 0.0;
-  int frames_used = 0;        // synchronized sets that contributed at least one pair
-  int joint_pairs_used = 0;   // inlier pairs in the final fit
+  int frames_used = 0;           // synchronized sets that contributed at least one pair
+  int joint_pairs_used = 0;      // inlier pairs in the final fit
   int joint_pairs_rejected = 0;  // pairs rejected as outliers (incl. left/right-swapped frames)
-  std::string method;         // "joints", "chessboard", "charuco", "identity" (master)
+  std::string method;            // "joints", "chessboard", "charuco", "identity" (master)
   // Target-based calibration ("chessboard"/"charuco", calib/target_calibration.h); 0 otherwise.
   double reprojection_rms_px = 0.0;  // board-corner reprojection RMS over the views used (px)
   int views_used = 0;                // board views of this device in the final fit

@@ -1,14 +1,14 @@
 #include "kinmocap/pipeline/accuracy_suite.h"
 
+#include "kinmocap/calib/joint_calibration.h"
+#include "kinmocap/sim/rig.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
 #include <sstream>
-
-#include "kinmocap/calib/joint_calibration.h"
-#include "kinmocap/sim/rig.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -51,7 +51,8 @@ void SinglePhase(SimulatorOptions* options, const std::string& name) {
 
 }  // namespace
 
-std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<SimulatorOptions>& cmu,
+std::vector<AccuracyScenario> AccuracyScenarios(bool small,
+                                                const std::optional<SimulatorOptions>& cmu,
                                                 std::int64_t seed) {
   std::vector<AccuracyScenario> out;
   const double take_s = small ? 12.0 : 60.0;
@@ -61,18 +62,27 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<
     out.push_back({std::move(name), std::move(description), std::move(options)});
   };
 
-  add("paper_phases", "the paper's four phases: normal, subordinate 1 occluded, subordinate 2 occluded, master in strong light",
-      DefaultPreset(), small ? 20.0 : 60.0);
+  add("paper_phases",
+      "the paper's four phases: normal, subordinate 1 occluded, subordinate 2 occluded, master in strong "
+      "light",
+      DefaultPreset(),
+      small ? 20.0 : 60.0);
 
   SimulatorOptions turning = Preset("turning");
   SinglePhase(&turning, "turning");
-  add("turning", "a person turning on the spot at 30 deg/s in the middle of the rig (every device sees the back)",
-      turning, take_s);
+  add("turning",
+      "a person turning on the spot at 30 deg/s in the middle of the rig (every device sees the back)",
+      turning,
+      take_s);
 
   SimulatorOptions back = Preset("arm_raises");
-  back.people[0].motion.heading_deg = 60.0;  // between the master (0 deg) and sub1 (120 deg): sub2 sees the back
+  back.people[0].motion.heading_deg =
+      60.0;  // between the master (0 deg) and sub1 (120 deg): sub2 sees the back
   SinglePhase(&back, "back_view");
-  add("back_view", "subordinate 2 sees only the person's back for the whole take (every frame mirrored)", back, take_s);
+  add("back_view",
+      "subordinate 2 sees only the person's back for the whole take (every frame mirrored)",
+      back,
+      take_s);
 
   SimulatorOptions walk = Preset("walk_circle");
   SinglePhase(&walk, "walk_circle");
@@ -89,14 +99,17 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<
   second.motion.walk_counter_clockwise = false;
   crossing.people.push_back(second);
   SinglePhase(&crossing, "crossing");
-  add("crossing", "two people walking concentric circles (0.9 m, 1.3 m) in opposite directions, passing each other",
-      crossing, take_s);
+  add("crossing",
+      "two people walking concentric circles (0.9 m, 1.3 m) in opposite directions, passing each other",
+      crossing,
+      take_s);
 
   SimulatorOptions range = Preset("arm_raises");
   {
     std::vector<Rigid3d> poses = DevicePoses(range.rig);
     const double azimuth = 2.0 * std::numbers::pi * 2.0 / 3.0;
-    const Eigen::Vector3d position(3800.0 * std::cos(azimuth), 3800.0 * std::sin(azimuth), range.rig.height_mm);
+    const Eigen::Vector3d position(
+        3800.0 * std::cos(azimuth), 3800.0 * std::sin(azimuth), range.rig.height_mm);
     poses[2] = LookAtPose(position, Eigen::Vector3d(0, 0, range.rig.look_at_height_mm));
     range.rig.placement = PlacementPreset::kExplicit;
     range.rig.world_from_device_depth = poses;
@@ -112,8 +125,10 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<
   SimulatorOptions offset = Preset("arm_raises");
   offset.rig.clock_offset_us = {0, 0, 1'500};
   SinglePhase(&offset, "clock_offset");
-  add("clock_offset", "subordinate 2's clock runs 1.5 ms off the master (no delay metadata): found by --sync auto",
-      offset, take_s);
+  add("clock_offset",
+      "subordinate 2's clock runs 1.5 ms off the master (no delay metadata): found by --sync auto",
+      offset,
+      take_s);
 
   SimulatorOptions standing = Preset("arm_raises");
   standing.people[0].motion.type = MotionType::kStanding;
@@ -122,7 +137,10 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<
 
   if (cmu) {
     SimulatorOptions real = *cmu;
-    add("cmu_walk", "real motion: CMU motion-capture subject 131 (BVH)", real, std::min(real.duration_s, take_s));
+    add("cmu_walk",
+        "real motion: CMU motion-capture subject 131 (BVH)",
+        real,
+        std::min(real.duration_s, take_s));
   }
   return out;
 }
@@ -152,7 +170,9 @@ bool AccuracySuiteResult::AllGoalsMet() const {
 namespace {
 
 // All bodies of device d alone, mapped into the master colour frame, with its tracker ids.
-std::vector<PredictedFrame> DeviceAlone(const DeviceStream& stream, int device, const std::vector<SyncedSet>& sets,
+std::vector<PredictedFrame> DeviceAlone(const DeviceStream& stream,
+                                        int device,
+                                        const std::vector<SyncedSet>& sets,
                                         const Rigid3d& master_color_from_device_depth) {
   std::vector<PredictedFrame> out;
   for (const SyncedSet& set : sets) {
@@ -164,7 +184,8 @@ std::vector<PredictedFrame> DeviceAlone(const DeviceStream& stream, int device, 
       PredictedBody b;
       b.id = body.id;
       for (int j = 0; j < kNumJoints; ++j) {
-        b.position_mm[j] = (master_color_from_device_depth * body.joints[j].position_mm.cast<double>()).cast<float>();
+        b.position_mm[j] =
+            (master_color_from_device_depth * body.joints[j].position_mm.cast<double>()).cast<float>();
         b.confidence[j] = body.joints[j].confidence;
       }
       f.bodies.push_back(b);
@@ -176,7 +197,8 @@ std::vector<PredictedFrame> DeviceAlone(const DeviceStream& stream, int device, 
 
 double MeanOr(const PeopleEvaluation& e, double fallback) { return e.overall.mean_mm.value_or(fallback); }
 
-StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const AccuracySuiteOptions& options) {
+StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
+                                       const AccuracySuiteOptions& options) {
   ScenarioAccuracy out;
   out.name = scenario.name;
   out.description = scenario.description;
@@ -201,8 +223,8 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
   if (!calibration.ok()) return calibration.status().WithPrefix("scenario " + scenario.name + ": calibrate");
   const RigCalibration& rig = calibration->rig;
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-    out.calibration_error.push_back(ComputeExtrinsicError(rig.devices[d].master_depth_from_device_depth,
-                                                          sim.truth.devices[d].master_depth_from_device_depth));
+    out.calibration_error.push_back(ComputeExtrinsicError(
+        rig.devices[d].master_depth_from_device_depth, sim.truth.devices[d].master_depth_from_device_depth));
   }
 
   const std::vector<TruthPeopleSample> truth =
@@ -227,19 +249,23 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
   const std::vector<Rigid3d>& transforms = placed.master_color_from_device_depth;
   std::optional<MethodAccuracy> best;
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-    PeopleEvaluation e = EvaluatePeople(
-        DeviceAlone(corrected[d], static_cast<int>(d), robust.sync.result.sets, transforms[d]), truth, options.metrics);
+    PeopleEvaluation e =
+        EvaluatePeople(DeviceAlone(corrected[d], static_cast<int>(d), robust.sync.result.sets, transforms[d]),
+                       truth,
+                       options.metrics);
     const double covered = e.person_frames_tracked > 0
                                ? 1.0 - static_cast<double>(e.missed_person_frames) / e.person_frames_tracked
                                : 0.0;
     if (covered < 0.5 || !e.overall.mean_mm) continue;
     if (!best || *e.overall.mean_mm < *best->evaluation.overall.mean_mm) {
-      best = MethodAccuracy{"best device (" + std::string(d == 0 ? "master" : "sub" + std::to_string(d)) + ")", e};
+      best = MethodAccuracy{
+          "best device (" + std::string(d == 0 ? "master" : "sub" + std::to_string(d)) + ")", e};
       out.best_device = sim.streams[d].info.serial;
     }
   }
   if (best) out.methods.push_back(*best);
-  out.methods.push_back({"paper", EvaluatePeople(PredictedFramesFromFused(paper.fused.frames), truth, options.metrics)});
+  out.methods.push_back(
+      {"paper", EvaluatePeople(PredictedFramesFromFused(paper.fused.frames), truth, options.metrics)});
   out.methods.push_back(
       {"kinmocap", EvaluatePeople(PredictedFramesFromFused(robust.fused.frames), truth, options.metrics)});
   out.methods.push_back(
@@ -251,34 +277,43 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
   const PeopleEvaluation& k = out.Method("kinmocap")->evaluation;
   const PeopleEvaluation& p = out.Method("paper")->evaluation;
   const double k_mm = MeanOr(k, 1e9);
-  out.goals.push_back({"kinmocap <= paper", k_mm <= MeanOr(p, 1e9),
+  out.goals.push_back({"kinmocap <= paper",
+                       k_mm <= MeanOr(p, 1e9),
                        Num(k.overall.mean_mm, 1) + " vs " + Num(p.overall.mean_mm, 1) + " mm"});
   if (best) {
     const double b_mm = MeanOr(best->evaluation, 1e9);
-    out.goals.push_back({"kinmocap <= best device", k_mm <= b_mm,
-                         Num(k.overall.mean_mm, 1) + " vs " + Num(best->evaluation.overall.mean_mm, 1) + " mm"});
+    out.goals.push_back(
+        {"kinmocap <= best device",
+         k_mm <= b_mm,
+         Num(k.overall.mean_mm, 1) + " vs " + Num(best->evaluation.overall.mean_mm, 1) + " mm"});
   }
-  out.goals.push_back({"no duplicated person", k.duplicate_frames == 0,
+  out.goals.push_back({"no duplicated person",
+                       k.duplicate_frames == 0,
                        std::to_string(k.duplicate_frames) + " frames with a duplicate"});
   if (scenario.name == "turning") {
-    out.goals.push_back({"kinmocap <= half of paper", k_mm <= 0.5 * MeanOr(p, 1e9),
+    out.goals.push_back({"kinmocap <= half of paper",
+                         k_mm <= 0.5 * MeanOr(p, 1e9),
                          Num(k.overall.mean_mm, 1) + " vs " + Num(0.5 * MeanOr(p, 0.0), 1) + " mm"});
   }
   if (scenario.name == "crossing") {
-    out.goals.push_back({"zero identity switches", k.id_switches == 0, std::to_string(k.id_switches) + " switches"});
+    out.goals.push_back(
+        {"zero identity switches", k.id_switches == 0, std::to_string(k.id_switches) + " switches"});
   }
   if (scenario.name == "standing") {
     const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
-    const double ratio = r.jitter_mm_per_frame2.value_or(0.0) / std::max(1e-9, k.jitter_mm_per_frame2.value_or(1e9));
-    out.goals.push_back({"filter lowers jitter at rest >= 3x", ratio >= 3.0,
-                         Num(r.jitter_mm_per_frame2, 2) + " -> " + Num(k.jitter_mm_per_frame2, 2) + " mm/frame^2 (" +
-                             Num(ratio, 1) + "x)"});
+    const double ratio =
+        r.jitter_mm_per_frame2.value_or(0.0) / std::max(1e-9, k.jitter_mm_per_frame2.value_or(1e9));
+    out.goals.push_back({"filter lowers jitter at rest >= 3x",
+                         ratio >= 3.0,
+                         Num(r.jitter_mm_per_frame2, 2) + " -> " + Num(k.jitter_mm_per_frame2, 2) +
+                             " mm/frame^2 (" + Num(ratio, 1) + "x)"});
   }
   if (scenario.name == "walk_circle") {
     const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
     const double frame_ms = 1000.0 / scenario.simulation.rig.fps;
     const double added = k.lag_ms.value_or(1e9) - r.lag_ms.value_or(0.0);
-    out.goals.push_back({"filter lag < 1 frame at walking speed", added < frame_ms,
+    out.goals.push_back({"filter lag < 1 frame at walking speed",
+                         added < frame_ms,
                          Num(added, 1) + " ms added (frame " + Num(frame_ms, 1) + " ms)"});
   }
   return out;
@@ -286,8 +321,8 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario, const A
 
 }  // namespace
 
-StatusOr<AccuracySuiteResult> RunAccuracySuite(const AccuracySuiteOptions& options,
-                                               const std::function<void(const std::string&, int, int)>& progress) {
+StatusOr<AccuracySuiteResult> RunAccuracySuite(
+    const AccuracySuiteOptions& options, const std::function<void(const std::string&, int, int)>& progress) {
   options.Check();
   std::vector<AccuracyScenario> scenarios = AccuracyScenarios(options.small, options.cmu, options.seed);
   AccuracySuiteResult result;
@@ -295,7 +330,8 @@ StatusOr<AccuracySuiteResult> RunAccuracySuite(const AccuracySuiteOptions& optio
   if (!options.only.empty()) {
     std::vector<AccuracyScenario> chosen;
     for (const std::string& name : options.only) {
-      const auto it = std::find_if(scenarios.begin(), scenarios.end(), [&](const auto& s) { return s.name == name; });
+      const auto it =
+          std::find_if(scenarios.begin(), scenarios.end(), [&](const auto& s) { return s.name == name; });
       if (it == scenarios.end()) {
         std::string known;
         for (const AccuracyScenario& s : scenarios) known += (known.empty() ? "" : ", ") + s.name;
@@ -326,18 +362,41 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
     }
     out << "\n";
     char line[512];
-    std::snprintf(line, sizeof(line), "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5s %4s %6s\n", "method", "MPJPE",
-                  "torso", "head", "arms", "hands", "legs", "feet", "angle", "jitter", "idsw", "dup", "cover");
+    std::snprintf(line,
+                  sizeof(line),
+                  "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5s %4s %6s\n",
+                  "method",
+                  "MPJPE",
+                  "torso",
+                  "head",
+                  "arms",
+                  "hands",
+                  "legs",
+                  "feet",
+                  "angle",
+                  "jitter",
+                  "idsw",
+                  "dup",
+                  "cover");
     out << line;
     for (const MethodAccuracy& m : s.methods) {
       const PeopleEvaluation& e = m.evaluation;
-      std::snprintf(line, sizeof(line), "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5lld %4lld %5.1f%%\n",
-                    m.name.c_str(), Num(e.overall.mean_mm, 1).c_str(), Num(e.per_group[0].mean_mm, 1).c_str(),
-                    Num(e.per_group[1].mean_mm, 1).c_str(), Num(e.per_group[2].mean_mm, 1).c_str(),
-                    Num(e.per_group[3].mean_mm, 1).c_str(), Num(e.per_group[4].mean_mm, 1).c_str(),
-                    Num(e.per_group[5].mean_mm, 1).c_str(), Num(e.angle_rmse_deg, 1).c_str(),
-                    Num(e.jitter_mm_per_frame2, 2).c_str(), static_cast<long long>(e.id_switches),
-                    static_cast<long long>(e.duplicate_frames), 100.0 * e.overall.coverage);
+      std::snprintf(line,
+                    sizeof(line),
+                    "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5lld %4lld %5.1f%%\n",
+                    m.name.c_str(),
+                    Num(e.overall.mean_mm, 1).c_str(),
+                    Num(e.per_group[0].mean_mm, 1).c_str(),
+                    Num(e.per_group[1].mean_mm, 1).c_str(),
+                    Num(e.per_group[2].mean_mm, 1).c_str(),
+                    Num(e.per_group[3].mean_mm, 1).c_str(),
+                    Num(e.per_group[4].mean_mm, 1).c_str(),
+                    Num(e.per_group[5].mean_mm, 1).c_str(),
+                    Num(e.angle_rmse_deg, 1).c_str(),
+                    Num(e.jitter_mm_per_frame2, 2).c_str(),
+                    static_cast<long long>(e.id_switches),
+                    static_cast<long long>(e.duplicate_frames),
+                    100.0 * e.overall.coverage);
       out << line;
     }
     out << "swaps undone per device (truth mirrored):";
@@ -355,8 +414,10 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
   }
   for (const std::string& note : result.notes) out << "note: " << note << "\n";
   out << "goals: " << passed << "/" << total << " met\n";
-  out << "(MPJPE and joint groups in mm, angle = RMSE of the paper's angles A-L in degrees, jitter = mean |second "
-         "difference of the error| in mm/frame^2, idsw = identity switches, dup = frames with a duplicated person, "
+  out << "(MPJPE and joint groups in mm, angle = RMSE of the paper's angles A-L in degrees, jitter = mean "
+         "|second "
+         "difference of the error| in mm/frame^2, idsw = identity switches, dup = frames with a duplicated "
+         "person, "
          "cover = tracked joints evaluated)\n";
   return out.str();
 }
@@ -364,7 +425,8 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
 namespace {
 
 nlohmann::ordered_json StatsJson(const PositionErrorStats& s) {
-  nlohmann::ordered_json j = {{"num_truth", s.num_truth}, {"num_evaluated", s.num_evaluated}, {"coverage", s.coverage}};
+  nlohmann::ordered_json j = {
+      {"num_truth", s.num_truth}, {"num_evaluated", s.num_evaluated}, {"coverage", s.coverage}};
   j["mean_mm"] = s.mean_mm ? nlohmann::ordered_json(*s.mean_mm) : nlohmann::ordered_json(nullptr);
   j["rms_mm"] = s.rms_mm ? nlohmann::ordered_json(*s.rms_mm) : nlohmann::ordered_json(nullptr);
   j["max_mm"] = s.max_mm ? nlohmann::ordered_json(*s.max_mm) : nlohmann::ordered_json(nullptr);
@@ -407,7 +469,8 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
                              {"rotation_deg", s.calibration_error[d].rotation_deg}});
     }
     nlohmann::ordered_json goals = nlohmann::ordered_json::array();
-    for (const GoalCheck& g : s.goals) goals.push_back({{"name", g.name}, {"passed", g.passed}, {"detail", g.detail}});
+    for (const GoalCheck& g : s.goals)
+      goals.push_back({{"name", g.name}, {"passed", g.passed}, {"detail", g.detail}});
     scenarios.push_back({{"name", s.name},
                          {"description", s.description},
                          {"duration_s", s.duration_s},
@@ -421,7 +484,10 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
                          {"people_created", s.people_created},
                          {"goals", goals}});
   }
-  return {{"version", 1}, {"all_goals_met", result.AllGoalsMet()}, {"scenarios", scenarios}, {"notes", result.notes}};
+  return {{"version", 1},
+          {"all_goals_met", result.AllGoalsMet()},
+          {"scenarios", scenarios},
+          {"notes", result.notes}};
 }
 
 }  // namespace kinmocap

@@ -28,19 +28,18 @@
 //   if (!result.AllGoalsMet()) return 1;
 #pragma once
 
-#include <functional>
-#include <memory>
-#include <optional>
-#include <string>
-#include <vector>
-
 #include "kinmocap/eval/metrics.h"
 #include "kinmocap/eval/people_metrics.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
 #include "kinmocap/util/status.h"
 
+#include <functional>
+#include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
@@ -53,16 +52,17 @@ struct AccuracyScenario {
 // The built-in scenarios. small: shorter takes (the CI form, ~10-20 s each) instead of 60 s.
 // cmu: the simulator options of the CMU-motion scenario (a BVH clip, read by io/ beforehand);
 // nullopt leaves that scenario out. seed: every scenario's seed is this plus its index.
-std::vector<AccuracyScenario> AccuracyScenarios(bool small, const std::optional<SimulatorOptions>& cmu,
+std::vector<AccuracyScenario> AccuracyScenarios(bool small,
+                                                const std::optional<SimulatorOptions>& cmu,
                                                 std::int64_t seed);
 
 struct AccuracySuiteOptions {
-  bool small = false;                       // CI form (shorter takes)
-  std::vector<std::string> only;            // scenario names to run; empty = all
-  std::optional<SimulatorOptions> cmu;      // the CMU scenario's options, if available
-  std::int64_t seed = 1;                    // base seed
-  FuseSessionOptions fuse;                  // fusion/filter options (method is set per method)
-  CalibrateSessionOptions calibrate;        // joint calibration options
+  bool small = false;                   // CI form (shorter takes)
+  std::vector<std::string> only;        // scenario names to run; empty = all
+  std::optional<SimulatorOptions> cmu;  // the CMU scenario's options, if available
+  std::int64_t seed = 1;                // base seed
+  FuseSessionOptions fuse;              // fusion/filter options (method is set per method)
+  CalibrateSessionOptions calibrate;    // joint calibration options
   PeopleMetricsOptions metrics;
 
   void Check() const;
@@ -74,7 +74,7 @@ struct MethodAccuracy {
 };
 
 struct GoalCheck {
-  std::string name;    // e.g. "kinmocap <= paper"
+  std::string name;  // e.g. "kinmocap <= paper"
   bool passed = false;
   std::string detail;  // the numbers compared
 };
@@ -86,12 +86,12 @@ struct ScenarioAccuracy {
   int num_devices = 0;
   int num_people = 0;
   std::vector<std::string> serials;
-  std::vector<ExtrinsicError> calibration_error;  // per device (master: 0)
-  std::string best_device;                        // serial of the best single device
-  std::vector<MethodAccuracy> methods;            // best device, paper, kinmocap, kinmocap_raw
-  std::vector<std::int64_t> swapped_bodies;       // kinmocap: per device, bodies whose labelling was undone
-  std::vector<std::int64_t> truth_swapped_bodies; // truth: per device, bodies the simulator mirrored
-  std::int64_t people_created = 0;                // kinmocap: global ids issued
+  std::vector<ExtrinsicError> calibration_error;   // per device (master: 0)
+  std::string best_device;                         // serial of the best single device
+  std::vector<MethodAccuracy> methods;             // best device, paper, kinmocap, kinmocap_raw
+  std::vector<std::int64_t> swapped_bodies;        // kinmocap: per device, bodies whose labelling was undone
+  std::vector<std::int64_t> truth_swapped_bodies;  // truth: per device, bodies the simulator mirrored
+  std::int64_t people_created = 0;                 // kinmocap: global ids issued
   std::vector<GoalCheck> goals;
 
   const MethodAccuracy* Method(std::string_view name) const;

@@ -1,6 +1,20 @@
 #include "kinmocap/pipeline/board_commands.h"
 
-#include <spdlog/spdlog.h>
+#include "kinmocap/calib/board.h"
+#include "kinmocap/calib/target_calibration.h"
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/io/image_folder.h"
+#include "kinmocap/io/mkv_reader.h"
+#include "kinmocap/io/output_set.h"
+#include "kinmocap/io/overlay_renderer.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/pipeline/command_util.h"
+#include "kinmocap/sim/board_renderer.h"
+#include "kinmocap/sim/rig.h"
+#include "kinmocap/sim/simulator.h"
+#include "kinmocap/sync/timestamp_matcher.h"
 
 #include <algorithm>
 #include <cctype>
@@ -11,23 +25,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <spdlog/spdlog.h>
 #include <stdexcept>
-
-#include "kinmocap/calib/board.h"
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/calib/target_calibration.h"
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/io/calibration_file.h"
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/io/image_folder.h"
-#include "kinmocap/io/mkv_reader.h"
-#include "kinmocap/io/output_set.h"
-#include "kinmocap/io/overlay_renderer.h"
-#include "kinmocap/sim/board_renderer.h"
-#include "kinmocap/sim/rig.h"
-#include "kinmocap/sim/simulator.h"
-#include "kinmocap/sync/timestamp_matcher.h"
-#include "kinmocap/pipeline/command_util.h"
 
 namespace kinmocap {
 namespace {
@@ -39,7 +38,6 @@ using internal::SecondsSince;
 namespace fs = std::filesystem;
 
 std::string Quote(const std::string& text) { return "'" + text + "'"; }
-
 
 // A file-name-safe version of a device name.
 std::string SafeName(const std::string& name) {
@@ -75,15 +73,21 @@ StatusOr<FactoryCalibration> ReadFactoryCalibration(const fs::path& path) {
 
 // The Azure Kinect colour resolution of an image size, or nullopt.
 std::optional<ColorResolution> ColorResolutionOfSize(ImageSize size) {
-  for (ColorResolution resolution : {ColorResolution::k720p, ColorResolution::k1080p, ColorResolution::k1440p,
-                                     ColorResolution::k1536p, ColorResolution::k2160p, ColorResolution::k3072p}) {
+  for (ColorResolution resolution : {ColorResolution::k720p,
+                                     ColorResolution::k1080p,
+                                     ColorResolution::k1440p,
+                                     ColorResolution::k1536p,
+                                     ColorResolution::k2160p,
+                                     ColorResolution::k3072p}) {
     const ImageSize s = ColorResolutionSize(resolution);
     if (s.width == size.width && s.height == size.height) return resolution;
   }
   return std::nullopt;
 }
 
-std::string SizeText(ImageSize size) { return std::to_string(size.width) + "x" + std::to_string(size.height); }
+std::string SizeText(ImageSize size) {
+  return std::to_string(size.width) + "x" + std::to_string(size.height);
+}
 
 // Two devices with the same name (serial) cannot be told apart in the calibration file.
 Status CheckDistinctNames(const std::vector<std::string>& names, const std::vector<std::string>& sources) {
@@ -91,7 +95,8 @@ Status CheckDistinctNames(const std::vector<std::string>& names, const std::vect
     for (std::size_t b = a + 1; b < names.size(); ++b) {
       if (names[a] == names[b]) {
         return InvalidArgumentError(Quote(sources[a]) + " and " + Quote(sources[b]) + " are both device " +
-                                    Quote(names[a]) + " (the same serial): give each device's own input and "
+                                    Quote(names[a]) +
+                                    " (the same serial): give each device's own input and "
                                     "calibration once");
       }
     }
@@ -118,7 +123,8 @@ StatusOr<BoardInputs> LoadImageFolderInputs(const CalibrateBoardCommandOptions& 
     if (!first) return NotFoundError("image folder " + Quote(folder.string()) + " holds no image");
     StatusOr<cv::Mat> image = ReadImage(*first);
     if (!image.ok()) {
-      return Status(image.status().code(), "image folder " + Quote(folder.string()) + ": " + image.status().message());
+      return Status(image.status().code(),
+                    "image folder " + Quote(folder.string()) + ": " + image.status().message());
     }
     const ImageSize size{image->cols, image->rows};
 
@@ -136,20 +142,24 @@ StatusOr<BoardInputs> LoadImageFolderInputs(const CalibrateBoardCommandOptions& 
         } else if (fs::is_regular_file(folder / "calibration.json")) {
           calibration_path = folder / "calibration.json";
         } else {
-          return InvalidArgumentError("image folder " + Quote(folder.string()) +
-                                      ": no factory calibration of its device: give --device-calibration (one "
-                                      "calibration.json per folder, master first), put it at " +
-                                      Quote(sibling.string()) + ", or use --estimate-intrinsics for non-Kinect cameras");
+          return InvalidArgumentError(
+              "image folder " + Quote(folder.string()) +
+              ": no factory calibration of its device: give --device-calibration (one "
+              "calibration.json per folder, master first), put it at " +
+              Quote(sibling.string()) + ", or use --estimate-intrinsics for non-Kinect cameras");
         }
       }
       KINMOCAP_ASSIGN_OR_RETURN(factory, ReadFactoryCalibration(calibration_path));
       if (!ColorResolutionOfSize(size)) {
-        return InvalidArgumentError("image folder " + Quote(folder.string()) + ": image " + Quote(first->string()) +
-                                    " is " + SizeText(size) +
-                                    ", which is no Azure Kinect colour resolution (1280x720, 1920x1080, 2560x1440, "
-                                    "2048x1536, 3840x2160, 4096x3072); use --estimate-intrinsics for other cameras");
+        return InvalidArgumentError(
+            "image folder " + Quote(folder.string()) + ": image " + Quote(first->string()) + " is " +
+            SizeText(size) +
+            ", which is no Azure Kinect colour resolution (1280x720, 1920x1080, 2560x1440, "
+            "2048x1536, 3840x2160, 4096x3072); use --estimate-intrinsics for other cameras");
       }
-      spdlog::info("device {}: factory calibration {}, {} images", folder_name, calibration_path.string(),
+      spdlog::info("device {}: factory calibration {}, {} images",
+                   folder_name,
+                   calibration_path.string(),
                    set.images_per_folder[d]);
     }
     inputs.names.push_back(factory && !factory->serial.empty() ? factory->serial : folder_name);
@@ -160,7 +170,8 @@ StatusOr<BoardInputs> LoadImageFolderInputs(const CalibrateBoardCommandOptions& 
   }
   KINMOCAP_RETURN_IF_ERROR(CheckDistinctNames(inputs.names, inputs.sources));
   for (const ImageFolderView& view : set.views) inputs.view_names.push_back(view.name);
-  spdlog::info("{} synchronized views ({} matching)", set.views.size(),
+  spdlog::info("{} synchronized views ({} matching)",
+               set.views.size(),
                set.matching == ImageMatching::kName ? "file-name" : "timestamp");
   inputs.load = MakeImageFolderLoader(std::move(set));
   return inputs;
@@ -177,9 +188,10 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
   for (const fs::path& path : command.recordings) {
     KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader> reader, MkvReader::Open(path, reader_options));
     if (!reader->info().color_format) {
-      return InvalidArgumentError("recording " + Quote(path.string()) +
-                                  " has no colour track: the board calibration needs colour frames (record with a "
-                                  "colour mode, e.g. k4arecorder -c 720p)");
+      return InvalidArgumentError(
+          "recording " + Quote(path.string()) +
+          " has no colour track: the board calibration needs colour frames (record with a "
+          "colour mode, e.g. k4arecorder -c 720p)");
     }
     infos.push_back(reader->info());
   }
@@ -199,13 +211,14 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
         const std::string what = info.calibration_error.empty()
                                      ? std::string("has no calibration.json attachment")
                                      : "has no usable factory calibration (" + info.calibration_error + ")";
-        return InvalidArgumentError("recording " + Quote(info.path) + " " + what +
-                                    ": give --device-calibration (one per recording) or --estimate-intrinsics");
+        return InvalidArgumentError(
+            "recording " + Quote(info.path) + " " + what +
+            ": give --device-calibration (one per recording) or --estimate-intrinsics");
       }
       if (info.color_resolution == ColorResolution::kOff) {
-        return InvalidArgumentError("recording " + Quote(info.path) + ": colour track of unknown resolution " +
-                                    std::to_string(info.color_track.width) + "x" +
-                                    std::to_string(info.color_track.height));
+        return InvalidArgumentError(
+            "recording " + Quote(info.path) + ": colour track of unknown resolution " +
+            std::to_string(info.color_track.width) + "x" + std::to_string(info.color_track.height));
       }
     }
     std::string name = info.serial;
@@ -219,15 +232,16 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
   }
   KINMOCAP_RETURN_IF_ERROR(CheckDistinctNames(inputs.names, inputs.sources));
 
-  KINMOCAP_ASSIGN_OR_RETURN(RecordingSummary master_summary, SummarizeRecording(infos[order[0]].path, reader_options));
+  KINMOCAP_ASSIGN_OR_RETURN(RecordingSummary master_summary,
+                            SummarizeRecording(infos[order[0]].path, reader_options));
   const std::int64_t master_frames = master_summary.color.count;
-  const std::int64_t stride =
-      std::max<std::int64_t>(1, (master_frames + command.max_recording_views - 1) / command.max_recording_views);
+  const std::int64_t stride = std::max<std::int64_t>(
+      1, (master_frames + command.max_recording_views - 1) / command.max_recording_views);
 
   struct Frames {
-    std::vector<std::int64_t> timestamps_us;              // per view: the master's device timestamp
-    std::vector<std::vector<cv::Mat>> images;             // [view][device]
-    std::vector<std::vector<std::string>> sources;        // [view][device]
+    std::vector<std::int64_t> timestamps_us;        // per view: the master's device timestamp
+    std::vector<std::vector<cv::Mat>> images;       // [view][device]
+    std::vector<std::vector<std::string>> sources;  // [view][device]
   };
   auto frames = std::make_shared<Frames>();
   for (int d = 0; d < num_devices; ++d) {
@@ -265,10 +279,14 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
       cv::cvtColor(color.image, frames->images[*view][d], cv::COLOR_BGR2GRAY);
       frames->sources[*view][d] = source;
     }
-    spdlog::info("device {}: {} colour frames in {} views from {}", inputs.names[d], kept,
-                 frames->timestamps_us.size(), info.path);
+    spdlog::info("device {}: {} colour frames in {} views from {}",
+                 inputs.names[d],
+                 kept,
+                 frames->timestamps_us.size(),
+                 info.path);
   }
-  for (std::int64_t timestamp_us : frames->timestamps_us) inputs.view_names.push_back(std::to_string(timestamp_us));
+  for (std::int64_t timestamp_us : frames->timestamps_us)
+    inputs.view_names.push_back(std::to_string(timestamp_us));
   inputs.load = [frames](int view, int device) -> StatusOr<ViewImage> {
     return ViewImage{frames->images.at(view).at(device), frames->sources.at(view).at(device)};
   };
@@ -277,10 +295,18 @@ StatusOr<BoardInputs> LoadRecordingInputs(const CalibrateBoardCommandOptions& co
 
 nlohmann::ordered_json IntrinsicsJson(const std::string& name, const IntrinsicsCalibrationResult& r) {
   const CameraIntrinsics& in = r.intrinsics;
-  return {{"camera", name},       {"width", in.width},       {"height", in.height},
-          {"fx", in.fx},          {"fy", in.fy},             {"cx", in.cx},
-          {"cy", in.cy},          {"k", in.k},               {"p1", in.p1},
-          {"p2", in.p2},          {"rms_px", r.rms_px},      {"views_used", r.views_used},
+  return {{"camera", name},
+          {"width", in.width},
+          {"height", in.height},
+          {"fx", in.fx},
+          {"fy", in.fy},
+          {"cx", in.cx},
+          {"cy", in.cy},
+          {"k", in.k},
+          {"p1", in.p1},
+          {"p2", in.p2},
+          {"rms_px", r.rms_px},
+          {"views_used", r.views_used},
           {"views_rejected", r.views_rejected}};
 }
 
@@ -301,11 +327,13 @@ StatusOr<int> WritePreviews(OutputSet* outputs,
       KINMOCAP_ASSIGN_OR_RETURN(ViewImage image, inputs.load(static_cast<int>(v), static_cast<int>(d)));
       if (image.image.empty()) continue;
       std::vector<std::optional<Eigen::Vector2d>> reprojected;
-      if (const std::optional<Rigid3d> pose = result.DeviceColorFromBoard(static_cast<int>(v), static_cast<int>(d))) {
+      if (const std::optional<Rigid3d> pose =
+              result.DeviceColorFromBoard(static_cast<int>(v), static_cast<int>(d))) {
         reprojected = ProjectBoardCorners(spec, intrinsics[d], *pose);
       }
       const cv::Mat drawing = DrawBoardDetection(image.image, detection, reprojected);
-      const std::string stem = v < inputs.view_names.size() ? SafeName(inputs.view_names[v]) : std::to_string(v);
+      const std::string stem =
+          v < inputs.view_names.size() ? SafeName(inputs.view_names[v]) : std::to_string(v);
       KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs->Staged(device_dir / (stem + ".png")), drawing));
       ++written;
     }
@@ -315,11 +343,11 @@ StatusOr<int> WritePreviews(OutputSet* outputs,
 
 std::string PoseLine(const std::string& name, const Rigid3d& master_depth_from_device_depth) {
   const Eigen::Vector3d& t = master_depth_from_device_depth.translation_mm;
-  const double angle_deg = 2.0 * std::acos(std::min(1.0, std::abs(master_depth_from_device_depth.rotation.w()))) *
-                           180.0 / M_PI;
-  return "  device " + Quote(name) + " in the master depth frame: t = (" + Fixed(t.x(), 1) + ", " + Fixed(t.y(), 1) +
-         ", " + Fixed(t.z(), 1) + ") mm, |t| = " + Fixed(t.norm(), 1) + " mm, rotation " + Fixed(angle_deg, 3) +
-         " deg\n";
+  const double angle_deg =
+      2.0 * std::acos(std::min(1.0, std::abs(master_depth_from_device_depth.rotation.w()))) * 180.0 / M_PI;
+  return "  device " + Quote(name) + " in the master depth frame: t = (" + Fixed(t.x(), 1) + ", " +
+         Fixed(t.y(), 1) + ", " + Fixed(t.z(), 1) + ") mm, |t| = " + Fixed(t.norm(), 1) + " mm, rotation " +
+         Fixed(angle_deg, 3) + " deg\n";
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -365,19 +393,23 @@ std::string DeviceFolderName(int index) { return index == 0 ? "master" : "sub" +
 Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::ostream& out) {
   KINMOCAP_ASSIGN_OR_RETURN(BoardSpec spec, ParseBoardSpec(command.board));
   if (command.image_folders.empty() == command.recordings.empty()) {
-    return InvalidArgumentError(command.image_folders.empty()
-                                    ? "calibrate --board: give the image folders (--images DIR...) or the recordings "
-                                      "(RECORDING.mkv...), one per device"
-                                    : "calibrate --board: give either --images or recordings, not both");
+    return InvalidArgumentError(
+        command.image_folders.empty()
+            ? "calibrate --board: give the image folders (--images DIR...) or the recordings "
+              "(RECORDING.mkv...), one per device"
+            : "calibrate --board: give either --images or recordings, not both");
   }
   const std::size_t num_inputs = command.image_folders.size() + command.recordings.size();
   if (!command.device_calibrations.empty() && command.device_calibrations.size() != num_inputs) {
-    return InvalidArgumentError("--device-calibration: " + std::to_string(command.device_calibrations.size()) +
-                                " files for " + std::to_string(num_inputs) + " devices (give one per device, in the "
-                                "order of the inputs)");
+    return InvalidArgumentError(
+        "--device-calibration: " + std::to_string(command.device_calibrations.size()) + " files for " +
+        std::to_string(num_inputs) +
+        " devices (give one per device, in the "
+        "order of the inputs)");
   }
   if (command.estimate_intrinsics && !command.device_calibrations.empty()) {
-    return InvalidArgumentError("--estimate-intrinsics estimates the intrinsics: do not give --device-calibration too");
+    return InvalidArgumentError(
+        "--estimate-intrinsics estimates the intrinsics: do not give --device-calibration too");
   }
   if (command.num_threads < 1) return InvalidArgumentError("--threads must be >= 1");
   if (command.max_recording_views < 1) return InvalidArgumentError("max_recording_views must be >= 1");
@@ -388,7 +420,8 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
   for (const std::vector<fs::path>* list : {&command.recordings, &command.device_calibrations}) {
     input_paths.insert(input_paths.end(), list->begin(), list->end());
   }
-  for (const fs::path& folder : command.image_folders) input_paths.push_back(folder.string() + ".calibration.json");
+  for (const fs::path& folder : command.image_folders)
+    input_paths.push_back(folder.string() + ".calibration.json");
   input_paths.push_back(command.compare);
   for (const fs::path& output : {command.out, options_path}) {
     KINMOCAP_RETURN_IF_ERROR(CheckOutputPath(output, input_paths));
@@ -419,7 +452,10 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
     const BoardDetector detector(spec, detector_options);
     TargetCalibrationOptions options;
     options.num_threads = command.num_threads;
-    spdlog::info("detecting {} in {} views of {} devices on {} threads", spec.ToString(), num_views, num_devices,
+    spdlog::info("detecting {} in {} views of {} devices on {} threads",
+                 spec.ToString(),
+                 num_views,
+                 num_devices,
                  command.num_threads);
 
     TargetCalibrationResult result;
@@ -434,11 +470,12 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
         cameras[d].intrinsics.width = inputs.image_sizes[d].width;  // fx = fy = 0: size check only
         cameras[d].intrinsics.height = inputs.image_sizes[d].height;
       }
-      KINMOCAP_ASSIGN_OR_RETURN(table, DetectBoardsInViews(detector, cameras, num_views, inputs.load,
-                                                           command.num_threads));
+      KINMOCAP_ASSIGN_OR_RETURN(
+          table, DetectBoardsInViews(detector, cameras, num_views, inputs.load, command.num_threads));
       spdlog::info("estimating the intrinsics, then the rig");
-      KINMOCAP_ASSIGN_OR_RETURN(result, CalibrateRigWithIntrinsics(spec, inputs.names, inputs.image_sizes, table, {},
-                                                                   options, &estimated));
+      KINMOCAP_ASSIGN_OR_RETURN(
+          result,
+          CalibrateRigWithIntrinsics(spec, inputs.names, inputs.image_sizes, table, {}, options, &estimated));
       for (int d = 0; d < num_devices && d < static_cast<int>(estimated.size()); ++d) {
         intrinsics[d] = estimated[d].intrinsics;
       }
@@ -460,7 +497,8 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
         intrinsics[d] = cameras[d].intrinsics;
       }
       KINMOCAP_ASSIGN_OR_RETURN(
-          result, CalibrateRigFromImages(detector, cameras, num_views, inputs.load, options, command.num_threads));
+          result,
+          CalibrateRigFromImages(detector, cameras, num_views, inputs.load, options, command.num_threads));
       table = result.detections;
     }
     spdlog::info("calibrated in {:.1f} s", SecondsSince(start));
@@ -469,10 +507,11 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
     if (result.summary.Report().empty() || result.summary.Report().back() != '\n') out << "\n";
     for (std::size_t d = 0; d < estimated.size(); ++d) {
       const CameraIntrinsics& in = estimated[d].intrinsics;
-      out << "  intrinsics " << Quote(inputs.names[d]) << ": fx " << Fixed(in.fx, 2) << " fy " << Fixed(in.fy, 2)
-          << " cx " << Fixed(in.cx, 2) << " cy " << Fixed(in.cy, 2) << " k1 " << Fixed(in.k[0], 4) << " k2 "
-          << Fixed(in.k[1], 4) << ", RMS " << Fixed(estimated[d].rms_px, 3) << " px over "
-          << estimated[d].views_used << " views (" << estimated[d].views_rejected << " rejected)\n";
+      out << "  intrinsics " << Quote(inputs.names[d]) << ": fx " << Fixed(in.fx, 2) << " fy "
+          << Fixed(in.fy, 2) << " cx " << Fixed(in.cx, 2) << " cy " << Fixed(in.cy, 2) << " k1 "
+          << Fixed(in.k[0], 4) << " k2 " << Fixed(in.k[1], 4) << ", RMS " << Fixed(estimated[d].rms_px, 3)
+          << " px over " << estimated[d].views_used << " views (" << estimated[d].views_rejected
+          << " rejected)\n";
     }
     for (int d = 1; d < num_devices; ++d) {
       out << PoseLine(inputs.names[d], result.rig.devices[d].master_depth_from_device_depth);
@@ -501,15 +540,18 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
       effective["device_calibrations"] = calibrations;
     } else {
       nlohmann::ordered_json list = nlohmann::ordered_json::array();
-      for (std::size_t d = 0; d < estimated.size(); ++d) list.push_back(IntrinsicsJson(inputs.names[d], estimated[d]));
+      for (std::size_t d = 0; d < estimated.size(); ++d)
+        list.push_back(IntrinsicsJson(inputs.names[d], estimated[d]));
       effective["estimated_intrinsics"] = list;
     }
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(
+        WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
 
     if (!command.preview_dir.empty()) {
       // The previews are a unit of their own (another folder), replaced just before the calibration.
       spdlog::info("writing previews to {}", command.preview_dir.string());
-      KINMOCAP_ASSIGN_OR_RETURN(OutputSet preview_outputs, OutputSet::Begin(command.preview_dir, input_paths));
+      KINMOCAP_ASSIGN_OR_RETURN(OutputSet preview_outputs,
+                                OutputSet::Begin(command.preview_dir, input_paths));
       KINMOCAP_ASSIGN_OR_RETURN(int previews,
                                 WritePreviews(&preview_outputs, spec, inputs, intrinsics, result, table));
       KINMOCAP_RETURN_IF_ERROR(preview_outputs.Commit());
@@ -521,9 +563,9 @@ Status RunCalibrateBoardImpl(const CalibrateBoardCommandOptions& command, std::o
     if (reference) {
       StatusOr<RigDisagreement> disagreement = CompareRigCalibrations(result.rig, *reference);
       if (!disagreement.ok()) {
-        return Status(disagreement.status().code(), "--compare " + Quote(command.compare.string()) + ": " +
-                                                        disagreement.status().message() + " (" +
-                                                        command.out.string() + " was written)");
+        return Status(disagreement.status().code(),
+                      "--compare " + Quote(command.compare.string()) + ": " +
+                          disagreement.status().message() + " (" + command.out.string() + " was written)");
       }
       out << "disagreement with " << command.compare.string() << " (master_depth_from_device_depth):\n";
       for (const RigDisagreement::Device& device : disagreement->devices) {
@@ -556,7 +598,8 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
     motion.min_visible_fraction = charuco ? 0.6 : 1.0;
     motion.max_obliquity_deg = charuco ? 65.0 : 55.0;
     motion.random_seed = command.seed;
-    spdlog::info("placing {} board poses in the '{}' rig ({} devices)", command.views, command.preset, devices.size());
+    spdlog::info(
+        "placing {} board poses in the '{}' rig ({} devices)", command.views, command.preset, devices.size());
     KINMOCAP_ASSIGN_OR_RETURN(std::vector<Rigid3d> poses,
                               GenerateBoardPoses(cameras, spec.CornerPositions(), command.views, motion));
 
@@ -581,8 +624,10 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
       const fs::path folder = dir / name;
       for (std::size_t v = 0; v < poses.size(); ++v) {
         char file[32];
-        std::snprintf(file, sizeof(file), "%012lld.png", static_cast<long long>(sequence.timestamps[d][v].count()));
-        KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs.Staged(fs::path(name) / file), sequence.images[d][v]));
+        std::snprintf(
+            file, sizeof(file), "%012lld.png", static_cast<long long>(sequence.timestamps[d][v].count()));
+        KINMOCAP_RETURN_IF_ERROR(
+            WriteOverlayPng(outputs.Staged(fs::path(name) / file), sequence.images[d][v]));
       }
       const FactoryCalibration& factory = *devices[d].info.calibration;
       const fs::path calibration = dir / (name + ".calibration.json");
@@ -629,7 +674,8 @@ Status RunSimulateBoardImpl(const SimulateBoardCommandOptions& command, std::ost
     for (const fs::path& folder : folders) out << " " << folder.string();
     out << " --device-calibration";
     for (const fs::path& calibration : calibrations) out << " " << calibration.string();
-    out << " --out " << (dir / "board_calibration.json").string() << " --compare " << truth_path.string() << "\n";
+    out << " --out " << (dir / "board_calibration.json").string() << " --compare " << truth_path.string()
+        << "\n";
     return Status::Ok();
   });
 }

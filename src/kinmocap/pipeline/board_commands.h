@@ -26,13 +26,13 @@
 //   KINMOCAP_RETURN_IF_ERROR(RunCalibrateBoardImpl(calibrate, std::cout));
 #pragma once
 
+#include "kinmocap/util/status.h"
+
 #include <cstdint>
 #include <filesystem>
 #include <ostream>
 #include <string>
 #include <vector>
-
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 

@@ -13,13 +13,13 @@
 //   });
 #pragma once
 
+#include "kinmocap/util/status.h"
+
 #include <chrono>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/util/status.h"
 
 namespace kinmocap::internal {
 

@@ -1,12 +1,5 @@
 #include "kinmocap/pipeline/commands.h"
 
-#include <spdlog/spdlog.h>
-
-#include <chrono>
-#include <cstdio>
-#include <nlohmann/json.hpp>
-#include <stdexcept>
-
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
@@ -15,9 +8,9 @@
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/ground_truth_file.h"
 #include "kinmocap/io/mkv_reader.h"
-#include "kinmocap/io/recording_summary.h"
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/io/overlay_renderer.h"
+#include "kinmocap/io/recording_summary.h"
 #include "kinmocap/io/scenario_reader.h"
 #include "kinmocap/io/tables.h"
 #include "kinmocap/kinematics/joint_angles.h"
@@ -28,6 +21,12 @@
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
 
+#include <chrono>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <stdexcept>
+
 namespace kinmocap {
 namespace {
 
@@ -37,12 +36,12 @@ using internal::Guard;
 using internal::SecondsSince;
 namespace fs = std::filesystem;
 
-
 StatusOr<SessionSyncOptions> MakeSyncOptions(const SyncCommandOptions& command) {
   SessionSyncOptions options;
   options.sync.match_tolerance_us = command.match_tolerance_us;
   const std::optional<ClockMode> mode = ClockModeFromName(command.mode);
-  if (!mode) return InvalidArgumentError("--sync: unknown mode '" + command.mode + "' (device, auto, motion)");
+  if (!mode)
+    return InvalidArgumentError("--sync: unknown mode '" + command.mode + "' (device, auto, motion)");
   options.clock = *mode;
   return options;
 }
@@ -61,7 +60,9 @@ std::string DeviceFileStem(int index, const DeviceStream& stream) {
   return "device" + std::to_string(index) + "_" + stream.info.serial;
 }
 
-fs::path FolderOf(const fs::path& file) { return file.has_parent_path() ? file.parent_path() : fs::path("."); }
+fs::path FolderOf(const fs::path& file) {
+  return file.has_parent_path() ? file.parent_path() : fs::path(".");
+}
 
 // Before the work: none of `outputs` may be an input, a link or a special file (output_set.h), so a
 // command refuses at once instead of after minutes of work.
@@ -122,7 +123,10 @@ std::vector<fs::path> OtherSimulationFiles(const fs::path& dir, const std::vecto
 
 // Refuses (without `force`) a folder holding files of another simulated take that this one would leave
 // beside its own; with `force` they are removed at the commit.
-Status ClaimSimulationFolder(OutputSet* outputs, const fs::path& sub, const std::vector<fs::path>& files, bool force) {
+Status ClaimSimulationFolder(OutputSet* outputs,
+                             const fs::path& sub,
+                             const std::vector<fs::path>& files,
+                             bool force) {
   const fs::path dir = sub.empty() ? outputs->folder() : outputs->folder() / sub;
   const std::vector<fs::path> other = OtherSimulationFiles(dir, files);
   if (other.empty()) return Status::Ok();
@@ -131,7 +135,8 @@ Status ClaimSimulationFolder(OutputSet* outputs, const fs::path& sub, const std:
     for (std::size_t i = 0; i < other.size() && i < 3; ++i) names += (i ? ", " : "") + other[i].string();
     if (other.size() > 3) names += ", ...";
     return FailedPreconditionError("output folder '" + dir.string() + "' holds " +
-                                   std::to_string(other.size()) + " files of another simulated take (" + names +
+                                   std::to_string(other.size()) + " files of another simulated take (" +
+                                   names +
                                    ") that this run would not replace; use --force to remove them, or choose "
                                    "another --out");
   }
@@ -148,13 +153,15 @@ StatusOr<std::vector<fs::path>> WriteSimulation(OutputSet* outputs,
   std::vector<fs::path> written;
   for (std::size_t d = 0; d < result.streams.size(); ++d) {
     const DeviceStream& stream = result.streams[d];
-    const fs::path stream_rel = sub / (DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
+    const fs::path stream_rel =
+        sub / (DeviceFileStem(static_cast<int>(d), stream) + std::string(kBodyStreamExtension));
     KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(outputs->Staged(stream_rel), stream));
     written.push_back(outputs->folder() / stream_rel);
     if (stream.info.calibration) {
-      const fs::path calibration_rel = sub / (DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
-      KINMOCAP_RETURN_IF_ERROR(
-          WriteFileAtomically(outputs->Staged(calibration_rel), FactoryCalibrationToJson(*stream.info.calibration)));
+      const fs::path calibration_rel =
+          sub / (DeviceFileStem(static_cast<int>(d), stream) + "_factory_calibration.json");
+      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs->Staged(calibration_rel),
+                                                   FactoryCalibrationToJson(*stream.info.calibration)));
       written.push_back(outputs->folder() / calibration_rel);
     }
   }
@@ -162,7 +169,8 @@ StatusOr<std::vector<fs::path>> WriteSimulation(OutputSet* outputs,
   KINMOCAP_RETURN_IF_ERROR(WriteGroundTruth(truth_dir, result.truth));
   written.push_back(outputs->folder() / sub / "truth" / kGroundTruthJsonName);
   written.push_back(outputs->folder() / sub / "truth" / kGroundTruthJointsName);
-  KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs->Staged(sub / "options.json"), SimulatorOptionsToJson(options)));
+  KINMOCAP_RETURN_IF_ERROR(
+      WriteFileAtomically(outputs->Staged(sub / "options.json"), SimulatorOptionsToJson(options)));
   written.push_back(outputs->folder() / sub / "options.json");
   return written;
 }
@@ -191,8 +199,19 @@ nlohmann::ordered_json JointCalibrationOptionsJson(const JointCalibrationOptions
 std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
   std::string out;
   char buffer[512];
-  std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n", "device", "role", "frames",
-                "pairs", "rejected", "mirrored", "RMS mm", "median mm", "held-out mm", "depth off. mm");
+  std::snprintf(buffer,
+                sizeof(buffer),
+                "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n",
+                "device",
+                "role",
+                "frames",
+                "pairs",
+                "rejected",
+                "mirrored",
+                "RMS mm",
+                "median mm",
+                "held-out mm",
+                "depth off. mm");
   out += buffer;
   for (std::size_t d = 0; d < result.rig.devices.size(); ++d) {
     const DeviceExtrinsics& device = result.rig.devices[d];
@@ -200,20 +219,41 @@ std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
         d < result.summary.devices.size() ? &result.summary.devices[d] : nullptr;
     std::string holdout = "-";
     for (const HoldoutResidual& h : result.holdout) {
-      if (h.serial == device.serial && h.pairs > 0) holdout = Fixed(h.rms_mm, 1) + " (" + std::to_string(h.pairs) + ")";
+      if (h.serial == device.serial && h.pairs > 0)
+        holdout = Fixed(h.rms_mm, 1) + " (" + std::to_string(h.pairs) + ")";
     }
-    const std::string offset = result.summary.depth_offsets_estimated
-                                   ? Fixed(device.depth_offset_mm, 1) + " ± " + Fixed(device.depth_offset_sigma_mm, 1)
-                                   : std::string("-");
+    const std::string offset =
+        result.summary.depth_offsets_estimated
+            ? Fixed(device.depth_offset_mm, 1) + " ± " + Fixed(device.depth_offset_sigma_mm, 1)
+            : std::string("-");
     if (device.role == DeviceRole::kMaster || d == 0) {
-      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n", device.serial.c_str(),
-                    std::string(DeviceRoleName(device.role)).c_str(), "(reference)", "", "", "", "", "", "",
+      std::snprintf(buffer,
+                    sizeof(buffer),
+                    "%-16s %-11s %7s %8s %8s %8s %9s %10s %12s %14s\n",
+                    device.serial.c_str(),
+                    std::string(DeviceRoleName(device.role)).c_str(),
+                    "(reference)",
+                    "",
+                    "",
+                    "",
+                    "",
+                    "",
+                    "",
                     offset.c_str());
     } else {
-      std::snprintf(buffer, sizeof(buffer), "%-16s %-11s %7d %8d %8d %8d %9.1f %10.1f %12s %14s\n", device.serial.c_str(),
-                    std::string(DeviceRoleName(device.role)).c_str(), device.frames_used, device.joint_pairs_used,
-                    device.joint_pairs_rejected, summary ? summary->frames_mirrored : 0, device.residual_rms_mm,
-                    device.residual_median_mm, holdout.c_str(), offset.c_str());
+      std::snprintf(buffer,
+                    sizeof(buffer),
+                    "%-16s %-11s %7d %8d %8d %8d %9.1f %10.1f %12s %14s\n",
+                    device.serial.c_str(),
+                    std::string(DeviceRoleName(device.role)).c_str(),
+                    device.frames_used,
+                    device.joint_pairs_used,
+                    device.joint_pairs_rejected,
+                    summary ? summary->frames_mirrored : 0,
+                    device.residual_rms_mm,
+                    device.residual_median_mm,
+                    holdout.c_str(),
+                    offset.c_str());
     }
     out += buffer;
   }
@@ -226,12 +266,19 @@ struct FuseOutputs {
 };
 
 // The files `fuse` owns in its output folder.
-constexpr const char* kFuseOutputNames[] = {"fused.jsonl",      "fused.csv",    "angles.csv", "projections.csv",
-                                            "sync_report.json", "options.json", "quality.txt"};
+constexpr const char* kFuseOutputNames[] = {"fused.jsonl",
+                                            "fused.csv",
+                                            "angles.csv",
+                                            "projections.csv",
+                                            "sync_report.json",
+                                            "options.json",
+                                            "quality.txt"};
 
 // Where a FileFuseSink writes fuse's four data files in the output set.
 FileFuseSink::Paths FuseStagedPaths(OutputSet* outputs) {
-  return {outputs->Staged("fused.jsonl"), outputs->Staged("fused.csv"), outputs->Staged("angles.csv"),
+  return {outputs->Staged("fused.jsonl"),
+          outputs->Staged("fused.csv"),
+          outputs->Staged("angles.csv"),
           outputs->Staged("projections.csv")};
 }
 
@@ -245,15 +292,20 @@ StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
                                        const nlohmann::ordered_json& extra_options,
                                        bool streamed = false) {
   const fs::path dir = outputs->folder() / sub;
-  FuseOutputs out{dir / "fused.jsonl",      dir / "fused.csv",    dir / "angles.csv", dir / "projections.csv",
-                  dir / "sync_report.json", dir / "options.json", dir / "quality.txt"};
+  FuseOutputs out{dir / "fused.jsonl",
+                  dir / "fused.csv",
+                  dir / "angles.csv",
+                  dir / "projections.csv",
+                  dir / "sync_report.json",
+                  dir / "options.json",
+                  dir / "quality.txt"};
   auto staged = [&](const char* name) { return outputs->Staged(sub / name); };
   if (!streamed) {
     KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(staged("fused.jsonl"), result.fused));
     KINMOCAP_RETURN_IF_ERROR(WriteFusedCsv(staged("fused.csv"), result.fused));
     KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("angles.csv"), AnglesToCsv(result.angles)));
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("projections.csv"),
-                                                 ProjectionsToCsv(result.projections, options.zero_distortion)));
+    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(
+        staged("projections.csv"), ProjectionsToCsv(result.projections, options.zero_distortion)));
   }
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(
       staged("sync_report.json"),
@@ -300,17 +352,18 @@ std::string FormatFuseSummary(const FuseSessionResult& result) {
     auto at64 = [&](const std::vector<std::int64_t>& v) { return d < v.size() ? v[d] : 0; };
     out += "  " + result.fused.device_serials[d] + ": " + std::to_string(at(report.frames_per_device)) +
            " frames, " + std::to_string(at(report.frames_dropped_per_device)) + " dropped" +
-           (result.stats.num_sets > 0 ? ", " + std::to_string(at64(result.stats.num_joints_contributed)) +
-                                            " joints contributed"
-                                      : std::string()) +
+           (result.stats.num_sets > 0
+                ? ", " + std::to_string(at64(result.stats.num_joints_contributed)) + " joints contributed"
+                : std::string()) +
            "\n";
   }
   for (const std::string& line : result.sync.clock.lines) out += "  clock: " + line + "\n";
   const bool robust = result.robust_stats.num_sets > 0;
   if (robust) {
     const RobustFusionStats& r = result.robust_stats;
-    out += "people: " + std::to_string(r.num_people_created) + " ids issued, " + std::to_string(r.num_output_bodies) +
-           " fused bodies, " + std::to_string(r.num_duplicate_merges) + " duplicate tracks merged\n";
+    out += "people: " + std::to_string(r.num_people_created) + " ids issued, " +
+           std::to_string(r.num_output_bodies) + " fused bodies, " + std::to_string(r.num_duplicate_merges) +
+           " duplicate tracks merged\n";
     for (std::size_t d = 0; d < result.fused.device_serials.size(); ++d) {
       auto at64 = [&](const std::vector<std::int64_t>& v) { return d < v.size() ? v[d] : 0; };
       out += "  " + result.fused.device_serials[d] + ": " + std::to_string(at64(r.num_bodies)) + " bodies, " +
@@ -326,7 +379,8 @@ std::string FormatFuseSummary(const FuseSessionResult& result) {
              Fixed(f.bones.mean_cv_after, 4) + "\n";
     }
   }
-  const auto& by_level = robust ? result.robust_stats.num_joints_by_confidence : result.stats.num_joints_by_confidence;
+  const auto& by_level =
+      robust ? result.robust_stats.num_joints_by_confidence : result.stats.num_joints_by_confidence;
   const std::int64_t total = by_level[0] + by_level[1] + by_level[2] + by_level[3];
   if (total > 0) {
     out += "fused joints: MEDIUM " + Fixed(100.0 * by_level[2] / total, 1) + "%, LOW " +
@@ -354,8 +408,8 @@ cv::Mat RenderSetOverlay(const std::vector<DeviceStream>& streams,
     if (set.Has(static_cast<int>(d))) {
       const BodyFrame& frame = streams[d].frames[*set.frame_index[d]];
       if (!frame.bodies.empty()) {
-        skeleton = OverlaySkeletonFromBody(d == 0 ? "master" : "sub " + std::to_string(d), frame.bodies.front(),
-                                           transforms[d]);
+        skeleton = OverlaySkeletonFromBody(
+            d == 0 ? "master" : "sub " + std::to_string(d), frame.bodies.front(), transforms[d]);
       }
     }
     input.device_skeletons.push_back(skeleton);
@@ -392,24 +446,29 @@ Status RunSimulateImpl(const SimulateCommandOptions& command, std::ostream& out)
       phase.end_s *= scale;
     }
   }
-  return Guard(command.scenario_path.empty() ? "preset " + command.preset : command.scenario_path.string(), [&] {
-    options.Check();
-    const Clock::time_point start = Clock::now();
-    const std::vector<fs::path> inputs = {command.scenario_path};
-    KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out_dir / "options.json"}, inputs));
-    spdlog::info("simulating {} devices, {} people, {:.1f} s at {:.0f} fps (seed {})", options.rig.num_devices,
-                 options.people.size(), options.duration_s, options.rig.fps, options.seed);
-    const SimulationResult result = Simulate(options, ProgressLogger("simulate"));
-    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, inputs));
-    KINMOCAP_RETURN_IF_ERROR(ClaimSimulationFolder(&outputs, "", SimulationFiles(result), command.force));
-    StatusOr<std::vector<fs::path>> written = WriteSimulation(&outputs, "", options, result);
-    if (!written.ok()) return written.status();
-    KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
-    out << "simulated " << result.streams.size() << " devices, " << result.truth.samples.size()
-        << " captures each, in " << Fixed(SecondsSince(start), 2) << " s; wrote:\n";
-    for (const fs::path& path : *written) out << "  " << path.string() << "\n";
-    return Status::Ok();
-  });
+  return Guard(
+      command.scenario_path.empty() ? "preset " + command.preset : command.scenario_path.string(), [&] {
+        options.Check();
+        const Clock::time_point start = Clock::now();
+        const std::vector<fs::path> inputs = {command.scenario_path};
+        KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out_dir / "options.json"}, inputs));
+        spdlog::info("simulating {} devices, {} people, {:.1f} s at {:.0f} fps (seed {})",
+                     options.rig.num_devices,
+                     options.people.size(),
+                     options.duration_s,
+                     options.rig.fps,
+                     options.seed);
+        const SimulationResult result = Simulate(options, ProgressLogger("simulate"));
+        KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(command.out_dir, inputs));
+        KINMOCAP_RETURN_IF_ERROR(ClaimSimulationFolder(&outputs, "", SimulationFiles(result), command.force));
+        StatusOr<std::vector<fs::path>> written = WriteSimulation(&outputs, "", options, result);
+        if (!written.ok()) return written.status();
+        KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
+        out << "simulated " << result.streams.size() << " devices, " << result.truth.samples.size()
+            << " captures each, in " << Fixed(SecondsSince(start), 2) << " s; wrote:\n";
+        for (const fs::path& path : *written) out << "  " << path.string() << "\n";
+        return Status::Ok();
+      });
 }
 
 fs::path CalibrationOptionsPath(const fs::path& calibration) {
@@ -428,7 +487,8 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   options.joints.random_seed = command.random_seed;
   const std::optional<DepthOffsetMode> depth_offsets = DepthOffsetModeFromName(command.depth_offsets);
   if (!depth_offsets) {
-    return InvalidArgumentError("--depth-offsets: expected auto, on or off, got '" + command.depth_offsets + "'");
+    return InvalidArgumentError("--depth-offsets: expected auto, on or off, got '" + command.depth_offsets +
+                                "'");
   }
   options.joints.depth_offsets = *depth_offsets;
   return Guard("calibrate", [&]() -> Status {
@@ -440,7 +500,8 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
                                         {"sync", SyncOptionsJson(options.sync)},
                                         {"joints", JointCalibrationOptionsJson(options.joints)},
                                         {"holdout_every_n_sets", options.holdout_every_n_sets}};
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(
+        WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << FormatCalibrationSummary(result);
     if (!subsampled.empty()) out << "long take: " << subsampled << "\n";
@@ -484,8 +545,13 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << FormatFuseSummary(result);
     out << "fused " << result.sync.result.sets.size() << " sets in " << Fixed(seconds, 2) << " s; wrote:\n";
-    for (const fs::path& path : {files.fused_jsonl, files.fused_csv, files.angles_csv, files.projections_csv,
-                                 files.sync_report, files.options, files.quality}) {
+    for (const fs::path& path : {files.fused_jsonl,
+                                 files.fused_csv,
+                                 files.angles_csv,
+                                 files.projections_csv,
+                                 files.sync_report,
+                                 files.options,
+                                 files.quality}) {
       out << "  " << path.string() << "\n";
     }
     return Status::Ok();
@@ -496,10 +562,12 @@ Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, {command.fused}));
   // Streamed: one fused frame in memory at a time, rows written as they come.
   std::vector<std::string> warnings;
-  KINMOCAP_ASSIGN_OR_RETURN(FusedStreamReader reader, FusedStreamReader::Open(command.fused, {command.strict}, &warnings));
+  KINMOCAP_ASSIGN_OR_RETURN(FusedStreamReader reader,
+                            FusedStreamReader::Open(command.fused, {command.strict}, &warnings));
   for (const std::string& warning : warnings) spdlog::warn("{}", warning);
   KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), {command.fused}));
-  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file, AtomicFileWriter::Open(outputs.Staged(command.out.filename())));
+  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file,
+                            AtomicFileWriter::Open(outputs.Staged(command.out.filename())));
   std::string text = AnglesCsvHeader();
   std::size_t rows = 0;
   FusedFrame frame;
@@ -535,7 +603,8 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
   EvaluationInputs inputs;
   inputs.truth = &truth;
   if (!command.streams.empty()) {
-    if (command.calib.empty()) return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
+    if (command.calib.empty())
+      return InvalidArgumentError("--streams needs --calib to place each device in the master frame");
     KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> loaded,
                               LoadDeviceStreams(command.streams, {command.strict}));
     KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
@@ -545,8 +614,11 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
     KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, SessionSyncOptions()));
     for (std::size_t d = 0; d < streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), streams[d],
-                                           static_cast<int>(d), sync.result.sets, transforms[d]));
+      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d),
+                                           streams[d],
+                                           static_cast<int>(d),
+                                           sync.result.sets,
+                                           transforms[d]));
     }
     inputs.calibration = rig;
   } else if (!command.calib.empty()) {
@@ -557,11 +629,13 @@ Status RunEvalImpl(const EvalCommandOptions& command, std::ostream& out) {
   return Guard("eval", [&]() -> Status {
     const SessionEvaluation evaluation = EvaluateSession(inputs, EvaluationOptions());
     out << FormatEvaluationTable(evaluation);
-    if (!evaluation.calibration.empty()) out << "calibration error vs truth:\n" << FormatCalibrationTable(evaluation);
+    if (!evaluation.calibration.empty())
+      out << "calibration error vs truth:\n" << FormatCalibrationTable(evaluation);
     nlohmann::ordered_json report = {{"format", "kinmocap-report"}, {"version", 1}, {"command", "eval"}};
     report["evaluation"] = EvaluationToJson(evaluation);
     KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.report), input_paths));
-    KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(command.report.filename()), report.dump(2) + "\n"));
+    KINMOCAP_RETURN_IF_ERROR(
+        WriteFileAtomically(outputs.Staged(command.report.filename()), report.dump(2) + "\n"));
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
     out << "wrote " << command.report.string() << "\n";
     return Status::Ok();
@@ -583,7 +657,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     spdlog::info("simulating (seed {})", sim_options.seed);
     const SimulationResult sim = Simulate(sim_options, ProgressLogger("simulate"));
     KINMOCAP_RETURN_IF_ERROR(ClaimSimulationFolder(&outputs, "sim", SimulationFiles(sim), /*force=*/true));
-    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files, WriteSimulation(&outputs, "sim", sim_options, sim));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> sim_files,
+                              WriteSimulation(&outputs, "sim", sim_options, sim));
     const std::vector<DeviceStream>& streams = sim.streams;
 
     // The calibration take: the same rig (same devices, same seed) with the person walking through the
@@ -599,7 +674,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 
     spdlog::info("calibrating from body joints (calibration walk)");
     CalibrateSessionOptions calibrate_options;
-    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration, CalibrateSession(walk.streams, calibrate_options));
+    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult calibration,
+                              CalibrateSession(walk.streams, calibrate_options));
     const fs::path calibration_path = command.out_dir / "calibration.json";
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged("calibration.json"), calibration.rig));
     // For comparison: calibrating from the experiment take itself (the person stays near the centre, so
@@ -611,13 +687,15 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     FuseSessionOptions fuse_options;
     fuse_options.fusion.method = FusionMethod::kKinmocap;
     KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, fuse_options));
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs fuse_files, WriteFuseOutputs(&outputs, "fused", fused, fuse_options,
-                                                                      {{"command", "demo"}}));
+    KINMOCAP_ASSIGN_OR_RETURN(
+        FuseOutputs fuse_files,
+        WriteFuseOutputs(&outputs, "fused", fused, fuse_options, {{"command", "demo"}}));
     FuseSessionOptions paper_options;
     paper_options.fusion.method = FusionMethod::kPaper;
     KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult paper, FuseSession(streams, calibration.rig, paper_options));
-    KINMOCAP_ASSIGN_OR_RETURN(FuseOutputs paper_files, WriteFuseOutputs(&outputs, "fused_paper", paper,
-                                                                       paper_options, {{"command", "demo"}}));
+    KINMOCAP_ASSIGN_OR_RETURN(
+        FuseOutputs paper_files,
+        WriteFuseOutputs(&outputs, "fused_paper", paper, paper_options, {{"command", "demo"}}));
 
     spdlog::info("evaluating against ground truth");
     // Each device alone as fusion sees it: through its DeviceJointMap.
@@ -629,8 +707,11 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     inputs.master_depth_delay_us = streams[0].info.depth_delay_off_color_us;
     inputs.calibration = calibration.rig;
     for (std::size_t d = 0; d < streams.size(); ++d) {
-      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d), corrected_streams[d],
-                                           static_cast<int>(d), fused.sync.result.sets, transforms[d]));
+      inputs.sources.push_back(DevicePoses(d == 0 ? "master" : "sub" + std::to_string(d),
+                                           corrected_streams[d],
+                                           static_cast<int>(d),
+                                           fused.sync.result.sets,
+                                           transforms[d]));
     }
     inputs.sources.push_back(FusedPoses("fused(paper)", paper.fused.frames));
     inputs.sources.push_back(FusedPoses("fused(kinmocap)", fused.fused.frames));
@@ -653,11 +734,16 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
           }
         }
         if (fused.sync.result.sets.empty()) break;
-        const cv::Mat image = RenderSetOverlay(corrected_streams, fused.sync.result.sets[best], fused.fused.frames[best],
-                                               transforms, *intrinsics, floor,
-                                               "phase " + phase.name + ", t = " +
-                                                   Fixed(fused.sync.result.sets[best].timestamp.count() * 1e-6, 2) +
-                                                   " s, master colour camera");
+        const cv::Mat image =
+            RenderSetOverlay(corrected_streams,
+                             fused.sync.result.sets[best],
+                             fused.fused.frames[best],
+                             transforms,
+                             *intrinsics,
+                             floor,
+                             "phase " + phase.name +
+                                 ", t = " + Fixed(fused.sync.result.sets[best].timestamp.count() * 1e-6, 2) +
+                                 " s, master colour camera");
         const std::string name = "overlay_" + phase.name + ".png";
         const fs::path path = command.out_dir / name;
         KINMOCAP_RETURN_IF_ERROR(WriteOverlayPng(outputs.Staged(name), image));
@@ -670,7 +756,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     report["evaluation"] = EvaluationToJson(evaluation);
     nlohmann::ordered_json holdout = nlohmann::ordered_json::array();
     for (const HoldoutResidual& h : calibration.holdout) {
-      holdout.push_back({{"serial", h.serial}, {"pairs", h.pairs}, {"rms_mm", h.rms_mm}, {"median_mm", h.median_mm}});
+      holdout.push_back(
+          {{"serial", h.serial}, {"pairs", h.pairs}, {"rms_mm", h.rms_mm}, {"median_mm", h.median_mm}});
     }
     report["calibration_holdout_residual"] = holdout;
     report["sync"] = {{"sets_made", fused.sync.result.report.sets_made},
@@ -681,23 +768,27 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 
     out << "\ncalibration from joints on the " << Fixed(walk_options.duration_s, 0) << " s calibration walk ("
         << calibration.rig.devices.size() - 1 << " subordinates";
-    out << (calibration.summary.depth_offsets_estimated ? ", depth offsets estimated" : ", rigid fit") << "), error vs truth:\n"
+    out << (calibration.summary.depth_offsets_estimated ? ", depth offsets estimated" : ", rigid fit")
+        << "), error vs truth:\n"
         << FormatCalibrationTable(evaluation);
     // The simulated displacement along the ray is offset + scale · distance; at the rig radius.
     auto TrueOffsetAtRadius = [&](std::size_t d) {
-      return sim.truth.devices[d].depth_offset_mm + sim.truth.devices[d].depth_scale * sim_options.rig.radius_mm;
+      return sim.truth.devices[d].depth_offset_mm +
+             sim.truth.devices[d].depth_scale * sim_options.rig.radius_mm;
     };
     if (calibration.summary.depth_offsets_estimated) {
       out << "  depth offsets, mm along the rays (estimated / true at the rig radius):";
       for (std::size_t d = 0; d < calibration.rig.devices.size() && d < sim.truth.devices.size(); ++d) {
-        out << "  " << calibration.rig.devices[d].serial << " " << Fixed(calibration.rig.devices[d].depth_offset_mm, 1)
-            << " / " << Fixed(TrueOffsetAtRadius(d), 1);
+        out << "  " << calibration.rig.devices[d].serial << " "
+            << Fixed(calibration.rig.devices[d].depth_offset_mm, 1) << " / "
+            << Fixed(TrueOffsetAtRadius(d), 1);
       }
       out << "\n";
     }
     nlohmann::ordered_json standing_json = nlohmann::ordered_json::array();
     out << "  for comparison, calibrated from the experiment take itself (person near the centre, "
-        << (standing.summary.depth_offsets_estimated ? "depth offsets estimated" : "depth offsets not observable")
+        << (standing.summary.depth_offsets_estimated ? "depth offsets estimated"
+                                                     : "depth offsets not observable")
         << "):";
     for (const CalibrationEvaluation& device : EvaluateCalibration(standing.rig, sim.truth)) {
       out << "  " << device.serial << " " << Fixed(device.error.translation_mm, 2) << " mm "
@@ -739,12 +830,15 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
 
     out << "\noutputs:\n";
-    out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size() << " files)\n";
-    out << "  calib. walk  " << (command.out_dir / "sim_calibration_walk").string() << "/ (" << walk_files.size()
+    out << "  simulation   " << (command.out_dir / "sim").string() << "/ (" << sim_files.size()
         << " files)\n";
+    out << "  calib. walk  " << (command.out_dir / "sim_calibration_walk").string() << "/ ("
+        << walk_files.size() << " files)\n";
     out << "  calibration  " << calibration_path.string() << "\n";
-    out << "  fused        " << fuse_files.fused_jsonl.string() << ", " << fuse_files.fused_csv.string() << "\n";
-    out << "  paper's rule " << paper_files.fused_jsonl.string() << ", " << paper_files.fused_csv.string() << "\n";
+    out << "  fused        " << fuse_files.fused_jsonl.string() << ", " << fuse_files.fused_csv.string()
+        << "\n";
+    out << "  paper's rule " << paper_files.fused_jsonl.string() << ", " << paper_files.fused_csv.string()
+        << "\n";
     out << "  angles       " << fuse_files.angles_csv.string() << "\n";
     out << "  projections  " << fuse_files.projections_csv.string() << "\n";
     out << "  sync report  " << fuse_files.sync_report.string() << "\n";
@@ -756,7 +850,8 @@ Status RunDemoImpl(const DemoCommandOptions& command, std::ostream& out) {
 }
 
 Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
-  std::vector<fs::path> inputs = {command.input, command.recording, command.sidecar, DeviceSidecarPathFor(command.input)};
+  std::vector<fs::path> inputs = {
+      command.input, command.recording, command.sidecar, DeviceSidecarPathFor(command.input)};
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out}, inputs));
   KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(command.input, {command.strict}));
   if (!command.recording.empty()) {
@@ -771,9 +866,10 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
     if (recorded.calibration) stream.info.calibration = recorded.calibration;
     stream.info.notes.push_back("device metadata from " + command.recording.string());
     if (!reader->info().calibration_error.empty()) {
-      stream.info.notes.push_back("warning: " + command.recording.string() + ": " + reader->info().calibration_error +
-                                  "; the stream has no factory calibration from the recording (give --sidecar "
-                                  "with factory_calibration_file)");
+      stream.info.notes.push_back(
+          "warning: " + command.recording.string() + ": " + reader->info().calibration_error +
+          "; the stream has no factory calibration from the recording (give --sidecar "
+          "with factory_calibration_file)");
     }
   }
   if (!command.sidecar.empty()) KINMOCAP_RETURN_IF_ERROR(ApplySidecar(command.sidecar, &stream.info));
@@ -782,8 +878,8 @@ Status RunImportImpl(const ImportCommandOptions& command, std::ostream& out) {
   KINMOCAP_RETURN_IF_ERROR(WriteBodyStream(outputs.Staged(command.out.filename()), stream));
   KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
   out << "imported " << stream.frames.size() << " frames of device " << stream.info.serial << " ("
-      << DeviceRoleName(stream.info.role) << ") from " << command.input.string() << " to " << command.out.string()
-      << "\n";
+      << DeviceRoleName(stream.info.role) << ") from " << command.input.string() << " to "
+      << command.out.string() << "\n";
   for (const std::string& note : stream.info.notes) {
     out << (note.rfind("warning: ", 0) == 0 ? "  " : "  note: ") << note << "\n";
   }
@@ -798,17 +894,18 @@ Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, b
     nlohmann::ordered_json devices = nlohmann::ordered_json::array();
     for (const DeviceExtrinsics& d : rig.devices) {
       const Rigid3d& t = d.master_depth_from_device_depth;
-      devices.push_back({{"serial", d.serial},
-                         {"role", DeviceRoleName(d.role)},
-                         {"method", d.method},
-                         {"translation_mm", {t.translation_mm.x(), t.translation_mm.y(), t.translation_mm.z()}},
-                         {"rotation_deg", RotationDistanceDeg(t, Rigid3d::Identity())},
-                         {"residual_rms_mm", d.residual_rms_mm},
-                         {"reprojection_rms_px", d.reprojection_rms_px},
-                         {"translation_sigma_mm", d.translation_sigma_mm},
-                         {"rotation_sigma_deg", d.rotation_sigma_deg},
-                         {"depth_offset_mm", d.depth_offset_mm},
-                         {"depth_offset_sigma_mm", d.depth_offset_sigma_mm}});
+      devices.push_back(
+          {{"serial", d.serial},
+           {"role", DeviceRoleName(d.role)},
+           {"method", d.method},
+           {"translation_mm", {t.translation_mm.x(), t.translation_mm.y(), t.translation_mm.z()}},
+           {"rotation_deg", RotationDistanceDeg(t, Rigid3d::Identity())},
+           {"residual_rms_mm", d.residual_rms_mm},
+           {"reprojection_rms_px", d.reprojection_rms_px},
+           {"translation_sigma_mm", d.translation_sigma_mm},
+           {"rotation_sigma_deg", d.rotation_sigma_deg},
+           {"depth_offset_mm", d.depth_offset_mm},
+           {"depth_offset_sigma_mm", d.depth_offset_sigma_mm}});
     }
     out << nlohmann::ordered_json{{"file", path.string()},
                                   {"kind", "rig calibration"},
@@ -822,20 +919,23 @@ Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, b
   for (const DeviceExtrinsics& d : rig.devices) {
     const Rigid3d& t = d.master_depth_from_device_depth;
     out << "  " << d.serial << " (" << DeviceRoleName(d.role) << ", " << (d.method.empty() ? "?" : d.method)
-        << "): translation (" << Fixed(t.translation_mm.x(), 1) << ", " << Fixed(t.translation_mm.y(), 1) << ", "
-        << Fixed(t.translation_mm.z(), 1) << ") mm, rotation " << Fixed(RotationDistanceDeg(t, Rigid3d::Identity()), 2)
-        << " deg";
+        << "): translation (" << Fixed(t.translation_mm.x(), 1) << ", " << Fixed(t.translation_mm.y(), 1)
+        << ", " << Fixed(t.translation_mm.z(), 1) << ") mm, rotation "
+        << Fixed(RotationDistanceDeg(t, Rigid3d::Identity()), 2) << " deg";
     if (d.residual_rms_mm > 0.0) out << ", joint residual RMS " << Fixed(d.residual_rms_mm, 1) << " mm";
     if (d.reprojection_rms_px > 0.0) out << ", reprojection RMS " << Fixed(d.reprojection_rms_px, 2) << " px";
     if (d.translation_sigma_mm > 0.0) {
-      out << ", 1-sigma " << Fixed(d.translation_sigma_mm, 2) << " mm / " << Fixed(d.rotation_sigma_deg, 3) << " deg";
+      out << ", 1-sigma " << Fixed(d.translation_sigma_mm, 2) << " mm / " << Fixed(d.rotation_sigma_deg, 3)
+          << " deg";
     }
     if (d.depth_offset_mm != 0.0) {
-      out << ", depth offset " << Fixed(d.depth_offset_mm, 1) << " +- " << Fixed(d.depth_offset_sigma_mm, 1) << " mm";
+      out << ", depth offset " << Fixed(d.depth_offset_mm, 1) << " +- " << Fixed(d.depth_offset_sigma_mm, 1)
+          << " mm";
     }
     out << "\n";
   }
-  out << "  master colour from depth: factory calibration " << (rig.master_factory ? "included" : "absent") << "\n";
+  out << "  master colour from depth: factory calibration " << (rig.master_factory ? "included" : "absent")
+      << "\n";
   return Status::Ok();
 }
 
@@ -853,7 +953,8 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
     // A rig calibration (kinmocap calibrate), else an offline_processor body-tracking export.
     KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(command.file));
     if (text.find("\"kinmocap rig calibration\"") != std::string::npos) {
-      KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ParseRigCalibrationJson(text, command.file.string()));
+      KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig,
+                                ParseRigCalibrationJson(text, command.file.string()));
       return DescribeRigCalibration(command.file, rig, command.json, out);
     }
   }
@@ -869,41 +970,42 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
   const std::int64_t first = stream.frames.empty() ? 0 : stream.frames.front().device_timestamp.count();
   const std::int64_t last = stream.frames.empty() ? 0 : stream.frames.back().device_timestamp.count();
   if (command.json) {
-    nlohmann::ordered_json j = {{"file", command.file.string()},
-                                {"serial", stream.info.serial},
-                                {"role", DeviceRoleName(stream.info.role)},
-                                {"subordinate_delay_off_master_us", stream.info.subordinate_delay_off_master_us},
-                                {"depth_delay_off_color_us", stream.info.depth_delay_off_color_us},
-                                {"depth_mode", DepthModeName(stream.info.depth_mode)},
-                                {"color_resolution", ColorResolutionName(stream.info.color_resolution)},
-                                {"fps", stream.info.fps},
-                                {"frames", stream.frames.size()},
-                                {"bodies", bodies},
-                                {"first_timestamp_us", first},
-                                {"last_timestamp_us", last},
-                                {"joints_by_confidence",
-                                 {{"NONE", by_level[0]}, {"LOW", by_level[1]}, {"MEDIUM", by_level[2]}, {"HIGH", by_level[3]}}},
-                                {"has_factory_calibration", stream.info.calibration.has_value()},
-                                {"notes", stream.info.notes}};
+    nlohmann::ordered_json j = {
+        {"file", command.file.string()},
+        {"serial", stream.info.serial},
+        {"role", DeviceRoleName(stream.info.role)},
+        {"subordinate_delay_off_master_us", stream.info.subordinate_delay_off_master_us},
+        {"depth_delay_off_color_us", stream.info.depth_delay_off_color_us},
+        {"depth_mode", DepthModeName(stream.info.depth_mode)},
+        {"color_resolution", ColorResolutionName(stream.info.color_resolution)},
+        {"fps", stream.info.fps},
+        {"frames", stream.frames.size()},
+        {"bodies", bodies},
+        {"first_timestamp_us", first},
+        {"last_timestamp_us", last},
+        {"joints_by_confidence",
+         {{"NONE", by_level[0]}, {"LOW", by_level[1]}, {"MEDIUM", by_level[2]}, {"HIGH", by_level[3]}}},
+        {"has_factory_calibration", stream.info.calibration.has_value()},
+        {"notes", stream.info.notes}};
     out << j.dump(2) << "\n";
     return Status::Ok();
   }
   out << command.file.string() << "\n";
   out << "  device       " << stream.info.serial << " (" << DeviceRoleName(stream.info.role) << ")\n";
-  out << "  delays       subordinate " << stream.info.subordinate_delay_off_master_us << " us, depth off colour "
-      << stream.info.depth_delay_off_color_us << " us\n";
+  out << "  delays       subordinate " << stream.info.subordinate_delay_off_master_us
+      << " us, depth off colour " << stream.info.depth_delay_off_color_us << " us\n";
   out << "  modes        depth " << DepthModeName(stream.info.depth_mode) << ", colour "
       << ColorResolutionName(stream.info.color_resolution) << ", " << Fixed(stream.info.fps, 1) << " fps\n";
-  out << "  frames       " << stream.frames.size() << " (" << bodies << " bodies), " << first << " .. " << last
-      << " us (" << Fixed((last - first) * 1e-6, 2) << " s)\n";
-  out << "  joints       MEDIUM " << by_level[2] << ", LOW " << by_level[1] << ", NONE " << by_level[0] << ", HIGH "
-      << by_level[3] << "\n";
+  out << "  frames       " << stream.frames.size() << " (" << bodies << " bodies), " << first << " .. "
+      << last << " us (" << Fixed((last - first) * 1e-6, 2) << " s)\n";
+  out << "  joints       MEDIUM " << by_level[2] << ", LOW " << by_level[1] << ", NONE " << by_level[0]
+      << ", HIGH " << by_level[3] << "\n";
   if (stream.info.calibration) {
-    const CameraIntrinsics depth = stream.info.calibration->DepthIntrinsics(stream.info.depth_mode == DepthMode::kOff
-                                                                                ? DepthMode::kNfovUnbinned
-                                                                                : stream.info.depth_mode);
-    out << "  depth intr.  fx " << Fixed(depth.fx, 2) << " fy " << Fixed(depth.fy, 2) << " cx " << Fixed(depth.cx, 2)
-        << " cy " << Fixed(depth.cy, 2) << " (" << depth.width << "x" << depth.height << ")\n";
+    const CameraIntrinsics depth = stream.info.calibration->DepthIntrinsics(
+        stream.info.depth_mode == DepthMode::kOff ? DepthMode::kNfovUnbinned : stream.info.depth_mode);
+    out << "  depth intr.  fx " << Fixed(depth.fx, 2) << " fy " << Fixed(depth.fy, 2) << " cx "
+        << Fixed(depth.cx, 2) << " cy " << Fixed(depth.cy, 2) << " (" << depth.width << "x" << depth.height
+        << ")\n";
   } else {
     out << "  calibration  none\n";
   }
@@ -932,17 +1034,16 @@ Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& command, std::ost
   }
   return Guard("bench-accuracy", [&]() -> Status {
     const Clock::time_point start = Clock::now();
-    KINMOCAP_ASSIGN_OR_RETURN(
-        AccuracySuiteResult result,
-        RunAccuracySuite(options, [](const std::string& name, int index, int count) {
-          spdlog::info("scenario {}/{}: {}", index + 1, count, name);
-        }));
+    KINMOCAP_ASSIGN_OR_RETURN(AccuracySuiteResult result,
+                              RunAccuracySuite(options, [](const std::string& name, int index, int count) {
+                                spdlog::info("scenario {}/{}: {}", index + 1, count, name);
+                              }));
     out << FormatAccuracySuite(result);
     out << "ran " << result.scenarios.size() << " scenarios in " << Fixed(SecondsSince(start), 1) << " s\n";
     if (!command.json.empty()) {
       KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.json), {cmu_path}));
-      KINMOCAP_RETURN_IF_ERROR(
-          WriteFileAtomically(outputs.Staged(command.json.filename()), AccuracySuiteToJson(result).dump(2) + "\n"));
+      KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(outputs.Staged(command.json.filename()),
+                                                   AccuracySuiteToJson(result).dump(2) + "\n"));
       KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
       out << "wrote " << command.json.string() << "\n";
     }

@@ -12,6 +12,9 @@
 //   Status status = RunDemoImpl(options, std::cout);
 #pragma once
 
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/util/status.h"
+
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -19,20 +22,17 @@
 #include <string>
 #include <vector>
 
-#include "kinmocap/model/synced_set.h"
-#include "kinmocap/util/status.h"
-
 namespace kinmocap {
 
 std::string VersionString();
 
 struct SyncCommandOptions {
   std::int64_t match_tolerance_us = kDefaultMatchToleranceUs;  // µs, after removing configured delays
-  std::string mode = "auto";              // "device", "auto", "motion"
+  std::string mode = "auto";                                   // "device", "auto", "motion"
 };
 
 struct SimulateCommandOptions {
-  std::filesystem::path scenario_path;     // empty: use `preset`
+  std::filesystem::path scenario_path;  // empty: use `preset`
   std::string preset = "default";
   bool list_presets = false;
   std::filesystem::path out_dir = "kinmocap-sim";
@@ -90,21 +90,22 @@ struct DemoCommandOptions {
 Status RunDemoImpl(const DemoCommandOptions& options, std::ostream& out);
 
 struct ImportCommandOptions {
-  std::filesystem::path input;   // k4abt CSV, offline_processor JSON (or a .kmbs to re-validate)
-  std::filesystem::path sidecar; // optional device metadata (default: <input>.device.json if present)
-  std::filesystem::path recording; // optional k4arecorder .mkv of the same device: serial, role, delays, calibration
-  std::filesystem::path out;     // .kmbs to write
+  std::filesystem::path input;    // k4abt CSV, offline_processor JSON (or a .kmbs to re-validate)
+  std::filesystem::path sidecar;  // optional device metadata (default: <input>.device.json if present)
+  std::filesystem::path
+      recording;  // optional k4arecorder .mkv of the same device: serial, role, delays, calibration
+  std::filesystem::path out;  // .kmbs to write
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunImportImpl(const ImportCommandOptions& options, std::ostream& out);
 
 struct BenchAccuracyCommandOptions {
-  bool small = false;                        // CI form: short takes
-  std::vector<std::string> scenarios;        // empty = all
-  std::filesystem::path cmu_scenario;        // scenario file with the CMU BVH motion; empty = default search
-  std::filesystem::path json;                // write every figure here (optional)
+  bool small = false;                  // CI form: short takes
+  std::vector<std::string> scenarios;  // empty = all
+  std::filesystem::path cmu_scenario;  // scenario file with the CMU BVH motion; empty = default search
+  std::filesystem::path json;          // write every figure here (optional)
   std::int64_t seed = 1;
-  bool list = false;                         // list the scenarios and exit
+  bool list = false;  // list the scenarios and exit
 };
 // Prints the tables; FailedPrecondition ("N of M goals not met") when a goal fails, after writing
 // the JSON.

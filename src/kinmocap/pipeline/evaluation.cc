@@ -1,9 +1,9 @@
 #include "kinmocap/pipeline/evaluation.h"
 
-#include <cstdio>
-
 #include "kinmocap/fusion/body_selection.h"
 #include "kinmocap/kinematics/joint_angles.h"
+
+#include <cstdio>
 
 namespace kinmocap {
 namespace {
@@ -54,7 +54,8 @@ NamedPoses DevicePoses(std::string name,
     const BodyFrame& frame = stream.frames[*set.frame_index[device]];
     const std::optional<std::size_t> body = SelectMostConfidentBody(frame.bodies, Confidence::kLow);
     if (!body) continue;
-    out.poses.push_back(PoseSampleFromBody(frame.bodies[*body], master_color_from_device_depth, set.timestamp));
+    out.poses.push_back(
+        PoseSampleFromBody(frame.bodies[*body], master_color_from_device_depth, set.timestamp));
     AppendAngles(&out.angles, set.timestamp, ComputeJointAngles(frame.bodies[*body]));
   }
   return out;
@@ -99,7 +100,8 @@ SessionEvaluation EvaluateSession(const EvaluationInputs& inputs, const Evaluati
   std::array<Confidence, kNumJoints> all_medium;
   all_medium.fill(Confidence::kMedium);
   for (const TruthPose& pose : truth_poses) {
-    AppendAngles(&truth_angles, pose.timestamp, ComputeJointAngles(BodyFromPose(pose.position_mm, all_medium)));
+    AppendAngles(
+        &truth_angles, pose.timestamp, ComputeJointAngles(BodyFromPose(pose.position_mm, all_medium)));
   }
 
   for (const NamedPoses& source : inputs.sources) {
@@ -116,14 +118,16 @@ SessionEvaluation EvaluateSession(const EvaluationInputs& inputs, const Evaluati
   return out;
 }
 
-std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration, const GroundTruth& truth) {
+std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration,
+                                                       const GroundTruth& truth) {
   std::vector<CalibrationEvaluation> out;
   for (const DeviceExtrinsics& device : calibration.devices) {
     if (device.role == DeviceRole::kMaster) continue;
     for (const DeviceGroundTruth& true_device : truth.devices) {
       if (true_device.serial != device.serial) continue;
       out.push_back({device.serial,
-                     ComputeExtrinsicError(device.master_depth_from_device_depth, true_device.master_depth_from_device_depth),
+                     ComputeExtrinsicError(device.master_depth_from_device_depth,
+                                           true_device.master_depth_from_device_depth),
                      device.residual_rms_mm});
     }
   }
@@ -145,15 +149,16 @@ std::string FormatEvaluationTable(const SessionEvaluation& evaluation) {
     out += buffer;
     for (const SourceEvaluation& source : evaluation.sources) {
       const MpjpeSummary& summary = get(source);
-      const std::string cell =
-          FormatMm(summary.overall.mean_mm) + " (" + std::to_string(int(summary.overall.coverage * 100 + 0.5)) + "%)";
+      const std::string cell = FormatMm(summary.overall.mean_mm) + " (" +
+                               std::to_string(int(summary.overall.coverage * 100 + 0.5)) + "%)";
       std::snprintf(buffer, sizeof(buffer), " %16s", cell.c_str());
       out += buffer;
     }
     out += "\n";
   };
   for (std::size_t p = 0; p < evaluation.phases.size(); ++p) {
-    row(evaluation.phases[p].name, [&](const SourceEvaluation& s) -> const MpjpeSummary& { return s.phases[p]; });
+    row(evaluation.phases[p].name,
+        [&](const SourceEvaluation& s) -> const MpjpeSummary& { return s.phases[p]; });
   }
   row("all", [](const SourceEvaluation& s) -> const MpjpeSummary& { return s.all; });
   std::snprintf(buffer, sizeof(buffer), "%-22s", "angle RMSE deg (A-L)");
@@ -170,9 +175,13 @@ std::string FormatCalibrationTable(const SessionEvaluation& evaluation) {
   std::string out;
   char buffer[256];
   for (const CalibrationEvaluation& device : evaluation.calibration) {
-    std::snprintf(buffer, sizeof(buffer),
-                  "  %-14s error %6.2f mm %6.3f deg   (joint residual RMS %.1f mm)\n", device.serial.c_str(),
-                  device.error.translation_mm, device.error.rotation_deg, device.residual_rms_mm);
+    std::snprintf(buffer,
+                  sizeof(buffer),
+                  "  %-14s error %6.2f mm %6.3f deg   (joint residual RMS %.1f mm)\n",
+                  device.serial.c_str(),
+                  device.error.translation_mm,
+                  device.error.rotation_deg,
+                  device.residual_rms_mm);
     out += buffer;
   }
   return out;
@@ -183,7 +192,8 @@ nlohmann::ordered_json EvaluationToJson(const SessionEvaluation& evaluation) {
   j["truth_samples"] = evaluation.truth_samples;
   nlohmann::ordered_json phases = nlohmann::ordered_json::array();
   for (const PhaseWindow& phase : evaluation.phases) {
-    phases.push_back({{"name", phase.name}, {"start_us", phase.start.count()}, {"end_us", phase.end.count()}});
+    phases.push_back(
+        {{"name", phase.name}, {"start_us", phase.start.count()}, {"end_us", phase.end.count()}});
   }
   j["phases"] = phases;
   nlohmann::ordered_json sources = nlohmann::ordered_json::array();
@@ -200,7 +210,8 @@ nlohmann::ordered_json EvaluationToJson(const SessionEvaluation& evaluation) {
     }
     s["per_joint_mpjpe_mm"] = per_joint;
     nlohmann::ordered_json angles = nlohmann::ordered_json::object();
-    for (const AngleErrorStats& angle : source.angles.per_angle) angles[angle.name] = OptionalJson(angle.rmse_deg);
+    for (const AngleErrorStats& angle : source.angles.per_angle)
+      angles[angle.name] = OptionalJson(angle.rmse_deg);
     s["angle_rmse_deg"] = angles;
     s["angle_rmse_deg_overall"] = OptionalJson(source.angles.overall.rmse_deg);
     sources.push_back(s);

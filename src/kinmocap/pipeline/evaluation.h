@@ -13,28 +13,28 @@
 //   std::cout << FormatEvaluationTable(evaluation);
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/eval/metrics.h"
+#include "kinmocap/model/fused_body.h"
+#include "kinmocap/model/rig_calibration.h"
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/sim/ground_truth.h"
+
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/camera/device.h"
-#include "kinmocap/eval/metrics.h"
-#include "kinmocap/model/fused_body.h"
-#include "kinmocap/sim/ground_truth.h"
-#include "kinmocap/model/synced_set.h"
-
-#include <nlohmann/json.hpp>
-
 namespace kinmocap {
 
 struct NamedPoses {
-  std::string name;                 // "master", "sub1", "fused", ...
-  std::vector<PoseSample> poses;    // master colour frame, set timestamps
-  AngleSeries angles;               // paper angles A..L of the same poses
+  std::string name;               // "master", "sub1", "fused", ...
+  std::vector<PoseSample> poses;  // master colour frame, set timestamps
+  AngleSeries angles;             // paper angles A..L of the same poses
 };
 
-// Device d alone: per synchronized set holding it, its most confident body mapped into the master colour frame.
+// Device d alone: per synchronized set holding it, its most confident body mapped into the master colour
+// frame.
 NamedPoses DevicePoses(std::string name,
                        const DeviceStream& stream,
                        int device,
@@ -61,8 +61,8 @@ struct SourceEvaluation {
 
 struct CalibrationEvaluation {
   std::string serial;
-  ExtrinsicError error;           // against the true master_depth_from_device_depth
-  double residual_rms_mm = 0.0;   // the calibration's own residual
+  ExtrinsicError error;          // against the true master_depth_from_device_depth
+  double residual_rms_mm = 0.0;  // the calibration's own residual
 };
 
 struct SessionEvaluation {
@@ -87,7 +87,8 @@ SessionEvaluation EvaluateSession(const EvaluationInputs& inputs, const Evaluati
 
 // The extrinsic error of every subordinate of `calibration` against the truth's device of the same
 // serial (devices the truth lacks are left out), in calibration order.
-std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration, const GroundTruth& truth);
+std::vector<CalibrationEvaluation> EvaluateCalibration(const RigCalibration& calibration,
+                                                       const GroundTruth& truth);
 
 // Fixed-width table: one row per phase (+ "all"), one column per source, MPJPE mm (coverage %).
 std::string FormatEvaluationTable(const SessionEvaluation& evaluation);

@@ -1,11 +1,5 @@
 #include "kinmocap/pipeline/session.h"
 
-#include <spdlog/spdlog.h>
-
-#include <algorithm>
-#include <cmath>
-#include <set>
-
 #include "kinmocap/calib/depth_offset_refinement.h"
 #include "kinmocap/camera/projection.h"
 #include "kinmocap/camera/stream_sanitizer.h"
@@ -18,6 +12,11 @@
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/pipeline/fuse_stages.h"
 #include "kinmocap/util/check.h"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+#include <spdlog/spdlog.h>
 
 namespace kinmocap {
 namespace {
@@ -32,9 +31,9 @@ std::string Lower(std::string s) {
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options) {
   options.Check();
   const std::string extension = Lower(path.extension().string());
-  StatusOr<DeviceStream> stream = InvalidArgumentError(
-      path.string() + ": unknown body-stream type '" + extension +
-      "' (expected .kmbs, a k4abt .csv or an offline_processor .json)");
+  StatusOr<DeviceStream> stream =
+      InvalidArgumentError(path.string() + ": unknown body-stream type '" + extension +
+                           "' (expected .kmbs, a k4abt .csv or an offline_processor .json)");
   bool is_import = false;
   if (extension == ".kmbs") {
     stream = ReadBodyStream(path);
@@ -49,7 +48,8 @@ StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const
   if (is_import) {
     StatusOr<bool> applied = ApplySidecarIfPresent(path, &stream->info);
     if (!applied.ok()) return applied.status();
-    if (*applied) spdlog::info("{}: device metadata from {}", path.string(), DeviceSidecarPathFor(path).string());
+    if (*applied)
+      spdlog::info("{}: device metadata from {}", path.string(), DeviceSidecarPathFor(path).string());
   }
   if (stream->info.serial.empty()) stream->info.serial = path.stem().string();
   if (stream->info.source.empty()) stream->info.source = path.string();
@@ -63,8 +63,9 @@ StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const
 }
 
 void OrderSessionStreams(std::vector<DeviceStream>* streams) {
-  std::stable_partition(streams->begin(), streams->end(),
-                        [](const DeviceStream& s) { return s.info.role == DeviceRole::kMaster; });
+  std::stable_partition(streams->begin(), streams->end(), [](const DeviceStream& s) {
+    return s.info.role == DeviceRole::kMaster;
+  });
   for (std::size_t d = 0; d < streams->size(); ++d) {
     for (BodyFrame& frame : (*streams)[d].frames) frame.device_index = static_cast<int>(d);
   }
@@ -83,20 +84,27 @@ StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::fil
                                   "' appears in two streams; give each device once");
     }
     masters += stream.info.role == DeviceRole::kMaster ? 1 : 0;
-    spdlog::info("{}: device {} ({}), {} frames", path.string(), stream.info.serial,
-                 DeviceRoleName(stream.info.role), stream.frames.size());
+    spdlog::info("{}: device {} ({}), {} frames",
+                 path.string(),
+                 stream.info.serial,
+                 DeviceRoleName(stream.info.role),
+                 stream.frames.size());
     streams.push_back(std::move(stream));
   }
-  if (masters > 1) return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
+  if (masters > 1)
+    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
   OrderSessionStreams(&streams);
   return streams;
 }
 
 std::string_view ClockModeName(ClockMode mode) {
   switch (mode) {
-    case ClockMode::kDevice: return "device";
-    case ClockMode::kAuto: return "auto";
-    case ClockMode::kMotion: return "motion";
+    case ClockMode::kDevice:
+      return "device";
+    case ClockMode::kAuto:
+      return "auto";
+    case ClockMode::kMotion:
+      return "motion";
   }
   return "auto";
 }
@@ -121,7 +129,8 @@ namespace {
 
 // SynchronizeSession with the bodies for motion-based offsets either at hand (`motion_streams`) or
 // read on demand (`read_motion_streams`).
-StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options,
+StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& streams,
+                                           const SessionSyncOptions& options,
                                            const std::vector<DeviceStream>* motion_streams,
                                            const MotionStreamsFn* read_motion_streams) {
   options.Check();
@@ -162,7 +171,8 @@ StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& stre
 
   if (num_devices > 1 && options.clock == ClockMode::kMotion) {
     KINMOCAP_ASSIGN_OR_RETURN(const bool confident, use_motion());
-    if (!confident) spdlog::warn("motion-based clock offsets are not confident for every device (see sync report)");
+    if (!confident)
+      spdlog::warn("motion-based clock offsets are not confident for every device (see sync report)");
   } else if (num_devices > 1 && options.clock == ClockMode::kAuto) {
     ConstantOffsetOptions constant;
     constant.match_tolerance_us = options.sync.match_tolerance_us;
@@ -187,7 +197,8 @@ StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& stre
       // only the others take the motion estimate.
       for (std::size_t d = 0; d < summary.devices.size() && d < sync.clock_offset_us.size(); ++d) {
         const DeviceConstantOffset& device = summary.devices[d];
-        if (device.outcome == ConstantOffsetOutcome::kReference || device.outcome == ConstantOffsetOutcome::kAligned) {
+        if (device.outcome == ConstantOffsetOutcome::kReference ||
+            device.outcome == ConstantOffsetOutcome::kAligned) {
           sync.clock_offset_us[d] = 0;
         } else if (device.outcome == ConstantOffsetOutcome::kConstantOffset &&
                    std::abs(device.median_offset_us) <= kMaxPlausibleDelayUs) {
@@ -215,8 +226,8 @@ StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& stre
       std::string serials;
       for (const DeviceStream& s : streams) serials += (serials.empty() ? "" : ", ") + s.info.serial;
       return FailedPreconditionError(
-          "the streams of devices " + serials +
-          " share no synchronized frames (no timestamps within " + std::to_string(sync.match_tolerance_us) +
+          "the streams of devices " + serials + " share no synchronized frames (no timestamps within " +
+          std::to_string(sync.match_tolerance_us) +
           " us after delays and offsets): are they from different sessions? Try --sync motion");
     }
   }
@@ -225,11 +236,13 @@ StatusOr<SessionSync> SynchronizeTimelines(const std::vector<DeviceStream>& stre
 
 }  // namespace
 
-StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options) {
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams,
+                                         const SessionSyncOptions& options) {
   return SynchronizeTimelines(streams, options, &streams, nullptr);
 }
 
-StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines, const SessionSyncOptions& options,
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines,
+                                         const SessionSyncOptions& options,
                                          const MotionStreamsFn& read_motion_streams) {
   return SynchronizeTimelines(timelines, options, nullptr, &read_motion_streams);
 }
@@ -245,14 +258,16 @@ StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream
                                                   const CalibrateSessionOptions& options) {
   options.Check();
   if (streams.size() < 2) {
-    return InvalidArgumentError("calibration needs at least two device streams (master and a subordinate), got " +
-                                std::to_string(streams.size()));
+    return InvalidArgumentError(
+        "calibration needs at least two device streams (master and a subordinate), got " +
+        std::to_string(streams.size()));
   }
   KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, SynchronizeSession(streams, options.sync));
   return CalibrateSynchronized(streams, std::move(sync), options);
 }
 
-StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams, SessionSync sync,
+StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams,
+                                                       SessionSync sync,
                                                        const CalibrateSessionOptions& options) {
   options.Check();
   CalibrateSessionResult out;
@@ -263,13 +278,16 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
     const bool holdout = options.holdout_every_n_sets > 0 && i % options.holdout_every_n_sets == 0;
     (holdout ? holdout_sets : fit_sets).push_back(out.sync.result.sets[i]);
   }
-  spdlog::info("calibrating {} devices from joints over {} synchronized sets ({} held out)", streams.size(),
-               fit_sets.size(), holdout_sets.size());
+  spdlog::info("calibrating {} devices from joints over {} synchronized sets ({} held out)",
+               streams.size(),
+               fit_sets.size(),
+               holdout_sets.size());
   StatusOr<RigCalibration> rig = CalibrateFromJoints(streams, fit_sets, options.joints, &out.summary);
   if (!rig.ok()) return rig.status();
   out.rig = std::move(rig).value();
   std::vector<Rigid3d> transforms;
-  for (const DeviceExtrinsics& device : out.rig.devices) transforms.push_back(device.master_depth_from_device_depth);
+  for (const DeviceExtrinsics& device : out.rig.devices)
+    transforms.push_back(device.master_depth_from_device_depth);
   StatusOr<RigStreams> placed = ApplyRig(streams, out.rig);
   if (transforms.size() == streams.size() && placed.ok()) {
     // Cross-device residual on the held-out sets (in the master's depth frame), each subordinate under its
@@ -281,7 +299,8 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
         CalibrationResidual(placed->streams, holdout_sets, transforms, {}, quality);
     for (std::size_t d = 1; d < streams.size(); ++d) {
       const ResidualStats& stats = residual.devices[d].overall;
-      out.holdout.push_back({streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
+      out.holdout.push_back(
+          {streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
     }
   }
   return out;
@@ -343,7 +362,8 @@ StatusOr<FuseSessionResult> FuseSession(const std::vector<DeviceStream>& streams
                                         const RigCalibration& rig,
                                         const FuseSessionOptions& options) {
   SessionSources sources;
-  for (const DeviceStream& stream : streams) sources.sources.push_back(std::make_unique<DeviceStreamSource>(&stream));
+  for (const DeviceStream& stream : streams)
+    sources.sources.push_back(std::make_unique<DeviceStreamSource>(&stream));
   MemoryFuseSink sink;
   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult out, FuseSources(sources, rig, options, &sink));
   out.fused = std::move(sink.fused);

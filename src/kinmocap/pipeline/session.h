@@ -11,22 +11,22 @@
 //   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult fused, FuseSession(streams, calibration.rig, {}));
 #pragma once
 
-#include <filesystem>
-#include <functional>
-#include <string>
-#include <vector>
-
 #include "kinmocap/calib/joint_calibration.h"
-#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/tables.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/sync/clock_offset.h"
 #include "kinmocap/sync/synchronizer.h"
 #include "kinmocap/util/status.h"
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
@@ -46,7 +46,8 @@ struct StreamLoadOptions {
 // is one spdlog::warn "<path>: <line>" and is kept in the stream's notes as "warning: <line>"
 // (printed by `import` and `info`, and written into a .kmbs made from the stream); with
 // options.strict it is a kInvalidArgument error "<path>: impossible samples (strict): <lines>".
-StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options = {});
+StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path,
+                                        const StreamLoadOptions& options = {});
 // Loads every stream; the one MASTER (if any role is known) is moved first, others keep their order;
 // device_index of every frame is set to the session order. Two streams with the same serial are an error.
 StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
@@ -64,9 +65,9 @@ std::string_view ClockModeName(ClockMode mode);
 std::optional<ClockMode> ClockModeFromName(std::string_view name);
 
 struct SessionSyncOptions {
-  SyncOptions sync;                  // tolerance (µs) etc.
+  SyncOptions sync;  // tolerance (µs) etc.
   ClockMode clock = ClockMode::kAuto;
-  MotionOffsetOptions motion;        // used by kMotion and the kAuto fallback
+  MotionOffsetOptions motion;  // used by kMotion and the kAuto fallback
 
   void Check() const;
 };
@@ -78,12 +79,14 @@ struct SessionSync {
 
 // Synchronizes the session; FailedPrecondition when several devices share no synchronized set
 // (streams from different sessions), naming the devices.
-StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams, const SessionSyncOptions& options);
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& streams,
+                                         const SessionSyncOptions& options);
 // The same from timelines (streams whose frames may have no bodies: only timestamps are needed), with
 // the bodies for motion-based clock offsets read on demand (at most once, only when a motion estimate
 // is needed; pipeline/fuse_stages.h ReadMotionWindow).
 using MotionStreamsFn = std::function<StatusOr<std::vector<DeviceStream>>()>;
-StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines, const SessionSyncOptions& options,
+StatusOr<SessionSync> SynchronizeSession(const std::vector<DeviceStream>& timelines,
+                                         const SessionSyncOptions& options,
                                          const MotionStreamsFn& read_motion_streams);
 
 struct CalibrateSessionOptions {
@@ -98,7 +101,7 @@ struct CalibrateSessionOptions {
 
 struct HoldoutResidual {
   std::string serial;
-  int pairs = 0;                  // MEDIUM-on-both joint pairs on held-out sets
+  int pairs = 0;  // MEDIUM-on-both joint pairs on held-out sets
   double rms_mm = 0.0;
   double median_mm = 0.0;
 };
@@ -113,7 +116,8 @@ struct CalibrateSessionResult {
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
                                                   const CalibrateSessionOptions& options);
 // The same after synchronization (options.sync unused): `sync`'s sets index into `streams`.
-StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams, SessionSync sync,
+StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceStream>& streams,
+                                                       SessionSync sync,
                                                        const CalibrateSessionOptions& options);
 
 // The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
@@ -130,7 +134,7 @@ struct FuseSessionOptions {
   // fusion.method: kPaper (the paper's rule, one person, no filter) or kKinmocap (robust, then the
   // temporal filter below).
   FusionOptions fusion;
-  RobustFusionOptions robust;    // kKinmocap only
+  RobustFusionOptions robust;                                 // kKinmocap only
   TemporalFilterOptions filter = FusedStreamFilterOptions();  // kKinmocap only (enabled = false: unfiltered)
   bool zero_distortion = false;  // projections with the paper's s = 1 instead of the factory model
 
@@ -140,9 +144,9 @@ struct FuseSessionOptions {
 struct FuseSessionResult {
   SessionSync sync;
   FusedSession fused;
-  FusionStats stats;                    // kPaper
-  RobustFusionStats robust_stats;       // kKinmocap
-  TemporalFilterSummary filter_summary; // kKinmocap
+  FusionStats stats;                       // kPaper
+  RobustFusionStats robust_stats;          // kKinmocap
+  TemporalFilterSummary filter_summary;    // kKinmocap
   std::vector<AngleRow> angles;            // one row per fused body
   std::vector<ProjectionRow> projections;  // one row per fused body (empty without master intrinsics)
   std::vector<std::string> warnings;
@@ -157,8 +161,8 @@ struct FuseSessionResult {
 // frame. InvalidArgument when a stream has no entry in the calibration or the calibration names a
 // device that is not in the session.
 struct RigStreams {
-  std::vector<DeviceStream> streams;                     // corrected copies, session order
-  std::vector<Rigid3d> master_color_from_device_depth;   // per stream
+  std::vector<DeviceStream> streams;                    // corrected copies, session order
+  std::vector<Rigid3d> master_color_from_device_depth;  // per stream
 };
 StatusOr<RigStreams> ApplyRig(const std::vector<DeviceStream>& streams, const RigCalibration& rig);
 

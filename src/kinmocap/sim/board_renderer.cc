@@ -1,5 +1,9 @@
 #include "kinmocap/sim/board_renderer.h"
 
+#include "kinmocap/camera/projection.h"
+#include "kinmocap/sim/random.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -7,10 +11,6 @@
 #include <opencv2/imgproc.hpp>
 #include <thread>
 #include <utility>
-
-#include "kinmocap/camera/projection.h"
-#include "kinmocap/sim/random.h"
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 namespace {
@@ -42,7 +42,8 @@ void BoardRendererOptions::Check() const {
     THROW_CHECK(level >= 0.0 && level <= 255.0, "grey levels must be in [0, 255]");
   }
   THROW_CHECK_LT(ink_level, paper_level, "ink must be darker than paper");
-  THROW_CHECK(occlusion_probability >= 0.0 && occlusion_probability <= 1.0, "occlusion_probability must be in [0, 1]");
+  THROW_CHECK(occlusion_probability >= 0.0 && occlusion_probability <= 1.0,
+              "occlusion_probability must be in [0, 1]");
   THROW_CHECK_GE(blur_sigma_px, 0.0, "blur_sigma_px must be >= 0");
   THROW_CHECK_GE(noise_sigma, 0.0, "noise_sigma must be >= 0");
   THROW_CHECK_GE(num_threads, 1, "num_threads must be >= 1");
@@ -59,7 +60,8 @@ void BoardMotionOptions::Check() const {
   THROW_CHECK(max_tilt_deg >= 0.0 && max_tilt_deg <= 60.0, "max_tilt_deg must be in [0, 60]");
   THROW_CHECK(max_roll_deg >= 0.0 && max_roll_deg <= 180.0, "max_roll_deg must be in [0, 180]");
   THROW_CHECK_GE(min_cameras, 1, "min_cameras must be >= 1");
-  THROW_CHECK(min_visible_fraction > 0.0 && min_visible_fraction <= 1.0, "min_visible_fraction must be in (0, 1]");
+  THROW_CHECK(min_visible_fraction > 0.0 && min_visible_fraction <= 1.0,
+              "min_visible_fraction must be in (0, 1]");
   THROW_CHECK(max_obliquity_deg > 0.0 && max_obliquity_deg <= 89.0, "max_obliquity_deg must be in (0, 89]");
   THROW_CHECK_GE(max_attempts_per_view, 1, "max_attempts_per_view must be >= 1");
 }
@@ -77,7 +79,8 @@ std::vector<BoardRenderCamera> ColorCamerasOfRig(const std::vector<SimulatedDevi
                                                  ColorResolution resolution) {
   std::vector<BoardRenderCamera> cameras;
   for (const SimulatedDevice& device : devices) {
-    THROW_CHECK(device.info.calibration.has_value(), "ColorCamerasOfRig: a device without factory calibration");
+    THROW_CHECK(device.info.calibration.has_value(),
+                "ColorCamerasOfRig: a device without factory calibration");
     const FactoryCalibration& factory = *device.info.calibration;
     BoardRenderCamera camera;
     camera.name = device.info.serial;
@@ -88,14 +91,17 @@ std::vector<BoardRenderCamera> ColorCamerasOfRig(const std::vector<SimulatedDevi
   return cameras;
 }
 
-BoardRenderer::BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera> cameras,
+BoardRenderer::BoardRenderer(BoardTexture texture,
+                             std::vector<BoardRenderCamera> cameras,
                              BoardRendererOptions options)
     : texture_(std::move(texture)), cameras_(std::move(cameras)), options_(options) {
   options_.Check();
-  THROW_CHECK(!texture_.image.empty() && texture_.image.type() == CV_8UC1, "the board texture must be 8-bit grey");
+  THROW_CHECK(!texture_.image.empty() && texture_.image.type() == CV_8UC1,
+              "the board texture must be 8-bit grey");
   THROW_CHECK(texture_.pixels_per_mm > 0.0, "texture pixels_per_mm must be positive");
   cv::Mat levels;
-  texture_.image.convertTo(levels, CV_64F, (options_.paper_level - options_.ink_level) / 255.0, options_.ink_level);
+  texture_.image.convertTo(
+      levels, CV_64F, (options_.paper_level - options_.ink_level) / 255.0, options_.ink_level);
   cv::integral(levels, summed_area_, CV_64F);
   for (const BoardRenderCamera& camera : cameras_) {
     const CameraIntrinsics& in = camera.intrinsics;
@@ -115,7 +121,8 @@ BoardRenderer::BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera
     const int coarse_columns = (t->columns - 1 + kStep - 1) / kStep + 1;
     const int coarse_rows = (t->rows - 1 + kStep - 1) / kStep + 1;
     auto coarse_pixel = [&](int index, int limit) { return std::min(index * kStep, limit - 1); };
-    std::vector<std::optional<Eigen::Vector2d>> coarse(static_cast<std::size_t>(coarse_columns) * coarse_rows);
+    std::vector<std::optional<Eigen::Vector2d>> coarse(static_cast<std::size_t>(coarse_columns) *
+                                                       coarse_rows);
     auto distorted_of = [&](double c, double r) {
       return Eigen::Vector2d((c - 0.5 - in.cx) / in.fx, (r - 0.5 - in.cy) / in.fy);
     };
@@ -166,12 +173,15 @@ BoardRenderer::BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera
 
 BoardRenderer::~BoardRenderer() = default;
 
-cv::Mat BoardRenderer::Render(int camera_index, const Rigid3d& world_from_board, std::uint64_t noise_seed) const {
+cv::Mat BoardRenderer::Render(int camera_index,
+                              const Rigid3d& world_from_board,
+                              std::uint64_t noise_seed) const {
   THROW_CHECK(camera_index >= 0 && camera_index < num_cameras(), "camera index out of range");
   const BoardRenderCamera& camera = cameras_[camera_index];
   const CameraIntrinsics& in = camera.intrinsics;
   const RayTable& rays = *rays_[camera_index];
-  internal::SimRandom rng(internal::SubstreamSeed(noise_seed, kStreamBoardImage, static_cast<std::uint64_t>(camera_index)));
+  internal::SimRandom rng(
+      internal::SubstreamSeed(noise_seed, kStreamBoardImage, static_cast<std::uint64_t>(camera_index)));
   const double background = options_.background_level;
   cv::Mat image(in.height, in.width, CV_32F, cv::Scalar(background));
 
@@ -203,10 +213,18 @@ cv::Mat BoardRenderer::Render(int camera_index, const Rigid3d& world_from_board,
         const double f = static_cast<double>(i) / kSamples;
         Eigen::Vector3d p;
         switch (edge) {
-          case 0: p = {x0_mm + f * (x1_mm - x0_mm), y0_mm, 0}; break;
-          case 1: p = {x0_mm + f * (x1_mm - x0_mm), y1_mm, 0}; break;
-          case 2: p = {x0_mm, y0_mm + f * (y1_mm - y0_mm), 0}; break;
-          default: p = {x1_mm, y0_mm + f * (y1_mm - y0_mm), 0}; break;
+          case 0:
+            p = {x0_mm + f * (x1_mm - x0_mm), y0_mm, 0};
+            break;
+          case 1:
+            p = {x0_mm + f * (x1_mm - x0_mm), y1_mm, 0};
+            break;
+          case 2:
+            p = {x0_mm, y0_mm + f * (y1_mm - y0_mm), 0};
+            break;
+          default:
+            p = {x1_mm, y0_mm + f * (y1_mm - y0_mm), 0};
+            break;
         }
         const Eigen::Vector3d in_camera = camera_from_board * p;
         if (in_camera.z() <= 1.0) {
@@ -346,9 +364,10 @@ BoardSequence RenderBoardSequence(const BoardRenderer& renderer,
   ParallelFor(cameras * views, options.num_threads, [&](int item) {
     const int v = item / cameras;
     const int d = item % cameras;
-    sequence.images[d][v] =
-        renderer.Render(d, world_from_board[v], internal::SubstreamSeed(options.noise_seed, kStreamBoardImage,
-                                                                         static_cast<std::uint64_t>(v)));
+    sequence.images[d][v] = renderer.Render(
+        d,
+        world_from_board[v],
+        internal::SubstreamSeed(options.noise_seed, kStreamBoardImage, static_cast<std::uint64_t>(v)));
   });
   return sequence;
 }
@@ -363,8 +382,8 @@ int CountVisibleCorners(const CameraIntrinsics& intrinsics,
   for (const Eigen::Vector3d& corner : corners_in_board) {
     const std::optional<Eigen::Vector2d> pixel = Project(intrinsics, camera_from_board * corner);
     if (!pixel) continue;
-    if (pixel->x() >= border_px && pixel->y() >= border_px && pixel->x() <= intrinsics.width - 1 - border_px &&
-        pixel->y() <= intrinsics.height - 1 - border_px) {
+    if (pixel->x() >= border_px && pixel->y() >= border_px &&
+        pixel->x() <= intrinsics.width - 1 - border_px && pixel->y() <= intrinsics.height - 1 - border_px) {
       ++visible;
     }
   }
@@ -419,8 +438,10 @@ StatusOr<std::vector<Rigid3d>> GenerateBoardPoses(const std::vector<BoardRenderC
           options.centre_in_world + Eigen::Vector3d(rng.Uniform(-1, 1) * options.position_spread_mm.x(),
                                                     rng.Uniform(-1, 1) * options.position_spread_mm.y(),
                                                     rng.Uniform(-1, 1) * options.position_spread_mm.z());
-      const Eigen::Vector3d to_first = (cameras[first].world_from_camera.translation_mm - centre).normalized();
-      const Eigen::Vector3d to_second = (cameras[second].world_from_camera.translation_mm - centre).normalized();
+      const Eigen::Vector3d to_first =
+          (cameras[first].world_from_camera.translation_mm - centre).normalized();
+      const Eigen::Vector3d to_second =
+          (cameras[second].world_from_camera.translation_mm - centre).normalized();
       Eigen::Vector3d normal = to_first + to_second;
       if (normal.norm() < 1e-6) continue;
       normal.normalize();
@@ -451,10 +472,11 @@ StatusOr<std::vector<Rigid3d>> GenerateBoardPoses(const std::vector<BoardRenderC
       placed = true;
     }
     if (!placed) {
-      return FailedPreconditionError("no board pose seen by cameras " + cameras[first].name + " and " +
-                                     cameras[second].name + " (and " + std::to_string(options.min_cameras) +
-                                     " cameras in all) after " + std::to_string(options.max_attempts_per_view) +
-                                     " attempts; move the centre, enlarge the spread or relax the visibility");
+      return FailedPreconditionError(
+          "no board pose seen by cameras " + cameras[first].name + " and " + cameras[second].name + " (and " +
+          std::to_string(options.min_cameras) + " cameras in all) after " +
+          std::to_string(options.max_attempts_per_view) +
+          " attempts; move the centre, enlarge the spread or relax the visibility");
     }
   }
   return poses;

@@ -7,9 +7,9 @@
 //
 // Rendering is an inverse map per pixel: the four corners of each pixel are undistorted
 // (camera/projection.h model; Newton steps from an interpolated start, once per camera),
-// turned into rays, intersected with the board plane and mapped into the texture; the pixel value is the exact mean of the (piecewise-constant)
-// texture over the axis-aligned box around those four points, read from a summed-area
-// table (Crow, "Summed-area tables for texture mapping", SIGGRAPH 1984) — so edges are
+// turned into rays, intersected with the board plane and mapped into the texture; the pixel value is the
+// exact mean of the (piecewise-constant) texture over the axis-aligned box around those four points, read
+// from a summed-area table (Crow, "Summed-area tables for texture mapping", SIGGRAPH 1984) — so edges are
 // anti-aliased without supersampling and the box is centred on the pixel, which keeps the
 // corners' saddle points unbiased. Pixels partly off the board mix with the background.
 // Then optional occluder, Gaussian blur (optics) and Gaussian noise. The back of the board
@@ -25,6 +25,11 @@
 //   cv::Mat image = sequence.images[device][view];
 #pragma once
 
+#include "kinmocap/camera/calibration.h"
+#include "kinmocap/sim/rig.h"
+#include "kinmocap/skeleton/rigid.h"
+#include "kinmocap/util/status.h"
+
 #include <Eigen/Core>
 #include <chrono>
 #include <cstdint>
@@ -33,19 +38,14 @@
 #include <string>
 #include <vector>
 
-#include "kinmocap/camera/calibration.h"
-#include "kinmocap/sim/rig.h"
-#include "kinmocap/skeleton/rigid.h"
-#include "kinmocap/util/status.h"
-
 namespace kinmocap {
 
 // The printed face of the board as a front view (board x to the right, y down). Pixel-corner
 // coordinates (u, v) of the image (top-left corner of the top-left texel = (0, 0)) map to board
 // mm as X = (u − origin_px.x) / pixels_per_mm, Y = (v − origin_px.y) / pixels_per_mm.
 struct BoardTexture {
-  cv::Mat image;                 // CV_8U: 0 = ink, 255 = paper
-  double pixels_per_mm = 0.0;    // texels per mm (> 0)
+  cv::Mat image;               // CV_8U: 0 = ink, 255 = paper
+  double pixels_per_mm = 0.0;  // texels per mm (> 0)
   Eigen::Vector2d origin_px = Eigen::Vector2d::Zero();
 };
 
@@ -63,16 +63,16 @@ std::vector<BoardRenderCamera> ColorCamerasOfRig(const std::vector<SimulatedDevi
                                                  ColorResolution resolution);
 
 struct BoardRendererOptions {
-  double ink_level = 25.0;         // grey level of the board's black (0..255)
-  double paper_level = 215.0;      // grey level of the board's white (0..255, > ink)
-  double background_level = 110.0; // grey level around the board (0..255)
-  double back_level = 150.0;       // the back of the board (0..255)
-  double occluder_level = 60.0;    // grey level of occluders (0..255)
+  double ink_level = 25.0;          // grey level of the board's black (0..255)
+  double paper_level = 215.0;       // grey level of the board's white (0..255, > ink)
+  double background_level = 110.0;  // grey level around the board (0..255)
+  double back_level = 150.0;        // the back of the board (0..255)
+  double occluder_level = 60.0;     // grey level of occluders (0..255)
   // Per image, probability of a vertical bar covering 25-50 % of the board's image extent. [0, 1].
   double occlusion_probability = 0.0;
-  double blur_sigma_px = 0.7;      // Gaussian blur after rendering (px, >= 0; 0 = none)
-  double noise_sigma = 2.0;        // additive Gaussian noise (grey levels, >= 0)
-  int num_threads = 2;             // threads for the per-camera ray tables (>= 1)
+  double blur_sigma_px = 0.7;  // Gaussian blur after rendering (px, >= 0; 0 = none)
+  double noise_sigma = 2.0;    // additive Gaussian noise (grey levels, >= 0)
+  int num_threads = 2;         // threads for the per-camera ray tables (>= 1)
 
   void Check() const;
 };
@@ -82,7 +82,9 @@ class BoardRenderer {
  public:
   // Precomputes each camera's ray table (one undistortion per pixel corner). Throws
   // std::invalid_argument for an empty texture, non-projectable intrinsics or bad options.
-  BoardRenderer(BoardTexture texture, std::vector<BoardRenderCamera> cameras, BoardRendererOptions options = {});
+  BoardRenderer(BoardTexture texture,
+                std::vector<BoardRenderCamera> cameras,
+                BoardRendererOptions options = {});
   ~BoardRenderer();
   BoardRenderer(const BoardRenderer&) = delete;
   BoardRenderer& operator=(const BoardRenderer&) = delete;
@@ -105,19 +107,19 @@ class BoardRenderer {
 };
 
 struct BoardSequenceOptions {
-  std::chrono::microseconds start{1'000'000};         // master timestamp of view 0
-  std::chrono::microseconds frame_period{500'000};    // between views (the board is held still)
-  std::chrono::microseconds subordinate_delay{160};   // camera i's timestamps are + i · this
-  std::uint64_t noise_seed = 1;                       // per-image seeds derive from it
-  int num_threads = 2;                                // images rendered in parallel (>= 1)
+  std::chrono::microseconds start{1'000'000};        // master timestamp of view 0
+  std::chrono::microseconds frame_period{500'000};   // between views (the board is held still)
+  std::chrono::microseconds subordinate_delay{160};  // camera i's timestamps are + i · this
+  std::uint64_t noise_seed = 1;                      // per-image seeds derive from it
+  int num_threads = 2;                               // images rendered in parallel (>= 1)
 
   void Check() const;
 };
 
 // Per-device image sequences with their device timestamps and the true board poses.
 struct BoardSequence {
-  std::vector<Rigid3d> world_from_board;                         // per view (truth)
-  std::vector<std::vector<cv::Mat>> images;                      // [camera][view]
+  std::vector<Rigid3d> world_from_board;                           // per view (truth)
+  std::vector<std::vector<cv::Mat>> images;                        // [camera][view]
   std::vector<std::vector<std::chrono::microseconds>> timestamps;  // [camera][view]
 };
 
@@ -126,11 +128,11 @@ BoardSequence RenderBoardSequence(const BoardRenderer& renderer,
                                   const BoardSequenceOptions& options = {});
 
 struct BoardMotionOptions {
-  Eigen::Vector3d centre_in_world = Eigen::Vector3d(0, 0, 1000);  // the board moves around it (mm)
+  Eigen::Vector3d centre_in_world = Eigen::Vector3d(0, 0, 1000);        // the board moves around it (mm)
   Eigen::Vector3d position_spread_mm = Eigen::Vector3d(500, 500, 300);  // uniform ± offset per axis (>= 0)
-  double max_tilt_deg = 15.0;      // random tilt of the normal away from the aimed direction [0, 60]
-  double max_roll_deg = 30.0;      // random turn about the normal [0, 180]
-  int min_cameras = 2;             // cameras that must see each pose (>= 1)
+  double max_tilt_deg = 15.0;  // random tilt of the normal away from the aimed direction [0, 60]
+  double max_roll_deg = 30.0;  // random turn about the normal [0, 180]
+  int min_cameras = 2;         // cameras that must see each pose (>= 1)
   // A camera sees a pose when it faces the printed side within max_obliquity_deg and at least this
   // fraction of the corners project into its image (5 px inside the border). (0, 1].
   double min_visible_fraction = 1.0;

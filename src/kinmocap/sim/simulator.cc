@@ -418,8 +418,8 @@ class Simulation {
         const Eigen::Vector3f normal = (device_from_world_rotation * facing).cast<float>().normalized();
         const Eigen::Vector3f head =
             0.5f * (body.joint(JointId::kEarLeft).position_mm + body.joint(JointId::kEarRight).position_mm);
-        for (JointId j : {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft,
-                          JointId::kEarRight}) {
+        for (JointId j :
+             {JointId::kNose, JointId::kEyeLeft, JointId::kEyeRight, JointId::kEarLeft, JointId::kEarRight}) {
           Eigen::Vector3f& face = body.joint(j).position_mm;
           face -= 2.0f * (face - head).dot(normal) * normal;
         }
@@ -522,7 +522,14 @@ SimulatorOptions CalibrationWalkPreset() {
 }
 
 std::vector<std::string> PresetNames() {
-  return {"default", "calibration_walk", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose"};
+  return {"default",
+          "calibration_walk",
+          "turning",
+          "walk_circle",
+          "squats",
+          "arm_raises",
+          "two_people",
+          "t_pose"};
 }
 
 StatusOr<SimulatorOptions> PresetByName(std::string_view name) {

@@ -78,8 +78,8 @@ SimulatorOptions DefaultPreset();
 // observable to the joint calibration (calib/depth_offset_refinement.h).
 SimulatorOptions CalibrationWalkPreset();
 
-// Named presets: "default", "calibration_walk", "turning", "walk_circle", "squats", "arm_raises", "two_people", "t_pose".
-// kNotFound naming the valid names for an unknown name.
+// Named presets: "default", "calibration_walk", "turning", "walk_circle", "squats", "arm_raises",
+// "two_people", "t_pose". kNotFound naming the valid names for an unknown name.
 StatusOr<SimulatorOptions> PresetByName(std::string_view name);
 std::vector<std::string> PresetNames();
 

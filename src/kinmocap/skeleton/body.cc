@@ -14,7 +14,8 @@ Body TransformBody(const Rigid3d& target_from_source, const Body& body_in_source
   const Eigen::Matrix3d rotation_matrix = target_from_source.rotation.toRotationMatrix();
   const Eigen::Quaternionf rotation = target_from_source.rotation.cast<float>();
   for (Joint& j : out.joints) {
-    j.position_mm = (rotation_matrix * j.position_mm.cast<double>() + target_from_source.translation_mm).cast<float>();
+    j.position_mm =
+        (rotation_matrix * j.position_mm.cast<double>() + target_from_source.translation_mm).cast<float>();
     j.orientation = (rotation * j.orientation).normalized();
   }
   return out;

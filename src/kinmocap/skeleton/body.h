@@ -14,15 +14,15 @@
 //   body.joint(JointId::kPelvis).confidence = Confidence::kMedium;
 #pragma once
 
+#include "kinmocap/skeleton/joints.h"
+#include "kinmocap/skeleton/rigid.h"
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <array>
 #include <chrono>
 #include <cstdint>
 #include <vector>
-
-#include "kinmocap/skeleton/joints.h"
-#include "kinmocap/skeleton/rigid.h"
 
 namespace kinmocap {
 
@@ -55,7 +55,7 @@ Body TransformBody(const Rigid3d& target_from_source, const Body& body_in_source
 Body MirrorSwapBody(const Body& body);
 
 struct BodyFrame {
-  int device_index = 0;                          // index of the device in the session (0 = master)
+  int device_index = 0;                           // index of the device in the session (0 = master)
   std::chrono::microseconds device_timestamp{0};  // device clock, µs (k4abt_frame_get_device_timestamp_usec)
   std::vector<Body> bodies;
 };

@@ -83,7 +83,7 @@ enum class Confidence : std::uint8_t {
 inline constexpr int kNumConfidenceLevels = 4;
 
 std::string_view ConfidenceName(Confidence confidence);  // "NONE", "LOW", "MEDIUM", "HIGH"
-std::optional<Confidence> ConfidenceFromInt(int value);   // 0..3, else nullopt
+std::optional<Confidence> ConfidenceFromInt(int value);  // 0..3, else nullopt
 
 // The 31 bones (parent, child) of the SDK tree, in child index order.
 struct Bone {

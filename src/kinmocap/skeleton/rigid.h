@@ -37,7 +37,8 @@ struct Rigid3d {
   // Maps a point (double or float, mm) from the source frame to the target frame; the result has
   // the point's scalar type.
   template <typename Derived>
-  Eigen::Matrix<typename Derived::Scalar, 3, 1> operator*(const Eigen::MatrixBase<Derived>& point_in_source) const {
+  Eigen::Matrix<typename Derived::Scalar, 3, 1> operator*(
+      const Eigen::MatrixBase<Derived>& point_in_source) const {
     using Scalar = typename Derived::Scalar;
     const Eigen::Vector3d p = point_in_source.template cast<double>();
     return (rotation * p + translation_mm).template cast<Scalar>();

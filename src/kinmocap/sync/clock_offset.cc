@@ -1,5 +1,9 @@
 #include "kinmocap/sync/clock_offset.h"
 
+#include "kinmocap/sync/synchronizer.h"
+#include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -7,10 +11,6 @@
 #include <limits>
 #include <numeric>
 #include <utility>
-
-#include "kinmocap/sync/synchronizer.h"
-#include "kinmocap/util/check.h"
-#include "kinmocap/util/statistics.h"
 
 namespace kinmocap {
 namespace {
@@ -42,7 +42,8 @@ double PeriodUs(const DeviceInfo& info) {
 std::vector<std::int64_t> SortedAlignedTimes(const DeviceStream& stream) {
   std::vector<std::int64_t> times;
   times.reserve(stream.frames.size());
-  for (const BodyFrame& frame : stream.frames) times.push_back(AlignedTimestampUs(stream.info, frame.device_timestamp));
+  for (const BodyFrame& frame : stream.frames)
+    times.push_back(AlignedTimestampUs(stream.info, frame.device_timestamp));
   std::sort(times.begin(), times.end());
   return times;
 }
@@ -55,8 +56,10 @@ double Wrap(double x, double period) {
   return y;
 }
 
-DeviceConstantOffset DetectOne(const std::vector<std::int64_t>& reference_times, double period_us,
-                               const DeviceStream& stream, const ConstantOffsetOptions& options) {
+DeviceConstantOffset DetectOne(const std::vector<std::int64_t>& reference_times,
+                               double period_us,
+                               const DeviceStream& stream,
+                               const ConstantOffsetOptions& options) {
   DeviceConstantOffset out;
   const std::vector<std::int64_t> times = SortedAlignedTimes(stream);
   if (times.empty() || reference_times.empty()) return out;
@@ -142,10 +145,21 @@ constexpr std::array<std::pair<JointId, JointId>, 17> kDistancePairs = {{
 }};
 
 constexpr std::array<JointId, 15> kSpeedJoints = {
-    JointId::kPelvis,     JointId::kSpineChest,  JointId::kNeck,       JointId::kHead,
-    JointId::kShoulderLeft, JointId::kShoulderRight, JointId::kElbowLeft, JointId::kElbowRight,
-    JointId::kWristLeft,  JointId::kWristRight,  JointId::kHipLeft,    JointId::kHipRight,
-    JointId::kKneeLeft,   JointId::kKneeRight,   JointId::kAnkleLeft,
+    JointId::kPelvis,
+    JointId::kSpineChest,
+    JointId::kNeck,
+    JointId::kHead,
+    JointId::kShoulderLeft,
+    JointId::kShoulderRight,
+    JointId::kElbowLeft,
+    JointId::kElbowRight,
+    JointId::kWristLeft,
+    JointId::kWristRight,
+    JointId::kHipLeft,
+    JointId::kHipRight,
+    JointId::kKneeLeft,
+    JointId::kKneeRight,
+    JointId::kAnkleLeft,
 };
 
 // A multi-channel signal sampled at ascending times; NaN = missing.
@@ -177,8 +191,8 @@ Signal MakeSignal(const DeviceStream& stream, const MotionOffsetOptions& options
   for (const BodyFrame& frame : stream.frames) {
     frames.emplace_back(AlignedTimestampUs(stream.info, frame.device_timestamp), &frame);
   }
-  std::stable_sort(frames.begin(), frames.end(),
-                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::stable_sort(
+      frames.begin(), frames.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   Signal signal;
   const Confidence min_confidence = options.min_confidence;
   auto usable = [min_confidence](const Body* body, JointId j) {
@@ -190,9 +204,10 @@ Signal MakeSignal(const DeviceStream& stream, const MotionOffsetOptions& options
       const Body* body = MainBody(*frame, min_confidence);
       signal.time_us.push_back(static_cast<double>(time_us));
       for (const auto& [a, b] : kDistancePairs) {
-        signal.values.push_back(usable(body, a) && usable(body, b)
-                                    ? static_cast<double>((body->joint(a).position_mm - body->joint(b).position_mm).norm())
-                                    : kNaN);
+        signal.values.push_back(
+            usable(body, a) && usable(body, b)
+                ? static_cast<double>((body->joint(a).position_mm - body->joint(b).position_mm).norm())
+                : kNaN);
       }
     }
     return signal;
@@ -340,11 +355,16 @@ void ConstantOffsetOptions::Check() const {
 
 std::string_view ConstantOffsetOutcomeName(ConstantOffsetOutcome outcome) {
   switch (outcome) {
-    case ConstantOffsetOutcome::kReference: return "reference";
-    case ConstantOffsetOutcome::kAligned: return "aligned";
-    case ConstantOffsetOutcome::kConstantOffset: return "constant_offset";
-    case ConstantOffsetOutcome::kNotConstant: return "not_constant";
-    case ConstantOffsetOutcome::kNoOverlap: return "no_overlap";
+    case ConstantOffsetOutcome::kReference:
+      return "reference";
+    case ConstantOffsetOutcome::kAligned:
+      return "aligned";
+    case ConstantOffsetOutcome::kConstantOffset:
+      return "constant_offset";
+    case ConstantOffsetOutcome::kNotConstant:
+      return "not_constant";
+    case ConstantOffsetOutcome::kNoOverlap:
+      return "no_overlap";
   }
   return "no_overlap";
 }
@@ -383,10 +403,11 @@ ConstantOffsetSummary DetectConstantClockOffsets(const std::vector<DeviceStream>
       continue;
     }
     device = DetectOne(reference_times, period_us, streams[d], options);
-    const std::string stats =
-        Format("median %+.0f us, spread %.1f us, drift %+.1f ppm", static_cast<double>(device.median_offset_us),
-               device.spread_us, device.drift_ppm) +
-        ", " + std::to_string(device.pairs) + " frames";
+    const std::string stats = Format("median %+.0f us, spread %.1f us, drift %+.1f ppm",
+                                     static_cast<double>(device.median_offset_us),
+                                     device.spread_us,
+                                     device.drift_ppm) +
+                              ", " + std::to_string(device.pairs) + " frames";
     switch (device.outcome) {
       case ConstantOffsetOutcome::kConstantOffset:
         summary.clock_offset_us[d] = device.median_offset_us;
@@ -410,7 +431,8 @@ ConstantOffsetSummary DetectConstantClockOffsets(const std::vector<DeviceStream>
                          Format(" (%.0f %%)", 100.0 * device.overlap_fraction) +
                          "; the clocks may not share a base, use motion-based sync";
         break;
-      case ConstantOffsetOutcome::kReference: break;
+      case ConstantOffsetOutcome::kReference:
+        break;
     }
     summary.report.push_back(device.message);
   }
@@ -419,8 +441,10 @@ ConstantOffsetSummary DetectConstantClockOffsets(const std::vector<DeviceStream>
 
 std::string_view MotionSignalName(MotionSignal signal) {
   switch (signal) {
-    case MotionSignal::kJointDistances: return "joint_distances";
-    case MotionSignal::kJointSpeed: return "joint_speed";
+    case MotionSignal::kJointDistances:
+      return "joint_distances";
+    case MotionSignal::kJointSpeed:
+      return "joint_speed";
   }
   return "joint_distances";
 }
@@ -432,7 +456,8 @@ std::optional<MotionSignal> MotionSignalFromName(std::string_view name) {
 }
 
 void MotionOffsetOptions::Check() const {
-  THROW_CHECK_GE(static_cast<int>(min_confidence), static_cast<int>(Confidence::kLow),
+  THROW_CHECK_GE(static_cast<int>(min_confidence),
+                 static_cast<int>(Confidence::kLow),
                  "min_confidence must be LOW..HIGH");
   THROW_CHECK_GE(search_half_range_us, 0, "search_half_range_us must be >= 0");
   THROW_CHECK_GT(min_overlap_fraction, 0.0, "min_overlap_fraction must be in (0, 1]");
@@ -449,11 +474,13 @@ void MotionOffsetOptions::Check() const {
   THROW_CHECK_GE(min_samples, 10, "min_samples must be >= 10");
 }
 
-MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const DeviceStream& subordinate,
+MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference,
+                                          const DeviceStream& subordinate,
                                           const MotionOffsetOptions& options) {
   options.Check();
   const double reference_period_us = PeriodUs(reference.info);
-  const double max_gap_us = options.max_gap_frames * std::max(reference_period_us, PeriodUs(subordinate.info));
+  const double max_gap_us =
+      options.max_gap_frames * std::max(reference_period_us, PeriodUs(subordinate.info));
   MotionOffsetEstimate out;
   Signal ref_signal = MakeSignal(reference, options);
   Signal sub_signal = MakeSignal(subordinate, options);
@@ -481,22 +508,23 @@ MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const D
     hi = std::min(hi, static_cast<double>(options.search_center_us + options.search_half_range_us));
   }
   if (!(hi >= lo)) {
-    out.warnings.push_back("the streams cannot overlap by " + Format("%.0f %%", 100 * options.min_overlap_fraction) +
+    out.warnings.push_back("the streams cannot overlap by " +
+                           Format("%.0f %%", 100 * options.min_overlap_fraction) +
                            " of the shorter one within the search range");
     return out;
   }
-  const double frame_step = options.coarse_step_us > 0 ? static_cast<double>(options.coarse_step_us)
-                                                       : reference_period_us;
+  const double frame_step =
+      options.coarse_step_us > 0 ? static_cast<double>(options.coarse_step_us) : reference_period_us;
   // Long searches: a larger coarse step on a reference decimated to match, then frame steps.
   const double step = std::max(frame_step, (hi - lo) / static_cast<double>(options.max_coarse_offsets));
   const Signal coarse_ref =
       step > frame_step ? Resample(ref_signal, kGridStepFraction * step / 2, max_gap_us) : Signal();
   const Signal& coarse_signal = step > frame_step ? coarse_ref : ref_signal;
   const int coarse_min_samples =
-      step > frame_step
-          ? std::max(10, static_cast<int>(options.min_samples * coarse_signal.time_us.size() /
-                                          std::max<std::size_t>(1, ref_signal.time_us.size())))
-          : options.min_samples;
+      step > frame_step ? std::max(10,
+                                   static_cast<int>(options.min_samples * coarse_signal.time_us.size() /
+                                                    std::max<std::size_t>(1, ref_signal.time_us.size())))
+                        : options.min_samples;
   // Coarse grid anchored at the search centre, so a known offset is on the grid.
   const double centre = static_cast<double>(options.search_center_us);
   const long first = static_cast<long>(std::ceil((lo - centre) / step));
@@ -514,9 +542,11 @@ MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const D
     out.warnings.push_back("empty search range");
     return out;
   }
-  const std::size_t peak = static_cast<std::size_t>(std::max_element(values.begin(), values.end()) - values.begin());
+  const std::size_t peak =
+      static_cast<std::size_t>(std::max_element(values.begin(), values.end()) - values.begin());
   if (values[peak] <= -1.0) {
-    out.warnings.push_back("no offset pairs enough samples with signal (no usable joints, or a body that never moves)");
+    out.warnings.push_back(
+        "no offset pairs enough samples with signal (no usable joints, or a body that never moves)");
     return out;
   }
   // With an enlarged coarse step: frame steps within one coarse step of its best offset.
@@ -583,8 +613,8 @@ MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const D
     fine_samples.push_back(c.samples);
   }
   out.offsets_tested += static_cast<int>(fine_values.size());
-  const std::size_t best =
-      static_cast<std::size_t>(std::max_element(fine_values.begin(), fine_values.end()) - fine_values.begin());
+  const std::size_t best = static_cast<std::size_t>(std::max_element(fine_values.begin(), fine_values.end()) -
+                                                    fine_values.begin());
   double delta = 0.0;
   if (best > 0 && best + 1 < fine_values.size()) {
     const double a = fine_values[best - 1];
@@ -608,13 +638,16 @@ MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const D
   out.confident = true;
   if (out.peak_correlation < options.min_peak_correlation) {
     out.confident = false;
-    out.warnings.push_back(Format("peak correlation %.3f is below %.2f: the motion does not determine the offset "
-                                  "(too little movement, or different people?)",
-                                  out.peak_correlation, options.min_peak_correlation));
+    out.warnings.push_back(
+        Format("peak correlation %.3f is below %.2f: the motion does not determine the offset "
+               "(too little movement, or different people?)",
+               out.peak_correlation,
+               options.min_peak_correlation));
   }
   if (out.margin < options.min_peak_margin) {
     out.confident = false;
-    out.warnings.push_back(Format("ambiguous: the correlation %.3f at ", out.peak_correlation) + Seconds(refined) +
+    out.warnings.push_back(Format("ambiguous: the correlation %.3f at ", out.peak_correlation) +
+                           Seconds(refined) +
                            Format(" is only %.3f above %.3f at ", out.margin, values[second.value_or(peak)]) +
                            Seconds(taus[second.value_or(peak)]) + " (repetitive or too little motion)");
   }
@@ -644,8 +677,9 @@ MotionOffsetSummary EstimateMotionClockOffsets(const std::vector<DeviceStream>& 
     }
     MotionOffsetEstimate& estimate = summary.devices[d];
     estimate = EstimateMotionOffset(streams[ref], streams[d], options);
-    std::string line = label + ": motion-based clock offset " + Seconds(static_cast<double>(estimate.offset_us)) +
-                       Format(" (peak correlation %.3f, margin %.3f", estimate.peak_correlation, estimate.margin);
+    std::string line =
+        label + ": motion-based clock offset " + Seconds(static_cast<double>(estimate.offset_us)) +
+        Format(" (peak correlation %.3f, margin %.3f", estimate.peak_correlation, estimate.margin);
     if (estimate.second_peak_correlation) {
       line += " over the next peak at " + Seconds(static_cast<double>(estimate.second_peak_offset_us));
     }

@@ -64,15 +64,15 @@
 //   SyncResult result = Synchronize(streams, sync);
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/model/synced_set.h"
+#include "kinmocap/skeleton/joints.h"
+
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/model/synced_set.h"
-#include "kinmocap/skeleton/joints.h"
 
 namespace kinmocap {
 
@@ -188,7 +188,8 @@ struct MotionOffsetEstimate {
 // The offset of `subordinate`'s clock relative to `reference`'s (see 2. above). Never throws for
 // bad data: too little overlap or signal gives confident = false and a warning. Throws
 // std::invalid_argument when options fail Check() or an fps is not positive.
-MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference, const DeviceStream& subordinate,
+MotionOffsetEstimate EstimateMotionOffset(const DeviceStream& reference,
+                                          const DeviceStream& subordinate,
                                           const MotionOffsetOptions& options);
 
 struct MotionOffsetSummary {

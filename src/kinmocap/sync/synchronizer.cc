@@ -1,21 +1,21 @@
 #include "kinmocap/sync/synchronizer.h"
 
+#include "kinmocap/sync/timestamp_matcher.h"
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
 #include <utility>
 
-#include "kinmocap/sync/timestamp_matcher.h"
-#include "kinmocap/util/check.h"
-
 namespace kinmocap {
 namespace {
 
 // One device's frames in aligned-time order.
 struct DeviceTimeline {
-  std::vector<std::int64_t> aligned_us;   // ascending
-  std::vector<std::size_t> frame_index;   // original index into DeviceStream::frames
+  std::vector<std::int64_t> aligned_us;  // ascending
+  std::vector<std::size_t> frame_index;  // original index into DeviceStream::frames
   std::vector<bool> used;
 };
 
@@ -71,13 +71,14 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
   THROW_CHECK(options.clock_offset_us.empty() || options.clock_offset_us.size() == streams.size(),
               "clock_offset_us must be empty or hold one entry per stream");
   const int max_devices_per_set = std::max(1, num_devices);
-  THROW_CHECK_LE(options.min_devices_per_set, max_devices_per_set,
-                 "min_devices_per_set exceeds the number of streams");
+  THROW_CHECK_LE(
+      options.min_devices_per_set, max_devices_per_set, "min_devices_per_set exceeds the number of streams");
   const std::int64_t tolerance_us = options.match_tolerance_us;
   for (const DeviceStream& stream : streams) {
     THROW_CHECK_GT(stream.info.fps, 0.0, "stream fps must be positive");
     const double period_us = 1e6 / stream.info.fps;
-    THROW_CHECK_LT(2.0 * static_cast<double>(tolerance_us), period_us,
+    THROW_CHECK_LT(2.0 * static_cast<double>(tolerance_us),
+                   period_us,
                    "match_tolerance_us must be below half the frame period (never a whole frame, P1)");
   }
 
@@ -209,8 +210,8 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
   for (SyncedSet& set : sets) {
     for (int d = 0; d < num_devices; ++d) {
       if (!set.frame_index[d]) continue;
-      set.max_residual_us =
-          std::max(set.max_residual_us, std::abs(aligned_by_frame[d][*set.frame_index[d]] - set.timestamp.count()));
+      set.max_residual_us = std::max(
+          set.max_residual_us, std::abs(aligned_by_frame[d][*set.frame_index[d]] - set.timestamp.count()));
     }
   }
 
@@ -230,7 +231,8 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
     std::ostringstream out;
     out << "no frame of any device matched a frame of another device within +-" << tolerance_us
         << " us: the streams do not overlap in time (different sessions, or wrong delays / clock offsets?);";
-    for (int d = 0; d < num_devices; ++d) out << " " << DeviceLabel(streams, d) << ": " << RangeText(timelines[d]) << ";";
+    for (int d = 0; d < num_devices; ++d)
+      out << " " << DeviceLabel(streams, d) << ": " << RangeText(timelines[d]) << ";";
     std::string text = out.str();
     text.pop_back();
     report.warnings.push_back(text);
@@ -271,10 +273,11 @@ SyncResult Synchronize(const std::vector<DeviceStream>& streams, const SyncOptio
       }
     }
     if (num_devices >= 2 && multi_device_sets > 0 && report.frames_matched_per_device[d] == 0) {
-      report.warnings.push_back(DeviceLabel(streams, d) + ": none of its " + std::to_string(timeline.aligned_us.size()) +
-                                " frames matched another device within +-" + std::to_string(tolerance_us) +
-                                " us (" + RangeText(timeline) + "; reference " + DeviceLabel(streams, reference) +
-                                ": " + RangeText(timelines[reference]) + ")");
+      report.warnings.push_back(
+          DeviceLabel(streams, d) + ": none of its " + std::to_string(timeline.aligned_us.size()) +
+          " frames matched another device within +-" + std::to_string(tolerance_us) + " us (" +
+          RangeText(timeline) + "; reference " + DeviceLabel(streams, reference) + ": " +
+          RangeText(timelines[reference]) + ")");
     }
   }
   report.sets_made = static_cast<int>(sets.size());

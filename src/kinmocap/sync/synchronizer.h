@@ -37,12 +37,12 @@
 //   for (const SyncedSet& set : result.sets) Fuse(streams, set);
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/model/synced_set.h"
+
 #include <cstdint>
 #include <string>
 #include <vector>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/model/synced_set.h"
 
 namespace kinmocap {
 
@@ -64,10 +64,10 @@ struct SyncOptions {
 };
 
 struct SyncReport {
-  int sets_made = 0;                               // number of sets in SyncResult::sets
-  int sets_with_all_devices = 0;                   // sets holding every device
-  std::vector<int> frames_per_device;              // frames in each stream
-  std::vector<int> frames_matched_per_device;      // frames in an emitted set with >= 1 other device
+  int sets_made = 0;                           // number of sets in SyncResult::sets
+  int sets_with_all_devices = 0;               // sets holding every device
+  std::vector<int> frames_per_device;          // frames in each stream
+  std::vector<int> frames_matched_per_device;  // frames in an emitted set with >= 1 other device
   // Frames the device dropped while streaming: capture slots inside its streaming interval (first..
   // last aligned time, ± tolerance) where it has no frame in any emitted set. A slot is a run of
   // emitted sets less than half a frame period apart (a frame jittered out of its set forms its own
@@ -77,8 +77,8 @@ struct SyncReport {
   // matched + unmatched = frames_per_device.
   std::vector<int> frames_unmatched_per_device;
   std::vector<int> frames_out_of_order_per_device;  // frames whose timestamp precedes the previous one
-  std::int64_t max_residual_us = 0;                // largest SyncedSet::max_residual_us
-  std::vector<std::string> warnings;               // one line each, naming the device
+  std::int64_t max_residual_us = 0;                 // largest SyncedSet::max_residual_us
+  std::vector<std::string> warnings;                // one line each, naming the device
 };
 
 struct SyncResult {

@@ -27,14 +27,14 @@
 //                      [&](std::size_t v) { return !taken[v]; });
 #pragma once
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
 #include <cstddef>
 #include <optional>
 #include <span>
 #include <type_traits>
 #include <vector>
-
-#include "kinmocap/util/check.h"
 
 namespace kinmocap {
 

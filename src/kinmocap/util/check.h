@@ -38,24 +38,25 @@ inline std::string CheckMessage(const char* expr, const std::string& message) {
 
 }  // namespace kinmocap::internal
 
-#define THROW_CHECK(cond, ...)                                                      \
-  do {                                                                              \
-    if (!(cond)) {                                                                  \
-      ::kinmocap::internal::ThrowCheckFailure(                                      \
+#define THROW_CHECK(cond, ...)                                                                      \
+  do {                                                                                              \
+    if (!(cond)) {                                                                                  \
+      ::kinmocap::internal::ThrowCheckFailure(                                                      \
           __FILE__, __LINE__, ::kinmocap::internal::CheckMessage(#cond, std::string(__VA_ARGS__))); \
-    }                                                                               \
+    }                                                                                               \
   } while (false)
 
-#define KINMOCAP_THROW_CHECK_OP(op, a, b, ...)                                             \
-  do {                                                                                     \
-    const auto kinmocap_a_ = (a);                                                          \
-    const auto kinmocap_b_ = (b);                                                          \
-    if (!(kinmocap_a_ op kinmocap_b_)) {                                                   \
-      ::kinmocap::internal::ThrowCheckFailure(                                             \
-          __FILE__, __LINE__,                                                              \
-          ::kinmocap::internal::CheckOpMessage(#a " " #op " " #b, kinmocap_a_, kinmocap_b_, \
-                                               std::string(__VA_ARGS__)));                 \
-    }                                                                                      \
+#define KINMOCAP_THROW_CHECK_OP(op, a, b, ...)                                         \
+  do {                                                                                 \
+    const auto kinmocap_a_ = (a);                                                      \
+    const auto kinmocap_b_ = (b);                                                      \
+    if (!(kinmocap_a_ op kinmocap_b_)) {                                               \
+      ::kinmocap::internal::ThrowCheckFailure(                                         \
+          __FILE__,                                                                    \
+          __LINE__,                                                                    \
+          ::kinmocap::internal::CheckOpMessage(                                        \
+              #a " " #op " " #b, kinmocap_a_, kinmocap_b_, std::string(__VA_ARGS__))); \
+    }                                                                                  \
   } while (false)
 
 #define THROW_CHECK_EQ(a, b, ...) KINMOCAP_THROW_CHECK_OP(==, a, b, __VA_ARGS__)

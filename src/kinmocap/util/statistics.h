@@ -25,9 +25,9 @@ class BoundedSample {
  public:
   explicit BoundedSample(std::size_t capacity);
   void Add(double value);
-  std::int64_t count() const { return count_; }      // values added
-  bool exact() const { return stride_ == 1; }         // every value kept
-  double Median() const;                              // of the kept values; 0 for none
+  std::int64_t count() const { return count_; }  // values added
+  bool exact() const { return stride_ == 1; }    // every value kept
+  double Median() const;                         // of the kept values; 0 for none
   const std::vector<double>& kept() const { return kept_; }
 
  private:

@@ -20,12 +20,12 @@ namespace kinmocap {
 
 enum class StatusCode {
   kOk = 0,
-  kInvalidArgument,   // malformed input: a bad field, a value out of range
-  kNotFound,          // a file, key, device or track that does not exist
-  kFailedPrecondition,// input valid but unusable here (e.g. too few joint pairs)
-  kOutOfRange,        // past the end of data (truncated file)
-  kDataLoss,          // corrupt data
-  kUnavailable,       // cannot be written / reached now
+  kInvalidArgument,     // malformed input: a bad field, a value out of range
+  kNotFound,            // a file, key, device or track that does not exist
+  kFailedPrecondition,  // input valid but unusable here (e.g. too few joint pairs)
+  kOutOfRange,          // past the end of data (truncated file)
+  kDataLoss,            // corrupt data
+  kUnavailable,         // cannot be written / reached now
   kUnimplemented,
   kInternal,
 };
@@ -76,9 +76,9 @@ inline Status InternalError(std::string message) { return Status(StatusCode::kIn
 template <typename T>
 class [[nodiscard]] StatusOr {
  public:
-  StatusOr(const T& value) : data_(value) {}                 // NOLINT(google-explicit-constructor)
-  StatusOr(T&& value) : data_(std::move(value)) {}           // NOLINT(google-explicit-constructor)
-  StatusOr(Status status) : data_(std::move(status)) {       // NOLINT(google-explicit-constructor)
+  StatusOr(const T& value) : data_(value) {}            // NOLINT(google-explicit-constructor)
+  StatusOr(T&& value) : data_(std::move(value)) {}      // NOLINT(google-explicit-constructor)
+  StatusOr(Status status) : data_(std::move(status)) {  // NOLINT(google-explicit-constructor)
     if (std::get<Status>(data_).ok()) {
       data_ = Status(StatusCode::kInternal, "StatusOr constructed from an OK status without a value");
     }
@@ -105,9 +105,9 @@ class [[nodiscard]] StatusOr {
 #define KINMOCAP_STATUS_CONCAT_INNER(a, b) a##b
 #define KINMOCAP_STATUS_CONCAT(a, b) KINMOCAP_STATUS_CONCAT_INNER(a, b)
 
-#define KINMOCAP_RETURN_IF_ERROR(expr)            \
-  do {                                            \
-    ::kinmocap::Status kinmocap_status_ = (expr); \
+#define KINMOCAP_RETURN_IF_ERROR(expr)                   \
+  do {                                                   \
+    ::kinmocap::Status kinmocap_status_ = (expr);        \
     if (!kinmocap_status_.ok()) return kinmocap_status_; \
   } while (false)
 

@@ -3,6 +3,10 @@
 // ReadBodyStream, calibrates the rig from the joints, fuses the take and checks the result. Exits 0 and
 // prints one summary line when the library works; prints the error and exits 1 otherwise.
 //   consumer WORK_DIR
+#include "kinmocap/io/body_stream.h"
+#include "kinmocap/pipeline/session.h"
+#include "kinmocap/sim/simulator.h"
+
 #include <cmath>
 #include <cstdio>
 #include <exception>
@@ -10,10 +14,6 @@
 #include <string>
 #include <utility>
 #include <vector>
-
-#include "kinmocap/io/body_stream.h"
-#include "kinmocap/pipeline/session.h"
-#include "kinmocap/sim/simulator.h"
 
 namespace {
 
@@ -75,9 +75,16 @@ int Run(int argc, char** argv) {
   if (!p.allFinite() || p.norm() < 100.0f || p.norm() > 10000.0f) return Fail("fused pelvis out of range");
   if (bodies < frames / 2) return Fail("fewer fused bodies than half the frames");
 
-  std::printf("consumer: %zu devices, %zu synchronized sets, %zu fused frames, %zu fused bodies, "
-              "first pelvis (%.1f, %.1f, %.1f) mm\n",
-              streams.size(), sets, frames, bodies, p.x(), p.y(), p.z());
+  std::printf(
+      "consumer: %zu devices, %zu synchronized sets, %zu fused frames, %zu fused bodies, "
+      "first pelvis (%.1f, %.1f, %.1f) mm\n",
+      streams.size(),
+      sets,
+      frames,
+      bodies,
+      p.x(),
+      p.y(),
+      p.z());
   return 0;
 }
 
