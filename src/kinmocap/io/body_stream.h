@@ -43,17 +43,17 @@
 //   for (BodyFrame& frame : back.frames) frame.device_index = d;
 #pragma once
 
+#include "kinmocap/camera/device.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/model/frame_source.h"
+#include "kinmocap/util/status.h"
+
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
-
-#include "kinmocap/camera/device.h"
-#include "kinmocap/io/file_util.h"
-#include "kinmocap/model/frame_source.h"
-#include "kinmocap/util/status.h"
 
 namespace kinmocap {
 
@@ -64,9 +64,9 @@ inline constexpr int kBodyStreamMaxBodiesPerFrame = 32;
 inline constexpr std::size_t kBodyStreamBodyBytes = 4 + 32 * (7 * 4 + 1);
 
 // OK when `stream` can be written and read back: a non-empty serial, fps in [1, 240], delays
-// within one frame period (CheckDeviceInfoLimits), serial/source/notes valid UTF-8, per frame at most 32 bodies, confidences 0..3, finite positions and
-// orientations, device timestamps non-decreasing. kInvalidArgument naming the frame,
-// body and joint otherwise.
+// within one frame period (CheckDeviceInfoLimits), serial/source/notes valid UTF-8, per frame at most 32
+// bodies, confidences 0..3, finite positions and orientations, device timestamps non-decreasing.
+// kInvalidArgument naming the frame, body and joint otherwise.
 Status ValidateBodyStream(const DeviceStream& stream);
 
 // Encodes `stream` in the format above. Precondition: ValidateBodyStream(stream).ok();
@@ -88,7 +88,7 @@ class BodyStreamDecoder {
   Status Open(std::string_view bytes, std::string_view name_for_errors, DeviceInfo* info);
   // Decodes the next frame; at the end checks the end marker and returns false.
   StatusOr<bool> Next(BodyFrame* frame);
-  void Rewind();                        // back to the first frame
+  void Rewind();                                  // back to the first frame
   std::size_t offset() const { return offset_; }  // bytes consumed so far
   std::uint64_t frame_count() const { return frame_count_; }
   std::size_t MaxFramesInBytes() const;  // frames the remaining bytes can hold (for reserve)
@@ -117,6 +117,7 @@ class BodyStreamReader final : public BodyFrameSource {
   const DeviceInfo& info() const override { return info_; }
   StatusOr<bool> Next(BodyFrame* frame) override;
   Status Rewind() override;
+  std::optional<std::size_t> SizeHint() const override { return decoder_.MaxFramesInBytes(); }
   std::uint64_t frame_count() const { return decoder_.frame_count(); }
 
  private:

@@ -20,11 +20,12 @@
 //   }
 #pragma once
 
-#include <cstddef>
-#include <utility>
-
 #include "kinmocap/camera/device.h"
 #include "kinmocap/util/status.h"
+
+#include <cstddef>
+#include <optional>
+#include <utility>
 
 namespace kinmocap {
 
@@ -38,6 +39,9 @@ class BodyFrameSource {
   virtual StatusOr<bool> Next(BodyFrame* frame) = 0;
   // Back to before the first frame.
   virtual Status Rewind() = 0;
+  // How many frames the source holds, when it knows (for reserving); may count frames the source
+  // will skip.
+  virtual std::optional<std::size_t> SizeHint() const { return std::nullopt; }
 };
 
 // The frames of a DeviceStream in memory: borrowed (the stream must outlive the source) or owned.
@@ -58,6 +62,7 @@ class DeviceStreamSource final : public BodyFrameSource {
     next_ = 0;
     return Status::Ok();
   }
+  std::optional<std::size_t> SizeHint() const override { return stream_->frames.size(); }
   const DeviceStream& stream() const { return *stream_; }
 
  private:

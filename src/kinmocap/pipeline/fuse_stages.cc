@@ -1,11 +1,5 @@
 #include "kinmocap/pipeline/fuse_stages.h"
 
-#include <spdlog/spdlog.h>
-
-#include <algorithm>
-#include <cctype>
-#include <set>
-
 #include "kinmocap/camera/projection.h"
 #include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/eval/quality.h"
@@ -13,6 +7,11 @@
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/util/check.h"
+
+#include <algorithm>
+#include <cctype>
+#include <set>
+#include <spdlog/spdlog.h>
 
 namespace kinmocap {
 namespace {
@@ -44,6 +43,7 @@ class SanitizedFileSource final : public BodyFrameSource {
     sanitizer_.Restart();
     return reader_->Rewind();
   }
+  std::optional<std::size_t> SizeHint() const override { return reader_->SizeHint(); }
   SanitizeReport report() const { return sanitizer_.Report(); }
   std::uint64_t frames_in_file() const { return reader_->frame_count(); }
 
@@ -91,12 +91,14 @@ StatusOr<SessionSources> OpenSessionSources(const std::vector<std::filesystem::p
     out.sources.push_back(std::move(source));
     out.paths.push_back(path);
   }
-  if (masters > 1) return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
+  if (masters > 1)
+    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
   // The master first, the others in their order (as OrderSessionStreams).
   std::vector<std::size_t> order(out.sources.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_partition(order.begin(), order.end(),
-                        [&](std::size_t i) { return out.sources[i]->info().role == DeviceRole::kMaster; });
+  std::stable_partition(order.begin(), order.end(), [&](std::size_t i) {
+    return out.sources[i]->info().role == DeviceRole::kMaster;
+  });
   SessionSources ordered;
   ordered.strict = out.strict;
   for (const std::size_t i : order) {
@@ -113,6 +115,7 @@ StatusOr<std::vector<DeviceStream>> ReadTimelines(const SessionSources& sources)
     BodyFrameSource& source = *sources.sources[d];
     DeviceStream& timeline = timelines.emplace_back();
     timeline.info = source.info();
+    if (const std::optional<std::size_t> size = source.SizeHint()) timeline.frames.reserve(*size);
     while (true) {
       KINMOCAP_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
       if (!more) break;
@@ -127,14 +130,18 @@ StatusOr<std::vector<DeviceStream>> ReadTimelines(const SessionSources& sources)
       if (sources.strict && report.total_dropped() > 0) return StrictSanitizeError(report).WithPrefix(path);
       for (const std::string& warning : report.warnings) spdlog::warn("{}: {}", path, warning);
     }
-    spdlog::info("{}: device {} ({}), {} frames", path, timeline.info.serial, DeviceRoleName(timeline.info.role),
+    spdlog::info("{}: device {} ({}), {} frames",
+                 path,
+                 timeline.info.serial,
+                 DeviceRoleName(timeline.info.role),
                  timeline.frames.size());
     KINMOCAP_RETURN_IF_ERROR(source.Rewind());
   }
   return timelines;
 }
 
-StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrameSource*>& sources, double window_s,
+StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrameSource*>& sources,
+                                                     double window_s,
                                                      bool* truncated) {
   *truncated = false;
   std::vector<DeviceStream> streams;
@@ -165,7 +172,8 @@ Status MemoryFuseSink::Begin(const std::vector<std::string>& device_serials, std
   return Status::Ok();
 }
 
-Status MemoryFuseSink::Add(const FusedFrame& frame, const std::vector<AngleRow>& frame_angles,
+Status MemoryFuseSink::Add(const FusedFrame& frame,
+                           const std::vector<AngleRow>& frame_angles,
                            const std::vector<ProjectionRow>& frame_projections) {
   fused.frames.push_back(frame);
   angles.insert(angles.end(), frame_angles.begin(), frame_angles.end());
@@ -196,10 +204,13 @@ FileFuseSink::~FileFuseSink() = default;
 
 Status FileFuseSink::Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) {
   Impl& s = *impl_;
-  KINMOCAP_ASSIGN_OR_RETURN(s.jsonl, FusedFileWriter::Open(s.paths.fused_jsonl, FusedFileWriter::Kind::kJsonLines,
-                                                           device_serials, frame_count));
   KINMOCAP_ASSIGN_OR_RETURN(
-      s.csv, FusedFileWriter::Open(s.paths.fused_csv, FusedFileWriter::Kind::kCsv, device_serials, frame_count));
+      s.jsonl,
+      FusedFileWriter::Open(
+          s.paths.fused_jsonl, FusedFileWriter::Kind::kJsonLines, device_serials, frame_count));
+  KINMOCAP_ASSIGN_OR_RETURN(
+      s.csv,
+      FusedFileWriter::Open(s.paths.fused_csv, FusedFileWriter::Kind::kCsv, device_serials, frame_count));
   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter angles, AtomicFileWriter::Open(s.paths.angles_csv));
   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter projections, AtomicFileWriter::Open(s.paths.projections_csv));
   s.angles.emplace(std::move(angles));
@@ -209,7 +220,8 @@ Status FileFuseSink::Begin(const std::vector<std::string>& device_serials, std::
   return Status::Ok();
 }
 
-Status FileFuseSink::Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+Status FileFuseSink::Add(const FusedFrame& frame,
+                         const std::vector<AngleRow>& angles,
                          const std::vector<ProjectionRow>& projections) {
   Impl& s = *impl_;
   KINMOCAP_RETURN_IF_ERROR(s.jsonl.Add(frame));
@@ -238,7 +250,8 @@ namespace {
 // or not a set uses it (quality covers whole streams).
 class SetAssembler {
  public:
-  SetAssembler(std::vector<BodyFrameSource*> sources, const std::vector<DeviceJointMap>* maps,
+  SetAssembler(std::vector<BodyFrameSource*> sources,
+               const std::vector<DeviceJointMap>* maps,
                std::vector<StreamQualityAccumulator>* quality)
       : sources_(std::move(sources)), maps_(maps), quality_(quality), cursors_(sources_.size()) {}
 
@@ -300,8 +313,10 @@ class SetAssembler {
 };
 
 // Angles and 2-D projections of one fused frame (one row per body each).
-void AnglesAndProjections(const FusedFrame& frame, const std::optional<CameraIntrinsics>& intrinsics,
-                          std::vector<AngleRow>* angles, std::vector<ProjectionRow>* projections) {
+void AnglesAndProjections(const FusedFrame& frame,
+                          const std::optional<CameraIntrinsics>& intrinsics,
+                          std::vector<AngleRow>* angles,
+                          std::vector<ProjectionRow>* projections) {
   angles->clear();
   projections->clear();
   for (const FusedBody& body : frame.bodies) {
@@ -333,8 +348,10 @@ StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timeli
 
 }  // namespace
 
-StatusOr<FuseSessionResult> FuseSources(const SessionSources& session, const RigCalibration& rig,
-                                        const FuseSessionOptions& options, FuseSink* sink) {
+StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
+                                        const RigCalibration& rig,
+                                        const FuseSessionOptions& options,
+                                        FuseSink* sink) {
   options.Check();
   THROW_CHECK(sink != nullptr, "FuseSources needs a sink");
   const std::vector<BodyFrameSource*> sources = session.pointers();
@@ -415,7 +432,8 @@ namespace {
 
 // The frames that `sets` use, read from the sources into compact streams; the sets are renumbered to
 // index them.
-StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session, std::vector<SyncedSet>* sets) {
+StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session,
+                                                     std::vector<SyncedSet>* sets) {
   std::vector<DeviceStream> streams;
   for (std::size_t d = 0; d < session.sources.size(); ++d) {
     BodyFrameSource& source = *session.sources[d];
@@ -433,7 +451,8 @@ StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& sessi
     for (const std::size_t want : wanted) {
       while (index <= want) {
         KINMOCAP_ASSIGN_OR_RETURN(const bool more, source.Next(&frame));
-        if (!more) return InternalError("device " + std::to_string(d) + " ended before frame " + std::to_string(want));
+        if (!more)
+          return InternalError("device " + std::to_string(d) + " ended before frame " + std::to_string(want));
         ++index;
       }
       frame.device_index = static_cast<int>(d);
@@ -451,13 +470,15 @@ StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& sessi
 
 }  // namespace
 
-StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session, const CalibrateSessionOptions& options,
+StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session,
+                                                  const CalibrateSessionOptions& options,
                                                   std::string* note) {
   options.Check();
   if (note != nullptr) note->clear();
   if (session.sources.size() < 2) {
-    return InvalidArgumentError("calibration needs at least two device streams (master and a subordinate), got " +
-                                std::to_string(session.sources.size()));
+    return InvalidArgumentError(
+        "calibration needs at least two device streams (master and a subordinate), got " +
+        std::to_string(session.sources.size()));
   }
   SessionSync sync;
   {
@@ -471,13 +492,16 @@ StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session,
     const std::size_t stride = (total + kMaxCalibrationSets - 1) / kMaxCalibrationSets;
     used.result.sets.clear();
     for (std::size_t i = 0; i < total; i += stride) used.result.sets.push_back(sync.result.sets[i]);
-    const std::string line = "used " + std::to_string(used.result.sets.size()) + " of " + std::to_string(total) +
-                             " synchronized sets (every " + std::to_string(stride) + "th)";
+    const std::string line = "used " + std::to_string(used.result.sets.size()) + " of " +
+                             std::to_string(total) + " synchronized sets (every " + std::to_string(stride) +
+                             "th)";
     spdlog::info("calibrate: {}", line);
     if (note != nullptr) *note = line;
   }
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> streams, ReadFramesOfSets(session, &used.result.sets));
-  KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSynchronized(streams, std::move(used), options));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> streams,
+                            ReadFramesOfSets(session, &used.result.sets));
+  KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result,
+                            CalibrateSynchronized(streams, std::move(used), options));
   result.sync = std::move(sync);
   return result;
 }

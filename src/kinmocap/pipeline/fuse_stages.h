@@ -21,14 +21,9 @@
 // Example:
 //   KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(paths, {}));
 //   FileFuseSink sink(paths_of_outputs, /*zero_distortion=*/false);
-//   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult result, FuseSources(sources.pointers(), rig, options, &sink));
-//   KINMOCAP_RETURN_IF_ERROR(sink.Close());
+//   KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult result, FuseSources(sources.pointers(), rig, options,
+//   &sink)); KINMOCAP_RETURN_IF_ERROR(sink.Close());
 #pragma once
-
-#include <filesystem>
-#include <memory>
-#include <string>
-#include <vector>
 
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/tables.h"
@@ -36,6 +31,11 @@
 #include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/util/status.h"
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
 
 namespace kinmocap {
 
@@ -66,7 +66,8 @@ StatusOr<std::vector<DeviceStream>> ReadTimelines(const SessionSources& sources)
 // The first `window_s` seconds of every source with their bodies (for motion-based clock offsets);
 // the sources are rewound. *truncated tells whether any stream is longer than the window.
 StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrameSource*>& sources,
-                                                     double window_s, bool* truncated);
+                                                     double window_s,
+                                                     bool* truncated);
 
 // What consumes the fused stream: Begin once, then Add per synchronized set, in time order.
 class FuseSink {
@@ -75,7 +76,8 @@ class FuseSink {
   virtual Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) = 0;
   // One fused frame, with one angle row per body and one projection row per body (none without the
   // master's colour intrinsics).
-  virtual Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+  virtual Status Add(const FusedFrame& frame,
+                     const std::vector<AngleRow>& angles,
                      const std::vector<ProjectionRow>& projections) = 0;
 };
 
@@ -83,7 +85,8 @@ class FuseSink {
 class MemoryFuseSink final : public FuseSink {
  public:
   Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) override;
-  Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+  Status Add(const FusedFrame& frame,
+             const std::vector<AngleRow>& angles,
              const std::vector<ProjectionRow>& projections) override;
   FusedSession fused;
   std::vector<AngleRow> angles;
@@ -101,7 +104,8 @@ class FileFuseSink final : public FuseSink {
   FileFuseSink(Paths paths, bool zero_distortion);
   ~FileFuseSink() override;
   Status Begin(const std::vector<std::string>& device_serials, std::size_t frame_count) override;
-  Status Add(const FusedFrame& frame, const std::vector<AngleRow>& angles,
+  Status Add(const FusedFrame& frame,
+             const std::vector<AngleRow>& angles,
              const std::vector<ProjectionRow>& projections) override;
   Status Close();  // after the last Add
 
@@ -112,18 +116,22 @@ class FileFuseSink final : public FuseSink {
 
 // Timeline, synchronization, then fusion set by set into `sink`. The result holds everything but the
 // fused frames, angles and projections (those went to the sink): sync, stats, quality, warnings.
-StatusOr<FuseSessionResult> FuseSources(const SessionSources& sources, const RigCalibration& rig,
-                                        const FuseSessionOptions& options, FuseSink* sink);
+StatusOr<FuseSessionResult> FuseSources(const SessionSources& sources,
+                                        const RigCalibration& rig,
+                                        const FuseSessionOptions& options,
+                                        FuseSink* sink);
 
-// The most synchronized sets joint calibration uses: 20 minutes at 30 fps. A longer take is subsampled
-// uniformly (every k-th set) and the summary says how many were used.
-inline constexpr std::size_t kMaxCalibrationSets = 36'000;
+// The most synchronized sets joint calibration uses: 10 minutes at 30 fps (a calibration walk takes
+// one or two). A longer take is subsampled uniformly (every k-th set) and the summary says how many
+// were used.
+inline constexpr std::size_t kMaxCalibrationSets = 18'000;
 
 // CalibrateSession for a take of any length with bounded memory: timelines, synchronization, then only
 // the frames of the sets used are read (at most kMaxCalibrationSets). The same result as CalibrateSession
 // of the loaded streams when the take has no more sets than that. *note (when not null) gets the line
 // "used N of M synchronized sets (every k-th)" when the take was subsampled, else is cleared.
-StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& sources, const CalibrateSessionOptions& options,
+StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& sources,
+                                                  const CalibrateSessionOptions& options,
                                                   std::string* note = nullptr);
 
 }  // namespace kinmocap
