@@ -1,5 +1,7 @@
 #include "kinmocap/camera/calibration.h"
 
+#include "real_calibration.h"
+
 #include <cmath>
 #include <fstream>
 #include <functional>
@@ -16,17 +18,11 @@ namespace {
 using ::testing::HasSubstr;
 using Json = nlohmann::json;
 
-constexpr char kPyk4aCalibration[] = KINMOCAP_TEST_DATA_DIR "/pyk4a-recording/calibration.json";
+using test_data::kPyk4aCalibration;
 constexpr char kFactoryCopy[] =
     KINMOCAP_TEST_DATA_DIR "/azure-kinect-calibrations/factory_calibration_001514394512.json";
 
-std::string ReadText(const std::string& path) {
-  std::ifstream file(path, std::ios::binary);
-  if (!file) throw std::runtime_error("cannot open " + path);
-  std::ostringstream text;
-  text << file.rdbuf();
-  return text.str();
-}
+std::string ReadText(const std::string& path) { return test_data::ReadTestFile(path); }
 
 const std::string& RealText() {
   static const std::string text = ReadText(kPyk4aCalibration);

@@ -5,6 +5,8 @@
 #include "kinmocap/camera/calibration.h"
 #include "kinmocap/camera/projection.h"
 
+#include "real_calibration.h"
+
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -19,21 +21,7 @@
 namespace kinmocap {
 namespace {
 
-constexpr char kPyk4aCalibration[] = KINMOCAP_TEST_DATA_DIR "/pyk4a-recording/calibration.json";
-
-// The real unit's factory calibration.
-const FactoryCalibration& Real() {
-  static const FactoryCalibration calibration = [] {
-    std::ifstream file(kPyk4aCalibration, std::ios::binary);
-    if (!file) throw std::runtime_error(std::string("cannot open ") + kPyk4aCalibration);
-    std::ostringstream text;
-    text << file.rdbuf();
-    StatusOr<FactoryCalibration> parsed = ParseFactoryCalibrationJson(text.str());
-    if (!parsed.ok()) throw std::runtime_error(parsed.status().ToString());
-    return *parsed;
-  }();
-  return calibration;
-}
+const FactoryCalibration& Real() { return test_data::RealFactoryCalibration(); }
 
 // Both cameras of the real unit under both projectable models, with tangential terms and a centre
 // of distortion large enough to matter.

@@ -2,6 +2,8 @@
 
 #include "kinmocap/camera/calibration.h"
 
+#include "real_calibration.h"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -18,21 +20,9 @@
 namespace kinmocap {
 namespace {
 
-constexpr char kPyk4aCalibration[] = KINMOCAP_TEST_DATA_DIR "/pyk4a-recording/calibration.json";
 constexpr unsigned kSeed = 20240611;
 
-const FactoryCalibration& Real() {
-  static const FactoryCalibration calibration = [] {
-    std::ifstream file(kPyk4aCalibration, std::ios::binary);
-    if (!file) throw std::runtime_error(std::string("cannot open ") + kPyk4aCalibration);
-    std::ostringstream text;
-    text << file.rdbuf();
-    StatusOr<FactoryCalibration> parsed = ParseFactoryCalibrationJson(text.str());
-    if (!parsed.ok()) throw std::runtime_error(parsed.status().ToString());
-    return *parsed;
-  }();
-  return calibration;
-}
+const FactoryCalibration& Real() { return test_data::RealFactoryCalibration(); }
 
 struct NamedIntrinsics {
   std::string name;
