@@ -1,5 +1,6 @@
 #include "kinmocap/io/file_util.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <gmock/gmock.h>
@@ -62,6 +63,37 @@ TEST_F(FileUtilTest, LargeFileRoundTrip) {
   StatusOr<std::string> back = ReadFileToString(path);
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(*back, bytes);
+}
+
+TEST_F(FileUtilTest, BufferedWriterWritesInChunksAndOnlyAtCommitAppears) {
+  const fs::path path = dir_ / "rows.csv";
+  StatusOr<BufferedFileWriter> file = BufferedFileWriter::Open(path);
+  ASSERT_TRUE(file.ok()) << file.status().ToString();
+  std::string expected;
+  std::size_t largest_buffer = 0;
+  for (int i = 0; i < 200000; ++i) {  // ~2.5 MB of rows
+    const std::string row = std::to_string(i) + ",0.125,-3\n";
+    file->text()->append(row);
+    expected += row;
+    largest_buffer = std::max(largest_buffer, file->text()->size());
+    ASSERT_TRUE(file->Flush().ok());
+  }
+  EXPECT_LT(largest_buffer, BufferedFileWriter::kChunkBytes + 64);  // bounded by one chunk
+  EXPECT_FALSE(fs::exists(path));                                   // not before the commit
+  ASSERT_TRUE(file->Commit().ok());
+  EXPECT_EQ(*ReadFileToString(path), expected);
+  EXPECT_EQ(Listing(dir_), std::set<std::string>{"rows.csv"});
+}
+
+TEST_F(FileUtilTest, BufferedWriterDroppedBeforeCommitLeavesNothing) {
+  const fs::path path = dir_ / "rows.csv";
+  {
+    StatusOr<BufferedFileWriter> file = BufferedFileWriter::Open(path);
+    ASSERT_TRUE(file.ok());
+    file->text()->assign(BufferedFileWriter::kChunkBytes + 1, 'x');
+    ASSERT_TRUE(file->Flush().ok());  // one chunk in the temporary file
+  }
+  EXPECT_TRUE(Listing(dir_).empty());
 }
 
 TEST_F(FileUtilTest, EmptyFile) {

@@ -168,6 +168,24 @@ Status AtomicFileWriter::Commit() {
   return Status::Ok();
 }
 
+StatusOr<BufferedFileWriter> BufferedFileWriter::Open(const std::filesystem::path& path) {
+  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter file, AtomicFileWriter::Open(path));
+  return BufferedFileWriter(std::move(file));
+}
+
+Status BufferedFileWriter::Flush() {
+  if (text_.size() < kChunkBytes) return Status::Ok();
+  KINMOCAP_RETURN_IF_ERROR(file_.Append(text_));
+  text_.clear();
+  return Status::Ok();
+}
+
+Status BufferedFileWriter::Commit() {
+  KINMOCAP_RETURN_IF_ERROR(file_.Append(text_));
+  text_.clear();
+  return file_.Commit();
+}
+
 Status WriteFileAtomically(const std::filesystem::path& path, std::string_view bytes) {
   KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter writer, AtomicFileWriter::Open(path));
   KINMOCAP_RETURN_IF_ERROR(writer.Append(bytes));

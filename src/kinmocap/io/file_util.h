@@ -68,6 +68,33 @@ class AtomicFileWriter {
   int cleanup_handle_ = -1;  // RegisterCleanupPath(temp_path_) while the temporary file exists
 };
 
+// An AtomicFileWriter for text made in small pieces (CSV rows): the pieces are appended to text() and
+// written in chunks of at least kChunkBytes by Flush() (cheap when the chunk is not full) and by
+// Commit(), so a long take is written as it is made in bounded memory.
+//
+//   KINMOCAP_ASSIGN_OR_RETURN(BufferedFileWriter file, BufferedFileWriter::Open(path));
+//   for (...) { AppendRow(row, file.text()); KINMOCAP_RETURN_IF_ERROR(file.Flush()); }
+//   KINMOCAP_RETURN_IF_ERROR(file.Commit());
+class BufferedFileWriter {
+ public:
+  static constexpr std::size_t kChunkBytes = std::size_t{1} << 20;
+
+  static StatusOr<BufferedFileWriter> Open(const std::filesystem::path& path);
+
+  std::string* text() { return &text_; }
+  // Writes text() once it holds kChunkBytes or more.
+  Status Flush();
+  // Writes the rest and commits (AtomicFileWriter::Commit).
+  Status Commit();
+
+  const std::filesystem::path& path() const { return file_.path(); }
+
+ private:
+  explicit BufferedFileWriter(AtomicFileWriter file) : file_(std::move(file)) {}
+  AtomicFileWriter file_;
+  std::string text_;
+};
+
 // The whole file as bytes. kNotFound when it does not exist; kUnavailable when it cannot be
 // read (permissions, a directory, an I/O error); kFailedPrecondition when the file is the target of an
 // interrupted kinmocap commit (output_set.h). Messages name the path and the OS error. Opens read-only.

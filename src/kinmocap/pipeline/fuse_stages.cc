@@ -9,18 +9,10 @@
 #include "kinmocap/util/check.h"
 
 #include <algorithm>
-#include <cctype>
-#include <set>
 #include <spdlog/spdlog.h>
 
 namespace kinmocap {
 namespace {
-
-std::string LowerExtension(const std::filesystem::path& path) {
-  std::string s = path.extension().string();
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
 
 // A .kmbs read frame by frame with the sanitizer's rules applied as it goes (camera/stream_sanitizer.h
 // FrameSanitizer; the reader guarantees non-decreasing timestamps, so the frames kept equal
@@ -56,7 +48,7 @@ class SanitizedFileSource final : public BodyFrameSource {
 // Opens one stream: a .kmbs as a file source, anything else through LoadDeviceStream.
 StatusOr<std::unique_ptr<BodyFrameSource>> OpenSource(const std::filesystem::path& path,
                                                       const StreamLoadOptions& options) {
-  if (LowerExtension(path) != ".kmbs") {
+  if (StreamFileKindOf(path) != StreamFileKind::kBodyStream) {
     KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path, options));
     return std::unique_ptr<BodyFrameSource>(std::make_unique<DeviceStreamSource>(std::move(stream)));
   }
@@ -76,34 +68,19 @@ StatusOr<SessionSources> OpenSessionSources(const std::vector<std::filesystem::p
                                             const StreamLoadOptions& options) {
   options.Check();
   if (paths.empty()) return InvalidArgumentError("no body streams given");
-  SessionSources out;
-  out.strict = options.strict;
-  std::set<std::string> serials;
-  int masters = 0;
+  std::vector<std::unique_ptr<BodyFrameSource>> opened;
+  std::vector<const DeviceInfo*> devices;
   for (const std::filesystem::path& path : paths) {
     KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<BodyFrameSource> source, OpenSource(path, options));
-    const DeviceInfo& info = source->info();
-    if (!serials.insert(info.serial).second) {
-      return InvalidArgumentError(path.string() + ": device serial '" + info.serial +
-                                  "' appears in two streams; give each device once");
-    }
-    masters += info.role == DeviceRole::kMaster ? 1 : 0;
-    out.sources.push_back(std::move(source));
-    out.paths.push_back(path);
+    devices.push_back(&source->info());
+    opened.push_back(std::move(source));
   }
-  if (masters > 1)
-    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
-  // The master first, the others in their order (as OrderSessionStreams).
-  std::vector<std::size_t> order(out.sources.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_partition(order.begin(), order.end(), [&](std::size_t i) {
-    return out.sources[i]->info().role == DeviceRole::kMaster;
-  });
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(paths, devices));
   SessionSources ordered;
-  ordered.strict = out.strict;
+  ordered.strict = options.strict;
   for (const std::size_t i : order) {
-    ordered.sources.push_back(std::move(out.sources[i]));
-    ordered.paths.push_back(out.paths[i]);
+    ordered.sources.push_back(std::move(opened[i]));
+    ordered.paths.push_back(paths[i]);
   }
   return ordered;
 }
@@ -185,15 +162,7 @@ struct FileFuseSink::Impl {
   Paths paths;
   bool zero_distortion = false;
   FusedFileWriter jsonl, csv;
-  std::optional<AtomicFileWriter> angles, projections;
-  std::string angles_text, projections_text;  // buffered rows, flushed every 1 MB
-
-  static Status FlushIfFull(AtomicFileWriter* file, std::string* text, bool force) {
-    if (!force && text->size() < (std::size_t{1} << 20)) return Status::Ok();
-    KINMOCAP_RETURN_IF_ERROR(file->Append(*text));
-    text->clear();
-    return Status::Ok();
-  }
+  std::optional<BufferedFileWriter> angles, projections;
 };
 
 FileFuseSink::FileFuseSink(Paths paths, bool zero_distortion) : impl_(std::make_unique<Impl>()) {
@@ -211,12 +180,13 @@ Status FileFuseSink::Begin(const std::vector<std::string>& device_serials, std::
   KINMOCAP_ASSIGN_OR_RETURN(
       s.csv,
       FusedFileWriter::Open(s.paths.fused_csv, FusedFileWriter::Kind::kCsv, device_serials, frame_count));
-  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter angles, AtomicFileWriter::Open(s.paths.angles_csv));
-  KINMOCAP_ASSIGN_OR_RETURN(AtomicFileWriter projections, AtomicFileWriter::Open(s.paths.projections_csv));
+  KINMOCAP_ASSIGN_OR_RETURN(BufferedFileWriter angles, BufferedFileWriter::Open(s.paths.angles_csv));
+  KINMOCAP_ASSIGN_OR_RETURN(BufferedFileWriter projections,
+                            BufferedFileWriter::Open(s.paths.projections_csv));
   s.angles.emplace(std::move(angles));
   s.projections.emplace(std::move(projections));
-  s.angles_text = AnglesCsvHeader();
-  s.projections_text = ProjectionsCsvHeader(s.zero_distortion);
+  *s.angles->text() = AnglesCsvHeader();
+  *s.projections->text() = ProjectionsCsvHeader(s.zero_distortion);
   return Status::Ok();
 }
 
@@ -226,10 +196,10 @@ Status FileFuseSink::Add(const FusedFrame& frame,
   Impl& s = *impl_;
   KINMOCAP_RETURN_IF_ERROR(s.jsonl.Add(frame));
   KINMOCAP_RETURN_IF_ERROR(s.csv.Add(frame));
-  for (const AngleRow& row : angles) AppendAngleRow(row, &s.angles_text);
-  for (const ProjectionRow& row : projections) AppendProjectionRow(row, &s.projections_text);
-  KINMOCAP_RETURN_IF_ERROR(Impl::FlushIfFull(&*s.angles, &s.angles_text, false));
-  return Impl::FlushIfFull(&*s.projections, &s.projections_text, false);
+  for (const AngleRow& row : angles) AppendAngleRow(row, s.angles->text());
+  for (const ProjectionRow& row : projections) AppendProjectionRow(row, s.projections->text());
+  KINMOCAP_RETURN_IF_ERROR(s.angles->Flush());
+  return s.projections->Flush();
 }
 
 Status FileFuseSink::Close() {
@@ -237,8 +207,6 @@ Status FileFuseSink::Close() {
   THROW_CHECK(s.angles.has_value(), "FileFuseSink::Close before Begin");
   KINMOCAP_RETURN_IF_ERROR(s.jsonl.Close());
   KINMOCAP_RETURN_IF_ERROR(s.csv.Close());
-  KINMOCAP_RETURN_IF_ERROR(Impl::FlushIfFull(&*s.angles, &s.angles_text, true));
-  KINMOCAP_RETURN_IF_ERROR(Impl::FlushIfFull(&*s.projections, &s.projections_text, true));
   KINMOCAP_RETURN_IF_ERROR(s.angles->Commit());
   return s.projections->Commit();
 }
@@ -250,6 +218,7 @@ namespace {
 // or not a set uses it (quality covers whole streams).
 class SetAssembler {
  public:
+  // `quality` (per device) may be null.
   SetAssembler(std::vector<BodyFrameSource*> sources,
                const std::vector<DeviceJointMap>* maps,
                std::vector<StreamQualityAccumulator>* quality)
@@ -296,7 +265,7 @@ class SetAssembler {
       }
       cursor.frame.device_index = static_cast<int>(d);
       (*maps_)[d].CorrectFrame(&cursor.frame);
-      (*quality_)[d].Add(cursor.frame);
+      if (quality_ != nullptr) (*quality_)[d].Add(cursor.frame);
       ++cursor.frames_read;
     }
     if (count != std::numeric_limits<std::size_t>::max() && cursor.frames_read < count) {
@@ -347,6 +316,48 @@ StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timeli
 }
 
 }  // namespace
+
+struct SessionSetReader::Impl {
+  std::vector<DeviceJointMap> maps;
+  SessionSync sync;
+  std::unique_ptr<SetAssembler> assembler;
+  std::size_t next = 0;
+};
+
+SessionSetReader::SessionSetReader(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+SessionSetReader::~SessionSetReader() = default;
+const SessionSync& SessionSetReader::sync() const { return impl_->sync; }
+const std::vector<DeviceJointMap>& SessionSetReader::maps() const { return impl_->maps; }
+
+StatusOr<std::unique_ptr<SessionSetReader>> SessionSetReader::Open(const SessionSources& session,
+                                                                   const RigCalibration& rig,
+                                                                   const SessionSyncOptions& options) {
+  options.Check();
+  const std::vector<BodyFrameSource*> sources = session.pointers();
+  if (sources.empty()) return InvalidArgumentError("no body streams given");
+  std::vector<const DeviceInfo*> infos;
+  for (BodyFrameSource* source : sources) infos.push_back(&source->info());
+  auto impl = std::make_unique<Impl>();
+  KINMOCAP_ASSIGN_OR_RETURN(impl->maps, DeviceJointMaps(rig, infos));
+  {
+    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> timelines, ReadTimelines(session));
+    KINMOCAP_ASSIGN_OR_RETURN(impl->sync, SynchronizeSources(timelines, sources, options));
+  }
+  impl->assembler = std::make_unique<SetAssembler>(sources, &impl->maps, nullptr);
+  return std::unique_ptr<SessionSetReader>(new SessionSetReader(std::move(impl)));
+}
+
+StatusOr<bool> SessionSetReader::Next(const SyncedSet** set, std::vector<const BodyFrame*>* frames) {
+  Impl& s = *impl_;
+  const std::vector<SyncedSet>& sets = s.sync.result.sets;
+  if (s.next >= sets.size()) {
+    KINMOCAP_RETURN_IF_ERROR(s.assembler->Drain());  // the sources' own checks run to their end
+    return false;
+  }
+  *set = &sets[s.next++];
+  KINMOCAP_ASSIGN_OR_RETURN(*frames, s.assembler->FramesOf(**set));
+  return true;
+}
 
 StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
                                         const RigCalibration& rig,

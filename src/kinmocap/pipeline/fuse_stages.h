@@ -69,6 +69,33 @@ StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrame
                                                      double window_s,
                                                      bool* truncated);
 
+// Timelines, synchronization, then the session's synchronized sets one at a time with every device's frame
+// (joints corrected by the rig's DeviceJointMap) — the first stages of FuseSources for a consumer that is
+// not fusion (evaluation of each device alone).
+//
+//   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<SessionSetReader> reader,
+//                             SessionSetReader::Open(sources, rig, SessionSyncOptions()));
+//   const SyncedSet* set; std::vector<const BodyFrame*> frames;
+//   while (true) { KINMOCAP_ASSIGN_OR_RETURN(bool more, reader->Next(&set, &frames)); if (!more) break; ... }
+class SessionSetReader {
+ public:
+  static StatusOr<std::unique_ptr<SessionSetReader>> Open(const SessionSources& sources,
+                                                          const RigCalibration& rig,
+                                                          const SessionSyncOptions& options);
+  ~SessionSetReader();
+
+  const SessionSync& sync() const;
+  const std::vector<DeviceJointMap>& maps() const;  // per device, session order
+  // The next set and its frames (nullptr where a device is missing), valid until the next call; false
+  // after the last set.
+  StatusOr<bool> Next(const SyncedSet** set, std::vector<const BodyFrame*>* frames);
+
+ private:
+  struct Impl;
+  explicit SessionSetReader(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
 // What consumes the fused stream: Begin once, then Add per synchronized set, in time order.
 class FuseSink {
  public:

@@ -19,31 +19,48 @@
 #include <spdlog/spdlog.h>
 
 namespace kinmocap {
-namespace {
-
-std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
+StreamFileKind StreamFileKindOf(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  std::transform(
+      extension.begin(), extension.end(), extension.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (extension == kBodyStreamExtension) return StreamFileKind::kBodyStream;
+  if (extension == ".csv") return StreamFileKind::kK4abtCsv;
+  if (extension == ".json") return StreamFileKind::kOfflineProcessorJson;
+  return StreamFileKind::kUnknown;
 }
 
-}  // namespace
+StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::filesystem::path>& paths,
+                                                      const std::vector<const DeviceInfo*>& devices) {
+  THROW_CHECK_EQ(paths.size(), devices.size(), "one path per device");
+  if (paths.empty()) return InvalidArgumentError("no body streams given");
+  std::set<std::string> serials;
+  int masters = 0;
+  for (std::size_t i = 0; i < paths.size(); ++i) {
+    if (!serials.insert(devices[i]->serial).second) {
+      return InvalidArgumentError(paths[i].string() + ": device serial '" + devices[i]->serial +
+                                  "' appears in two streams; give each device once");
+    }
+    masters += devices[i]->role == DeviceRole::kMaster ? 1 : 0;
+  }
+  if (masters > 1)
+    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
+  std::vector<std::size_t> order(paths.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_partition(
+      order.begin(), order.end(), [&](std::size_t i) { return devices[i]->role == DeviceRole::kMaster; });
+  return order;
+}
 
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options) {
   options.Check();
-  const std::string extension = Lower(path.extension().string());
   StatusOr<DeviceStream> stream =
-      InvalidArgumentError(path.string() + ": unknown body-stream type '" + extension +
+      InvalidArgumentError(path.string() + ": unknown body-stream type '" + path.extension().string() +
                            "' (expected .kmbs, a k4abt .csv or an offline_processor .json)");
-  bool is_import = false;
-  if (extension == ".kmbs") {
-    stream = ReadBodyStream(path);
-  } else if (extension == ".csv") {
-    stream = ReadK4abtCsv(path);
-    is_import = true;
-  } else if (extension == ".json") {
-    stream = ReadOfflineProcessorJson(path);
-    is_import = true;
-  }
+  const StreamFileKind kind = StreamFileKindOf(path);
+  if (kind == StreamFileKind::kBodyStream) stream = ReadBodyStream(path);
+  if (kind == StreamFileKind::kK4abtCsv) stream = ReadK4abtCsv(path);
+  if (kind == StreamFileKind::kOfflineProcessorJson) stream = ReadOfflineProcessorJson(path);
+  const bool is_import = kind == StreamFileKind::kK4abtCsv || kind == StreamFileKind::kOfflineProcessorJson;
   if (!stream.ok()) return stream.status();
   if (is_import) {
     StatusOr<bool> applied = ApplySidecarIfPresent(path, &stream->info);
@@ -74,26 +91,22 @@ void OrderSessionStreams(std::vector<DeviceStream>* streams) {
 StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
                                                       const StreamLoadOptions& options) {
   if (paths.empty()) return InvalidArgumentError("no body streams given");
-  std::vector<DeviceStream> streams;
-  std::set<std::string> serials;
-  int masters = 0;
+  std::vector<DeviceStream> loaded;
   for (const std::filesystem::path& path : paths) {
     KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path, options));
-    if (!serials.insert(stream.info.serial).second) {
-      return InvalidArgumentError(path.string() + ": device serial '" + stream.info.serial +
-                                  "' appears in two streams; give each device once");
-    }
-    masters += stream.info.role == DeviceRole::kMaster ? 1 : 0;
     spdlog::info("{}: device {} ({}), {} frames",
                  path.string(),
                  stream.info.serial,
                  DeviceRoleName(stream.info.role),
                  stream.frames.size());
-    streams.push_back(std::move(stream));
+    loaded.push_back(std::move(stream));
   }
-  if (masters > 1)
-    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
-  OrderSessionStreams(&streams);
+  std::vector<const DeviceInfo*> devices;
+  for (const DeviceStream& stream : loaded) devices.push_back(&stream.info);
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(paths, devices));
+  std::vector<DeviceStream> streams;
+  for (const std::size_t i : order) streams.push_back(std::move(loaded[i]));
+  OrderSessionStreams(&streams);  // numbers the frames' device_index
   return streams;
 }
 

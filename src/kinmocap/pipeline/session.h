@@ -39,6 +39,15 @@ struct StreamLoadOptions {
   void Check() const {}  // every value is valid
 };
 
+// What a body-stream path holds, by its extension (case-insensitive): .kmbs, .csv, .json.
+enum class StreamFileKind { kBodyStream, kK4abtCsv, kOfflineProcessorJson, kUnknown };
+StreamFileKind StreamFileKindOf(const std::filesystem::path& path);
+
+// The rules of a session's devices, one per path, as given: at least one, each serial once, at most one
+// MASTER. Returns the session order: the master first, the others in their order. Errors name the path.
+StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::filesystem::path>& paths,
+                                                      const std::vector<const DeviceInfo*>& devices);
+
 // Reads one device's body stream: .kmbs (kinmocap body stream), .csv (k4abt semicolon CSV with its
 // sibling orientations file), .json (Azure Kinect Samples offline_processor). Metadata for imports
 // comes from a sidecar `<file>.device.json` when present. An empty serial becomes the file stem.
@@ -48,8 +57,8 @@ struct StreamLoadOptions {
 // options.strict it is a kInvalidArgument error "<path>: impossible samples (strict): <lines>".
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path,
                                         const StreamLoadOptions& options = {});
-// Loads every stream; the one MASTER (if any role is known) is moved first, others keep their order;
-// device_index of every frame is set to the session order. Two streams with the same serial are an error.
+// Loads every stream and orders them by SessionDeviceOrder; device_index of every frame is set to the
+// session order.
 StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
                                                       const StreamLoadOptions& options = {});
 // Puts the MASTER first (stable) and renumbers BodyFrame::device_index.
