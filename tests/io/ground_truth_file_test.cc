@@ -4,10 +4,13 @@
 #include "kinmocap/sim/simulator.h"
 
 #include <filesystem>
+#include <fstream>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <random>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -174,6 +177,305 @@ TEST(GroundTruthFileTest, MissingOrUnwritableFolders) {
   EXPECT_FALSE(unwritable.ok());
   EXPECT_THAT(unwritable.message(), HasSubstr("ground_truth_joints.csv"));
   EXPECT_FALSE(std::filesystem::exists(dir / "no"));
+  std::filesystem::remove_all(dir);
+}
+
+// --- reading for evaluation: ReadGroundTruthHeader and GroundTruthJointsReader ---
+
+GroundTruth ShortDefaultTruth() {
+  SimulatorOptions options = DefaultPreset();
+  options.duration_s = 3.0;
+  options.phases = {{"normal", 0.0, 1.0}, {"sub1_occluded", 1.0, 2.0}, {"master_light", 2.0, 3.0}};
+  return Simulate(options).truth;
+}
+
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+void WriteText(const std::filesystem::path& path, const std::string& text) {
+  ASSERT_TRUE(WriteFileAtomically(path, text).ok()) << path;
+}
+
+// The header holds what ReadGroundTruth reads, bit for bit, and no samples.
+void ExpectSameHeader(const GroundTruth& header, const GroundTruth& full) {
+  EXPECT_TRUE(header.samples.empty());
+  EXPECT_EQ(header.seed, full.seed);
+  EXPECT_EQ(header.fps, full.fps);
+  EXPECT_EQ(header.master_color_from_master_depth.rotation.coeffs(),
+            full.master_color_from_master_depth.rotation.coeffs());
+  EXPECT_EQ(header.master_color_from_master_depth.translation_mm,
+            full.master_color_from_master_depth.translation_mm);
+  ASSERT_EQ(header.devices.size(), full.devices.size());
+  for (size_t d = 0; d < header.devices.size(); ++d) {
+    const DeviceGroundTruth& a = header.devices[d];
+    const DeviceGroundTruth& b = full.devices[d];
+    EXPECT_EQ(a.serial, b.serial);
+    EXPECT_EQ(a.role, b.role);
+    EXPECT_EQ(a.world_from_device_depth.rotation.coeffs(), b.world_from_device_depth.rotation.coeffs());
+    EXPECT_EQ(a.world_from_device_depth.translation_mm, b.world_from_device_depth.translation_mm);
+    EXPECT_EQ(a.master_depth_from_device_depth.rotation.coeffs(),
+              b.master_depth_from_device_depth.rotation.coeffs());
+    EXPECT_EQ(a.master_depth_from_device_depth.translation_mm,
+              b.master_depth_from_device_depth.translation_mm);
+    EXPECT_EQ(a.depth_offset_mm, b.depth_offset_mm);
+    EXPECT_EQ(a.depth_scale, b.depth_scale);
+  }
+  ASSERT_EQ(header.phases.size(), full.phases.size());
+  for (size_t p = 0; p < header.phases.size(); ++p) {
+    EXPECT_EQ(header.phases[p].name, full.phases[p].name);
+    EXPECT_EQ(header.phases[p].start, full.phases[p].start);
+    EXPECT_EQ(header.phases[p].end, full.phases[p].end);
+  }
+  ASSERT_EQ(header.people.size(), full.people.size());
+  for (size_t p = 0; p < header.people.size(); ++p) {
+    EXPECT_EQ(header.people[p].motion, full.people[p].motion);
+    EXPECT_EQ(header.people[p].height_mm, full.people[p].height_mm);
+  }
+}
+
+// Every row of the reader, or the first error.
+StatusOr<std::vector<TruthJointsRow>> ReadAllRows(const std::filesystem::path& dir, int num_people) {
+  KINMOCAP_ASSIGN_OR_RETURN(GroundTruthJointsReader reader, GroundTruthJointsReader::Open(dir, num_people));
+  std::vector<TruthJointsRow> rows;
+  for (;;) {
+    TruthJointsRow row;
+    KINMOCAP_ASSIGN_OR_RETURN(const bool more, reader.Next(&row));
+    if (!more) break;
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+std::string ErrorOf(const StatusOr<std::vector<TruthJointsRow>>& rows) {
+  EXPECT_FALSE(rows.ok());
+  return rows.status().message();
+}
+
+std::string ErrorOf(const StatusOr<GroundTruth>& truth) {
+  EXPECT_FALSE(truth.ok());
+  return truth.status().message();
+}
+
+TEST(GroundTruthStreaming, HeaderAndRowsAreWhatReadGroundTruthReads) {
+  for (const GroundTruth& truth : {ShortDefaultTruth(), SimulatedTruth()}) {
+    const std::filesystem::path dir = CreateTestDir("streaming");
+    ASSERT_TRUE(WriteGroundTruth(dir, truth).ok());
+    const StatusOr<GroundTruth> full = ReadGroundTruth(dir);
+    ASSERT_TRUE(full.ok()) << full.status().ToString();
+    const StatusOr<GroundTruth> header = ReadGroundTruthHeader(dir);
+    ASSERT_TRUE(header.ok()) << header.status().ToString();
+    ExpectSameHeader(*header, *full);
+    const int num_people = static_cast<int>(header->people.size());
+    ASSERT_GE(num_people, 1);
+
+    StatusOr<GroundTruthJointsReader> reader = GroundTruthJointsReader::Open(dir, num_people);
+    ASSERT_TRUE(reader.ok()) << reader.status().ToString();
+    GroundTruthJointsReader moved = std::move(*reader);  // movable
+    size_t count = 0;
+    TruthJointsRow row;
+    for (;;) {
+      const StatusOr<bool> more = moved.Next(&row);
+      ASSERT_TRUE(more.ok()) << more.status().ToString();
+      if (!*more) break;
+      ASSERT_LT(count, full->samples.size() * num_people);
+      const size_t frame = count / num_people;
+      EXPECT_EQ(row.frame_index, static_cast<int>(frame));
+      EXPECT_EQ(row.person, static_cast<int>(count % num_people));
+      EXPECT_EQ(row.master_timestamp, full->samples[frame].master_timestamp);
+      for (int j = 0; j < kNumJoints; ++j) {
+        EXPECT_EQ(row.joints_in_world_mm[j], full->samples[frame].joints_in_world_mm[row.person][j]);
+      }
+      ++count;
+    }
+    EXPECT_EQ(count, full->samples.size() * num_people);
+    EXPECT_EQ(count, truth.samples.size() * num_people);
+    const StatusOr<bool> again = moved.Next(&row);  // the end stays the end
+    ASSERT_TRUE(again.ok());
+    EXPECT_FALSE(*again);
+    std::filesystem::remove_all(dir);
+  }
+}
+
+TEST(GroundTruthStreaming, DamagedRowsAreErrorsNamingTheFileAndLine) {
+  const GroundTruth truth = SimulatedTruth();  // 60 samples x 2 people
+  const std::filesystem::path dir = CreateTestDir("damaged");
+  ASSERT_TRUE(WriteGroundTruth(dir, truth).ok());
+  const std::filesystem::path csv_path = dir / kGroundTruthJointsName;
+  const std::string csv = ReadText(csv_path);
+  const std::string name = csv_path.string();
+  std::vector<std::string> lines;
+  for (size_t pos = 0; pos < csv.size();) {
+    const size_t end = csv.find('\n', pos);
+    lines.push_back(csv.substr(pos, end - pos));
+    pos = end + 1;
+  }
+  ASSERT_EQ(lines.size(), 121u);
+  const auto joined = [](const std::vector<std::string>& parts) {
+    std::string out;
+    for (const std::string& part : parts) out += part + "\n";
+    return out;
+  };
+  // The same message from both readers, and the reader has handed out the rows before the damage.
+  const auto expect_same_error =
+      [&](const std::string& text, const std::string& expected, size_t rows_before) {
+        SCOPED_TRACE(expected);
+        WriteText(csv_path, text);
+        const std::string whole = ErrorOf(ReadGroundTruth(dir));
+        EXPECT_THAT(whole, HasSubstr(expected));
+        StatusOr<GroundTruthJointsReader> reader = GroundTruthJointsReader::Open(dir, 2);
+        ASSERT_TRUE(reader.ok()) << reader.status().ToString();
+        TruthJointsRow row;
+        for (size_t k = 0; k < rows_before; ++k) {
+          const StatusOr<bool> more = reader->Next(&row);
+          ASSERT_TRUE(more.ok() && *more) << k;
+        }
+        const StatusOr<bool> failed = reader->Next(&row);
+        ASSERT_FALSE(failed.ok());
+        EXPECT_EQ(failed.status().message(), whole);
+        EXPECT_EQ(failed.status().code(), StatusCode::kDataLoss);
+      };
+
+  std::vector<std::string> bad_number = lines;
+  bad_number[40].replace(bad_number[40].rfind(',') + 1, 1, "x");  // line 41
+  expect_same_error(joined(bad_number), name + ":41: field 99 is not a number", 39);
+  std::vector<std::string> short_row = lines;
+  short_row[70].erase(short_row[70].rfind(','));
+  expect_same_error(joined(short_row), name + ":71: expected 99 fields, got 98", 69);
+  std::vector<std::string> duplicate = lines;
+  duplicate[51] = duplicate[50];
+  expect_same_error(joined(duplicate), name + ":52: duplicate row for this frame and person", 50);
+  std::vector<std::string> out_of_range = lines;
+  out_of_range[10].replace(0, out_of_range[10].find(','), "60");
+  expect_same_error(joined(out_of_range), name + ":11: frame or person index out of range", 9);
+  std::vector<std::string> missing = lines;
+  missing.erase(missing.begin() + 60);
+  expect_same_error(joined(missing), name + ": expected 120 rows (samples x people), got 119", 119);
+  expect_same_error("", name + ": empty file", 0);
+  expect_same_error("a,b\n", name + ":1: expected the header", 0);
+  // Blank lines and CRLF are read as ReadGroundTruth reads them.
+  std::vector<std::string> crlf = lines;
+  for (std::string& line : crlf) line += "\r";
+  crlf.insert(crlf.begin() + 30, "");
+  WriteText(csv_path, joined(crlf));
+  ASSERT_TRUE(ReadGroundTruth(dir).ok());
+  const StatusOr<std::vector<TruthJointsRow>> rows = ReadAllRows(dir, 2);
+  ASSERT_TRUE(rows.ok()) << rows.status().ToString();
+  EXPECT_EQ(rows->size(), 120u);
+
+  // What only a reader that cannot sort needs: ReadGroundTruth takes these, the reader names the line.
+  std::vector<std::string> swapped = lines;
+  std::swap(swapped[20], swapped[30]);  // frames 9 and 14
+  WriteText(csv_path, joined(swapped));
+  EXPECT_TRUE(ReadGroundTruth(dir).ok());
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
+              HasSubstr(name + ":22: rows must be in frame order (frame 10 after frame 14)"));
+  // The timestamp field of line `k` (0 = the header) set to `text`.
+  const auto with_timestamp = [&](std::vector<std::string> parts, size_t k, const std::string& text) {
+    const size_t first = parts[k].find(',') + 1;
+    parts[k].replace(first, parts[k].find(',', first) - first, text);
+    return parts;
+  };
+  const auto timestamp_of = [](const std::string& line) {
+    const size_t first = line.find(',') + 1;
+    return line.substr(first, line.find(',', first) - first);
+  };
+  const std::string frame1_time = timestamp_of(lines[3]);
+  WriteText(csv_path, joined(with_timestamp(lines, 3, "1" + frame1_time)));  // frame 1, person 0 later
+  EXPECT_TRUE(ReadGroundTruth(dir).ok());
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
+              HasSubstr(name + ":5: master_timestamp_us differs from the earlier row of frame 1"));
+  WriteText(csv_path, joined(with_timestamp(with_timestamp(lines, 5, "-5"), 6, "-5")));  // frame 2 at -5 us
+  EXPECT_TRUE(ReadGroundTruth(dir).ok());
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
+              HasSubstr(name + ":6: master_timestamp_us goes back in time (-5 after " + frame1_time + ")"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(GroundTruthStreaming, HeaderSkipsTheLabelTableButNotTheJsonSyntax) {
+  const GroundTruth truth = SimulatedTruth();
+  const std::filesystem::path dir = CreateTestDir("header");
+  ASSERT_TRUE(WriteGroundTruth(dir, truth).ok());
+  const std::filesystem::path json_path = dir / kGroundTruthJsonName;
+  const std::string json = ReadText(json_path);
+  const std::string name = json_path.string();
+  auto replace = [](std::string text, const std::string& from, const std::string& to) {
+    const size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return text.replace(at, from.size(), to);
+  };
+
+  // A damaged label table (valid JSON): ReadGroundTruth refuses it, the header does not read it.
+  WriteText(json_path, replace(json, "\"columns\": [\"frame\"", "\"columns\": [\"frames\""));
+  EXPECT_THAT(ErrorOf(ReadGroundTruth(dir)), HasSubstr("labels.columns[0]"));
+  const StatusOr<GroundTruth> header = ReadGroundTruthHeader(dir);
+  ASSERT_TRUE(header.ok()) << header.status().ToString();
+  EXPECT_EQ(header->devices.size(), truth.devices.size());
+  EXPECT_EQ(header->people.size(), truth.people.size());
+  WriteText(json_path, replace(json, "\"rows\": [", "\"rows\": [[1], "));
+  EXPECT_FALSE(ReadGroundTruth(dir).ok());
+  EXPECT_TRUE(ReadGroundTruthHeader(dir).ok());
+  EXPECT_TRUE(ReadAllRows(dir, 2).ok());
+
+  // Not JSON, or a damaged field it keeps: the same errors as ReadGroundTruth.
+  const std::vector<std::string> damaged = {
+      json.substr(0, json.size() / 2),                              // truncated in the label table
+      replace(json, "\"rows\": [", "\"rows\": [,"),                 // a syntax error in the table
+      replace(json, "\"fps\": 30.0", "\"fps\": \"x\""),             // fps: expected a number
+      replace(json, "\"role\": \"MASTER\"", "\"role\": \"BOSS\""),  // unknown role
+      replace(json, "\"rotation_wxyz\": [", "\"rotation_wxyz\": [7, "),
+      replace(json, "\"num_samples\": 60", "\"num_samples\": -1"),
+      replace(json, "\"format_version\": 1", "\"format_version\": 2"),
+      replace(json, "\"end_us\": ", "\"end_us\": -"),
+      "[]"};
+  for (const std::string& text : damaged) {
+    WriteText(json_path, text);
+    const StatusOr<GroundTruth> whole = ReadGroundTruth(dir);
+    const StatusOr<GroundTruth> head = ReadGroundTruthHeader(dir);
+    ASSERT_FALSE(head.ok()) << text.substr(0, 200);
+    EXPECT_EQ(head.status().code(), whole.status().code());
+    EXPECT_EQ(head.status().message(), whole.status().message());
+    EXPECT_THAT(head.status().message(), HasSubstr(name + ": "));
+  }
+
+  // The reader takes num_samples from the top of ground_truth.json.
+  WriteText(json_path, replace(json, "\"num_samples\": 60", "\"num_samples\": 59"));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
+              HasSubstr(dir.string() + "/ground_truth_joints.csv:120: frame or person index out of range"));
+  WriteText(json_path, replace(json, "\"num_samples\": 60", "\"num_samples\": 61"));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr("expected 122 rows (samples x people), got 120"));
+  WriteText(json_path, replace(json, "\"num_samples\": 60", "\"num_samples\": 6.5"));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": num_samples: expected an integer"));
+  WriteText(json_path, replace(json, "\"num_samples\": 60", "\"num_samples\": 1e99"));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": num_samples: expected an integer"));
+  WriteText(json_path, replace(json, "\"num_samples\": 60", "\"num_samples\": -3"));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": num_samples: out of range"));
+  WriteText(json_path, replace(json, "\"num_samples\"", "\"samples\""));
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": num_samples: missing"));
+  WriteText(json_path, "{\"seed\": [1, 2");
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": JSON syntax error at byte"));
+  WriteText(json_path, "[{\"num_samples\": 60}]");
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)), HasSubstr(name + ": : expected an object"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(GroundTruthStreaming, MissingFiles) {
+  const std::filesystem::path dir = CreateTestDir("streaming_missing");
+  const StatusOr<GroundTruth> header = ReadGroundTruthHeader(dir);
+  EXPECT_EQ(header.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(header.status().message(), HasSubstr("ground_truth.json"));
+  StatusOr<GroundTruthJointsReader> no_json = GroundTruthJointsReader::Open(dir, 1);
+  EXPECT_EQ(no_json.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(no_json.status().message(), HasSubstr("ground_truth.json"));
+  ASSERT_TRUE(WriteGroundTruth(dir, SimulatedTruth()).ok());
+  std::filesystem::remove(dir / kGroundTruthJointsName);
+  StatusOr<GroundTruthJointsReader> no_csv = GroundTruthJointsReader::Open(dir, 2);
+  EXPECT_EQ(no_csv.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(no_csv.status().message(), HasSubstr("ground_truth_joints.csv"));
+  EXPECT_THROW((void)GroundTruthJointsReader::Open(dir, -1), std::invalid_argument);
   std::filesystem::remove_all(dir);
 }
 

@@ -54,16 +54,22 @@ bool InWindow(microseconds t, const std::optional<PhaseWindow>& window) {
   return !window || (t >= window->start && t < window->end);
 }
 
-void CheckWindow(const std::optional<PhaseWindow>& window) {
-  if (window)
-    THROW_CHECK_GE(window->end.count(), window->start.count(), "phase window '" + window->name + "'");
+bool InWindow(microseconds t, const PhaseWindow& window) { return t >= window.start && t < window.end; }
+
+void CheckWindow(const PhaseWindow& window) {
+  THROW_CHECK_GE(window.end.count(), window.start.count(), "phase window '" + window.name + "'");
 }
 
-using ErrorAccumulator = ErrorSums;
+void CheckWindow(const std::optional<PhaseWindow>& window) {
+  if (window) CheckWindow(*window);
+}
 
-PositionErrorStats ToPositionStats(const ErrorSums& a) { return a.PositionStats(); }
+void CheckUniqueNames(const std::vector<std::string>& names) {
+  const std::set<std::string> unique(names.begin(), names.end());
+  THROW_CHECK_EQ(unique.size(), names.size(), "AngleSeries: angle names must be unique");
+}
 
-AngleErrorStats ToAngleStats(const std::string& name, const ErrorAccumulator& a) {
+AngleErrorStats ToAngleStats(const std::string& name, const ErrorSums& a) {
   AngleErrorStats out;
   out.name = name;
   out.num_truth = a.num_truth;
@@ -149,12 +155,69 @@ void MpjpeOptions::Check() const {
   THROW_CHECK_NE(joint_mask, 0u, "joint_mask selects no joint");
 }
 
-MpjpeSummary ComputeMpjpe(const std::vector<PoseSample>& predicted,
-                          const std::vector<TruthPose>& truth,
-                          const MpjpeOptions& options,
-                          const std::optional<PhaseWindow>& window) {
-  options.Check();
-  CheckWindow(window);
+MpjpeAccumulator::MpjpeAccumulator(const MpjpeOptions& options, std::vector<PhaseWindow> windows)
+    : options_(options), windows_(std::move(windows)) {
+  options_.Check();
+  for (const PhaseWindow& window : windows_) CheckWindow(window);
+  scopes_.resize(1 + windows_.size());
+  active_.reserve(scopes_.size());
+}
+
+void MpjpeAccumulator::Add(const TruthPose& truth, const PoseSample* matched) {
+  active_.clear();
+  active_.push_back(0);
+  for (std::size_t w = 0; w < windows_.size(); ++w) {
+    if (InWindow(truth.timestamp, windows_[w])) active_.push_back(1 + w);
+  }
+  for (const std::size_t s : active_) {
+    ++scopes_[s].num_truth_samples;
+    if (matched != nullptr) ++scopes_[s].num_matched_samples;
+  }
+  for (int j = 0; j < kNumJoints; ++j) {
+    if (((options_.joint_mask >> j) & 1u) == 0) continue;
+    for (const std::size_t s : active_) {
+      ++scopes_[s].per_joint[j].num_truth;
+      ++scopes_[s].overall.num_truth;
+    }
+    if (matched == nullptr) continue;
+    if (matched->confidence[j] < options_.min_confidence) continue;
+    const double error =
+        (matched->position_mm[j].cast<double>() - truth.position_mm[j].cast<double>()).norm();
+    for (const std::size_t s : active_) {
+      scopes_[s].per_joint[j].Add(error);
+      scopes_[s].overall.Add(error);
+    }
+  }
+}
+
+MpjpeSummary MpjpeAccumulator::Summary(const Scope& scope, std::string name) const {
+  MpjpeSummary summary;
+  summary.name = std::move(name);
+  summary.num_truth_samples = scope.num_truth_samples;
+  summary.num_matched_samples = scope.num_matched_samples;
+  summary.overall = scope.overall.PositionStats();
+  for (int j = 0; j < kNumJoints; ++j) summary.per_joint[j] = scope.per_joint[j].PositionStats();
+  return summary;
+}
+
+MpjpeSummary MpjpeAccumulator::All() const { return Summary(scopes_[0], "all"); }
+
+std::vector<MpjpeSummary> MpjpeAccumulator::Phases() const {
+  std::vector<MpjpeSummary> out;
+  out.reserve(windows_.size());
+  for (std::size_t w = 0; w < windows_.size(); ++w) out.push_back(Summary(scopes_[1 + w], windows_[w].name));
+  return out;
+}
+
+namespace {
+
+// Feeds `accumulator` every truth sample (in the given order) with its whole-series match; with
+// `window`, only the samples inside it.
+void AccumulateMpjpe(const std::vector<PoseSample>& predicted,
+                     const std::vector<TruthPose>& truth,
+                     const MpjpeOptions& options,
+                     const std::optional<PhaseWindow>& window,
+                     MpjpeAccumulator* accumulator) {
   std::vector<microseconds> truth_times, predicted_times;
   truth_times.reserve(truth.size());
   predicted_times.reserve(predicted.size());
@@ -162,40 +225,35 @@ MpjpeSummary ComputeMpjpe(const std::vector<PoseSample>& predicted,
   for (const PoseSample& p : predicted) predicted_times.push_back(p.timestamp);
   const std::vector<std::optional<std::size_t>> match =
       MatchNearest(truth_times, predicted_times, options.match_tolerance);
-
-  MpjpeSummary summary;
-  summary.name = window ? window->name : "all";
-  ErrorAccumulator overall;
-  std::array<ErrorAccumulator, kNumJoints> per_joint{};
   for (std::size_t i = 0; i < truth.size(); ++i) {
     if (!InWindow(truth[i].timestamp, window)) continue;
-    ++summary.num_truth_samples;
-    if (match[i]) ++summary.num_matched_samples;
-    for (int j = 0; j < kNumJoints; ++j) {
-      if (((options.joint_mask >> j) & 1u) == 0) continue;
-      ++per_joint[j].num_truth;
-      ++overall.num_truth;
-      if (!match[i]) continue;
-      const PoseSample& p = predicted[*match[i]];
-      if (p.confidence[j] < options.min_confidence) continue;
-      const double error = (p.position_mm[j].cast<double>() - truth[i].position_mm[j].cast<double>()).norm();
-      per_joint[j].Add(error);
-      overall.Add(error);
-    }
+    accumulator->Add(truth[i], match[i] ? &predicted[*match[i]] : nullptr);
   }
-  summary.overall = ToPositionStats(overall);
-  for (int j = 0; j < kNumJoints; ++j) summary.per_joint[j] = ToPositionStats(per_joint[j]);
-  return summary;
+}
+
+}  // namespace
+
+MpjpeSummary ComputeMpjpe(const std::vector<PoseSample>& predicted,
+                          const std::vector<TruthPose>& truth,
+                          const MpjpeOptions& options,
+                          const std::optional<PhaseWindow>& window) {
+  options.Check();
+  CheckWindow(window);
+  std::vector<PhaseWindow> windows;
+  if (window) windows.push_back(*window);
+  MpjpeAccumulator accumulator(options, std::move(windows));
+  AccumulateMpjpe(predicted, truth, options, window, &accumulator);
+  return window ? accumulator.Phases().front() : accumulator.All();
 }
 
 std::vector<MpjpeSummary> ComputeMpjpePerPhase(const std::vector<PoseSample>& predicted,
                                                const std::vector<TruthPose>& truth,
                                                const std::vector<PhaseWindow>& windows,
                                                const MpjpeOptions& options) {
-  std::vector<MpjpeSummary> out;
-  out.reserve(windows.size());
-  for (const PhaseWindow& window : windows) out.push_back(ComputeMpjpe(predicted, truth, options, window));
-  return out;
+  if (windows.empty()) return {};  // as before: nothing to compute, nothing checked
+  MpjpeAccumulator accumulator(options, windows);
+  AccumulateMpjpe(predicted, truth, options, std::nullopt, &accumulator);
+  return accumulator.Phases();
 }
 
 void AngleSeries::Check() const {
@@ -205,13 +263,111 @@ void AngleSeries::Check() const {
                    timestamps.size(),
                    "AngleSeries: angle '" + names[a] + "' needs one value per timestamp");
   }
-  const std::set<std::string> unique(names.begin(), names.end());
-  THROW_CHECK_EQ(unique.size(), names.size(), "AngleSeries: angle names must be unique");
+  CheckUniqueNames(names);
 }
 
 void AngleErrorOptions::Check() const {
   THROW_CHECK_GE(match_tolerance.count(), 0, "match_tolerance must not be negative");
 }
+
+AngleErrorAccumulator::AngleErrorAccumulator(std::vector<std::string> truth_names,
+                                             const std::vector<std::string>& predicted_names,
+                                             const AngleErrorOptions& options,
+                                             std::vector<PhaseWindow> windows)
+    : truth_names_(std::move(truth_names)),
+      num_predicted_(predicted_names.size()),
+      windows_(std::move(windows)) {
+  options.Check();
+  CheckUniqueNames(predicted_names);
+  CheckUniqueNames(truth_names_);
+  for (const PhaseWindow& window : windows_) CheckWindow(window);
+  for (const std::string& name : truth_names_) {
+    const auto found = std::find(predicted_names.begin(), predicted_names.end(), name);
+    predicted_index_.push_back(found == predicted_names.end() ? -1 : found - predicted_names.begin());
+  }
+  scopes_.assign(1 + windows_.size(), std::vector<ErrorSums>(truth_names_.size()));
+  active_.reserve(scopes_.size());
+  pooled_.assign(scopes_.size(), ErrorSums());
+}
+
+void AngleErrorAccumulator::Add(std::chrono::microseconds truth_time,
+                                const std::vector<std::optional<double>>& truth_values,
+                                const std::vector<std::optional<double>>* matched_values) {
+  THROW_CHECK_EQ(
+      truth_values.size(), truth_names_.size(), "AngleErrorAccumulator: one truth value per truth angle");
+  if (matched_values != nullptr) {
+    THROW_CHECK_EQ(matched_values->size(),
+                   num_predicted_,
+                   "AngleErrorAccumulator: one matched value per predicted angle");
+  }
+  active_.clear();
+  active_.push_back(0);
+  for (std::size_t w = 0; w < windows_.size(); ++w) {
+    if (InWindow(truth_time, windows_[w])) active_.push_back(1 + w);
+  }
+  for (std::size_t a = 0; a < truth_names_.size(); ++a) {
+    if (!truth_values[a]) continue;
+    for (const std::size_t s : active_) {
+      ++scopes_[s][a].num_truth;
+      ++pooled_[s].num_truth;
+    }
+    if (matched_values == nullptr || predicted_index_[a] < 0) continue;
+    const std::optional<double>& value = (*matched_values)[static_cast<std::size_t>(predicted_index_[a])];
+    if (!value) continue;
+    const double error = std::abs(*value - *truth_values[a]);
+    for (const std::size_t s : active_) {
+      scopes_[s][a].Add(error);
+      pooled_[s].Add(error);
+    }
+  }
+}
+
+AngleErrorSummary AngleErrorAccumulator::Summary(std::size_t scope, std::string name) const {
+  const std::vector<ErrorSums>& per_angle = scopes_[scope];
+  AngleErrorSummary summary;
+  summary.name = std::move(name);
+  for (std::size_t a = 0; a < truth_names_.size(); ++a)
+    summary.per_angle.push_back(ToAngleStats(truth_names_[a], per_angle[a]));
+  // Pooled sample by sample, each sample's angles in order (bounded memory; the whole-series functions
+  // pool the same way).
+  summary.overall = ToAngleStats("all", pooled_[scope]);
+  return summary;
+}
+
+AngleErrorSummary AngleErrorAccumulator::All() const { return Summary(0, "all"); }
+
+std::vector<AngleErrorSummary> AngleErrorAccumulator::Phases() const {
+  std::vector<AngleErrorSummary> out;
+  out.reserve(windows_.size());
+  for (std::size_t w = 0; w < windows_.size(); ++w) out.push_back(Summary(1 + w, windows_[w].name));
+  return out;
+}
+
+namespace {
+
+// Feeds `accumulator` every truth sample (in the series' order) with its whole-series match; with
+// `window`, only the samples inside it.
+void AccumulateAngleError(const AngleSeries& predicted,
+                          const AngleSeries& truth,
+                          const AngleErrorOptions& options,
+                          const std::optional<PhaseWindow>& window,
+                          AngleErrorAccumulator* accumulator) {
+  const std::vector<std::optional<std::size_t>> match =
+      MatchNearest(truth.timestamps, predicted.timestamps, options.match_tolerance);
+  std::vector<std::optional<double>> truth_values(truth.names.size());
+  std::vector<std::optional<double>> matched_values(predicted.names.size());
+  for (std::size_t i = 0; i < truth.timestamps.size(); ++i) {
+    if (!InWindow(truth.timestamps[i], window)) continue;
+    for (std::size_t a = 0; a < truth.names.size(); ++a) truth_values[a] = truth.values_deg[a][i];
+    if (match[i]) {
+      for (std::size_t a = 0; a < predicted.names.size(); ++a)
+        matched_values[a] = predicted.values_deg[a][*match[i]];
+    }
+    accumulator->Add(truth.timestamps[i], truth_values, match[i] ? &matched_values : nullptr);
+  }
+}
+
+}  // namespace
 
 AngleErrorSummary ComputeAngleError(const AngleSeries& predicted,
                                     const AngleSeries& truth,
@@ -221,43 +377,24 @@ AngleErrorSummary ComputeAngleError(const AngleSeries& predicted,
   predicted.Check();
   truth.Check();
   CheckWindow(window);
-  const std::vector<std::optional<std::size_t>> match =
-      MatchNearest(truth.timestamps, predicted.timestamps, options.match_tolerance);
-
-  AngleErrorSummary summary;
-  summary.name = window ? window->name : "all";
-  ErrorAccumulator overall;
-  for (std::size_t a = 0; a < truth.names.size(); ++a) {
-    const auto found = std::find(predicted.names.begin(), predicted.names.end(), truth.names[a]);
-    const std::vector<std::optional<double>>* predicted_values =
-        found == predicted.names.end() ? nullptr : &predicted.values_deg[found - predicted.names.begin()];
-    ErrorAccumulator angle;
-    for (std::size_t i = 0; i < truth.timestamps.size(); ++i) {
-      if (!InWindow(truth.timestamps[i], window) || !truth.values_deg[a][i]) continue;
-      ++angle.num_truth;
-      ++overall.num_truth;
-      if (predicted_values == nullptr || !match[i]) continue;
-      const std::optional<double>& value = (*predicted_values)[*match[i]];
-      if (!value) continue;
-      const double error = std::abs(*value - *truth.values_deg[a][i]);
-      angle.Add(error);
-      overall.Add(error);
-    }
-    summary.per_angle.push_back(ToAngleStats(truth.names[a], angle));
-  }
-  summary.overall = ToAngleStats("all", overall);
-  return summary;
+  std::vector<PhaseWindow> windows;
+  if (window) windows.push_back(*window);
+  AngleErrorAccumulator accumulator(truth.names, predicted.names, options, std::move(windows));
+  AccumulateAngleError(predicted, truth, options, window, &accumulator);
+  return window ? accumulator.Phases().front() : accumulator.All();
 }
 
 std::vector<AngleErrorSummary> ComputeAngleErrorPerPhase(const AngleSeries& predicted,
                                                          const AngleSeries& truth,
                                                          const std::vector<PhaseWindow>& windows,
                                                          const AngleErrorOptions& options) {
-  std::vector<AngleErrorSummary> out;
-  out.reserve(windows.size());
-  for (const PhaseWindow& window : windows)
-    out.push_back(ComputeAngleError(predicted, truth, options, window));
-  return out;
+  if (windows.empty()) return {};  // as before: nothing to compute, nothing checked
+  options.Check();
+  predicted.Check();
+  truth.Check();
+  AngleErrorAccumulator accumulator(truth.names, predicted.names, options, windows);
+  AccumulateAngleError(predicted, truth, options, std::nullopt, &accumulator);
+  return accumulator.Phases();
 }
 
 ExtrinsicError ComputeExtrinsicError(const Rigid3d& estimated, const Rigid3d& truth) {

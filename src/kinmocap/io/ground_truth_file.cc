@@ -1,11 +1,15 @@
 #include "kinmocap/io/ground_truth_file.h"
 
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/util/check.h"
 
 #include <charconv>
 #include <cmath>
+#include <cstddef>
+#include <iterator>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 namespace kinmocap {
 namespace {
@@ -138,6 +142,313 @@ bool ParseCsvInteger(std::string_view text, std::int64_t* value) {
   return error == std::errc() && end == text.data() + text.size();
 }
 
+// Mapped files are released every this many bytes read.
+constexpr std::size_t kReleaseBytes = std::size_t{4} << 20;
+
+Status JsonSyntaxError(const std::string& json_name, std::size_t byte) {
+  return DataLossError(json_name + ": JSON syntax error at byte " + std::to_string(byte));
+}
+
+Status CheckNumSamples(const JsonReader& r, std::int64_t num_samples) {
+  if (num_samples < 0 || num_samples > 100'000'000) return r.Error("num_samples", "out of range");
+  return Status::Ok();
+}
+
+// Every top-level field but the label table: format, version, seed, fps, num_samples, the master's
+// color_from_depth, devices, phases, people. One definition for ParseGroundTruth and ReadGroundTruthHeader.
+Status ParseHeaderFields(const Json& root,
+                         const std::string& json_name,
+                         GroundTruth* out,
+                         std::int64_t* num_samples_out) {
+  const JsonReader r{json_name};
+  GroundTruth& truth = *out;
+  KINMOCAP_ASSIGN_OR_RETURN(const std::string format, r.String(root, "", "format"));
+  if (format != kFormatName) return r.Error("format", "expected \"" + std::string(kFormatName) + "\"");
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t version, r.Integer(root, "", "format_version"));
+  if (version != kGroundTruthFormatVersion) {
+    return Status(StatusCode::kUnimplemented,
+                  json_name + ": format_version " + std::to_string(version) + " is not supported (expected " +
+                      std::to_string(kGroundTruthFormatVersion) + ")");
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t seed, r.Integer(root, "", "seed"));
+  truth.seed = static_cast<std::uint64_t>(seed);
+  KINMOCAP_ASSIGN_OR_RETURN(truth.fps, r.Number(root, "", "fps"));
+  if (!(truth.fps > 0.0)) return r.Error("fps", "must be positive");
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t num_samples, r.Integer(root, "", "num_samples"));
+  KINMOCAP_RETURN_IF_ERROR(CheckNumSamples(r, num_samples));
+  *num_samples_out = num_samples;
+  KINMOCAP_ASSIGN_OR_RETURN(truth.master_color_from_master_depth,
+                            r.Rigid(root, "", "master_color_from_master_depth"));
+
+  KINMOCAP_ASSIGN_OR_RETURN(const Json* devices, r.Array(root, "", "devices"));
+  if (devices->empty()) return r.Error("devices", "needs at least one device");
+  for (size_t i = 0; i < devices->size(); ++i) {
+    const std::string path = "devices[" + std::to_string(i) + "]";
+    DeviceGroundTruth& d = truth.devices.emplace_back();
+    KINMOCAP_ASSIGN_OR_RETURN(d.serial, r.String((*devices)[i], path, "serial"));
+    KINMOCAP_ASSIGN_OR_RETURN(const std::string role, r.String((*devices)[i], path, "role"));
+    const std::optional<DeviceRole> parsed_role = DeviceRoleFromName(role);
+    if (!parsed_role) return r.Error(path + ".role", "unknown role '" + role + "'");
+    d.role = *parsed_role;
+    KINMOCAP_ASSIGN_OR_RETURN(d.world_from_device_depth,
+                              r.Rigid((*devices)[i], path, "world_from_device_depth"));
+    KINMOCAP_ASSIGN_OR_RETURN(d.master_depth_from_device_depth,
+                              r.Rigid((*devices)[i], path, "master_depth_from_device_depth"));
+    // Optional: ground truth written before these fields existed reads as 0.
+    if ((*devices)[i].contains("depth_offset_mm")) {
+      KINMOCAP_ASSIGN_OR_RETURN(d.depth_offset_mm, r.Number((*devices)[i], path, "depth_offset_mm"));
+    }
+    if ((*devices)[i].contains("depth_scale")) {
+      KINMOCAP_ASSIGN_OR_RETURN(d.depth_scale, r.Number((*devices)[i], path, "depth_scale"));
+    }
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const Json* phases, r.Array(root, "", "phases"));
+  for (size_t i = 0; i < phases->size(); ++i) {
+    const std::string path = "phases[" + std::to_string(i) + "]";
+    PhaseGroundTruth& p = truth.phases.emplace_back();
+    KINMOCAP_ASSIGN_OR_RETURN(p.name, r.String((*phases)[i], path, "name"));
+    KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t start, r.Integer((*phases)[i], path, "start_us"));
+    KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t end, r.Integer((*phases)[i], path, "end_us"));
+    if (end <= start) return r.Error(path + ".end_us", "must be after start_us");
+    p.start = std::chrono::microseconds(start);
+    p.end = std::chrono::microseconds(end);
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const Json* people, r.Array(root, "", "people"));
+  for (size_t i = 0; i < people->size(); ++i) {
+    const std::string path = "people[" + std::to_string(i) + "]";
+    PersonGroundTruth& p = truth.people.emplace_back();
+    KINMOCAP_ASSIGN_OR_RETURN(p.motion, r.String((*people)[i], path, "motion"));
+    KINMOCAP_ASSIGN_OR_RETURN(p.height_mm, r.Number((*people)[i], path, "height_mm"));
+  }
+  return Status::Ok();
+}
+
+// ground_truth_joints.csv line by line: the one definition of its rules, for ParseGroundTruth (the whole
+// text) and GroundTruthJointsReader (a mapped file). The caller keeps the bytes and hands them to every
+// Next() (they must be the same bytes each time). With `in_order` it also enforces what a reader that
+// cannot sort needs: rows in frame order, one timestamp per frame, timestamps that never go back.
+class JointsCsvScanner {
+ public:
+  JointsCsvScanner(std::string name, std::int64_t num_samples, std::size_t num_people, bool in_order)
+      : name_(std::move(name)),
+        num_samples_(num_samples),
+        num_people_(num_people),
+        in_order_(in_order),
+        seen_(static_cast<std::size_t>(num_samples) * num_people, false) {}
+
+  // The next data row; false at the end (after checking the row count).
+  StatusOr<bool> Next(std::string_view joints_csv, TruthJointsRow* row) {
+    constexpr size_t kExpectedFields = 3 + 3 * kNumJoints;
+    while (pos_ < joints_csv.size()) {
+      const size_t end = std::min(joints_csv.find('\n', pos_), joints_csv.size());
+      std::string_view line = joints_csv.substr(pos_, end - pos_);
+      pos_ = end + 1;
+      ++line_number_;
+      if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+      if (line_number_ == 1) {
+        if (line.substr(0, 31) != "frame,master_timestamp_us,perso") {
+          return DataLossError(name_ + ":1: expected the header 'frame,master_timestamp_us,person,...'");
+        }
+        continue;
+      }
+      if (line.empty()) continue;
+      fields_.clear();
+      size_t start = 0;
+      for (;;) {
+        const size_t comma = line.find(',', start);
+        fields_.push_back(
+            line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start));
+        if (comma == std::string_view::npos) break;
+        start = comma + 1;
+      }
+      const std::string where = name_ + ":" + std::to_string(line_number_);
+      if (fields_.size() != kExpectedFields) {
+        return DataLossError(where + ": expected " + std::to_string(kExpectedFields) + " fields, got " +
+                             std::to_string(fields_.size()));
+      }
+      std::int64_t frame = 0, timestamp = 0, person = 0;
+      if (!ParseCsvInteger(fields_[0], &frame) || !ParseCsvInteger(fields_[1], &timestamp) ||
+          !ParseCsvInteger(fields_[2], &person)) {
+        return DataLossError(where + ": frame, master_timestamp_us and person must be integers");
+      }
+      if (frame < 0 || frame >= num_samples_ || person < 0 ||
+          person >= static_cast<std::int64_t>(num_people_)) {
+        return DataLossError(where + ": frame or person index out of range");
+      }
+      const size_t slot = static_cast<size_t>(frame) * num_people_ + static_cast<size_t>(person);
+      if (seen_[slot]) return DataLossError(where + ": duplicate row for this frame and person");
+      seen_[slot] = true;
+      row->frame_index = static_cast<int>(frame);
+      row->master_timestamp = std::chrono::microseconds(timestamp);
+      row->person = static_cast<int>(person);
+      for (int j = 0; j < kNumJoints; ++j) {
+        for (int k = 0; k < 3; ++k) {
+          double value = 0.0;
+          if (!ParseCsvDouble(fields_[3 + 3 * j + k], &value)) {
+            return DataLossError(where + ": field " + std::to_string(4 + 3 * j + k) + " is not a number");
+          }
+          row->joints_in_world_mm[j][k] = value;
+        }
+      }
+      if (in_order_ && data_rows_ > 0) {
+        if (frame < last_frame_) {
+          return DataLossError(where + ": rows must be in frame order (frame " + std::to_string(frame) +
+                               " after frame " + std::to_string(last_frame_) + ")");
+        }
+        if (frame == last_frame_ && timestamp != last_timestamp_) {
+          return DataLossError(where + ": master_timestamp_us differs from the earlier row of frame " +
+                               std::to_string(frame));
+        }
+        if (timestamp < last_timestamp_) {
+          return DataLossError(where + ": master_timestamp_us goes back in time (" +
+                               std::to_string(timestamp) + " after " + std::to_string(last_timestamp_) + ")");
+        }
+      }
+      last_frame_ = frame;
+      last_timestamp_ = timestamp;
+      ++data_rows_;
+      return true;
+    }
+    if (line_number_ == 0) return DataLossError(name_ + ": empty file");
+    if (data_rows_ != seen_.size()) {
+      return DataLossError(name_ + ": expected " + std::to_string(seen_.size()) +
+                           " rows (samples x people), got " + std::to_string(data_rows_));
+    }
+    return false;
+  }
+
+  // Bytes consumed so far.
+  std::size_t offset() const { return pos_; }
+
+ private:
+  std::string name_;
+  std::int64_t num_samples_;
+  std::size_t num_people_;
+  bool in_order_;
+  std::vector<bool> seen_;  // per (frame, person)
+  std::vector<std::string_view> fields_;
+  std::size_t pos_ = 0;
+  int line_number_ = 0;
+  std::size_t data_rows_ = 0;
+  std::int64_t last_frame_ = 0;
+  std::int64_t last_timestamp_ = 0;
+};
+
+// Reads a mapped file forward for the JSON parser, releasing the pages it passed every kReleaseBytes.
+class ReleasingIterator {
+ public:
+  using iterator_category = std::input_iterator_tag;
+  using value_type = char;
+  using difference_type = std::ptrdiff_t;
+  using pointer = const char*;
+  using reference = const char&;
+
+  ReleasingIterator(MappedFile* file, std::size_t offset, std::size_t* released)
+      : file_(file), offset_(offset), released_(released) {}
+
+  reference operator*() const { return file_->bytes()[offset_]; }
+  ReleasingIterator& operator++() {
+    ++offset_;
+    if (offset_ >= *released_ + kReleaseBytes) {
+      file_->DropRange(*released_, offset_);
+      *released_ = offset_;
+    }
+    return *this;
+  }
+  ReleasingIterator operator++(int) {
+    ReleasingIterator before = *this;
+    ++*this;
+    return before;
+  }
+  bool operator==(const ReleasingIterator& other) const { return offset_ == other.offset_; }
+  bool operator!=(const ReleasingIterator& other) const { return offset_ != other.offset_; }
+
+ private:
+  MappedFile* file_;
+  std::size_t offset_;
+  std::size_t* released_;
+};
+
+// Reads the top-level "num_samples" of a ground_truth.json and stops there: WriteGroundTruth writes it
+// before the devices and the label table, so only the first bytes of the file are read.
+class NumSamplesSax final : public nlohmann::json_sax<Json> {
+ public:
+  bool null() override { return Scalar(); }
+  bool boolean(bool /*value*/) override { return Scalar(); }
+  bool number_integer(number_integer_t value) override { return Integer(value); }
+  bool number_unsigned(number_unsigned_t value) override { return Integer(static_cast<std::int64_t>(value)); }
+  bool number_float(number_float_t /*value*/, const string_t& /*text*/) override { return Scalar(); }
+  bool string(string_t& /*value*/) override { return Scalar(); }
+  bool binary(binary_t& /*value*/) override { return Scalar(); }
+  bool start_object(std::size_t /*elements*/) override {
+    if (depth_ == 0) root_is_object = true;
+    return Open();
+  }
+  bool end_object() override { return Close(); }
+  bool start_array(std::size_t /*elements*/) override { return Open(); }
+  bool end_array() override { return Close(); }
+  bool key(string_t& value) override {
+    at_num_samples_ = depth_ == 1 && value == "num_samples";
+    return true;
+  }
+  bool parse_error(std::size_t position,
+                   const std::string& /*last_token*/,
+                   const nlohmann::detail::exception& /*error*/) override {
+    syntax_error_byte = position;
+    return false;
+  }
+
+  bool root_is_object = false;
+  std::optional<std::int64_t> num_samples;  // found, an integer
+  bool not_an_integer = false;              // found, something else
+  std::optional<std::size_t> syntax_error_byte;
+
+ private:
+  bool Found() const { return at_num_samples_; }
+  bool Scalar() {
+    if (!Found()) return depth_ > 0;  // a scalar root: done
+    not_an_integer = true;
+    return false;
+  }
+  bool Integer(std::int64_t value) {
+    if (!Found()) return depth_ > 0;
+    num_samples = value;
+    return false;
+  }
+  bool Open() {
+    if (Found()) {
+      not_an_integer = true;
+      return false;
+    }
+    ++depth_;
+    return true;
+  }
+  bool Close() {
+    --depth_;
+    return depth_ > 0;  // the root closed: done
+  }
+
+  int depth_ = 0;
+  bool at_num_samples_ = false;
+};
+
+// num_samples of `json_path` (validated as ParseGroundTruth does) without reading the label table.
+StatusOr<std::int64_t> ReadNumSamples(const std::filesystem::path& json_path) {
+  const std::string json_name = json_path.string();
+  const JsonReader r{json_name};
+  KINMOCAP_ASSIGN_OR_RETURN(const MappedFile file,
+                            MappedFile::Open(json_path, MappedFile::Access::kSequential));
+  const std::string_view bytes = file.bytes();
+  NumSamplesSax sax;
+  Json::sax_parse(bytes.data(), bytes.data() + bytes.size(), &sax);
+  if (sax.syntax_error_byte) return JsonSyntaxError(json_name, *sax.syntax_error_byte);
+  if (!sax.root_is_object) return r.Error("", "expected an object");
+  if (sax.not_an_integer) return r.Error("num_samples", "expected an integer");
+  if (!sax.num_samples) return r.Error("num_samples", "missing");
+  KINMOCAP_RETURN_IF_ERROR(CheckNumSamples(r, *sax.num_samples));
+  return *sax.num_samples;
+}
+
 }  // namespace
 
 std::string GroundTruthToJson(const GroundTruth& truth) {
@@ -250,67 +561,11 @@ StatusOr<GroundTruth> ParseGroundTruth(std::string_view json_text,
   try {
     root = Json::parse(json_text.begin(), json_text.end());
   } catch (const Json::parse_error& error) {
-    return DataLossError(std::string(json_name) + ": JSON syntax error at byte " +
-                         std::to_string(error.byte));
+    return JsonSyntaxError(std::string(json_name), error.byte);
   }
   GroundTruth truth;
-  KINMOCAP_ASSIGN_OR_RETURN(const std::string format, r.String(root, "", "format"));
-  if (format != kFormatName) return r.Error("format", "expected \"" + std::string(kFormatName) + "\"");
-  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t version, r.Integer(root, "", "format_version"));
-  if (version != kGroundTruthFormatVersion) {
-    return Status(StatusCode::kUnimplemented,
-                  std::string(json_name) + ": format_version " + std::to_string(version) +
-                      " is not supported (expected " + std::to_string(kGroundTruthFormatVersion) + ")");
-  }
-  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t seed, r.Integer(root, "", "seed"));
-  truth.seed = static_cast<std::uint64_t>(seed);
-  KINMOCAP_ASSIGN_OR_RETURN(truth.fps, r.Number(root, "", "fps"));
-  if (!(truth.fps > 0.0)) return r.Error("fps", "must be positive");
-  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t num_samples, r.Integer(root, "", "num_samples"));
-  if (num_samples < 0 || num_samples > 100'000'000) return r.Error("num_samples", "out of range");
-  KINMOCAP_ASSIGN_OR_RETURN(truth.master_color_from_master_depth,
-                            r.Rigid(root, "", "master_color_from_master_depth"));
-
-  KINMOCAP_ASSIGN_OR_RETURN(const Json* devices, r.Array(root, "", "devices"));
-  if (devices->empty()) return r.Error("devices", "needs at least one device");
-  for (size_t i = 0; i < devices->size(); ++i) {
-    const std::string path = "devices[" + std::to_string(i) + "]";
-    DeviceGroundTruth& d = truth.devices.emplace_back();
-    KINMOCAP_ASSIGN_OR_RETURN(d.serial, r.String((*devices)[i], path, "serial"));
-    KINMOCAP_ASSIGN_OR_RETURN(const std::string role, r.String((*devices)[i], path, "role"));
-    const std::optional<DeviceRole> parsed_role = DeviceRoleFromName(role);
-    if (!parsed_role) return r.Error(path + ".role", "unknown role '" + role + "'");
-    d.role = *parsed_role;
-    KINMOCAP_ASSIGN_OR_RETURN(d.world_from_device_depth,
-                              r.Rigid((*devices)[i], path, "world_from_device_depth"));
-    KINMOCAP_ASSIGN_OR_RETURN(d.master_depth_from_device_depth,
-                              r.Rigid((*devices)[i], path, "master_depth_from_device_depth"));
-    // Optional: ground truth written before these fields existed reads as 0.
-    if ((*devices)[i].contains("depth_offset_mm")) {
-      KINMOCAP_ASSIGN_OR_RETURN(d.depth_offset_mm, r.Number((*devices)[i], path, "depth_offset_mm"));
-    }
-    if ((*devices)[i].contains("depth_scale")) {
-      KINMOCAP_ASSIGN_OR_RETURN(d.depth_scale, r.Number((*devices)[i], path, "depth_scale"));
-    }
-  }
-  KINMOCAP_ASSIGN_OR_RETURN(const Json* phases, r.Array(root, "", "phases"));
-  for (size_t i = 0; i < phases->size(); ++i) {
-    const std::string path = "phases[" + std::to_string(i) + "]";
-    PhaseGroundTruth& p = truth.phases.emplace_back();
-    KINMOCAP_ASSIGN_OR_RETURN(p.name, r.String((*phases)[i], path, "name"));
-    KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t start, r.Integer((*phases)[i], path, "start_us"));
-    KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t end, r.Integer((*phases)[i], path, "end_us"));
-    if (end <= start) return r.Error(path + ".end_us", "must be after start_us");
-    p.start = std::chrono::microseconds(start);
-    p.end = std::chrono::microseconds(end);
-  }
-  KINMOCAP_ASSIGN_OR_RETURN(const Json* people, r.Array(root, "", "people"));
-  for (size_t i = 0; i < people->size(); ++i) {
-    const std::string path = "people[" + std::to_string(i) + "]";
-    PersonGroundTruth& p = truth.people.emplace_back();
-    KINMOCAP_ASSIGN_OR_RETURN(p.motion, r.String((*people)[i], path, "motion"));
-    KINMOCAP_ASSIGN_OR_RETURN(p.height_mm, r.Number((*people)[i], path, "height_mm"));
-  }
+  std::int64_t num_samples = 0;
+  KINMOCAP_RETURN_IF_ERROR(ParseHeaderFields(root, std::string(json_name), &truth, &num_samples));
   const size_t num_devices = truth.devices.size();
   const size_t num_people = truth.people.size();
   truth.samples.resize(static_cast<size_t>(num_samples));
@@ -377,68 +632,14 @@ StatusOr<GroundTruth> ParseGroundTruth(std::string_view json_text,
   }
 
   // Joints CSV.
-  const std::string csv_prefix(csv_name);
-  size_t pos = 0;
-  int line_number = 0;
-  size_t data_rows = 0;
-  std::vector<std::string_view> fields;
-  const size_t expected_fields = 3 + 3 * kNumJoints;
-  std::vector<bool> seen(truth.samples.size() * num_people, false);
-  while (pos < joints_csv.size()) {
-    const size_t end = std::min(joints_csv.find('\n', pos), joints_csv.size());
-    std::string_view line = joints_csv.substr(pos, end - pos);
-    pos = end + 1;
-    ++line_number;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-    if (line_number == 1) {
-      if (line.substr(0, 31) != "frame,master_timestamp_us,perso") {
-        return DataLossError(csv_prefix + ":1: expected the header 'frame,master_timestamp_us,person,...'");
-      }
-      continue;
-    }
-    if (line.empty()) continue;
-    fields.clear();
-    size_t start = 0;
-    for (;;) {
-      const size_t comma = line.find(',', start);
-      fields.push_back(
-          line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start));
-      if (comma == std::string_view::npos) break;
-      start = comma + 1;
-    }
-    const std::string where = csv_prefix + ":" + std::to_string(line_number);
-    if (fields.size() != expected_fields) {
-      return DataLossError(where + ": expected " + std::to_string(expected_fields) + " fields, got " +
-                           std::to_string(fields.size()));
-    }
-    std::int64_t frame = 0, timestamp = 0, person = 0;
-    if (!ParseCsvInteger(fields[0], &frame) || !ParseCsvInteger(fields[1], &timestamp) ||
-        !ParseCsvInteger(fields[2], &person)) {
-      return DataLossError(where + ": frame, master_timestamp_us and person must be integers");
-    }
-    if (frame < 0 || frame >= num_samples || person < 0 || person >= static_cast<std::int64_t>(num_people)) {
-      return DataLossError(where + ": frame or person index out of range");
-    }
-    const size_t slot = static_cast<size_t>(frame) * num_people + static_cast<size_t>(person);
-    if (seen[slot]) return DataLossError(where + ": duplicate row for this frame and person");
-    seen[slot] = true;
-    TruthSample& sample = truth.samples[frame];
-    sample.master_timestamp = std::chrono::microseconds(timestamp);
-    for (int j = 0; j < kNumJoints; ++j) {
-      for (int k = 0; k < 3; ++k) {
-        double value = 0.0;
-        if (!ParseCsvDouble(fields[3 + 3 * j + k], &value)) {
-          return DataLossError(where + ": field " + std::to_string(4 + 3 * j + k) + " is not a number");
-        }
-        sample.joints_in_world_mm[person][j][k] = value;
-      }
-    }
-    ++data_rows;
-  }
-  if (line_number == 0) return DataLossError(csv_prefix + ": empty file");
-  if (data_rows != seen.size()) {
-    return DataLossError(csv_prefix + ": expected " + std::to_string(seen.size()) +
-                         " rows (samples x people), got " + std::to_string(data_rows));
+  JointsCsvScanner scanner(std::string(csv_name), num_samples, num_people, /*in_order=*/false);
+  TruthJointsRow row;
+  for (;;) {
+    KINMOCAP_ASSIGN_OR_RETURN(const bool more, scanner.Next(joints_csv, &row));
+    if (!more) break;
+    TruthSample& sample = truth.samples[static_cast<size_t>(row.frame_index)];
+    sample.master_timestamp = row.master_timestamp;
+    sample.joints_in_world_mm[static_cast<size_t>(row.person)] = row.joints_in_world_mm;
   }
   return truth;
 }
@@ -455,6 +656,68 @@ StatusOr<GroundTruth> ReadGroundTruth(const std::filesystem::path& directory) {
   KINMOCAP_ASSIGN_OR_RETURN(const std::string json_text, ReadFileToString(json_path));
   KINMOCAP_ASSIGN_OR_RETURN(const std::string csv_text, ReadFileToString(csv_path));
   return ParseGroundTruth(json_text, csv_text, json_path.string(), csv_path.string());
+}
+
+StatusOr<GroundTruth> ReadGroundTruthHeader(const std::filesystem::path& directory) {
+  const std::filesystem::path json_path = directory / kGroundTruthJsonName;
+  const std::string json_name = json_path.string();
+  KINMOCAP_ASSIGN_OR_RETURN(MappedFile file, MappedFile::Open(json_path, MappedFile::Access::kSequential));
+  const std::size_t size = file.bytes().size();
+  std::size_t released = 0;
+  // The label table's key is discarded at once, so none of its values is built.
+  const Json::parser_callback_t skip_labels = [](int depth, Json::parse_event_t event, Json& parsed) {
+    return !(depth == 1 && event == Json::parse_event_t::key && parsed == "labels");
+  };
+  Json root;
+  try {
+    root = Json::parse(
+        ReleasingIterator(&file, 0, &released), ReleasingIterator(&file, size, &released), skip_labels);
+  } catch (const Json::parse_error& error) {
+    return JsonSyntaxError(json_name, error.byte);
+  }
+  file.DropRange(released, size);
+  GroundTruth truth;
+  std::int64_t num_samples = 0;
+  KINMOCAP_RETURN_IF_ERROR(ParseHeaderFields(root, json_name, &truth, &num_samples));
+  return truth;
+}
+
+struct GroundTruthJointsReader::Impl {
+  Impl(std::string name, std::int64_t num_samples, int num_people)
+      : scanner(std::move(name), num_samples, static_cast<std::size_t>(num_people), /*in_order=*/true) {}
+
+  MappedFile file;
+  JointsCsvScanner scanner;
+  std::size_t released = 0;  // bytes before this were released
+};
+
+GroundTruthJointsReader::GroundTruthJointsReader() = default;
+GroundTruthJointsReader::GroundTruthJointsReader(GroundTruthJointsReader&& other) noexcept = default;
+GroundTruthJointsReader& GroundTruthJointsReader::operator=(GroundTruthJointsReader&& other) noexcept =
+    default;
+GroundTruthJointsReader::~GroundTruthJointsReader() = default;
+
+StatusOr<GroundTruthJointsReader> GroundTruthJointsReader::Open(const std::filesystem::path& directory,
+                                                                int num_people) {
+  THROW_CHECK_GE(num_people, 0, "GroundTruthJointsReader: num_people");
+  KINMOCAP_ASSIGN_OR_RETURN(const std::int64_t num_samples, ReadNumSamples(directory / kGroundTruthJsonName));
+  const std::filesystem::path csv_path = directory / kGroundTruthJointsName;
+  GroundTruthJointsReader reader;
+  reader.impl_ = std::make_unique<Impl>(csv_path.string(), num_samples, num_people);
+  KINMOCAP_ASSIGN_OR_RETURN(reader.impl_->file, MappedFile::Open(csv_path, MappedFile::Access::kSequential));
+  return reader;
+}
+
+StatusOr<bool> GroundTruthJointsReader::Next(TruthJointsRow* row) {
+  THROW_CHECK(impl_ != nullptr, "GroundTruthJointsReader: read after a move");
+  Impl& impl = *impl_;
+  KINMOCAP_ASSIGN_OR_RETURN(const bool more, impl.scanner.Next(impl.file.bytes(), row));
+  // Release what was read every few MB, so the resident memory stays that of a few rows.
+  if (impl.scanner.offset() >= impl.released + kReleaseBytes || !more) {
+    impl.file.DropRange(impl.released, impl.scanner.offset());
+    impl.released = impl.scanner.offset();
+  }
+  return more;
 }
 
 }  // namespace kinmocap

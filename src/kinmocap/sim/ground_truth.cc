@@ -63,10 +63,14 @@ JointPositions TrueJointsInDeviceDepth(const GroundTruth& truth,
 }
 
 JointPositions TrueJointsInMasterColor(const GroundTruth& truth, size_t sample_index, int person) {
+  return TrueJointsInMasterColor(truth, TrueJointsInWorld(truth, sample_index, person));
+}
+
+JointPositions TrueJointsInMasterColor(const GroundTruth& truth, const JointPositions& joints_in_world_mm) {
   THROW_CHECK(!truth.devices.empty(), "truth has no devices");
   const Rigid3d master_color_from_world =
       truth.master_color_from_master_depth * truth.devices[0].world_from_device_depth.Inverse();
-  return Transform(master_color_from_world, TrueJointsInWorld(truth, sample_index, person));
+  return Transform(master_color_from_world, joints_in_world_mm);
 }
 
 }  // namespace kinmocap

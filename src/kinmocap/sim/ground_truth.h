@@ -110,6 +110,9 @@ struct GroundTruth {
 JointPositions TrueJointsInDeviceDepth(const GroundTruth& truth, size_t sample_index, int person, int device);
 // ... and in the master's colour-camera frame (mm): master_color_from_master_depth * master_depth_from_world.
 JointPositions TrueJointsInMasterColor(const GroundTruth& truth, size_t sample_index, int person);
+// ... the same for joints given in the world frame (a row of the truth read on its own); only the truth's
+// devices and master_color_from_master_depth are used.
+JointPositions TrueJointsInMasterColor(const GroundTruth& truth, const JointPositions& joints_in_world_mm);
 // ... and in the world frame (as stored).
 const JointPositions& TrueJointsInWorld(const GroundTruth& truth, size_t sample_index, int person);
 
