@@ -3,9 +3,10 @@
 // Goal (seed-system issue): >= 500x real time, i.e. a 10-minute session in < 1.2 s.
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
-#include "kinmocap/pipeline/commands.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/sim/simulator.h"
+
+#include "commands/commands.h"
 
 #include <benchmark/benchmark.h>
 #include <filesystem>

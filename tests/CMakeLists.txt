@@ -30,10 +30,8 @@ if(TARGET kinmocap_pipeline)
                       LINK_LIBS kinmocap::pipeline ${KINMOCAP_TEST_EXTRA_LIBS} LABELS INTEGRATION)
   endforeach()
 endif()
-# CLI tests drive the built binary.
-if(TARGET kinmocap AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cli/CMakeLists.txt")
-  add_subdirectory(cli)
-endif()
+# The command line's tests (the commands called directly, and the built binary driven end to end) live
+# beside it, in apps/kinmocap/tests.
 # Installing the library and building a program against it (find_package and pkg-config).
 add_subdirectory(install)
 # No module includes one above it; the algorithm modules are peers over model/ (docs/architecture.md).

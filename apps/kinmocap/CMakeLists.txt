@@ -1,4 +1,20 @@
+# The command line: main.cc parses arguments, the command implementations (commands/, one file per
+# subcommand) wire the library's stages to files. The commands are a static library of their own so that
+# tests (tests/) and benchmarks call them directly; it is part of the program, not of the installed library.
+file(GLOB command_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/commands/*.cc")
+add_library(kinmocap_commands STATIC ${command_sources})
+add_library(kinmocap::commands ALIAS kinmocap_commands)
+target_include_directories(kinmocap_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline nlohmann_json::nlohmann_json
+                                        PRIVATE spdlog::spdlog)
+target_compile_definitions(kinmocap_commands PRIVATE KINMOCAP_VERSION="${PROJECT_VERSION}")
+kinmocap_set_flags(kinmocap_commands)
+
 add_executable(kinmocap main.cc)
-target_link_libraries(kinmocap PRIVATE kinmocap::pipeline CLI11::CLI11 spdlog::spdlog)
+target_link_libraries(kinmocap PRIVATE kinmocap::commands CLI11::CLI11 spdlog::spdlog)
 kinmocap_set_flags(kinmocap)
 install(TARGETS kinmocap RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT kinmocap_runtime)
+
+if(TESTS_ENABLED)
+  add_subdirectory(tests)
+endif()

@@ -1,9 +1,10 @@
 // kinmocap: one binary, one subcommand per job. Each subcommand only parses its arguments and calls
-// the typed, unit-tested Run<Command>Impl in pipeline/commands.h. Errors: one line on stderr naming the
+// the typed, unit-tested Run<Command>Impl in commands/commands.h. Errors: one line on stderr naming the
 // file/field, exit code 1 (2 for bad command-line usage).
 #include "kinmocap/io/output_set.h"
-#include "kinmocap/pipeline/board_commands.h"
-#include "kinmocap/pipeline/commands.h"
+
+#include "commands/board_commands.h"
+#include "commands/commands.h"
 
 #include <CLI/CLI.hpp>
 #include <cstdlib>

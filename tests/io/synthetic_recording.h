@@ -6,7 +6,7 @@
 // modes), COLOR (MJPG, NV12, YUY2, BGRA), DEPTH and IR (b16g) tracks with K4A_*_TRACK tags or
 // names only, and the calibration.json attachment. Frames carry a fixed pattern (SyntheticColorImage,
 // SyntheticDepth, SyntheticIr) or caller-given colour images (SyntheticSpec::color_images, e.g.
-// rendered boards). Used by io/mkv_reader_test and integration/board_recording_test.
+// rendered boards). Used by io/mkv_reader_test and apps/kinmocap/tests/board_recording_test.
 //
 // Matroska timecodes are in ms, so every block time is a whole number of ms (frame i at
 // i · 1000 / fps ms); sub-ms offsets between devices go into K4A_START_OFFSET_NS as on real devices.

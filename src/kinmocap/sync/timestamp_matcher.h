@@ -1,8 +1,8 @@
 // File: timestamp_matcher.h
 // -----------------------------------------------------------------------------
 // The one timestamp-matching rule of kinmocap (issue 12), used by the synchronizer (sync/synchronizer.h),
-// the recording views of board calibration (pipeline/board_commands.cc) and the timestamp matching of
-// image folders (io/image_folder.h):
+// the recording views of board calibration (apps/kinmocap/commands/board_commands.cc) and the timestamp
+// matching of image folders (io/image_folder.h):
 //
 //   A query time matches the reference time nearest to it among the references i that are within the
 //   tolerance (|reference[i] - query| <= tolerance, both ends included) and that the caller still

@@ -1,4 +1,4 @@
-#include "kinmocap/pipeline/board_commands.h"
+#include "commands/board_commands.h"
 
 #include "kinmocap/calib/board.h"
 #include "kinmocap/calib/target_calibration.h"
@@ -10,11 +10,12 @@
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/io/overlay_renderer.h"
 #include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/pipeline/command_util.h"
 #include "kinmocap/sim/board_renderer.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
 #include "kinmocap/sync/timestamp_matcher.h"
+
+#include "commands/command_util.h"
 
 #include <algorithm>
 #include <cctype>

@@ -24,7 +24,7 @@ expect_ok "angles" "$kinmocap" -q angles fused/fused.jsonl --out angles.csv
 expect_ok "eval" "$kinmocap" -q eval --truth sim/truth fused --streams sim/device*.kmbs --calib calib.json --out eval.json
 expect_ok "demo" "$kinmocap" -q demo --out demo
 expect_ok "bench-accuracy --small" "$kinmocap" -q bench-accuracy --small --json suite.json \
-  --cmu-scenario "$here/../../scenarios/cmu_walk.json"
+  --cmu-scenario "$here/../../../scenarios/cmu_walk.json"
 
 find . -type f ! -name out.txt ! -name err.txt ! -name 'digests.*' ! -path ./demo/report.json -print0 | LC_ALL=C sort -z \
   | xargs -0 sha256sum > digests.now

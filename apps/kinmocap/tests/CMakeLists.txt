@@ -1,9 +1,21 @@
-# kinmocap_add_cli_script_test(NAME): tests/cli/NAME.sh run as `bash NAME.sh KINMOCAP TEST_DATA_DIR`.
+# The command line's tests. The commands called directly (C++, GoogleTest) and the built binary driven end
+# to end (bash scripts, with cli_lib.sh).
+
+# kinmocap_add_cli_script_test(NAME): NAME.sh run as `bash NAME.sh KINMOCAP TEST_DATA_DIR`.
 function(kinmocap_add_cli_script_test name)
   add_test(NAME cli/${name}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/${name}.sh $<TARGET_FILE:kinmocap> ${PROJECT_SOURCE_DIR}/tests/data)
   set_tests_properties(cli/${name} PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
 endfunction()
+
+# The command implementations called directly: arguments, messages, outputs against the simulator's truth.
+kinmocap_add_test(NAME cli/commands_impl_test SRCS commands_impl_test.cc
+                  LINK_LIBS kinmocap::commands LABELS INTEGRATION)
+
+# calibrate --board on synthetic k4arecorder recordings (written with FFmpeg and OpenCV,
+# tests/io/synthetic_recording.h) against the truth of their rendering.
+kinmocap_add_test(NAME cli/board_recording_test SRCS board_recording_test.cc
+                  LINK_LIBS kinmocap::commands ${OpenCV_LIBS} PkgConfig::FFMPEG LABELS INTEGRATION)
 
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
 kinmocap_add_cli_script_test(commands_test)

@@ -12,11 +12,11 @@
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/mkv_reader.h"
 #include "kinmocap/model/rig_calibration.h"
-#include "kinmocap/pipeline/board_commands.h"
 #include "kinmocap/sim/board_renderer.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/sim/simulator.h"
 
+#include "commands/board_commands.h"
 #include "io/synthetic_recording.h"
 
 #include <algorithm>

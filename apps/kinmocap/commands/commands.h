@@ -1,10 +1,12 @@
 // File: commands.h
 // -----------------------------------------------------------------------------
-// The typed implementation of every `kinmocap` subcommand. apps/kinmocap only
-// parses arguments into these structs and calls Run<Command>Impl; tests call
-// them directly. Each writes human-readable results to `out`, progress to the
-// spdlog logger (stderr), files atomically, and returns a Status whose message
-// is the one error line the CLI prints.
+// The typed implementation of every `kinmocap` subcommand, one file each
+// (<command>_command.cc; board_commands.h for calibrate --board and
+// simulate-board). main.cc only parses arguments into these structs and calls
+// Run<Command>Impl; tests (apps/kinmocap/tests) call them directly. They wire
+// the library's stages (kinmocap/pipeline) to files. Each writes human-readable results to `out`, progress to
+// the spdlog logger (stderr), files atomically, and returns a Status whose message is the one error line the
+// CLI prints.
 //
 // Example:
 //   DemoCommandOptions options;

@@ -1,0 +1,234 @@
+// The command implementations (commands/commands.h) called directly, as main.cc calls them: a short
+// simulated take through simulate -> calibrate -> fuse -> angles -> eval, judged against the simulator's
+// truth; the refusals and their messages (bad options, an output that is an input, another take's files in
+// the simulation folder); info on the files the chain writes. The built binary is driven end to end by the
+// scripts beside this file.
+#include "kinmocap/io/file_util.h"
+
+#include "commands/commands.h"
+#include "test_dir.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+namespace kinmocap {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+
+class Commands : public ::testing::Test {
+ protected:
+  // One 8 s take of the default rig (3 devices) for every test; it is only read.
+  static void SetUpTestSuite() {
+    take_ = new TestDir("commands_take");
+    SimulateCommandOptions simulate;
+    simulate.out_dir = take_->path();
+    simulate.duration_s = 8.0;
+    std::ostringstream out;
+    const Status status = RunSimulateImpl(simulate, out);
+    ASSERT_TRUE(status.ok()) << status.ToString();
+  }
+  static void TearDownTestSuite() { delete take_; }
+
+  // The take's body streams, master first.
+  static std::vector<fs::path> Streams() {
+    std::vector<fs::path> streams;
+    for (const fs::directory_entry& entry : fs::directory_iterator(take_->path())) {
+      if (entry.path().extension() == ".kmbs") streams.push_back(entry.path());
+    }
+    std::sort(streams.begin(), streams.end());
+    return streams;
+  }
+
+  static nlohmann::json ReadJson(const fs::path& path) {
+    StatusOr<std::string> text = ReadFileToString(path);
+    EXPECT_TRUE(text.ok()) << text.status().ToString();
+    return text.ok() ? nlohmann::json::parse(*text) : nlohmann::json();
+  }
+
+  static std::size_t CountLines(const fs::path& path) {
+    std::ifstream in(path);
+    std::size_t lines = 0;
+    for (std::string line; std::getline(in, line);) ++lines;
+    return lines;
+  }
+
+  static TestDir* take_;
+  TestDir test_dir_{"commands"};
+  const fs::path dir_ = test_dir_.path();
+};
+
+TestDir* Commands::take_ = nullptr;
+
+TEST_F(Commands, SimulateWritesEveryFileOfTheTake) {
+  const std::vector<fs::path> streams = Streams();
+  ASSERT_EQ(streams.size(), 3u);
+  EXPECT_EQ(streams[0].filename().string().rfind("device0_", 0), 0u);
+  EXPECT_TRUE(fs::is_regular_file(take_->path() / "options.json"));
+  EXPECT_TRUE(fs::is_regular_file(take_->path() / "truth" / "ground_truth.json"));
+  EXPECT_EQ(ReadJson(take_->path() / "options.json")["duration_s"], 8.0);
+}
+
+TEST_F(Commands, CalibrateFuseAnglesEvalMeetTheTruth) {
+  std::ostringstream out;
+  CalibrateCommandOptions calibrate;
+  calibrate.streams = Streams();
+  calibrate.out = dir_ / "calib.json";
+  ASSERT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
+  EXPECT_THAT(out.str(), HasSubstr("wrote " + calibrate.out.string()));
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "calib.options.json"));
+
+  FuseCommandOptions fuse;
+  fuse.streams = Streams();
+  fuse.calib = calibrate.out;
+  fuse.out_dir = dir_ / "fused";
+  const Status fused = RunFuseImpl(fuse, out);
+  ASSERT_TRUE(fused.ok()) << fused.ToString();
+  EXPECT_THAT(out.str(), HasSubstr("synchronized sets: 240 "));  // 8 s at 30 fps
+  for (const char* name : {"fused.jsonl",
+                           "fused.csv",
+                           "angles.csv",
+                           "projections.csv",
+                           "sync_report.json",
+                           "options.json",
+                           "quality.txt"}) {
+    EXPECT_TRUE(fs::is_regular_file(fuse.out_dir / name)) << name;
+  }
+  EXPECT_EQ(ReadJson(fuse.out_dir / "options.json")["command"], "fuse");
+
+  // One person in every frame: one angle row per fused frame (each file: a header line, then a line per
+  // frame or row).
+  AnglesCommandOptions angles;
+  angles.fused = fuse.out_dir / "fused.jsonl";
+  angles.out = dir_ / "angles.csv";
+  ASSERT_TRUE(RunAnglesImpl(angles, out).ok());
+  EXPECT_EQ(CountLines(angles.out), 241u);
+  EXPECT_EQ(CountLines(angles.out), CountLines(angles.fused));
+  EXPECT_EQ(CountLines(angles.out), CountLines(fuse.out_dir / "angles.csv"));
+
+  EvalCommandOptions eval;
+  eval.truth_dir = take_->path() / "truth";
+  eval.fused = fuse.out_dir;
+  eval.streams = Streams();
+  eval.calib = calibrate.out;
+  eval.report = dir_ / "report.json";
+  const Status evaluated = RunEvalImpl(eval, out);
+  ASSERT_TRUE(evaluated.ok()) << evaluated.ToString();
+  const nlohmann::json report = ReadJson(eval.report);
+  ASSERT_EQ(report["command"], "eval");
+  const nlohmann::json& sources = report["evaluation"]["sources"];
+  ASSERT_EQ(sources.size(), 4u);  // master, sub1, sub2, fused
+  EXPECT_EQ(sources[3]["name"], "fused");
+  const double fused_mm = sources[3]["all"]["mpjpe_mm"];
+  // The simulated tracker's error on this rig is 20-40 mm per device (docs/simulator.md); fusion beats the
+  // best single device and covers nearly every truth joint.
+  double best_device_mm = 1e9;
+  for (int d = 0; d < 3; ++d)
+    best_device_mm = std::min<double>(best_device_mm, sources[d]["all"]["mpjpe_mm"]);
+  EXPECT_LT(fused_mm, best_device_mm);
+  EXPECT_LT(fused_mm, 40.0);
+  EXPECT_GT(sources[3]["all"]["coverage"].get<double>(), 0.95);
+  // The subordinates' calibration against the truth's extrinsics.
+  ASSERT_EQ(report["evaluation"]["calibration"].size(), 2u);
+  for (const nlohmann::json& device : report["evaluation"]["calibration"]) {
+    EXPECT_LT(device["translation_error_mm"].get<double>(), 40.0) << device.dump();
+    EXPECT_LT(device["rotation_error_deg"].get<double>(), 1.0) << device.dump();
+  }
+
+  // info reads what the chain wrote.
+  std::ostringstream info_out;
+  InfoCommandOptions info;
+  info.file = calibrate.out;
+  info.json = true;
+  ASSERT_TRUE(RunInfoImpl(info, info_out).ok());
+  const nlohmann::json described = nlohmann::json::parse(info_out.str());
+  EXPECT_EQ(described["kind"], "rig calibration");
+  EXPECT_EQ(described["devices"].size(), 3u);
+}
+
+TEST_F(Commands, BadOptionsAreOneErrorNamingTheOption) {
+  std::ostringstream out;
+  FuseCommandOptions fuse;
+  fuse.streams = Streams();
+  fuse.calib = dir_ / "missing_calib.json";
+  fuse.out_dir = dir_ / "fused";
+  Status status = RunFuseImpl(fuse, out);
+  EXPECT_FALSE(status.ok());
+  EXPECT_THAT(status.message(), HasSubstr("missing_calib.json"));
+
+  CalibrateCommandOptions calibrate;
+  calibrate.streams = Streams();
+  calibrate.out = dir_ / "calib.json";
+  calibrate.sync.mode = "gps";
+  status = RunCalibrateImpl(calibrate, out);
+  EXPECT_EQ(status.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(status.message(), HasSubstr("--sync: unknown mode 'gps'"));
+
+  calibrate.sync.mode = "auto";
+  calibrate.depth_offsets = "sometimes";
+  status = RunCalibrateImpl(calibrate, out);
+  EXPECT_THAT(status.message(), HasSubstr("--depth-offsets: expected auto, on or off, got 'sometimes'"));
+
+  EvalCommandOptions eval;
+  eval.truth_dir = take_->path() / "truth";
+  eval.fused = dir_;  // never read: the --streams check comes first
+  eval.streams = Streams();
+  eval.report = dir_ / "report.json";
+  status = RunEvalImpl(eval, out);
+  EXPECT_FALSE(status.ok());
+  EXPECT_FALSE(fs::exists(eval.report));
+  EXPECT_TRUE(out.str().empty()) << out.str();
+}
+
+TEST_F(Commands, AnOutputThatIsAnInputIsRefusedBeforeAnyWork) {
+  std::ostringstream out;
+  const std::vector<fs::path> streams = Streams();
+  const StatusOr<std::string> before = ReadFileToString(streams[1]);
+  ASSERT_TRUE(before.ok());
+  CalibrateCommandOptions calibrate;
+  calibrate.streams = streams;
+  calibrate.out = streams[1];
+  const Status status = RunCalibrateImpl(calibrate, out);
+  EXPECT_FALSE(status.ok());
+  EXPECT_THAT(status.message(), HasSubstr(streams[1].filename().string()));
+  EXPECT_EQ(*ReadFileToString(streams[1]), *before);  // untouched
+}
+
+TEST_F(Commands, SimulateRefusesAFolderHoldingAnotherTakeUnlessForced) {
+  // Another take's leftover: a fourth device the new take would not replace.
+  fs::create_directories(dir_ / "take");
+  { std::ofstream(dir_ / "take" / "device3_OTHER.kmbs") << "x"; }
+  SimulateCommandOptions simulate;
+  simulate.out_dir = dir_ / "take";
+  simulate.duration_s = 1.0;
+  std::ostringstream out;
+  Status status = RunSimulateImpl(simulate, out);
+  EXPECT_EQ(status.code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(status.message(), HasSubstr("device3_OTHER.kmbs"));
+  EXPECT_THAT(status.message(), HasSubstr("--force"));
+  EXPECT_FALSE(fs::exists(dir_ / "take" / "options.json"));
+
+  simulate.force = true;
+  status = RunSimulateImpl(simulate, out);
+  ASSERT_TRUE(status.ok()) << status.ToString();
+  EXPECT_FALSE(fs::exists(dir_ / "take" / "device3_OTHER.kmbs"));
+  EXPECT_TRUE(fs::exists(dir_ / "take" / "options.json"));
+}
+
+TEST_F(Commands, SimulateListsThePresets) {
+  SimulateCommandOptions simulate;
+  simulate.list_presets = true;
+  std::ostringstream out;
+  ASSERT_TRUE(RunSimulateImpl(simulate, out).ok());
+  EXPECT_THAT(out.str(), HasSubstr("default\n"));
+  EXPECT_THAT(out.str(), HasSubstr("calibration_walk\n"));
+}
+
+}  // namespace
+}  // namespace kinmocap
