@@ -15,7 +15,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <set>
+#include <map>
 #include <spdlog/spdlog.h>
 
 namespace kinmocap {
@@ -29,21 +29,37 @@ StreamFileKind StreamFileKindOf(const std::filesystem::path& path) {
   return StreamFileKind::kUnknown;
 }
 
+std::string DefaultSerial(const std::filesystem::path& path) {
+  std::string name = path.filename().string();
+  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+  const bool fixed_name = name == "positions_3d.csv" || name == "azure_positions.csv";
+  const std::filesystem::path parent = path.parent_path().filename();
+  if (fixed_name && !parent.empty() && parent != "." && parent != "..") return parent.string();
+  return path.stem().string();
+}
+
 StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::filesystem::path>& paths,
                                                       const std::vector<const DeviceInfo*>& devices) {
   THROW_CHECK_EQ(paths.size(), devices.size(), "one path per device");
   if (paths.empty()) return InvalidArgumentError("no body streams given");
-  std::set<std::string> serials;
-  int masters = 0;
+  std::map<std::string, std::size_t> serials;  // serial -> its first path
+  std::vector<std::string> masters;
   for (std::size_t i = 0; i < paths.size(); ++i) {
-    if (!serials.insert(devices[i]->serial).second) {
+    const auto [first, inserted] = serials.emplace(devices[i]->serial, i);
+    if (!inserted) {
       return InvalidArgumentError(paths[i].string() + ": device serial '" + devices[i]->serial +
-                                  "' appears in two streams; give each device once");
+                                  "' appears in two streams (also " + paths[first->second].string() +
+                                  "); give each device once, or give a stream its serial in a sidecar " +
+                                  DeviceSidecarPathFor(paths[i]).string());
     }
-    masters += devices[i]->role == DeviceRole::kMaster ? 1 : 0;
+    if (devices[i]->role == DeviceRole::kMaster) masters.push_back(paths[i].string());
   }
-  if (masters > 1)
-    return InvalidArgumentError("more than one stream is MASTER; a rig has exactly one master");
+  if (masters.size() > 1) {
+    std::string names;
+    for (const std::string& name : masters) names += (names.empty() ? "" : ", ") + name;
+    return InvalidArgumentError("more than one stream is MASTER (" + names +
+                                "); a rig has exactly one master");
+  }
   std::vector<std::size_t> order(paths.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_partition(
@@ -68,7 +84,13 @@ StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const
     if (*applied)
       spdlog::info("{}: device metadata from {}", path.string(), DeviceSidecarPathFor(path).string());
   }
-  if (stream->info.serial.empty()) stream->info.serial = path.stem().string();
+  if (stream->info.serial.empty()) {
+    stream->info.serial = DefaultSerial(path);
+    stream->info.notes.push_back("serial '" + stream->info.serial + "' from the " +
+                                 (stream->info.serial == path.stem().string() ? "file" : "folder") +
+                                 " name (the file has none; a sidecar " +
+                                 DeviceSidecarPathFor(path).string() + " can give it)");
+  }
   if (stream->info.source.empty()) stream->info.source = path.string();
   StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, SanitizeOptions{.strict = options.strict});
   if (!report.ok()) return report.status().WithPrefix(path.string());

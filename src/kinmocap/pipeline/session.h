@@ -43,14 +43,19 @@ struct StreamLoadOptions {
 enum class StreamFileKind { kBodyStream, kK4abtCsv, kOfflineProcessorJson, kUnknown };
 StreamFileKind StreamFileKindOf(const std::filesystem::path& path);
 
+// The serial of an import whose file has none: the parent folder's name for the fixed file names of the
+// k4abt extractors (positions_3d.csv, azure_positions.csv: one folder per device, device0/positions_3d.csv),
+// else the file stem. LoadDeviceStream uses it and notes it in the stream's notes.
+std::string DefaultSerial(const std::filesystem::path& path);
+
 // The rules of a session's devices, one per path, as given: at least one, each serial once, at most one
-// MASTER. Returns the session order: the master first, the others in their order. Errors name the path.
+// MASTER. Returns the session order: the master first, the others in their order. Errors name the paths.
 StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::filesystem::path>& paths,
                                                       const std::vector<const DeviceInfo*>& devices);
 
 // Reads one device's body stream: .kmbs (kinmocap body stream), .csv (k4abt semicolon CSV with its
 // sibling orientations file), .json (Azure Kinect Samples offline_processor). Metadata for imports
-// comes from a sidecar `<file>.device.json` when present. An empty serial becomes the file stem.
+// comes from a sidecar `<file>.device.json` when present. An empty serial becomes DefaultSerial(path).
 // Then SanitizeDeviceStream (camera/stream_sanitizer.h) drops impossible samples: each kind of drop
 // is one spdlog::warn "<path>: <line>" and is kept in the stream's notes as "warning: <line>"
 // (printed by `import` and `info`, and written into a .kmbs made from the stream); with
