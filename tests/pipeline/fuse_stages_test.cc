@@ -4,6 +4,7 @@
 // its seconds and rewinds the sources.
 #include "kinmocap/pipeline/fuse_stages.h"
 
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
@@ -115,6 +116,55 @@ TEST_F(FuseStages, DeviceJointMapRemovesTheOffsetAlongTheRay) {
   EXPECT_NEAR((map.MasterColorFromDeviceJoint(p) - Eigen::Vector3d(0, 0, 1980)).norm(), 0.0, 1e-3);
   const DeviceJointMap none(Rigid3d(), 0.0);
   EXPECT_EQ(none.CorrectedDeviceJoint(p), p);
+}
+
+// The residual of `quality` for device d ("calibration residual device d vs device 0: RMS X mm ...").
+double ResidualRmsMm(const std::vector<std::string>& quality, int d) {
+  const std::string prefix = "calibration residual device " + std::to_string(d) + " vs device 0: RMS ";
+  for (const std::string& line : quality) {
+    if (line.rfind(prefix, 0) == 0) return std::stod(line.substr(prefix.size()));
+  }
+  ADD_FAILURE() << "no residual line for device " << d;
+  return 0.0;
+}
+
+TEST(FuseQuality, MirroredBodiesAreScoredWithTheLabelsFusionUses) {
+  // The person turns on the spot, so each camera sees the back for a while and reports the skeleton
+  // left/right mirrored (docs/simulator.md). With the true extrinsics the residual must read as the
+  // per-device error (tens of mm), not as the distance between a left and a right arm.
+  SimulatorOptions options = *PresetByName("turning");
+  options.duration_s = 20.0;
+  const SimulationResult sim = Simulate(options);
+  RigCalibration rig;
+  rig.master_color_from_master_depth = sim.truth.master_color_from_master_depth;
+  for (const DeviceGroundTruth& device : sim.truth.devices) {
+    DeviceExtrinsics extrinsics;
+    extrinsics.serial = device.serial;
+    extrinsics.role = device.role;
+    extrinsics.master_depth_from_device_depth = device.master_depth_from_device_depth;
+    rig.devices.push_back(extrinsics);
+  }
+  StatusOr<FuseSessionResult> fused = FuseSession(sim.streams, rig, {});
+  ASSERT_TRUE(fused.ok()) << fused.status().ToString();
+  bool swapped = false;
+  for (const std::string& line : fused->quality)
+    swapped = swapped || line.find("mirror-swapped") != std::string::npos;
+  EXPECT_TRUE(swapped);
+
+  // Label by label (the residual before), the mirrored sets dominate it.
+  std::vector<Rigid3d> transforms;
+  for (std::size_t d = 0; d < rig.devices.size(); ++d)
+    transforms.push_back(rig.MasterColorFromDeviceDepth(d));
+  std::vector<std::size_t> all(fused->sync.result.sets.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = i;
+  const CalibrationResidualReport label_by_label =
+      CalibrationResidual(sim.streams, fused->sync.result.sets, transforms, all, QualityOptions());
+  for (int d = 1; d < static_cast<int>(rig.devices.size()); ++d) {
+    const double rms = ResidualRmsMm(fused->quality, d);
+    EXPECT_LT(rms, 70.0) << "device " << d;
+    ASSERT_GT(label_by_label.devices[d].overall.samples, 0);
+    EXPECT_LT(rms, label_by_label.devices[d].overall.rms_mm) << "device " << d;
+  }
 }
 
 TEST_F(FuseStages, DamagedFrameMidTakeIsAnErrorAndLeavesNoOutput) {

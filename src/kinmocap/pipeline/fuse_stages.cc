@@ -395,7 +395,11 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   for (const SyncedSet& set : sets) set_times.push_back(set.timestamp.count());
   StreamQualityAccumulator fused_quality(QualityOptions(), MedianFrameSpacingUs(set_times));
   set_times = {};
-  ResidualAccumulator residual(static_cast<int>(sources.size()), QualityOptions());
+  // The cross-device residual matches labels as fusion does: a subordinate's body that fits the master's
+  // better left/right-swapped (a camera seeing the person's back, or the master doing so) is scored swapped.
+  QualityOptions residual_options;
+  residual_options.allow_mirror_swap = true;
+  ResidualAccumulator residual(static_cast<int>(sources.size()), residual_options);
 
   // Pass 2: set by set.
   std::vector<std::string> serials;
