@@ -271,38 +271,26 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
   int color_index = -1, depth_index = -1, ir_index = -1;
   if (spec.color) {
     const ColorFormat f = *spec.color;
-    AVStream* s = f == ColorFormat::kMjpg   ? AddVideoStream(format,
-                                                           AV_CODEC_ID_MJPEG,
-                                                           0,
-                                                           AV_PIX_FMT_YUVJ422P,
-                                                           spec.color_width,
-                                                           spec.color_height,
-                                                           spec.fps,
-                                                           "COLOR")
-                  : f == ColorFormat::kNv12 ? AddVideoStream(format,
-                                                             AV_CODEC_ID_RAWVIDEO,
-                                                             MKTAG('N', 'V', '1', '2'),
-                                                             AV_PIX_FMT_NV12,
-                                                             spec.color_width,
-                                                             spec.color_height,
-                                                             spec.fps,
-                                                             "COLOR")
-                  : f == ColorFormat::kYuy2 ? AddVideoStream(format,
-                                                             AV_CODEC_ID_RAWVIDEO,
-                                                             MKTAG('Y', 'U', 'Y', '2'),
-                                                             AV_PIX_FMT_YUYV422,
-                                                             spec.color_width,
-                                                             spec.color_height,
-                                                             spec.fps,
-                                                             "COLOR")
-                                            : AddVideoStream(format,
-                                                             AV_CODEC_ID_RAWVIDEO,
-                                                             MKTAG('B', 'G', 'R', 'A'),
-                                                             AV_PIX_FMT_BGRA,
-                                                             spec.color_width,
-                                                             spec.color_height,
-                                                             spec.fps,
-                                                             "COLOR");
+    // How k4arecorder stores each colour format: MJPG as MJPEG, the others raw with their FourCC.
+    struct Coding {
+      AVCodecID codec;
+      std::uint32_t tag;
+      AVPixelFormat pixels;
+    };
+    const Coding coding = f == ColorFormat::kMjpg ? Coding{AV_CODEC_ID_MJPEG, 0, AV_PIX_FMT_YUVJ422P}
+                          : f == ColorFormat::kNv12
+                              ? Coding{AV_CODEC_ID_RAWVIDEO, MKTAG('N', 'V', '1', '2'), AV_PIX_FMT_NV12}
+                          : f == ColorFormat::kYuy2
+                              ? Coding{AV_CODEC_ID_RAWVIDEO, MKTAG('Y', 'U', 'Y', '2'), AV_PIX_FMT_YUYV422}
+                              : Coding{AV_CODEC_ID_RAWVIDEO, MKTAG('B', 'G', 'R', 'A'), AV_PIX_FMT_BGRA};
+    AVStream* s = AddVideoStream(format,
+                                 coding.codec,
+                                 coding.tag,
+                                 coding.pixels,
+                                 spec.color_width,
+                                 spec.color_height,
+                                 spec.fps,
+                                 "COLOR");
     if (spec.track_tags) av_dict_set(&s->metadata, "K4A_COLOR_TRACK", "1001", 0);
     const std::string mode = std::string(ColorFormatName(f)) + "_720P";
     av_dict_set(&s->metadata, "K4A_COLOR_MODE", mode.c_str(), 0);

@@ -652,27 +652,18 @@ void DetectCharuco(const BoardSpec& spec,
   }
   std::vector<cv::Point2f> charuco_corners;
   std::vector<int> charuco_ids;
-  if (camera) {
-    cv::aruco::interpolateCornersCharuco(kept_corners,
-                                         kept_ids,
-                                         grey,
-                                         board,
-                                         charuco_corners,
-                                         charuco_ids,
-                                         camera->camera_matrix,
-                                         camera->dist_coeffs,
-                                         options.charuco_min_markers);
-  } else {
-    cv::aruco::interpolateCornersCharuco(kept_corners,
-                                         kept_ids,
-                                         grey,
-                                         board,
-                                         charuco_corners,
-                                         charuco_ids,
-                                         cv::noArray(),
-                                         cv::noArray(),
-                                         options.charuco_min_markers);
-  }
+  // With the camera model the corners are interpolated through it; without, by the markers' homography.
+  const cv::_InputArray camera_matrix = camera ? cv::_InputArray(camera->camera_matrix) : cv::_InputArray();
+  const cv::_InputArray dist_coeffs = camera ? cv::_InputArray(camera->dist_coeffs) : cv::_InputArray();
+  cv::aruco::interpolateCornersCharuco(kept_corners,
+                                       kept_ids,
+                                       grey,
+                                       board,
+                                       charuco_corners,
+                                       charuco_ids,
+                                       camera_matrix,
+                                       dist_coeffs,
+                                       options.charuco_min_markers);
   if (static_cast<int>(charuco_ids.size()) < options.min_charuco_corners) {
     detection->message = "only " + std::to_string(charuco_ids.size()) + " ChArUco corners (need " +
                          std::to_string(options.min_charuco_corners) + ")";
