@@ -145,6 +145,9 @@ TEST(GroundTruthFileTest, CorruptFilesAreErrorsNamingTheFileAndField) {
   EXPECT_THAT(parse_error(json.substr(0, json.size() / 2), csv), HasSubstr("t.json: JSON syntax error"));
   EXPECT_THAT(parse_error(replace(json, "\"fps\": 30.0", "\"fps\": \"x\""), csv),
               HasSubstr("t.json: fps: expected a number"));
+  // A number beyond double's range is an error, not an exception (found by fuzz/ground_truth_fuzzer).
+  EXPECT_THAT(parse_error(replace(json, "\"fps\": 30.0", "\"fps\": 3.7E94510471"), csv),
+              HasSubstr("t.json: invalid JSON: [json.exception.out_of_range.406] number overflow"));
   EXPECT_THAT(parse_error(replace(json, "\"role\": \"MASTER\"", "\"role\": \"BOSS\""), csv),
               HasSubstr("t.json: devices[0].role: unknown role 'BOSS'"));
   EXPECT_THAT(parse_error(replace(json, "\"rotation_wxyz\": [", "\"rotation_wxyz\": [7, "), csv),
@@ -393,6 +396,41 @@ TEST(GroundTruthStreaming, DamagedRowsAreErrorsNamingTheFileAndLine) {
   EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
               HasSubstr(name + ":6: master_timestamp_us goes back in time (-5 after " + frame1_time + ")"));
   std::filesystem::remove_all(dir);
+}
+
+TEST(GroundTruthStreaming, AClaimedSampleCountIsCheckedNotAllocated) {
+  // A damaged header claiming 10^8 captures: the reader's duplicate check holds one bit per person of the
+  // current frame (not 10^8 x people), reads every row and then names the shortfall.
+  const GroundTruth truth = SimulatedTruth();  // 60 samples x 2 people
+  const std::filesystem::path dir = CreateTestDir("claimed_samples");
+  ASSERT_TRUE(WriteGroundTruth(dir, truth).ok());
+  const std::filesystem::path json_path = dir / kGroundTruthJsonName;
+  std::string json = ReadText(json_path);
+  const std::string key = "\"num_samples\": 60";
+  const std::size_t at = json.find(key);
+  ASSERT_NE(at, std::string::npos);
+  json.replace(at, key.size(), "\"num_samples\": 100000000");
+  WriteText(json_path, json);
+  const StatusOr<std::vector<TruthJointsRow>> rows = ReadAllRows(dir, 2);
+  EXPECT_THAT(ErrorOf(rows), HasSubstr("expected 200000000 rows (samples x people), got 120"));
+}
+
+TEST(GroundTruthStreaming, AnEarlierFramesRowIsAnOrderError) {
+  const GroundTruth truth = SimulatedTruth();
+  const std::filesystem::path dir = CreateTestDir("order");
+  ASSERT_TRUE(WriteGroundTruth(dir, truth).ok());
+  const std::filesystem::path csv_path = dir / kGroundTruthJointsName;
+  std::string csv = ReadText(csv_path);
+  // Move the first data row (frame 0, person 0) to the end.
+  const std::size_t first = csv.find('\n') + 1;
+  const std::size_t second = csv.find('\n', first) + 1;
+  const std::string row = csv.substr(first, second - first);
+  csv.erase(first, second - first);
+  csv += row;
+  WriteText(csv_path, csv);
+  EXPECT_TRUE(ReadGroundTruth(dir).ok());  // the whole-file parser does not need the order
+  EXPECT_THAT(ErrorOf(ReadAllRows(dir, 2)),
+              HasSubstr(":121: rows must be in frame order (frame 0 after frame 59)"));
 }
 
 TEST(GroundTruthStreaming, HeaderSkipsTheLabelTableButNotTheJsonSyntax) {

@@ -204,6 +204,8 @@ TEST(ScenarioReaderTest, ImpossibleValuesAreErrorsNamingTheField) {
   ExpectError(R"([1, 2])", "scenario: expected an object");
   ExpectError(R"({"rig": 3})", "rig: expected an object, got a number");
   ExpectError(R"({"seed": 1,})", "JSON syntax error at byte");
+  ExpectError(R"({"duration_s": 1e99999})",
+              "invalid JSON: [json.exception.out_of_range.406] number overflow");
 }
 
 TEST(ScenarioReaderTest, BvhPathsAreRelativeToTheScenarioFile) {

@@ -149,6 +149,10 @@ Status JsonSyntaxError(const std::string& json_name, std::size_t byte) {
   return DataLossError(json_name + ": JSON syntax error at byte " + std::to_string(byte));
 }
 
+Status InvalidJsonError(const std::string& json_name, const Json::exception& error) {
+  return DataLossError(json_name + ": invalid JSON: " + error.what());
+}
+
 Status CheckNumSamples(const JsonReader& r, std::int64_t num_samples) {
   if (num_samples < 0 || num_samples > 100'000'000) return r.Error("num_samples", "out of range");
   return Status::Ok();
@@ -234,7 +238,10 @@ class JointsCsvScanner {
         num_samples_(num_samples),
         num_people_(num_people),
         in_order_(in_order),
-        seen_(static_cast<std::size_t>(num_samples) * num_people, false) {}
+        expected_rows_(static_cast<std::uint64_t>(num_samples) * num_people),
+        // In order, a duplicate can only be in the current frame: one bit per person, not per row (the
+        // reader's memory must not follow num_samples, which only the file claims).
+        seen_(in_order ? num_people : static_cast<std::size_t>(expected_rows_), false) {}
 
   // The next data row; false at the end (after checking the row count).
   StatusOr<bool> Next(std::string_view joints_csv, TruthJointsRow* row) {
@@ -275,7 +282,15 @@ class JointsCsvScanner {
           person >= static_cast<std::int64_t>(num_people_)) {
         return DataLossError(where + ": frame or person index out of range");
       }
-      const size_t slot = static_cast<size_t>(frame) * num_people_ + static_cast<size_t>(person);
+      size_t slot = static_cast<size_t>(frame) * num_people_ + static_cast<size_t>(person);
+      if (in_order_) {
+        if (data_rows_ > 0 && frame < last_frame_) {
+          return DataLossError(where + ": rows must be in frame order (frame " + std::to_string(frame) +
+                               " after frame " + std::to_string(last_frame_) + ")");
+        }
+        if (data_rows_ > 0 && frame > last_frame_) std::fill(seen_.begin(), seen_.end(), false);
+        slot = static_cast<size_t>(person);
+      }
       if (seen_[slot]) return DataLossError(where + ": duplicate row for this frame and person");
       seen_[slot] = true;
       row->frame_index = static_cast<int>(frame);
@@ -291,10 +306,6 @@ class JointsCsvScanner {
         }
       }
       if (in_order_ && data_rows_ > 0) {
-        if (frame < last_frame_) {
-          return DataLossError(where + ": rows must be in frame order (frame " + std::to_string(frame) +
-                               " after frame " + std::to_string(last_frame_) + ")");
-        }
         if (frame == last_frame_ && timestamp != last_timestamp_) {
           return DataLossError(where + ": master_timestamp_us differs from the earlier row of frame " +
                                std::to_string(frame));
@@ -310,8 +321,8 @@ class JointsCsvScanner {
       return true;
     }
     if (line_number_ == 0) return DataLossError(name_ + ": empty file");
-    if (data_rows_ != seen_.size()) {
-      return DataLossError(name_ + ": expected " + std::to_string(seen_.size()) +
+    if (data_rows_ != expected_rows_) {
+      return DataLossError(name_ + ": expected " + std::to_string(expected_rows_) +
                            " rows (samples x people), got " + std::to_string(data_rows_));
     }
     return false;
@@ -325,7 +336,8 @@ class JointsCsvScanner {
   std::int64_t num_samples_;
   std::size_t num_people_;
   bool in_order_;
-  std::vector<bool> seen_;  // per (frame, person)
+  std::uint64_t expected_rows_;  // samples x people
+  std::vector<bool> seen_;       // per (frame, person); in order: per person of the current frame
   std::vector<std::string_view> fields_;
   std::size_t pos_ = 0;
   int line_number_ = 0;
@@ -562,6 +574,8 @@ StatusOr<GroundTruth> ParseGroundTruth(std::string_view json_text,
     root = Json::parse(json_text.begin(), json_text.end());
   } catch (const Json::parse_error& error) {
     return JsonSyntaxError(std::string(json_name), error.byte);
+  } catch (const Json::exception& error) {  // e.g. a number beyond double's range
+    return InvalidJsonError(std::string(json_name), error);
   }
   GroundTruth truth;
   std::int64_t num_samples = 0;
@@ -674,6 +688,8 @@ StatusOr<GroundTruth> ReadGroundTruthHeader(const std::filesystem::path& directo
         ReleasingIterator(&file, 0, &released), ReleasingIterator(&file, size, &released), skip_labels);
   } catch (const Json::parse_error& error) {
     return JsonSyntaxError(json_name, error.byte);
+  } catch (const Json::exception& error) {  // e.g. a number beyond double's range
+    return InvalidJsonError(json_name, error);
   }
   file.DropRange(released, size);
   GroundTruth truth;

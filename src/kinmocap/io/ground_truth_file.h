@@ -83,7 +83,8 @@ struct TruthJointsRow {
 };
 
 // Reads ground_truth_joints.csv row by row: the file is mapped and the pages read are released as the
-// reader goes (memory: a few MB of file pages and one bit per row for the duplicate check). Every line
+// reader goes (memory: a few MB of file pages and one bit per person of the current frame for the duplicate check,
+// whatever num_samples the file claims). Every line
 // is checked by the same code, with the same messages, as ParseGroundTruth checks it (file name and line
 // number): the header line, the field count, the numbers, frame and person in range (the frame against
 // ground_truth.json's num_samples, which Open reads from the top of that file), no duplicate (frame,

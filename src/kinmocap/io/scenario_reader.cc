@@ -739,6 +739,8 @@ StatusOr<SimulatorOptions> ParseScenarioJson(std::string_view text,
   } catch (const Json::parse_error& error) {
     return with_prefix(InvalidArgumentError("JSON syntax error at byte " + std::to_string(error.byte) + ": " +
                                             std::string(error.what())));
+  } catch (const Json::exception& error) {  // e.g. a number beyond double's range
+    return with_prefix(InvalidArgumentError("invalid JSON: " + std::string(error.what())));
   }
   SimulatorOptions options;
   Context context{base_dir};
