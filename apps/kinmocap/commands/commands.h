@@ -4,9 +4,10 @@
 // (<command>_command.cc; board_commands.h for calibrate --board and
 // simulate-board). main.cc only parses arguments into these structs and calls
 // Run<Command>Impl; tests (apps/kinmocap/tests) call them directly. They wire
-// the library's stages (kinmocap/pipeline) to files. Each writes human-readable results to `out`, progress to
-// the spdlog logger (stderr), files atomically, and returns a Status whose message is the one error line the
-// CLI prints.
+// the library's stages (kinmocap/pipeline) to files. Each writes
+// human-readable results to `out`, progress to the spdlog logger (stderr),
+// files atomically, and returns a Status whose message is the one error line
+// the CLI prints.
 //
 // Example:
 //   DemoCommandOptions options;
