@@ -83,15 +83,15 @@ struct TruthJointsRow {
 };
 
 // Reads ground_truth_joints.csv row by row: the file is mapped and the pages read are released as the
-// reader goes (memory: a few MB of file pages and one bit per person of the current frame for the duplicate check,
-// whatever num_samples the file claims). Every line
-// is checked by the same code, with the same messages, as ParseGroundTruth checks it (file name and line
-// number): the header line, the field count, the numbers, frame and person in range (the frame against
-// ground_truth.json's num_samples, which Open reads from the top of that file), no duplicate (frame,
-// person) row, and at the end the row count (samples x people) and "empty file". A reader cannot sort, so
-// it also needs what WriteGroundTruth always writes and ParseGroundTruth does not require: rows in frame
-// order, one master timestamp per frame, timestamps that never go back (else an error naming the line).
-// Rows come in file order, so the rows of one frame come together.
+// reader goes (memory: a few MB of file pages and one bit per person of the current frame for the duplicate
+// check, whatever num_samples the file claims). Every line is checked by the same code, with the same
+// messages, as ParseGroundTruth checks it (file name and line number): the header line, the field count, the
+// numbers, frame and person in range (the frame against ground_truth.json's num_samples, which Open reads
+// from the top of that file), no duplicate (frame, person) row, and at the end the row count (samples x
+// people) and "empty file". A reader cannot sort, so it also needs what WriteGroundTruth always writes and
+// ParseGroundTruth does not require: rows in frame order, one master timestamp per frame, timestamps that
+// never go back (else an error naming the line). Rows come in file order, so the rows of one frame come
+// together.
 class GroundTruthJointsReader {
  public:
   // `num_people`: the header's people.size() (>= 0).
