@@ -142,6 +142,19 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small,
         real,
         std::min(real.duration_s, take_s));
   }
+
+  // Last, so that the scenarios above keep their seeds. The tracker reports the truth: what the temporal
+  // filter costs where there is nothing to smooth (issue 13: a filter that never makes things worse).
+  SimulatorOptions exact = Preset("walk_circle");
+  exact.noise.enabled = false;
+  exact.effects.left_right_swap.enabled = false;
+  exact.effects.frame_drops.enabled = false;
+  SinglePhase(&exact, "noiseless");
+  add("noiseless",
+      "walking the 1 m circle at 0.8 m/s with every joint reported exactly (no tracker noise, no mirrored "
+      "bodies, no drops)",
+      exact,
+      take_s);
   return out;
 }
 
@@ -277,6 +290,18 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   const PeopleEvaluation& k = out.Method("kinmocap")->evaluation;
   const PeopleEvaluation& p = out.Method("paper")->evaluation;
   const double k_mm = MeanOr(k, 1e9);
+  if (scenario.name == "noiseless") {
+    // On exact input the devices and the paper's rule (no filter) are exact too, so any smoothing loses
+    // to them: the goal here is the filter's cost against the same fusion unfiltered (issue 13 item 5).
+    const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
+    out.goals.push_back({"filter costs <= 1 mm on exact input",
+                         k_mm - MeanOr(r, 0.0) <= 1.0,
+                         Num(r.overall.mean_mm, 2) + " -> " + Num(k.overall.mean_mm, 2) + " mm"});
+    out.goals.push_back({"no duplicated person",
+                         k.duplicate_frames == 0,
+                         std::to_string(k.duplicate_frames) + " frames with a duplicate"});
+    return out;
+  }
   out.goals.push_back({"kinmocap <= paper",
                        k_mm <= MeanOr(p, 1e9),
                        Num(k.overall.mean_mm, 1) + " vs " + Num(p.overall.mean_mm, 1) + " mm"});
