@@ -1,6 +1,6 @@
 // kinmocap: one binary, one subcommand per job. Each subcommand only parses its arguments and calls
 // the typed, unit-tested Run<Command>Impl in commands/commands.h. Errors: one line on stderr naming the
-// file/field, exit code 1 (2 for bad command-line usage).
+// file/field, exit code 1 (2 for bad command-line usage; check-calibration: 3 when a device moved).
 #include "kinmocap/io/output_set.h"
 
 #include "commands/board_commands.h"
@@ -110,15 +110,18 @@ int main(int argc, char** argv) {
       "devices at once (one robust least-squares fit per device over the whole take), or with --board from a "
       "printed chessboard / ChArUco board seen by the colour cameras:\n"
       "  kinmocap calibrate dev0.kmbs dev1.kmbs dev2.kmbs --out calib.json\n"
+      "  kinmocap calibrate take1/ take2/ take3/ --out calib.json   (one rig from several takes, a folder "
+      "each)\n"
       "  kinmocap calibrate --board charuco:5x7:150mm:90mm:DICT_4X4_50 --images master/ sub1/ sub2/ "
       "--device-calibration master.json sub1.json sub2.json --out calib.json\n"
       "  kinmocap calibrate --board chessboard:9x6:80mm master.mkv sub1.mkv sub2.mkv --out calib.json");
   calibrate
       ->add_option("streams",
                    calibrate_options.streams,
-                   "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON); with "
-                   "--board: k4arecorder recordings (.mkv), one per device")
-      ->check(CLI::ExistingFile);
+                   "Per-device body streams, master first (.kmbs, k4abt CSV, offline_processor JSON), or "
+                   "take folders (the .kmbs files in each): several folders = one rig fitted to all takes "
+                   "together; with --board: k4arecorder recordings (.mkv), one per device")
+      ->check(CLI::ExistingPath);
   calibrate->add_option("--out", calibrate_options.out, "Calibration file to write (JSON)")->required();
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
   AddStrictFlag(calibrate, &calibrate_options.strict);
@@ -217,6 +220,62 @@ int main(int argc, char** argv) {
       throw CLI::ValidationError("calibrate --board", "give either --images or recordings, not both");
     }
   });
+
+  // check-calibration
+  kinmocap::CheckCalibrationCommandOptions check_options;
+  CLI::App* check_calibration = app.add_subcommand(
+      "check-calibration",
+      "Check a rig against a new take: per subordinate, this take's own joint calibration of the device "
+      "against the rig's (difference in mm and degrees, its uncertainty: a block bootstrap plus a systematic "
+      "floor, and the significance) and a verdict, ok or MOVED. Exit status 0 when every device agrees, 3 "
+      "when a device moved, 1 on error:\n"
+      "  kinmocap check-calibration --calib calib.json dev0.kmbs dev1.kmbs dev2.kmbs\n"
+      "  kinmocap check-calibration --calib calib.json today/");
+  check_calibration
+      ->add_option("--calib", check_options.calib, "Rig calibration file from `kinmocap calibrate`")
+      ->required();
+  check_calibration
+      ->add_option(
+          "streams",
+          check_options.streams,
+          "One take: per-device body streams (.kmbs, k4abt CSV, offline_processor JSON) or its folder")
+      ->required()
+      ->check(CLI::ExistingPath);
+  check_calibration->add_option("--seed", check_options.random_seed, "RANSAC and bootstrap seed")
+      ->capture_default_str();
+  check_calibration
+      ->add_option(
+          "--systematic-mm",
+          check_options.systematic_translation_mm,
+          "Take-to-take spread of an unmoved rig's translation (1 sigma, mm), added to the statistical "
+          "sigma in quadrature")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1000.0));
+  check_calibration
+      ->add_option("--systematic-deg",
+                   check_options.systematic_rotation_deg,
+                   "Take-to-take spread of an unmoved rig's rotation (1 sigma, degrees)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 90.0));
+  check_calibration
+      ->add_option(
+          "--sigmas", check_options.significance_sigmas, "A difference is significant at this many sigma")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 100.0));
+  check_calibration
+      ->add_option("--min-move-mm",
+                   check_options.min_translation_change_mm,
+                   "Smallest translation change reported as a move, mm")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 10000.0));
+  check_calibration
+      ->add_option("--min-move-deg",
+                   check_options.min_rotation_change_deg,
+                   "Smallest rotation change reported as a move, degrees")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 180.0));
+  AddStrictFlag(check_calibration, &check_options.strict);
+  AddSyncOptions(check_calibration, &check_options.sync);
 
   // simulate-board
   kinmocap::SimulateBoardCommandOptions simulate_board_options;
@@ -345,13 +404,13 @@ int main(int argc, char** argv) {
 
   // bench-accuracy
   kinmocap::BenchAccuracyCommandOptions bench_options;
-  CLI::App* bench =
-      app.add_subcommand("bench-accuracy",
-                         "Run the simulated scenario suite (paper phases, turning, back view, walking, two "
-                         "people crossing, range "
-                         "limit, frame drops, clock offset, standing, CMU motion) and compare the best "
-                         "single device, the paper's "
-                         "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
+  CLI::App* bench = app.add_subcommand(
+      "bench-accuracy",
+      "Run the simulated scenario suite (paper phases, turning, back view, walking, two "
+      "people crossing, range "
+      "limit, frame drops, clock offset, standing, CMU motion) and compare the best "
+      "single device, the paper's "
+      "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
   bench->add_flag("--small", bench_options.small, "Short takes (the CI form, ~2 min under sanitizers)");
   bench->add_option("--scenario", bench_options.scenarios, "Run only these scenarios (see --list)");
   bench
@@ -388,6 +447,12 @@ int main(int argc, char** argv) {
       return Finish(kinmocap::RunCalibrateBoardImpl(calibrate_board_options, std::cout));
     }
     if (*calibrate) return Finish(kinmocap::RunCalibrateImpl(calibrate_options, std::cout));
+    if (*check_calibration) {
+      bool moved = false;
+      const Status status = kinmocap::RunCheckCalibrationImpl(check_options, std::cout, &moved);
+      if (status.ok() && moved) return kinmocap::kExitCalibrationMoved;
+      return Finish(status);
+    }
     if (*simulate_board) return Finish(kinmocap::RunSimulateBoardImpl(simulate_board_options, std::cout));
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));

@@ -1,6 +1,7 @@
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/output_set.h"
+#include "kinmocap/pipeline/calibration_takes.h"
 #include "kinmocap/pipeline/fuse_stages.h"
 
 #include "commands/command_util.h"
@@ -13,6 +14,7 @@ namespace kinmocap {
 namespace {
 
 using internal::CheckOutputs;
+using internal::ExpandTakeArguments;
 using internal::Fixed;
 using internal::FolderOf;
 using internal::Guard;
@@ -112,8 +114,23 @@ fs::path CalibrationOptionsPath(const fs::path& calibration) {
 
 Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& out) {
   const fs::path options_path = CalibrationOptionsPath(command.out);
-  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, command.streams));
-  KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(command.streams, {command.strict}));
+  // One take (its stream files, or one folder), or one folder per take.
+  std::vector<std::vector<fs::path>> take_streams;
+  KINMOCAP_RETURN_IF_ERROR(ExpandTakeArguments(command.streams, &take_streams));
+  std::vector<fs::path> inputs;
+  for (const std::vector<fs::path>& streams : take_streams)
+    inputs.insert(inputs.end(), streams.begin(), streams.end());
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, inputs));
+  std::vector<CalibrationTake> takes;
+  for (std::size_t k = 0; k < take_streams.size(); ++k) {
+    const std::string name = take_streams.size() > 1 ? command.streams[k].string() : std::string("take");
+    StatusOr<SessionSources> sources = OpenSessionSources(take_streams[k], {command.strict});
+    if (!sources.ok()) {
+      if (take_streams.size() == 1) return sources.status();
+      return sources.status().WithPrefix("take '" + name + "'");
+    }
+    takes.push_back({name, std::move(sources).value()});
+  }
   KINMOCAP_ASSIGN_OR_RETURN(SessionSyncOptions sync, MakeSyncOptions(command.sync));
   CalibrateSessionOptions options;
   options.sync = sync;
@@ -125,17 +142,34 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   }
   options.joints.depth_offsets = *depth_offsets;
   return Guard("calibrate", [&]() -> Status {
-    std::string subsampled;
-    KINMOCAP_ASSIGN_OR_RETURN(CalibrateSessionResult result, CalibrateSources(sources, options, &subsampled));
-    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), command.streams));
+    KINMOCAP_ASSIGN_OR_RETURN(const CalibrateTakesResult takes_result, CalibrateTakes(takes, options));
+    const CalibrateSessionResult& result = takes_result.calibration;
+    const std::string& subsampled = takes_result.note;
+    KINMOCAP_ASSIGN_OR_RETURN(OutputSet outputs, OutputSet::Begin(FolderOf(command.out), inputs));
     KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs.Staged(command.out.filename()), result.rig));
     nlohmann::ordered_json effective = {{"command", "calibrate"},
                                         {"sync", SyncOptionsJson(options.sync)},
                                         {"joints", JointCalibrationOptionsJson(options.joints)},
                                         {"holdout_every_n_sets", options.holdout_every_n_sets}};
+    if (takes.size() > 1) {
+      nlohmann::ordered_json list = nlohmann::ordered_json::array();
+      for (const TakeSetsUsed& take : takes_result.takes) {
+        list.push_back({{"take", take.name}, {"sets", take.sets}, {"sets_used", take.sets_used}});
+      }
+      effective["takes"] = std::move(list);
+    }
     KINMOCAP_RETURN_IF_ERROR(
         WriteFileAtomically(outputs.Staged(options_path.filename()), effective.dump(2) + "\n"));
     KINMOCAP_RETURN_IF_ERROR(outputs.Commit());
+    if (takes.size() > 1) {
+      out << "one rig from " << takes.size() << " takes:";
+      for (std::size_t k = 0; k < takes_result.takes.size(); ++k) {
+        const TakeSetsUsed& take = takes_result.takes[k];
+        out << (k == 0 ? " " : ", ") << "'" << take.name << "' " << take.sets_used << " of " << take.sets
+            << " sets";
+      }
+      out << "\n";
+    }
     out << FormatCalibrationSummary(result);
     if (!subsampled.empty()) out << "long take: " << subsampled << "\n";
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";

@@ -2,7 +2,10 @@
 
 #include "kinmocap/io/output_set.h"
 
+#include <algorithm>
+#include <cctype>
 #include <memory>
+#include <optional>
 #include <spdlog/spdlog.h>
 
 namespace kinmocap::internal {
@@ -35,6 +38,55 @@ fs::path FolderOf(const fs::path& file) {
 
 Status CheckOutputs(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {
   for (const fs::path& output : outputs) KINMOCAP_RETURN_IF_ERROR(CheckOutputPath(output, inputs));
+  return Status::Ok();
+}
+
+StatusOr<std::vector<fs::path>> TakeFolderStreams(const fs::path& folder) {
+  std::vector<fs::path> streams;
+  std::error_code error;
+  for (const fs::directory_entry& entry : fs::directory_iterator(folder, error)) {
+    std::string extension = entry.path().extension().string();
+    std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) {
+      return static_cast<char>(std::tolower(c));
+    });
+    if (extension == ".kmbs" && entry.is_regular_file(error)) streams.push_back(entry.path());
+  }
+  if (error) return InvalidArgumentError("take folder '" + folder.string() + "': " + error.message());
+  if (streams.empty()) {
+    return InvalidArgumentError("take folder '" + folder.string() +
+                                "' holds no body streams (.kmbs); give a take as a folder of .kmbs files "
+                                "or as its stream files");
+  }
+  std::sort(streams.begin(), streams.end());
+  return streams;
+}
+
+Status ExpandTakeArguments(const std::vector<fs::path>& arguments,
+                           std::vector<std::vector<fs::path>>* takes) {
+  takes->clear();
+  std::error_code error;
+  std::optional<fs::path> file;
+  bool any_folder = false;
+  for (const fs::path& argument : arguments) {
+    if (fs::is_directory(argument, error)) {
+      any_folder = true;
+    } else if (!file) {
+      file = argument;
+    }
+  }
+  if (!any_folder) {
+    takes->push_back(arguments);
+    return Status::Ok();
+  }
+  if (file) {
+    return InvalidArgumentError("'" + file->string() +
+                                "' is a file among take folders: give either the stream files of one take or "
+                                "one folder per take");
+  }
+  for (const fs::path& folder : arguments) {
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<fs::path> streams, TakeFolderStreams(folder));
+    takes->push_back(std::move(streams));
+  }
   return Status::Ok();
 }
 

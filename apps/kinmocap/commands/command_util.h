@@ -68,6 +68,16 @@ std::function<void(double)> ProgressLogger(std::string what);
 // The folder a file is written in ("." for a bare name).
 std::filesystem::path FolderOf(const std::filesystem::path& file);
 
+// The body streams of a take folder: its .kmbs files (not those in subfolders), sorted by name (the session
+// order puts the master first). InvalidArgument naming the folder when it holds none.
+StatusOr<std::vector<std::filesystem::path>> TakeFolderStreams(const std::filesystem::path& folder);
+
+// Stream arguments that may be take folders: `takes` gets one entry per folder (its streams), or a single
+// entry with the arguments as given when none is a folder. Folders and stream files together are an
+// InvalidArgument error naming the first file.
+Status ExpandTakeArguments(const std::vector<std::filesystem::path>& arguments,
+                           std::vector<std::vector<std::filesystem::path>>* takes);
+
 // Before the work: none of `outputs` may be an input, a link or a special file (io/output_set.h), so a
 // command refuses at once instead of after minutes of work.
 Status CheckOutputs(const std::vector<std::filesystem::path>& outputs,

@@ -46,7 +46,9 @@ struct SimulateCommandOptions {
 Status RunSimulateImpl(const SimulateCommandOptions& options, std::ostream& out);
 
 struct CalibrateCommandOptions {
-  std::vector<std::filesystem::path> streams;  // master first
+  // One take: its stream files (master first) or its folder (the .kmbs files in it); several folders:
+  // one rig fitted to all takes together (pipeline/calibration_takes.h).
+  std::vector<std::filesystem::path> streams;
   std::filesystem::path out;
   int random_seed = 1;
   // Depth offsets along each device's rays (calib/depth_offset_refinement.h): "auto" (estimated when
@@ -56,6 +58,26 @@ struct CalibrateCommandOptions {
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };
 Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);
+
+// Exit status of `check-calibration` when a device has moved (0: all agree, 1: error, 2: usage).
+inline constexpr int kExitCalibrationMoved = 3;
+
+struct CheckCalibrationCommandOptions {
+  std::filesystem::path calib;                 // the rig (calibrate's output)
+  std::vector<std::filesystem::path> streams;  // one take: its stream files or its folder
+  int random_seed = 1;                         // RANSAC and bootstrap seed
+  // Decision (calib/calibration_check.h CalibrationCheckOptions): systematic floor (mm, degrees), sigmas,
+  // smallest move (mm, degrees).
+  double systematic_translation_mm = 3.0;
+  double systematic_rotation_deg = 0.3;
+  double significance_sigmas = 3.0;
+  double min_translation_change_mm = 10.0;
+  double min_rotation_change_deg = 0.5;
+  SyncCommandOptions sync;
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
+};
+// Prints the per-device table and verdicts; *moved (not null) tells whether any device moved.
+Status RunCheckCalibrationImpl(const CheckCalibrationCommandOptions& options, std::ostream& out, bool* moved);
 
 struct FuseCommandOptions {
   std::vector<std::filesystem::path> streams;

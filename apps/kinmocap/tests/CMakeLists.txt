@@ -24,6 +24,10 @@ kinmocap_add_cli_script_test(commands_test)
 # stereo images, a real recording, bad input.
 kinmocap_add_cli_script_test(board_commands_test)
 
+# A rig from several takes and a rig that moved (issue 13): calibrate with two take folders, check-calibration
+# of an unmoved take (exit 0) and of one with a subordinate moved 40 mm (exit 3), bad input (exit 1).
+kinmocap_add_cli_script_test(check_calibration_test)
+
 # The accuracy scenario suite (issue 6) in its small form: exits non-zero when any goal (kinmocap's fusion
 # never worse than the paper's rule or the best device, half the paper's error when turning, no identity
 # switch when two people cross, no duplicate, the filter's jitter and lag) is not met.

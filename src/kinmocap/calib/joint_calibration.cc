@@ -67,20 +67,6 @@ std::string DeviceLabel(const std::vector<DeviceStream>& streams, int device) {
   return out.str();
 }
 
-// The master body with the most joints at min_confidence (ties: lowest index), or -1.
-int PickMasterBody(const BodyFrame& frame, Confidence min_confidence) {
-  int best = -1;
-  int best_count = 0;
-  for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
-    const int count = frame.bodies[b].CountAtLeast(min_confidence);
-    if (count > best_count) {
-      best = static_cast<int>(b);
-      best_count = count;
-    }
-  }
-  return best;
-}
-
 PairData CollectPairs(const std::vector<DeviceStream>& streams,
                       const std::vector<SyncedSet>& sets,
                       int device,
@@ -438,6 +424,19 @@ void JointCalibrationOptions::Check() const {
   THROW_CHECK_LE(min_used_frame_fraction, 1.0, "min_used_frame_fraction must be in [0, 1]");
   THROW_CHECK_GE(random_seed, -1, "random_seed must be -1 (nondeterministic) or a seed >= 0");
   depth_offset.Check();
+}
+
+int PickMasterBody(const BodyFrame& frame, Confidence min_confidence) {
+  int best = -1;
+  int best_count = 0;
+  for (std::size_t b = 0; b < frame.bodies.size(); ++b) {
+    const int count = frame.bodies[b].CountAtLeast(min_confidence);
+    if (count > best_count) {
+      best = static_cast<int>(b);
+      best_count = count;
+    }
+  }
+  return best;
 }
 
 StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& streams,

@@ -134,6 +134,11 @@ struct JointCalibrationSummary {
   std::string depth_offset_report;                     // stage 4: why not used, or the solver's report
 };
 
+// Stage 1's choice of the master body in one set: the body with the most joints at min_confidence (ties:
+// the lowest index); -1 when no body has such a joint. Exposed so that checks of a calibration
+// (calib/calibration_check.h) pair the same bodies.
+int PickMasterBody(const BodyFrame& frame, Confidence min_confidence);
+
 // Calibrates every device of `streams` against device 0 (the master) from the joint pairs of
 // `sets` (as made by Synchronize for these streams). Returns the rig with, per subordinate,
 // master_depth_from_device_depth, residual RMS / median over the inlier pairs, frames and pairs

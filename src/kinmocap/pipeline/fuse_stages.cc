@@ -301,6 +301,8 @@ void AnglesAndProjections(const FusedFrame& frame,
   }
 }
 
+}  // namespace
+
 // Synchronization from the timelines, reading the motion window only if an estimate needs it.
 StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timelines,
                                          const std::vector<BodyFrameSource*>& sources,
@@ -314,8 +316,6 @@ StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timeli
   }
   return sync;
 }
-
-}  // namespace
 
 struct SessionSetReader::Impl {
   std::vector<DeviceJointMap> maps;
@@ -443,10 +443,6 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   return out;
 }
 
-namespace {
-
-// The frames that `sets` use, read from the sources into compact streams; the sets are renumbered to
-// index them.
 StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session,
                                                      std::vector<SyncedSet>* sets) {
   std::vector<DeviceStream> streams;
@@ -482,8 +478,6 @@ StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& sessi
   }
   return streams;
 }
-
-}  // namespace
 
 StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session,
                                                   const CalibrateSessionOptions& options,

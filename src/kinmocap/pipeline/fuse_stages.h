@@ -69,6 +69,18 @@ StatusOr<std::vector<DeviceStream>> ReadMotionWindow(const std::vector<BodyFrame
                                                      double window_s,
                                                      bool* truncated);
 
+// Synchronization from the timelines (ReadTimelines), reading the first kMotionWindowS seconds of every
+// source's bodies only when a motion-based clock offset is needed (the clock report says when a stream is
+// longer).
+StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timelines,
+                                         const std::vector<BodyFrameSource*>& sources,
+                                         const SessionSyncOptions& options);
+
+// The frames that `sets` use, read from the session's sources (rewound after) into compact streams,
+// one per source; the sets are renumbered to index them. Bounded by the sets, not the take.
+StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session,
+                                                     std::vector<SyncedSet>* sets);
+
 // Timelines, synchronization, then the session's synchronized sets one at a time with every device's frame
 // (joints corrected by the rig's DeviceJointMap) — the first stages of FuseSources for a consumer that is
 // not fusion (evaluation of each device alone).
