@@ -63,6 +63,7 @@ StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
                            {"position_min_cutoff_hz", f.position.min_cutoff_hz},
                            {"position_beta", f.position.beta},
                            {"position_noise_deadband_factor", f.position.noise_deadband_factor},
+                           {"position_compensate_lag", f.position.compensate_lag},
                            {"filter_orientations", f.filter_orientations},
                            {"max_gap_ms", std::chrono::duration<double, std::milli>(f.gap.max_gap).count()},
                            {"bone_lengths", f.bones.enabled}};

@@ -159,6 +159,7 @@ OneEuroVectorFilter::OneEuroVectorFilter(const OneEuroOptions& options) : option
 void OneEuroVectorFilter::Reset() {
   cutoff_.Reset();
   last_time_.reset();
+  state_.setZero();
   value_.setZero();
   last_raw_.setZero();
 }
@@ -171,11 +172,14 @@ Eigen::Vector3d OneEuroVectorFilter::Filter(const Eigen::Vector3d& value, micros
     case internal::SampleStep::kStart:
       if (last_time_.has_value()) ++num_restarts_;
       cutoff_.Reset();
+      state_ = value;
       value_ = value;
       break;
     case internal::SampleStep::kNext: {
       const double alpha = cutoff_.Update(options_, (value - last_raw_) / dt_s, dt_s);
-      value_ += alpha * (value - value_);
+      state_ += alpha * (value - state_);
+      value_ = state_;
+      if (options_.compensate_lag) value_ += cutoff_.SignificantVelocity() * (dt_s * (1.0 - alpha) / alpha);
       break;
     }
   }

@@ -37,6 +37,16 @@
 // Within 36 degrees the slerp is computed as a normalized linear interpolation
 // (same result to within 0.06 degrees, no trigonometry).
 //
+// kinmocap extension, lag compensation (OneEuroOptions::compensate_lag, off by default): a first-order
+// low-pass x^_i = x^_{i-1} + alpha (x_i - x^_{i-1}) following a ramp of velocity v settles at a lag
+// of v Te (1 - alpha) / alpha behind it. With the option on, the output is the filter state plus that
+// lag estimated from the significant velocity (the low-passed velocity shrunk by the dead band):
+// y_i = x^_i + v_s Te (1 - alpha) / alpha. The state itself is unchanged (the correction is not fed
+// back), so at rest (v_s = 0) the output is the plain filter's and on a ramp the steady-state lag is
+// removed. Predict() extrapolates the compensated output. Used for fused streams
+// (pipeline/session.h FusedStreamFilterOptions), where it brings the filter's cost on exact input
+// within 1 mm of the unfiltered fusion (docs/results.md).
+//
 // Default parameters (positions in mm at 30 fps, tuned by simulation): a still
 // joint with 10 mm per-axis noise that is temporally correlated like real Azure
 // Kinect body tracking (lag-1/2/3 autocorrelations ~0.67/0.38/0.03 on the still
@@ -91,6 +101,10 @@ struct OneEuroOptions {
   std::chrono::microseconds noise_time_constant{std::chrono::seconds(2)};
   // A sample more than this after the previous one restarts the filter; > 0.
   std::chrono::microseconds reset_gap{std::chrono::milliseconds(500)};
+  // Lag compensation (vector filter only): the output is the low-pass state plus the steady-state lag
+  // of a first-order low-pass on a ramp, SignificantVelocity() · Te · (1 − alpha) / alpha (see the
+  // header comment). Zero at rest (the dead band), so it never adds jitter to a still joint.
+  bool compensate_lag = false;
 
   void Check() const;
 };
@@ -194,7 +208,8 @@ class OneEuroVectorFilter {
   OneEuroOptions options_;
   internal::AdaptiveCutoff<3> cutoff_;
   std::optional<std::chrono::microseconds> last_time_;
-  Eigen::Vector3d value_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d state_ = Eigen::Vector3d::Zero();  // the low-pass state
+  Eigen::Vector3d value_ = Eigen::Vector3d::Zero();  // the output: state_ (+ the lag compensation)
   Eigen::Vector3d last_raw_ = Eigen::Vector3d::Zero();
   std::int64_t num_restarts_ = 0;
 };

@@ -344,8 +344,9 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
 TemporalFilterOptions FusedStreamFilterOptions() {
   TemporalFilterOptions options;
   options.position.min_cutoff_hz = 1.0;
-  options.position.beta = 0.2;
+  options.position.beta = 0.4;
   options.position.noise_deadband_factor = 0.3;
+  options.position.compensate_lag = true;
   return options;
 }
 

@@ -135,12 +135,13 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
                                                        const CalibrateSessionOptions& options);
 
 // The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
-// filter at min_cutoff 1.0 Hz, beta 0.2 Hz per mm/s (noise dead band factor 0.3). The filter module's
-// own defaults (0.15 Hz, 0.05) were tuned on a lone noisy joint and smooth the already averaged fused
-// joints so hard that slow motion lags (turning on the spot: MPJPE 27.0 -> 32.5 mm unfiltered ->
-// filtered). On the bench-accuracy suite these settings never raise MPJPE over the unfiltered fusion on
-// any scenario (mean 19.5 -> 17.9 mm) and still lower jitter at rest 8.8x (goal 3x); grid in
-// docs/results.md.
+// filter at min_cutoff 1.0 Hz, beta 0.4 Hz per mm/s (noise dead band factor 0.3) and lag compensation
+// (filter/one_euro.h). The filter module's own defaults (0.15 Hz, 0.05) were tuned on a lone noisy joint
+// and smooth the already averaged fused joints so hard that slow motion lags. On the bench-accuracy suite
+// these settings never raise MPJPE over the unfiltered fusion on any scenario, with either error model
+// (fast squats 0.2-0.3 mm lower), cost 0.13 mm on exact input (goal <= 1) and still lower jitter at rest
+// 8.4x (goal 3x); beta 0.2 without lag compensation cost 0.93 mm on exact input, and 0.02 mm on the short
+// fast squats. Grid in docs/results.md.
 TemporalFilterOptions FusedStreamFilterOptions();
 
 struct FuseSessionOptions {
