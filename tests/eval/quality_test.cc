@@ -349,9 +349,15 @@ TEST(QualityOnRealCsv, ResidualOfANoisedRigidCopy) {
   EXPECT_GT(report.devices[1].bones.mean_cv, report.devices[0].bones.mean_cv);
   EXPECT_GT(report.devices[1].jitter.mean_mm_per_frame2, report.devices[0].jitter.mean_mm_per_frame2);
   const std::vector<std::string> lines = FormatQualityReport(report);
-  ASSERT_EQ(lines.size(), 4u);
+  ASSERT_EQ(lines.size(), 5u);
   EXPECT_THAT(lines[0], HasSubstr("calibration residual device 1 vs device 0: RMS 8."));
-  EXPECT_THAT(lines[3], ::testing::StartsWith("fused: MEDIUM 94.8 %"));
+  // Isotropic noise of kSigma per axis: every joint's median distance is that of a chi(3) variable,
+  // 1.538 kSigma, so every group's median of those is too (within the sampling error of ~1000 sets).
+  const std::string prefix = "  median residual by joint group (mm): torso ";
+  ASSERT_THAT(lines[1], ::testing::StartsWith(prefix));
+  EXPECT_NEAR(std::stod(lines[1].substr(prefix.size())), 1.538 * kSigma, 0.1 * kSigma);
+  EXPECT_THAT(lines[1], HasSubstr(", feet "));
+  EXPECT_THAT(lines[4], ::testing::StartsWith("fused: MEDIUM 94.8 %"));
   for (const std::string& line : lines) std::printf("[ real CSV ] %s\n", line.c_str());
 }
 

@@ -1,5 +1,6 @@
 #include "kinmocap/eval/quality.h"
 
+#include "kinmocap/eval/people_metrics.h"
 #include "kinmocap/fusion/body_selection.h"
 #include "kinmocap/util/check.h"
 #include "kinmocap/util/statistics.h"
@@ -537,6 +538,26 @@ std::vector<std::string> FormatQualityReport(const QualityReport& report) {
                     (residual.sets_mirror_swapped > 0
                          ? Format(" (%.0f scored mirror-swapped)", residual.sets_mirror_swapped)
                          : std::string()));
+    // Per joint group: the median over the group's joints of each joint's median residual (where the
+    // devices disagree: the trunk little, hands and feet most, on real trackers).
+    std::array<std::vector<double>, kNumJointGroups> medians;
+    for (int j = 0; j < kNumJoints; ++j) {
+      const ResidualStats& stats = residual.per_joint[static_cast<std::size_t>(j)];
+      if (stats.samples > 0) {
+        medians[static_cast<std::size_t>(GroupOf(JointFromIndex(j)))].push_back(stats.median_mm);
+      }
+    }
+    std::string groups;
+    for (int g = 0; g < kNumJointGroups; ++g) {
+      std::vector<double>& values = medians[static_cast<std::size_t>(g)];
+      if (values.empty()) continue;
+      std::sort(values.begin(), values.end());
+      const std::size_t n = values.size();
+      const double median = n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+      groups += (groups.empty() ? "" : ", ") + std::string(JointGroupName(static_cast<JointGroup>(g))) +
+                Format(" %.1f", median);
+    }
+    if (!groups.empty()) lines.push_back("  median residual by joint group (mm): " + groups);
   }
   for (std::size_t d = 0; d < report.devices.size(); ++d) {
     lines.push_back(StreamLine("device " + std::to_string(d), report.devices[d]));
