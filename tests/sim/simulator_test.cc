@@ -541,6 +541,89 @@ TEST(SimulatorTest, NoiseGrowsWithDistanceAndIsCorrelatedInTime) {
   EXPECT_GT(std_by_device[1], 1.4 * std_by_device[0]);
 }
 
+// Mean coefficient of variation of the bone lengths of one device's first body, MEDIUM joints only.
+double MeanBoneCv(const DeviceStream& stream) {
+  double sum_cv = 0.0;
+  int bones = 0;
+  for (const Bone& bone : Bones()) {
+    double sum = 0.0, sum_sq = 0.0;
+    int n = 0;
+    for (const BodyFrame& frame : stream.frames) {
+      if (frame.bodies.empty()) continue;
+      const Joint& a = frame.bodies[0].joint(bone.parent);
+      const Joint& b = frame.bodies[0].joint(bone.child);
+      if (a.confidence != Confidence::kMedium || b.confidence != Confidence::kMedium) continue;
+      const double length = (a.position_mm - b.position_mm).cast<double>().norm();
+      sum += length;
+      sum_sq += length * length;
+      ++n;
+    }
+    if (n < 10) continue;
+    const double mean = sum / n;
+    sum_cv += std::sqrt(std::max(0.0, sum_sq / n - mean * mean)) / mean;
+    ++bones;
+  }
+  return bones > 0 ? sum_cv / bones : 0.0;
+}
+
+// The systematic model (issue 13): errors carried down the limbs, bone lengths steady per device. Against
+// the independent-joint defaults on the same take: steadier bones (real k4abt: CV 0.026-0.034), and hands
+// and feet that err more than the trunk relative to the body.
+TEST(SimulatorTest, SystematicModelKeepsBoneLengthsAndCarriesErrorsDownTheLimbs) {
+  SimulatorOptions options;
+  options.duration_s = 10.0;
+  options.effects.frame_drops.enabled = false;
+  options.rig.num_devices = 2;  // 90 degrees apart, the person facing between them (no mirrored bodies)
+  options.rig.placement = PlacementPreset::kArc;
+  options.rig.arc_deg = 90.0;
+  options.people[0].motion.type = MotionType::kSquats;
+  options.people[0].motion.heading_deg = 45.0;
+  EXPECT_FALSE(options.noise.HasSkeletonErrors());
+  const SimulationResult independent = Simulate(options);
+  options.noise = SystematicTrackerNoise();
+  EXPECT_TRUE(options.noise.HasSkeletonErrors());
+  const SimulationResult systematic = Simulate(options);
+  for (int device = 0; device < 2; ++device) {
+    const double cv_independent = MeanBoneCv(independent.streams[device]);
+    const double cv_systematic = MeanBoneCv(systematic.streams[device]);
+    std::printf("[figures] device %d bone-length CV: independent %.4f, systematic %.4f\n",
+                device,
+                cv_independent,
+                cv_systematic);
+    EXPECT_GT(cv_independent, 0.06) << device;
+    EXPECT_GT(cv_systematic, 0.01) << device;
+    EXPECT_LT(cv_systematic, 0.04) << device;
+    // Mean error per joint relative to the pelvis's (the ray bias and the body's common noise move every
+    // joint alike): the limb ends against the spine.
+    std::map<int, Eigen::Vector3d> pelvis_error;
+    const std::vector<JointError> errors = Errors(systematic, device);
+    for (const JointError& e : errors) {
+      if (e.joint == Index(JointId::kPelvis)) pelvis_error[e.frame] = e.error;
+    }
+    std::map<int, double> sum;
+    std::map<int, int> count;
+    for (const JointError& e : errors) {
+      if (e.confidence != Confidence::kMedium || pelvis_error.count(e.frame) == 0) continue;
+      sum[e.joint] += (e.error - pelvis_error[e.frame]).norm();
+      ++count[e.joint];
+    }
+    auto mean_error = [&](JointId j) { return sum[Index(j)] / std::max(1, count[Index(j)]); };
+    const double trunk = 0.5 * (mean_error(JointId::kSpineNavel) + mean_error(JointId::kSpineChest));
+    const double ends = 0.25 * (mean_error(JointId::kHandLeft) + mean_error(JointId::kHandRight) +
+                                mean_error(JointId::kFootLeft) + mean_error(JointId::kFootRight));
+    std::printf(
+        "[figures] device %d mean error relative to the pelvis: trunk %.1f mm, hands and feet %.1f mm\n",
+        device,
+        trunk,
+        ends);
+    EXPECT_GT(ends, 1.3 * trunk) << device;
+  }
+  // Noise off: the skeleton model is off too (reported positions exact).
+  options.noise.enabled = false;
+  const SimulationResult exact = Simulate(options);
+  for (const JointError& e : Errors(exact, 0)) EXPECT_LT(e.error.norm(), 1.0);
+}
+
 TEST(SimulatorTest, FrameDropsRemoveFrames) {
   SimulatorOptions options = ShortScenario(6.0);
   options.effects.frame_drops.probability = 0.15;

@@ -510,11 +510,24 @@ Status ParseNoise(const Json& j, const std::string& path, SimulatorNoiseOptions*
   KINMOCAP_RETURN_IF_ERROR(Fields::RequireObject(j, path));
   Fields f(j, path);
   KINMOCAP_RETURN_IF_ERROR(f.Bool("enabled", &n->enabled));
+  KINMOCAP_RETURN_IF_ERROR(f.Number("bone_scale_range", &n->bone_scale_range, Between(0, 0.2)));
+  KINMOCAP_RETURN_IF_ERROR(f.Number("bone_scale_noise_std", &n->bone_scale_noise_std, Between(0, 0.2)));
+  KINMOCAP_RETURN_IF_ERROR(
+      f.Number("bone_scale_correlation_time_s", &n->bone_scale_correlation_time_s, Positive(60)));
+  KINMOCAP_RETURN_IF_ERROR(
+      f.Number("bone_direction_bias_std_deg", &n->bone_direction_bias_std_deg, Between(0, 30)));
+  KINMOCAP_RETURN_IF_ERROR(f.Number("trunk_direction_factor", &n->trunk_direction_factor, Between(0, 1)));
+  KINMOCAP_RETURN_IF_ERROR(
+      f.Number("bone_direction_noise_std_deg", &n->bone_direction_noise_std_deg, Between(0, 30)));
+  KINMOCAP_RETURN_IF_ERROR(
+      f.Number("bone_direction_correlation_time_s", &n->bone_direction_correlation_time_s, Positive(10)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("base_std_mm", &n->base_std_mm, Between(0, 200)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("std_per_m_mm", &n->std_per_m_mm, Between(0, 100)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("axial_std_factor", &n->axial_std_factor, Between(0, 10)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("correlation_time_s", &n->correlation_time_s, Positive(10)));
+  KINMOCAP_RETURN_IF_ERROR(f.Number("body_noise_fraction", &n->body_noise_fraction, Between(0, 1)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("surface_bias_mm", &n->surface_bias_mm, Between(-100, 100)));
+  KINMOCAP_RETURN_IF_ERROR(f.Number("surface_bias_spread_mm", &n->surface_bias_spread_mm, Between(0, 100)));
   KINMOCAP_RETURN_IF_ERROR(
       f.Number("systematic_depth_offset_mm", &n->systematic_depth_offset_mm, Between(0, 100)));
   KINMOCAP_RETURN_IF_ERROR(f.Number("systematic_depth_scale", &n->systematic_depth_scale, Between(0, 0.05)));
@@ -707,11 +720,20 @@ OrderedJson EffectsToJson(const EffectsOptions& e) {
 OrderedJson NoiseToJson(const SimulatorNoiseOptions& n) {
   OrderedJson j;
   j["enabled"] = n.enabled;
+  j["bone_scale_range"] = n.bone_scale_range;
+  j["bone_scale_noise_std"] = n.bone_scale_noise_std;
+  j["bone_scale_correlation_time_s"] = n.bone_scale_correlation_time_s;
+  j["bone_direction_bias_std_deg"] = n.bone_direction_bias_std_deg;
+  j["trunk_direction_factor"] = n.trunk_direction_factor;
+  j["bone_direction_noise_std_deg"] = n.bone_direction_noise_std_deg;
+  j["bone_direction_correlation_time_s"] = n.bone_direction_correlation_time_s;
   j["base_std_mm"] = n.base_std_mm;
   j["std_per_m_mm"] = n.std_per_m_mm;
   j["axial_std_factor"] = n.axial_std_factor;
   j["correlation_time_s"] = n.correlation_time_s;
+  j["body_noise_fraction"] = n.body_noise_fraction;
   j["surface_bias_mm"] = n.surface_bias_mm;
+  j["surface_bias_spread_mm"] = n.surface_bias_spread_mm;
   j["systematic_depth_offset_mm"] = n.systematic_depth_offset_mm;
   j["systematic_depth_scale"] = n.systematic_depth_scale;
   j["per_joint_bias_std_mm"] = n.per_joint_bias_std_mm;

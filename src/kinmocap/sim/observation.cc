@@ -7,6 +7,24 @@
 namespace kinmocap {
 
 void SimulatorNoiseOptions::Check() const {
+  THROW_CHECK_GE(bone_scale_range, 0.0, "noise bone_scale_range");
+  THROW_CHECK_LE(bone_scale_range, 0.2, "noise bone_scale_range");
+  THROW_CHECK_GE(bone_scale_noise_std, 0.0, "noise bone_scale_noise_std");
+  THROW_CHECK_LE(bone_scale_noise_std, 0.2, "noise bone_scale_noise_std");
+  THROW_CHECK_GT(bone_scale_correlation_time_s, 0.0, "noise bone_scale_correlation_time_s");
+  THROW_CHECK_LE(bone_scale_correlation_time_s, 60.0, "noise bone_scale_correlation_time_s");
+  THROW_CHECK_GE(bone_direction_bias_std_deg, 0.0, "noise bone_direction_bias_std_deg");
+  THROW_CHECK_LE(bone_direction_bias_std_deg, 30.0, "noise bone_direction_bias_std_deg");
+  THROW_CHECK_GE(trunk_direction_factor, 0.0, "noise trunk_direction_factor");
+  THROW_CHECK_LE(trunk_direction_factor, 1.0, "noise trunk_direction_factor");
+  THROW_CHECK_GE(bone_direction_noise_std_deg, 0.0, "noise bone_direction_noise_std_deg");
+  THROW_CHECK_LE(bone_direction_noise_std_deg, 30.0, "noise bone_direction_noise_std_deg");
+  THROW_CHECK_GT(bone_direction_correlation_time_s, 0.0, "noise bone_direction_correlation_time_s");
+  THROW_CHECK_LE(bone_direction_correlation_time_s, 10.0, "noise bone_direction_correlation_time_s");
+  THROW_CHECK_GE(body_noise_fraction, 0.0, "noise body_noise_fraction");
+  THROW_CHECK_LE(body_noise_fraction, 1.0, "noise body_noise_fraction");
+  THROW_CHECK_GE(surface_bias_spread_mm, 0.0, "noise surface_bias_spread_mm");
+  THROW_CHECK_LE(surface_bias_spread_mm, 100.0, "noise surface_bias_spread_mm");
   THROW_CHECK_GE(base_std_mm, 0.0, "noise base_std_mm");
   THROW_CHECK_LE(base_std_mm, 200.0, "noise base_std_mm");
   THROW_CHECK_GE(std_per_m_mm, 0.0, "noise std_per_m_mm");
@@ -35,6 +53,29 @@ void SimulatorNoiseOptions::Check() const {
   THROW_CHECK_LE(out_of_view_error_factor, 20.0, "noise out_of_view_error_factor");
   THROW_CHECK_GE(strong_light_extra_std_mm, 0.0, "noise strong_light_extra_std_mm");
   THROW_CHECK_LE(strong_light_extra_std_mm, 500.0, "noise strong_light_extra_std_mm");
+}
+
+bool SimulatorNoiseOptions::HasSkeletonErrors() const {
+  return bone_scale_range > 0.0 || bone_scale_noise_std > 0.0 || bone_direction_bias_std_deg > 0.0 ||
+         bone_direction_noise_std_deg > 0.0;
+}
+
+SimulatorNoiseOptions SystematicTrackerNoise() {
+  SimulatorNoiseOptions n;
+  n.bone_scale_range = 0.02;
+  n.bone_scale_noise_std = 0.02;
+  n.bone_scale_correlation_time_s = 1.0;
+  n.bone_direction_bias_std_deg = 6.5;
+  n.trunk_direction_factor = 0.3;
+  n.bone_direction_noise_std_deg = 2.0;
+  n.bone_direction_correlation_time_s = 0.3;
+  n.base_std_mm = 1.5;
+  n.std_per_m_mm = 1.0;
+  n.body_noise_fraction = 0.85;
+  n.surface_bias_mm = 20.0;
+  n.surface_bias_spread_mm = 15.0;
+  n.per_joint_bias_std_mm = 2.0;
+  return n;
 }
 
 void OccluderOptions::Check(int num_devices) const {

@@ -27,6 +27,8 @@ enum SimStreamPurpose : std::uint64_t {
   kStreamNoise = 4,
   kStreamBias = 5,
   kStreamDeviceBias = 6,
+  kStreamSkeletonBias = 7,   // per device and person: bone scale, bone direction biases
+  kStreamSkeletonNoise = 8,  // per device: the bone direction and body noise processes
 };
 
 inline std::uint64_t SplitMix64(std::uint64_t& state) {

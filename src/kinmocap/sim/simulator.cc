@@ -4,6 +4,7 @@
 #include "kinmocap/sim/random.h"
 #include "kinmocap/util/check.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -20,6 +21,9 @@ struct JointNoiseState {
   double occlusion_weight = 0.0;                         // 0 = visible error only, 1 = fully predicted
   Eigen::Vector3d joint_bias_mm = Eigen::Vector3d::Zero();     // constant, device axes
   Eigen::Vector3d occluded_bias_mm = Eigen::Vector3d::Zero();  // constant, device axes
+  // Skeleton model, for the bone from this joint's parent to it (unused for the pelvis):
+  Eigen::Matrix3d bone_bias = Eigen::Matrix3d::Identity();  // constant rotation of its direction, device axes
+  Eigen::Vector3d bone_z = Eigen::Vector3d::Zero();         // unit-variance OU rotation vector
 };
 
 struct PersonTrackState {
@@ -27,6 +31,9 @@ struct PersonTrackState {
   std::uint32_t id = kInvalidBodyId;
   int lost_frames = 0;
   bool swapped = false;
+  double bone_scale = 1.0;                           // skeleton model: all bone lengths (constant) ...
+  double scale_z = 0.0;                              // ... and a unit-variance OU factor
+  Eigen::Vector3d body_z = Eigen::Vector3d::Zero();  // unit-variance OU shared by all joints
   std::array<JointNoiseState, kNumJoints> joints;
 };
 
@@ -34,6 +41,8 @@ struct DeviceState {
   internal::SimRandom jitter_rng;
   internal::SimRandom drop_rng;
   internal::SimRandom noise_rng;
+  internal::SimRandom skeleton_noise_rng;
+  double surface_bias_mm = 0.0;  // joints reported this far towards the camera along the ray
   double depth_offset_mm = 0.0;  // systematic depth error: offset ...
   double depth_scale = 0.0;      // ... and scale
   std::uint32_t next_id = 1;
@@ -44,8 +53,25 @@ struct DeviceState {
   explicit DeviceState(std::uint64_t seed, int device)
       : jitter_rng(internal::SubstreamSeed(seed, internal::kStreamJitter, device)),
         drop_rng(internal::SubstreamSeed(seed, internal::kStreamDrops, device)),
-        noise_rng(internal::SubstreamSeed(seed, internal::kStreamNoise, device)) {}
+        noise_rng(internal::SubstreamSeed(seed, internal::kStreamNoise, device)),
+        skeleton_noise_rng(internal::SubstreamSeed(seed, internal::kStreamSkeletonNoise, device)) {}
 };
+
+// Bones of the fitted trunk (ending at these joints): stiffer in the skeleton model.
+bool IsTrunkBone(JointId child) {
+  switch (child) {
+    case JointId::kSpineNavel:
+    case JointId::kSpineChest:
+    case JointId::kNeck:
+    case JointId::kClavicleLeft:
+    case JointId::kClavicleRight:
+    case JointId::kHipLeft:
+    case JointId::kHipRight:
+      return true;
+    default:
+      return false;
+  }
+}
 
 Eigen::Vector3d NormalVector3(internal::SimRandom& rng) {
   const double x = rng.Normal();
@@ -177,21 +203,40 @@ class Simulation {
 
  private:
   void InitDeviceStates() {
+    for (int j = 1; j < kNumJoints; ++j) {
+      THROW_CHECK(Index(*JointParent(JointFromIndex(j))) < j, "the skeleton model needs parents first");
+    }
     const SimulatorNoiseOptions& noise = options_.noise;
     for (int c = 0; c < static_cast<int>(devices_.size()); ++c) {
       DeviceState& state = states_.emplace_back(seed_, c);
       internal::SimRandom bias_rng(internal::SubstreamSeed(seed_, internal::kStreamDeviceBias, c));
       state.depth_offset_mm = bias_rng.Uniform(-1.0, 1.0) * noise.systematic_depth_offset_mm;
       state.depth_scale = bias_rng.Uniform(-1.0, 1.0) * noise.systematic_depth_scale;
+      state.surface_bias_mm =
+          noise.surface_bias_mm + bias_rng.Uniform(-1.0, 1.0) * noise.surface_bias_spread_mm;
       state.people.resize(people_.size());
       for (int p = 0; p < static_cast<int>(people_.size()); ++p) {
+        PersonTrackState& person = state.people[p];
         internal::SimRandom rng(internal::SubstreamSeed(seed_, internal::kStreamBias, c, p));
-        for (JointNoiseState& joint : state.people[p].joints) {
+        for (JointNoiseState& joint : person.joints) {
           // Stationary start of the OU processes.
           joint.visible_z = NormalVector3(rng);
           joint.occluded_z = NormalVector3(rng);
           joint.joint_bias_mm = NormalVector3(rng) * noise.per_joint_bias_std_mm;
           joint.occluded_bias_mm = RandomUnitVector(rng) * noise.occluded_bias_mm;
+        }
+        internal::SimRandom skeleton_rng(internal::SubstreamSeed(seed_, internal::kStreamSkeletonBias, c, p));
+        person.bone_scale = 1.0 + skeleton_rng.Uniform(-1.0, 1.0) * noise.bone_scale_range;
+        person.body_z = NormalVector3(skeleton_rng);
+        person.scale_z = skeleton_rng.Normal();
+        const double bias_std_rad = noise.bone_direction_bias_std_deg / kRadToDeg;
+        for (int j = 0; j < kNumJoints; ++j) {
+          JointNoiseState& joint = person.joints[j];
+          const Eigen::Vector3d axis = RandomUnitVector(skeleton_rng);
+          const double std_rad =
+              bias_std_rad * (IsTrunkBone(JointFromIndex(j)) ? noise.trunk_direction_factor : 1.0);
+          joint.bone_bias = Eigen::AngleAxisd(skeleton_rng.Normal() * std_rad, axis).toRotationMatrix();
+          joint.bone_z = NormalVector3(skeleton_rng);
         }
       }
     }
@@ -214,7 +259,7 @@ class Simulation {
       device.world_from_device_depth = devices_[c].world_from_device_depth;
       device.master_depth_from_device_depth = master_from_world * devices_[c].world_from_device_depth;
       if (options_.noise.enabled) {
-        device.depth_offset_mm = -options_.noise.surface_bias_mm + states_[c].depth_offset_mm;
+        device.depth_offset_mm = -states_[c].surface_bias_mm + states_[c].depth_offset_mm;
         device.depth_scale = states_[c].depth_scale;
       }
     }
@@ -347,7 +392,39 @@ class Simulation {
     const double b_visible = std::sqrt(std::max(0.0, 1.0 - a_visible * a_visible));
     const double a_occluded = dt_s > 0.0 ? std::exp(-dt_s / noise.occluded_correlation_time_s) : 1.0;
     const double b_occluded = std::sqrt(std::max(0.0, 1.0 - a_occluded * a_occluded));
+    const double a_bone = dt_s > 0.0 ? std::exp(-dt_s / noise.bone_direction_correlation_time_s) : 1.0;
+    const double b_bone = std::sqrt(std::max(0.0, 1.0 - a_bone * a_bone));
     const double blend = dt_s > 0.0 ? 1.0 - std::exp(-dt_s / noise.occlusion_blend_time_s) : 1.0;
+    const double a_scale = dt_s > 0.0 ? std::exp(-dt_s / noise.bone_scale_correlation_time_s) : 1.0;
+    const double b_scale = std::sqrt(std::max(0.0, 1.0 - a_scale * a_scale));
+    if (noise.enabled) {
+      track.scale_z = a_scale * track.scale_z + b_scale * state.skeleton_noise_rng.Normal();
+      track.body_z = a_visible * track.body_z + b_visible * NormalVector3(state.skeleton_noise_rng);
+      for (JointNoiseState& n : track.joints) {
+        n.bone_z = a_bone * n.bone_z + b_bone * NormalVector3(state.skeleton_noise_rng);
+      }
+    }
+
+    // The skeleton the tracker fits: rebuilt down the kinematic tree (SDK order has every parent before
+    // its children) with this device's bone scale and bone direction errors.
+    std::array<Eigen::Vector3d, kNumJoints> model_device = truth_device;
+    if (noise.enabled && noise.HasSkeletonErrors()) {
+      const double noise_std_rad = noise.bone_direction_noise_std_deg / kRadToDeg;
+      const double scale = track.bone_scale * (1.0 + noise.bone_scale_noise_std * track.scale_z);
+      for (int j = 1; j < kNumJoints; ++j) {
+        const int parent = Index(*JointParent(JointFromIndex(j)));
+        const JointNoiseState& n = track.joints[j];
+        const double factor = IsTrunkBone(JointFromIndex(j)) ? noise.trunk_direction_factor : 1.0;
+        const Eigen::Vector3d rotation_vector = (factor * noise_std_rad) * n.bone_z;
+        const double angle = rotation_vector.norm();
+        Eigen::Vector3d bone = n.bone_bias * (truth_device[j] - truth_device[parent]);
+        if (angle > 1e-12) bone = Eigen::AngleAxisd(angle, rotation_vector / angle) * bone;
+        model_device[j] = model_device[parent] + scale * bone;
+      }
+    }
+
+    const double shared = std::sqrt(noise.body_noise_fraction);
+    const double own = std::sqrt(1.0 - noise.body_noise_fraction);
     std::array<Eigen::Vector3f, kNumJoints> observed;
     for (int j = 0; j < kNumJoints; ++j) {
       JointNoiseState& n = track.joints[j];
@@ -359,7 +436,7 @@ class Simulation {
       }
       n.occlusion_weight += ((predicted ? 1.0 : 0.0) - n.occlusion_weight) * blend;
       Eigen::Vector3d error = Eigen::Vector3d::Zero();
-      const Eigen::Vector3d& p_device = truth_device[j];
+      const Eigen::Vector3d& p_device = model_device[j];
       const double distance_mm = p_device.norm();
       if (noise.enabled && distance_mm > 1e-6) {
         const Eigen::Vector3d ray = p_device / distance_mm;
@@ -371,9 +448,10 @@ class Simulation {
                                   noise.strong_light_extra_std_mm * noise.strong_light_extra_std_mm);
         }
         const double axial_std = lateral_std * noise.axial_std_factor;
-        error = lateral_std * (n.visible_z.x() * u + n.visible_z.y() * v) + axial_std * n.visible_z.z() * ray;
+        const Eigen::Vector3d z = shared * track.body_z + own * n.visible_z;
+        error = lateral_std * (z.x() * u + z.y() * v) + axial_std * z.z() * ray;
         const double ray_bias =
-            -noise.surface_bias_mm + state.depth_offset_mm + state.depth_scale * distance_mm;
+            -state.surface_bias_mm + state.depth_offset_mm + state.depth_scale * distance_mm;
         error += ray_bias * ray + n.joint_bias_mm;
         const double factor = (out_of_view & bit) ? noise.out_of_view_error_factor : 1.0;
         error += n.occlusion_weight * factor * (noise.occluded_std_mm * n.occluded_z + n.occluded_bias_mm);
