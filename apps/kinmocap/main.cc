@@ -408,7 +408,7 @@ int main(int argc, char** argv) {
       "bench-accuracy",
       "Run the simulated scenario suite (paper phases, turning, back view, walking, two "
       "people crossing, range "
-      "limit, frame drops, clock offset, standing, CMU motion) and compare the best "
+      "limit, frame drops, clock offset, standing, CMU motion, noiseless, fast squats) and compare the best "
       "single device, the paper's "
       "fusion and kinmocap's against the ground truth; exits 1 when a goal is not met");
   bench->add_flag("--small", bench_options.small, "Short takes (the CI form, ~2 min under sanitizers)");
@@ -421,6 +421,16 @@ int main(int argc, char** argv) {
   bench->add_option("--json", bench_options.json, "Also write every figure as JSON to this file");
   bench->add_option("--seed", bench_options.seed, "Base random seed")->capture_default_str();
   bench->add_flag("--list", bench_options.list, "List the scenarios and exit");
+  bench
+      ->add_option(
+          "--error-model",
+          bench_options.error_model,
+          "Tracker errors of every scenario: independent (per-joint noise and biases, the simulator's "
+          "defaults) or systematic (errors carried down the limbs, bone lengths steady per device, "
+          "ray bias 20 +- 15 mm per device: calibrated against real two-device takes, "
+          "docs/simulator.md 4.5)")
+      ->check(CLI::IsMember({"independent", "systematic"}))
+      ->capture_default_str();
 
   try {
     app.parse(argc, argv);

@@ -26,6 +26,7 @@ Status RunBenchAccuracyImpl(const BenchAccuracyCommandOptions& command, std::ost
   options.small = command.small;
   options.only = command.scenarios;
   options.seed = command.seed;
+  options.systematic_errors = command.error_model == "systematic";
   std::filesystem::path cmu_path = command.cmu_scenario;
   if (cmu_path.empty() && fs::exists("scenarios/cmu_walk.json")) cmu_path = "scenarios/cmu_walk.json";
   if (!cmu_path.empty()) {

@@ -131,6 +131,9 @@ struct BenchAccuracyCommandOptions {
   std::filesystem::path json;          // write every figure here (optional)
   std::int64_t seed = 1;
   bool list = false;  // list the scenarios and exit
+  // The tracker error model of every scenario: "independent" (the simulator's defaults) or "systematic"
+  // (sim/observation.h SystematicTrackerNoise).
+  std::string error_model = "independent";
 };
 // Prints the tables; FailedPrecondition ("N of M goals not met") when a goal fails, after writing
 // the JSON.

@@ -1,6 +1,7 @@
 #include "kinmocap/pipeline/accuracy_suite.h"
 
 #include "kinmocap/calib/joint_calibration.h"
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/sim/rig.h"
 #include "kinmocap/util/check.h"
 
@@ -155,6 +156,17 @@ std::vector<AccuracyScenario> AccuracyScenarios(bool small,
       "bodies, no drops)",
       exact,
       take_s);
+
+  // Fast motion (issue 13 item 5: the filter must not cost accuracy or bone lengths where joints move
+  // at >= 1.5 m/s): full squats every 1.2 s with the arms forward.
+  SimulatorOptions fast = Preset("arm_raises");
+  fast.people[0].motion.type = MotionType::kSquats;
+  fast.people[0].motion.period_s = 1.2;
+  SinglePhase(&fast, "fast_squats");
+  add("fast_squats",
+      "full squats every 1.2 s, arms forward (hands 1.9 m/s, head 1.6 m/s, pelvis 1.1 m/s at peak)",
+      fast,
+      take_s);
   return out;
 }
 
@@ -260,6 +272,10 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   KINMOCAP_ASSIGN_OR_RETURN(const RigStreams placed, ApplyRig(sim.streams, rig));  // as fusion sees them
   const std::vector<DeviceStream>& corrected = placed.streams;
   const std::vector<Rigid3d>& transforms = placed.master_color_from_device_depth;
+  const QualityOptions quality;
+  for (const DeviceStream& stream : sim.streams) {  // as the trackers report them
+    out.device_bone_cv.push_back(MeasureBoneLengthVariation(stream, quality).mean_cv);
+  }
   std::optional<MethodAccuracy> best;
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
     PeopleEvaluation e =
@@ -271,18 +287,23 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
                                : 0.0;
     if (covered < 0.5 || !e.overall.mean_mm) continue;
     if (!best || *e.overall.mean_mm < *best->evaluation.overall.mean_mm) {
-      best = MethodAccuracy{
-          "best device (" + std::string(d == 0 ? "master" : "sub" + std::to_string(d)) + ")", e};
+      best =
+          MethodAccuracy{"best device (" + std::string(d == 0 ? "master" : "sub" + std::to_string(d)) + ")",
+                         e,
+                         out.device_bone_cv[d]};
       out.best_device = sim.streams[d].info.serial;
     }
   }
   if (best) out.methods.push_back(*best);
-  out.methods.push_back(
-      {"paper", EvaluatePeople(PredictedFramesFromFused(paper.fused.frames), truth, options.metrics)});
-  out.methods.push_back(
-      {"kinmocap", EvaluatePeople(PredictedFramesFromFused(robust.fused.frames), truth, options.metrics)});
-  out.methods.push_back(
-      {"kinmocap_raw", EvaluatePeople(PredictedFramesFromFused(raw.fused.frames), truth, options.metrics)});
+  auto fused_method = [&](std::string name, const FuseSessionResult& result) {
+    return MethodAccuracy{
+        std::move(name),
+        EvaluatePeople(PredictedFramesFromFused(result.fused.frames), truth, options.metrics),
+        MeasureBoneLengthVariation(result.fused.frames, quality).mean_cv};
+  };
+  out.methods.push_back(fused_method("paper", paper));
+  out.methods.push_back(fused_method("kinmocap", robust));
+  out.methods.push_back(fused_method("kinmocap_raw", raw));
   out.swapped_bodies = robust.robust_stats.num_swapped;
   out.people_created = robust.robust_stats.num_people_created;
 
@@ -333,6 +354,18 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
                          Num(r.jitter_mm_per_frame2, 2) + " -> " + Num(k.jitter_mm_per_frame2, 2) +
                              " mm/frame^2 (" + Num(ratio, 1) + "x)"});
   }
+  if (scenario.name == "fast_squats") {
+    // Issue 13 item 5: on fast motion the filter costs neither accuracy nor bone lengths.
+    const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
+    out.goals.push_back({"filter MPJPE <= unfiltered on fast motion",
+                         k_mm <= MeanOr(r, 0.0),
+                         Num(k.overall.mean_mm, 2) + " vs " + Num(r.overall.mean_mm, 2) + " mm"});
+    const double best_cv = *std::min_element(out.device_bone_cv.begin(), out.device_bone_cv.end());
+    const double k_cv = out.Method("kinmocap")->bone_cv;
+    out.goals.push_back({"filtered bone-length CV <= best device's on fast motion",
+                         k_cv <= best_cv,
+                         Num(k_cv, 4) + " vs " + Num(best_cv, 4)});
+  }
   if (scenario.name == "walk_circle") {
     const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
     const double frame_ms = 1000.0 / scenario.simulation.rig.fps;
@@ -366,6 +399,13 @@ StatusOr<AccuracySuiteResult> RunAccuracySuite(
     }
     scenarios = std::move(chosen);
   }
+  if (options.systematic_errors) {
+    for (AccuracyScenario& s : scenarios) {
+      const bool enabled = s.simulation.noise.enabled;
+      s.simulation.noise = SystematicTrackerNoise();
+      s.simulation.noise.enabled = enabled;
+    }
+  }
   for (std::size_t i = 0; i < scenarios.size(); ++i) {
     if (progress) progress(scenarios[i].name, static_cast<int>(i), static_cast<int>(scenarios.size()));
     KINMOCAP_ASSIGN_OR_RETURN(ScenarioAccuracy s, RunScenario(scenarios[i], options));
@@ -389,7 +429,7 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
     char line[512];
     std::snprintf(line,
                   sizeof(line),
-                  "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5s %4s %6s\n",
+                  "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5s %4s %6s %7s\n",
                   "method",
                   "MPJPE",
                   "torso",
@@ -402,13 +442,14 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
                   "jitter",
                   "idsw",
                   "dup",
-                  "cover");
+                  "cover",
+                  "boneCV");
     out << line;
     for (const MethodAccuracy& m : s.methods) {
       const PeopleEvaluation& e = m.evaluation;
       std::snprintf(line,
                     sizeof(line),
-                    "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5lld %4lld %5.1f%%\n",
+                    "%-20s %8s %6s %6s %6s %6s %6s %6s %7s %8s %5lld %4lld %5.1f%% %7.4f\n",
                     m.name.c_str(),
                     Num(e.overall.mean_mm, 1).c_str(),
                     Num(e.per_group[0].mean_mm, 1).c_str(),
@@ -421,9 +462,15 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
                     Num(e.jitter_mm_per_frame2, 2).c_str(),
                     static_cast<long long>(e.id_switches),
                     static_cast<long long>(e.duplicate_frames),
-                    100.0 * e.overall.coverage);
+                    100.0 * e.overall.coverage,
+                    m.bone_cv);
       out << line;
     }
+    out << "bone-length CV per device alone:";
+    for (std::size_t d = 0; d < s.device_bone_cv.size(); ++d) {
+      out << " " << (d == 0 ? "master" : "sub" + std::to_string(d)) << " " << Num(s.device_bone_cv[d], 4);
+    }
+    out << "\n";
     out << "swaps undone per device (truth mirrored):";
     for (std::size_t d = 0; d < s.swapped_bodies.size(); ++d) {
       out << " " << (d == 0 ? "master" : "sub" + std::to_string(d)) << " " << s.swapped_bodies[d] << " ("
@@ -443,7 +490,9 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
          "|second "
          "difference of the error| in mm/frame^2, idsw = identity switches, dup = frames with a duplicated "
          "person, "
-         "cover = tracked joints evaluated)\n";
+         "cover = tracked joints evaluated, boneCV = mean coefficient of variation of the bone lengths over "
+         "the "
+         "MEDIUM joints)\n";
   return out.str();
 }
 
@@ -485,7 +534,8 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
                          {"duplicate_frames", e.duplicate_frames},
                          {"missed_person_frames", e.missed_person_frames},
                          {"unmatched_bodies", e.unmatched_bodies},
-                         {"person_frames_tracked", e.person_frames_tracked}});
+                         {"person_frames_tracked", e.person_frames_tracked},
+                         {"bone_cv", m.bone_cv}});
     }
     nlohmann::ordered_json calibration = nlohmann::ordered_json::array();
     for (std::size_t d = 0; d < s.calibration_error.size(); ++d) {
@@ -503,6 +553,7 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
                          {"people", s.num_people},
                          {"calibration_error", calibration},
                          {"best_device", s.best_device},
+                         {"device_bone_cv", s.device_bone_cv},
                          {"methods", methods},
                          {"swapped_bodies", s.swapped_bodies},
                          {"truth_swapped_bodies", s.truth_swapped_bodies},

@@ -61,8 +61,11 @@ struct AccuracySuiteOptions {
   std::vector<std::string> only;        // scenario names to run; empty = all
   std::optional<SimulatorOptions> cmu;  // the CMU scenario's options, if available
   std::int64_t seed = 1;                // base seed
-  FuseSessionOptions fuse;              // fusion/filter options (method is set per method)
-  CalibrateSessionOptions calibrate;    // joint calibration options
+  // Every scenario's tracker errors from SystematicTrackerNoise() (sim/observation.h; a scenario without
+  // noise stays without) instead of its own (the independent-joint defaults).
+  bool systematic_errors = false;
+  FuseSessionOptions fuse;            // fusion/filter options (method is set per method)
+  CalibrateSessionOptions calibrate;  // joint calibration options
   PeopleMetricsOptions metrics;
 
   void Check() const;
@@ -71,6 +74,9 @@ struct AccuracySuiteOptions {
 struct MethodAccuracy {
   std::string name;  // "best device (sub1)", "paper", "kinmocap", "kinmocap_raw"
   PeopleEvaluation evaluation;
+  // Bone-length variation without ground truth (eval/quality.h MeasureBoneLengthVariation, MEDIUM joints,
+  // one body followed): mean coefficient of variation over the bones. A rigid skeleton has 0.
+  double bone_cv = 0.0;
 };
 
 struct GoalCheck {
@@ -88,6 +94,7 @@ struct ScenarioAccuracy {
   std::vector<std::string> serials;
   std::vector<ExtrinsicError> calibration_error;   // per device (master: 0)
   std::string best_device;                         // serial of the best single device
+  std::vector<double> device_bone_cv;              // per device alone: mean bone-length CV (as bone_cv)
   std::vector<MethodAccuracy> methods;             // best device, paper, kinmocap, kinmocap_raw
   std::vector<std::int64_t> swapped_bodies;        // kinmocap: per device, bodies whose labelling was undone
   std::vector<std::int64_t> truth_swapped_bodies;  // truth: per device, bodies the simulator mirrored
