@@ -16,28 +16,6 @@ constexpr std::int64_t kTakeGapUs = 1'000'000;
 
 std::string Quote(const std::string& name) { return "'" + name + "'"; }
 
-// Every stride-th set.
-std::vector<SyncedSet> EveryNth(const std::vector<SyncedSet>& sets, std::size_t stride) {
-  if (stride <= 1) return sets;
-  std::vector<SyncedSet> out;
-  for (std::size_t i = 0; i < sets.size(); i += stride) out.push_back(sets[i]);
-  return out;
-}
-
-std::size_t StrideFor(std::size_t total) {
-  return total > kMaxCalibrationSets ? (total + kMaxCalibrationSets - 1) / kMaxCalibrationSets : 1;
-}
-
-std::string SubsampledLine(std::size_t used, std::size_t total, std::size_t stride) {
-  return "used " + std::to_string(used) + " of " + std::to_string(total) + " synchronized sets (every " +
-         std::to_string(stride) + "th)";
-}
-
-StatusOr<SessionSync> SyncTake(const SessionSources& sources, const SessionSyncOptions& options) {
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> timelines, ReadTimelines(sources));
-  return SynchronizeSources(timelines, sources.pointers(), options);
-}
-
 // Take `k`'s device order mapped onto the first take's: index[d_k] = d_0. Errors name the take.
 StatusOr<std::vector<std::size_t>> MatchDevices(const CalibrationTake& first, const CalibrationTake& take) {
   const auto serial_of = [](const CalibrationTake& t, std::size_t d) {
@@ -98,7 +76,7 @@ StatusOr<CalibrateTakesResult> CalibrateTakes(const std::vector<CalibrationTake>
   if (takes.size() == 1) {
     KINMOCAP_ASSIGN_OR_RETURN(out.calibration, CalibrateSources(takes[0].sources, options, &out.note));
     const std::size_t total = out.calibration.sync.result.sets.size();
-    const std::size_t stride = StrideFor(total);
+    const std::size_t stride = CalibrationSetStride(total);
     out.takes.push_back({takes[0].name, total, (total + stride - 1) / stride});
     return out;
   }
@@ -120,13 +98,13 @@ StatusOr<CalibrateTakesResult> CalibrateTakes(const std::vector<CalibrationTake>
   std::vector<SessionSync> syncs;
   std::size_t total = 0;
   for (const CalibrationTake& take : takes) {
-    StatusOr<SessionSync> sync = SyncTake(take.sources, options.sync);
+    StatusOr<SessionSync> sync = ReadAndSynchronize(take.sources, options.sync);
     if (!sync.ok()) return sync.status().WithPrefix("take " + Quote(take.name));
     total += sync->result.sets.size();
     syncs.push_back(std::move(sync).value());
   }
   // 2. The sets used over all takes together, then only their frames, concatenated per device.
-  const std::size_t stride = StrideFor(total);
+  const std::size_t stride = CalibrationSetStride(total);
   const std::size_t num_devices = takes[0].sources.sources.size();
   std::vector<DeviceStream> combined(num_devices);
   SessionSync combined_sync;
@@ -134,7 +112,7 @@ StatusOr<CalibrateTakesResult> CalibrateTakes(const std::vector<CalibrationTake>
   std::size_t used_total = 0;
   std::int64_t next_start_us = 0;
   for (std::size_t k = 0; k < takes.size(); ++k) {
-    std::vector<SyncedSet> sets = EveryNth(syncs[k].result.sets, stride);
+    std::vector<SyncedSet> sets = EveryNthSet(syncs[k].result.sets, stride);
     used_total += sets.size();
     out.takes.push_back({takes[k].name, syncs[k].result.sets.size(), sets.size()});
     StatusOr<std::vector<DeviceStream>> read = ReadFramesOfSets(takes[k].sources, &sets);
@@ -170,7 +148,7 @@ StatusOr<CalibrateTakesResult> CalibrateTakes(const std::vector<CalibrationTake>
     next_start_us = LastTimestampUs(combined) + kTakeGapUs;
   }
   if (stride > 1) {
-    out.note = SubsampledLine(used_total, total, stride);
+    out.note = SubsampledSetsLine(used_total, total, stride);
     spdlog::info("calibrate: {}", out.note);
   }
   spdlog::info("calibrating one rig from {} takes ({} synchronized sets)", takes.size(), used_total);
@@ -196,11 +174,11 @@ StatusOr<CalibrationCheckResult> CheckCalibrationSources(const SessionSources& s
   std::vector<const DeviceInfo*> infos;
   for (const auto& source : sources.sources) infos.push_back(&source->info());
   KINMOCAP_RETURN_IF_ERROR(DeviceJointMaps(rig, infos).status());
-  KINMOCAP_ASSIGN_OR_RETURN(const SessionSync sync, SyncTake(sources, sync_options));
+  KINMOCAP_ASSIGN_OR_RETURN(const SessionSync sync, ReadAndSynchronize(sources, sync_options));
   const std::size_t total = sync.result.sets.size();
-  const std::size_t stride = StrideFor(total);
-  std::vector<SyncedSet> sets = EveryNth(sync.result.sets, stride);
-  if (stride > 1 && note != nullptr) *note = SubsampledLine(sets.size(), total, stride);
+  const std::size_t stride = CalibrationSetStride(total);
+  std::vector<SyncedSet> sets = EveryNthSet(sync.result.sets, stride);
+  if (stride > 1 && note != nullptr) *note = SubsampledSetsLine(sets.size(), total, stride);
   KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> streams, ReadFramesOfSets(sources, &sets));
   return CheckCalibration(rig, streams, sets, options);
 }

@@ -479,6 +479,27 @@ StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& sessi
   return streams;
 }
 
+std::size_t CalibrationSetStride(std::size_t total) {
+  return total > kMaxCalibrationSets ? (total + kMaxCalibrationSets - 1) / kMaxCalibrationSets : 1;
+}
+
+std::vector<SyncedSet> EveryNthSet(const std::vector<SyncedSet>& sets, std::size_t stride) {
+  if (stride <= 1) return sets;
+  std::vector<SyncedSet> out;
+  for (std::size_t i = 0; i < sets.size(); i += stride) out.push_back(sets[i]);
+  return out;
+}
+
+std::string SubsampledSetsLine(std::size_t used, std::size_t total, std::size_t stride) {
+  return "used " + std::to_string(used) + " of " + std::to_string(total) + " synchronized sets (every " +
+         std::to_string(stride) + "th)";
+}
+
+StatusOr<SessionSync> ReadAndSynchronize(const SessionSources& sources, const SessionSyncOptions& options) {
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> timelines, ReadTimelines(sources));
+  return SynchronizeSources(timelines, sources.pointers(), options);
+}
+
 StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session,
                                                   const CalibrateSessionOptions& options,
                                                   std::string* note) {
@@ -489,21 +510,14 @@ StatusOr<CalibrateSessionResult> CalibrateSources(const SessionSources& session,
         "calibration needs at least two device streams (master and a subordinate), got " +
         std::to_string(session.sources.size()));
   }
-  SessionSync sync;
-  {
-    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceStream> timelines, ReadTimelines(session));
-    KINMOCAP_ASSIGN_OR_RETURN(sync, SynchronizeSources(timelines, session.pointers(), options.sync));
-  }
+  KINMOCAP_ASSIGN_OR_RETURN(SessionSync sync, ReadAndSynchronize(session, options.sync));
   // The sets used: all of them, or every k-th of a long take.
   SessionSync used = sync;
   const std::size_t total = sync.result.sets.size();
-  if (total > kMaxCalibrationSets) {
-    const std::size_t stride = (total + kMaxCalibrationSets - 1) / kMaxCalibrationSets;
-    used.result.sets.clear();
-    for (std::size_t i = 0; i < total; i += stride) used.result.sets.push_back(sync.result.sets[i]);
-    const std::string line = "used " + std::to_string(used.result.sets.size()) + " of " +
-                             std::to_string(total) + " synchronized sets (every " + std::to_string(stride) +
-                             "th)";
+  const std::size_t stride = CalibrationSetStride(total);
+  if (stride > 1) {
+    used.result.sets = EveryNthSet(sync.result.sets, stride);
+    const std::string line = SubsampledSetsLine(used.result.sets.size(), total, stride);
     spdlog::info("calibrate: {}", line);
     if (note != nullptr) *note = line;
   }

@@ -165,6 +165,18 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& sources,
 // were used.
 inline constexpr std::size_t kMaxCalibrationSets = 18'000;
 
+// The subsampling of calibration sets, shared by one take (CalibrateSources), several takes and the
+// calibration check (pipeline/calibration_takes.h): the stride that keeps `total` sets (over all takes)
+// within kMaxCalibrationSets (1 when they fit), every stride-th set of `sets` (from the first), and the
+// summary line "used N of M synchronized sets (every k-th)".
+std::size_t CalibrationSetStride(std::size_t total);
+std::vector<SyncedSet> EveryNthSet(const std::vector<SyncedSet>& sets, std::size_t stride);
+std::string SubsampledSetsLine(std::size_t used, std::size_t total, std::size_t stride);
+
+// Pass 1 and synchronization of a take: ReadTimelines, then SynchronizeSources (the first stages of
+// CalibrateSources and of the checks of a rig).
+StatusOr<SessionSync> ReadAndSynchronize(const SessionSources& sources, const SessionSyncOptions& options);
+
 // CalibrateSession for a take of any length with bounded memory: timelines, synchronization, then only
 // the frames of the sets used are read (at most kMaxCalibrationSets). The same result as CalibrateSession
 // of the loaded streams when the take has no more sets than that. *note (when not null) gets the line
