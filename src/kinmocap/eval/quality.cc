@@ -551,11 +551,8 @@ std::vector<std::string> FormatQualityReport(const QualityReport& report) {
     for (int g = 0; g < kNumJointGroups; ++g) {
       std::vector<double>& values = medians[static_cast<std::size_t>(g)];
       if (values.empty()) continue;
-      std::sort(values.begin(), values.end());
-      const std::size_t n = values.size();
-      const double median = n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
       groups += (groups.empty() ? "" : ", ") + std::string(JointGroupName(static_cast<JointGroup>(g))) +
-                Format(" %.1f", median);
+                Format(" %.1f", Median(std::move(values)));
     }
     if (!groups.empty()) lines.push_back("  median residual by joint group (mm): " + groups);
   }
