@@ -397,7 +397,10 @@ class Simulation {
     const double blend = dt_s > 0.0 ? 1.0 - std::exp(-dt_s / noise.occlusion_blend_time_s) : 1.0;
     const double a_scale = dt_s > 0.0 ? std::exp(-dt_s / noise.bone_scale_correlation_time_s) : 1.0;
     const double b_scale = std::sqrt(std::max(0.0, 1.0 - a_scale * a_scale));
-    if (noise.enabled) {
+    // The skeleton-model and shared-noise processes draw from their own stream, only when one of them is
+    // used (the independent-joint defaults skip ~100 normal draws per body and frame).
+    const bool skeleton_errors = noise.enabled && noise.HasSkeletonErrors();
+    if (skeleton_errors || (noise.enabled && noise.body_noise_fraction > 0.0)) {
       track.scale_z = a_scale * track.scale_z + b_scale * state.skeleton_noise_rng.Normal();
       track.body_z = a_visible * track.body_z + b_visible * NormalVector3(state.skeleton_noise_rng);
       for (JointNoiseState& n : track.joints) {
@@ -408,7 +411,7 @@ class Simulation {
     // The skeleton the tracker fits: rebuilt down the kinematic tree (SDK order has every parent before
     // its children) with this device's bone scale and bone direction errors.
     std::array<Eigen::Vector3d, kNumJoints> model_device = truth_device;
-    if (noise.enabled && noise.HasSkeletonErrors()) {
+    if (skeleton_errors) {
       const double noise_std_rad = noise.bone_direction_noise_std_deg / kRadToDeg;
       const double scale = track.bone_scale * (1.0 + noise.bone_scale_noise_std * track.scale_z);
       for (int j = 1; j < kNumJoints; ++j) {
