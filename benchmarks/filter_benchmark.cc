@@ -4,9 +4,9 @@
 // is a realistic, continuous frame (timestamps keep increasing across the repeated motion).
 // Variants: the default stage (positions, orientations, streaming gap fill, bone lengths), positions
 // only, and the single building blocks per call.
-#include "kinmocap/filter/bone_length.h"
 #include "kinmocap/filter/one_euro.h"
 #include "kinmocap/filter/temporal_filter.h"
+#include "kinmocap/fusion/bone_length.h"
 
 #include <benchmark/benchmark.h>
 #include <cmath>

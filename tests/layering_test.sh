@@ -2,7 +2,8 @@
 # Usage: layering_test.sh SOURCE_DIR
 # The library's layering (docs/architecture.md): every #include "kinmocap/<module>/..." in src/kinmocap/<M>/
 # names M itself or a module M may depend on. The algorithm modules (sync, calib, fusion, filter,
-# kinematics) are peers: each depends on model/ and the layers below it, never on another peer.
+# kinematics) are peers: each depends on model/ and the layers below it, never on another peer — except
+# filter, the stage after fusion, which reuses fusion's bone-length model (fusion/bone_length.h).
 set -uo pipefail
 src="$1/src/kinmocap"
 base="util skeleton camera model"
@@ -13,7 +14,7 @@ declare -A allowed=(
   [camera]="util skeleton"
   [model]="util skeleton camera"
   [sim]="$base"
-  [sync]="$base" [calib]="$base" [fusion]="$base" [filter]="$base" [kinematics]="$base"
+  [sync]="$base" [calib]="$base" [fusion]="$base" [filter]="$base fusion" [kinematics]="$base"
   [eval]="$base sim $peers"
   [io]="$base sim $peers eval"
   [pipeline]="$base sim $peers eval io"

@@ -8,7 +8,7 @@
 //   2. short gaps (joint NONE: no device saw it) filled and marked predicted with
 //      confidence LOW (filter/gap_filler.h), long gaps left NONE;
 //   3. bone lengths estimated over a window and the segment lengths held to them
-//      (filter/bone_length.h).
+//      (fusion/bone_length.h).
 // Streaming (TemporalFilter::Process, causal): gaps are predicted at constant
 // velocity from the filter state (the velocity shrunk by the filter's dead band, so
 // a still joint is held still; orientation and sigma_mm of the last observation),
@@ -45,7 +45,7 @@
 //             << " -> " << s.bones.mean_cv_after << "\n";
 #pragma once
 
-#include "kinmocap/filter/bone_length.h"
+#include "kinmocap/fusion/bone_length.h"
 #include "kinmocap/filter/gap_filler.h"
 #include "kinmocap/filter/one_euro.h"
 #include "kinmocap/model/fused_body.h"

@@ -232,7 +232,14 @@ struct Consensus {
 
 }  // namespace
 
+BoneLengthOptions RobustFusionOptions::DefaultFusionBoneLengthOptions() {
+  BoneLengthOptions bones;
+  bones.mobility = BoneMobility::kSigma;
+  return bones;
+}
+
 void RobustFusionOptions::Check() const {
+  bones.Check();
   THROW_CHECK_GE(static_cast<int>(min_confidence),
                  static_cast<int>(Confidence::kLow),
                  "min_confidence must be LOW, MEDIUM or HIGH");
@@ -1067,7 +1074,10 @@ void DropTracks(const std::vector<char>& removed,
 }  // namespace
 
 RobustFuser::RobustFuser(std::vector<DeviceGeometry> devices, RobustFusionOptions options)
-    : devices_(std::move(devices)), options_(options) {
+    : devices_(std::move(devices)),
+      options_(options),
+      bones_(options.bones,
+             std::chrono::microseconds(static_cast<std::int64_t>(options.max_lost_s * 1e6) + 1)) {
   options_.Check();
   THROW_CHECK_GE(devices_.size(), std::size_t{1}, "at least one device");
   THROW_CHECK_LE(
@@ -1116,6 +1126,7 @@ FusedFrame RobustFuser::Fuse(const std::vector<const BodyFrame*>& frames,
   }
   stats_.num_output_bodies += static_cast<std::int64_t>(fused_frame.bodies.size());
   if (fused_frame.bodies.empty()) ++stats_.num_sets_without_body;
+  bones_.Process(&fused_frame);
 
   DropTracks(removed, timestamp, options_.max_lost_s, &tracks_, &stats_);
   return fused_frame;

@@ -72,6 +72,12 @@
 //      contributing_devices, rejected_devices, orientation = the
 //      information-weighted mean of the sign-aligned quaternions; predicted is
 //      always false (no gap filling or temporal filtering here: filter/ does).
+//   4. Skeleton. Per person, the bone lengths are the medians of the last
+//      bones.window_frames fused samples, and every fused body is moved onto them
+//      by the sigma-weighted projection of fusion/bone_length.h (BoneLengthKeeper;
+//      causal): joint-by-joint fusion mixes devices whose skeletons disagree by a
+//      steady few degrees per bone, which step 3 turns into bone-length noise.
+//      Measured in bench-accuracy (docs/results.md).
 //
 // Example:
 //   std::vector<DeviceGeometry> devices;
@@ -83,6 +89,7 @@
 #pragma once
 
 #include "kinmocap/camera/calibration.h"
+#include "kinmocap/fusion/bone_length.h"
 #include "kinmocap/model/fused_body.h"
 #include "kinmocap/skeleton/body.h"
 #include "kinmocap/skeleton/rigid.h"
@@ -170,6 +177,12 @@ struct RobustFusionOptions {
   // [0, 5000].
   double outlier_min_distance_mm = 80.0;
 
+  // --- Skeleton ---
+  // Each person's bone lengths held over the stream (step 4); enabled = false leaves the fused joints
+  // as step 3 gives them.
+  BoneLengthOptions bones = DefaultFusionBoneLengthOptions();
+
+  static BoneLengthOptions DefaultFusionBoneLengthOptions();
   void Check() const;
 };
 
@@ -241,6 +254,8 @@ class RobustFuser {
   FusedFrame Fuse(const std::vector<const BodyFrame*>& frames, std::chrono::microseconds timestamp);
 
   const RobustFusionStats& stats() const { return stats_; }
+  // Bone-length variation of the fused bodies before and after step 4.
+  BoneLengthSummary bone_lengths() const { return bones_.Summary(); }
   const std::vector<RobustFusionBodyReport>& last_report() const { return last_report_; }
   const RobustFusionOptions& options() const { return options_; }
   int num_devices() const { return static_cast<int>(devices_.size()); }
@@ -255,6 +270,7 @@ class RobustFuser {
   bool has_timestamp_ = false;
   RobustFusionStats stats_;
   std::vector<RobustFusionBodyReport> last_report_;
+  BoneLengthKeeper bones_;
 };
 
 }  // namespace kinmocap

@@ -1,17 +1,32 @@
-#include "kinmocap/filter/bone_length.h"
+#include "kinmocap/fusion/bone_length.h"
 
 #include "kinmocap/util/check.h"
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <utility>
 
 namespace kinmocap {
 namespace {
 
-// Mobility of a joint in the projection (inverse mass): confident joints move little.
-float Mobility(const FusedJoint& joint) {
+// Mobility of a joint in the projection (inverse mass) by confidence: confident joints move little.
+float ConfidenceMobility(const FusedJoint& joint) {
   if (joint.predicted || joint.confidence <= Confidence::kLow) return 1.0f;
   return 0.25f;
+}
+
+// Shares of a bone's correction taken by its parent and child joint.
+std::pair<float, float> CorrectionShares(const FusedJoint& parent,
+                                         const FusedJoint& child,
+                                         BoneMobility mobility) {
+  float mp = ConfidenceMobility(parent);
+  float mc = ConfidenceMobility(child);
+  if (mobility == BoneMobility::kSigma && parent.sigma_mm > 0.0f && child.sigma_mm > 0.0f) {
+    mp = parent.sigma_mm * parent.sigma_mm;
+    mc = child.sigma_mm * child.sigma_mm;
+  }
+  return {mp / (mp + mc), mc / (mp + mc)};
 }
 
 // Upper median of `values` (reordered); values must not be empty.
@@ -106,12 +121,8 @@ BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths,
 
   // Single precision is ample here (float positions; 2e-4 mm resolution at 3 m).
   std::array<Eigen::Vector3f, kNumJoints> x;
-  std::array<float, kNumJoints> mobility{};
-  for (int j = 0; j < kNumJoints; ++j) {
-    const FusedJoint& joint = body->joints[static_cast<std::size_t>(j)];
-    x[static_cast<std::size_t>(j)] = joint.position_mm;
-    mobility[static_cast<std::size_t>(j)] = Mobility(joint);
-  }
+  for (int j = 0; j < kNumJoints; ++j)
+    x[static_cast<std::size_t>(j)] = body->joints[static_cast<std::size_t>(j)].position_mm;
 
   // The constrained bones, with their joint indices, target lengths and correction shares.
   struct Constraint {
@@ -138,9 +149,9 @@ BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths,
       ++result.num_skipped;
       continue;
     }
-    const float mp = mobility[static_cast<std::size_t>(p)];
-    const float mc = mobility[static_cast<std::size_t>(c)];
-    active[static_cast<std::size_t>(num_active++)] = {p, c, target, mp / (mp + mc), mc / (mp + mc)};
+    const auto [parent_share, child_share] =
+        CorrectionShares(body->joint(bone.parent), body->joint(bone.child), options.mobility);
+    active[static_cast<std::size_t>(num_active++)] = {p, c, target, parent_share, child_share};
   }
   result.num_adjusted = num_active;
   if (num_active == 0) return result;
@@ -171,6 +182,35 @@ BoneAdjustResult AdjustBoneLengths(const BoneLengths& lengths,
     joint.position_mm = x[static_cast<std::size_t>(j)];
   }
   return result;
+}
+
+BoneLengthKeeper::BoneLengthKeeper(const BoneLengthOptions& options, std::chrono::microseconds forget_after)
+    : options_(options), forget_after_(forget_after), variation_(options.min_confidence) {
+  options_.Check();
+  THROW_CHECK_GT(forget_after_.count(), 0, "BoneLengthKeeper: forget_after must be positive");
+}
+
+void BoneLengthKeeper::Process(FusedFrame* frame) {
+  THROW_CHECK(frame != nullptr, "BoneLengthKeeper::Process: frame must not be null");
+  if (!options_.enabled) return;
+  if (has_timestamp_ && frame->timestamp < last_timestamp_) persons_.clear();
+  has_timestamp_ = true;
+  last_timestamp_ = frame->timestamp;
+  for (auto it = persons_.begin(); it != persons_.end();) {
+    it = frame->timestamp - it->second.last_seen > forget_after_ ? persons_.erase(it) : std::next(it);
+  }
+  for (FusedBody& body : frame->bodies) {
+    auto it = persons_.find(body.person_id);
+    if (it == persons_.end()) {
+      it = persons_.emplace(body.person_id, Person{BoneLengthWindow(options_), frame->timestamp}).first;
+    }
+    Person& person = it->second;
+    person.last_seen = frame->timestamp;
+    person.window.Add(body);
+    const FusedBody before = body;
+    variation_.AddAdjustment(AdjustBoneLengths(person.window.lengths(), options_, &body));
+    variation_.Add(before, body);
+  }
 }
 
 void BoneLengthVariation::Moments::Add(double value) {

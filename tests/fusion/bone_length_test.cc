@@ -1,4 +1,4 @@
-#include "kinmocap/filter/bone_length.h"
+#include "kinmocap/fusion/bone_length.h"
 
 #include "filter/filter_signals.h"
 
@@ -207,6 +207,117 @@ TEST(AdjustBoneLengths, LeavesNoneJointsUnknownBonesAndGrossErrorsAlone) {
       (body.joint(JointId::kKneeLeft).position_mm - before.joint(JointId::kKneeLeft).position_mm).norm(),
       1e-3);
   EXPECT_THROW(AdjustBoneLengths(lengths, BoneLengthOptions(), nullptr), std::invalid_argument);
+}
+
+TEST(AdjustBoneLengths, SigmaMobilityWeighsTheJointsByTheirUncertainty) {
+  // Every joint's noise drawn with its own sigma (5 or 25 mm per axis) and that sigma reported:
+  // the sigma-weighted projection moves the uncertain joints most, so it lands nearer the truth than
+  // the confidence rule (all joints MEDIUM: even split).
+  const FusedBody truth = StandingBody(Eigen::Vector3d(0, 0, 2500));
+  const BoneLengths lengths = TrueLengths(truth);
+  std::mt19937 rng(11);
+  std::bernoulli_distribution uncertain(0.3);
+  BoneLengthOptions by_confidence;
+  by_confidence.iterations = 8;
+  BoneLengthOptions by_sigma = by_confidence;
+  by_sigma.mobility = BoneMobility::kSigma;
+  double raw = 0.0, confidence = 0.0, sigma = 0.0;
+  const int kTrials = 200;
+  for (int t = 0; t < kTrials; ++t) {
+    FusedBody body = truth;
+    for (FusedJoint& j : body.joints) {
+      j.sigma_mm = uncertain(rng) ? 25.0f : 5.0f;
+      std::normal_distribution<float> gauss(0.0f, j.sigma_mm);
+      j.position_mm += Eigen::Vector3f(gauss(rng), gauss(rng), gauss(rng));
+    }
+    FusedBody a = body;
+    FusedBody b = body;
+    AdjustBoneLengths(lengths, by_confidence, &a);
+    AdjustBoneLengths(lengths, by_sigma, &b);
+    raw += Mpjpe(body, truth) / kTrials;
+    confidence += Mpjpe(a, truth) / kTrials;
+    sigma += Mpjpe(b, truth) / kTrials;
+  }
+  std::cout << "[figures] MPJPE with 30 % of joints at 25 mm, the rest 5 mm: raw " << raw
+            << ", confidence rule " << confidence << ", sigma-weighted " << sigma << " mm\n";
+  EXPECT_LT(confidence, raw);
+  EXPECT_LT(sigma, 0.9 * confidence);
+  // Without a sigma on a joint the bone falls back to the confidence rule.
+  FusedBody no_sigma = NoisyBody(truth, 5.0, rng);
+  FusedBody c = no_sigma;
+  AdjustBoneLengths(lengths, by_confidence, &no_sigma);
+  AdjustBoneLengths(lengths, by_sigma, &c);
+  for (int j = 0; j < kNumJoints; ++j) {
+    EXPECT_EQ(c.joints[static_cast<std::size_t>(j)].position_mm,
+              no_sigma.joints[static_cast<std::size_t>(j)].position_mm);
+  }
+}
+
+TEST(BoneLengthKeeper, HoldsEachPersonsOwnLengthsAndForgetsAbsentPeople) {
+  BoneLengthOptions options;
+  options.window_frames = 90;
+  options.min_samples = 30;
+  options.update_interval_frames = 10;
+  const std::chrono::microseconds forget_after = std::chrono::seconds(1);
+  BoneLengthKeeper keeper(options, forget_after);
+  // Person 1 of the standard size, person 2 with 8 % longer bones, both with 8 mm joint noise.
+  const FusedBody base = StandingBody(Eigen::Vector3d::Zero());
+  auto person = [&](std::uint32_t id, float scale, double x_mm) {
+    FusedBody body = base;
+    body.person_id = id;
+    for (FusedJoint& j : body.joints) j.position_mm = scale * j.position_mm + Eigen::Vector3f(x_mm, 0, 2500);
+    return body;
+  };
+  const FusedBody truth1 = person(1, 1.0f, -600.0);
+  const FusedBody truth2 = person(2, 1.08f, 600.0);
+  std::mt19937 rng(3);
+  std::chrono::microseconds t{0};
+  const std::chrono::microseconds frame{33333};
+  double before1 = 0.0, after1 = 0.0, before2 = 0.0, after2 = 0.0;
+  for (int i = 0; i < 150; ++i, t += frame) {
+    FusedFrame f;
+    f.timestamp = t;
+    f.bodies = {NoisyBody(truth1, 8.0, rng), NoisyBody(truth2, 8.0, rng)};
+    const FusedFrame in = f;
+    keeper.Process(&f);
+    if (i < 40) {  // first estimates at min_samples, all bones by min_samples + interval
+      if (i < options.min_samples - 1)
+        EXPECT_EQ(f.bodies[0].joints[3].position_mm, in.bodies[0].joints[3].position_mm);
+      continue;
+    }
+    before1 += MeanLengthError(in.bodies[0], TrueLengths(truth1));
+    after1 += MeanLengthError(f.bodies[0], TrueLengths(truth1));
+    before2 += MeanLengthError(in.bodies[1], TrueLengths(truth2));
+    after2 += MeanLengthError(f.bodies[1], TrueLengths(truth2));
+  }
+  EXPECT_EQ(keeper.num_persons(), 2);
+  EXPECT_LT(after1, 0.3 * before1);  // each person is held to its own lengths, not to a mix
+  EXPECT_LT(after2, 0.3 * before2);
+  // Person 2 leaves; after forget_after it is forgotten, and its return starts a new window (no
+  // adjustment before min_samples).
+  for (int i = 0; i < 40; ++i, t += frame) {
+    FusedFrame f;
+    f.timestamp = t;
+    f.bodies = {NoisyBody(truth1, 8.0, rng)};
+    keeper.Process(&f);
+  }
+  EXPECT_EQ(keeper.num_persons(), 1);
+  FusedFrame back;
+  back.timestamp = t;
+  back.bodies = {NoisyBody(truth2, 8.0, rng)};
+  const FusedFrame back_in = back;
+  keeper.Process(&back);
+  EXPECT_EQ(back.bodies[0].joints[5].position_mm, back_in.bodies[0].joints[5].position_mm);
+  // A frame earlier than the last (a clock restart) forgets everybody.
+  FusedFrame restart;
+  restart.timestamp = std::chrono::microseconds(0);
+  restart.bodies = {NoisyBody(truth1, 8.0, rng)};
+  const FusedFrame restart_in = restart;
+  keeper.Process(&restart);
+  EXPECT_EQ(keeper.num_persons(), 1);
+  EXPECT_EQ(restart.bodies[0].joints[5].position_mm, restart_in.bodies[0].joints[5].position_mm);
+  EXPECT_THROW(BoneLengthKeeper(options, std::chrono::microseconds(0)), std::invalid_argument);
+  EXPECT_THROW(keeper.Process(nullptr), std::invalid_argument);
 }
 
 TEST(BoneLengthWindow, EstimatesAfterMinSamplesAndFollowsTheWindow) {

@@ -9,9 +9,14 @@
 // Hennix, Ratcliff, "Position Based Dynamics", VRIPHYS 2006): for each bone the
 // length error is removed along the bone direction, split between its two joints in
 // proportion to their mobility, sweeping the tree pelvis->leaves then leaves->pelvis
-// `iterations` times. Mobility: 1 for LOW (and predicted) joints, 0.25 for MEDIUM
-// and HIGH, so a LOW joint takes 80 % of the correction of a bone to a confident
-// neighbour; between equally confident joints the correction is split evenly. On a
+// `iterations` times. Mobility (inverse mass), BoneMobility::kConfidence: 1 for LOW
+// (and predicted) joints, 0.25 for MEDIUM and HIGH, so a LOW joint takes 80 % of the
+// correction of a bone to a confident neighbour; between equally confident joints the
+// correction is split evenly. BoneMobility::kSigma: sigma_mm^2 of each joint (the
+// fusion's 1-sigma), so the sweeps approximate the weighted least-squares projection
+// min sum_j |x_j - f_j|^2 / sigma_j^2 subject to the bone lengths (Gauss-Seidel on the
+// constraints, as PBD with masses 1 / sigma^2); a joint without sigma falls back to
+// the confidence rule for its bones. On a
 // skeleton with 10 mm joint noise and the true lengths, 4 sweeps leave a mean
 // length error of 0.8 mm (of 11 mm) and lower the MPJPE from 16.0 to 12.9 mm,
 // where rebuilding each child from its parent along the bone direction (exact
@@ -23,6 +28,12 @@
 // The variation reported is the per-bone coefficient of variation (std / mean) of
 // the length over the frames where both joints reach min_confidence, before and
 // after (BoneLengthVariation).
+//
+// Fusion holds each person's skeleton this way (BoneLengthKeeper, used by
+// fusion/robust_fusion.h): joint-by-joint fusion mixes devices whose skeletons disagree
+// systematically (k4abt's bone directions differ by several degrees between views), which
+// turns a steady disagreement into bone-length noise; holding the lengths removes it
+// before any temporal filter.
 //
 // Example:
 //   BoneLengthWindow window(options);
@@ -40,7 +51,9 @@
 #include "kinmocap/skeleton/joints.h"
 
 #include <array>
+#include <chrono>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <vector>
 
@@ -48,9 +61,17 @@ namespace kinmocap {
 
 inline constexpr int kNumBones = kNumJoints - 1;  // Bones().size()
 
+// How the length correction of a bone is split between its two joints (see the file comment).
+enum class BoneMobility {
+  kConfidence,  // LOW / predicted joints move 4x as much as MEDIUM / HIGH ones
+  kSigma,       // in proportion to sigma_mm^2 (weighted least squares)
+};
+
 struct BoneLengthOptions {
   // Estimate bone lengths and adjust the skeletons at all.
   bool enabled = true;
+  // Share of each joint in a bone's correction.
+  BoneMobility mobility = BoneMobility::kConfidence;
   // Both joints of a bone need at least this confidence for a length sample (and for the variation
   // statistics). LOW..HIGH.
   Confidence min_confidence = Confidence::kMedium;
@@ -148,6 +169,35 @@ class BoneLengthVariation {
   std::array<Moments, kNumBones> after_{};
   std::int64_t num_adjusted_ = 0;
   std::int64_t num_skipped_ = 0;
+};
+
+// Holds the bone lengths of every person of a fused stream (causal): per person_id a
+// BoneLengthWindow that samples each body as it comes, then AdjustBoneLengths. A person
+// not seen for longer than forget_after is forgotten (a later return starts a new window);
+// a frame earlier than the previous one forgets everybody. Not thread-safe.
+class BoneLengthKeeper {
+ public:
+  // Throws std::invalid_argument for invalid options or forget_after <= 0.
+  explicit BoneLengthKeeper(const BoneLengthOptions& options = BoneLengthOptions(),
+                            std::chrono::microseconds forget_after = std::chrono::seconds(2));
+
+  // Samples and adjusts every body of `frame` in place (the identity when !options.enabled).
+  void Process(FusedFrame* frame);
+  // Length variation of the bodies before and after adjustment so far.
+  BoneLengthSummary Summary() const { return variation_.Summary(); }
+  int num_persons() const { return static_cast<int>(persons_.size()); }
+
+ private:
+  struct Person {
+    BoneLengthWindow window;
+    std::chrono::microseconds last_seen{0};
+  };
+  BoneLengthOptions options_;
+  std::chrono::microseconds forget_after_;
+  std::map<std::uint32_t, Person> persons_;
+  std::chrono::microseconds last_timestamp_{0};
+  bool has_timestamp_ = false;
+  BoneLengthVariation variation_;
 };
 
 }  // namespace kinmocap
