@@ -322,13 +322,23 @@ int main(int argc, char** argv) {
           "--fusion",
           fuse_options.fusion_method,
           "Fusion rule: kinmocap (people associated across devices with stable ids, left/right flips "
-          "undone, joints weighted by their expected error with outliers rejected, then the temporal "
-          "filter) or paper (Jeong et al. 2020: highest confidence level wins, one person, no filter)")
+          "undone, joints weighted by their expected error with outliers rejected, each person's bone "
+          "lengths held, then the temporal filter) or paper (Jeong et al. 2020: highest confidence level "
+          "wins, one person, no filter)")
       ->capture_default_str()
       ->check(CLI::IsMember({"kinmocap", "paper"}));
   fuse->add_flag("--no-filter",
                  fuse_options.no_filter,
-                 "kinmocap fusion without the temporal filter (no smoothing, gap filling or bone lengths)");
+                 "kinmocap fusion without the temporal filter (no smoothing or gap filling; the fusion still "
+                 "holds bone lengths unless --free-bone-lengths)");
+  fuse->add_flag("--causal-filter",
+                 fuse_options.causal_filter,
+                 "Filter as a live stream must (causal: each set from the sets before it only, with a little "
+                 "lag on fast motion) instead of forward and backward over the take (no lag; the default)");
+  fuse->add_flag("--free-bone-lengths",
+                 fuse_options.free_bone_lengths,
+                 "kinmocap fusion joint by joint only: do not hold each person's bone lengths (in fusion or "
+                 "the filter)");
   fuse->add_flag("--no-distortion",
                  fuse_options.zero_distortion,
                  "Project with zero distortion (the paper's s = 1) instead of the factory model");

@@ -85,6 +85,8 @@ struct FuseCommandOptions {
   std::filesystem::path out_dir;
   std::string fusion_method = "kinmocap";  // "kinmocap" or "paper"
   bool no_filter = false;                  // kinmocap without the temporal filter
+  bool free_bone_lengths = false;          // kinmocap without holding bone lengths (fusion and filter)
+  bool causal_filter = false;              // the live (causal) filter instead of the two-sided one
   bool zero_distortion = false;
   SyncCommandOptions sync;
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)

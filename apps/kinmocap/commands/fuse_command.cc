@@ -44,7 +44,11 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   const std::optional<FusionMethod> method = FusionMethodFromName(command.fusion_method);
   if (!method) return InvalidArgumentError("--fusion: unknown method '" + command.fusion_method + "'");
   options.fusion.method = *method;
+  if (command.causal_filter) options.filter = LiveFusedStreamFilterOptions();
+  options.causal_filter = command.causal_filter;
   options.filter.enabled = !command.no_filter;
+  options.robust.bones.enabled = !command.free_bone_lengths;
+  options.filter.bones.enabled = !command.free_bone_lengths;
   options.zero_distortion = command.zero_distortion;
   return Guard("fuse", [&]() -> Status {
     const Clock::time_point start = Clock::now();

@@ -57,11 +57,14 @@ StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
                            {"lateral_per_m_mm", r.lateral_per_m_mm},
                            {"axial_factor", r.axial_factor},
                            {"low_sigma_factor", r.low_sigma_factor},
-                           {"outlier_mahalanobis", r.outlier_mahalanobis}};
+                           {"outlier_mahalanobis", r.outlier_mahalanobis},
+                           {"bone_lengths", r.bones.enabled}};
     const TemporalFilterOptions& f = options.filter;
     effective["filter"] = {{"enabled", f.enabled},
+                           {"passes", options.causal_filter ? "causal" : "forward and backward"},
                            {"position_min_cutoff_hz", f.position.min_cutoff_hz},
                            {"position_beta", f.position.beta},
+                           {"position_d_cutoff_hz", f.position.d_cutoff_hz},
                            {"position_noise_deadband_factor", f.position.noise_deadband_factor},
                            {"position_compensate_lag", f.position.compensate_lag},
                            {"filter_orientations", f.filter_orientations},

@@ -9,6 +9,8 @@
 //      confidence LOW (filter/gap_filler.h), long gaps left NONE;
 //   3. bone lengths estimated over a window and the segment lengths held to them
 //      (fusion/bone_length.h).
+// Offline, `kinmocap fuse` runs this filter forward and backward and averages the two
+// (filter/two_sided_filter.h), which removes its lag; the causal form below is for live streams.
 // Streaming (TemporalFilter::Process, causal): gaps are predicted at constant
 // velocity from the filter state (the velocity shrunk by the filter's dead band, so
 // a still joint is held still; orientation and sigma_mm of the last observation),
@@ -45,9 +47,9 @@
 //             << " -> " << s.bones.mean_cv_after << "\n";
 #pragma once
 
-#include "kinmocap/fusion/bone_length.h"
 #include "kinmocap/filter/gap_filler.h"
 #include "kinmocap/filter/one_euro.h"
+#include "kinmocap/fusion/bone_length.h"
 #include "kinmocap/model/fused_body.h"
 
 #include <chrono>

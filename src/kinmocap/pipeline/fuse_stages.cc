@@ -3,6 +3,7 @@
 #include "kinmocap/camera/projection.h"
 #include "kinmocap/camera/stream_sanitizer.h"
 #include "kinmocap/eval/quality.h"
+#include "kinmocap/filter/two_sided_filter.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/kinematics/joint_angles.h"
@@ -410,28 +411,47 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   if (intrinsics && options.zero_distortion) intrinsics = intrinsics->WithoutDistortion();
   SetAssembler assembler(sources, &maps, &device_quality);
   std::unique_ptr<RobustFuser> fuser;
-  std::unique_ptr<TemporalFilter> filter;
+  std::unique_ptr<TemporalFilter> filter;            // causal
+  std::unique_ptr<TwoSidedFilter> two_sided_filter;  // offline
   if (options.fusion.method == FusionMethod::kKinmocap) {
     std::vector<DeviceGeometry> devices;
     for (std::size_t d = 0; d < sources.size(); ++d) devices.push_back({transforms[d], infos[d]->depth_mode});
     fuser = std::make_unique<RobustFuser>(std::move(devices), options.robust);
-    filter = std::make_unique<TemporalFilter>(options.filter);
+    if (options.causal_filter) {
+      filter = std::make_unique<TemporalFilter>(options.filter);
+    } else {
+      TwoSidedFilterOptions two_sided;
+      two_sided.filter = options.filter;
+      two_sided_filter = std::make_unique<TwoSidedFilter>(two_sided);
+    }
   }
   std::vector<AngleRow> angles;
   std::vector<ProjectionRow> projections;
-  for (const SyncedSet& set : sets) {
-    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<const BodyFrame*> frames, assembler.FramesOf(set));
-    const FusedFrame fused = fuser ? filter->Process(fuser->Fuse(frames, set.timestamp))
-                                   : Fuse(frames, transforms, set.timestamp, options.fusion, &out.stats);
-    residual.AddSet(frames, transforms);
+  auto emit = [&](const FusedFrame& fused) -> Status {
     fused_quality.Add(fused);
     AnglesAndProjections(fused, intrinsics, &angles, &projections);
-    KINMOCAP_RETURN_IF_ERROR(sink->Add(fused, angles, projections));
+    return sink->Add(fused, angles, projections);
+  };
+  for (const SyncedSet& set : sets) {
+    KINMOCAP_ASSIGN_OR_RETURN(const std::vector<const BodyFrame*> frames, assembler.FramesOf(set));
+    residual.AddSet(frames, transforms);
+    if (!fuser) {
+      KINMOCAP_RETURN_IF_ERROR(emit(Fuse(frames, transforms, set.timestamp, options.fusion, &out.stats)));
+    } else if (filter) {
+      KINMOCAP_RETURN_IF_ERROR(emit(filter->Process(fuser->Fuse(frames, set.timestamp))));
+    } else {
+      for (const FusedFrame& fused : two_sided_filter->Process(fuser->Fuse(frames, set.timestamp))) {
+        KINMOCAP_RETURN_IF_ERROR(emit(fused));
+      }
+    }
+  }
+  if (two_sided_filter) {
+    for (const FusedFrame& fused : two_sided_filter->Flush()) KINMOCAP_RETURN_IF_ERROR(emit(fused));
   }
   KINMOCAP_RETURN_IF_ERROR(assembler.Drain());
   if (fuser) {
     out.robust_stats = fuser->stats();
-    out.filter_summary = filter->summary();
+    out.filter_summary = filter ? filter->summary() : two_sided_filter->summary();
   }
   for (const std::string& serial : serials) out.fused.device_serials.push_back(serial);
 

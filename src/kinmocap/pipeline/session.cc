@@ -341,12 +341,19 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
   return out;
 }
 
-TemporalFilterOptions FusedStreamFilterOptions() {
+TemporalFilterOptions LiveFusedStreamFilterOptions() {
   TemporalFilterOptions options;
   options.position.min_cutoff_hz = 1.0;
   options.position.beta = 0.4;
   options.position.noise_deadband_factor = 0.3;
   options.position.compensate_lag = true;
+  return options;
+}
+
+TemporalFilterOptions FusedStreamFilterOptions() {
+  TemporalFilterOptions options = LiveFusedStreamFilterOptions();
+  options.position.d_cutoff_hz = 1.5;
+  options.position.compensate_lag = false;
   return options;
 }
 

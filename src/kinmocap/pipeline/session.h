@@ -134,15 +134,19 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
                                                        SessionSync sync,
                                                        const CalibrateSessionOptions& options);
 
-// The temporal filter's settings for fused streams: TemporalFilterOptions with the position One Euro
-// filter at min_cutoff 1.0 Hz, beta 0.4 Hz per mm/s (noise dead band factor 0.3) and lag compensation
-// (filter/one_euro.h). The filter module's own defaults (0.15 Hz, 0.05) were tuned on a lone noisy joint
-// and smooth the already averaged fused joints so hard that slow motion lags. On the bench-accuracy suite
-// these settings never raise MPJPE over the unfiltered fusion on any scenario, with either error model
-// (fast squats 0.2-0.3 mm lower), cost 0.13 mm on exact input (goal <= 1) and still lower jitter at rest
-// 8.4x (goal 3x); beta 0.2 without lag compensation cost 0.93 mm on exact input, and 0.02 mm on the short
-// fast squats. Grid in docs/results.md.
+// The temporal filter's settings for fused streams, offline (FuseSessionOptions::causal_filter false: the
+// filter runs forward and backward, filter/two_sided_filter.h): TemporalFilterOptions with the position One
+// Euro filter at min_cutoff 1.0 Hz, beta 0.4 Hz per mm/s, d_cutoff 1.5 Hz, noise dead band factor 0.3 and
+// no lag compensation (the two passes' lags cancel). The filter module's own defaults (0.15 Hz, 0.05) were
+// tuned on a lone noisy joint and smooth the already averaged fused joints so hard that slow motion lags.
+// On the bench-accuracy suite, with fusion holding bone lengths: costs 0.10 mm on exact input (goal <= 1),
+// lowers jitter at rest 5.4x (goal 3x), and on fast squats is below the unfiltered fusion (by 0.05-0.09 mm
+// with the independent error model, 0.16-0.20 with the systematic one); the causal filter below costs
+// 0.4-0.5 mm there. Grid in docs/results.md.
 TemporalFilterOptions FusedStreamFilterOptions();
+// The same for a live (causal) stream, FuseSessionOptions::causal_filter true: d_cutoff 1 Hz and lag
+// compensation on (OneEuroOptions::compensate_lag), which brings its cost on exact input to 0.18 mm.
+TemporalFilterOptions LiveFusedStreamFilterOptions();
 
 struct FuseSessionOptions {
   SessionSyncOptions sync;
@@ -151,6 +155,10 @@ struct FuseSessionOptions {
   FusionOptions fusion;
   RobustFusionOptions robust;                                 // kKinmocap only
   TemporalFilterOptions filter = FusedStreamFilterOptions();  // kKinmocap only (enabled = false: unfiltered)
+  // false (offline): `filter` run forward and backward and averaged (filter/two_sided_filter.h: no lag;
+  // each set's output is final 120 sets later); true: `filter` run causally alone, as a live stream must
+  // be (then use LiveFusedStreamFilterOptions()).
+  bool causal_filter = false;
   bool zero_distortion = false;  // projections with the paper's s = 1 instead of the factory model
 
   void Check() const;
