@@ -336,6 +336,15 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   out.goals.push_back({"no duplicated person",
                        k.duplicate_frames == 0,
                        std::to_string(k.duplicate_frames) + " frames with a duplicate"});
+  if (!out.device_bone_cv.empty()) {
+    // Issue 13 items 4 and 5: fusion keeps the skeleton whole, with and without the filter.
+    const double best_cv = *std::min_element(out.device_bone_cv.begin(), out.device_bone_cv.end());
+    const double k_cv = out.Method("kinmocap")->bone_cv;
+    const double r_cv = out.Method("kinmocap_raw")->bone_cv;
+    out.goals.push_back({"bone-length CV <= best device's, unfiltered and filtered",
+                         r_cv <= best_cv && k_cv <= best_cv,
+                         Num(r_cv, 4) + " and " + Num(k_cv, 4) + " vs " + Num(best_cv, 4)});
+  }
   if (scenario.name == "turning") {
     out.goals.push_back({"kinmocap <= half of paper",
                          k_mm <= 0.5 * MeanOr(p, 1e9),
@@ -360,11 +369,6 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
     out.goals.push_back({"filter MPJPE <= unfiltered on fast motion",
                          k_mm <= MeanOr(r, 0.0),
                          Num(k.overall.mean_mm, 2) + " vs " + Num(r.overall.mean_mm, 2) + " mm"});
-    const double best_cv = *std::min_element(out.device_bone_cv.begin(), out.device_bone_cv.end());
-    const double k_cv = out.Method("kinmocap")->bone_cv;
-    out.goals.push_back({"filtered bone-length CV <= best device's on fast motion",
-                         k_cv <= best_cv,
-                         Num(k_cv, 4) + " vs " + Num(best_cv, 4)});
   }
   if (scenario.name == "walk_circle") {
     const PeopleEvaluation& r = out.Method("kinmocap_raw")->evaluation;
