@@ -255,18 +255,28 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   const std::vector<TruthPeopleSample> truth =
       TruthPeopleSamples(sim.truth, sim.streams[0].info.depth_delay_off_color_us);
 
-  auto fuse = [&](FusionMethod method, bool filter) -> StatusOr<FuseSessionResult> {
+  // The rig as it truly is: the simulator's transforms, no depth offsets removed (the trackers' ray biases
+  // stay in the joints) — what fusion would give with a perfect extrinsic calibration.
+  RigCalibration true_rig = rig;
+  for (std::size_t d = 0; d < true_rig.devices.size(); ++d) {
+    true_rig.devices[d].master_depth_from_device_depth = sim.truth.devices[d].master_depth_from_device_depth;
+    true_rig.devices[d].depth_offset_mm = 0.0;
+    true_rig.devices[d].depth_offset_sigma_mm = 0.0;
+  }
+  auto fuse =
+      [&](FusionMethod method, bool filter, const RigCalibration& with_rig) -> StatusOr<FuseSessionResult> {
     FuseSessionOptions fuse_options = options.fuse;
     fuse_options.sync = options.calibrate.sync;
     fuse_options.fusion.method = method;
     fuse_options.filter.enabled = fuse_options.filter.enabled && filter;
-    StatusOr<FuseSessionResult> result = FuseSession(sim.streams, rig, fuse_options);
+    StatusOr<FuseSessionResult> result = FuseSession(sim.streams, with_rig, fuse_options);
     if (!result.ok()) return result.status().WithPrefix("scenario " + scenario.name + ": fuse");
     return result;
   };
-  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult paper, fuse(FusionMethod::kPaper, false));
-  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult robust, fuse(FusionMethod::kKinmocap, true));
-  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult raw, fuse(FusionMethod::kKinmocap, false));
+  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult paper, fuse(FusionMethod::kPaper, false, rig));
+  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult robust, fuse(FusionMethod::kKinmocap, true, rig));
+  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult raw, fuse(FusionMethod::kKinmocap, false, rig));
+  KINMOCAP_ASSIGN_OR_RETURN(FuseSessionResult with_true_rig, fuse(FusionMethod::kKinmocap, true, true_rig));
 
   // Best single device: lowest MPJPE among devices covering at least half the tracked frames.
   KINMOCAP_ASSIGN_OR_RETURN(const RigStreams placed, ApplyRig(sim.streams, rig));  // as fusion sees them
@@ -304,6 +314,7 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   out.methods.push_back(fused_method("paper", paper));
   out.methods.push_back(fused_method("kinmocap", robust));
   out.methods.push_back(fused_method("kinmocap_raw", raw));
+  out.methods.push_back(fused_method("kinmocap_true_rig", with_true_rig));
   out.swapped_bodies = robust.robust_stats.num_swapped;
   out.people_created = robust.robust_stats.num_people_created;
 
