@@ -2,8 +2,6 @@
 
 #include "kinmocap/util/check.h"
 
-#include <algorithm>
-
 namespace kinmocap {
 namespace {
 

@@ -28,7 +28,9 @@
 // filter's does.
 //
 // Example:
-//   TwoSidedFilter filter(FusedStreamFilterOptions());
+//   TwoSidedFilterOptions options;
+//   options.filter = FusedStreamFilterOptions();  // pipeline/session.h
+//   TwoSidedFilter filter(options);
 //   for (const FusedFrame& f : fused) for (FusedFrame& out : filter.Process(f)) sink.Write(out);
 //   for (FusedFrame& out : filter.Flush()) sink.Write(out);
 #pragma once
@@ -47,8 +49,10 @@ struct TwoSidedFilterOptions {
   TemporalFilterOptions filter;
   // Frames output per backward run; >= 1.
   int block_frames = 90;
-  // Warm-up frames of each backward run beyond its block (at 30 fps, 1 s is > 6 time constants of
-  // a 1 Hz low-pass); >= 0.
+  // Warm-up frames of each backward run beyond its block; >= 0. At 30 fps, 1 s is > 6 time constants of
+  // a 1 Hz low-pass, but the adaptive cutoff keeps a little memory of where a run started: on a slow
+  // walk with 10 mm noise the blocked output's MPJPE is 1.5 % above one backward pass over the whole take
+  // (tests/filter/two_sided_filter_test.cc).
   int overlap_frames = 30;
 
   void Check() const;
