@@ -281,8 +281,9 @@ TEST(BoneLengthKeeper, HoldsEachPersonsOwnLengthsAndForgetsAbsentPeople) {
     const FusedFrame in = f;
     keeper.Process(&f);
     if (i < 40) {  // first estimates at min_samples, all bones by min_samples + interval
-      if (i < options.min_samples - 1)
+      if (i < options.min_samples - 1) {
         EXPECT_EQ(f.bodies[0].joints[3].position_mm, in.bodies[0].joints[3].position_mm);
+      }
       continue;
     }
     before1 += MeanLengthError(in.bodies[0], TrueLengths(truth1));
