@@ -126,12 +126,15 @@ int main(int argc, char** argv) {
   calibrate->add_option("--seed", calibrate_options.random_seed, "RANSAC seed")->capture_default_str();
   AddStrictFlag(calibrate, &calibrate_options.strict);
   calibrate
-      ->add_option("--depth-offsets",
-                   calibrate_options.depth_offsets,
-                   "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
-                   "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
-                   "translation error): auto = when the take makes them observable (the person walks through "
-                   "the capture volume; else the rigid fit is kept with a warning), on, off")
+      ->add_option(
+          "--depth-offsets",
+          calibrate_options.depth_offsets,
+          "Joints: also estimate each device's depth offset along its viewing rays (time-of-flight "
+          "systematic error + surface bias, typically 10-30 mm, which a rigid fit turns into "
+          "translation error): auto = the posterior of a prior (-20 +- 15 mm) and what the take shows: a "
+          "walk through the capture volume moves them to the data, a take in place leaves them near "
+          "the prior with a warning (docs/calibration.md); on = the same, also when implausible; off "
+          "= the rigid fit")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
   AddSyncOptions(calibrate, &calibrate_options.sync);

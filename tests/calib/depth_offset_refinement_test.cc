@@ -104,6 +104,14 @@ const Rigid3d kStartError(Eigen::Quaterniond(Eigen::AngleAxisd(0.01,
                                                                Eigen::Vector3d(0.3, 1.0, 0.2).normalized())),
                           Eigen::Vector3d(15.0, -10.0, 20.0));
 
+// The data's estimate alone, behind the separability gate (no prior on the offsets, unweighted joints).
+DepthOffsetOptions DataOnly() {
+  DepthOffsetOptions options;
+  options.offset_prior_sigma_mm = 0.0;
+  options.weight_joints_by_expected_error = false;
+  return options;
+}
+
 TEST(DepthOffsetRefinement, RecoversOffsetsAndTransformsFromAWalkWithoutNoise) {
   const Scene scene = MakeScene({-10.0, -5.0, -25.0});
   const DepthOffsetResult r =
@@ -125,8 +133,7 @@ TEST(DepthOffsetRefinement, PerJointBiasesAndNoiseDoNotLeakIntoTheOffsets) {
   Options options;
   options.noise_mm = 10.0;
   options.joint_bias_mm = 6.0;
-  const DepthOffsetResult r =
-      RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
+  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DataOnly());
   ASSERT_TRUE(r.solved) << r.report;
   EXPECT_TRUE(r.well_conditioned) << r.report;
   for (int d = 0; d < 3; ++d) {
@@ -140,7 +147,7 @@ TEST(DepthOffsetRefinement, PerJointBiasesAndNoiseDoNotLeakIntoTheOffsets) {
     EXPECT_LT(e.translation_mm, 3.0) << d;
   }
   // Without the per-joint bias terms the biases leak: the offsets are worse.
-  DepthOffsetOptions no_biases;
+  DepthOffsetOptions no_biases = DataOnly();
   no_biases.per_joint_bias_prior_mm = 0.0;
   const DepthOffsetResult plain = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), no_biases);
   double worst = 0.0, worst_plain = 0.0;
@@ -157,12 +164,62 @@ TEST(DepthOffsetRefinement, APersonStayingAtTheCentreIsNotWellConditioned) {
   options.walk = false;
   options.noise_mm = 10.0;
   options.joint_bias_mm = 6.0;
-  const DepthOffsetResult r =
-      RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
+  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DataOnly());
   EXPECT_FALSE(r.well_conditioned);
   EXPECT_NE(r.report.find("not separable"), std::string::npos) << r.report;
   EXPECT_GT(*std::max_element(r.offset_sigma_mm.begin(), r.offset_sigma_mm.end()),
             DepthOffsetOptions{}.max_offset_sigma_mm);
+}
+
+// With the prior (the default): a walk observes the offsets, and the posterior is the data's estimate
+// (the prior's 15 mm against the data's ~4 mm moves it by about a millimetre). The joints here
+// have equal, independent errors, for which the evidence's weighting by the tracker's expected per-joint
+// error is not made: the offsets' bound is looser than the data-only test's.
+TEST(DepthOffsetRefinement, TheWalksPosteriorFollowsTheData) {
+  const Scene scene = MakeScene({-10.0, -5.0, -25.0});
+  Options options;
+  options.noise_mm = 10.0;
+  options.joint_bias_mm = 6.0;
+  const DepthOffsetResult r =
+      RefineWithDepthOffsets(MakePairs(scene, options, kStartError), DepthOffsetOptions{});
+  ASSERT_TRUE(r.solved) << r.report;
+  EXPECT_TRUE(r.prior_used);
+  EXPECT_TRUE(r.offsets_observed) << r.report;
+  for (int d = 0; d < 3; ++d) {
+    EXPECT_NEAR(r.offset_mm[d], scene.offset_mm[d], 2.0) << d;
+    // ~1 mm from the noise, ~3.5 from the persistent errors (persistent_error_fraction).
+    EXPECT_LT(r.offset_data_sigma_mm[d], 5.0) << d;
+    EXPECT_LE(r.offset_sigma_mm[d], r.offset_data_sigma_mm[d] + 1e-9) << d;  // the prior adds information
+    // The prior moves it by σ_d² / (σ_d² + σ_p²) of the way to its mean, ≈ 6 % here (measured 0.6-0.85 mm).
+    EXPECT_NEAR(r.offset_mm[d], r.offset_data_mm[d], 1.5) << d;
+  }
+  for (int d = 1; d < 3; ++d) {
+    const ExtrinsicError e =
+        ComputeExtrinsicError(r.master_depth_from_device_depth[d], scene.master_from_device[d]);
+    EXPECT_LT(e.translation_mm, 8.0) << d;
+  }
+}
+
+// A person staying at the centre: with per-joint biases as wide as the tracker's, nothing in the data
+// separates an offset from a constant bias of every joint, the data's 1-sigma exceeds the prior's, and
+// the posterior stays at the prior mean with the prior's 1-sigma.
+TEST(DepthOffsetRefinement, AStaticTakeIsHeldAtThePrior) {
+  const Scene scene = MakeScene({-10.0, -5.0, -25.0});
+  Options options;
+  options.walk = false;
+  options.noise_mm = 10.0;
+  options.joint_bias_mm = 6.0;
+  const DepthOffsetOptions defaults;
+  const DepthOffsetResult r = RefineWithDepthOffsets(MakePairs(scene, options, kStartError), defaults);
+  ASSERT_TRUE(r.solved) << r.report;
+  EXPECT_TRUE(r.prior_used);
+  EXPECT_FALSE(r.offsets_observed);
+  EXPECT_NE(r.report.find("not observable"), std::string::npos) << r.report;
+  for (int d = 0; d < 3; ++d) {
+    EXPECT_NEAR(r.offset_mm[d], defaults.offset_prior_mean_mm, 0.5) << d;
+    EXPECT_NEAR(r.offset_sigma_mm[d], defaults.offset_prior_sigma_mm, 0.3) << d;
+    EXPECT_GT(r.offset_data_sigma_mm[d], defaults.offset_prior_sigma_mm) << d;
+  }
 }
 
 TEST(DepthOffsetRefinement, RemoveDepthOffsetInvertsTheModel) {
@@ -191,6 +248,12 @@ TEST(DepthOffsetRefinement, RejectsInconsistentInput) {
   EXPECT_THROW(RefineWithDepthOffsets(bad, DepthOffsetOptions{}), std::invalid_argument);
   DepthOffsetOptions options;
   options.max_sets = 3;
+  EXPECT_THROW(RefineWithDepthOffsets(pairs, options), std::invalid_argument);
+  options = DepthOffsetOptions{};
+  options.offset_prior_sigma_mm = -1.0;
+  EXPECT_THROW(RefineWithDepthOffsets(pairs, options), std::invalid_argument);
+  options = DepthOffsetOptions{};
+  options.map_bias_prior_mm = 0.0;
   EXPECT_THROW(RefineWithDepthOffsets(pairs, options), std::invalid_argument);
   EXPECT_FALSE(RefineWithDepthOffsets({}, DepthOffsetOptions{}).solved);
 }

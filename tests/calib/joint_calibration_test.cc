@@ -32,8 +32,10 @@ TEST(CalibrateFromJoints, Nominal) {
   const SyntheticJointRig rig = MakeSyntheticJointRig(SyntheticJointRigOptions{});
   const std::vector<SyncedSet> sets = Sync(rig);
   JointCalibrationSummary summary;
-  const StatusOr<RigCalibration> calibration =
-      CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{}, &summary);
+  // This synthetic rig has no ray bias: its prior is 0 (the default -20 mm pulls 5-12 mm here).
+  JointCalibrationOptions options;
+  options.depth_offset.offset_prior_mean_mm = 0.0;
+  const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, sets, options, &summary);
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
   ASSERT_EQ(calibration->devices.size(), 3u);
   EXPECT_EQ(calibration->devices[0].method, "identity");
@@ -69,17 +71,20 @@ TEST(CalibrateFromJoints, Nominal) {
   EXPECT_NEAR(mirrored_1, static_cast<double>(rig.frames_mirrored[1]) / rig.streams[1].frames.size(), 0.03);
   // No factory calibration on the master: identity and a warning.
   EXPECT_LT(TranslationDistanceMm(calibration->master_color_from_master_depth, Rigid3d()), 1e-12);
-  // 600 frames of white 10 mm noise: the depth offsets (truly 0) come out within their 1-sigma of
-  // 1.9-2.4 mm, above the 2 mm acceptance, so the rigid fit is kept with a second warning.
-  ASSERT_EQ(summary.warnings.size(), 2u);
+  // 600 frames of white 10 mm noise on a figure-eight walk: the data observe the depth offsets (truly
+  // 0; data 1-sigma of a few mm, far below the prior's 15 mm), so the posterior, close to the data's
+  // estimate, is used without a warning.
+  ASSERT_EQ(summary.warnings.size(), 1u);
   EXPECT_THAT(summary.warnings[0], HasSubstr("no factory calibration"));
-  EXPECT_THAT(summary.warnings[1], HasSubstr("depth offsets not estimated"));
-  EXPECT_FALSE(summary.depth_offsets_estimated);
+  EXPECT_TRUE(summary.depth_offsets_estimated) << summary.depth_offset_report;
   for (int d = 0; d < 3; ++d) {
-    EXPECT_GT(summary.devices[d].depth_offset_sigma_mm, 0.5) << d;
-    EXPECT_LT(std::abs(summary.devices[d].depth_offset_mm), 3.0 * summary.devices[d].depth_offset_sigma_mm)
+    EXPECT_GT(summary.devices[d].depth_offset_data_sigma_mm, 0.5) << d;
+    EXPECT_LT(summary.devices[d].depth_offset_data_sigma_mm, 10.0) << d;
+    EXPECT_LE(summary.devices[d].depth_offset_sigma_mm, summary.devices[d].depth_offset_data_sigma_mm) << d;
+    EXPECT_LT(std::abs(summary.devices[d].depth_offset_mm),
+              3.0 * summary.devices[d].depth_offset_data_sigma_mm)
         << d;
-    EXPECT_EQ(calibration->devices[d].depth_offset_mm, 0.0) << d;
+    EXPECT_EQ(calibration->devices[d].depth_offset_mm, summary.devices[d].depth_offset_mm) << d;
   }
   EXPECT_FALSE(calibration->master_factory.has_value());
 }
@@ -96,6 +101,7 @@ TEST(CalibrateFromJoints, ForcedDepthOffsetsStayNearZeroWhereThereAreNone) {
   SyntheticJointRig rig = MakeSyntheticJointRig(SyntheticJointRigOptions{});
   JointCalibrationOptions options;
   options.depth_offsets = DepthOffsetMode::kOn;
+  options.depth_offset.offset_prior_mean_mm = 0.0;  // no ray bias in this synthetic rig
   JointCalibrationSummary summary;
   const StatusOr<RigCalibration> calibration = CalibrateFromJoints(rig.streams, Sync(rig), options, &summary);
   ASSERT_TRUE(calibration.ok()) << calibration.status().ToString();
@@ -137,12 +143,17 @@ TEST(CalibrateFromJoints, SameSeedSameResult) {
   rig_options.num_frames = 200;
   const SyntheticJointRig rig = MakeSyntheticJointRig(rig_options);
   const std::vector<SyncedSet> sets = Sync(rig);
-  const StatusOr<RigCalibration> a = CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{});
-  const StatusOr<RigCalibration> b = CalibrateFromJoints(rig.streams, sets, JointCalibrationOptions{});
+  // 200 frames do not observe the offsets (data 1-sigma > 15 mm): they stay near the prior mean. This
+  // synthetic rig has no ray bias, so its prior is 0 (the default -20 mm would cost 6-9 mm here).
+  JointCalibrationOptions options;
+  options.depth_offset.offset_prior_mean_mm = 0.0;
+  const StatusOr<RigCalibration> a = CalibrateFromJoints(rig.streams, sets, options);
+  const StatusOr<RigCalibration> b = CalibrateFromJoints(rig.streams, sets, options);
   ASSERT_TRUE(a.ok() && b.ok());
   for (int d = 1; d < 3; ++d) {
-    EXPECT_EQ(a->devices[d].master_depth_from_device_depth.ToMatrix4(),
-              b->devices[d].master_depth_from_device_depth.ToMatrix4());
+    const Rigid3d& ta = a->devices[d].master_depth_from_device_depth;
+    const Rigid3d& tb = b->devices[d].master_depth_from_device_depth;
+    EXPECT_EQ(ta.ToMatrix4(), tb.ToMatrix4()) << d;
     EXPECT_EQ(a->devices[d].joint_pairs_used, b->devices[d].joint_pairs_used);
     ExpectCalibrated(rig, *a, d);
   }

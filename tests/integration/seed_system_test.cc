@@ -104,22 +104,25 @@ TEST_F(SeedSystem, JointCalibrationOnTheCalibrationWalkWithinFiveMillimetresAndH
   }
 }
 
-// On the experiment take the person stays near the rig centre: the offsets are not observable, the
-// rigid fit is kept with a warning, and its translations carry the bias difference (15-32 mm).
-TEST_F(SeedSystem, StandingTakeKeepsTheRigidFitAndSaysWhy) {
-  EXPECT_FALSE(standing_->summary.depth_offsets_estimated);
+// On the experiment take the person stays near the rig centre: the take does not observe the offsets,
+// they stay near the prior (-20 mm) with a warning, and the translations carry each device's bias minus
+// the prior's.
+TEST_F(SeedSystem, StandingTakeKeepsTheOffsetsNearThePriorAndSaysWhy) {
   bool warned = false;
   for (const std::string& w : standing_->summary.warnings)
     warned |= w.find("depth offsets not estimated") != std::string::npos;
   EXPECT_TRUE(warned);
+  const double prior = DepthOffsetOptions{}.offset_prior_mean_mm;
+  for (std::size_t d = 0; d < standing_->rig.devices.size(); ++d) {
+    // Measured -19.7, -21.9, -23.5 (true -8.3, -7.4, -24.5): the weak evidence moves them a little.
+    EXPECT_NEAR(standing_->rig.devices[d].depth_offset_mm, prior, 5.0) << d;
+  }
   for (std::size_t d = 1; d < standing_->rig.devices.size(); ++d) {
-    EXPECT_EQ(standing_->rig.devices[d].depth_offset_mm, 0.0);
     const ExtrinsicError error =
         ComputeExtrinsicError(standing_->rig.devices[d].master_depth_from_device_depth,
                               sim_->truth.devices[d].master_depth_from_device_depth);
     EXPECT_LT(error.rotation_deg, 0.5) << d;
-    EXPECT_LT(error.translation_mm, 40.0) << d;
-    EXPECT_GT(error.translation_mm, 5.0) << d;  // what the walk is for
+    EXPECT_LT(error.translation_mm, 40.0) << d;  // measured 23.5 and 12.0 mm (rigid fit: 14.9 and 31.6)
   }
 }
 

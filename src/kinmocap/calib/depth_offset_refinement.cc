@@ -1,5 +1,6 @@
 #include "kinmocap/calib/depth_offset_refinement.h"
 
+#include "kinmocap/calib/kabsch.h"
 #include "kinmocap/skeleton/joints.h"
 #include "kinmocap/util/check.h"
 #include "kinmocap/util/statistics.h"
@@ -33,28 +34,72 @@ void Displace(const T* p, const T& offset, T* out) {
 // P = T_d⁻¹ X = R_startᵀ exp(−omega) (X − t) for a subordinate, pose = (omega, t); beta is the
 // device's constant bias of this joint (device frame; held at 0 when per-joint biases are off).
 template <typename T>
-void ObservationResidual(
-    const Eigen::Vector3d& q, const T* in_device, const T* offset, const T* beta, T* residual) {
+void ObservationResidual(const Eigen::Vector3d& q,
+                         double weight,
+                         const T* in_device,
+                         const T* offset,
+                         const T* beta,
+                         T* residual) {
   T predicted[3];
   Displace(in_device, offset[0], predicted);
-  for (int k = 0; k < 3; ++k) residual[k] = T(q[k]) - predicted[k] - beta[k];
+  for (int k = 0; k < 3; ++k) residual[k] = (T(q[k]) - predicted[k] - beta[k]) * weight;
+}
+
+// The expected cross-device disagreement of k4abt's joint j relative to the trunk's (docs/simulator.md
+// §4.5, real two-device takes: trunk 11-19 mm median, hands 41-67 mm, feet up to 80 mm): the tracker
+// fits a skeleton, so an error of a bone's direction is carried down the limb and grows towards its
+// end. Each observation's residual is weighted by the inverse (weighted least squares).
+double ExpectedErrorFactor(int joint) {
+  switch (JointFromIndex(joint)) {
+    case JointId::kPelvis:
+    case JointId::kSpineNavel:
+    case JointId::kSpineChest:
+    case JointId::kNeck:
+    case JointId::kClavicleLeft:
+    case JointId::kClavicleRight:
+    case JointId::kHipLeft:
+    case JointId::kHipRight:
+      return 1.0;
+    case JointId::kShoulderLeft:
+    case JointId::kShoulderRight:
+    case JointId::kHead:
+    case JointId::kNose:
+    case JointId::kEyeLeft:
+    case JointId::kEarLeft:
+    case JointId::kEyeRight:
+    case JointId::kEarRight:
+      return 1.3;
+    case JointId::kElbowLeft:
+    case JointId::kElbowRight:
+    case JointId::kKneeLeft:
+    case JointId::kKneeRight:
+      return 2.0;
+    case JointId::kWristLeft:
+    case JointId::kWristRight:
+    case JointId::kAnkleLeft:
+    case JointId::kAnkleRight:
+      return 3.0;
+    default:  // hands, hand tips, thumbs, feet
+      return 3.7;
+  }
 }
 
 // The master's observation of X_k (P = X_k).
 struct MasterCost {
-  explicit MasterCost(const Eigen::Vector3d& observed) : q(observed) {}
+  MasterCost(const Eigen::Vector3d& observed, double w) : q(observed), weight(w) {}
   template <typename T>
   bool operator()(const T* x, const T* offset, const T* beta, T* residual) const {
-    ObservationResidual(q, x, offset, beta, residual);
+    ObservationResidual(q, weight, x, offset, beta, residual);
     return true;
   }
   Eigen::Vector3d q;
+  double weight;
 };
 
 // A subordinate's observation of X_k (P = T_d⁻¹ X_k).
 struct DeviceCost {
-  DeviceCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation)
-      : q(observed), start_transpose(start_rotation.transpose()) {}
+  DeviceCost(const Eigen::Vector3d& observed, const Eigen::Matrix3d& start_rotation, double w)
+      : q(observed), start_transpose(start_rotation.transpose()), weight(w) {}
   template <typename T>
   bool operator()(const T* x, const T* pose, const T* offset, const T* beta, T* residual) const {
     const T shifted[3] = {x[0] - pose[3], x[1] - pose[4], x[2] - pose[5]};
@@ -66,11 +111,12 @@ struct DeviceCost {
       in_device[r] = T(start_transpose(r, 0)) * rotated[0] + T(start_transpose(r, 1)) * rotated[1] +
                      T(start_transpose(r, 2)) * rotated[2];
     }
-    ObservationResidual(q, in_device, offset, beta, residual);
+    ObservationResidual(q, weight, in_device, offset, beta, residual);
     return true;
   }
   Eigen::Vector3d q;
   Eigen::Matrix3d start_transpose;
+  double weight;
 };
 
 // Zero-mean prior on a per-joint bias: beta · weight.
@@ -116,6 +162,8 @@ DepthOffsetResult InitialResult(int num_devices) {
   result.master_depth_from_device_depth.assign(num_devices, Rigid3d::Identity());
   result.offset_mm.assign(num_devices, 0.0);
   result.offset_sigma_mm.assign(num_devices, 0.0);
+  result.offset_data_mm.assign(num_devices, 0.0);
+  result.offset_data_sigma_mm.assign(num_devices, 0.0);
   result.residual_rms_mm.assign(num_devices, 0.0);
   result.residual_median_mm.assign(num_devices, 0.0);
   return result;
@@ -225,7 +273,8 @@ struct OffsetParameters {
   // beta[d * kNumJoints + j]; constant 0 when per-joint biases are off.
   std::vector<std::array<double, 3>> beta;
   std::vector<bool> beta_used;
-  double prior_weight = 0.0;  // of the zero-mean bias prior
+  double prior_weight = 0.0;                      // of the zero-mean bias prior
+  std::array<double, kNumJoints> joint_weight{};  // of each physical joint's observations
 };
 
 // Stage 4a: the parameters at their start: X_k at the master's observations, zero offsets and biases.
@@ -242,8 +291,12 @@ OffsetParameters InitialParameters(const LatentPoints& latent,
   params.biases = options.per_joint_bias_prior_mm > 0.0;
   params.beta.assign(num_devices * kNumJoints, std::array<double, 3>{0, 0, 0});
   params.beta_used.assign(params.beta.size(), false);
-  params.prior_weight =
-      params.biases ? options.assumed_joint_error_mm / options.per_joint_bias_prior_mm : 0.0;
+  const double bias_prior_mm =
+      options.offset_prior_sigma_mm > 0.0 ? options.map_bias_prior_mm : options.per_joint_bias_prior_mm;
+  params.prior_weight = params.biases ? options.assumed_joint_error_mm / bias_prior_mm : 0.0;
+  for (int j = 0; j < kNumJoints; ++j) {
+    params.joint_weight[j] = options.weight_joints_by_expected_error ? 1.0 / ExpectedErrorFactor(j) : 1.0;
+  }
   return params;
 }
 
@@ -258,8 +311,8 @@ std::vector<BlockInfo> AddObservationResiduals(const std::vector<DeviceJointPair
   blocks.reserve(latent.master_observation.size() * (1 + pairs.size()));
   for (std::size_t k = 0; k < params->points.size(); ++k) {
     const int j = latent.joint_of_point[k];
-    auto* cost =
-        new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1, 3>(new MasterCost(latent.master_observation[k]));
+    auto* cost = new ceres::AutoDiffCostFunction<MasterCost, 3, 3, 1, 3>(
+        new MasterCost(latent.master_observation[k], params->joint_weight[j]));
     problem->AddResidualBlock(
         cost, loss, params->points[k].data(), &params->offsets[0], params->beta[j].data());
     params->beta_used[j] = true;
@@ -276,7 +329,7 @@ std::vector<BlockInfo> AddObservationResiduals(const std::vector<DeviceJointPair
       const int j = latent.joint_of_point[k];
       const int b = p.device * kNumJoints + j;
       auto* cost = new ceres::AutoDiffCostFunction<DeviceCost, 3, 3, 6, 1, 3>(
-          new DeviceCost(p.device_points[i], start_rotation));
+          new DeviceCost(p.device_points[i], start_rotation, params->joint_weight[j]));
       problem->AddResidualBlock(cost,
                                 loss,
                                 params->points[k].data(),
@@ -318,14 +371,17 @@ ceres::Solver::Summary SolveOffsetProblem(const std::vector<DeviceJointPairs>& p
                                           const DepthOffsetOptions& options,
                                           OffsetParameters* params,
                                           ceres::Problem* problem) {
+  // Within a group Ceres orders the blocks by address; poses, offsets and biases live in three vectors,
+  // so each gets its own group: otherwise the order of the reduced system (and the last bits of the
+  // result) would follow where the heap put the vectors, and differ from run to run.
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (std::array<double, 3>& x : params->points) ordering->AddElementToGroup(x.data(), 0);
   for (const DeviceJointPairs& p : pairs) ordering->AddElementToGroup(params->poses[p.device].data(), 1);
   for (std::size_t d = 0; d < seen.size(); ++d) {
-    if (d == 0 || seen[d]) ordering->AddElementToGroup(&params->offsets[d], 1);
+    if (d == 0 || seen[d]) ordering->AddElementToGroup(&params->offsets[d], 2);
   }
   for (std::size_t b = 0; b < params->beta.size(); ++b) {
-    if (params->biases && params->beta_used[b]) ordering->AddElementToGroup(params->beta[b].data(), 1);
+    if (params->biases && params->beta_used[b]) ordering->AddElementToGroup(params->beta[b].data(), 3);
   }
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_SCHUR;
@@ -363,6 +419,59 @@ void StoreRefinedTransforms(const std::vector<DeviceJointPairs>& pairs,
       const double r = (refined * RemoveDepthOffset(p.device_points[i], offsets[p.device]) -
                         RemoveDepthOffset(p.master_points[i], offsets[0]))
                            .norm();
+      residuals.push_back(r);
+      squared += r * r;
+    }
+    if (!residuals.empty()) {
+      result->residual_rms_mm[p.device] = std::sqrt(squared / static_cast<double>(residuals.size()));
+      result->residual_median_mm[p.device] = Median(std::move(residuals));
+    }
+  }
+  result->offset_mm = offsets;
+}
+
+// Stage 6' (with a prior): each subordinate's transform as the rigid least-squares fit (Arun et al.
+// 1987, kabsch.h) of its pairs with the posterior offsets removed, on
+// the pairs within rigid_refit_inlier_mm (re-selected under each new fit, 5 rounds at most), unweighted; the
+// residual statistics over all pairs. Where the take does not observe the offsets this is the stage-3 rigid
+// fit of the shifted points, as repeatable from take to take as it; where it does, the bundle adjustment's
+// transform and this agree within their noise.
+void RigidRefit(const std::vector<DeviceJointPairs>& pairs,
+                const std::vector<double>& offsets,
+                const DepthOffsetOptions& options,
+                DepthOffsetResult* result) {
+  const double threshold2 = options.rigid_refit_inlier_mm * options.rigid_refit_inlier_mm;
+  for (const DeviceJointPairs& p : pairs) {
+    std::vector<Eigen::Vector3d> device(p.device_points.size()), master(p.device_points.size());
+    std::vector<double> weight(p.device_points.size());
+    for (std::size_t i = 0; i < p.device_points.size(); ++i) {
+      device[i] = RemoveDepthOffset(p.device_points[i], offsets[p.device]);
+      master[i] = RemoveDepthOffset(p.master_points[i], offsets[0]);
+      // Unweighted: where the person stays in place the hands and feet are the lever arm of the rotation.
+      weight[i] = 1.0;
+    }
+    Rigid3d current = p.master_depth_from_device_depth;
+    for (int round = 0; round < 5; ++round) {
+      std::vector<Eigen::Vector3d> source, target;
+      std::vector<double> w;
+      for (std::size_t i = 0; i < device.size(); ++i) {
+        if ((current * device[i] - master[i]).squaredNorm() >= threshold2) continue;
+        source.push_back(device[i]);
+        target.push_back(master[i]);
+        w.push_back(weight[i]);
+      }
+      const StatusOr<RigidFit> fit = FitRigidTransform(source, target, w);
+      if (!fit.ok()) break;
+      const bool stable = TranslationDistanceMm(fit->target_from_source, current) < 1e-3 &&
+                          RotationDistanceDeg(fit->target_from_source, current) < 1e-5;
+      current = fit->target_from_source;
+      if (stable) break;
+    }
+    result->master_depth_from_device_depth[p.device] = current;
+    std::vector<double> residuals;
+    double squared = 0.0;
+    for (std::size_t i = 0; i < device.size(); ++i) {
+      const double r = (current * device[i] - master[i]).norm();
       residuals.push_back(r);
       squared += r * r;
     }
@@ -480,13 +589,16 @@ void AddPointToReducedInformation(std::size_t k,
 
 // Stage 7: covariance of the non-eliminated parameters: the inverse of the reduced information
 // S = H_cc − Σ_k H_ckᵀ H_kk⁻¹ H_ck after eliminating the latent points X_k (each touches at most a few
-// columns, gathered per point), scaled by the residual variance and the temporal correlation.
+// columns, gathered per point), scaled by the residual variance and the temporal correlation, plus the
+// persistent error: a part f·σ of every residual that persists through the take (not averaged by the m
+// residuals) moves the estimate by S⁻¹ Jᵀ e, covariance S⁻¹ · (f σ)² · m.
 Eigen::MatrixXd OffsetCovariance(const std::vector<BlockInfo>& blocks,
                                  const ReducedColumns& columns,
                                  const OffsetParameters& params,
                                  long long num_residuals,
                                  int free_parameters,
-                                 double correlation) {
+                                 double correlation,
+                                 double persistent_fraction) {
   Eigen::MatrixXd reduced = Eigen::MatrixXd::Zero(columns.count, columns.count);
   for (std::size_t b = 0; b < params.beta.size(); ++b) {
     if (columns.beta[b] >= 0) {
@@ -507,8 +619,9 @@ Eigen::MatrixXd OffsetCovariance(const std::vector<BlockInfo>& blocks,
   const long long m = num_residuals;
   const long long n = free_parameters;
   const double variance = m > n ? squared_sum / static_cast<double>(m - n) : 1.0;
+  const double observations = 3.0 * static_cast<double>(blocks.size());
   return reduced.ldlt().solve(Eigen::MatrixXd::Identity(columns.count, columns.count)) *
-         (variance * correlation);
+         (variance * (correlation + persistent_fraction * persistent_fraction * observations));
 }
 
 // Stage 8: the offsets' 1-sigma uncertainties and the separability gate: well conditioned when
@@ -541,6 +654,43 @@ void ApplySeparabilityGate(const std::vector<bool>& seen,
   result->report = report.str();
 }
 
+// Stage 9 (with a prior): the data's estimate b_ML with its marginal covariance C (the offsets' block
+// of the covariance above) and the prior N(mu, sigma² I) combined as two Gaussian measurements of the
+// offsets: information C⁻¹ + I/sigma², mean (C⁻¹ + I/sigma²)⁻¹ (C⁻¹ b_ML + mu/sigma²). A direction the
+// take does not observe (C large) stays at the prior; one it observes follows the data. Returns the
+// posterior mean and covariance over the used devices' offsets (in device order).
+void CombineWithPrior(const std::vector<bool>& seen,
+                      const Eigen::MatrixXd& covariance,
+                      const ReducedColumns& columns,
+                      const DepthOffsetOptions& options,
+                      std::vector<double>* offsets,
+                      Eigen::MatrixXd* posterior) {
+  std::vector<int> used;
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (d == 0 || seen[d]) used.push_back(static_cast<int>(d));
+  }
+  const int n = static_cast<int>(used.size());
+  Eigen::MatrixXd data_covariance(n, n);
+  Eigen::VectorXd data_mean(n);
+  for (int a = 0; a < n; ++a) {
+    data_mean[a] = (*offsets)[used[a]];
+    for (int c = 0; c < n; ++c) {
+      data_covariance(a, c) = covariance(columns.offset[used[a]], columns.offset[used[c]]);
+    }
+  }
+  // In covariance form (Kalman update), valid for a take without noise (C = 0: the data) and for an
+  // unobserved direction (C huge: the prior): mean mu + S (C + S)⁻¹ (b_ML − mu), covariance
+  // S − S (C + S)⁻¹ S, S = sigma² I.
+  const double prior_variance = options.offset_prior_sigma_mm * options.offset_prior_sigma_mm;
+  const Eigen::MatrixXd prior = prior_variance * Eigen::MatrixXd::Identity(n, n);
+  const Eigen::MatrixXd gain =
+      prior * (data_covariance + prior).ldlt().solve(Eigen::MatrixXd::Identity(n, n));
+  *posterior = prior - gain * prior;
+  const Eigen::VectorXd prior_mean = options.offset_prior_mean_mm * Eigen::VectorXd::Ones(n);
+  const Eigen::VectorXd mean = prior_mean + gain * (data_mean - prior_mean);
+  for (int a = 0; a < n; ++a) (*offsets)[used[a]] = mean[a];
+}
+
 }  // namespace
 
 void DepthOffsetOptions::Check() const {
@@ -553,6 +703,13 @@ void DepthOffsetOptions::Check() const {
   THROW_CHECK_GT(assumed_joint_error_mm, 0.0, "depth offset assumed_joint_error_mm must be positive");
   THROW_CHECK_GE(max_sets, 10, "depth offset max_sets must be at least 10");
   THROW_CHECK_GE(max_iterations, 1, "depth offset max_iterations must be at least 1");
+  THROW_CHECK(std::isfinite(offset_prior_mean_mm), "depth offset offset_prior_mean_mm must be finite");
+  THROW_CHECK_GE(offset_prior_sigma_mm, 0.0, "depth offset offset_prior_sigma_mm must not be negative");
+  THROW_CHECK_GE(
+      persistent_error_fraction, 0.0, "depth offset persistent_error_fraction must not be negative");
+  THROW_CHECK_LE(persistent_error_fraction, 1.0, "depth offset persistent_error_fraction must be at most 1");
+  THROW_CHECK_GT(map_bias_prior_mm, 0.0, "depth offset map_bias_prior_mm must be positive");
+  THROW_CHECK_GT(rigid_refit_inlier_mm, 0.0, "depth offset rigid_refit_inlier_mm must be positive");
 }
 
 DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pairs,
@@ -589,9 +746,83 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   StoreRefinedTransforms(pairs, params, &result);
 
   const ReducedColumns columns = AssignReducedColumns(seen, params);
-  const Eigen::MatrixXd covariance = OffsetCovariance(
-      blocks, columns, params, problem.NumResiduals(), free_parameters, selection.correlation);
+  const Eigen::MatrixXd covariance =
+      OffsetCovariance(blocks,
+                       columns,
+                       params,
+                       problem.NumResiduals(),
+                       free_parameters,
+                       selection.correlation,
+                       options.offset_prior_sigma_mm > 0.0 ? options.persistent_error_fraction : 0.0);
   ApplySeparabilityGate(seen, covariance, columns, summary.BriefReport(), options, &result);
+  result.offset_data_mm = result.offset_mm;
+  result.offset_data_sigma_mm = result.offset_sigma_mm;
+  if (options.offset_prior_sigma_mm <= 0.0) return result;
+
+  // With the prior (two stages). The posterior of every offset from the data's estimate and its
+  // covariance, persistent errors included (CombineWithPrior). Where the data's 1-sigma of some offset
+  // exceeds the prior's, the take does not observe it (hundreds of mm on a standing take, 30-60 mm on
+  // squats in place): the posterior stays near the prior mean, and the transforms are the rigid fits of
+  // the pairs shifted by the posterior offsets (RigidRefit), as repeatable take to take as the stage-3
+  // fit. Otherwise the offsets are held at the posterior and the bundle adjustment refits the
+  // transforms.
+  Eigen::MatrixXd posterior;
+  std::vector<double> offsets = params.offsets;
+  CombineWithPrior(seen, covariance, columns, options, &offsets, &posterior);
+  double worst_data_sigma = 0.0;
+  int a = 0;
+  bool observed = true;
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (d != 0 && !seen[d]) continue;
+    worst_data_sigma = std::max(worst_data_sigma, result.offset_data_sigma_mm[d]);
+    result.offset_sigma_mm[d] = std::sqrt(std::max(0.0, posterior(a, a)));
+    if (result.offset_data_sigma_mm[d] > options.offset_prior_sigma_mm) observed = false;
+    ++a;
+  }
+  result.prior_used = true;
+  result.offsets_observed = observed;
+  std::ostringstream report;
+  report.precision(3);
+  if (observed) {
+    // The transforms from the bundle adjustment of the gate's model (per-joint bias prior
+    // per_joint_bias_prior_mm, joints unweighted) with the offsets held at the posterior: the wide biases
+    // and the weights serve the evidence; with the offsets fixed, the tighter model pins the transforms
+    // better (30 s calibration walks: 6.7 against 3.2 mm mean error with the evidence's model).
+    DepthOffsetOptions transform_options = options;
+    transform_options.offset_prior_sigma_mm = 0.0;
+    transform_options.weight_joints_by_expected_error = false;
+    OffsetParameters refit_params = InitialParameters(latent, num_devices, transform_options);
+    ceres::Problem refit_problem(problem_options);
+    AddObservationResiduals(pairs, latent, &loss, &refit_params, &refit_problem);
+    AddBiasPriors(pairs, &refit_params, &refit_problem);
+    refit_params.offsets = offsets;
+    for (std::size_t d = 0; d < seen.size(); ++d) {
+      if (d == 0 || seen[d]) refit_problem.SetParameterBlockConstant(&refit_params.offsets[d]);
+    }
+    const ceres::Solver::Summary refit =
+        SolveOffsetProblem(pairs, seen, transform_options, &refit_params, &refit_problem);
+    if (!refit.IsSolutionUsable()) {
+      result.solved = false;
+      result.report = "depth-offset refinement (offsets held at the posterior) failed: " + refit.message;
+      return result;
+    }
+    StoreRefinedTransforms(pairs, refit_params, &result);
+    report << "depth offsets from this take (data 1-sigma up to " << worst_data_sigma << " mm, prior "
+           << options.offset_prior_mean_mm << " ± " << options.offset_prior_sigma_mm << " mm)";
+  } else {
+    RigidRefit(pairs, offsets, options, &result);
+    report << "depth offsets not observable from this take (data 1-sigma up to " << worst_data_sigma
+           << " mm > the prior's " << options.offset_prior_sigma_mm << " mm), held near the prior "
+           << options.offset_prior_mean_mm << " mm: the person must move through the capture volume";
+  }
+  double worst_offset = 0.0;
+  for (std::size_t d = 0; d < seen.size(); ++d)
+    worst_offset = std::max(worst_offset, std::abs(result.offset_mm[d]));
+  if (worst_offset > options.max_offset_mm) {
+    report.str("");
+    report << "implausible depth offset " << worst_offset << " mm (> " << options.max_offset_mm << " mm)";
+  }
+  result.report = report.str();
   return result;
 }
 

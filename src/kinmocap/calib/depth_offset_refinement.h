@@ -21,15 +21,40 @@
 // against the master's) would shrink the point clouds towards their cameras to shrink the noise,
 // biasing every b by ≈ +3 mm. The offset model is the time-of-flight depth-offset model of Fuchs &
 // Hirzinger ("Extrinsic and depth calibration of ToF cameras", CVPR 2008) with one constant per
-// device. Where the person stays in one place the offsets are not separable from the translations:
-// their 1-σ uncertainty (the inverse of the reduced information after eliminating the X_k, scaled by
-// the residual variance and by the temporal correlation of the joint errors) is then large, and the
-// caller keeps the rigid result.
+// device. Where the person stays in one place the offsets are not separable from the translations and
+// from a constant bias of every joint.
+//
+// Offsets by evidence (issue 13 item 2): a prior N(offset_prior_mean_mm, offset_prior_sigma_mm²) on
+// every b_d, combined with the data's estimate b_ML and its covariance C as two Gaussian measurements
+// (the Laplace approximation of the MAP; Bishop, "Pattern Recognition and Machine Learning" §2.3.3/4.4):
+// posterior mean μ + S (C + S)⁻¹ (b_ML − μ), covariance S − S (C + S)⁻¹ S, S = σ² I. C is the offsets'
+// block of the inverse reduced information (X_k eliminated by Schur complement, the poses and per-joint
+// biases marginalized), scaled by the residual variance and the temporal correlation of the joint
+// errors, plus the persistent errors (persistent_error_fraction). Three choices make C honest:
+//   - the per-joint biases get a wide prior (map_bias_prior_mm, 100 mm: the tracker's per-joint errors
+//     reach tens of mm down the limbs) so that a constant offset, which on a static take is a constant
+//     displacement of every joint, is absorbed by them: a standing take's data 1-sigma is then hundreds
+//     of mm (none of the information the body's shape seemed to give, which systematic per-joint errors
+//     corrupt), while a walk keeps ≈ 2-3 mm (the rays to every joint change direction);
+//   - observations are weighted by the inverse of their joint's expected error (trunk 1, hands and feet
+//     1/3.7; weight_joints_by_expected_error);
+//   - a part of every joint's error persists through the take (the tracker's pose-dependent errors,
+//     repeated with the poses): the data's 1-sigma cannot fall below f σ / s (persistent_error_fraction).
+//     Without it, squats or arm raises in place gave data 1-sigmas of 8-13 mm against true errors of
+//     15-35 mm, and the posterior made their calibration worse than the rigid fit (bench-accuracy
+//     paper_phases 15 -> 48 mm, fast_squats 24 -> 56 mm).
+// Two stages: where every data 1-sigma is at most the prior's, the offsets are held at the posterior
+// and the bundle adjustment refits the transforms; otherwise the take does not observe them, the
+// posterior stays near the prior mean and each transform is the rigid fit of the pairs with the offsets
+// removed (as repeatable take to take as the rigid fit). Prior: −20 ± 15 mm, the ray bias k4abt shows on real
+// two-device takes (surface bias 20 ± 15 mm towards the camera, docs/simulator.md §4.5, plus the
+// time-of-flight systematic error < 11 mm + 0.1 % of the distance, Microsoft's Azure Kinect DK hardware
+// specification). offset_prior_sigma_mm = 0 restores the data's estimate behind the 2 mm gate.
 //
 // Example:
 //   std::vector<DeviceJointPairs> pairs = ...;            // the pairs of the rigid calibration
 //   DepthOffsetResult r = RefineWithDepthOffsets(pairs, DepthOffsetOptions{});
-//   if (r.well_conditioned) use(r.master_depth_from_device_depth, r.offset_mm);
+//   if (r.solved) use(r.master_depth_from_device_depth, r.offset_mm);  // r.offsets_observed: from the data
 #pragma once
 
 #include "kinmocap/model/rig_calibration.h"
@@ -48,8 +73,8 @@ struct DepthOffsetOptions {
   double outlier_threshold_mm = 100.0;
   // Huber loss scale on the 3-D residual, mm; > 0.
   double huber_loss_mm = 40.0;
-  // Offsets with a 1-σ uncertainty above this are "not observable": the result is not well
-  // conditioned, mm; > 0.
+  // Offsets with a data 1-σ above this are "not observable": the result is not well conditioned (the
+  // gate without a prior; with one, informative only), mm; > 0.
   double max_offset_sigma_mm = 2.0;
   // An estimated offset larger than this in magnitude is implausible (the spec's 11 mm plus a few
   // cm of surface bias): the result is flagged, mm; > 0.
@@ -73,6 +98,34 @@ struct DepthOffsetOptions {
   int max_sets = 450;
   // Ceres iterations; >= 1.
   int max_iterations = 100;
+  // Weight each observation by the inverse of its joint's expected cross-device error (trunk 1, limbs
+  // up to 1/3.7 at the hands and feet; see ExpectedErrorFactor in the .cc): the tracker's errors grow
+  // down the limbs, and unweighted the hands and feet dominate the fit.
+  bool weight_joints_by_expected_error = true;
+  // Prior on every device's offset b_d (MAP, see above): mean and 1-sigma, mm. The data's estimate
+  // (b_ML, with its covariance C) is combined with it as two Gaussian measurements, the posterior
+  // b = (C⁻¹ + I/σ²)⁻¹ (C⁻¹ b_ML + μ/σ²), and every transform is refit with the offsets held there.
+  // 0 = no prior: the data's estimate alone, used only when well conditioned (the old gate).
+  // Any, >= 0.
+  double offset_prior_mean_mm = -20.0;
+  double offset_prior_sigma_mm = 15.0;
+  // With the prior, the per-joint bias prior (mm, > 0) replacing per_joint_bias_prior_mm: wide, as the
+  // tracker's real per-joint errors (tens of mm down the limbs), so that a constant bias per joint can
+  // absorb what a constant offset does on a take where the rays do not change (the person stays in
+  // place): there the data carry no information on the offsets and the prior holds them; on a walk
+  // the rays to every joint change direction and the offsets stay observable.
+  double map_bias_prior_mm = 100.0;
+  // With the prior: the persistent part of the joint errors, as a fraction f of the residual 1-sigma σ,
+  // in [0, 1]. The tracker's pose-dependent errors persist through a take that repeats its poses, so
+  // the m residuals do not average them: they add S⁻¹ · (f σ)² · m to the data's covariance (S: the
+  // reduced information), i.e. a 1-sigma of f σ / s per offset, where s is the RMS displacement one mm of
+  // offset leaves in the residuals after the transforms and per-joint biases absorbed what they can
+  // (s ≈ 0.05 on the 1 m walk circle, 0.004 on squats or arm raises in place, 0.0001 standing).
+  double persistent_error_fraction = 0.025;
+  // With the prior: the transforms are the rigid fit of the pairs with the posterior offsets removed
+  // (inliers within rigid_refit_inlier_mm, > 0), not the bundle adjustment's (false).
+  bool rigid_refit = true;
+  double rigid_refit_inlier_mm = 50.0;
 
   void Check() const;
 };
@@ -97,8 +150,15 @@ struct DepthOffsetResult {
   bool well_conditioned = false;  // solved, every σ <= max_offset_sigma_mm and |b| <= max_offset_mm
   // Indexed by session device (size = 1 + the largest device index of the input); [0] = master.
   std::vector<Rigid3d> master_depth_from_device_depth;  // identity for the master
-  std::vector<double> offset_mm;  // b_d: positive = the device reports joints farther than they are
-  std::vector<double> offset_sigma_mm;
+  std::vector<double> offset_mm;        // b_d: positive = the device reports joints farther than they are
+  std::vector<double> offset_sigma_mm;  // its 1-sigma (the posterior's where a prior is used)
+  // The data alone (maximum likelihood) and its 1-sigma; with a prior, offset_mm is the posterior.
+  std::vector<double> offset_data_mm;
+  std::vector<double> offset_data_sigma_mm;
+  bool prior_used = false;  // offset_prior_sigma_mm > 0: the posterior is in offset_mm
+  // With the prior: every offset's data 1-sigma <= the prior's (else the posterior stays near the prior
+  // mean and the transforms are rigid fits of the shifted pairs).
+  bool offsets_observed = false;
   std::vector<double> residual_rms_mm;  // per subordinate, over its pairs, after the refinement
   std::vector<double> residual_median_mm;
   std::string report;  // one line: why not well conditioned, or the solver's brief report

@@ -499,11 +499,19 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
   if (options.depth_offsets != DepthOffsetMode::kOff && !fits.empty()) {
     const DepthOffsetResult refined = RefineWithDepthOffsets(fits, options.depth_offset);
     out.depth_offset_report = refined.report;
+    // With a prior the posterior is used whenever it is plausible: where the take does not observe the
+    // offsets (the data's 1-sigma, persistent errors included, above the prior's) it stays near the prior
+    // mean, and the transforms are the rigid fits of the shifted pairs (docs/calibration.md). Without a
+    // prior, the data's estimate only when well conditioned (the 2 mm gate).
+    const bool plausible = refined.report.find("implausible") == std::string::npos;
     out.depth_offsets_estimated =
-        refined.solved && (refined.well_conditioned || options.depth_offsets == DepthOffsetMode::kOn);
+        refined.solved && (options.depth_offsets == DepthOffsetMode::kOn ||
+                           (refined.prior_used ? plausible : refined.well_conditioned));
     for (int d = 0; d < num_devices; ++d) {
       out.devices[d].depth_offset_mm = refined.offset_mm[d];
       out.devices[d].depth_offset_sigma_mm = refined.offset_sigma_mm[d];
+      out.devices[d].depth_offset_data_mm = refined.offset_data_mm[d];
+      out.devices[d].depth_offset_data_sigma_mm = refined.offset_data_sigma_mm[d];
     }
     if (out.depth_offsets_estimated) {
       for (int d = 0; d < num_devices; ++d) {
@@ -514,6 +522,10 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
         extrinsics.master_depth_from_device_depth = refined.master_depth_from_device_depth[d];
         extrinsics.residual_rms_mm = out.devices[d].residual_rms_mm = refined.residual_rms_mm[d];
         extrinsics.residual_median_mm = out.devices[d].residual_median_mm = refined.residual_median_mm[d];
+      }
+      if (refined.prior_used && !refined.offsets_observed) {
+        out.warnings.push_back("depth offsets not estimated from this take (" + refined.report +
+                               "); translations carry each device's depth bias minus the prior's");
       }
     } else {
       out.warnings.push_back("depth offsets not estimated, rigid fit kept (" + refined.report +

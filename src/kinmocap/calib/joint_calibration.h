@@ -29,9 +29,13 @@
 //      joints displaced along its own viewing rays (time-of-flight systematic error + surface bias,
 //      10-30 mm), which a rigid fit turns into translation error. With the pairs of the accepted
 //      frames (within depth_offset.outlier_threshold_mm of the stage-3 fit), one offset per device is
-//      estimated jointly with all transforms; used when observable (the person walked through the
-//      capture volume: every offset's 1-sigma <= depth_offset.max_offset_sigma_mm), else the stage-3
-//      fit is kept and a warning says why. The master's offset is estimated too: fusion removes every
+//      estimated jointly with all transforms, as the posterior of a prior (−20 ± 15 mm) and the take's
+//      evidence (depth_offset_refinement.h): a walk through the capture volume moves the offsets to
+//      what the data say and the bundle adjustment gives the transforms; a take that does not observe
+//      them (the person stays in place: data 1-sigma, persistent errors included, above the prior's)
+//      keeps them near the prior mean, the transforms are rigid fits of the shifted pairs, and a
+//      warning says so. The master's offset
+//      is estimated too: fusion removes every
 //      device's offset before transforming (model/rig_calibration.h DeviceJointMap).
 //
 // master_color_from_master_depth comes from the master's factory calibration
@@ -61,7 +65,7 @@ namespace kinmocap {
 
 // Stage 4 (depth_offset_refinement.h): per-device depth offsets along the viewing rays.
 enum class DepthOffsetMode {
-  kAuto,  // estimated with all transforms where the take makes them observable, else the rigid fit (warning)
+  kAuto,  // the posterior with the prior (near the prior where the take does not observe them, warning)
   kOn,    // always estimated (even when poorly conditioned)
   kOff,   // never: the rigid fit of stage 3
 };
@@ -123,8 +127,10 @@ struct JointCalibrationDeviceSummary {
   double residual_rms_mm = 0.0;  // over the inlier pairs (after stage 4: over its pairs, offsets removed)
   double residual_median_mm = 0.0;
   double depth_offset_mm = 0.0;        // stage 4 estimate (also when not used, see depth_offsets_estimated)
-  double depth_offset_sigma_mm = 0.0;  // its 1-sigma uncertainty
-  bool ok = false;                     // this device was calibrated
+  double depth_offset_sigma_mm = 0.0;  // its 1-sigma uncertainty (the posterior's, with the prior)
+  double depth_offset_data_mm = 0.0;   // the take's data alone (maximum likelihood) and its 1-sigma
+  double depth_offset_data_sigma_mm = 0.0;
+  bool ok = false;  // this device was calibrated
 };
 
 struct JointCalibrationSummary {

@@ -250,6 +250,8 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {
     out.calibration_error.push_back(ComputeExtrinsicError(
         rig.devices[d].master_depth_from_device_depth, sim.truth.devices[d].master_depth_from_device_depth));
+    out.depth_offset_mm.push_back(rig.devices[d].depth_offset_mm);
+    out.true_depth_offset_mm.push_back(sim.truth.devices[d].depth_offset_mm);
   }
 
   const std::vector<TruthPeopleSample> truth =
@@ -440,7 +442,12 @@ std::string FormatAccuracySuite(const AccuracySuiteResult& result) {
       out << " sub" << d << " " << Num(s.calibration_error[d].translation_mm, 1) << " mm / "
           << Num(s.calibration_error[d].rotation_deg, 2) << " deg";
     }
-    out << "\n";
+    out << "; depth offsets (true):";
+    for (std::size_t d = 0; d < s.depth_offset_mm.size(); ++d) {
+      out << " " << (d == 0 ? std::string("master") : "sub" + std::to_string(d)) << " "
+          << Num(s.depth_offset_mm[d], 1) << " (" << Num(s.true_depth_offset_mm[d], 1) << ")";
+    }
+    out << " mm\n";
     char line[512];
     std::snprintf(line,
                   sizeof(line),
@@ -556,7 +563,9 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
     for (std::size_t d = 0; d < s.calibration_error.size(); ++d) {
       calibration.push_back({{"serial", s.serials[d]},
                              {"translation_mm", s.calibration_error[d].translation_mm},
-                             {"rotation_deg", s.calibration_error[d].rotation_deg}});
+                             {"rotation_deg", s.calibration_error[d].rotation_deg},
+                             {"depth_offset_mm", s.depth_offset_mm[d]},
+                             {"true_depth_offset_mm", s.true_depth_offset_mm[d]}});
     }
     nlohmann::ordered_json goals = nlohmann::ordered_json::array();
     for (const GoalCheck& g : s.goals)

@@ -93,6 +93,8 @@ struct ScenarioAccuracy {
   int num_people = 0;
   std::vector<std::string> serials;
   std::vector<ExtrinsicError> calibration_error;   // per device (master: 0)
+  std::vector<double> depth_offset_mm;             // per device: the calibration's (0: not estimated)
+  std::vector<double> true_depth_offset_mm;        // per device: the simulator's (ray bias, at 0 m)
   std::string best_device;                         // serial of the best single device
   std::vector<double> device_bone_cv;              // per device alone: mean bone-length CV (as bone_cv)
   std::vector<MethodAccuracy> methods;             // best device, paper, kinmocap, kinmocap_raw

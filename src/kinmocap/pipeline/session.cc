@@ -352,7 +352,8 @@ TemporalFilterOptions LiveFusedStreamFilterOptions() {
 
 TemporalFilterOptions FusedStreamFilterOptions() {
   TemporalFilterOptions options = LiveFusedStreamFilterOptions();
-  options.position.d_cutoff_hz = 1.5;
+  options.position.beta = 0.3;
+  options.position.d_cutoff_hz = 2.0;
   options.position.compensate_lag = false;
   return options;
 }

@@ -136,13 +136,14 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
 
 // The temporal filter's settings for fused streams, offline (FuseSessionOptions::causal_filter false: the
 // filter runs forward and backward, filter/two_sided_filter.h): TemporalFilterOptions with the position One
-// Euro filter at min_cutoff 1.0 Hz, beta 0.4 Hz per mm/s, d_cutoff 1.5 Hz, noise dead band factor 0.3 and
+// Euro filter at min_cutoff 1.0 Hz, beta 0.3 Hz per mm/s, d_cutoff 2.0 Hz, noise dead band factor 0.3 and
 // no lag compensation (the two passes' lags cancel). The filter module's own defaults (0.15 Hz, 0.05) were
 // tuned on a lone noisy joint and smooth the already averaged fused joints so hard that slow motion lags.
-// On the bench-accuracy suite, with fusion holding bone lengths: costs 0.10 mm on exact input (goal <= 1),
-// lowers jitter at rest 5.4x (goal 3x), and on fast squats is below the unfiltered fusion (by 0.05-0.09 mm
-// with the independent error model, 0.16-0.20 with the systematic one); the causal filter below costs
-// 0.4-0.5 mm there. Grid in docs/results.md.
+// On the bench-accuracy suite, with fusion holding bone lengths and the depth offsets by evidence: costs
+// 0.09 mm on exact input (goal <= 1), lowers jitter at rest 4.2x (goal 3x), and on fast squats is below the
+// unfiltered fusion by 0.04-0.05 mm (independent error model; 0.1 with the systematic one). d_cutoff 1.5 Hz
+// (jitter 5.4x) was 0.04-0.08 mm above the unfiltered fusion there once the calibration improved. Grid in
+// docs/results.md.
 TemporalFilterOptions FusedStreamFilterOptions();
 // The same for a live (causal) stream, FuseSessionOptions::causal_filter true: d_cutoff 1 Hz and lag
 // compensation on (OneEuroOptions::compensate_lag), which brings its cost on exact input to 0.18 mm.
