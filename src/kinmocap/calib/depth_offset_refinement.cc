@@ -691,6 +691,39 @@ void CombineWithPrior(const std::vector<bool>& seen,
   for (int a = 0; a < n; ++a) (*offsets)[used[a]] = mean[a];
 }
 
+// Stage 10 (with a prior, the take observes the offsets): the transforms from the bundle adjustment of the
+// gate's model (per-joint bias prior per_joint_bias_prior_mm, joints unweighted) with the offsets held at
+// the posterior. The wide biases and the weights serve the evidence; with the offsets fixed, the tighter
+// model pins the transforms better (30 s calibration walks: 6.7 against 3.2 mm mean error with the
+// evidence's model). Returns "" or the solver's message when it failed.
+std::string RefitAtPosteriorOffsets(const std::vector<DeviceJointPairs>& pairs,
+                                    const LatentPoints& latent,
+                                    const std::vector<bool>& seen,
+                                    int num_devices,
+                                    const std::vector<double>& offsets,
+                                    const DepthOffsetOptions& options,
+                                    DepthOffsetResult* result) {
+  DepthOffsetOptions transform_options = options;
+  transform_options.offset_prior_sigma_mm = 0.0;
+  transform_options.weight_joints_by_expected_error = false;
+  OffsetParameters params = InitialParameters(latent, num_devices, transform_options);
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  ceres::HuberLoss loss(options.huber_loss_mm);
+  AddObservationResiduals(pairs, latent, &loss, &params, &problem);
+  AddBiasPriors(pairs, &params, &problem);
+  params.offsets = offsets;
+  for (std::size_t d = 0; d < seen.size(); ++d) {
+    if (d == 0 || seen[d]) problem.SetParameterBlockConstant(&params.offsets[d]);
+  }
+  const ceres::Solver::Summary summary =
+      SolveOffsetProblem(pairs, seen, transform_options, &params, &problem);
+  if (!summary.IsSolutionUsable()) return summary.message.empty() ? "no usable solution" : summary.message;
+  StoreRefinedTransforms(pairs, params, result);
+  return "";
+}
+
 }  // namespace
 
 void DepthOffsetOptions::Check() const {
@@ -784,29 +817,13 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
   std::ostringstream report;
   report.precision(3);
   if (observed) {
-    // The transforms from the bundle adjustment of the gate's model (per-joint bias prior
-    // per_joint_bias_prior_mm, joints unweighted) with the offsets held at the posterior: the wide biases
-    // and the weights serve the evidence; with the offsets fixed, the tighter model pins the transforms
-    // better (30 s calibration walks: 6.7 against 3.2 mm mean error with the evidence's model).
-    DepthOffsetOptions transform_options = options;
-    transform_options.offset_prior_sigma_mm = 0.0;
-    transform_options.weight_joints_by_expected_error = false;
-    OffsetParameters refit_params = InitialParameters(latent, num_devices, transform_options);
-    ceres::Problem refit_problem(problem_options);
-    AddObservationResiduals(pairs, latent, &loss, &refit_params, &refit_problem);
-    AddBiasPriors(pairs, &refit_params, &refit_problem);
-    refit_params.offsets = offsets;
-    for (std::size_t d = 0; d < seen.size(); ++d) {
-      if (d == 0 || seen[d]) refit_problem.SetParameterBlockConstant(&refit_params.offsets[d]);
-    }
-    const ceres::Solver::Summary refit =
-        SolveOffsetProblem(pairs, seen, transform_options, &refit_params, &refit_problem);
-    if (!refit.IsSolutionUsable()) {
+    const std::string failure =
+        RefitAtPosteriorOffsets(pairs, latent, seen, num_devices, offsets, options, &result);
+    if (!failure.empty()) {
       result.solved = false;
-      result.report = "depth-offset refinement (offsets held at the posterior) failed: " + refit.message;
+      result.report = "depth-offset refinement (offsets held at the posterior) failed: " + failure;
       return result;
     }
-    StoreRefinedTransforms(pairs, refit_params, &result);
     report << "depth offsets from this take (data 1-sigma up to " << worst_data_sigma << " mm, prior "
            << options.offset_prior_mean_mm << " ± " << options.offset_prior_sigma_mm << " mm)";
   } else {
