@@ -266,6 +266,14 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.1, 100.0));
   check_calibration
+      ->add_option(
+          "--joint-sigmas",
+          check_options.joint_significance_sigmas,
+          "Translation and rotation together are significant at this many sigma, sqrt(s_t^2 + s_r^2) "
+          "(3.4 has the false-alarm rate of 3 on each alone: docs/calibration.md)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 100.0));
+  check_calibration
       ->add_option("--min-move-mm",
                    check_options.min_translation_change_mm,
                    "Smallest translation change reported as a move, mm")

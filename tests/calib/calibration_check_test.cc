@@ -6,6 +6,7 @@
 #include "calib/rig_takes.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <gtest/gtest.h>
@@ -106,6 +107,31 @@ TEST_F(CalibrationCheck, TurnedDeviceIsFlagged) {
   EXPECT_TRUE(check.devices[0].moved) << check.Report();
   EXPECT_FALSE(check.devices[1].moved) << check.Report();
   EXPECT_NEAR(check.devices[0].rotation_difference_deg, 2.0, 0.5) << check.Report();
+}
+
+// The joint test: with each test's threshold above its significance, only sqrt(s_t² + s_r²) can flag the
+// turn, and does exactly when it reaches joint_significance_sigmas.
+TEST_F(CalibrationCheck, TheJointTestFlagsWhatEachAloneMisses) {
+  testing::Move move;
+  move.device = 1;
+  move.rotation_in_device = Eigen::Vector3d(0.3, 1.0, 0.0).normalized() * (1.0 * kDegToRad);
+  const Take take = MakeTake(testing::RigTake(kSeed, 3, move));
+  const CalibrationCheckResult plain = Check(*rig_, take);
+  ASSERT_EQ(plain.devices.size(), 2u);
+  const DeviceCalibrationCheck& d = plain.devices[0];
+  EXPECT_NEAR(d.joint_significance, std::hypot(d.translation_significance, d.rotation_significance), 1e-12);
+  CalibrationCheckOptions options;
+  options.significance_sigmas = std::max(d.translation_significance, d.rotation_significance) + 0.1;
+  options.joint_significance_sigmas = 0.5 * (options.significance_sigmas - 0.1 + d.joint_significance);
+  ASSERT_LT(options.joint_significance_sigmas, d.joint_significance);
+  StatusOr<CalibrationCheckResult> joint = CheckCalibration(*rig_, take.streams, take.sets, options);
+  ASSERT_TRUE(joint.ok()) << joint.status().ToString();
+  EXPECT_TRUE(joint->devices[0].moved) << joint->Report();
+  EXPECT_NE(joint->Report().find("together"), std::string::npos) << joint->Report();
+  options.joint_significance_sigmas = d.joint_significance + 0.1;
+  StatusOr<CalibrationCheckResult> neither = CheckCalibration(*rig_, take.streams, take.sets, options);
+  ASSERT_TRUE(neither.ok()) << neither.status().ToString();
+  EXPECT_FALSE(neither->devices[0].moved) << neither->Report();
 }
 
 TEST_F(CalibrationCheck, TakeOfAnotherRigIsRefused) {
@@ -232,6 +258,9 @@ TEST(CalibrationCheckOptions, CheckRejectsBadValues) {
   EXPECT_THROW(options.Check(), std::invalid_argument);
   options = {};
   options.significance_sigmas = 0.0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options = {};
+  options.joint_significance_sigmas = 0.0;
   EXPECT_THROW(options.Check(), std::invalid_argument);
   options = {};
   options.block_frames = 0;

@@ -37,6 +37,7 @@ Status RunCheckCalibrationImpl(const CheckCalibrationCommandOptions& command,
   options.systematic_translation_mm = command.systematic_translation_mm;
   options.systematic_rotation_deg = command.systematic_rotation_deg;
   options.significance_sigmas = command.significance_sigmas;
+  options.joint_significance_sigmas = command.joint_significance_sigmas;
   options.min_translation_change_mm = command.min_translation_change_mm;
   options.min_rotation_change_deg = command.min_rotation_change_deg;
   return Guard("check-calibration", [&]() -> Status {
@@ -48,7 +49,8 @@ Status RunCheckCalibrationImpl(const CheckCalibrationCommandOptions& command,
         << Fixed(options.systematic_rotation_deg, 2)
         << " deg, moved when a difference is >= " << Fixed(options.significance_sigmas, 1)
         << " sigma and >= " << Fixed(options.min_translation_change_mm, 1) << " mm / "
-        << Fixed(options.min_rotation_change_deg, 2) << " deg\n";
+        << Fixed(options.min_rotation_change_deg, 2)
+        << " deg, or both together >= " << Fixed(options.joint_significance_sigmas, 1) << " sigma\n";
     out << check.Report();
     if (!note.empty()) out << "long take: " << note << "\n";
     int count = 0;

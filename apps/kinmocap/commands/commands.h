@@ -71,6 +71,7 @@ struct CheckCalibrationCommandOptions {
   double systematic_translation_mm = 3.0;
   double systematic_rotation_deg = 0.3;
   double significance_sigmas = 3.0;
+  double joint_significance_sigmas = 3.4;
   double min_translation_change_mm = 10.0;
   double min_rotation_change_deg = 0.5;
   SyncCommandOptions sync;

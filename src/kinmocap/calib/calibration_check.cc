@@ -150,6 +150,8 @@ void CalibrationCheckOptions::Check() const {
               "min_translation_change_mm must be finite and >= 0");
   THROW_CHECK(std::isfinite(min_rotation_change_deg) && min_rotation_change_deg >= 0.0,
               "min_rotation_change_deg must be finite and >= 0");
+  THROW_CHECK(std::isfinite(joint_significance_sigmas) && joint_significance_sigmas > 0.0,
+              "joint_significance_sigmas must be finite and > 0");
 }
 
 std::string CalibrationCheckResult::Report() const {
@@ -194,7 +196,8 @@ std::string CalibrationCheckResult::Report() const {
     out += "MOVED (";
     out += "translation " + Fixed(d.translation_difference_mm, 1) + " mm, " +
            Fixed(d.translation_significance, 1) + " sigma; rotation " + Fixed(d.rotation_difference_deg, 2) +
-           " deg, " + Fixed(d.rotation_significance, 1) + " sigma)\n";
+           " deg, " + Fixed(d.rotation_significance, 1) + " sigma; together " +
+           Fixed(d.joint_significance, 1) + " sigma)\n";
   }
   for (const std::string& warning : warnings) out += "warning: " + warning + "\n";
   return out;
@@ -279,7 +282,11 @@ StatusOr<CalibrationCheckResult> CheckCalibration(const RigCalibration& rig,
                                    check.translation_difference_mm >= options.min_translation_change_mm;
     const bool rotation_moved = check.rotation_significance >= options.significance_sigmas &&
                                 check.rotation_difference_deg >= options.min_rotation_change_deg;
-    check.moved = translation_moved || rotation_moved;
+    check.joint_significance = std::hypot(check.translation_significance, check.rotation_significance);
+    const bool jointly_moved = check.joint_significance >= options.joint_significance_sigmas &&
+                               (check.translation_difference_mm >= options.min_translation_change_mm ||
+                                check.rotation_difference_deg >= options.min_rotation_change_deg);
+    check.moved = translation_moved || rotation_moved || jointly_moved;
     out.any_moved = out.any_moved || check.moved;
   }
   return out;

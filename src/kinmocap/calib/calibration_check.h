@@ -38,7 +38,10 @@
 //   5. Decision: significance = difference / total sigma. A device MOVED when its translation (or
 //      rotation) difference is both significant (>= significance_sigmas) and at least
 //      min_translation_change_mm (min_rotation_change_deg): the smallest change worth recalibrating
-//      for. A moved master shows as every subordinate moved.
+//      for; or when the two together are (joint significance sqrt(s_t² + s_r²) >=
+//      joint_significance_sigmas, either change at least its minimum): a turn moves the joints too, and
+//      each test alone can miss it (a 1° turn measured 0.91° at 3.0 sigma and 8.4 mm at 2.7 sigma). A
+//      moved master shows as every subordinate moved.
 //
 // Example:
 //   CalibrationCheckResult check;
@@ -78,6 +81,11 @@ struct CalibrationCheckOptions {
   // ... and counts as a move only when at least this large: mm, >= 0, and degrees, >= 0.
   double min_translation_change_mm = 10.0;
   double min_rotation_change_deg = 0.5;
+  // The joint test's threshold; > 0. Each significance is the length of a 3-vector over its sigma
+  // length, so s² is about χ²₃ / 3 without a move; significance_sigmas = 3 on each test alone is then
+  // exceeded with probability 6e-6 (χ²₃ >= 27), and 3.4 on the joint s_t² + s_r² (about χ²₆ / 3) with
+  // about the same (χ²₆ >= 34.7: 5e-6).
+  double joint_significance_sigmas = 3.4;
 
   void Check() const;
 };
@@ -102,6 +110,7 @@ struct DeviceCalibrationCheck {
   // difference / total sigma.
   double translation_significance = 0.0;
   double rotation_significance = 0.0;
+  double joint_significance = 0.0;  // sqrt(translation_significance² + rotation_significance²)
   bool moved = false;
 };
 
