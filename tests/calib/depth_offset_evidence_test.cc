@@ -250,7 +250,7 @@ TEST(DepthOffsetEvidence, AStandingTakeStaysAtThePriorWithTheRigidFit) {
     EXPECT_GT(summary.devices[d].depth_offset_data_sigma_mm, DepthOffsetOptions{}.offset_prior_sigma_mm) << d;
   }
   ASSERT_FALSE(summary.warnings.empty());
-  EXPECT_NE(summary.warnings.back().find("depth offsets not estimated"), std::string::npos)
+  EXPECT_NE(summary.warnings.back().find("depth offsets not observable from this take"), std::string::npos)
       << summary.warnings.back();
   // The rigid fit of the same take with the prior's offset removed from every joint.
   SimulationResult shifted = sim;

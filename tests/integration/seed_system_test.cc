@@ -110,7 +110,7 @@ TEST_F(SeedSystem, JointCalibrationOnTheCalibrationWalkWithinFiveMillimetresAndH
 TEST_F(SeedSystem, StandingTakeKeepsTheOffsetsNearThePriorAndSaysWhy) {
   bool warned = false;
   for (const std::string& w : standing_->summary.warnings)
-    warned |= w.find("depth offsets not estimated") != std::string::npos;
+    warned |= w.find("depth offsets not observable from this take") != std::string::npos;
   EXPECT_TRUE(warned);
   const double prior = DepthOffsetOptions{}.offset_prior_mean_mm;
   for (std::size_t d = 0; d < standing_->rig.devices.size(); ++d) {

@@ -24,8 +24,8 @@ grep -q '"role": "SUBORDINATE"' "$work/out.txt" && pass "info --json role" || fa
 
 expect_ok "calibrate" "$kinmocap" -q calibrate "${streams[@]}" --out "$work/calib.json"
 grep -q "master_depth_from_device_depth" "$work/calib.json" && pass "calibration file content" || fail "calibration file content"
-grep -q "depth offsets not estimated" "$work/out.txt" && pass "standing take: rigid fit, says why" \
-  || fail "standing take: rigid fit, says why"
+grep -q "warning: depth offsets not observable from this take" "$work/out.txt" \
+  && pass "standing take: offsets near the prior, says why" || fail "standing take: offsets near the prior, says why"
 expect_ok "info on a calibration" "$kinmocap" info "$work/calib.json"
 grep -q "rig calibration, 3 devices" "$work/out.txt" && pass "info describes the calibration" || fail "info describes the calibration"
 

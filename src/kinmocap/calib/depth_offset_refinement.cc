@@ -830,7 +830,9 @@ DepthOffsetResult RefineWithDepthOffsets(const std::vector<DeviceJointPairs>& pa
     RigidRefit(pairs, offsets, options, &result);
     report << "depth offsets not observable from this take (data 1-sigma up to " << worst_data_sigma
            << " mm > the prior's " << options.offset_prior_sigma_mm << " mm), held near the prior "
-           << options.offset_prior_mean_mm << " mm: the person must move through the capture volume";
+           << options.offset_prior_mean_mm
+           << " mm (to estimate them, the person must move through the capture "
+           << "volume)";
   }
   double worst_offset = 0.0;
   for (std::size_t d = 0; d < seen.size(); ++d)

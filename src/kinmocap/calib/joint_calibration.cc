@@ -524,8 +524,8 @@ StatusOr<RigCalibration> CalibrateFromJoints(const std::vector<DeviceStream>& st
         extrinsics.residual_median_mm = out.devices[d].residual_median_mm = refined.residual_median_mm[d];
       }
       if (refined.prior_used && !refined.offsets_observed) {
-        out.warnings.push_back("depth offsets not estimated from this take (" + refined.report +
-                               "); translations carry each device's depth bias minus the prior's");
+        out.warnings.push_back(refined.report +
+                               "; translations carry each device's depth bias minus the prior's");
       }
     } else {
       out.warnings.push_back("depth offsets not estimated, rigid fit kept (" + refined.report +

@@ -34,9 +34,8 @@
 //      what the data say and the bundle adjustment gives the transforms; a take that does not observe
 //      them (the person stays in place: data 1-sigma, persistent errors included, above the prior's)
 //      keeps them near the prior mean, the transforms are rigid fits of the shifted pairs, and a
-//      warning says so. The master's offset
-//      is estimated too: fusion removes every
-//      device's offset before transforming (model/rig_calibration.h DeviceJointMap).
+//      warning says so. The master's offset is estimated too: fusion removes every device's offset
+//      before transforming (model/rig_calibration.h DeviceJointMap).
 //
 // master_color_from_master_depth comes from the master's factory calibration
 // (streams[0].info.calibration) when present, else identity with a warning in the summary.
