@@ -137,6 +137,20 @@ int main(int argc, char** argv) {
           "= the rigid fit")
       ->check(CLI::IsMember({"auto", "on", "off"}))
       ->capture_default_str();
+  calibrate
+      ->add_option("--depth-offset-prior-mm",
+                   calibrate_options.depth_offset_prior_mean_mm,
+                   "Joints: the prior's mean for every device's depth offset, mm (negative = joints reported "
+                   "nearer than they are; the default is k4abt's ray bias on real takes)")
+      ->capture_default_str()
+      ->check(CLI::Range(-100.0, 100.0));
+  calibrate
+      ->add_option("--depth-offset-prior-sigma-mm",
+                   calibrate_options.depth_offset_prior_sigma_mm,
+                   "Joints: the prior's 1-sigma, mm; 0 = no prior (the take's estimate alone, used only when "
+                   "its 1-sigma is <= 2 mm, else the rigid fit)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 100.0));
   AddSyncOptions(calibrate, &calibrate_options.sync);
   auto* board_option = calibrate->add_option(
       "--board",

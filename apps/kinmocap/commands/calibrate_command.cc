@@ -36,7 +36,11 @@ nlohmann::ordered_json JointCalibrationOptionsJson(const JointCalibrationOptions
           {"random_seed", o.random_seed},
           {"depth_offsets", DepthOffsetModeName(o.depth_offsets)},
           {"depth_offset_max_sigma_mm", o.depth_offset.max_offset_sigma_mm},
-          {"depth_offset_per_joint_bias_prior_mm", o.depth_offset.per_joint_bias_prior_mm}};
+          {"depth_offset_per_joint_bias_prior_mm", o.depth_offset.per_joint_bias_prior_mm},
+          {"depth_offset_prior_mean_mm", o.depth_offset.offset_prior_mean_mm},
+          {"depth_offset_prior_sigma_mm", o.depth_offset.offset_prior_sigma_mm},
+          {"depth_offset_map_bias_prior_mm", o.depth_offset.map_bias_prior_mm},
+          {"depth_offset_persistent_error_fraction", o.depth_offset.persistent_error_fraction}};
 }
 
 std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
@@ -141,6 +145,8 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
                                 "'");
   }
   options.joints.depth_offsets = *depth_offsets;
+  options.joints.depth_offset.offset_prior_mean_mm = command.depth_offset_prior_mean_mm;
+  options.joints.depth_offset.offset_prior_sigma_mm = command.depth_offset_prior_sigma_mm;
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(const CalibrateTakesResult takes_result, CalibrateTakes(takes, options));
     const CalibrateSessionResult& result = takes_result.calibration;

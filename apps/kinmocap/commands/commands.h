@@ -15,6 +15,7 @@
 //   Status status = RunDemoImpl(options, std::cout);
 #pragma once
 
+#include "kinmocap/calib/depth_offset_refinement.h"
 #include "kinmocap/model/synced_set.h"
 #include "kinmocap/util/status.h"
 
@@ -51,9 +52,13 @@ struct CalibrateCommandOptions {
   std::vector<std::filesystem::path> streams;
   std::filesystem::path out;
   int random_seed = 1;
-  // Depth offsets along each device's rays (calib/depth_offset_refinement.h): "auto" (estimated when
-  // the take makes them observable), "on", "off".
+  // Depth offsets along each device's rays (calib/depth_offset_refinement.h): "auto" (the posterior of
+  // the prior below and the take's evidence), "on", "off".
   std::string depth_offsets = "auto";
+  // The prior on every device's offset: mean and 1-sigma, mm (sigma 0: the data alone, behind the 2 mm
+  // gate). The defaults are k4abt's ray bias on real takes (docs/calibration.md).
+  double depth_offset_prior_mean_mm = DepthOffsetOptions{}.offset_prior_mean_mm;
+  double depth_offset_prior_sigma_mm = DepthOffsetOptions{}.offset_prior_sigma_mm;
   SyncCommandOptions sync;
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
 };

@@ -26,6 +26,13 @@ expect_ok "calibrate" "$kinmocap" -q calibrate "${streams[@]}" --out "$work/cali
 grep -q "master_depth_from_device_depth" "$work/calib.json" && pass "calibration file content" || fail "calibration file content"
 grep -q "warning: depth offsets not observable from this take" "$work/out.txt" \
   && pass "standing take: offsets near the prior, says why" || fail "standing take: offsets near the prior, says why"
+grep -q '"depth_offset_prior_mean_mm": -20.0' "$work/calib.options.json" && pass "options.json records the prior" \
+  || fail "options.json records the prior"
+# Without the prior (sigma 0): the take's estimate alone behind the 2 mm gate, so the rigid fit is kept here.
+expect_ok "calibrate without the prior" "$kinmocap" -q calibrate "${streams[@]}" --depth-offset-prior-sigma-mm 0 \
+  --out "$work/calib_no_prior.json"
+grep -q "depth offsets not estimated, rigid fit kept" "$work/out.txt" && pass "without the prior: rigid fit, says why" \
+  || fail "without the prior: rigid fit, says why"
 expect_ok "info on a calibration" "$kinmocap" info "$work/calib.json"
 grep -q "rig calibration, 3 devices" "$work/out.txt" && pass "info describes the calibration" || fail "info describes the calibration"
 
