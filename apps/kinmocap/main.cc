@@ -379,6 +379,39 @@ int main(int argc, char** argv) {
   angles->add_option("--out", angles_options.out, "CSV to write")->required();
   AddStrictFlag(angles, &angles_options.strict);
 
+  // export
+  kinmocap::ExportCommandOptions export_options;
+  CLI::App* export_command = app.add_subcommand(
+      "export",
+      "A fused stream as BVH (a rigged skeleton for Blender, MotionBuilder, Unity) or TRC (joints as markers "
+      "for OpenSim), one file per person, in the world frame");
+  export_command->add_option("fused", export_options.fused, "fused.jsonl from `kinmocap fuse`")
+      ->required()
+      ->check(CLI::ExistingFile);
+  export_command->add_option("--format", export_options.format, "bvh or trc")
+      ->required()
+      ->check(CLI::IsMember({"bvh", "trc"}));
+  export_command
+      ->add_option("--out",
+                   export_options.out,
+                   "File to write; with several people one per person: <stem>_person<ID><ext>")
+      ->required();
+  export_command->add_option("--person", export_options.person, "Export only this person id");
+  export_command
+      ->add_option(
+          "--calib", export_options.calib, "Rig calibration (calibrate's output) for its world frame")
+      ->check(CLI::ExistingFile);
+  export_command
+      ->add_option(
+          "--up",
+          export_options.up,
+          "TRC axes: y (OpenSim: X forward, Y up, Z right; the default) or z (Z up); BVH is always Y up")
+      ->check(CLI::IsMember({"y", "z"}));
+  export_command->add_option("--bvh-units", export_options.bvh_units, "BVH length unit: mm, cm or m")
+      ->check(CLI::IsMember({"mm", "cm", "m"}))
+      ->capture_default_str();
+  AddStrictFlag(export_command, &export_options.strict);
+
   // eval
   kinmocap::EvalCommandOptions eval_options;
   CLI::App* eval = app.add_subcommand(
@@ -501,6 +534,7 @@ int main(int argc, char** argv) {
     if (*simulate_board) return Finish(kinmocap::RunSimulateBoardImpl(simulate_board_options, std::cout));
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
+    if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
     if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));

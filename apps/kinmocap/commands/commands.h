@@ -106,6 +106,19 @@ struct AnglesCommandOptions {
 };
 Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
 
+struct ExportCommandOptions {
+  std::filesystem::path fused;  // fused.jsonl from `kinmocap fuse`
+  std::string format;           // "bvh" or "trc"
+  // The file to write; with several people, one file each: <stem>_person<ID><extension>.
+  std::filesystem::path out;
+  std::optional<std::uint32_t> person;  // only this person
+  std::filesystem::path calib;          // the rig calibration whose world frame to use (optional)
+  std::string up;                       // "y" or "z"; empty: the format's convention (Y up)
+  std::string bvh_units = "cm";         // BVH length unit: "mm", "cm" or "m"
+  bool strict = false;
+};
+Status RunExportImpl(const ExportCommandOptions& options, std::ostream& out);
+
 struct EvalCommandOptions {
   std::filesystem::path truth_dir;
   std::filesystem::path fused;

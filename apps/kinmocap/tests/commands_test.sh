@@ -51,6 +51,21 @@ done
 grep -q "bone-length CV" "$work/fused/quality.txt" && pass "fuse reports quality without truth" || fail "quality report"
 expect_ok "angles" "$kinmocap" -q angles "$work/fused/fused.jsonl" --out "$work/angles.csv"
 head -1 "$work/angles.csv" | grep -q "A_right_elbow" && pass "angles header" || fail "angles header"
+expect_ok "export bvh" "$kinmocap" -q export "$work/fused/fused.jsonl" --format bvh --out "$work/export/take.bvh"
+head -2 "$work/export/take.bvh" | grep -q "ROOT PELVIS" && pass "export bvh: hierarchy rooted at the pelvis" \
+  || fail "export bvh: hierarchy rooted at the pelvis"
+grep -q "fixed bones move the joints by" "$work/out.txt" && pass "export bvh reports the fixed-bone residual" \
+  || fail "export bvh reports the fixed-bone residual"
+[ "$(grep -c '^JOINT\|^ *JOINT' "$work/export/take.bvh")" -eq 31 ] && pass "export bvh: 31 joints below the root" \
+  || fail "export bvh: 31 joints below the root"
+expect_ok "export trc" "$kinmocap" -q export "$work/fused/fused.jsonl" --format trc --out "$work/export/take.trc"
+sed -n 3p "$work/export/take.trc" | grep -Pq '^30.00\t30.00\t[0-9]+\t32\tmm\t' && pass "export trc header" \
+  || fail "export trc header"
+expect_error "export: an unknown person" "no such person" "$kinmocap" export "$work/fused/fused.jsonl" --format bvh \
+  --person 77 --out "$work/export/none.bvh"
+[ ! -e "$work/export/none.bvh" ] && pass "export: nothing written on error" || fail "export: nothing written on error"
+expect_error "export: bvh is Y up" "Y up" "$kinmocap" export "$work/fused/fused.jsonl" --format bvh --up z \
+  --out "$work/export/z.bvh"
 expect_ok "eval" "$kinmocap" -q eval --truth "$work/sim/truth" "$work/fused" --streams "${streams[@]}" \
   --calib "$work/calib.json" --out "$work/report.json"
 grep -q '"calibration"' "$work/report.json" && pass "eval report" || fail "eval report"

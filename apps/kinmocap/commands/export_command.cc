@@ -1,0 +1,207 @@
+// `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC), in a
+// world frame with gravity up (docs/formats.md "BVH", "TRC").
+#include "kinmocap/io/bvh_writer.h"
+#include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/file_util.h"
+#include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/output_set.h"
+#include "kinmocap/io/trc_writer.h"
+#include "kinmocap/kinematics/skeleton_fit.h"
+
+#include "commands/command_util.h"
+#include "commands/commands.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <spdlog/spdlog.h>
+
+namespace kinmocap {
+namespace {
+
+using internal::CheckOutputs;
+using internal::FolderOf;
+namespace fs = std::filesystem;
+
+// The master colour frame (+X right, +Y down, +Z forward) turned upright when the calibration has no
+// world frame: Z up (-Y of the camera), X toward the camera (-Z), Y = the camera's +X; origin in the camera.
+Rigid3d UprightCameraFrame() {
+  Eigen::Matrix3d world_from_camera;
+  world_from_camera << 0, 0, -1, 1, 0, 0, 0, -1, 0;
+  return Rigid3d::FromRotationMatrix(world_from_camera, Eigen::Vector3d::Zero());
+}
+
+// World (Z up, X forward) -> the file's axes. BVH: Y up (x_bvh = y_w, y_bvh = z_w, z_bvh = x_w);
+// "y": OpenSim's X forward, Y up, Z right (x_w, z_w, -y_w); "z": the world itself.
+Eigen::Matrix3d FileFromWorld(const std::string& up, bool bvh) {
+  Eigen::Matrix3d m;
+  if (bvh) {
+    m << 0, 1, 0, 0, 0, 1, 1, 0, 0;
+  } else if (up == "y") {
+    m << 1, 0, 0, 0, 0, 1, 0, -1, 0;
+  } else {
+    m.setIdentity();
+  }
+  return m;
+}
+
+struct PersonTake {
+  std::vector<SkeletonTargets> targets;  // one per output frame, at the session's frame rate
+  int frames_observed = 0;
+};
+
+// The session's frame period: the median step between consecutive sets (µs).
+StatusOr<double> FramePeriodUs(const FusedSession& session) {
+  std::vector<double> steps;
+  for (std::size_t f = 1; f < session.frames.size(); ++f) {
+    steps.push_back(
+        static_cast<double>((session.frames[f].timestamp - session.frames[f - 1].timestamp).count()));
+  }
+  if (steps.empty()) return InvalidArgumentError("the fused stream has fewer than 2 frames");
+  std::nth_element(steps.begin(), steps.begin() + static_cast<std::ptrdiff_t>(steps.size() / 2), steps.end());
+  const double period = steps[steps.size() / 2];
+  if (!(period > 0.0)) return InvalidArgumentError("the fused stream's frame times do not increase");
+  return period;
+}
+
+// Each person's frames on the session's time grid, in the file's axes: a set where the person is absent
+// (or a dropped set) keeps the previous pose.
+std::map<std::uint32_t, PersonTake> PeopleOnGrid(const FusedSession& session,
+                                                 double period_us,
+                                                 const Rigid3d& file_from_master_color) {
+  std::map<std::uint32_t, std::map<long long, const FusedBody*>> by_person;
+  const auto t0 = session.frames.front().timestamp;
+  for (const FusedFrame& frame : session.frames) {
+    const long long index = std::llround(static_cast<double>((frame.timestamp - t0).count()) / period_us);
+    for (const FusedBody& body : frame.bodies) by_person[body.person_id][index] = &body;
+  }
+  std::map<std::uint32_t, PersonTake> people;
+  for (const auto& [id, frames] : by_person) {
+    PersonTake& take = people[id];
+    const long long first = frames.begin()->first;
+    const long long last = frames.rbegin()->first;
+    for (long long index = first; index <= last; ++index) {
+      SkeletonTargets targets;
+      const auto it = frames.find(index);
+      if (it != frames.end()) {
+        for (int j = 0; j < kNumJoints; ++j) {
+          const FusedJoint& joint = it->second->joints[j];
+          const Eigen::Vector3d p = joint.position_mm.cast<double>();
+          targets.observed[j] = joint.confidence >= Confidence::kLow && p.allFinite();
+          if (targets.observed[j]) targets.position_mm[j] = file_from_master_color * p;
+        }
+        ++take.frames_observed;
+      }
+      take.targets.push_back(targets);
+    }
+  }
+  return people;
+}
+
+fs::path PersonPath(const fs::path& out, std::uint32_t id, bool several) {
+  if (!several) return out;
+  return out.parent_path() /
+         (out.stem().string() + "_person" + std::to_string(id) + out.extension().string());
+}
+
+std::string Fixed(double value, const char* format) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), format, value);
+  return buffer;
+}
+std::string Mm(double value) { return Fixed(value, "%.1f mm"); }
+std::string Hz(double value) { return Fixed(value, "%.2f Hz"); }
+
+}  // namespace
+
+Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
+  if (command.format != "bvh" && command.format != "trc") {
+    return InvalidArgumentError("--format '" + command.format + "': expected bvh or trc");
+  }
+  if (!command.up.empty() && command.up != "y" && command.up != "z") {
+    return InvalidArgumentError("--up '" + command.up + "': expected y or z");
+  }
+  const std::optional<BvhLengthUnit> unit = BvhLengthUnitFromName(command.bvh_units);
+  if (!unit) return InvalidArgumentError("--bvh-units '" + command.bvh_units + "': expected mm, cm or m");
+  const bool bvh = command.format == "bvh";
+  const std::string up = command.up.empty() ? "y" : command.up;
+  if (bvh && up != "y") return InvalidArgumentError("--up z: BVH files are Y up by convention");
+
+  std::vector<fs::path> inputs = {command.fused};
+  if (!command.calib.empty()) inputs.push_back(command.calib);
+  std::vector<std::string> warnings;
+  KINMOCAP_ASSIGN_OR_RETURN(FusedSession session,
+                            ReadFusedStream(command.fused, {command.strict}, &warnings));
+  for (const std::string& warning : warnings) spdlog::warn("{}", warning);
+  KINMOCAP_ASSIGN_OR_RETURN(const double period_us, FramePeriodUs(session));
+
+  Rigid3d world_from_master_color = UprightCameraFrame();
+  std::string frame_note = "the master camera's axes turned upright (no --calib world frame; not levelled)";
+  if (!command.calib.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.calib));
+    (void)rig;
+  }
+  if (frame_note.starts_with("the master camera")) {
+    spdlog::warn("export: no world frame: using {}", frame_note);
+  }
+  const Rigid3d file_from_master_color =
+      Rigid3d::FromRotationMatrix(FileFromWorld(up, bvh), Eigen::Vector3d::Zero()) * world_from_master_color;
+
+  std::map<std::uint32_t, PersonTake> people = PeopleOnGrid(session, period_us, file_from_master_color);
+  if (command.person) {
+    const auto it = people.find(*command.person);
+    if (it == people.end()) {
+      return InvalidArgumentError("--person " + std::to_string(*command.person) + ": no such person in '" +
+                                  command.fused.string() + "'");
+    }
+    PersonTake only = std::move(it->second);
+    people.clear();
+    people.emplace(*command.person, std::move(only));
+  }
+  if (people.empty()) return InvalidArgumentError("'" + command.fused.string() + "' has no bodies to export");
+  const bool several = people.size() > 1;
+  std::vector<fs::path> outputs;
+  for (const auto& [id, take] : people) outputs.push_back(PersonPath(command.out, id, several));
+  KINMOCAP_RETURN_IF_ERROR(CheckOutputs(outputs, inputs));
+
+  KINMOCAP_ASSIGN_OR_RETURN(OutputSet files, OutputSet::Begin(FolderOf(command.out), inputs));
+  const double rate_hz = 1e6 / period_us;
+  for (const auto& [id, take] : people) {
+    const fs::path path = PersonPath(command.out, id, several);
+    const fs::path staged = files.Staged(path.filename());
+    if (bvh) {
+      KINMOCAP_ASSIGN_OR_RETURN(const SkeletonAnimation animation, FitSkeletonAnimation(take.targets, {}));
+      KINMOCAP_RETURN_IF_ERROR(
+          WriteBvhFile(staged, animation, {.frame_time_s = period_us * 1e-6, .length_unit = *unit}));
+      const SkeletonFitResidual residual = MeasureSkeletonFit(animation, take.targets);
+      const int worst = static_cast<int>(std::max_element(residual.rms_mm.begin(), residual.rms_mm.end()) -
+                                         residual.rms_mm.begin());
+      out << "wrote " << path.string() << ": person " << id << ", " << take.targets.size() << " frames at "
+          << Hz(rate_hz) << " (" << take.frames_observed
+          << " observed), bone lengths fixed (median over the take); "
+          << "fixed bones move the joints by " << Mm(residual.overall_rms_mm) << " RMS, "
+          << Mm(residual.overall_max_mm) << " at most (" << JointName(AllJoints()[worst]) << " the most)\n";
+    } else {
+      TrcData trc;
+      trc.rate_hz = rate_hz;
+      for (JointId joint : AllJoints()) trc.marker_names.emplace_back(JointName(joint));
+      for (const SkeletonTargets& targets : take.targets) {
+        std::vector<std::optional<Eigen::Vector3d>> markers(kNumJoints);
+        for (int j = 0; j < kNumJoints; ++j) {
+          if (targets.observed[j]) markers[j] = targets.position_mm[j];
+        }
+        trc.frames.push_back(std::move(markers));
+      }
+      KINMOCAP_RETURN_IF_ERROR(WriteTrcFile(staged, trc));
+      out << "wrote " << path.string() << ": person " << id << ", " << trc.frames.size() << " frames at "
+          << Hz(rate_hz) << ", 32 joints as markers (mm, " << (up == "y" ? "Y up, OpenSim's axes" : "Z up")
+          << ")\n";
+    }
+  }
+  KINMOCAP_RETURN_IF_ERROR(files.Commit());
+  out << "frame: " << frame_note << "\n";
+  return Status::Ok();
+}
+
+}  // namespace kinmocap
