@@ -34,6 +34,8 @@ endif()
 # beside it, in apps/kinmocap/tests.
 # Installing the library and building a program against it (find_package and pkg-config).
 add_subdirectory(install)
+# Blender as an independent reader of BVH and FBX files (label BLENDER; needs Debian's blender).
+add_subdirectory(blender)
 # No module includes one above it; the algorithm modules are peers over model/ (docs/architecture.md).
 add_test(NAME layering_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering_test PROPERTIES LABELS UNIT)
