@@ -51,3 +51,17 @@ add_test(NAME blender/rotation_orders
                  --bvh ${CMAKE_CURRENT_SOURCE_DIR}/rotation_orders.bvh --max-mm 0.001 --fbx-max-mm 0.001
                  --work ${CMAKE_CURRENT_BINARY_DIR}/rotation_orders)
 set_tests_properties(blender/rotation_orders PROPERTIES LABELS "BLENDER" TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# kinmocap's BVH writer read by Blender: simulator truth with fixed bones (bvh_export_fixture.cc), fitted and
+# written as `kinmocap export` does (cm), must come back from Blender's importer within 1 mm of the truth
+# (issue 14: <= 1 mm where bone lengths are constant), and its FBX round trip within 0.2 mm of the import.
+add_executable(bvh_export_fixture bvh_export_fixture.cc)
+target_link_libraries(bvh_export_fixture PRIVATE kinmocap::io kinmocap::sim)
+kinmocap_set_flags(bvh_export_fixture)
+add_test(NAME blender/kinmocap_bvh_fixture
+         COMMAND bvh_export_fixture ${CMAKE_CURRENT_BINARY_DIR}/kinmocap_export.bvh
+                 ${CMAKE_CURRENT_BINARY_DIR}/kinmocap_export_truth.csv)
+set_tests_properties(blender/kinmocap_bvh_fixture PROPERTIES LABELS "BLENDER" FIXTURES_SETUP kinmocap_bvh)
+kinmocap_add_blender_bvh_test(NAME blender/kinmocap_bvh BVH ${CMAKE_CURRENT_BINARY_DIR}/kinmocap_export.bvh
+                              REFERENCE ${CMAKE_CURRENT_BINARY_DIR}/kinmocap_export_truth.csv MAX_MM 1
+                              MM_PER_UNIT 10 FIXTURES_REQUIRED kinmocap_bvh)

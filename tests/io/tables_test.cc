@@ -17,7 +17,12 @@ using std::chrono::microseconds;
 // docs/formats.md: `timestamp_us,person_id`, then `<letter>_<name>` for the paper's Table 2.
 constexpr char kAnglesHeader[] =
     "timestamp_us,person_id,A_right_elbow,B_left_elbow,C_right_shoulder,D_left_shoulder,E_pelvis_right_hip,"
-    "F_pelvis_left_hip,G_right_hip,H_left_hip,I_right_knee,J_left_knee,K_right_ankle,L_left_ankle\n";
+    "F_pelvis_left_hip,G_right_hip,H_left_hip,I_right_knee,J_left_knee,K_right_ankle,L_left_ankle,"
+    "hip_flexion_left,hip_adduction_left,hip_internal_rotation_left,knee_flexion_left,ankle_dorsiflexion_"
+    "left,"
+    "elbow_flexion_left,shoulder_elevation_left,shoulder_plane_of_elevation_left,hip_flexion_right,"
+    "hip_adduction_right,hip_internal_rotation_right,knee_flexion_right,ankle_dorsiflexion_right,"
+    "elbow_flexion_right,shoulder_elevation_right,shoulder_plane_of_elevation_right\n";
 
 // The 32 Azure Kinect Body Tracking joints in SDK index order (k4abt_joint_id_t).
 constexpr const char* kSdkJointNames[32] = {
@@ -51,7 +56,8 @@ TEST(AnglesCsv, RowWithThreeDecimalsAndEmptyCells) {
                     std::nullopt};  // L undefined: the line ends with an empty cell
   std::string out;
   AppendAngleRow(row, &out);
-  EXPECT_EQ(out, "1234567,3,90.000,,12.346,180.000,0.000,,45.500,0.000,100.000,7.063,135.000,\n");
+  EXPECT_EQ(out,
+            "1234567,3,90.000,,12.346,180.000,0.000,,45.500,0.000,100.000,7.063,135.000,,,,,,,,,,,,,,,,,\n");
 }
 
 TEST(AnglesCsv, AllUndefinedLargeIdAndNegativeTime) {
@@ -60,7 +66,7 @@ TEST(AnglesCsv, AllUndefinedLargeIdAndNegativeTime) {
   row.person_id = 4294967295u;
   std::string out = "previous\n";
   AppendAngleRow(row, &out);  // appends, keeps what was there
-  EXPECT_EQ(out, "previous\n-250,4294967295,,,,,,,,,,,,\n");
+  EXPECT_EQ(out, "previous\n-250,4294967295,,,,,,,,,,,,,,,,,,,,,,,,,,,,\n");
 }
 
 TEST(AnglesCsv, TableIsHeaderThenOneLinePerRow) {
@@ -68,15 +74,20 @@ TEST(AnglesCsv, TableIsHeaderThenOneLinePerRow) {
   first.timestamp = microseconds(0);
   first.person_id = 1;
   first.angles_deg.fill(30.0);
+  first.clinical_deg.fill(-12.5);
+  first.clinical_deg[Index(ClinicalAngle::kShoulderPlaneRight)] = std::nullopt;
   AngleRow second = first;
   second.timestamp = microseconds(33333);
   second.person_id = 2;
   second.angles_deg.fill(std::nullopt);
+  second.clinical_deg.fill(std::nullopt);
   second.angles_deg[0] = 0.0004;  // rounds to 0.000
   EXPECT_EQ(AnglesToCsv({first, second}),
             std::string(kAnglesHeader) +
-                "0,1,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000\n"
-                "33333,2,0.000,,,,,,,,,,,\n");
+                "0,1,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000,30.000," +
+                "-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12.500,-12."
+                "500,-12.500,-12.500,-12.500,\n" +
+                "33333,2,0.000,,,,,,,,,,," + std::string(16, ',') + "\n");
   EXPECT_EQ(AnglesToCsv({}), kAnglesHeader);
 }
 

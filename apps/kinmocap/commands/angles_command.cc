@@ -35,7 +35,9 @@ Status RunAnglesImpl(const AnglesCommandOptions& command, std::ostream& out) {
     KINMOCAP_ASSIGN_OR_RETURN(const bool more, reader.Next(&frame));
     if (!more) break;
     for (const FusedBody& body : frame.bodies) {
-      AppendAngleRow({frame.timestamp, body.person_id, ComputeJointAngles(body)}, file.text());
+      AppendAngleRow(
+          {frame.timestamp, body.person_id, ComputeJointAngles(body), ComputeClinicalAnglesOf(body)},
+          file.text());
       ++rows;
     }
     KINMOCAP_RETURN_IF_ERROR(file.Flush());

@@ -1,5 +1,6 @@
 #include "kinmocap/eval/people_metrics.h"
 
+#include "kinmocap/kinematics/clinical_angles.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/util/check.h"
 
@@ -10,6 +11,42 @@
 
 namespace kinmocap {
 namespace {
+
+// RMSE of the ISB hip flexion, hip adduction and knee flexion, both sides pooled.
+class ClinicalAngleErrors {
+ public:
+  void Add(const ClinicalAngles& predicted, const ClinicalAngles& truth) {
+    static constexpr std::array<std::array<ClinicalAngle, 2>, 3> kAngles = {{
+        {ClinicalAngle::kHipFlexionLeft, ClinicalAngle::kHipFlexionRight},
+        {ClinicalAngle::kHipAdductionLeft, ClinicalAngle::kHipAdductionRight},
+        {ClinicalAngle::kKneeFlexionLeft, ClinicalAngle::kKneeFlexionRight},
+    }};
+    for (std::size_t k = 0; k < kAngles.size(); ++k) {
+      for (ClinicalAngle angle : kAngles[k]) {
+        const std::optional<double>& a = predicted[Index(angle)];
+        const std::optional<double>& b = truth[Index(angle)];
+        if (!a || !b) continue;
+        const double d = *a - *b;
+        sum_squares_[k] += d * d;
+        ++count_[k];
+      }
+    }
+  }
+  void Store(PeopleEvaluation* out) const {
+    auto rmse = [&](int k) -> std::optional<double> {
+      if (count_[k] == 0) return std::nullopt;
+      return std::sqrt(sum_squares_[k] / static_cast<double>(count_[k]));
+    };
+    out->hip_flexion_rmse_deg = rmse(0);
+    out->hip_adduction_rmse_deg = rmse(1);
+    out->knee_flexion_rmse_deg = rmse(2);
+    out->clinical_samples = count_[2];
+  }
+
+ private:
+  std::array<double, 3> sum_squares_{};
+  std::array<std::int64_t, 3> count_{};
+};
 
 // Index of the truth sample nearest `timestamp` within the tolerance, or -1.
 std::ptrdiff_t NearestTruth(const std::vector<TruthPeopleSample>& truth,
@@ -162,6 +199,7 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
   ErrorSums overall;
   std::array<ErrorSums, kNumJointGroups> groups{};
   double angle_sum_squares = 0.0;
+  ClinicalAngleErrors clinical;
   double jitter_sum = 0.0;
   double lag_dot = 0.0, lag_speed2 = 0.0;
   std::vector<std::optional<std::uint32_t>> last_id;
@@ -266,6 +304,8 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
           angle_sum_squares += d * d;
           ++out.angle_samples;
         }
+        clinical.Add(ComputeClinicalAnglesOf(BodyFromPose(body.position_mm, body.confidence)),
+                     ComputeClinicalAnglesOf(BodyFromPose(sample.position_mm[p], kAllMedium)));
       }
 
       // Lag along the true pelvis velocity (central difference of neighbouring truth samples).
@@ -312,6 +352,7 @@ PeopleEvaluation EvaluatePeople(const std::vector<PredictedFrame>& predicted,
   for (int g = 0; g < kNumJointGroups; ++g) out.per_group[g] = groups[g].PositionStats();
   if (out.angle_samples > 0)
     out.angle_rmse_deg = std::sqrt(angle_sum_squares / static_cast<double>(out.angle_samples));
+  clinical.Store(&out);
   if (out.jitter_samples > 0) out.jitter_mm_per_frame2 = jitter_sum / static_cast<double>(out.jitter_samples);
   if (out.lag_samples > 0 && lag_speed2 > 0.0) out.lag_ms = -1000.0 * lag_dot / lag_speed2;
   return out;

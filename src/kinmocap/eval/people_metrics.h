@@ -4,7 +4,8 @@
 // `kinmocap bench-accuracy` (issue 6 §5): per frame, the predicted bodies are
 // matched to the true people, then
 //   - MPJPE (mm) overall and per joint group, with coverage;
-//   - joint-angle RMSE (the paper's angles A-L, degrees);
+//   - joint-angle RMSE (the paper's angles A-L, degrees; and the ISB hip flexion, hip adduction and knee
+//     flexion, both sides pooled);
 //   - jitter: mean |second difference of the error| (prediction - truth) over three
 //     consecutive matched frames of one person, mm/frame^2. The true motion cancels,
 //     so this measures the noise the output adds, not the motion;
@@ -97,6 +98,11 @@ struct PeopleEvaluation {
   std::array<PositionErrorStats, kNumJointGroups> per_group{};
   std::int64_t angle_samples = 0;        // (pair, angle) values compared
   std::optional<double> angle_rmse_deg;  // pooled over angles A-L
+  // Signed ISB angles (kinematics/clinical_angles.h), RMSE pooled over both sides, degrees.
+  std::int64_t clinical_samples = 0;  // (pair, side) values of knee flexion compared
+  std::optional<double> hip_flexion_rmse_deg;
+  std::optional<double> hip_adduction_rmse_deg;
+  std::optional<double> knee_flexion_rmse_deg;
   std::int64_t jitter_samples = 0;
   std::optional<double> jitter_mm_per_frame2;  // mean |Δ² error| over joints and samples
   std::int64_t id_switches = 0;

@@ -22,6 +22,10 @@ std::string AnglesCsvHeader() {
     out += '_';
     out += definition.name;
   }
+  for (int k = 0; k < kNumClinicalAngles; ++k) {
+    out += ',';
+    out += ClinicalAngleName(static_cast<ClinicalAngle>(k));
+  }
   out += '\n';
   return out;
 }
@@ -31,6 +35,10 @@ void AppendAngleRow(const AngleRow& row, std::string* out) {
   *out += ',';
   *out += std::to_string(row.person_id);
   for (const std::optional<double>& value : row.angles_deg) {
+    *out += ',';
+    if (value) AppendNumber(out, *value, 3);
+  }
+  for (const std::optional<double>& value : row.clinical_deg) {
     *out += ',';
     if (value) AppendNumber(out, *value, 3);
   }

@@ -358,6 +358,15 @@ StatusOr<ScenarioAccuracy> RunScenario(const AccuracyScenario& scenario,
                          r_cv <= best_cv && k_cv <= best_cv,
                          Num(r_cv, 4) + " and " + Num(k_cv, 4) + " vs " + Num(best_cv, 4)});
   }
+  // Issue 14 item 3: signed ISB angles against the truth's (published dual-Kinect vs Vicon: knee 11.9,
+  // hip 15.1 degrees).
+  const double worst_isb = std::max({k.hip_flexion_rmse_deg.value_or(1e9),
+                                     k.hip_adduction_rmse_deg.value_or(1e9),
+                                     k.knee_flexion_rmse_deg.value_or(1e9)});
+  out.goals.push_back({"ISB hip and knee flexion, hip adduction RMSE <= 5 deg",
+                       worst_isb <= 5.0,
+                       Num(k.hip_flexion_rmse_deg, 1) + ", " + Num(k.hip_adduction_rmse_deg, 1) + ", " +
+                           Num(k.knee_flexion_rmse_deg, 1) + " deg"});
   if (scenario.name == "turning") {
     out.goals.push_back({"kinmocap <= half of paper",
                          k_mm <= 0.5 * MeanOr(p, 1e9),
@@ -549,6 +558,9 @@ nlohmann::ordered_json AccuracySuiteToJson(const AccuracySuiteResult& result) {
                          {"mpjpe", StatsJson(e.overall)},
                          {"joint_groups", groups},
                          {"angle_rmse_deg", Optional(e.angle_rmse_deg)},
+                         {"hip_flexion_rmse_deg", Optional(e.hip_flexion_rmse_deg)},
+                         {"hip_adduction_rmse_deg", Optional(e.hip_adduction_rmse_deg)},
+                         {"knee_flexion_rmse_deg", Optional(e.knee_flexion_rmse_deg)},
                          {"angle_samples", e.angle_samples},
                          {"jitter_mm_per_frame2", Optional(e.jitter_mm_per_frame2)},
                          {"lag_ms", Optional(e.lag_ms)},

@@ -290,7 +290,8 @@ void AnglesAndProjections(const FusedFrame& frame,
   angles->clear();
   projections->clear();
   for (const FusedBody& body : frame.bodies) {
-    angles->push_back({frame.timestamp, body.person_id, ComputeJointAngles(body)});
+    angles->push_back(
+        {frame.timestamp, body.person_id, ComputeJointAngles(body), ComputeClinicalAnglesOf(body)});
     if (!intrinsics) continue;
     ProjectionRow row{frame.timestamp, body.person_id, {}};
     for (JointId j : AllJoints()) {
