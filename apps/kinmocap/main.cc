@@ -383,14 +383,14 @@ int main(int argc, char** argv) {
   kinmocap::ExportCommandOptions export_options;
   CLI::App* export_command = app.add_subcommand(
       "export",
-      "A fused stream as BVH (a rigged skeleton for Blender, MotionBuilder, Unity) or TRC (joints as markers "
-      "for OpenSim), one file per person, in the world frame");
+      "A fused stream as BVH (a rigged skeleton for Blender, MotionBuilder, Unity), TRC (joints as markers "
+      "for OpenSim) or MOT (ISB joint angles for OpenSim), one file per person, in the world frame");
   export_command->add_option("fused", export_options.fused, "fused.jsonl from `kinmocap fuse`")
       ->required()
       ->check(CLI::ExistingFile);
-  export_command->add_option("--format", export_options.format, "bvh or trc")
+  export_command->add_option("--format", export_options.format, "bvh, trc or mot")
       ->required()
-      ->check(CLI::IsMember({"bvh", "trc"}));
+      ->check(CLI::IsMember({"bvh", "trc", "mot"}));
   export_command
       ->add_option("--out",
                    export_options.out,

@@ -108,7 +108,7 @@ Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
 
 struct ExportCommandOptions {
   std::filesystem::path fused;  // fused.jsonl from `kinmocap fuse`
-  std::string format;           // "bvh" or "trc"
+  std::string format;           // "bvh", "trc" or "mot"
   // The file to write; with several people, one file each: <stem>_person<ID><extension>.
   std::filesystem::path out;
   std::optional<std::uint32_t> person;  // only this person

@@ -1,11 +1,13 @@
-// `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC), in a
-// world frame with gravity up (docs/formats.md "BVH", "TRC").
+// `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC, MOT),
+// in a world frame with gravity up (docs/formats.md "Exports").
 #include "kinmocap/io/bvh_writer.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/mot_writer.h"
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/io/trc_writer.h"
+#include "kinmocap/kinematics/clinical_angles.h"
 #include "kinmocap/kinematics/skeleton_fit.h"
 
 #include "commands/command_util.h"
@@ -116,8 +118,8 @@ std::string Hz(double value) { return Fixed(value, "%.2f Hz"); }
 }  // namespace
 
 Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
-  if (command.format != "bvh" && command.format != "trc") {
-    return InvalidArgumentError("--format '" + command.format + "': expected bvh or trc");
+  if (command.format != "bvh" && command.format != "trc" && command.format != "mot") {
+    return InvalidArgumentError("--format '" + command.format + "': expected bvh, trc or mot");
   }
   if (!command.up.empty() && command.up != "y" && command.up != "z") {
     return InvalidArgumentError("--up '" + command.up + "': expected y or z");
@@ -182,6 +184,21 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
           << " observed), bone lengths fixed (median over the take); "
           << "fixed bones move the joints by " << Mm(residual.overall_rms_mm) << " RMS, "
           << Mm(residual.overall_max_mm) << " at most (" << JointName(AllJoints()[worst]) << " the most)\n";
+    } else if (command.format == "mot") {
+      MotData mot;
+      mot.name = "kinmocap clinical joint angles (ISB), person " + std::to_string(id);
+      for (int k = 0; k < kNumClinicalAngles; ++k) {
+        mot.column_names.emplace_back(ClinicalAngleName(static_cast<ClinicalAngle>(k)));
+      }
+      for (std::size_t f = 0; f < take.targets.size(); ++f) {
+        mot.time_s.push_back(static_cast<double>(f) * period_us * 1e-6);
+        const ClinicalAngles angles =
+            ComputeClinicalAngles(take.targets[f].position_mm, take.targets[f].observed);
+        mot.rows.emplace_back(angles.begin(), angles.end());
+      }
+      KINMOCAP_RETURN_IF_ERROR(WriteMotFile(staged, mot));
+      out << "wrote " << path.string() << ": person " << id << ", " << mot.rows.size() << " frames at "
+          << Hz(rate_hz) << ", " << kNumClinicalAngles << " ISB joint angles (degrees)\n";
     } else {
       TrcData trc;
       trc.rate_hz = rate_hz;

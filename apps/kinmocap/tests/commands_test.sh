@@ -61,6 +61,9 @@ grep -q "fixed bones move the joints by" "$work/out.txt" && pass "export bvh rep
 expect_ok "export trc" "$kinmocap" -q export "$work/fused/fused.jsonl" --format trc --out "$work/export/take.trc"
 sed -n 3p "$work/export/take.trc" | grep -Pq '^30.00\t30.00\t[0-9]+\t32\tmm\t' && pass "export trc header" \
   || fail "export trc header"
+expect_ok "export mot" "$kinmocap" -q export "$work/fused/fused.jsonl" --format mot --out "$work/export/take.mot"
+sed -n 5,7p "$work/export/take.mot" | tr '\n' '|' | grep -Pq '^inDegrees=yes\|endheader\|time\thip_flexion_left' \
+  && pass "export mot header" || fail "export mot header"
 expect_error "export: an unknown person" "no such person" "$kinmocap" export "$work/fused/fused.jsonl" --format bvh \
   --person 77 --out "$work/export/none.bvh"
 [ ! -e "$work/export/none.bvh" ] && pass "export: nothing written on error" || fail "export: nothing written on error"
