@@ -384,13 +384,14 @@ int main(int argc, char** argv) {
   CLI::App* export_command = app.add_subcommand(
       "export",
       "A fused stream as BVH (a rigged skeleton for Blender, MotionBuilder, Unity), TRC (joints as markers "
-      "for OpenSim) or MOT (ISB joint angles for OpenSim), one file per person, in the world frame");
+      "for OpenSim), MOT (ISB joint angles for OpenSim) or C3D (joints as points with kinmocap's sigma as "
+      "residual, for Visual3D, Vicon, Qualisys tools), one file per person, in the world frame");
   export_command->add_option("fused", export_options.fused, "fused.jsonl from `kinmocap fuse`")
       ->required()
       ->check(CLI::ExistingFile);
-  export_command->add_option("--format", export_options.format, "bvh, trc or mot")
+  export_command->add_option("--format", export_options.format, "bvh, trc, mot or c3d")
       ->required()
-      ->check(CLI::IsMember({"bvh", "trc", "mot"}));
+      ->check(CLI::IsMember({"bvh", "trc", "mot", "c3d"}));
   export_command
       ->add_option("--out",
                    export_options.out,
@@ -405,7 +406,8 @@ int main(int argc, char** argv) {
       ->add_option(
           "--up",
           export_options.up,
-          "TRC axes: y (OpenSim: X forward, Y up, Z right; the default) or z (Z up); BVH is always Y up")
+          "TRC / C3D axes: y (OpenSim's X forward, Y up, Z right; TRC's default) or z (Z up, X forward; "
+          "C3D's default); BVH is always Y up")
       ->check(CLI::IsMember({"y", "z"}));
   export_command->add_option("--bvh-units", export_options.bvh_units, "BVH length unit: mm, cm or m")
       ->check(CLI::IsMember({"mm", "cm", "m"}))

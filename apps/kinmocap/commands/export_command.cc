@@ -1,6 +1,7 @@
 // `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC, MOT),
 // in a world frame with gravity up (docs/formats.md "Exports").
 #include "kinmocap/io/bvh_writer.h"
+#include "kinmocap/io/c3d.h"
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/fused_stream.h"
@@ -49,7 +50,9 @@ Eigen::Matrix3d FileFromWorld(const std::string& up, bool bvh) {
 }
 
 struct PersonTake {
-  std::vector<SkeletonTargets> targets;  // one per output frame, at the session's frame rate
+  std::vector<SkeletonTargets> targets;                 // one per output frame, at the session's frame rate
+  std::vector<std::array<float, kNumJoints>> sigma_mm;  // the fused 1-sigma (0: unknown)
+  std::vector<std::array<std::uint32_t, kNumJoints>> devices;  // contributing devices (bit d)
   int frames_observed = 0;
 };
 
@@ -85,6 +88,8 @@ std::map<std::uint32_t, PersonTake> PeopleOnGrid(const FusedSession& session,
     const long long last = frames.rbegin()->first;
     for (long long index = first; index <= last; ++index) {
       SkeletonTargets targets;
+      std::array<float, kNumJoints> sigma{};
+      std::array<std::uint32_t, kNumJoints> devices{};
       const auto it = frames.find(index);
       if (it != frames.end()) {
         for (int j = 0; j < kNumJoints; ++j) {
@@ -92,10 +97,14 @@ std::map<std::uint32_t, PersonTake> PeopleOnGrid(const FusedSession& session,
           const Eigen::Vector3d p = joint.position_mm.cast<double>();
           targets.observed[j] = joint.confidence >= Confidence::kLow && p.allFinite();
           if (targets.observed[j]) targets.position_mm[j] = file_from_master_color * p;
+          sigma[j] = std::isfinite(joint.sigma_mm) ? joint.sigma_mm : 0.0f;
+          devices[j] = joint.contributing_devices;
         }
         ++take.frames_observed;
       }
       take.targets.push_back(targets);
+      take.sigma_mm.push_back(sigma);
+      take.devices.push_back(devices);
     }
   }
   return people;
@@ -118,8 +127,9 @@ std::string Hz(double value) { return Fixed(value, "%.2f Hz"); }
 }  // namespace
 
 Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
-  if (command.format != "bvh" && command.format != "trc" && command.format != "mot") {
-    return InvalidArgumentError("--format '" + command.format + "': expected bvh, trc or mot");
+  if (command.format != "bvh" && command.format != "trc" && command.format != "mot" &&
+      command.format != "c3d") {
+    return InvalidArgumentError("--format '" + command.format + "': expected bvh, trc, mot or c3d");
   }
   if (!command.up.empty() && command.up != "y" && command.up != "z") {
     return InvalidArgumentError("--up '" + command.up + "': expected y or z");
@@ -127,7 +137,8 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
   const std::optional<BvhLengthUnit> unit = BvhLengthUnitFromName(command.bvh_units);
   if (!unit) return InvalidArgumentError("--bvh-units '" + command.bvh_units + "': expected mm, cm or m");
   const bool bvh = command.format == "bvh";
-  const std::string up = command.up.empty() ? "y" : command.up;
+  // Default axes: Y up for BVH and TRC (animation, OpenSim), Z up for C3D (Visual3D, Vicon, Qualisys).
+  const std::string up = !command.up.empty() ? command.up : (command.format == "c3d" ? "z" : "y");
   if (bvh && up != "y") return InvalidArgumentError("--up z: BVH files are Y up by convention");
 
   std::vector<fs::path> inputs = {command.fused};
@@ -184,6 +195,27 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
           << " observed), bone lengths fixed (median over the take); "
           << "fixed bones move the joints by " << Mm(residual.overall_rms_mm) << " RMS, "
           << Mm(residual.overall_max_mm) << " at most (" << JointName(AllJoints()[worst]) << " the most)\n";
+    } else if (command.format == "c3d") {
+      C3dWriteInput c3d;
+      c3d.point_rate_hz = rate_hz;
+      for (JointId joint : AllJoints()) c3d.point_labels.emplace_back(JointName(joint));
+      for (std::size_t f = 0; f < take.targets.size(); ++f) {
+        for (int j = 0; j < kNumJoints; ++j) {
+          C3dPoint point;
+          if (take.targets[f].observed[j]) {
+            point.position = {static_cast<float>(take.targets[f].position_mm[j].x()),
+                              static_cast<float>(take.targets[f].position_mm[j].y()),
+                              static_cast<float>(take.targets[f].position_mm[j].z())};
+            point.residual = take.sigma_mm[f][j];  // kinmocap's 1-sigma, mm (0 when unknown)
+            point.camera_mask = static_cast<std::uint8_t>(take.devices[f][j] & 0x7Fu);  // devices 0..6
+          }
+          c3d.points.push_back(point);
+        }
+      }
+      KINMOCAP_RETURN_IF_ERROR(WriteC3dFile(staged, c3d));
+      out << "wrote " << path.string() << ": person " << id << ", " << take.targets.size() << " frames at "
+          << Hz(rate_hz) << ", 32 joints as points (mm, " << (up == "y" ? "Y up" : "Z up")
+          << ", residual = kinmocap's 1-sigma)\n";
     } else if (command.format == "mot") {
       MotData mot;
       mot.name = "kinmocap clinical joint angles (ISB), person " + std::to_string(id);

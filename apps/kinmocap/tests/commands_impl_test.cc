@@ -3,7 +3,9 @@
 // truth; the refusals and their messages (bad options, an output that is an input, another take's files in
 // the simulation folder); info on the files the chain writes. The built binary is driven end to end by the
 // scripts beside this file.
+#include "kinmocap/io/c3d.h"
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/fused_stream.h"
 
 #include "commands/commands.h"
 #include "test_dir.h"
@@ -150,6 +152,74 @@ TEST_F(Commands, CalibrateFuseAnglesEvalMeetTheTruth) {
   const nlohmann::json described = nlohmann::json::parse(info_out.str());
   EXPECT_EQ(described["kind"], "rig calibration");
   EXPECT_EQ(described["devices"].size(), 3u);
+}
+
+// The exports of one fused stream agree with each other and with it: the C3D (read back by kinmocap's C3D
+// reader) holds the TRC's positions, kinmocap's sigma as residual, and the contributing devices.
+TEST_F(Commands, ExportsRoundTripThroughTheC3dReader) {
+  std::ostringstream out;
+  CalibrateCommandOptions calibrate;
+  calibrate.streams = Streams();
+  calibrate.out = dir_ / "calib.json";
+  ASSERT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
+  FuseCommandOptions fuse;
+  fuse.streams = Streams();
+  fuse.calib = calibrate.out;
+  fuse.out_dir = dir_ / "fused";
+  ASSERT_TRUE(RunFuseImpl(fuse, out).ok());
+  const fs::path fused = fuse.out_dir / "fused.jsonl";
+
+  ExportCommandOptions trc{.fused = fused, .format = "trc", .out = dir_ / "take.trc", .up = "z"};
+  ASSERT_TRUE(RunExportImpl(trc, out).ok()) << out.str();
+  ExportCommandOptions c3d{.fused = fused, .format = "c3d", .out = dir_ / "take.c3d"};
+  ASSERT_TRUE(RunExportImpl(c3d, out).ok()) << out.str();
+  const StatusOr<C3dFile> file = ReadC3dFile(c3d.out);
+  ASSERT_TRUE(file.ok()) << file.status().ToString();
+  ASSERT_EQ(file->point_labels.size(), 32u);
+  EXPECT_EQ(file->point_labels[0], "PELVIS");
+  EXPECT_EQ(file->point_labels[31], "EAR_RIGHT");
+  EXPECT_NEAR(file->point_rate_hz, 30.0, 0.01);
+  EXPECT_EQ(file->point_units, "mm");
+
+  // The TRC's rows (frame, time, 32 x 3 coordinates) against the C3D's points.
+  std::ifstream in(trc.out);
+  std::vector<std::vector<std::string>> rows;
+  for (std::string line; std::getline(in, line);) {
+    std::vector<std::string> cells;
+    std::stringstream cells_in(line);
+    for (std::string cell; std::getline(cells_in, cell, '\t');) cells.push_back(cell);
+    if (!cells.empty() && !cells[0].empty() && std::isdigit(static_cast<unsigned char>(cells[0][0])) &&
+        cells.size() > 3)
+      rows.push_back(cells);
+  }
+  ASSERT_GT(rows.size(), 200u);
+  rows.erase(rows.begin());  // the header values line (DataRate ...) starts with a digit too
+  const int frames = file->frame_count;
+  ASSERT_EQ(static_cast<std::size_t>(frames), rows.size());
+  double worst_mm = 0.0;
+  int valid = 0;
+  for (int f = 0; f < frames; ++f) {
+    for (int j = 0; j < 32; ++j) {
+      const C3dPoint& point = file->Point(f, j);
+      const std::string& x = rows[f][2 + 3 * j];
+      ASSERT_EQ(point.valid(), !x.empty()) << "frame " << f << " joint " << j;
+      if (!point.valid()) continue;
+      ++valid;
+      for (int axis = 0; axis < 3; ++axis) {
+        worst_mm = std::max(worst_mm, std::abs(point.position[axis] - std::stod(rows[f][2 + 3 * j + axis])));
+      }
+    }
+  }
+  EXPECT_GT(valid, frames * 30);
+  EXPECT_LT(worst_mm, 0.001);  // TRC's 3 decimals against C3D's float32 at a few metres
+
+  // Residuals are the fused sigma (stored in 0.1 mm steps); the camera mask names the devices.
+  const StatusOr<FusedSession> session = ReadFusedStream(fused);
+  ASSERT_TRUE(session.ok());
+  const FusedJoint& knee = session->frames[0].bodies[0].joints[Index(JointId::kKneeLeft)];
+  const C3dPoint& knee_point = file->Point(0, Index(JointId::kKneeLeft));
+  EXPECT_NEAR(knee_point.residual, knee.sigma_mm, 0.051);
+  EXPECT_EQ(knee_point.camera_mask, knee.contributing_devices & 0x7Fu);
 }
 
 TEST_F(Commands, BadOptionsAreOneErrorNamingTheOption) {
