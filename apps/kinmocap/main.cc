@@ -383,15 +383,17 @@ int main(int argc, char** argv) {
   kinmocap::ExportCommandOptions export_options;
   CLI::App* export_command = app.add_subcommand(
       "export",
-      "A fused stream as BVH (a rigged skeleton for Blender, MotionBuilder, Unity), TRC (joints as markers "
+      "A fused stream as BVH or FBX (a rigged skeleton for Blender, MotionBuilder, Unity; FBX through "
+      "Blender's "
+      "own exporter), TRC (joints as markers "
       "for OpenSim), MOT (ISB joint angles for OpenSim) or C3D (joints as points with kinmocap's sigma as "
       "residual, for Visual3D, Vicon, Qualisys tools), one file per person, in the world frame");
   export_command->add_option("fused", export_options.fused, "fused.jsonl from `kinmocap fuse`")
       ->required()
       ->check(CLI::ExistingFile);
-  export_command->add_option("--format", export_options.format, "bvh, trc, mot or c3d")
+  export_command->add_option("--format", export_options.format, "bvh, fbx, trc, mot or c3d")
       ->required()
-      ->check(CLI::IsMember({"bvh", "trc", "mot", "c3d"}));
+      ->check(CLI::IsMember({"bvh", "fbx", "trc", "mot", "c3d"}));
   export_command
       ->add_option("--out",
                    export_options.out,
@@ -409,8 +411,14 @@ int main(int argc, char** argv) {
           "TRC / C3D axes: y (OpenSim's X forward, Y up, Z right; TRC's default) or z (Z up, X forward; "
           "C3D's default); BVH is always Y up")
       ->check(CLI::IsMember({"y", "z"}));
-  export_command->add_option("--bvh-units", export_options.bvh_units, "BVH length unit: mm, cm or m")
+  export_command
+      ->add_option("--bvh-units", export_options.bvh_units, "BVH (and FBX source) length unit: mm, cm or m")
       ->check(CLI::IsMember({"mm", "cm", "m"}))
+      ->capture_default_str();
+  export_command
+      ->add_option("--blender",
+                   export_options.blender,
+                   "--format fbx: the Blender program that converts (Debian's blender 3.4; found on PATH)")
       ->capture_default_str();
   AddStrictFlag(export_command, &export_options.strict);
 

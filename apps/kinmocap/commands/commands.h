@@ -108,13 +108,14 @@ Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
 
 struct ExportCommandOptions {
   std::filesystem::path fused;  // fused.jsonl from `kinmocap fuse`
-  std::string format;           // "bvh", "trc", "mot" or "c3d"
+  std::string format;           // "bvh", "fbx", "trc", "mot" or "c3d"
   // The file to write; with several people, one file each: <stem>_person<ID><extension>.
   std::filesystem::path out;
   std::optional<std::uint32_t> person;  // only this person
   std::filesystem::path calib;          // the rig calibration whose world frame to use (optional)
   std::string up;                       // "y" or "z"; empty: the format's convention (C3D: z, else y)
   std::string bvh_units = "cm";         // BVH length unit: "mm", "cm" or "m"
+  std::string blender = "blender";      // --format fbx: the Blender to run (commands/blender_fbx.h)
   bool strict = false;
 };
 Status RunExportImpl(const ExportCommandOptions& options, std::ostream& out);

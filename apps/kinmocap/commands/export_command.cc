@@ -11,6 +11,7 @@
 #include "kinmocap/kinematics/clinical_angles.h"
 #include "kinmocap/kinematics/skeleton_fit.h"
 
+#include "commands/blender_fbx.h"
 #include "commands/command_util.h"
 #include "commands/commands.h"
 
@@ -18,6 +19,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <spdlog/spdlog.h>
 
 namespace kinmocap {
@@ -127,19 +129,19 @@ std::string Hz(double value) { return Fixed(value, "%.2f Hz"); }
 }  // namespace
 
 Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
-  if (command.format != "bvh" && command.format != "trc" && command.format != "mot" &&
-      command.format != "c3d") {
-    return InvalidArgumentError("--format '" + command.format + "': expected bvh, trc, mot or c3d");
+  static const std::set<std::string> kFormats = {"bvh", "fbx", "trc", "mot", "c3d"};
+  if (!kFormats.contains(command.format)) {
+    return InvalidArgumentError("--format '" + command.format + "': expected bvh, fbx, trc, mot or c3d");
   }
   if (!command.up.empty() && command.up != "y" && command.up != "z") {
     return InvalidArgumentError("--up '" + command.up + "': expected y or z");
   }
   const std::optional<BvhLengthUnit> unit = BvhLengthUnitFromName(command.bvh_units);
   if (!unit) return InvalidArgumentError("--bvh-units '" + command.bvh_units + "': expected mm, cm or m");
-  const bool bvh = command.format == "bvh";
+  const bool bvh = command.format == "bvh" || command.format == "fbx";  // FBX is made from the BVH
   // Default axes: Y up for BVH and TRC (animation, OpenSim), Z up for C3D (Visual3D, Vicon, Qualisys).
   const std::string up = !command.up.empty() ? command.up : (command.format == "c3d" ? "z" : "y");
-  if (bvh && up != "y") return InvalidArgumentError("--up z: BVH files are Y up by convention");
+  if (bvh && up != "y") return InvalidArgumentError("--up z: BVH and FBX files are Y up by convention");
 
   std::vector<fs::path> inputs = {command.fused};
   if (!command.calib.empty()) inputs.push_back(command.calib);
@@ -172,7 +174,10 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
     people.clear();
     people.emplace(*command.person, std::move(only));
   }
-  if (people.empty()) return InvalidArgumentError("'" + command.fused.string() + "' has no bodies to export");
+  if (people.empty()) {
+    return InvalidArgumentError(
+        std::string("'").append(command.fused.string()).append("' has no bodies to export"));
+  }
   const bool several = people.size() > 1;
   std::vector<fs::path> outputs;
   for (const auto& [id, take] : people) outputs.push_back(PersonPath(command.out, id, several));
@@ -185,8 +190,13 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
     const fs::path staged = files.Staged(path.filename());
     if (bvh) {
       KINMOCAP_ASSIGN_OR_RETURN(const SkeletonAnimation animation, FitSkeletonAnimation(take.targets, {}));
-      KINMOCAP_RETURN_IF_ERROR(
-          WriteBvhFile(staged, animation, {.frame_time_s = period_us * 1e-6, .length_unit = *unit}));
+      const BvhWriteOptions bvh_options{.frame_time_s = period_us * 1e-6, .length_unit = *unit};
+      if (command.format == "fbx") {
+        KINMOCAP_RETURN_IF_ERROR(ConvertBvhToFbx(
+            BvhToText(animation, bvh_options), MillimetresPerUnit(*unit) / 1000.0, staged, command.blender));
+      } else {
+        KINMOCAP_RETURN_IF_ERROR(WriteBvhFile(staged, animation, bvh_options));
+      }
       const SkeletonFitResidual residual = MeasureSkeletonFit(animation, take.targets);
       const int worst = static_cast<int>(std::max_element(residual.rms_mm.begin(), residual.rms_mm.end()) -
                                          residual.rms_mm.begin());

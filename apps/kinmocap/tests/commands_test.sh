@@ -61,6 +61,37 @@ grep -q "fixed bones move the joints by" "$work/out.txt" && pass "export bvh rep
 expect_ok "export trc" "$kinmocap" -q export "$work/fused/fused.jsonl" --format trc --out "$work/export/take.trc"
 sed -n 3p "$work/export/take.trc" | grep -Pq '^30.00\t30.00\t[0-9]+\t32\tmm\t' && pass "export trc header" \
   || fail "export trc header"
+# FBX through Blender's exporter, read back by Blender's FBX importer: 32 SDK bones, every frame, and the root
+# where the TRC of the same stream puts the pelvis (Blender's world = (-z, -x, y) of OpenSim's axes, metres).
+if command -v blender > /dev/null; then
+  expect_ok "export fbx" "$kinmocap" -q export "$work/fused/fused.jsonl" --format fbx --out "$work/export/take.fbx"
+  if blender -b --factory-startup --python-exit-code 1 --python "$(dirname "${BASH_SOURCE[0]}")/../../../tests/blender/fbx_check.py" \
+    -- "$work/export/take.fbx" "$work/fbx.csv" > "$work/blender.txt" 2>&1; then
+    grep -q "fbx_check: 32 bones, $(sed -n 3p "$work/export/take.trc" | cut -f3) frames" "$work/blender.txt" \
+      && pass "Blender reads the FBX: 32 bones, every frame" || fail "Blender reads the FBX: $(grep fbx_check "$work/blender.txt")"
+    python3 - "$work/export/take.trc" "$work/fbx.csv" > "$work/fbx_compare.txt" << 'PY' \
+      && pass "FBX root follows the TRC pelvis ($(cat "$work/fbx_compare.txt"))" || fail "FBX root vs TRC: $(cat "$work/fbx_compare.txt")"
+import sys
+trc = [line.split("\t") for line in open(sys.argv[1]).read().splitlines()[6:] if line]
+fbx = {int(r[0]): tuple(map(float, r[2:5])) for r in (l.split(",") for l in open(sys.argv[2]).read().splitlines()[1:]) if r[1] == "PELVIS"}
+worst = 0.0
+for row in trc:
+    if not row[2]:
+        continue
+    x, y, z = (float(v) for v in row[2:5])
+    b = fbx[int(row[0]) - 1]
+    worst = max(worst, max(abs(b[0] * 1000 + z), abs(b[1] * 1000 + x), abs(b[2] * 1000 - y)))
+print(f"worst {worst:.3f} mm")
+sys.exit(0 if worst < 1.0 else 1)
+PY
+  else
+    fail "Blender imports the FBX: $(tail -1 "$work/blender.txt")"
+  fi
+elif [ "${CI:-}" = "true" ]; then
+  fail "export fbx: blender is not installed (scripts/install-deps installs it)"
+else
+  echo "skipped - export fbx (no blender)"
+fi
 expect_ok "export mot" "$kinmocap" -q export "$work/fused/fused.jsonl" --format mot --out "$work/export/take.mot"
 sed -n 5,7p "$work/export/take.mot" | tr '\n' '|' | grep -Pq '^inDegrees=yes\|endheader\|time\thip_flexion_left' \
   && pass "export mot header" || fail "export mot header"
