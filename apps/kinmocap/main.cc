@@ -151,6 +151,22 @@ int main(int argc, char** argv) {
                    "its 1-sigma is <= 2 mm, else the rigid fit)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 100.0));
+  auto* up_option =
+      calibrate
+          ->add_option("--up",
+                       calibrate_options.up,
+                       "Joints: the world frame's up axis: z = Z up, X forward toward the master, Y left "
+                       "(biomechanics); y = Y up, Z forward toward the master, X left (animation). The "
+                       "floor comes from the feet over the take, up from the floor (body streams have no "
+                       "IMU), the origin on the floor below the rig centre (docs/calibration.md)")
+          ->check(CLI::IsMember({"z", "y"}))
+          ->capture_default_str();
+  calibrate
+      ->add_flag_function(
+          "--no-world-frame",
+          [&calibrate_options](std::int64_t) { calibrate_options.world_frame = false; },
+          "Joints: do not estimate the world frame (the calibration then has none)")
+      ->excludes(up_option);
   AddSyncOptions(calibrate, &calibrate_options.sync);
   auto* board_option = calibrate->add_option(
       "--board",

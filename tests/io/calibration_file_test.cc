@@ -484,3 +484,101 @@ TEST(CalibrationFileTest, FileRoundTripAndRefusals) {
 
 }  // namespace
 }  // namespace kinmocap
+
+namespace kinmocap {
+namespace {
+
+RigCalibration MakeRigWithWorld(WorldUpAxis axis) {
+  RigCalibration rig = MakeRig();
+  WorldFrame world;
+  world.world_from_master_color = MakeRigid(101.5, {1.0, 0.02, -0.1}, {15.5, 1180.25, 2490.0});
+  world.up_axis = axis;
+  world.up_source = "floor";
+  world.origin = "rig_centre";
+  world.floor_rms_mm = 6.125;
+  world.floor_contacts = 1234;
+  rig.world = world;
+  return rig;
+}
+
+StatusOr<RigCalibration> ParseEditedWorld(const std::function<void(Json&)>& edit) {
+  Json json = Json::parse(RigCalibrationToJson(MakeRigWithWorld(WorldUpAxis::kZ)));
+  edit(json);
+  return ParseRigCalibrationJson(json.dump(2), "calib.json");
+}
+
+// The world frame round-trips exactly (matrix, quaternion and Rodrigues written, the quaternion read), with
+// its up axis and provenance; a file without it reads as before (no world frame).
+TEST(CalibrationFileTest, WorldFrameRoundTrip) {
+  for (const WorldUpAxis axis : {WorldUpAxis::kZ, WorldUpAxis::kY}) {
+    const RigCalibration rig = MakeRigWithWorld(axis);
+    const std::string text = RigCalibrationToJson(rig);
+    EXPECT_THAT(text, HasSubstr("\"world_from_master_color_mm\""));
+    EXPECT_THAT(text, HasSubstr("\"world_from_master_color_rotation_wxyz\""));
+    EXPECT_THAT(text, HasSubstr("\"world_from_master_color_rodrigues_rad\""));
+    EXPECT_THAT(text, HasSubstr(axis == WorldUpAxis::kY ? "\"up_axis\": \"y\"" : "\"up_axis\": \"z\""));
+    StatusOr<RigCalibration> back = ParseRigCalibrationJson(text, "calib.json");
+    ASSERT_TRUE(back.ok()) << back.status().ToString();
+    ASSERT_TRUE(back->world.has_value());
+    ExpectSameTransform(back->world->world_from_master_color, rig.world->world_from_master_color);
+    EXPECT_EQ(back->world->up_axis, axis);
+    EXPECT_EQ(back->world->up_source, "floor");
+    EXPECT_EQ(back->world->origin, "rig_centre");
+    EXPECT_EQ(back->world->floor_rms_mm, 6.125);
+    EXPECT_EQ(back->world->floor_contacts, 1234);
+    EXPECT_EQ(RigCalibrationToJson(*back), text);
+  }
+  const std::string without = RigCalibrationToJson(MakeRig());
+  EXPECT_THAT(without, ::testing::Not(HasSubstr("world")));
+  StatusOr<RigCalibration> back = ParseRigCalibrationJson(without, "calib.json");
+  ASSERT_TRUE(back.ok());
+  EXPECT_FALSE(back->world.has_value());
+  // Only the matrix is required.
+  StatusOr<RigCalibration> matrix_only = ParseEditedWorld([](Json& j) {
+    j.erase("world_from_master_color_rotation_wxyz");
+    j.erase("world_from_master_color_rodrigues_rad");
+    j["world_frame"].erase("up_source");
+    j["world_frame"].erase("origin");
+  });
+  ASSERT_TRUE(matrix_only.ok()) << matrix_only.status().ToString();
+  EXPECT_LT(RotationDistanceDeg(matrix_only->world->world_from_master_color,
+                                MakeRigWithWorld(WorldUpAxis::kZ).world->world_from_master_color),
+            1e-6);
+  EXPECT_EQ(matrix_only->world->up_source, "");
+}
+
+TEST(CalibrationFileTest, WorldFrameErrorsNameTheKey) {
+  Eigen::Matrix4d reflected = MakeRigWithWorld(WorldUpAxis::kZ).world->world_from_master_color.ToMatrix4();
+  reflected.col(1).head<3>() *= -1.0;
+  const std::vector<std::pair<std::function<void(Json&)>, std::string>> cases = {
+      {[&](Json& j) {
+         j["world_from_master_color_mm"] = Rows(reflected);
+         j.erase("world_from_master_color_rotation_wxyz");
+       },
+       "calib.json: world_from_master_color_mm: rotation block is a reflection"},
+      {[](Json& j) {
+         j["world_from_master_color_rotation_wxyz"] = {1.0, 0.0, 0.0, 0.0};
+       },
+       "calib.json: world_from_master_color_rotation_wxyz: disagrees with world_from_master_color_mm"},
+      {[](Json& j) { j.erase("world_frame"); },
+       "calib.json: world_frame: missing (world_from_master_color_mm needs its up axis)"},
+      {[](Json& j) { j.erase("world_from_master_color_mm"); },
+       "calib.json: world_from_master_color_mm: missing"},
+      {[](Json& j) { j["world_frame"]["up_axis"] = "x"; },
+       "calib.json: world_frame.up_axis: expected \"z\" or \"y\""},
+      {[](Json& j) { j["world_frame"].erase("up_axis"); }, "calib.json: world_frame.up_axis: missing"},
+      {[](Json& j) { j["world_frame"]["up_source"] = "magnet"; },
+       "calib.json: world_frame.up_source: expected one of"},
+      {[](Json& j) { j["world_frame"]["origni"] = "pelvis"; }, "calib.json: world_frame.origni: unknown key"},
+      {[](Json& j) { j["world_frame"]["floor_rms_mm"] = -1.0; },
+       "calib.json: world_frame.floor_rms_mm: expected a non-negative number"},
+  };
+  for (const auto& [edit, expected] : cases) {
+    StatusOr<RigCalibration> rig = ParseEditedWorld(edit);
+    ASSERT_FALSE(rig.ok()) << expected;
+    EXPECT_THAT(rig.status().message(), HasSubstr(expected));
+  }
+}
+
+}  // namespace
+}  // namespace kinmocap

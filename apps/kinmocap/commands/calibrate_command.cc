@@ -108,6 +108,49 @@ std::string FormatCalibrationSummary(const CalibrateSessionResult& result) {
   return out;
 }
 
+nlohmann::ordered_json WorldFrameOptionsJson(const std::optional<WorldFrameOptions>& o) {
+  if (!o) return nullptr;
+  nlohmann::ordered_json joints = nlohmann::ordered_json::array();
+  for (JointId j : o->joints) joints.push_back(JointName(j));
+  return {{"up_axis", WorldUpAxisName(o->up_axis)},
+          {"up_source", UpSourceName(o->up_source)},
+          {"origin", WorldOriginName(o->origin)},
+          {"joints", joints},
+          {"min_confidence", ConfidenceName(o->min_confidence)},
+          {"contact_window_s", o->contact_window_s},
+          {"contact_percentile", o->contact_percentile},
+          {"min_window_samples", o->min_window_samples},
+          {"contact_iterations", o->contact_iterations},
+          {"inlier_threshold_mm", o->inlier_threshold_mm},
+          {"irls_iterations", o->irls_iterations},
+          {"ankle_height_mm", o->ankle_height_mm},
+          {"foot_height_mm", o->foot_height_mm},
+          {"min_floor_extent_mm", o->min_floor_extent_mm},
+          {"min_contacts", o->min_contacts}};
+}
+
+// "world frame: floor from 1234 foot contacts (RMS 6.1 mm), up from the floor, origin below the rig centre,
+// Z up", or why there is none.
+std::string FormatWorldFrameLine(const CalibrateSessionResult& result) {
+  if (!result.world_frame || !result.rig.world) {
+    std::string why = result.world_frame_error;
+    if (why.rfind("world frame: ", 0) == 0) why = why.substr(13);
+    return "world frame: not estimated: " + why +
+           " (the calibration has no world frame; --no-world-frame skips this)";
+  }
+  const WorldFrameResult& w = *result.world_frame;
+  std::string line = "world frame: floor from " + std::to_string(w.inliers) + " foot contacts (RMS " +
+                     Fixed(w.floor_rms_mm, 1) + " mm), up from ";
+  line += w.up_source == "gravity" ? std::string("gravity (IMU)")
+                                   : std::string("the floor (no IMU in the inputs)");
+  if (w.floor_gravity_angle_deg)
+    line += ", floor " + Fixed(*w.floor_gravity_angle_deg, 2) + " deg off gravity";
+  line += w.origin == "pelvis" ? ", origin below the first frames' pelvis" : ", origin below the rig centre";
+  line += result.rig.world->up_axis == WorldUpAxis::kY ? ", Y up" : ", Z up";
+  for (const std::string& note : w.notes) line += "; " + note;
+  return line;
+}
+
 }  // namespace
 
 fs::path CalibrationOptionsPath(const fs::path& calibration) {
@@ -147,6 +190,12 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   options.joints.depth_offsets = *depth_offsets;
   options.joints.depth_offset.offset_prior_mean_mm = command.depth_offset_prior_mean_mm;
   options.joints.depth_offset.offset_prior_sigma_mm = command.depth_offset_prior_sigma_mm;
+  if (command.world_frame) {
+    const std::optional<WorldUpAxis> up = WorldUpAxisFromName(command.up);
+    if (!up) return InvalidArgumentError("--up: expected z or y, got '" + command.up + "'");
+    options.world_frame = WorldFrameOptions{};
+    options.world_frame->up_axis = *up;
+  }
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(const CalibrateTakesResult takes_result, CalibrateTakes(takes, options));
     const CalibrateSessionResult& result = takes_result.calibration;
@@ -156,7 +205,8 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
     nlohmann::ordered_json effective = {{"command", "calibrate"},
                                         {"sync", SyncOptionsJson(options.sync)},
                                         {"joints", JointCalibrationOptionsJson(options.joints)},
-                                        {"holdout_every_n_sets", options.holdout_every_n_sets}};
+                                        {"holdout_every_n_sets", options.holdout_every_n_sets},
+                                        {"world_frame", WorldFrameOptionsJson(options.world_frame)}};
     if (takes.size() > 1) {
       nlohmann::ordered_json list = nlohmann::ordered_json::array();
       for (const TakeSetsUsed& take : takes_result.takes) {
@@ -177,6 +227,7 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
       out << "\n";
     }
     out << FormatCalibrationSummary(result);
+    if (options.world_frame) out << FormatWorldFrameLine(result) << "\n";
     if (!subsampled.empty()) out << "long take: " << subsampled << "\n";
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";
     return Status::Ok();

@@ -61,6 +61,9 @@ struct CalibrateCommandOptions {
   double depth_offset_prior_sigma_mm = DepthOffsetOptions{}.offset_prior_sigma_mm;
   SyncCommandOptions sync;
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
+  // The world frame after the rig fit (calib/world_frame.h): "z" (Z up) or "y" (Y up); false: none.
+  std::string up = "z";
+  bool world_frame = true;
 };
 Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);
 

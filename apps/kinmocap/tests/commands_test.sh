@@ -29,6 +29,10 @@ grep -q "warning: depth offsets not observable from this take" "$work/out.txt" \
 grep -q '"depth_offset_prior_mean_mm": -20.0' "$work/calib.options.json" && pass "options.json records the prior" \
   || fail "options.json records the prior"
 # Without the prior (sigma 0): the take's estimate alone behind the 2 mm gate, so the rigid fit is kept here.
+grep -q "world frame: not estimated: the foot contacts span only" "$work/out.txt" \
+  && pass "standing take: no world frame, says why" || fail "standing take: no world frame, says why"
+grep -q "world_from_master_color" "$work/calib.json" && fail "standing take: no world frame in the file" \
+  || pass "standing take: no world frame in the file"
 expect_ok "calibrate without the prior" "$kinmocap" -q calibrate "${streams[@]}" --depth-offset-prior-sigma-mm 0 \
   --out "$work/calib_no_prior.json"
 grep -q "depth offsets not estimated, rigid fit kept" "$work/out.txt" && pass "without the prior: rigid fit, says why" \
@@ -39,9 +43,18 @@ grep -q "rig calibration, 3 devices" "$work/out.txt" && pass "info describes the
 # A short calibration walk with the depth offsets forced on: written to the file, shown by info.
 expect_ok "simulate a calibration walk" "$kinmocap" -q simulate --preset calibration_walk --duration 15 --seed 2 --out "$work/walk"
 expect_ok "calibrate with depth offsets" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --depth-offsets on --out "$work/walk.json"
+grep -Eq "^world frame: floor from [0-9]+ foot contacts \(RMS [0-9.]+ mm\), up from the floor \(no IMU in the inputs\), origin below the rig centre, Z up$" "$work/out.txt" \
+  && pass "walk: world frame line" || fail "walk: world frame line"
 grep -Eq '"depth_offset_mm": -[0-9]' "$work/walk.json" && pass "depth offsets in the file" || fail "depth offsets in the file"
 expect_ok "info --json on a calibration" "$kinmocap" info --json "$work/walk.json"
 grep -q '"depth_offset_sigma_mm"' "$work/out.txt" && pass "info --json depth offsets" || fail "info --json depth offsets"
+grep -q '"world_from_master_color_mm"' "$work/walk.json" && grep -q '"up_axis": "z"' "$work/walk.json" \
+  && pass "walk: world frame in the file, Z up" || fail "walk: world frame in the file, Z up"
+expect_ok "calibrate --up y" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --up y --out "$work/walk_y.json"
+grep -q ", Y up$" "$work/out.txt" && grep -q '"up_axis": "y"' "$work/walk_y.json" && pass "--up y" || fail "--up y"
+expect_ok "calibrate --no-world-frame" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --no-world-frame --out "$work/walk_none.json"
+grep -q "world" "$work/walk_none.json" "$work/out.txt" && fail "--no-world-frame: none" || pass "--no-world-frame: none"
+expect_error "bad --up" "up" "$kinmocap" calibrate "$work"/walk/device*.kmbs --up x --out "$work/w3.json"
 expect_error "bad --depth-offsets" "depth-offsets" "$kinmocap" calibrate "$work"/walk/device*.kmbs --depth-offsets maybe --out "$work/w2.json"
 
 expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"

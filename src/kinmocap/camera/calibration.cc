@@ -1,5 +1,6 @@
 #include "kinmocap/camera/calibration.h"
 
+#include "kinmocap/camera/imu_calibration.h"
 #include "kinmocap/camera/physical_limits.h"
 #include "kinmocap/util/check.h"
 
@@ -23,6 +24,8 @@ using Json = nlohmann::json;
 constexpr std::string_view kDepthLocation = "CALIBRATION_CameraLocationD0";
 constexpr std::string_view kColorLocation = "CALIBRATION_CameraLocationPV0";
 constexpr std::string_view kUtf8Bom = "\xEF\xBB\xBF";
+constexpr std::string_view kAccelerometerType = "CALIBRATION_InertialSensorType_Accelerometer";
+constexpr std::string_view kGyroType = "CALIBRATION_InertialSensorType_Gyro";
 // SDK calibration.c: a radius <= 0.0001 means "not estimated"; 1.7 corresponds to ~120 deg FoV.
 constexpr double kMinValidMetricRadius = 0.0001;
 constexpr double kDefaultMetricRadius = 1.7;
@@ -490,7 +493,10 @@ CameraIntrinsics FactoryCalibration::ColorIntrinsics(ColorResolution resolution)
 
 // --- Parse / write -------------------------------------------------------------------------------
 
-StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text) {
+namespace {
+
+// The raw blob's JSON (UTF-8 BOM and trailing NULs allowed); errors give the byte offset.
+StatusOr<Json> ParseBlob(std::string_view text) {
   size_t skipped = 0;
   if (text.substr(0, kUtf8Bom.size()) == kUtf8Bom) {
     text.remove_prefix(kUtf8Bom.size());
@@ -501,19 +507,22 @@ StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text) 
   if (text.find_first_not_of(" \t\r\n") == std::string_view::npos) {
     return InvalidArgumentError("calibration JSON: empty input");
   }
-
   try {
-    Json root;
-    try {
-      root = Json::parse(text.begin(), text.end());
-    } catch (const Json::parse_error& error) {
-      std::string what = error.what();
-      const size_t bracket = what.find("] ");
-      if (bracket != std::string::npos) what = what.substr(bracket + 2);
-      return InvalidArgumentError("calibration JSON: not valid JSON at byte " +
-                                  std::to_string(error.byte + skipped) + ": " + what);
-    }
+    return Json::parse(text.begin(), text.end());
+  } catch (const Json::parse_error& error) {
+    std::string what = error.what();
+    const size_t bracket = what.find("] ");
+    if (bracket != std::string::npos) what = what.substr(bracket + 2);
+    return InvalidArgumentError("calibration JSON: not valid JSON at byte " +
+                                std::to_string(error.byte + skipped) + ": " + what);
+  }
+}
 
+}  // namespace
+
+StatusOr<FactoryCalibration> ParseFactoryCalibrationJson(std::string_view text) {
+  try {
+    KINMOCAP_ASSIGN_OR_RETURN(const Json root, ParseBlob(text));
     KINMOCAP_ASSIGN_OR_RETURN(const Json* info, Member(root, "", "CalibrationInformation"));
     const std::string info_path = "CalibrationInformation";
     KINMOCAP_ASSIGN_OR_RETURN(const Json* cameras, Member(*info, info_path, "Cameras"));
@@ -597,6 +606,38 @@ std::string FactoryCalibrationToJson(const FactoryCalibration& calibration) {
       Json{{"Cameras", cameras}, {"InertialSensors", Json::array()}, {"Metadata", metadata}};
   // Serial strings come from files or code; replace invalid UTF-8 instead of throwing.
   return root.dump(2, ' ', false, Json::error_handler_t::replace);
+}
+
+}  // namespace kinmocap
+
+namespace kinmocap {
+
+StatusOr<InertialExtrinsics> ParseInertialExtrinsicsJson(std::string_view text) {
+  try {
+    KINMOCAP_ASSIGN_OR_RETURN(const Json root, ParseBlob(text));
+    KINMOCAP_ASSIGN_OR_RETURN(const Json* info, Member(root, "", "CalibrationInformation"));
+    const std::string info_path = "CalibrationInformation";
+    InertialExtrinsics extrinsics;
+    const Json* sensors = OptionalMember(*info, "InertialSensors");
+    if (sensors == nullptr) return extrinsics;
+    const std::string sensors_path = Child(info_path, "InertialSensors");
+    if (!sensors->is_array()) return TypeError(sensors_path, "an array", *sensors);
+    for (size_t i = 0; i < sensors->size(); ++i) {
+      const Json& sensor = (*sensors)[i];
+      const std::string sensor_path = Element(sensors_path, i);
+      KINMOCAP_ASSIGN_OR_RETURN(const Json* type_json, Member(sensor, sensor_path, "SensorType"));
+      KINMOCAP_ASSIGN_OR_RETURN(const std::string type, String(*type_json, Child(sensor_path, "SensorType")));
+      std::optional<Rigid3d>* target = type == kAccelerometerType ? &extrinsics.accelerometer_from_depth
+                                       : type == kGyroType        ? &extrinsics.gyroscope_from_depth
+                                                                  : nullptr;
+      if (target == nullptr || target->has_value()) continue;  // another sensor, or not the first of its type
+      KINMOCAP_ASSIGN_OR_RETURN(const Json* rt, Member(sensor, sensor_path, "Rt"));
+      KINMOCAP_ASSIGN_OR_RETURN(*target, ParseRt(*rt, Child(sensor_path, "Rt")));
+    }
+    return extrinsics;
+  } catch (const std::exception& error) {
+    return InvalidArgumentError(std::string("calibration JSON: ") + error.what());
+  }
 }
 
 }  // namespace kinmocap

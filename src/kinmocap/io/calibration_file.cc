@@ -23,6 +23,8 @@ constexpr double kMasterIdentityTolerance = 1e-6;     // mm and rad
 
 const std::string kMasterColorFromMasterDepth = "master_color_from_master_depth";
 const std::string kMasterDepthFromDeviceDepth = "master_depth_from_device_depth";
+const std::string kWorldFromMasterColor = "world_from_master_color";
+const std::string kWorldFrame = "world_frame";
 
 // ----------------------------------------------------------------------------- writing.
 void PutTransform(OrderedJson& object, const std::string& base, const Rigid3d& target_from_source) {
@@ -307,7 +309,11 @@ class Reader {
                                         base + "_rotation_wxyz",
                                         base + "_rodrigues_rad",
                                         "devices",
-                                        "master_factory_calibration"}));
+                                        "master_factory_calibration",
+                                        kWorldFromMasterColor + "_mm",
+                                        kWorldFromMasterColor + "_rotation_wxyz",
+                                        kWorldFromMasterColor + "_rodrigues_rad",
+                                        kWorldFrame}));
     if (const auto format = root.find("format"); format != root.end()) {
       if (!format->is_string() || format->get<std::string>() != kFormatName) {
         return Error("format", "expected \"" + std::string(kFormatName) + "\"");
@@ -371,7 +377,51 @@ class Reader {
       if (!calibration.ok()) return Error("master_factory_calibration", calibration.status().message());
       rig.master_factory = std::move(calibration).value();
     }
+    KINMOCAP_ASSIGN_OR_RETURN(rig.world, ReadWorldFrame(root));
     return rig;
+  }
+
+  // The optional world frame: world_from_master_color_* and the world_frame object, both or neither.
+  StatusOr<std::optional<WorldFrame>> ReadWorldFrame(const Json& root) const {
+    const bool has_transform = root.contains(kWorldFromMasterColor + "_mm");
+    const auto info = root.find(kWorldFrame);
+    const bool has_info = info != root.end() && !info->is_null();
+    if (!has_transform && !has_info) {
+      for (const char* suffix : {"_rotation_wxyz", "_rodrigues_rad"}) {
+        if (root.contains(kWorldFromMasterColor + suffix))
+          return Error(kWorldFromMasterColor + "_mm", "missing");
+      }
+      return std::optional<WorldFrame>();
+    }
+    if (!has_info) return Error(kWorldFrame, "missing (world_from_master_color_mm needs its up axis)");
+    if (!has_transform) return Error(kWorldFromMasterColor + "_mm", "missing (world_frame is given)");
+    if (!info->is_object()) return Error(kWorldFrame, "expected an object");
+    KINMOCAP_RETURN_IF_ERROR(
+        CheckKeys(*info, kWorldFrame, {"up_axis", "up_source", "origin", "floor_rms_mm", "floor_contacts"}));
+    WorldFrame world;
+    KINMOCAP_ASSIGN_OR_RETURN(world.world_from_master_color, ReadTransform(root, "", kWorldFromMasterColor));
+    const auto up_axis = info->find("up_axis");
+    if (up_axis == info->end()) return Error(kWorldFrame + ".up_axis", "missing");
+    if (!up_axis->is_string() || (*up_axis != "z" && *up_axis != "y")) {
+      return Error(kWorldFrame + ".up_axis", "expected \"z\" or \"y\"");
+    }
+    world.up_axis = *up_axis == "y" ? WorldUpAxis::kY : WorldUpAxis::kZ;
+    auto read_name = [&](const std::string& key, const std::set<std::string>& allowed, std::string* target) {
+      const auto it = info->find(key);
+      if (it == info->end()) return Status::Ok();
+      if (!it->is_string() || !allowed.contains(it->get<std::string>())) {
+        std::string names;
+        for (const std::string& name : allowed) names += (names.empty() ? "\"" : ", \"") + name + "\"";
+        return Error(kWorldFrame + "." + key, "expected one of " + names);
+      }
+      *target = it->get<std::string>();
+      return Status::Ok();
+    };
+    KINMOCAP_RETURN_IF_ERROR(read_name("up_source", {"floor", "gravity"}, &world.up_source));
+    KINMOCAP_RETURN_IF_ERROR(read_name("origin", {"pelvis", "rig_centre"}, &world.origin));
+    KINMOCAP_RETURN_IF_ERROR(ReadNonNegative(*info, kWorldFrame, "floor_rms_mm", &world.floor_rms_mm));
+    KINMOCAP_RETURN_IF_ERROR(ReadCount(*info, kWorldFrame, "floor_contacts", &world.floor_contacts));
+    return std::optional<WorldFrame>(world);
   }
 
  private:
@@ -417,6 +467,16 @@ std::string RigCalibrationToJson(const RigCalibration& rig) {
     root["master_factory_calibration"] = OrderedJson::parse(FactoryCalibrationToJson(*rig.master_factory));
   } else {
     root["master_factory_calibration"] = nullptr;
+  }
+  if (rig.world) {
+    PutTransform(root, kWorldFromMasterColor, rig.world->world_from_master_color);
+    OrderedJson world;
+    world["up_axis"] = rig.world->up_axis == WorldUpAxis::kY ? "y" : "z";
+    if (!rig.world->up_source.empty()) world["up_source"] = rig.world->up_source;
+    if (!rig.world->origin.empty()) world["origin"] = rig.world->origin;
+    world["floor_rms_mm"] = rig.world->floor_rms_mm;
+    world["floor_contacts"] = rig.world->floor_contacts;
+    root[kWorldFrame] = std::move(world);
   }
   // Invalid UTF-8 in a serial is replaced (U+FFFD) rather than thrown; the reader then reports it.
   return CollapseNumberArrays(root.dump(2, ' ', false, OrderedJson::error_handler_t::replace)) + "\n";

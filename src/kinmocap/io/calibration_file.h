@@ -18,7 +18,10 @@
 //                    "joint_pairs_used": 0, "joint_pairs_rejected": 0,
 //                    "reprojection_rms_px": 0, "views_used": 0, "views_rejected": 0,
 //                    "rotation_sigma_deg": 0, "translation_sigma_mm": 0 }, ... ],
-//     "master_factory_calibration": { raw blob } | null
+//     "master_factory_calibration": { raw blob } | null,
+//     "world_from_master_color_mm": [[...], ...], ..._rotation_wxyz, ..._rodrigues_rad,   (optional)
+//     "world_frame": { "up_axis": "z" | "y", "up_source": "floor" | "gravity",
+//                      "origin": "rig_centre" | "pelvis", "floor_rms_mm": 6.1, "floor_contacts": 1234 }
 //   }
 //
 // Reading checks everything and names the key in errors, e.g.
@@ -32,7 +35,10 @@
 // serials, negative residuals or counts. Only serial, role and the matrix are
 // required per device (the quality figures default to 0, method to ""); the
 // quaternion and Rodrigues keys are optional on input; when the
-// quaternion is present it is used, so write -> read is exact.
+// quaternion is present it is used, so write -> read is exact. The world frame
+// (calib/world_frame.h, RigCalibration::world) is optional: written only when set;
+// on input world_from_master_color_mm and world_frame come together (up_axis
+// required, "z" or "y"), the transform checked like every other.
 //
 // Example:
 //   KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(out_dir / "calib.json", rig));

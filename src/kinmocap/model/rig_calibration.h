@@ -49,11 +49,28 @@ struct DeviceExtrinsics {
   double depth_offset_sigma_mm = 0.0;
 };
 
+// Which world axis points up (calib/world_frame.h): Z up for biomechanics (+X forward toward the master,
+// +Y left), Y up for animation (+Z forward toward the master, +X left); right-handed either way.
+enum class WorldUpAxis { kZ, kY };
+
+// The world frame of a rig (calib/world_frame.h): the floor, up, an origin on the floor and forward.
+struct WorldFrame {
+  Rigid3d world_from_master_color;  // the frame fused data is in -> the world (mm)
+  WorldUpAxis up_axis = WorldUpAxis::kZ;
+  std::string up_source;      // "gravity" (IMU accelerometer) or "floor" (foot contacts)
+  std::string origin;         // "rig_centre" or "pelvis" (below the first frames' pelvis)
+  double floor_rms_mm = 0.0;  // robust floor fit RMS over the inlier contacts (mm)
+  int floor_contacts = 0;     // inlier foot contacts of the floor fit
+};
+
 struct RigCalibration {
   std::vector<DeviceExtrinsics> devices;  // session order, devices[0] is the master
   // The master's factory depth -> colour extrinsic (mm); fused output lives in master colour space.
   Rigid3d master_color_from_master_depth;
   std::optional<FactoryCalibration> master_factory;  // the master's factory calibration, when known
+  // The world frame (floor, up, origin, forward) when estimated (`kinmocap calibrate`, unless
+  // --no-world-frame); every export and stream maps master colour -> world with it.
+  std::optional<WorldFrame> world;
 
   // Device d's depth frame -> the master colour frame: device depth -> master depth first, then the
   // master's factory depth -> colour (pitfall P5). The one place this composition is written.

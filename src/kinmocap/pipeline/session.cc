@@ -11,6 +11,7 @@
 #include "kinmocap/io/offline_processor_reader.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/pipeline/fuse_stages.h"
+#include "kinmocap/pipeline/world_frame_estimation.h"
 #include "kinmocap/util/check.h"
 
 #include <algorithm>
@@ -287,6 +288,7 @@ void CalibrateSessionOptions::Check() const {
   joints.Check();
   THROW_CHECK_GE(holdout_every_n_sets, 0, "holdout_every_n_sets");
   THROW_CHECK_NE(holdout_every_n_sets, 1, "holding out every set leaves nothing to calibrate with");
+  if (world_frame) world_frame->Check();
 }
 
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
@@ -336,6 +338,16 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
       const ResidualStats& stats = residual.devices[d].overall;
       out.holdout.push_back(
           {streams[d].info.serial, static_cast<int>(stats.samples), stats.rms_mm, stats.median_mm});
+    }
+  }
+  if (options.world_frame) {
+    StatusOr<WorldFrameResult> world = EstimateWorldFrame(
+        WorldFrameInputFromStreams(streams, out.sync.result.sets, out.rig), *options.world_frame);
+    if (world.ok()) {
+      out.rig.world = world->ToWorldFrame(options.world_frame->up_axis);
+      out.world_frame = std::move(world).value();
+    } else {
+      out.world_frame_error = world.status().message();
     }
   }
   return out;

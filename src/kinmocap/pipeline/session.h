@@ -12,6 +12,7 @@
 #pragma once
 
 #include "kinmocap/calib/joint_calibration.h"
+#include "kinmocap/calib/world_frame.h"
 #include "kinmocap/camera/device.h"
 #include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
@@ -25,6 +26,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -109,6 +111,10 @@ struct CalibrateSessionOptions {
   // Every n-th synchronized set is held out of the fit and used to report the cross-device residual
   // on frames not used to estimate it; 0 = no hold-out. >= 0.
   int holdout_every_n_sets = 5;
+  // After the rig fit, the world frame (calib/world_frame.h) from every device's foot joints in the
+  // master colour frame (pipeline/world_frame_estimation.h); nullopt = not estimated. Its failure is not
+  // the calibration's: CalibrateSessionResult::world_frame_error says why and rig.world stays empty.
+  std::optional<WorldFrameOptions> world_frame;
 
   void Check() const;
 };
@@ -125,6 +131,9 @@ struct CalibrateSessionResult {
   JointCalibrationSummary summary;
   SessionSync sync;
   std::vector<HoldoutResidual> holdout;  // per subordinate
+  // With options.world_frame: the estimate (also in rig.world) or why there is none.
+  std::optional<WorldFrameResult> world_frame;
+  std::string world_frame_error;
 };
 
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
