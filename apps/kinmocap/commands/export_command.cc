@@ -1,5 +1,6 @@
 // `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC, MOT),
 // in a world frame with gravity up (docs/formats.md "Exports").
+#include "kinmocap/calib/world_frame.h"
 #include "kinmocap/io/bvh_writer.h"
 #include "kinmocap/io/c3d.h"
 #include "kinmocap/io/calibration_file.h"
@@ -16,6 +17,7 @@
 #include "commands/commands.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -49,6 +51,77 @@ Eigen::Matrix3d FileFromWorld(const std::string& up, bool bvh) {
     m.setIdentity();
   }
   return m;
+}
+
+// A Y-up world (+Y up, +Z forward, +X left) as the Z-up one (+Z up, +X forward, +Y left).
+Rigid3d ZUpFromYUp() {
+  Eigen::Matrix3d z_from_y;
+  z_from_y << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+  return Rigid3d::FromRotationMatrix(z_from_y, Eigen::Vector3d::Zero());
+}
+
+struct ExportFrame {
+  Rigid3d world_from_master_color;  // Z up, X forward (toward the master), Y left
+  std::string note;                 // what the frame is, for the user
+  bool fallback = false;            // not levelled: warn
+};
+
+// The world frame of the export: the calibration's (--calib), else the floor of the fused feet themselves
+// (origin below the first pelvis, forward toward the master camera), else the master camera turned upright.
+StatusOr<ExportFrame> ChooseWorldFrame(const ExportCommandOptions& command, const FusedSession& session) {
+  if (!command.calib.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.calib));
+    if (rig.world) {
+      const bool y_up = rig.world->up_axis == WorldUpAxis::kY;
+      return ExportFrame{(y_up ? ZUpFromYUp() : Rigid3d()) * rig.world->world_from_master_color,
+                         "the world frame of " + command.calib.string() + " (up from " +
+                             rig.world->up_source + ", origin " + rig.world->origin + ")",
+                         false};
+    }
+    spdlog::warn("export: {} has no world frame (calibrate with a walk to get one); using the fused feet",
+                 command.calib.string());
+  }
+  WorldFrameInput input;
+  input.device_positions_mm = {
+      Eigen::Vector3d::Zero()};  // the master colour camera: the fused frame's origin
+  for (const FusedFrame& frame : session.frames) {
+    const double time_s = std::chrono::duration<double>(frame.timestamp).count();
+    for (const FusedBody& body : frame.bodies) {
+      const FusedJoint& pelvis = body.joint(JointId::kPelvis);
+      if (!input.pelvis_start_mm && pelvis.confidence >= Confidence::kMedium) {
+        input.pelvis_start_mm = pelvis.position_mm.cast<double>();
+      }
+      for (JointId j : {JointId::kAnkleLeft, JointId::kAnkleRight, JointId::kFootLeft, JointId::kFootRight}) {
+        const FusedJoint& joint = body.joint(j);
+        if (joint.confidence == Confidence::kNone || !joint.position_mm.allFinite()) continue;
+        input.feet.push_back({time_s,
+                              j,
+                              joint.position_mm.cast<double>(),
+                              joint.confidence,
+                              static_cast<int>(body.person_id)});
+      }
+    }
+  }
+  WorldFrameOptions options;
+  options.origin = WorldOrigin::kPelvis;
+  if (input.pelvis_start_mm) {
+    const StatusOr<WorldFrameResult> world = EstimateWorldFrame(input, options);
+    if (world.ok()) {
+      char rms[32];
+      std::snprintf(rms, sizeof(rms), "%.1f", world->floor_rms_mm);
+      return ExportFrame{world->world_from_master_color,
+                         "the floor of the fused feet (" + std::to_string(world->inliers) +
+                             " contacts, RMS " + rms +
+                             " mm), origin below the first pelvis, X toward the master camera",
+                         false};
+    }
+    spdlog::info("export: no floor from the fused feet: {}", world.status().message());
+  }
+  return ExportFrame{
+      UprightCameraFrame(),
+      "no world frame (no --calib world frame, no floor from the feet): the master camera's axes "
+      "turned upright, not levelled (calibrate on a walk for a floor-aligned frame)",
+      true};
 }
 
 struct PersonTake {
@@ -151,15 +224,9 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
   for (const std::string& warning : warnings) spdlog::warn("{}", warning);
   KINMOCAP_ASSIGN_OR_RETURN(const double period_us, FramePeriodUs(session));
 
-  Rigid3d world_from_master_color = UprightCameraFrame();
-  std::string frame_note = "the master camera's axes turned upright (no --calib world frame; not levelled)";
-  if (!command.calib.empty()) {
-    KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.calib));
-    (void)rig;
-  }
-  if (frame_note.starts_with("the master camera")) {
-    spdlog::warn("export: no world frame: using {}", frame_note);
-  }
+  KINMOCAP_ASSIGN_OR_RETURN(const ExportFrame frame, ChooseWorldFrame(command, session));
+  if (frame.fallback) spdlog::warn("export: {}", frame.note);
+  const Rigid3d& world_from_master_color = frame.world_from_master_color;
   const Rigid3d file_from_master_color =
       Rigid3d::FromRotationMatrix(FileFromWorld(up, bvh), Eigen::Vector3d::Zero()) * world_from_master_color;
 
@@ -259,7 +326,7 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
     }
   }
   KINMOCAP_RETURN_IF_ERROR(files.Commit());
-  out << "frame: " << frame_note << "\n";
+  out << "frame: " << frame.note << "\n";
   return Status::Ok();
 }
 

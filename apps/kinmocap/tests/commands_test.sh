@@ -55,6 +55,26 @@ grep -q ", Y up$" "$work/out.txt" && grep -q '"up_axis": "y"' "$work/walk_y.json
 expect_ok "calibrate --no-world-frame" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --no-world-frame --out "$work/walk_none.json"
 grep -q "world" "$work/walk_none.json" "$work/out.txt" && fail "--no-world-frame: none" || pass "--no-world-frame: none"
 expect_error "bad --up" "up" "$kinmocap" calibrate "$work"/walk/device*.kmbs --up x --out "$work/w3.json"
+# The walk fused and exported in its calibration's world frame: feet on the floor, pelvis at standing height.
+expect_ok "fuse the walk" "$kinmocap" -q fuse "$work"/walk/device*.kmbs --calib "$work/walk.json" --out "$work/walk_fused"
+expect_ok "export trc in the world frame" "$kinmocap" -q export "$work/walk_fused/fused.jsonl" --calib "$work/walk.json" \
+  --format trc --out "$work/walk.trc"
+grep -q "^frame: the world frame of $work/walk.json" "$work/out.txt" && pass "export names its world frame" \
+  || fail "export names its world frame"
+python3 - "$work/walk.trc" > "$work/heights.txt" << 'PY' && pass "world frame: $(cat "$work/heights.txt")" \
+  || fail "world frame heights: $(cat "$work/heights.txt")"
+import sys
+lines = open(sys.argv[1]).read().splitlines()
+names = lines[3].split("\t")
+rows = [l.split("\t") for l in lines[6:] if l]
+def heights(name):  # OpenSim axes: Y up
+    c = names.index(name)
+    return sorted(float(r[c + 1]) for r in rows if r[c])
+foot = heights("FOOT_LEFT")[len(rows) // 20]  # 5th percentile: the foot on the floor
+pelvis = heights("PELVIS")[len(rows) // 2]
+print(f"FOOT_LEFT 5th percentile {foot:.0f} mm (body model: 35-40), PELVIS median {pelvis:.0f} mm")
+sys.exit(0 if 0 <= foot <= 70 and 800 <= pelvis <= 1000 else 1)
+PY
 expect_error "bad --depth-offsets" "depth-offsets" "$kinmocap" calibrate "$work"/walk/device*.kmbs --depth-offsets maybe --out "$work/w2.json"
 
 expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"
