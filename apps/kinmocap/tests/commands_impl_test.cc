@@ -169,9 +169,16 @@ TEST_F(Commands, ExportsRoundTripThroughTheC3dReader) {
   ASSERT_TRUE(RunFuseImpl(fuse, out).ok());
   const fs::path fused = fuse.out_dir / "fused.jsonl";
 
-  ExportCommandOptions trc{.fused = fused, .format = "trc", .out = dir_ / "take.trc", .up = "z"};
+  ExportCommandOptions trc;
+  trc.fused = fused;
+  trc.format = "trc";
+  trc.out = dir_ / "take.trc";
+  trc.up = "z";
   ASSERT_TRUE(RunExportImpl(trc, out).ok()) << out.str();
-  ExportCommandOptions c3d{.fused = fused, .format = "c3d", .out = dir_ / "take.c3d"};
+  ExportCommandOptions c3d;
+  c3d.fused = fused;
+  c3d.format = "c3d";
+  c3d.out = dir_ / "take.c3d";
   ASSERT_TRUE(RunExportImpl(c3d, out).ok()) << out.str();
   const StatusOr<C3dFile> file = ReadC3dFile(c3d.out);
   ASSERT_TRUE(file.ok()) << file.status().ToString();
