@@ -1,4 +1,4 @@
-// `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, TRC, MOT),
+// `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, FBX, TRC, MOT, C3D),
 // in a world frame with gravity up (docs/formats.md "Exports").
 #include "kinmocap/calib/world_frame.h"
 #include "kinmocap/io/bvh_writer.h"
@@ -256,7 +256,11 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
     const fs::path path = PersonPath(command.out, id, several);
     const fs::path staged = files.Staged(path.filename());
     if (bvh) {
-      KINMOCAP_ASSIGN_OR_RETURN(const SkeletonAnimation animation, FitSkeletonAnimation(take.targets, {}));
+      StatusOr<SkeletonAnimation> fitted = FitSkeletonAnimation(take.targets, {});
+      if (!fitted.ok()) {
+        return fitted.status().WithPrefix(command.fused.string() + ": person " + std::to_string(id));
+      }
+      const SkeletonAnimation& animation = *fitted;
       const BvhWriteOptions bvh_options{.frame_time_s = period_us * 1e-6, .length_unit = *unit};
       if (command.format == "fbx") {
         KINMOCAP_RETURN_IF_ERROR(ConvertBvhToFbx(
