@@ -93,8 +93,7 @@ int main(int argc, char** argv) {
       const bool leaf = std::none_of(
           AllJoints().begin(), AllJoints().end(), [&](JointId c) { return JointParent(c) == joint; });
       if (!leaf) continue;
-      const Eigen::Vector3d& bone = animation->rest_offset_mm[j];
-      const Eigen::Vector3d end_mm = bone.normalized() * std::max(20.0, 0.25 * bone.norm());
+      const Eigen::Vector3d end_mm = BvhEndSiteOffsetMm(animation->rest_offset_mm[j]);
       WriteRow(out,
                static_cast<int>(f),
                std::string(JointName(joint)) + "/EndSite",

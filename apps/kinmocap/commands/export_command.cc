@@ -28,8 +28,12 @@ namespace kinmocap {
 namespace {
 
 using internal::CheckOutputs;
+using internal::Fixed;
 using internal::FolderOf;
 namespace fs = std::filesystem;
+
+std::string Mm(double value) { return Fixed(value, 1) + " mm"; }
+std::string Hz(double value) { return Fixed(value, 2) + " Hz"; }
 
 // The master colour frame (+X right, +Y down, +Z forward) turned upright when the calibration has no
 // world frame: Z up (-Y of the camera), X toward the camera (-Z), Y = the camera's +X; origin in the camera.
@@ -107,12 +111,10 @@ StatusOr<ExportFrame> ChooseWorldFrame(const ExportCommandOptions& command, cons
   if (input.pelvis_start_mm) {
     const StatusOr<WorldFrameResult> world = EstimateWorldFrame(input, options);
     if (world.ok()) {
-      char rms[32];
-      std::snprintf(rms, sizeof(rms), "%.1f", world->floor_rms_mm);
       return ExportFrame{world->world_from_master_color,
                          "the floor of the fused feet (" + std::to_string(world->inliers) +
-                             " contacts, RMS " + rms +
-                             " mm), origin below the first pelvis, X toward the master camera",
+                             " contacts, RMS " + Mm(world->floor_rms_mm) +
+                             "), origin below the first pelvis, X toward the master camera",
                          false};
     }
     spdlog::info("export: no floor from the fused feet: {}", world.status().message());
@@ -190,14 +192,6 @@ fs::path PersonPath(const fs::path& out, std::uint32_t id, bool several) {
   return out.parent_path() /
          (out.stem().string() + "_person" + std::to_string(id) + out.extension().string());
 }
-
-std::string Fixed(double value, const char* format) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof(buffer), format, value);
-  return buffer;
-}
-std::string Mm(double value) { return Fixed(value, "%.1f mm"); }
-std::string Hz(double value) { return Fixed(value, "%.2f Hz"); }
 
 }  // namespace
 

@@ -1,11 +1,11 @@
 #include "kinmocap/io/bvh_writer.h"
 
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/number_text.h"
 #include "kinmocap/util/check.h"
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <limits>
 #include <numbers>
 
@@ -15,16 +15,12 @@ namespace {
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
 constexpr double kMinEndSiteMm = 20.0;
 
-void AppendNumber(std::string* out, double value) {
-  char buffer[64];
-  const int n = std::snprintf(buffer, sizeof(buffer), "%.6f", value == 0.0 ? 0.0 : value);
-  out->append(buffer, static_cast<std::size_t>(std::max(n, 0)));
-}
+constexpr int kDecimals = 6;
 
 void AppendVector(std::string* out, const Eigen::Vector3d& v) {
   for (int axis = 0; axis < 3; ++axis) {
     if (axis > 0) out->push_back(' ');
-    AppendNumber(out, v[axis]);
+    AppendFixed(out, v[axis], kDecimals);
   }
 }
 
@@ -59,17 +55,13 @@ void AppendJoint(std::string* out,
   const std::vector<int> children = Children(joint);
   for (int child : children) AppendJoint(out, child, depth + 1, animation, units_per_mm, order);
   if (children.empty()) {
-    const Eigen::Vector3d& bone = animation.rest_offset_mm[joint];
-    const double length = std::max(kMinEndSiteMm, 0.25 * bone.norm());
-    const Eigen::Vector3d along =
-        bone.norm() > 1e-9 ? Eigen::Vector3d(bone.normalized()) : Eigen::Vector3d::UnitY();
     out->append(indent)
         .append("  End Site\n")
         .append(indent)
         .append("  {\n")
         .append(indent)
         .append("    OFFSET ");
-    AppendVector(out, along * length * units_per_mm);
+    AppendVector(out, BvhEndSiteOffsetMm(animation.rest_offset_mm[joint]) * units_per_mm);
     out->append("\n").append(indent).append("  }\n");
   }
   out->append(indent).append("}\n");
@@ -100,6 +92,13 @@ Eigen::Vector3d ContinuousZyx(const Eigen::Quaterniond& rotation, const Eigen::V
 }
 
 }  // namespace
+
+Eigen::Vector3d BvhEndSiteOffsetMm(const Eigen::Vector3d& bone_mm) {
+  const double length = std::max(kMinEndSiteMm, 0.25 * bone_mm.norm());
+  const Eigen::Vector3d along =
+      bone_mm.norm() > 1e-9 ? Eigen::Vector3d(bone_mm.normalized()) : Eigen::Vector3d::UnitY();
+  return along * length;
+}
 
 std::string_view BvhLengthUnitName(BvhLengthUnit unit) {
   switch (unit) {
@@ -160,7 +159,7 @@ std::string BvhToText(const SkeletonAnimation& animation, const BvhWriteOptions&
   std::vector<int> order;
   AppendJoint(&out, Index(JointId::kPelvis), 0, animation, units_per_mm, &order);
   out += "MOTION\nFrames: " + std::to_string(animation.frames.size()) + "\nFrame Time: ";
-  AppendNumber(&out, options.frame_time_s);
+  AppendFixed(&out, options.frame_time_s, kDecimals);
   out += "\n";
   std::vector<Eigen::Vector3d> previous(kNumJoints, Eigen::Vector3d::Zero());
   for (const SkeletonAnimation::Pose& pose : animation.frames) {

@@ -53,6 +53,10 @@ Status WriteBvhFile(const std::filesystem::path& path,
                     const SkeletonAnimation& animation,
                     const BvhWriteOptions& options);
 
+// The End Site offset of a leaf joint whose bone (its rest offset) is `bone_mm`: along the bone, a quarter
+// of its length and at least 20 mm (+Y for a zero-length bone), mm.
+Eigen::Vector3d BvhEndSiteOffsetMm(const Eigen::Vector3d& bone_mm);
+
 // Z-Y-X Euler angles (degrees) of a rotation, R = Rz(z) Ry(y) Rx(x); returned as (z, y, x).
 Eigen::Vector3d ZyxEulerDegrees(const Eigen::Quaterniond& rotation);
 

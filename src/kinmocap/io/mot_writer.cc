@@ -1,20 +1,14 @@
 #include "kinmocap/io/mot_writer.h"
 
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/number_text.h"
 
 #include <cmath>
-#include <cstdio>
 
 namespace kinmocap {
 namespace {
 
 bool HasControl(const std::string& text) { return text.find_first_of("\t\r\n") != std::string::npos; }
-
-void AppendFixed(std::string* out, double value, int decimals) {
-  char buffer[64];
-  const int n = std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value == 0.0 ? 0.0 : value);
-  out->append(buffer, static_cast<std::size_t>(n > 0 ? n : 0));
-}
 
 }  // namespace
 

@@ -1,20 +1,12 @@
 #include "kinmocap/io/trc_writer.h"
 
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/number_text.h"
 
 #include <cmath>
-#include <cstdio>
 
 namespace kinmocap {
-namespace {
-
-void AppendFixed(std::string* out, double value, int decimals) {
-  char buffer[64];
-  const int n = std::snprintf(buffer, sizeof(buffer), "%.*f", decimals, value == 0.0 ? 0.0 : value);
-  out->append(buffer, static_cast<std::size_t>(n > 0 ? n : 0));
-}
-
-}  // namespace
+namespace {}  // namespace
 
 Status ValidateTrcData(const TrcData& data) {
   if (!std::isfinite(data.rate_hz) || data.rate_hz <= 0.0 || data.rate_hz > 10000.0) {
