@@ -41,6 +41,7 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(fmt REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Boost 1.74 REQUIRED)  # Boost.Beast / Asio (header-only) for the servers of sinks/
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
 
@@ -53,7 +54,7 @@ if(BENCHMARKS_ENABLED)
 endif()
 
 # Modules in dependency order (docs/architecture.md). A module folder that does not exist yet is skipped.
-set(KINMOCAP_MODULES util skeleton camera model sim sync calib fusion filter kinematics eval io pipeline)
+set(KINMOCAP_MODULES util skeleton camera model sim sync calib fusion filter kinematics eval io sinks pipeline)
 foreach(module IN LISTS KINMOCAP_MODULES)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/kinmocap/${module}/CMakeLists.txt")
     add_subdirectory(src/kinmocap/${module})

@@ -39,3 +39,5 @@ add_subdirectory(blender)
 # No module includes one above it; the algorithm modules are peers over model/ (docs/architecture.md).
 add_test(NAME layering_test COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layering_test.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(layering_test PROPERTIES LABELS UNIT)
+# Chromium as an independent reader of the browser viewer (label BROWSER; needs Debian's chromium and web/).
+add_subdirectory(browser)

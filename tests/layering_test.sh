@@ -17,7 +17,8 @@ declare -A allowed=(
   [sync]="$base" [calib]="$base" [fusion]="$base" [filter]="$base fusion" [kinematics]="$base"
   [eval]="$base sim $peers"
   [io]="$base sim $peers eval"
-  [pipeline]="$base sim $peers eval io"
+  [sinks]="$base sim $peers eval io"
+  [pipeline]="$base sim $peers eval io sinks"
 )
 failures=0 checked=0
 for dir in "$src"/*/; do

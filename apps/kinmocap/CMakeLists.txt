@@ -5,7 +5,7 @@ file(GLOB command_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/command
 add_library(kinmocap_commands STATIC ${command_sources})
 add_library(kinmocap::commands ALIAS kinmocap_commands)
 target_include_directories(kinmocap_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline nlohmann_json::nlohmann_json
+target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline kinmocap::sinks nlohmann_json::nlohmann_json
                                         PRIVATE spdlog::spdlog)
 target_compile_definitions(kinmocap_commands PRIVATE KINMOCAP_VERSION="${PROJECT_VERSION}")
 kinmocap_set_flags(kinmocap_commands)

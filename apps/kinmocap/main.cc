@@ -438,6 +438,45 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   AddStrictFlag(export_command, &export_options.strict);
 
+  // view
+  kinmocap::ViewCommandOptions view_options;
+  CLI::App* view = app.add_subcommand(
+      "view",
+      "A fused take in the browser: a 3-D viewer served on 127.0.0.1 (floor grid, the cameras as frusta, "
+      "each device's skeletons in its colour, the fused skeletons with their person ids and joints coloured "
+      "by confidence: green HIGH, yellow MEDIUM, orange LOW; a timeline to scrub and play). Open the URL it "
+      "prints; Ctrl-C stops it.\n"
+      "  kinmocap view kinmocap-demo/        (the demo: fused take, calibration and device streams)\n"
+      "  kinmocap view fused/ dev0.kmbs dev1.kmbs dev2.kmbs --calib calib.json\n"
+      "  kinmocap view fused/fused.jsonl     (fused skeletons only, in a floor frame from the feet)");
+  view->add_option("input",
+                   view_options.input,
+                   "fused.jsonl, the folder `kinmocap fuse` wrote, or a `kinmocap demo` folder")
+      ->required()
+      ->check(CLI::ExistingPath);
+  view->add_option("streams",
+                   view_options.streams,
+                   "The per-device body streams of the take (master first), to draw each device's skeletons "
+                   "(needs --calib)")
+      ->check(CLI::ExistingFile);
+  view->add_option("--calib",
+                   view_options.calib,
+                   "Rig calibration: the cameras' poses, the world frame, the device skeletons (found beside "
+                   "a demo or fuse folder when not given)")
+      ->check(CLI::ExistingFile);
+  view->add_option("--port", view_options.port, "TCP port (0: any free port)")->capture_default_str();
+  view->add_option("--bind",
+                   view_options.bind,
+                   "Address to listen on; anything but loopback exposes the take to the network and needs "
+                   "the token (one is made and printed in the URL when --token is not given)")
+      ->capture_default_str();
+  view->add_option("--token", view_options.token, "Token every request must carry (?token=... in the URL)");
+  view->add_option(
+          "--stop-after-s", view_options.stop_after_s, "Stop serving after this many seconds (0: at Ctrl-C)")
+      ->capture_default_str();
+  AddSyncOptions(view, &view_options.sync);
+  AddStrictFlag(view, &view_options.strict);
+
   // eval
   kinmocap::EvalCommandOptions eval_options;
   CLI::App* eval = app.add_subcommand(
@@ -561,6 +600,7 @@ int main(int argc, char** argv) {
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
+    if (*view) return Finish(kinmocap::RunViewImpl(view_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
     if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));

@@ -123,6 +123,22 @@ struct ExportCommandOptions {
 };
 Status RunExportImpl(const ExportCommandOptions& options, std::ostream& out);
 
+struct ViewCommandOptions {
+  // fused.jsonl, a `fuse` output folder (its fused.jsonl) or a `demo` folder (fused/fused.jsonl, the
+  // calibration.json and the sim/ streams beside it).
+  std::filesystem::path input;
+  std::vector<std::filesystem::path> streams;  // the per-device body streams, to draw each device's skeletons
+  std::filesystem::path calib;                 // the rig: camera poses, world frame, device skeletons
+  std::string bind = "127.0.0.1";              // another address needs a token (made when not given)
+  int port = 8080;                             // 0: any free port
+  std::string token;
+  double stop_after_s = 0.0;  // > 0: stop serving after this long (scripts, tests); 0: until Ctrl-C
+  SyncCommandOptions sync;
+  bool strict = false;
+};
+// Serves the viewer until SIGINT / SIGTERM (or stop_after_s); the first line on `out` is the page's URL.
+Status RunViewImpl(const ViewCommandOptions& options, std::ostream& out);
+
 struct EvalCommandOptions {
   std::filesystem::path truth_dir;
   std::filesystem::path fused;

@@ -101,11 +101,17 @@ struct DemoCalibrations {
 StatusOr<DemoCalibrations> CalibrateDemo(const DemoTakes& takes, OutputSet* outputs) {
   DemoCalibrations calibrations;
   spdlog::info("calibrating from body joints (calibration walk)");
-  const CalibrateSessionOptions options;
-  KINMOCAP_ASSIGN_OR_RETURN(calibrations.walk, CalibrateSession(takes.walk.streams, options));
+  // The walk also gives the world frame (floor, up, origin below the rig centre; Z up), as `calibrate` does,
+  // so that calibration.json serves `export` and `view` directly.
+  CalibrateSessionOptions walk_options;
+  walk_options.world_frame = WorldFrameOptions{};
+  KINMOCAP_ASSIGN_OR_RETURN(calibrations.walk, CalibrateSession(takes.walk.streams, walk_options));
+  if (!calibrations.walk.rig.world)
+    spdlog::warn("demo: no world frame: {}", calibrations.walk.world_frame_error);
   KINMOCAP_RETURN_IF_ERROR(WriteRigCalibration(outputs->Staged("calibration.json"), calibrations.walk.rig));
   spdlog::info("calibrating from body joints (experiment take, for comparison)");
-  KINMOCAP_ASSIGN_OR_RETURN(calibrations.experiment, CalibrateSession(takes.experiment.streams, options));
+  KINMOCAP_ASSIGN_OR_RETURN(calibrations.experiment,
+                            CalibrateSession(takes.experiment.streams, CalibrateSessionOptions()));
   return calibrations;
 }
 

@@ -1,6 +1,5 @@
 // `kinmocap export`: a fused stream as files animation and biomechanics tools load (BVH, FBX, TRC, MOT, C3D),
 // in a world frame with gravity up (docs/formats.md "Exports").
-#include "kinmocap/calib/world_frame.h"
 #include "kinmocap/io/bvh_writer.h"
 #include "kinmocap/io/c3d.h"
 #include "kinmocap/io/calibration_file.h"
@@ -15,6 +14,7 @@
 #include "commands/blender_fbx.h"
 #include "commands/command_util.h"
 #include "commands/commands.h"
+#include "commands/world_frame_choice.h"
 
 #include <algorithm>
 #include <chrono>
@@ -35,14 +35,6 @@ namespace fs = std::filesystem;
 std::string Mm(double value) { return Fixed(value, 1) + " mm"; }
 std::string Hz(double value) { return Fixed(value, 2) + " Hz"; }
 
-// The master colour frame (+X right, +Y down, +Z forward) turned upright when the calibration has no
-// world frame: Z up (-Y of the camera), X toward the camera (-Z), Y = the camera's +X; origin in the camera.
-Rigid3d UprightCameraFrame() {
-  Eigen::Matrix3d world_from_camera;
-  world_from_camera << 0, 0, -1, 1, 0, 0, 0, -1, 0;
-  return Rigid3d::FromRotationMatrix(world_from_camera, Eigen::Vector3d::Zero());
-}
-
 // World (Z up, X forward) -> the file's axes. BVH: Y up (x_bvh = y_w, y_bvh = z_w, z_bvh = x_w);
 // "y": OpenSim's X forward, Y up, Z right (x_w, z_w, -y_w); "z": the world itself.
 Eigen::Matrix3d FileFromWorld(const std::string& up, bool bvh) {
@@ -55,75 +47,6 @@ Eigen::Matrix3d FileFromWorld(const std::string& up, bool bvh) {
     m.setIdentity();
   }
   return m;
-}
-
-// A Y-up world (+Y up, +Z forward, +X left) as the Z-up one (+Z up, +X forward, +Y left).
-Rigid3d ZUpFromYUp() {
-  Eigen::Matrix3d z_from_y;
-  z_from_y << 0, 0, 1, 1, 0, 0, 0, 1, 0;
-  return Rigid3d::FromRotationMatrix(z_from_y, Eigen::Vector3d::Zero());
-}
-
-struct ExportFrame {
-  Rigid3d world_from_master_color;  // Z up, X forward (toward the master), Y left
-  std::string note;                 // what the frame is, for the user
-  bool fallback = false;            // not levelled: warn
-};
-
-// The world frame of the export: the calibration's (--calib), else the floor of the fused feet themselves
-// (origin below the first pelvis, forward toward the master camera), else the master camera turned upright.
-StatusOr<ExportFrame> ChooseWorldFrame(const ExportCommandOptions& command, const FusedSession& session) {
-  if (!command.calib.empty()) {
-    KINMOCAP_ASSIGN_OR_RETURN(const RigCalibration rig, ReadRigCalibration(command.calib));
-    if (rig.world) {
-      const bool y_up = rig.world->up_axis == WorldUpAxis::kY;
-      return ExportFrame{(y_up ? ZUpFromYUp() : Rigid3d()) * rig.world->world_from_master_color,
-                         "the world frame of " + command.calib.string() + " (up from " +
-                             rig.world->up_source + ", origin " + rig.world->origin + ")",
-                         false};
-    }
-    spdlog::warn("export: {} has no world frame (calibrate with a walk to get one); using the fused feet",
-                 command.calib.string());
-  }
-  WorldFrameInput input;
-  input.device_positions_mm = {
-      Eigen::Vector3d::Zero()};  // the master colour camera: the fused frame's origin
-  for (const FusedFrame& frame : session.frames) {
-    const double time_s = std::chrono::duration<double>(frame.timestamp).count();
-    for (const FusedBody& body : frame.bodies) {
-      const FusedJoint& pelvis = body.joint(JointId::kPelvis);
-      if (!input.pelvis_start_mm && pelvis.confidence >= Confidence::kMedium) {
-        input.pelvis_start_mm = pelvis.position_mm.cast<double>();
-      }
-      for (JointId j : {JointId::kAnkleLeft, JointId::kAnkleRight, JointId::kFootLeft, JointId::kFootRight}) {
-        const FusedJoint& joint = body.joint(j);
-        if (joint.confidence == Confidence::kNone || !joint.position_mm.allFinite()) continue;
-        input.feet.push_back({time_s,
-                              j,
-                              joint.position_mm.cast<double>(),
-                              joint.confidence,
-                              static_cast<int>(body.person_id)});
-      }
-    }
-  }
-  WorldFrameOptions options;
-  options.origin = WorldOrigin::kPelvis;
-  if (input.pelvis_start_mm) {
-    const StatusOr<WorldFrameResult> world = EstimateWorldFrame(input, options);
-    if (world.ok()) {
-      return ExportFrame{world->world_from_master_color,
-                         "the floor of the fused feet (" + std::to_string(world->inliers) +
-                             " contacts, RMS " + Mm(world->floor_rms_mm) +
-                             "), origin below the first pelvis, X toward the master camera",
-                         false};
-    }
-    spdlog::info("export: no floor from the fused feet: {}", world.status().message());
-  }
-  return ExportFrame{
-      UprightCameraFrame(),
-      "no world frame (no --calib world frame, no floor from the feet): the master camera's axes "
-      "turned upright, not levelled (calibrate on a walk for a floor-aligned frame)",
-      true};
 }
 
 struct PersonTake {
@@ -218,7 +141,11 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
   for (const std::string& warning : warnings) spdlog::warn("{}", warning);
   KINMOCAP_ASSIGN_OR_RETURN(const double period_us, FramePeriodUs(session));
 
-  KINMOCAP_ASSIGN_OR_RETURN(const ExportFrame frame, ChooseWorldFrame(command, session));
+  std::optional<RigCalibration> rig;
+  if (!command.calib.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(rig, ReadRigCalibration(command.calib));
+  }
+  const internal::ChosenWorldFrame frame = internal::ChooseWorldFrame(rig, command.calib, session, "export");
   if (frame.fallback) spdlog::warn("export: {}", frame.note);
   const Rigid3d& world_from_master_color = frame.world_from_master_color;
   const Rigid3d file_from_master_color =

@@ -182,6 +182,21 @@ expect_ok "fuse --no-filter" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/
 grep -q "flips undone" "$work/out.txt" && pass "kinmocap fuse summary" || fail "kinmocap fuse summary"
 expect_error "fuse unknown rule" "fusion" "$kinmocap" fuse "${streams[@]}" --calib "$work/calib.json" --fusion best --out "$work/f9"
 
+# view: serves the fused take (and the device skeletons with the calibration) on loopback; bad input is one line.
+expect_ok "view serves the take" "$kinmocap" -q view "$work/fused" "${streams[@]}" --calib "$work/calib.json" \
+  --port 0 --stop-after-s 0.5
+grep -q "^viewer: http://127.0.0.1:[0-9]*/  (for" "$work/out.txt" && grep -q "^stopped after 0 requests" "$work/out.txt" \
+  && pass "view prints its loopback URL and stops" || fail "view prints its loopback URL and stops"
+expect_ok "view on all interfaces makes a token" "$kinmocap" -q view "$work/fused" --bind 0.0.0.0 --port 0 \
+  --stop-after-s 0.2
+grep -Eq "^viewer: http://0.0.0.0:[0-9]+/\?token=[0-9a-f]{32}" "$work/out.txt" && pass "view: exposed only with a token" \
+  || fail "view: exposed only with a token"
+expect_error "view: streams need the calibration" "need --calib" "$kinmocap" view "$work/fused" "${streams[@]}" \
+  --stop-after-s 0.1
+expect_error "view: a folder without a fused stream" "has no fused.jsonl" "$kinmocap" view "$work/sim" --stop-after-s 0.1
+expect_error "view: a bad bind address" "not an IP address" "$kinmocap" view "$work/fused" --bind nowhere \
+  --stop-after-s 0.1
+
 "$kinmocap" frobnicate > /dev/null 2>&1; rc=$?
 [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && pass "unknown command exits non-zero" || fail "unknown command"
 

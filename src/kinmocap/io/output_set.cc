@@ -10,6 +10,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <fcntl.h>
+#include <functional>
 #include <mutex>
 #include <optional>
 #include <pthread.h>
@@ -252,6 +253,24 @@ void UnregisterCleanupPath(int handle) {
   }
 }
 
+namespace {
+
+std::mutex& StopHandlerMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+std::function<void(int)>& StopHandler() {
+  static std::function<void(int)> handler;
+  return handler;
+}
+
+}  // namespace
+
+void SetSignalStopHandler(std::function<void(int)> handler) {
+  std::lock_guard<std::mutex> lock(StopHandlerMutex());
+  StopHandler() = std::move(handler);
+}
+
 void InstallCleanupOnSignals() {
   ::signal(SIGXFSZ, SIG_IGN);
   sigset_t set;
@@ -262,7 +281,13 @@ void InstallCleanupOnSignals() {
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
   std::thread([set]() {
     int signal_number = 0;
-    if (sigwait(&set, &signal_number) != 0) return;
+    while (true) {
+      if (sigwait(&set, &signal_number) != 0) return;
+      // Called under the lock, so a handler is never called after SetSignalStopHandler replaced it.
+      std::lock_guard<std::mutex> lock(StopHandlerMutex());
+      if (!StopHandler()) break;
+      StopHandler()(signal_number);  // a server stops cleanly; a signal without a handler ends the process
+    }
     RemoveRegisteredPaths();
     ::signal(signal_number, SIG_DFL);
     sigset_t just;

@@ -39,6 +39,7 @@
 #include "kinmocap/util/status.h"
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,10 @@ Status CheckNotPartOfInterruptedWrite(const std::filesystem::path& path);
 // file-size limit (ulimit -f) makes a write fail with an error instead of killing the process. Call once,
 // first thing in main().
 void InstallCleanupOnSignals();
+
+// While a handler is set, those signals call it (on the signal thread) instead of ending the process: a
+// server (`kinmocap view`) stops cleanly on Ctrl-C. Set an empty function to restore the default.
+void SetSignalStopHandler(std::function<void(int)> handler);
 
 // Paths removed (recursively) by the signal handler while registered; used by OutputSet and
 // AtomicFileWriter. Returns a handle for UnregisterCleanupPath; -1 when the registry is full.
