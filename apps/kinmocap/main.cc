@@ -438,6 +438,55 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   AddStrictFlag(export_command, &export_options.strict);
 
+  // overlay
+  kinmocap::OverlayCommandOptions overlay_options;
+  CLI::App* overlay = app.add_subcommand(
+      "overlay",
+      "An MP4 of one device's recording with the skeletons drawn on every colour frame: the fused skeleton "
+      "(green, thick, black-outlined joints) and, with --bodies, the device's own body tracking (thin, the "
+      "device's colour: master red, then blue, magenta, orange, cyan by rig order); joints LOW as rings, "
+      "MEDIUM/HIGH filled. Projected with the recording's factory colour intrinsics and distortion. Each "
+      "colour frame is matched to the fused frame nearest its time on the master clock (colour timestamp - "
+      "subordinate delay - the clock_offset_us of sync_report.json beside the fused stream) within half a "
+      "frame period; unmatched frames are written without skeletons and counted. H.264 (libx264) or "
+      "MPEG-4 Part 2, yuv420p, at the recording's frame rate (docs/formats.md \"Overlay video\")");
+  overlay->add_option("recording", overlay_options.recording, "The device's k4arecorder .mkv (colour track)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  overlay->add_option("fused", overlay_options.fused, "fused.jsonl from `kinmocap fuse`")
+      ->required()
+      ->check(CLI::ExistingFile);
+  overlay->add_option("--out", overlay_options.out, ".mp4 to write")->required();
+  overlay
+      ->add_option("--calib",
+                   overlay_options.calib,
+                   "Rig calibration (calibrate's output); required when the recording is not the fused "
+                   "stream's master")
+      ->check(CLI::ExistingFile);
+  overlay
+      ->add_option("--bodies",
+                   overlay_options.bodies,
+                   "The device's own body stream (.kmbs, k4abt CSV, offline_processor JSON), drawn too")
+      ->check(CLI::ExistingFile);
+  overlay
+      ->add_option("--sync-report",
+                   overlay_options.sync_report,
+                   "The fused run's sync_report.json for the device's clock offset (default: beside the "
+                   "fused stream, if there)")
+      ->check(CLI::ExistingFile);
+  overlay->add_flag("--no-distortion",
+                    overlay_options.no_distortion,
+                    "Project without the lens distortion (the paper's s = 1)");
+  overlay->add_flag("--fused-only",
+                    overlay_options.fused_only,
+                    "Leave out the colour frames that have no fused frame (default: write them bare)");
+  overlay
+      ->add_option(
+          "--codec", overlay_options.codec, "auto (H.264 if libx264 is available, else MPEG-4), h264, mpeg4")
+      ->check(CLI::IsMember({"auto", "h264", "mpeg4"}))
+      ->capture_default_str();
+  AddStrictFlag(overlay, &overlay_options.strict);
+
   // eval
   kinmocap::EvalCommandOptions eval_options;
   CLI::App* eval = app.add_subcommand(
@@ -561,6 +610,7 @@ int main(int argc, char** argv) {
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
+    if (*overlay) return Finish(kinmocap::RunOverlayImpl(overlay_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
     if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));

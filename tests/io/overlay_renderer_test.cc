@@ -57,6 +57,33 @@ TEST(RenderOverlay, FusedJointLandsOnItsProjectedPixel) {
   EXPECT_EQ(At(image, 900, 500), Bgr(options.background_bgr));
 }
 
+TEST(RenderOverlay, MorePeopleAreDrawnInTheirColoursWithoutLegendEntries) {
+  OverlayInput input;
+  input.master_color = Intrinsics();
+  // Pixel (640 + 0.3 x, 360 + 0.3 y) at z = 2000 mm.
+  input.device_skeletons = {std::nullopt,
+                            OneJoint(JointId::kPelvis, Eigen::Vector3f(-1000, 0, 2000), Confidence::kHigh)};
+  input.more_device_skeletons = {
+      {1, OneJoint(JointId::kPelvis, Eigen::Vector3f(-1000, 500, 2000), Confidence::kHigh)}};
+  input.fused = OneJoint(JointId::kPelvis, Eigen::Vector3f(1000, 0, 2000), Confidence::kHigh);
+  input.more_fused = {OneJoint(JointId::kPelvis, Eigen::Vector3f(1000, 500, 2000), Confidence::kHigh)};
+  OverlayOptions options;
+  const cv::Mat image = RenderOverlay(input, options);
+  EXPECT_EQ(At(image, 340, 360), Bgr(options.device_colors_bgr[1]));
+  EXPECT_EQ(At(image, 340, 510), Bgr(options.device_colors_bgr[1]));
+  EXPECT_EQ(At(image, 940, 360), Bgr(options.fused_color_bgr));
+  EXPECT_EQ(At(image, 940, 510), Bgr(options.fused_color_bgr));
+  // The legend holds one entry per kind: without the extra people it is the same image there.
+  input.more_device_skeletons.clear();
+  input.more_fused.clear();
+  const cv::Mat fewer = RenderOverlay(input, options);
+  const cv::Rect legend(0, 0, 400, 150);
+  EXPECT_EQ(cv::norm(image(legend), fewer(legend), cv::NORM_INF), 0.0);
+  input.more_device_skeletons = {
+      {-1, OneJoint(JointId::kPelvis, Eigen::Vector3f(0, 0, 2000), Confidence::kHigh)}};
+  EXPECT_THROW(RenderOverlay(input, options), std::invalid_argument);
+}
+
 TEST(RenderOverlay, DistortionOptionMovesTheJoint) {
   OverlayInput input;
   input.master_color = Intrinsics();

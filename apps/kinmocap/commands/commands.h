@@ -171,4 +171,25 @@ struct InfoCommandOptions {
 };
 Status RunInfoImpl(const InfoCommandOptions& options, std::ostream& out);
 
+// `kinmocap overlay`: the fused skeleton (and the device's own, --bodies) drawn on every colour frame of
+// one device's recording, as an MP4 (docs/formats.md "Overlay video").
+struct OverlayCommandOptions {
+  std::filesystem::path recording;  // the device's k4arecorder .mkv (colour track + factory calibration)
+  std::filesystem::path fused;      // fused.jsonl from `kinmocap fuse`
+  std::filesystem::path out;        // the .mp4 to write
+  // The rig calibration (calibrate's output); required when the recording is not the fused stream's
+  // master (device_serials[0]): it moves master-colour joints into this device's colour frame.
+  std::filesystem::path calib;
+  std::filesystem::path bodies;  // the device's own body stream (.kmbs, k4abt CSV, JSON); optional
+  // The fused run's sync_report.json (clock_offset_us per device); empty: the one beside `fused`, if any.
+  std::filesystem::path sync_report;
+  bool no_distortion = false;  // project without the factory lens distortion (the paper's s = 1)
+  bool fused_only = false;     // leave out the colour frames that have no fused frame (else drawn bare)
+  std::string codec = "auto";  // "auto" (H.264 if libx264 is there, else MPEG-4), "h264", "mpeg4"
+  bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
+
+  void Check() const;
+};
+Status RunOverlayImpl(const OverlayCommandOptions& options, std::ostream& out);
+
 }  // namespace kinmocap

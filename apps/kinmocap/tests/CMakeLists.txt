@@ -17,6 +17,11 @@ kinmocap_add_test(NAME cli/commands_impl_test SRCS commands_impl_test.cc
 kinmocap_add_test(NAME cli/board_recording_test SRCS board_recording_test.cc
                   LINK_LIBS kinmocap::commands ${OpenCV_LIBS} PkgConfig::FFMPEG LABELS INTEGRATION)
 
+# overlay on the real k4arecorder recording of the test data, the MP4 decoded back with FFmpeg and the joints
+# projected independently with OpenCV.
+kinmocap_add_test(NAME cli/overlay_command_test SRCS overlay_command_test.cc
+                  LINK_LIBS kinmocap::commands ${OpenCV_LIBS} PkgConfig::FFMPEG LABELS INTEGRATION)
+
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
 kinmocap_add_cli_script_test(commands_test)
 

@@ -182,6 +182,36 @@ expect_ok "fuse --no-filter" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/
 grep -q "flips undone" "$work/out.txt" && pass "kinmocap fuse summary" || fail "kinmocap fuse summary"
 expect_error "fuse unknown rule" "fusion" "$kinmocap" fuse "${streams[@]}" --calib "$work/calib.json" --fusion best --out "$work/f9"
 
+# overlay: the real k4arecorder recording (one colour frame at 800222 us, serial 001514394512) with a fused
+# stream made for it from the walk's (its master renamed to the recording's device, one frame at its time).
+recording="$data/pyk4a-recording/recording.mkv"
+head -n 1 "$work/walk_fused/fused.jsonl" \
+  | sed -E 's/"device_serials":\["[^"]*"/"device_serials":["001514394512"/; s/"frame_count":[0-9]+/"frame_count":1/' \
+  > "$work/overlay_fused.jsonl"
+sed -n 2p "$work/walk_fused/fused.jsonl" | sed -E 's/"timestamp_us":[0-9]+/"timestamp_us":800222/' \
+  >> "$work/overlay_fused.jsonl"
+expect_ok "overlay" "$kinmocap" -q overlay "$recording" "$work/overlay_fused.jsonl" --out "$work/overlay.mp4"
+[ -s "$work/overlay.mp4" ] && grep -q "1 frames, 1280x720 at 5.00 fps" "$work/out.txt" \
+  && grep -q "frames with a fused skeleton: 1 of 1 colour frames" "$work/out.txt" \
+  && pass "overlay wrote the video, summary" || fail "overlay wrote the video, summary"
+expect_ok "overlay --codec mpeg4 --no-distortion" "$kinmocap" -q overlay "$recording" "$work/overlay_fused.jsonl" \
+  --codec mpeg4 --no-distortion --out "$work/overlay_mpeg4.mp4"
+grep -q "MPEG-4 Part 2" "$work/out.txt" && pass "overlay --codec mpeg4" || fail "overlay --codec mpeg4"
+expect_error "overlay of a subordinate without --calib" "give the rig calibration (--calib)" \
+  "$kinmocap" overlay "$recording" "$work/walk_fused/fused.jsonl" --out "$work/overlay_sub.mp4"
+sed -E 's/"timestamp_us":800222/"timestamp_us":90000000/' "$work/overlay_fused.jsonl" > "$work/overlay_later.jsonl"
+expect_error "overlay without a frame in common" "no colour frame of" \
+  "$kinmocap" overlay "$recording" "$work/overlay_later.jsonl" --out "$work/overlay_later.mp4"
+[ ! -e "$work/overlay_sub.mp4" ] && [ ! -e "$work/overlay_later.mp4" ] && pass "overlay: no video on error" \
+  || fail "overlay: no video on error"
+echo '{"format": "kinmocap fused stream"' > "$work/overlay_broken.jsonl"
+expect_error "overlay of a broken fused stream" "overlay_broken.jsonl" \
+  "$kinmocap" overlay "$recording" "$work/overlay_broken.jsonl" --out "$work/overlay_broken.mp4"
+expect_error "overlay onto its input" "overlay.mp4" \
+  "$kinmocap" overlay "$recording" "$work/overlay_fused.jsonl" --bodies "$work/overlay.mp4" --out "$work/overlay.mp4"
+expect_error "overlay --out not .mp4" "name it .mp4" \
+  "$kinmocap" overlay "$recording" "$work/overlay_fused.jsonl" --out "$work/overlay.avi"
+
 "$kinmocap" frobnicate > /dev/null 2>&1; rc=$?
 [ "$rc" -ne 0 ] && [ "$rc" -lt 128 ] && pass "unknown command exits non-zero" || fail "unknown command"
 

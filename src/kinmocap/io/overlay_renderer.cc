@@ -249,16 +249,32 @@ cv::Mat RenderOverlay(const OverlayInput& input, const OverlayOptions& options) 
                  options);
     legend.emplace_back(input.device_skeletons[d]->label, color);
   }
-  if (input.fused) {
+  for (const auto& [d, skeleton] : input.more_device_skeletons) {
+    THROW_CHECK_GE(d, 0, "more_device_skeletons: device index must not be negative");
+    const cv::Scalar& color =
+        options.device_colors_bgr[static_cast<std::size_t>(d) % options.device_colors_bgr.size()];
     DrawSkeleton(canvas,
-                 *input.fused,
+                 skeleton,
+                 color,
+                 options.device_bone_thickness_px,
+                 options.device_joint_radius_px,
+                 /*outline=*/false,
+                 options);
+  }
+  const auto draw_fused = [&](const OverlaySkeleton& skeleton) {
+    DrawSkeleton(canvas,
+                 skeleton,
                  options.fused_color_bgr,
                  options.fused_bone_thickness_px,
                  options.fused_joint_radius_px,
                  /*outline=*/true,
                  options);
+  };
+  if (input.fused) {
+    draw_fused(*input.fused);
     legend.emplace_back(input.fused->label, options.fused_color_bgr);
   }
+  for (const OverlaySkeleton& skeleton : input.more_fused) draw_fused(skeleton);
   const double font_scale = options.text_scale * height / 720.0;
   if (options.draw_legend) DrawLegend(canvas, legend, font_scale, options);
   DrawCaption(canvas, input.caption, font_scale, options);

@@ -23,6 +23,9 @@
 //   - Colours (BGR) and sizes come from OverlayOptions; device d uses
 //     device_colors_bgr[d % size]: by default master red, as in the paper,
 //     fused green.
+//   - Several people: OverlayInput::more_device_skeletons / more_fused are drawn like the
+//     first ones (same colours and sizes) without legend entries of their own.
+// `kinmocap overlay` renders every colour frame of a recording with it (io/video_writer.h).
 //
 // Example:
 //   OverlayInput input;
@@ -48,6 +51,7 @@
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kinmocap {
@@ -84,8 +88,12 @@ struct OverlayInput {
   // device_skeletons[d]: device d's skeleton, or nullopt (not drawn, colour slot kept).
   std::vector<std::optional<OverlaySkeleton>> device_skeletons;
   std::optional<OverlaySkeleton> fused;  // drawn last, on top
-  std::optional<FloorPlane> floor;       // grid drawn on the plain background (see draw_grid_on_image)
-  std::string caption;                   // one line at the bottom; empty: none
+  // More people (several bodies in a frame), without legend entries of their own: each drawn like
+  // device_skeletons[first] (its colour) right after the device skeletons, and like `fused` after it.
+  std::vector<std::pair<int, OverlaySkeleton>> more_device_skeletons;
+  std::vector<OverlaySkeleton> more_fused;
+  std::optional<FloorPlane> floor;  // grid drawn on the plain background (see draw_grid_on_image)
+  std::string caption;              // one line at the bottom; empty: none
 };
 
 struct OverlayOptions {
