@@ -438,6 +438,24 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   AddStrictFlag(export_command, &export_options.strict);
 
+  // report
+  kinmocap::ReportCommandOptions report_options;
+  CLI::App* report = app.add_subcommand(
+      "report",
+      "One self-contained HTML page (inline SVG plots, no network, printable) of a fused take: a summary "
+      "table, then joint angles over time, per-device coverage and confidence, cross-device residuals, "
+      "sync offsets and frames, and bone lengths over time (docs/formats.md \"Visual report\")");
+  report
+      ->add_option("dir",
+                   report_options.dir,
+                   "The folder `kinmocap fuse` wrote (fused.jsonl, angles.csv, sync_report.json, "
+                   "quality.json), or a `kinmocap demo` folder (its fused/)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  report->add_option("--out", report_options.out, "HTML page to write")->capture_default_str();
+  report->add_option("--title", report_options.title, "Title of the page (default: the take folder's name)");
+  AddStrictFlag(report, &report_options.strict);
+
   // eval
   kinmocap::EvalCommandOptions eval_options;
   CLI::App* eval = app.add_subcommand(
@@ -561,6 +579,7 @@ int main(int argc, char** argv) {
     if (*fuse) return Finish(kinmocap::RunFuseImpl(fuse_options, std::cout));
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
+    if (*report) return Finish(kinmocap::RunReportImpl(report_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));
     if (*demo) return Finish(kinmocap::RunDemoImpl(demo_options, std::cout));
     if (*import_command) return Finish(kinmocap::RunImportImpl(import_options, std::cout));

@@ -171,4 +171,14 @@ struct InfoCommandOptions {
 };
 Status RunInfoImpl(const InfoCommandOptions& options, std::ostream& out);
 
+struct ReportCommandOptions {
+  // The output folder of `kinmocap fuse`, or of `kinmocap demo` (then its fused/ is reported).
+  std::filesystem::path dir;
+  std::filesystem::path out = "report.html";  // the page to write
+  std::string title;                          // empty: the take folder's name
+  bool strict = false;  // impossible frames in fused.jsonl are errors instead of dropped (docs/formats.md)
+};
+// One self-contained HTML page of plots (io/html_report.h); prints the plots written and the page's size.
+Status RunReportImpl(const ReportCommandOptions& options, std::ostream& out);
+
 }  // namespace kinmocap

@@ -69,7 +69,8 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
                                  files.projections_csv,
                                  files.sync_report,
                                  files.options,
-                                 files.quality}) {
+                                 files.quality,
+                                 files.quality_json}) {
       out << "  " << path.string() << "\n";
     }
     return Status::Ok();

@@ -32,7 +32,8 @@ StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
                   dir / "projections.csv",
                   dir / "sync_report.json",
                   dir / "options.json",
-                  dir / "quality.txt"};
+                  dir / "quality.txt",
+                  dir / "quality.json"};
   auto staged = [&](const char* name) { return outputs->Staged(sub / name); };
   if (!streamed) {
     KINMOCAP_RETURN_IF_ERROR(WriteFusedStream(staged("fused.jsonl"), result.fused));
@@ -76,6 +77,8 @@ StatusOr<FuseOutputs> WriteFuseOutputs(OutputSet* outputs,
   std::string quality;
   for (const std::string& line : result.quality) quality += line + "\n";
   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(staged("quality.txt"), quality));
+  KINMOCAP_RETURN_IF_ERROR(
+      WriteFileAtomically(staged("quality.json"), QualityReportToJson(result.quality_report)));
   return out;
 }
 

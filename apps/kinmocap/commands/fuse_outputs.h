@@ -3,7 +3,8 @@
 // The files of a fused take (docs/formats.md): fused.jsonl, fused.csv,
 // angles.csv, projections.csv (the data, streamed by a FileFuseSink or written
 // from a whole FuseSessionResult), sync_report.json, options.json (the
-// effective options) and quality.txt; and the summary `fuse` and `demo` print.
+// effective options), quality.txt and quality.json (the same figures for
+// programs: `kinmocap report`); and the summary `fuse` and `demo` print.
 // Internal to the CLI.
 //
 // Example:
@@ -26,7 +27,8 @@ namespace kinmocap::internal {
 
 // The final paths of a fused take's files.
 struct FuseOutputs {
-  std::filesystem::path fused_jsonl, fused_csv, angles_csv, projections_csv, sync_report, options, quality;
+  std::filesystem::path fused_jsonl, fused_csv, angles_csv, projections_csv, sync_report, options, quality,
+      quality_json;
 };
 
 // The files `fuse` owns in its output folder.
@@ -36,7 +38,8 @@ inline constexpr const char* kFuseOutputNames[] = {"fused.jsonl",
                                                    "projections.csv",
                                                    "sync_report.json",
                                                    "options.json",
-                                                   "quality.txt"};
+                                                   "quality.txt",
+                                                   "quality.json"};
 
 // Where a FileFuseSink writes fuse's four data files in the output set.
 FileFuseSink::Paths FuseStagedPaths(OutputSet* outputs);

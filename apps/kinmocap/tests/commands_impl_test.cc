@@ -11,8 +11,10 @@
 #include "test_dir.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -23,6 +25,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 class Commands : public ::testing::Test {
  protected:
@@ -99,9 +102,20 @@ TEST_F(Commands, CalibrateFuseAnglesEvalMeetTheTruth) {
                            "projections.csv",
                            "sync_report.json",
                            "options.json",
-                           "quality.txt"}) {
+                           "quality.txt",
+                           "quality.json"}) {
     EXPECT_TRUE(fs::is_regular_file(fuse.out_dir / name)) << name;
   }
+  // quality.json holds the numbers of quality.txt, unrounded.
+  const nlohmann::json quality = ReadJson(fuse.out_dir / "quality.json");
+  EXPECT_EQ(quality["format"], "kinmocap-quality");
+  ASSERT_EQ(quality["calibration_residual"]["devices"].size(), 2u);
+  char rms[32];
+  std::snprintf(
+      rms, sizeof(rms), "RMS %.1f mm", quality["calibration_residual"]["devices"][0]["rms_mm"].get<double>());
+  StatusOr<std::string> quality_text = ReadFileToString(fuse.out_dir / "quality.txt");
+  ASSERT_TRUE(quality_text.ok());
+  EXPECT_THAT(*quality_text, HasSubstr(std::string("calibration residual device 1 vs device 0: ") + rms));
   EXPECT_EQ(ReadJson(fuse.out_dir / "options.json")["command"], "fuse");
 
   // One person in every frame: one angle row per fused frame (each file: a header line, then a line per
@@ -152,6 +166,102 @@ TEST_F(Commands, CalibrateFuseAnglesEvalMeetTheTruth) {
   const nlohmann::json described = nlohmann::json::parse(info_out.str());
   EXPECT_EQ(described["kind"], "rig calibration");
   EXPECT_EQ(described["devices"].size(), 3u);
+}
+
+// The visual report of a fused take: every plot, the summary's numbers (those of the fused stream), the
+// inputs untouched; a demo-style folder (fused/ inside) works too; bad input is one error naming the file.
+TEST_F(Commands, ReportShowsTheFusedTake) {
+  std::ostringstream out;
+  CalibrateCommandOptions calibrate;
+  calibrate.streams = Streams();
+  calibrate.out = dir_ / "calib.json";
+  ASSERT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
+  FuseCommandOptions fuse;
+  fuse.streams = Streams();
+  fuse.calib = calibrate.out;
+  fuse.out_dir = dir_ / "take" / "fused";  // as demo lays it out
+  ASSERT_TRUE(RunFuseImpl(fuse, out).ok()) << out.str();
+  auto digest = [&]() {
+    std::string all;
+    for (const char* name : {"fused.jsonl", "angles.csv", "sync_report.json", "quality.json"}) {
+      StatusOr<std::string> text = ReadFileToString(fuse.out_dir / name);
+      all += text.ok() ? *text : std::string("missing");
+    }
+    return std::hash<std::string>()(all);
+  };
+  const std::size_t before = digest();
+
+  ReportCommandOptions report;
+  report.dir = fuse.out_dir;
+  report.out = dir_ / "report.html";
+  std::ostringstream report_out;
+  const Status made = RunReportImpl(report, report_out);
+  ASSERT_TRUE(made.ok()) << made.ToString();
+  EXPECT_THAT(report_out.str(), HasSubstr("wrote " + report.out.string() + ": 15 plots, "));
+  EXPECT_THAT(report_out.str(), HasSubstr("240 fused frames, 3 devices"));
+  EXPECT_EQ(digest(), before);  // the inputs are untouched
+  StatusOr<std::string> html = ReadFileToString(report.out);
+  ASSERT_TRUE(html.ok());
+  for (const char* id : {"angles-hip-knee",
+                         "angles-arms",
+                         "coverage",
+                         "confidence",
+                         "residuals",
+                         "residuals-groups",
+                         "sync-offsets",
+                         "sync-frames",
+                         "bones-legs",
+                         "bones-hands-head"}) {
+    EXPECT_THAT(*html, HasSubstr(std::string("<figure class=\"plot\" id=\"") + id + "\">")) << id;
+  }
+  const std::size_t frames = CountLines(fuse.out_dir / "fused.jsonl") - 1;  // a header, then a frame a line
+  EXPECT_EQ(frames, 240u);
+  EXPECT_THAT(*html,
+              HasSubstr("<td class=\"value\" id=\"summary-frames\">" + std::to_string(frames) + "</td>"));
+  EXPECT_THAT(*html, HasSubstr("<td class=\"value\" id=\"summary-devices\">3</td>"));
+  EXPECT_THAT(*html, HasSubstr("<td class=\"value\" id=\"summary-take\">fused</td>"));
+  const nlohmann::json sync = ReadJson(fuse.out_dir / "sync_report.json");
+  EXPECT_THAT(*html,
+              HasSubstr("id=\"summary-sync-residual\">" + std::to_string(sync["max_residual_us"].get<int>()) +
+                        " µs</td>"));
+  EXPECT_THAT(*html, Not(HasSubstr("http")));
+  EXPECT_THAT(*html, Not(HasSubstr("class=\"empty\"")));  // every plot has data
+
+  // The demo layout: DIR/fused/fused.jsonl; the title from the option.
+  report.dir = dir_ / "take";
+  report.title = "walk & squat";
+  report.out = dir_ / "demo_report.html";
+  ASSERT_TRUE(RunReportImpl(report, report_out).ok());
+  html = ReadFileToString(report.out);
+  ASSERT_TRUE(html.ok());
+  EXPECT_THAT(*html, HasSubstr("<title>kinmocap report: walk &amp; squat</title>"));
+
+  // Refusals: the page may not replace an input; a folder without a fused stream; a damaged input.
+  report.dir = fuse.out_dir;
+  report.out = fuse.out_dir / "fused.jsonl";
+  EXPECT_THAT(RunReportImpl(report, report_out).message(), HasSubstr("is the input"));
+  report.out = dir_ / "bad.html";
+  report.dir = dir_;
+  EXPECT_THAT(RunReportImpl(report, report_out).message(), HasSubstr("holds no fused.jsonl"));
+  const fs::path damaged = dir_ / "damaged";
+  fs::create_directories(damaged);
+  for (const char* name : {"fused.jsonl", "angles.csv", "quality.json"}) {
+    fs::copy_file(fuse.out_dir / name, damaged / name);
+  }
+  {
+    std::ofstream sync_file(damaged / "sync_report.json");
+    sync_file << R"({"format":"kinmocap-sync-report","sets_made":"many"})";
+  }
+  report.dir = damaged;
+  const Status bad = RunReportImpl(report, report_out);
+  EXPECT_EQ(bad.message(), (damaged / "sync_report.json").string() + ": sets_made: expected an integer");
+  EXPECT_FALSE(fs::exists(report.out));
+  // A missing optional input: the page is made, its plots say so.
+  fs::remove(damaged / "sync_report.json");
+  ASSERT_TRUE(RunReportImpl(report, report_out).ok());
+  html = ReadFileToString(report.out);
+  ASSERT_TRUE(html.ok());
+  EXPECT_THAT(*html, HasSubstr("sync_report.json is missing"));
 }
 
 // The exports of one fused stream agree with each other and with it: the C3D (read back by kinmocap's C3D

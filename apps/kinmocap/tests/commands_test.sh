@@ -78,7 +78,7 @@ PY
 expect_error "bad --depth-offsets" "depth-offsets" "$kinmocap" calibrate "$work"/walk/device*.kmbs --depth-offsets maybe --out "$work/w2.json"
 
 expect_ok "fuse" "$kinmocap" -q fuse "${streams[@]}" --calib "$work/calib.json" --out "$work/fused"
-for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt; do
+for f in fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt quality.json; do
   [ -s "$work/fused/$f" ] && pass "fuse wrote $f" || fail "fuse wrote $f"
 done
 grep -q "bone-length CV" "$work/fused/quality.txt" && pass "fuse reports quality without truth" || fail "quality report"
@@ -133,6 +133,22 @@ expect_error "export: an unknown person" "no such person" "$kinmocap" export "$w
 [ ! -e "$work/export/none.bvh" ] && pass "export: nothing written on error" || fail "export: nothing written on error"
 expect_error "export: bvh is Y up" "Y up" "$kinmocap" export "$work/fused/fused.jsonl" --format bvh --up z \
   --out "$work/export/z.bvh"
+expect_ok "report" "$kinmocap" report "$work/fused" --out "$work/report/take.html"
+grep -q "wrote $work/report/take.html: 15 plots" "$work/out.txt" && pass "report prints the plots written" \
+  || fail "report prints the plots written"
+[ "$(grep -c '<figure class="plot"' "$work/report/take.html")" -eq 15 ] && ! grep -q 'http' "$work/report/take.html" \
+  && pass "report: 15 figures, no external reference" || fail "report: 15 figures, no external reference"
+grep -q '<td class="value" id="summary-devices">3</td>' "$work/report/take.html" \
+  && pass "report: the summary names 3 devices" || fail "report: the summary names 3 devices"
+expect_error "report: not a fused folder" "holds no fused.jsonl" "$kinmocap" report "$work/sim" --out "$work/r2.html"
+expect_error "report: the page may not replace an input" "is the input" "$kinmocap" report "$work/fused" \
+  --out "$work/fused/angles.csv"
+mkdir -p "$work/bad-fused" && cp "$work/fused/fused.jsonl" "$work/bad-fused/" \
+  && printf 'timestamp_us,person_id,A_right_elbow\n1,0,abc\n' > "$work/bad-fused/angles.csv"
+expect_error "report: a damaged angles.csv" "angles.csv:2: column A_right_elbow" "$kinmocap" report "$work/bad-fused" \
+  --out "$work/r3.html"
+[ ! -e "$work/r2.html" ] && [ ! -e "$work/r3.html" ] && pass "report: nothing written on error" \
+  || fail "report: nothing written on error"
 expect_ok "eval" "$kinmocap" -q eval --truth "$work/sim/truth" "$work/fused" --streams "${streams[@]}" \
   --calib "$work/calib.json" --out "$work/report.json"
 grep -q '"calibration"' "$work/report.json" && pass "eval report" || fail "eval report"

@@ -18,7 +18,7 @@ expect_ok "fuse (kinmocap: the 'new' outputs)" "$kinmocap" -q fuse "${streams[@]
   --out "$work/new"
 # Every command below reads these; none may change them.
 inputs_sum=$(cat "${streams[@]}" "$work/calib.json" "$work"/sim/truth/* | md5sum)
-owned=(fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt)
+owned=(fused.jsonl fused.csv angles.csv projections.csv sync_report.json options.json quality.txt quality.json)
 
 # Which complete run the files in $1 are from: prints old, new or mixed.
 which_run() {

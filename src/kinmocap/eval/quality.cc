@@ -520,6 +520,22 @@ QualityReport EvaluateQuality(const std::vector<DeviceStream>& streams,
   return report;
 }
 
+std::vector<std::pair<std::string, double>> JointGroupMedianResidualsMm(const DeviceResidual& residual) {
+  std::array<std::vector<double>, kNumJointGroups> medians;
+  for (int j = 0; j < kNumJoints; ++j) {
+    const ResidualStats& stats = residual.per_joint[static_cast<std::size_t>(j)];
+    if (stats.samples > 0)
+      medians[static_cast<std::size_t>(GroupOf(JointFromIndex(j)))].push_back(stats.median_mm);
+  }
+  std::vector<std::pair<std::string, double>> out;
+  for (int g = 0; g < kNumJointGroups; ++g) {
+    std::vector<double>& values = medians[static_cast<std::size_t>(g)];
+    if (values.empty()) continue;
+    out.emplace_back(std::string(JointGroupName(static_cast<JointGroup>(g))), Median(std::move(values)));
+  }
+  return out;
+}
+
 std::vector<std::string> FormatQualityReport(const QualityReport& report) {
   std::vector<std::string> lines;
   for (std::size_t d = 0; d < report.residual.devices.size(); ++d) {
@@ -538,21 +554,10 @@ std::vector<std::string> FormatQualityReport(const QualityReport& report) {
                     (residual.sets_mirror_swapped > 0
                          ? Format(" (%.0f scored mirror-swapped)", residual.sets_mirror_swapped)
                          : std::string()));
-    // Per joint group: the median over the group's joints of each joint's median residual (where the
-    // devices disagree: the trunk little, hands and feet most, on real trackers).
-    std::array<std::vector<double>, kNumJointGroups> medians;
-    for (int j = 0; j < kNumJoints; ++j) {
-      const ResidualStats& stats = residual.per_joint[static_cast<std::size_t>(j)];
-      if (stats.samples > 0) {
-        medians[static_cast<std::size_t>(GroupOf(JointFromIndex(j)))].push_back(stats.median_mm);
-      }
-    }
+    // Per joint group (where the devices disagree: the trunk little, hands and feet most, on real trackers).
     std::string groups;
-    for (int g = 0; g < kNumJointGroups; ++g) {
-      std::vector<double>& values = medians[static_cast<std::size_t>(g)];
-      if (values.empty()) continue;
-      groups += (groups.empty() ? "" : ", ") + std::string(JointGroupName(static_cast<JointGroup>(g))) +
-                Format(" %.1f", Median(std::move(values)));
+    for (const auto& [name, median_mm] : JointGroupMedianResidualsMm(residual)) {
+      groups += (groups.empty() ? "" : ", ") + name + Format(" %.1f", median_mm);
     }
     if (!groups.empty()) lines.push_back("  median residual by joint group (mm): " + groups);
   }

@@ -49,6 +49,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kinmocap {
@@ -206,6 +207,11 @@ class StreamQualityAccumulator {
 
 // The median of the positive spacings of sorted timestamps (µs); nullopt when there is none.
 std::optional<double> MedianFrameSpacingUs(const std::vector<std::int64_t>& sorted_times_us);
+
+// Per joint group (eval/people_metrics.h, "torso" .. "feet"), the median over the group's joints of each
+// joint's median residual (mm), for the groups with samples, in group order: what the quality lines and
+// quality.json report.
+std::vector<std::pair<std::string, double>> JointGroupMedianResidualsMm(const DeviceResidual& residual);
 
 // A few human-readable lines (one per device and measure), for logs and `kinmocap` reports.
 std::vector<std::string> FormatQualityReport(const QualityReport& report);

@@ -114,4 +114,69 @@ std::string SyncReportToJson(const SyncReport& report,
   return j.dump(2) + "\n";
 }
 
+namespace {
+
+nlohmann::ordered_json StreamQualityJson(const std::string& name, const StreamQuality& quality) {
+  nlohmann::ordered_json j;
+  j["name"] = name;
+  j["frames"] = quality.confidence.frames;
+  j["frames_with_body"] = quality.confidence.frames_with_body;
+  j["fraction_medium"] = quality.confidence.fraction_medium;
+  j["bones_used"] = quality.bones.bones_used;
+  j["bone_length_cv_mean"] = quality.bones.mean_cv;
+  j["bone_length_cv_median"] = quality.bones.median_cv;
+  j["jitter_candidates"] = quality.jitter.candidates;
+  j["jitter_samples"] = quality.jitter.samples;
+  j["jitter_still_fraction"] = quality.jitter.still_fraction;
+  j["jitter_mean_mm_per_frame2"] = quality.jitter.mean_mm_per_frame2;
+  j["jitter_median_mm_per_frame2"] = quality.jitter.median_mm_per_frame2;
+  return j;
+}
+
+}  // namespace
+
+std::string QualityReportToJson(const QualityReport& report) {
+  nlohmann::ordered_json j;
+  j["format"] = "kinmocap-quality";
+  j["version"] = 1;
+  nlohmann::ordered_json residuals = nlohmann::ordered_json::array();
+  for (std::size_t d = 0; d < report.residual.devices.size(); ++d) {
+    if (static_cast<int>(d) == report.residual.reference_device) continue;
+    const DeviceResidual& residual = report.residual.devices[d];
+    nlohmann::ordered_json device;
+    device["device"] = d;
+    device["samples"] = residual.overall.samples;
+    device["rms_mm"] = residual.overall.rms_mm;
+    device["mean_mm"] = residual.overall.mean_mm;
+    device["median_mm"] = residual.overall.median_mm;
+    device["max_mm"] = residual.overall.max_mm;
+    device["sets_used"] = residual.sets_used;
+    device["sets_mirror_swapped"] = residual.sets_mirror_swapped;
+    nlohmann::ordered_json groups = nlohmann::ordered_json::object();
+    for (const auto& [name, median_mm] : JointGroupMedianResidualsMm(residual)) groups[name] = median_mm;
+    device["joint_group_median_mm"] = groups;
+    nlohmann::ordered_json joints = nlohmann::ordered_json::object();
+    for (int joint = 0; joint < kNumJoints; ++joint) {
+      const ResidualStats& stats = residual.per_joint[static_cast<std::size_t>(joint)];
+      if (stats.samples == 0) continue;
+      joints[std::string(JointName(JointFromIndex(joint)))] = {{"samples", stats.samples},
+                                                               {"rms_mm", stats.rms_mm},
+                                                               {"median_mm", stats.median_mm},
+                                                               {"max_mm", stats.max_mm}};
+    }
+    device["per_joint"] = joints;
+    residuals.push_back(device);
+  }
+  j["calibration_residual"] = {{"reference_device", report.residual.reference_device},
+                               {"sets_evaluated", report.residual.sets_evaluated},
+                               {"devices", residuals}};
+  nlohmann::ordered_json devices = nlohmann::ordered_json::array();
+  for (std::size_t d = 0; d < report.devices.size(); ++d) {
+    devices.push_back(StreamQualityJson("device " + std::to_string(d), report.devices[d]));
+  }
+  j["devices"] = devices;
+  j["fused"] = report.fused ? StreamQualityJson("fused", *report.fused) : nlohmann::ordered_json();
+  return j.dump(2) + "\n";
+}
+
 }  // namespace kinmocap

@@ -6,12 +6,16 @@
 //   projections.csv  timestamp_us, person_id, NAME_u, NAME_v per joint (master colour pixels; empty = not
 //                    projected: NONE joint, behind the camera or outside the lens' valid radius)
 //   sync_report.json the synchronizer's per-run report with the clock-alignment lines
+//   quality.json     the figures of quality.txt (eval/quality.h QualityReport): calibration residual per
+//                    device (overall, per joint group and per joint), confidence, bone-length variation and
+//                    jitter per device and fused
 //
 // Example:
 //   std::vector<AngleRow> rows = ...;
 //   KINMOCAP_RETURN_IF_ERROR(WriteFileAtomically(dir / "angles.csv", AnglesToCsv(rows)));
 #pragma once
 
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/kinematics/clinical_angles.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/skeleton/joints.h"
@@ -56,5 +60,14 @@ struct ClockAlignmentReport {
 std::string SyncReportToJson(const SyncReport& report,
                              const std::vector<std::string>& serials,
                              const ClockAlignmentReport& clock);
+
+// quality.json: {"format":"kinmocap-quality","version":1,"calibration_residual":{"reference_device":0,
+// "sets_evaluated":N,"devices":[{"device":1,"samples","rms_mm","mean_mm","median_mm","max_mm","sets_used",
+// "sets_mirror_swapped","joint_group_median_mm":{"torso":30.4,...},"per_joint":{"PELVIS":{"samples","rms_mm",
+// "median_mm","max_mm"},...}}]},"devices":[{"name":"device 0","frames","frames_with_body","fraction_medium",
+// "bones_used","bone_length_cv_mean","bone_length_cv_median","jitter_candidates","jitter_samples",
+// "jitter_still_fraction","jitter_mean_mm_per_frame2","jitter_median_mm_per_frame2"}],"fused":{same keys}}
+// (docs/formats.md); the numbers of FormatQualityReport, unrounded.
+std::string QualityReportToJson(const QualityReport& report);
 
 }  // namespace kinmocap

@@ -461,6 +461,7 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   for (const StreamQualityAccumulator& device : device_quality) quality.devices.push_back(device.Result());
   quality.fused = fused_quality.Result();
   out.quality = FormatQualityReport(quality);
+  out.quality_report = std::move(quality);
   return out;
 }
 

@@ -14,6 +14,7 @@
 #include "kinmocap/calib/joint_calibration.h"
 #include "kinmocap/calib/world_frame.h"
 #include "kinmocap/camera/device.h"
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/paper_fusion.h"
 #include "kinmocap/fusion/robust_fusion.h"
@@ -186,6 +187,7 @@ struct FuseSessionResult {
   // Quality without ground truth (eval/quality.h) over every set: cross-device residual, bone-length
   // variation, fraction of MEDIUM joints and jitter, per device and fused; one line each.
   std::vector<std::string> quality;
+  QualityReport quality_report;  // the same figures (quality.json)
 };
 
 // A session's streams as the rig places them: every device's joints corrected by its DeviceJointMap
