@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# The browser viewer end to end: a short two-person take (simulate, calibrate on a walk, fuse), served by
-# `kinmocap view`, checked in Debian's chromium by web/tests/viewer_test.mjs (playwright-core, headless).
+# The browser viewer and the visual report end to end, on a short two-person take (simulate, calibrate on a
+# walk, fuse): the take served by `kinmocap view` and checked in Debian's chromium by web/tests/viewer_test.mjs,
+# then `kinmocap report` of it opened from the file by web/tests/report_test.mjs (playwright-core, headless).
 #
-# Usage: viewer_browser_test.sh KINMOCAP WEB_DIR WORK_DIR
+# Usage: browser_test.sh KINMOCAP WEB_DIR WORK_DIR
 # Without chromium or web/node_modules (scripts/install-deps installs both): exits 1 when CI=true, else 77
 # (ctest: skipped). Exit 1 on any failed check.
 set -uo pipefail
 kinmocap="$1" web="$2" work="$3"
-prog="viewer_browser_test"
+prog="browser_test"
 chromium="${KINMOCAP_CHROMIUM:-/usr/bin/chromium}"
 if [ ! -x "$chromium" ] || [ ! -d "$web/node_modules/playwright-core" ] || ! command -v node > /dev/null; then
   echo "$prog: needs $chromium, node and $web/node_modules (scripts/install-deps)" >&2
@@ -50,3 +51,12 @@ status=$?
 [ "$status" -eq 0 ] || fail "kinmocap view exit status $status after SIGTERM"
 grep -q "^stopped after [0-9]* requests" "$work/view.out" || fail "no 'stopped after' line"
 echo "ok - kinmocap view stops cleanly on SIGTERM"
+
+"$kinmocap" report "$work/fused" --out "$work/report.html" > "$work/report.log" 2>&1 || fail "report: $(cat "$work/report.log")"
+plots="$(grep -o '<figure class="plot"' "$work/report.html" | wc -l)"
+[ "$plots" -eq 15 ] || fail "report: $plots plots, expected 15"
+(cd "$web" && node tests/report_test.mjs "$work/report.html" "$work/report.png" 120 3 15) > "$work/report_browser.log" 2>&1
+status=$?
+cat "$work/report_browser.log"
+[ "$status" -eq 0 ] || fail "report in chromium (screenshot: $work/report.png)"
+echo "ok - report in chromium (screenshot: $work/report.png)"
