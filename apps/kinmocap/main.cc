@@ -383,6 +383,14 @@ int main(int argc, char** argv) {
   fuse->add_flag("--no-distortion",
                  fuse_options.zero_distortion,
                  "Project with zero distortion (the paper's s = 1) instead of the factory model");
+  fuse->add_option(
+          "--export",
+          fuse_options.exports,
+          "Also export the fused take, as `kinmocap export` does, into the output folder as take.FORMAT "
+          "(take_personID.FORMAT with several people), in the calibration's world frame: bvh, fbx, "
+          "trc, mot, c3d or csv; several: --export bvh,trc")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"bvh", "fbx", "trc", "mot", "c3d", "csv"}));
   AddSyncOptions(fuse, &fuse_options.sync);
 
   // angles
@@ -403,13 +411,15 @@ int main(int argc, char** argv) {
       "Blender's "
       "own exporter), TRC (joints as markers "
       "for OpenSim), MOT (ISB joint angles for OpenSim) or C3D (joints as points with kinmocap's sigma as "
-      "residual, for Visual3D, Vicon, Qualisys tools), one file per person, in the world frame");
+      "residual, for Visual3D, Vicon, Qualisys tools) or CSV (frame, time, x/y/z of each joint in mm), one "
+      "file "
+      "per person, in the world frame");
   export_command->add_option("fused", export_options.fused, "fused.jsonl from `kinmocap fuse`")
       ->required()
       ->check(CLI::ExistingFile);
-  export_command->add_option("--format", export_options.format, "bvh, fbx, trc, mot or c3d")
+  export_command->add_option("--format", export_options.format, "bvh, fbx, trc, mot, c3d or csv")
       ->required()
-      ->check(CLI::IsMember({"bvh", "fbx", "trc", "mot", "c3d"}));
+      ->check(CLI::IsMember({"bvh", "fbx", "trc", "mot", "c3d", "csv"}));
   export_command
       ->add_option("--out",
                    export_options.out,
@@ -421,11 +431,11 @@ int main(int argc, char** argv) {
           "--calib", export_options.calib, "Rig calibration (calibrate's output) for its world frame")
       ->check(CLI::ExistingFile);
   export_command
-      ->add_option(
-          "--up",
-          export_options.up,
-          "TRC / C3D axes: y (OpenSim's X forward, Y up, Z right; TRC's default) or z (Z up, X forward; "
-          "C3D's default); BVH is always Y up")
+      ->add_option("--up",
+                   export_options.up,
+                   "TRC / C3D / CSV axes: y (OpenSim's X forward, Y up, Z right; TRC's default) or z (Z up, "
+                   "X forward; "
+                   "the default of C3D and CSV); BVH is always Y up")
       ->check(CLI::IsMember({"y", "z"}));
   export_command
       ->add_option("--bvh-units", export_options.bvh_units, "BVH (and FBX source) length unit: mm, cm or m")

@@ -42,6 +42,20 @@ TEST(TrcWriterTest, TheLayoutIsOpenSims) {
   EXPECT_EQ(second[7], "");
 }
 
+TEST(TrcWriterTest, TheSameMarkersAsCsv) {
+  TrcData data;
+  data.rate_hz = 50.0;
+  data.marker_names = {"PELVIS", "NECK"};
+  data.frames = {{Eigen::Vector3d(1.0, 2.0, 3.0), std::nullopt},
+                 {Eigen::Vector3d(-0.0, 8.0, 9.0006), std::nullopt}};
+  EXPECT_EQ(MarkersToCsv(data),
+            "frame,time_s,PELVIS_x,PELVIS_y,PELVIS_z,NECK_x,NECK_y,NECK_z\n"
+            "1,0.000000,1.000,2.000,3.000,,,\n"
+            "2,0.020000,0.000,8.000,9.001,,,\n");
+  data.marker_names[1] = "NE,CK";
+  EXPECT_FALSE(WriteMarkersCsvFile(::testing::TempDir() + "/markers.csv", data).ok());
+}
+
 TEST(TrcWriterTest, BadDataIsRejected) {
   TrcData data;
   data.marker_names = {"A"};

@@ -99,6 +99,10 @@ struct FuseCommandOptions {
   bool zero_distortion = false;
   SyncCommandOptions sync;
   bool strict = false;  // impossible samples in the inputs are errors instead of dropped (docs/formats.md)
+  // After fusing, `kinmocap export` of the fused stream in each of these formats (bvh, fbx, trc, mot, c3d,
+  // csv) into out_dir/take.<format> (take_person<ID>.<format> with several people), in the calibration's
+  // world frame.
+  std::vector<std::string> exports;
 };
 Status RunFuseImpl(const FuseCommandOptions& options, std::ostream& out);
 
@@ -111,7 +115,7 @@ Status RunAnglesImpl(const AnglesCommandOptions& options, std::ostream& out);
 
 struct ExportCommandOptions {
   std::filesystem::path fused;  // fused.jsonl from `kinmocap fuse`
-  std::string format;           // "bvh", "fbx", "trc", "mot" or "c3d"
+  std::string format;           // "bvh", "fbx", "trc", "mot", "c3d" or "csv"
   // The file to write; with several people, one file each: <stem>_person<ID><extension>.
   std::filesystem::path out;
   std::optional<std::uint32_t> person;  // only this person

@@ -119,9 +119,9 @@ fs::path PersonPath(const fs::path& out, std::uint32_t id, bool several) {
 }  // namespace
 
 Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
-  static const std::set<std::string> kFormats = {"bvh", "fbx", "trc", "mot", "c3d"};
+  static const std::set<std::string> kFormats = {"bvh", "fbx", "trc", "mot", "c3d", "csv"};
   if (!kFormats.contains(command.format)) {
-    return InvalidArgumentError("--format '" + command.format + "': expected bvh, fbx, trc, mot or c3d");
+    return InvalidArgumentError("--format '" + command.format + "': expected bvh, fbx, trc, mot, c3d or csv");
   }
   if (!command.up.empty() && command.up != "y" && command.up != "z") {
     return InvalidArgumentError("--up '" + command.up + "': expected y or z");
@@ -129,8 +129,10 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
   const std::optional<BvhLengthUnit> unit = BvhLengthUnitFromName(command.bvh_units);
   if (!unit) return InvalidArgumentError("--bvh-units '" + command.bvh_units + "': expected mm, cm or m");
   const bool bvh = command.format == "bvh" || command.format == "fbx";  // FBX is made from the BVH
-  // Default axes: Y up for BVH and TRC (animation, OpenSim), Z up for C3D (Visual3D, Vicon, Qualisys).
-  const std::string up = !command.up.empty() ? command.up : (command.format == "c3d" ? "z" : "y");
+  // Default axes: Y up for BVH and TRC (animation, OpenSim), Z up for C3D (Visual3D, Vicon, Qualisys) and CSV
+  // (kinmocap's world frame).
+  const std::string up =
+      !command.up.empty() ? command.up : (command.format == "c3d" || command.format == "csv" ? "z" : "y");
   if (bvh && up != "y") return InvalidArgumentError("--up z: BVH and FBX files are Y up by convention");
 
   std::vector<fs::path> inputs = {command.fused};
@@ -244,10 +246,11 @@ Status RunExportImpl(const ExportCommandOptions& command, std::ostream& out) {
         }
         trc.frames.push_back(std::move(markers));
       }
-      KINMOCAP_RETURN_IF_ERROR(WriteTrcFile(staged, trc));
+      const bool csv = command.format == "csv";
+      KINMOCAP_RETURN_IF_ERROR(csv ? WriteMarkersCsvFile(staged, trc) : WriteTrcFile(staged, trc));
       out << "wrote " << path.string() << ": person " << id << ", " << trc.frames.size() << " frames at "
-          << Hz(rate_hz) << ", 32 joints as markers (mm, " << (up == "y" ? "Y up, OpenSim's axes" : "Z up")
-          << ")\n";
+          << Hz(rate_hz) << ", 32 joints " << (csv ? "as x, y, z columns" : "as markers") << " (mm, "
+          << (up == "y" ? "Y up, OpenSim's axes" : "Z up") << ")\n";
     }
   }
   KINMOCAP_RETURN_IF_ERROR(files.Commit());

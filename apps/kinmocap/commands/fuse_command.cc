@@ -29,6 +29,8 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
   inputs.push_back(command.calib);
   std::vector<fs::path> outputs_to_write;
   for (const char* name : kFuseOutputNames) outputs_to_write.push_back(command.out_dir / name);
+  for (const std::string& format : command.exports)
+    outputs_to_write.push_back(command.out_dir / ("take." + format));
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs(outputs_to_write, inputs));
   KINMOCAP_ASSIGN_OR_RETURN(SessionSources sources, OpenSessionSources(command.streams, {command.strict}));
   KINMOCAP_ASSIGN_OR_RETURN(RigCalibration rig, ReadRigCalibration(command.calib));
@@ -72,6 +74,19 @@ Status RunFuseImpl(const FuseCommandOptions& command, std::ostream& out) {
                                  files.quality,
                                  files.quality_json}) {
       out << "  " << path.string() << "\n";
+    }
+    // The exports read the committed fused stream; each writes its own files atomically.
+    for (const std::string& format : command.exports) {
+      ExportCommandOptions export_options;
+      export_options.fused = files.fused_jsonl;
+      export_options.format = format;
+      export_options.out = command.out_dir / ("take." + format);
+      export_options.calib = command.calib;
+      export_options.strict = command.strict;
+      const Status exported = RunExportImpl(export_options, out);
+      if (!exported.ok()) {
+        return exported.WithPrefix("fuse --export " + format + " (the fused outputs were written)");
+      }
     }
     return Status::Ok();
   });

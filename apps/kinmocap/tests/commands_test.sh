@@ -56,11 +56,34 @@ expect_ok "calibrate --no-world-frame" "$kinmocap" -q calibrate "$work"/walk/dev
 grep -q "world" "$work/walk_none.json" "$work/out.txt" && fail "--no-world-frame: none" || pass "--no-world-frame: none"
 expect_error "bad --up" "up" "$kinmocap" calibrate "$work"/walk/device*.kmbs --up x --out "$work/w3.json"
 # The walk fused and exported in its calibration's world frame: feet on the floor, pelvis at standing height.
-expect_ok "fuse the walk" "$kinmocap" -q fuse "$work"/walk/device*.kmbs --calib "$work/walk.json" --out "$work/walk_fused"
+expect_ok "fuse the walk, --export trc,csv" "$kinmocap" -q fuse "$work"/walk/device*.kmbs --calib "$work/walk.json" \
+  --out "$work/walk_fused" --export trc,csv
+grep -q "^wrote $work/walk_fused/take.trc: person" "$work/out.txt" && grep -q "^wrote $work/walk_fused/take.csv" "$work/out.txt" \
+  && pass "fuse --export names its files" || fail "fuse --export names its files"
 expect_ok "export trc in the world frame" "$kinmocap" -q export "$work/walk_fused/fused.jsonl" --calib "$work/walk.json" \
   --format trc --out "$work/walk.trc"
 grep -q "^frame: the world frame of $work/walk.json" "$work/out.txt" && pass "export names its world frame" \
   || fail "export names its world frame"
+cmp -s <(tail -n +2 "$work/walk.trc") <(tail -n +2 "$work/walk_fused/take.trc") \
+  && pass "fuse --export trc = export --format trc" || fail "fuse --export trc = export --format trc"
+# CSV: kinmocap's world frame (Z up) = TRC's OpenSim axes (Y up) turned: csv z = trc y, csv x = trc x.
+python3 - "$work/walk.trc" "$work/walk_fused/take.csv" << 'PY' && pass "export csv: the TRC's markers, Z up" \
+  || fail "export csv: the TRC's markers, Z up"
+import sys
+trc = [l.split("\t") for l in open(sys.argv[1]).read().splitlines()[6:] if l]
+csv = [l.split(",") for l in open(sys.argv[2]).read().splitlines()]
+assert csv[0][:5] == ["frame", "time_s", "PELVIS_x", "PELVIS_y", "PELVIS_z"], csv[0][:5]
+assert len(csv) - 1 == len(trc), (len(csv), len(trc))
+for t, c in zip(trc, csv[1:]):
+    for j in range(32):
+        tx, ty, tz = t[2 + 3 * j: 5 + 3 * j]
+        cx, cy, cz = c[2 + 3 * j: 5 + 3 * j]
+        if tx == "":
+            assert cx == "" and cz == ""
+            continue
+        assert abs(float(cx) - float(tx)) < 0.002 and abs(float(cz) - float(ty)) < 0.002
+        assert abs(float(cy) + float(tz)) < 0.002
+PY
 python3 - "$work/walk.trc" > "$work/heights.txt" << 'PY' && pass "world frame: $(cat "$work/heights.txt")" \
   || fail "world frame heights: $(cat "$work/heights.txt")"
 import sys

@@ -6,7 +6,6 @@
 #include <cmath>
 
 namespace kinmocap {
-namespace {}  // namespace
 
 Status ValidateTrcData(const TrcData& data) {
   if (!std::isfinite(data.rate_hz) || data.rate_hz <= 0.0 || data.rate_hz > 10000.0) {
@@ -33,6 +32,26 @@ Status ValidateTrcData(const TrcData& data) {
   return Status::Ok();
 }
 
+namespace {
+
+// One row per frame: frame number (1-based), time (s), x y z of each marker (mm; empty cells when missing).
+void AppendRows(std::string* out, const TrcData& data, char separator) {
+  for (std::size_t f = 0; f < data.frames.size(); ++f) {
+    *out += std::to_string(f + 1);
+    out->push_back(separator);
+    AppendFixed(out, static_cast<double>(f) / data.rate_hz, 6);
+    for (const std::optional<Eigen::Vector3d>& p : data.frames[f]) {
+      for (int axis = 0; axis < 3; ++axis) {
+        out->push_back(separator);
+        if (p) AppendFixed(out, (*p)[axis], 3);
+      }
+    }
+    out->push_back('\n');
+  }
+}
+
+}  // namespace
+
 std::string TrcToText(const TrcData& data, std::string_view file_name) {
   const std::string frames = std::to_string(data.frames.size());
   const std::string markers = std::to_string(data.marker_names.size());
@@ -50,19 +69,28 @@ std::string TrcToText(const TrcData& data, std::string_view file_name) {
     out += "\tX" + k + "\tY" + k + "\tZ" + k;
   }
   out += "\n\n";
-  for (std::size_t f = 0; f < data.frames.size(); ++f) {
-    out += std::to_string(f + 1);
-    out.push_back('\t');
-    AppendFixed(&out, static_cast<double>(f) / data.rate_hz, 6);
-    for (const std::optional<Eigen::Vector3d>& p : data.frames[f]) {
-      for (int axis = 0; axis < 3; ++axis) {
-        out.push_back('\t');
-        if (p) AppendFixed(&out, (*p)[axis], 3);
-      }
-    }
-    out.push_back('\n');
-  }
+  AppendRows(&out, data, '\t');
   return out;
+}
+
+std::string MarkersToCsv(const TrcData& data) {
+  std::string out = "frame,time_s";
+  for (const std::string& name : data.marker_names) out += "," + name + "_x," + name + "_y," + name + "_z";
+  out.push_back('\n');
+  AppendRows(&out, data, ',');
+  return out;
+}
+
+Status WriteMarkersCsvFile(const std::filesystem::path& path, const TrcData& data) {
+  if (Status status = ValidateTrcData(data); !status.ok()) {
+    return Status(status.code(), "'" + path.string() + "': " + status.message());
+  }
+  for (const std::string& name : data.marker_names) {
+    if (name.find_first_of(",\"") != std::string::npos) {
+      return InvalidArgumentError("'" + path.string() + "': marker name '" + name + "' has a comma or quote");
+    }
+  }
+  return WriteFileAtomically(path, MarkersToCsv(data));
 }
 
 Status WriteTrcFile(const std::filesystem::path& path, const TrcData& data) {

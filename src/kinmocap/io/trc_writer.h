@@ -48,4 +48,11 @@ std::string TrcToText(const TrcData& data, std::string_view file_name);
 // ValidateTrcData + TrcToText written atomically (io/file_util.h).
 Status WriteTrcFile(const std::filesystem::path& path, const TrcData& data);
 
+// The same markers as a plain CSV (`kinmocap export --format csv`, docs/formats.md "CSV (export)"): a header
+// "frame,time_s,PELVIS_x,PELVIS_y,PELVIS_z,...", then one row per frame (1-based frame, time in s with 6
+// decimals, mm with 3 decimals; a missing marker has three empty cells). Precondition: ValidateTrcData.
+std::string MarkersToCsv(const TrcData& data);
+// ValidateTrcData (and no comma or quote in a name) + MarkersToCsv written atomically.
+Status WriteMarkersCsvFile(const std::filesystem::path& path, const TrcData& data);
+
 }  // namespace kinmocap
