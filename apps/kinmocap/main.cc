@@ -167,6 +167,14 @@ int main(int argc, char** argv) {
           [&calibrate_options](std::int64_t) { calibrate_options.world_frame = false; },
           "Joints: do not estimate the world frame (the calibration then has none)")
       ->excludes(up_option);
+  calibrate
+      ->add_option(
+          "--gravity",
+          calibrate_options.gravity,
+          "The master's k4arecorder recording (.mkv): the world frame's up from its IMU accelerometer "
+          "averaged while still, instead of the floor's normal (the floor's height still comes from "
+          "the feet; the summary gives the angle between the two)")
+      ->check(CLI::ExistingFile);
   AddSyncOptions(calibrate, &calibrate_options.sync);
   auto* board_option = calibrate->add_option(
       "--board",

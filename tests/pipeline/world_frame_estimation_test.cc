@@ -111,5 +111,43 @@ TEST(WorldFrameEstimation, CalibrateSessionEstimatesTheWorldFrame) {
   EXPECT_FALSE(plain->rig.world.has_value());
 }
 
+// The master's gravity (as ReadRecordingGravity gives it, in the master depth frame) sets "up": exact gravity
+// gives the true up; gravity tilted by 3 degrees tilts the world with it, and the floor's own normal is
+// reported 3 degrees off gravity.
+TEST(WorldFrameEstimation, CalibrateSessionTakesUpFromGravity) {
+  SimulatorOptions walk = CalibrationWalkPreset();
+  walk.seed = 12;
+  walk.duration_s = 16.0;
+  walk.phases = {{"walk", 0.0, 16.0}};
+  const SimulationResult take = Simulate(walk);
+  const Rigid3d true_world_from_master_color =
+      take.truth.devices[0].world_from_device_depth * take.truth.master_color_from_master_depth.Inverse();
+  const Eigen::Vector3d true_up_in_depth =
+      take.truth.devices[0].world_from_device_depth.rotation.inverse() * Eigen::Vector3d::UnitZ();
+  for (const double tilt_deg : {0.0, 3.0}) {
+    const Eigen::Vector3d gravity =
+        Eigen::AngleAxisd(tilt_deg * 3.14159265358979323846 / 180.0, Eigen::Vector3d::UnitX()) *
+        true_up_in_depth;
+    CalibrateSessionOptions options;
+    options.world_frame = WorldFrameOptions{};
+    options.gravity_up_in_master_depth = gravity.normalized();
+    StatusOr<CalibrateSessionResult> result = CalibrateSession(take.streams, options);
+    ASSERT_TRUE(result.ok()) << result.status().ToString();
+    ASSERT_TRUE(result->rig.world.has_value()) << result->world_frame_error;
+    EXPECT_EQ(result->rig.world->up_source, "gravity");
+    const Rigid3d true_from_estimated =
+        true_world_from_master_color * result->rig.world->world_from_master_color.Inverse();
+    const double up_deg =
+        AngleDeg(true_from_estimated.rotation * Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitZ());
+    ASSERT_TRUE(result->world_frame->floor_gravity_angle_deg.has_value());
+    std::printf("gravity tilted %.1f deg: up error %.3f deg, floor %.2f deg off gravity\n",
+                tilt_deg,
+                up_deg,
+                *result->world_frame->floor_gravity_angle_deg);
+    EXPECT_NEAR(up_deg, tilt_deg, 0.05);
+    EXPECT_NEAR(*result->world_frame->floor_gravity_angle_deg, tilt_deg, 0.5);
+  }
+}
+
 }  // namespace
 }  // namespace kinmocap

@@ -1,8 +1,10 @@
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/mkv_reader.h"
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/pipeline/calibration_takes.h"
 #include "kinmocap/pipeline/fuse_stages.h"
+#include "kinmocap/pipeline/world_frame_estimation.h"
 
 #include "commands/command_util.h"
 #include "commands/commands.h"
@@ -151,6 +153,20 @@ std::string FormatWorldFrameLine(const CalibrateSessionResult& result) {
   return line;
 }
 
+// The master's recording for --gravity: its serial must be the take's master's, and its IMU must give a still
+// reading (kNotFound without IMU samples, kFailedPrecondition when it never rests).
+StatusOr<RecordingGravity> MasterGravity(const fs::path& recording, const SessionSources& take) {
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<MkvReader> reader, MkvReader::Open(recording));
+  const std::string& master = take.sources.front()->info().serial;
+  if (reader->info().serial != master) {
+    return InvalidArgumentError("--gravity: '" + recording.string() + "' is device " + reader->info().serial +
+                                ", not the take's master " + master);
+  }
+  StatusOr<RecordingGravity> gravity = ReadRecordingGravity(recording, Rigid3d());
+  if (!gravity.ok()) return gravity.status().WithPrefix("--gravity '" + recording.string() + "'");
+  return gravity;
+}
+
 }  // namespace
 
 fs::path CalibrationOptionsPath(const fs::path& calibration) {
@@ -167,6 +183,7 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
   std::vector<fs::path> inputs;
   for (const std::vector<fs::path>& streams : take_streams)
     inputs.insert(inputs.end(), streams.begin(), streams.end());
+  if (!command.gravity.empty()) inputs.push_back(command.gravity);
   KINMOCAP_RETURN_IF_ERROR(CheckOutputs({command.out, options_path}, inputs));
   std::vector<CalibrationTake> takes;
   for (std::size_t k = 0; k < take_streams.size(); ++k) {
@@ -195,6 +212,18 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
     if (!up) return InvalidArgumentError("--up: expected z or y, got '" + command.up + "'");
     options.world_frame = WorldFrameOptions{};
     options.world_frame->up_axis = *up;
+  }
+  std::string gravity_note;
+  if (!command.gravity.empty()) {
+    if (!command.world_frame)
+      return InvalidArgumentError("--gravity needs the world frame (not --no-world-frame)");
+    KINMOCAP_ASSIGN_OR_RETURN(const RecordingGravity gravity,
+                              MasterGravity(command.gravity, takes.front().sources));
+    options.gravity_up_in_master_depth = gravity.up_in_master_depth;
+    gravity_note = "gravity: " + std::to_string(gravity.imu.samples_used) + " IMU samples in " +
+                   std::to_string(gravity.imu.windows_used) + " still windows of " +
+                   command.gravity.string() + " (" + std::to_string(gravity.imu.windows_rejected) +
+                   " windows moving), |a| " + Fixed(gravity.imu.magnitude_mps2, 3) + " m/s^2";
   }
   return Guard("calibrate", [&]() -> Status {
     KINMOCAP_ASSIGN_OR_RETURN(const CalibrateTakesResult takes_result, CalibrateTakes(takes, options));
@@ -227,6 +256,7 @@ Status RunCalibrateImpl(const CalibrateCommandOptions& command, std::ostream& ou
       out << "\n";
     }
     out << FormatCalibrationSummary(result);
+    if (!gravity_note.empty()) out << gravity_note << "\n";
     if (options.world_frame) out << FormatWorldFrameLine(result) << "\n";
     if (!subsampled.empty()) out << "long take: " << subsampled << "\n";
     out << "wrote " << command.out.string() << " and " << options_path.string() << "\n";

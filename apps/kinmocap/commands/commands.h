@@ -64,6 +64,9 @@ struct CalibrateCommandOptions {
   // The world frame after the rig fit (calib/world_frame.h): "z" (Z up) or "y" (Y up); false: none.
   std::string up = "z";
   bool world_frame = true;
+  // The master's k4arecorder recording (.mkv): "up" from its IMU accelerometer while still, instead of the
+  // floor's normal (the floor's height still comes from the feet). Empty: up from the floor.
+  std::filesystem::path gravity;
 };
 Status RunCalibrateImpl(const CalibrateCommandOptions& options, std::ostream& out);
 

@@ -55,6 +55,10 @@ grep -q ", Y up$" "$work/out.txt" && grep -q '"up_axis": "y"' "$work/walk_y.json
 expect_ok "calibrate --no-world-frame" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --no-world-frame --out "$work/walk_none.json"
 grep -q "world" "$work/walk_none.json" "$work/out.txt" && fail "--no-world-frame: none" || pass "--no-world-frame: none"
 expect_error "bad --up" "up" "$kinmocap" calibrate "$work"/walk/device*.kmbs --up x --out "$work/w3.json"
+expect_error "calibrate --gravity: the recording must be the master's" "is device 001514394512, not the take's master" \
+  "$kinmocap" calibrate "$work"/walk/device*.kmbs --gravity "$data/pyk4a-recording/recording.mkv" --out "$work/w4.json"
+expect_error "calibrate --gravity needs the world frame" "needs the world frame" "$kinmocap" calibrate \
+  "$work"/walk/device*.kmbs --gravity "$data/pyk4a-recording/recording.mkv" --no-world-frame --out "$work/w5.json"
 # The walk fused and exported in its calibration's world frame: feet on the floor, pelvis at standing height.
 expect_ok "fuse the walk, --export trc,csv" "$kinmocap" -q fuse "$work"/walk/device*.kmbs --calib "$work/walk.json" \
   --out "$work/walk_fused" --export trc,csv

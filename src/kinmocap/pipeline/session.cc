@@ -289,6 +289,11 @@ void CalibrateSessionOptions::Check() const {
   THROW_CHECK_GE(holdout_every_n_sets, 0, "holdout_every_n_sets");
   THROW_CHECK_NE(holdout_every_n_sets, 1, "holding out every set leaves nothing to calibrate with");
   if (world_frame) world_frame->Check();
+  if (gravity_up_in_master_depth) {
+    THROW_CHECK(
+        gravity_up_in_master_depth->allFinite() && std::abs(gravity_up_in_master_depth->norm() - 1.0) < 1e-6,
+        "gravity_up_in_master_depth must be a unit vector");
+  }
 }
 
 StatusOr<CalibrateSessionResult> CalibrateSession(const std::vector<DeviceStream>& streams,
@@ -341,8 +346,13 @@ StatusOr<CalibrateSessionResult> CalibrateSynchronized(const std::vector<DeviceS
     }
   }
   if (options.world_frame) {
-    StatusOr<WorldFrameResult> world = EstimateWorldFrame(
-        WorldFrameInputFromStreams(streams, out.sync.result.sets, out.rig), *options.world_frame);
+    WorldFrameInput input = WorldFrameInputFromStreams(streams, out.sync.result.sets, out.rig);
+    if (options.gravity_up_in_master_depth) {
+      input.gravity_up =
+          (out.rig.master_color_from_master_depth.rotation * *options.gravity_up_in_master_depth)
+              .normalized();
+    }
+    StatusOr<WorldFrameResult> world = EstimateWorldFrame(input, *options.world_frame);
     if (world.ok()) {
       out.rig.world = world->ToWorldFrame(options.world_frame->up_axis);
       out.world_frame = std::move(world).value();

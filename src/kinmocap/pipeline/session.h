@@ -116,6 +116,10 @@ struct CalibrateSessionOptions {
   // master colour frame (pipeline/world_frame_estimation.h); nullopt = not estimated. Its failure is not
   // the calibration's: CalibrateSessionResult::world_frame_error says why and rig.world stays empty.
   std::optional<WorldFrameOptions> world_frame;
+  // "Up" measured by the master's accelerometer (pipeline/world_frame_estimation.h ReadRecordingGravity:
+  // RecordingGravity::up_in_master_depth, unit), in the master depth frame; with world_frame, the floor's
+  // normal is then gravity and only the floor's height is fitted. nullopt: up from the floor.
+  std::optional<Eigen::Vector3d> gravity_up_in_master_depth;
 
   void Check() const;
 };
