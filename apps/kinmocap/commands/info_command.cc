@@ -6,12 +6,28 @@
 #include "commands/command_util.h"
 #include "commands/commands.h"
 
+#include <algorithm>
 #include <array>
 #include <cctype>
+#include <cmath>
 #include <nlohmann/json.hpp>
 
 namespace kinmocap {
 namespace {
+
+// The master colour camera in a world frame: its height above the floor (mm) and the pitch of its optical
+// axis (degrees, negative: looking down).
+struct MasterCameraInWorld {
+  double height_mm = 0.0;
+  double pitch_deg = 0.0;
+};
+MasterCameraInWorld MasterCameraIn(const WorldFrame& world) {
+  const Eigen::Vector3d up =
+      world.up_axis == WorldUpAxis::kY ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d axis = world.world_from_master_color.rotation * Eigen::Vector3d::UnitZ();
+  return {world.world_from_master_color.translation_mm.dot(up),
+          std::asin(std::clamp(axis.dot(up), -1.0, 1.0)) * 180.0 / 3.14159265358979323846};
+}
 
 using internal::Fixed;
 namespace fs = std::filesystem;
@@ -35,10 +51,22 @@ Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, b
            {"depth_offset_mm", d.depth_offset_mm},
            {"depth_offset_sigma_mm", d.depth_offset_sigma_mm}});
     }
+    nlohmann::ordered_json world = nullptr;
+    if (rig.world) {
+      const MasterCameraInWorld camera = MasterCameraIn(*rig.world);
+      world = {{"up_axis", rig.world->up_axis == WorldUpAxis::kY ? "y" : "z"},
+               {"up_source", rig.world->up_source},
+               {"origin", rig.world->origin},
+               {"floor_rms_mm", rig.world->floor_rms_mm},
+               {"floor_contacts", rig.world->floor_contacts},
+               {"master_color_height_mm", camera.height_mm},
+               {"master_color_pitch_deg", camera.pitch_deg}};
+    }
     out << nlohmann::ordered_json{{"file", path.string()},
                                   {"kind", "rig calibration"},
                                   {"devices", devices},
-                                  {"has_master_factory_calibration", rig.master_factory.has_value()}}
+                                  {"has_master_factory_calibration", rig.master_factory.has_value()},
+                                  {"world_frame", world}}
                .dump(2)
         << "\n";
     return Status::Ok();
@@ -64,6 +92,17 @@ Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, b
   }
   out << "  master colour from depth: factory calibration " << (rig.master_factory ? "included" : "absent")
       << "\n";
+  if (rig.world) {
+    const MasterCameraInWorld camera = MasterCameraIn(*rig.world);
+    out << "  world frame: " << (rig.world->up_axis == WorldUpAxis::kY ? "Y" : "Z") << " up from "
+        << rig.world->up_source << ", origin " << rig.world->origin << ", floor RMS "
+        << Fixed(rig.world->floor_rms_mm, 1) << " mm over " << rig.world->floor_contacts
+        << " foot contacts; the master colour camera " << Fixed(camera.height_mm, 0)
+        << " mm above the floor, looking " << Fixed(std::abs(camera.pitch_deg), 1) << " deg "
+        << (camera.pitch_deg < 0.0 ? "down" : "up") << "\n";
+  } else {
+    out << "  world frame: none (calibrate on a walk to get one)\n";
+  }
   return Status::Ok();
 }
 

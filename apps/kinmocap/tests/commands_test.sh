@@ -50,6 +50,12 @@ expect_ok "info --json on a calibration" "$kinmocap" info --json "$work/walk.jso
 grep -q '"depth_offset_sigma_mm"' "$work/out.txt" && pass "info --json depth offsets" || fail "info --json depth offsets"
 grep -q '"world_from_master_color_mm"' "$work/walk.json" && grep -q '"up_axis": "z"' "$work/walk.json" \
   && pass "walk: world frame in the file, Z up" || fail "walk: world frame in the file, Z up"
+# info on the calibration: the master colour camera's height above the estimated floor, against the simulator's
+# rig (master depth camera at 1200 mm; the colour camera is a few mm from it).
+expect_ok "info on a calibration with a world frame" "$kinmocap" info "$work/walk.json"
+height="$(grep -o 'the master colour camera [0-9]* mm above the floor' "$work/out.txt" | grep -o '[0-9]*' | head -1)"
+[ -n "$height" ] && [ "$height" -ge 1175 ] && [ "$height" -le 1225 ] \
+  && pass "info: master camera ${height} mm above the floor (rig: 1200)" || fail "info: master camera height '$height'"
 expect_ok "calibrate --up y" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --up y --out "$work/walk_y.json"
 grep -q ", Y up$" "$work/out.txt" && grep -q '"up_axis": "y"' "$work/walk_y.json" && pass "--up y" || fail "--up y"
 expect_ok "calibrate --no-world-frame" "$kinmocap" -q calibrate "$work"/walk/device*.kmbs --no-world-frame --out "$work/walk_none.json"
