@@ -11,9 +11,9 @@
 #include <cmath>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <regex>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -135,10 +135,27 @@ ReportInput FullInput() {
 }
 
 // The text of the summary cell with this id.
+// (std::string::find, not std::regex: GCC 12 warns inside <regex> under the sanitizers' -O1 and -Werror.)
 std::string SummaryCell(const std::string& html, const std::string& id) {
-  const std::regex cell("<td class=\"value\" id=\"" + id + "\">([^<]*)</td>");
-  std::smatch match;
-  return std::regex_search(html, match, cell) ? match[1].str() : "(no cell " + id + ")";
+  const std::string open = "<td class=\"value\" id=\"" + id + "\">";
+  const std::size_t begin = html.find(open);
+  if (begin == std::string::npos) return "(no cell " + id + ")";
+  const std::size_t start = begin + open.size();
+  const std::size_t end = html.find('<', start);
+  return end == std::string::npos || html.compare(end, 5, "</td>") != 0 ? "(no cell " + id + ")"
+                                                                        : html.substr(start, end - start);
+}
+
+// The value of every `prefix"..."` in `text` (prefix ends with the opening quote).
+std::vector<std::string> QuotedAfter(const std::string& text, const std::string& prefix) {
+  std::vector<std::string> values;
+  for (std::size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at + 1)) {
+    const std::size_t start = at + prefix.size();
+    const std::size_t end = text.find('"', start);
+    if (end == std::string::npos) break;
+    values.push_back(text.substr(start, end - start));
+  }
+  return values;
 }
 
 TEST(FusedTimeline, CountsDevicesConfidenceAndBoneLengthsPerFrame) {
@@ -248,11 +265,9 @@ TEST(HtmlReport, PlotsTheGivenData) {
   // The angle undefined in row 20 breaks the ISB lines: each of their paths has a second sub-path.
   const std::size_t begin = html.find("id=\"angles-hip-knee\"");
   const std::string figure = html.substr(begin, html.find("</figure>", begin) - begin);
-  const std::regex path("<path d=\"([^\"]*)\"");
   int paths = 0;
-  for (auto it = std::sregex_iterator(figure.begin(), figure.end(), path); it != std::sregex_iterator();
-       ++it) {
-    EXPECT_EQ(Count((*it)[1], "M"), 2u);
+  for (const std::string& d : QuotedAfter(figure, "<path d=\"")) {
+    EXPECT_EQ(Count(d, "M"), 2u);
     ++paths;
   }
   EXPECT_EQ(paths, 4);

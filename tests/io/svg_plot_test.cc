@@ -10,9 +10,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <limits>
-#include <regex>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace kinmocap {
 namespace {
@@ -28,14 +28,19 @@ std::string Point(double x, double y) {
 }
 
 // The d attributes of the series paths, in order.
-std::vector<std::string> PathData(const std::string& svg) {
-  std::vector<std::string> out;
-  const std::regex path("<path d=\"([^\"]*)\"");
-  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), path); it != std::sregex_iterator(); ++it) {
-    out.push_back((*it)[1]);
+// (std::string::find, not std::regex: GCC 12 warns inside <regex> under the sanitizers' -O1 and -Werror.)
+std::vector<std::string> QuotedAfter(const std::string& text, const std::string& prefix) {
+  std::vector<std::string> values;
+  for (std::size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at + 1)) {
+    const std::size_t start = at + prefix.size();
+    const std::size_t end = text.find('"', start);
+    if (end == std::string::npos) break;
+    values.push_back(text.substr(start, end - start));
   }
-  return out;
+  return values;
 }
+
+std::vector<std::string> PathData(const std::string& svg) { return QuotedAfter(svg, "<path d=\""); }
 
 std::size_t Count(const std::string& text, const std::string& what) {
   std::size_t count = 0;
@@ -258,11 +263,13 @@ TEST(SvgPlot, BarsAreAsHighAsTheirValues) {
   const std::string svg = BarPlotSvg(
       {"device 1", "device 2"}, {Bars("RMS", {50.0, 25.0}), Bars("median", {kNaN, 10.0})}, options);
   EXPECT_EQ(Count(svg, "<rect class=\"bar\""), 3u);  // the NaN has no bar
-  const std::regex bar(
-      "<rect class=\"bar\" x=\"[0-9.]+\" y=\"([0-9.]+)\" width=\"[0-9.]+\" height=\"([0-9.]+)\"");
   std::vector<double> heights;
-  for (auto it = std::sregex_iterator(svg.begin(), svg.end(), bar); it != std::sregex_iterator(); ++it) {
-    heights.push_back(std::stod((*it)[2]));
+  for (std::size_t at = svg.find("<rect class=\"bar\""); at != std::string::npos;
+       at = svg.find("<rect class=\"bar\"", at + 1)) {
+    const std::string rect = svg.substr(at, svg.find('>', at) - at);
+    const std::vector<std::string> height = QuotedAfter(rect, " height=\"");
+    ASSERT_EQ(height.size(), 1u) << rect;
+    heights.push_back(std::stod(height[0]));
   }
   ASSERT_EQ(heights.size(), 3u);
   EXPECT_NEAR(heights[0], 2.0 * heights[1], 0.2);  // 50 vs 25
