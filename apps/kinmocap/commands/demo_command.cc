@@ -325,6 +325,12 @@ void PrintDemoOutputs(const DemoTakes& takes,
   out << "  sync report  " << kinmocap.sync_report.string() << "\n";
   for (const fs::path& path : overlays) out << "  overlay      " << path.string() << "\n";
   out << "  report       " << (out_dir / "report.json").string() << "\n";
+  out << "look at it:\n";
+  out << "  kinmocap view " << out_dir.string() << "        (the take in 3-D in the browser)\n";
+  out << "  kinmocap report " << out_dir.string() << " --out " << (out_dir / "report.html").string()
+      << "   (one page of plots)\n";
+  out << "  kinmocap export " << (out_dir / "fused" / "fused.jsonl").string() << " --calib "
+      << (out_dir / "calibration.json").string() << " --format bvh --out take.bvh   (Blender, Unity)\n";
 }
 
 }  // namespace

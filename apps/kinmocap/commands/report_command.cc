@@ -121,7 +121,8 @@ Status RunReportImpl(const ReportCommandOptions& command, std::ostream& out) {
     const FusedPersonTrack* person = input.fused->FollowedPerson();
     out << "wrote " << command.out.string() << ": " << report.figure_ids.size() << " plots, "
         << Size(report.html.size()) << "; " << input.fused->timestamp_us.size() << " fused frames, "
-        << input.fused->device_serials.size() << " devices, " << input.fused->people.size() << " people"
+        << input.fused->device_serials.size() << " devices, " << input.fused->people.size()
+        << (input.fused->people.size() == 1 ? " person" : " people")
         << (person != nullptr ? " (plots follow person " + std::to_string(person->person_id) + ")" : "")
         << "\n";
     out << "read:";
