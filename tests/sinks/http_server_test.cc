@@ -133,6 +133,20 @@ TEST_F(HttpServerTest, MalformedRequestGetsA400AndTheServerGoesOn) {
   EXPECT_EQ(Request(port, http::verb::get, "/").status, 200);
 }
 
+TEST_F(HttpServerTest, AnswerToRawBytesFollowsTheSameRules) {
+  server_.AddResource("/", {"text/html; charset=utf-8", std::make_shared<const std::string>("<p>page</p>")});
+  HttpServerOptions options;
+  options.token = "t0k3n";
+  const std::string ok = server_.Answer("GET /?token=t0k3n HTTP/1.1\r\nHost: x\r\n\r\n", options);
+  EXPECT_EQ(ok.rfind("HTTP/1.1 200 OK\r\n", 0), 0u) << ok;
+  EXPECT_NE(ok.find("\r\n\r\n<p>page</p>"), std::string::npos) << ok;
+  EXPECT_EQ(server_.Answer("GET / HTTP/1.1\r\nHost: x\r\n\r\n", options).rfind("HTTP/1.1 403", 0), 0u);
+  EXPECT_EQ(server_.Answer("GET /x?token=t0k3n HTTP/1.1\r\n\r\n", options).rfind("HTTP/1.1 404", 0), 0u);
+  EXPECT_EQ(server_.Answer("BREW /?token=t0k3n HTTP/1.1\r\n\r\n", options).rfind("HTTP/1.1 405", 0), 0u);
+  EXPECT_EQ(server_.Answer("\x01\x02 garbage\r\n\r\n", options).rfind("HTTP/1.1 400", 0), 0u);
+  EXPECT_EQ(server_.Answer("GET / HTTP/1.1\r\nHost:", options), "");  // incomplete
+}
+
 TEST(HttpServerOptionsTest, ExposingTheServerNeedsAToken) {
   HttpServerOptions options;
   EXPECT_TRUE(options.Check().ok());

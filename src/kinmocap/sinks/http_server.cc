@@ -10,6 +10,7 @@
 #include <chrono>
 #include <map>
 #include <mutex>
+#include <sstream>
 #include <thread>
 
 namespace kinmocap {
@@ -259,6 +260,45 @@ void HttpServer::Stop() {
   s.io.stop();
   if (s.thread.joinable()) s.thread.join();
   s.started = false;
+}
+
+std::string HttpServer::Answer(std::string_view request_bytes, const HttpServerOptions& options) {
+  Impl& s = *impl_;
+  if (!s.started) s.options = options;
+  http::request_parser<http::string_body> parser;
+  parser.header_limit(kMaxHeaderBytes);
+  parser.body_limit(kMaxBodyBytes);
+  parser.eager(true);
+  beast::error_code error;
+  std::size_t offset = 0;
+  while (!parser.is_done() && offset < request_bytes.size()) {
+    const std::size_t used =
+        parser.put(asio::buffer(request_bytes.data() + offset, request_bytes.size() - offset), error);
+    offset += used;
+    if (error == http::error::need_more) {
+      if (used == 0) break;
+      error = {};
+      continue;
+    }
+    if (error) break;
+  }
+  http::response<http::string_body> response;
+  if (error && error != http::error::need_more) {
+    ++s.responses_refused;
+    response.result(http::status::bad_request);
+    response.version(11);
+    response.set(http::field::content_type, "text/plain; charset=utf-8");
+    response.body() = "bad request: " + error.message() + "\n";
+    response.prepare_payload();
+  } else if (!parser.is_done()) {
+    return "";
+  } else {
+    ++s.requests;
+    response = s.Respond(parser.get());
+  }
+  std::ostringstream text;
+  text << response;
+  return text.str();
 }
 
 HttpServerStats HttpServer::stats() const {

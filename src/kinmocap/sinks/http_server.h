@@ -29,6 +29,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 
 namespace kinmocap {
 
@@ -71,6 +72,12 @@ class HttpServer {
   void Stop();
 
   HttpServerStats stats() const;
+
+  // The response (status line, headers, body) the server sends for one request given as raw bytes, parsed
+  // with the same limits and rules; no socket, the server need not be started (tests,
+  // fuzz/http_request_fuzzer.cc). `options` as for Start (only the token is used). "" when the bytes are an
+  // incomplete request.
+  std::string Answer(std::string_view request_bytes, const HttpServerOptions& options);
 
  private:
   struct Impl;
