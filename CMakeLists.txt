@@ -54,7 +54,7 @@ if(BENCHMARKS_ENABLED)
 endif()
 
 # Modules in dependency order (docs/architecture.md). A module folder that does not exist yet is skipped.
-set(KINMOCAP_MODULES util skeleton camera model sim sync calib fusion filter kinematics eval io sinks pipeline)
+set(KINMOCAP_MODULES util skeleton camera model device sim sync calib fusion filter kinematics eval io sinks pipeline)
 foreach(module IN LISTS KINMOCAP_MODULES)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/kinmocap/${module}/CMakeLists.txt")
     add_subdirectory(src/kinmocap/${module})

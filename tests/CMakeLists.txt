@@ -17,6 +17,13 @@ foreach(module IN LISTS KINMOCAP_MODULES)
   endforeach()
 endforeach()
 
+# The device tests load the stand-in libk4a (src/kinmocap/device/standin) by its SONAME path.
+if(TARGET device_connected_devices_test)
+  target_compile_definitions(device_connected_devices_test PRIVATE
+      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>")
+  add_dependencies(device_connected_devices_test kinmocap_k4a_standin)
+endif()
+
 # End-to-end tests: simulator -> full pipeline -> ground truth.
 if(TARGET kinmocap_pipeline)
   file(GLOB integration_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/integration/*_test.cc")

@@ -13,12 +13,13 @@ declare -A allowed=(
   [skeleton]="util"
   [camera]="util skeleton"
   [model]="util skeleton camera"
+  [device]="$base"
   [sim]="$base"
   [sync]="$base" [calib]="$base" [fusion]="$base" [filter]="$base fusion" [kinematics]="$base"
   [eval]="$base sim $peers"
   [io]="$base sim $peers eval"
   [sinks]="$base sim $peers eval io"
-  [pipeline]="$base sim $peers eval io sinks"
+  [pipeline]="$base device sim $peers eval io sinks"
 )
 failures=0 checked=0
 for dir in "$src"/*/; do

@@ -5,7 +5,7 @@ file(GLOB command_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/command
 add_library(kinmocap_commands STATIC ${command_sources})
 add_library(kinmocap::commands ALIAS kinmocap_commands)
 target_include_directories(kinmocap_commands PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline kinmocap::sinks nlohmann_json::nlohmann_json
+target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline kinmocap::sinks kinmocap::device nlohmann_json::nlohmann_json
                                         PRIVATE spdlog::spdlog)
 target_compile_definitions(kinmocap_commands PRIVATE KINMOCAP_VERSION="${PROJECT_VERSION}")
 kinmocap_set_flags(kinmocap_commands)
@@ -13,6 +13,8 @@ kinmocap_set_flags(kinmocap_commands)
 add_executable(kinmocap main.cc)
 target_link_libraries(kinmocap PRIVATE kinmocap::commands CLI11::CLI11 spdlog::spdlog)
 kinmocap_set_flags(kinmocap)
+# The stand-in libk4a comes with every build of the program (no hardware: `kinmocap devices` against it).
+add_dependencies(kinmocap kinmocap_k4a_standin)
 install(TARGETS kinmocap RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT kinmocap_runtime)
 
 if(TESTS_ENABLED)

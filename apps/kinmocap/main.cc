@@ -456,6 +456,22 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   AddStrictFlag(export_command, &export_options.strict);
 
+  // devices
+  kinmocap::DevicesCommandOptions devices_options;
+  CLI::App* devices = app.add_subcommand(
+      "devices",
+      "The Azure Kinect DK / Orbbec Femto devices on this PC: serial, firmware, sync-in / sync-out cables "
+      "and "
+      "the role each gets in a daisy chain (master: only sync-out connected; subordinate: sync-in "
+      "connected). "
+      "Loads the Azure Kinect Sensor SDK (libk4a.so.1.4, or Orbbec's K4A wrapper) at run time; "
+      "KINMOCAP_K4A_LIBRARY names another file (docs/live.md)");
+  devices->add_option("--library",
+                      devices_options.library,
+                      "The libk4a to load (default: $KINMOCAP_K4A_LIBRARY, "
+                      "else libk4a.so.1.4 from the loader's path)");
+  devices->add_flag("--json", devices_options.json, "Print JSON");
+
   // view
   kinmocap::ViewCommandOptions view_options;
   CLI::App* view = app.add_subcommand(
@@ -684,6 +700,7 @@ int main(int argc, char** argv) {
     if (*angles) return Finish(kinmocap::RunAnglesImpl(angles_options, std::cout));
     if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
     if (*view) return Finish(kinmocap::RunViewImpl(view_options, std::cout));
+    if (*devices) return Finish(kinmocap::RunDevicesImpl(devices_options, std::cout));
     if (*overlay) return Finish(kinmocap::RunOverlayImpl(overlay_options, std::cout));
     if (*report) return Finish(kinmocap::RunReportImpl(report_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));

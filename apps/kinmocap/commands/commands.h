@@ -130,6 +130,14 @@ struct ExportCommandOptions {
 };
 Status RunExportImpl(const ExportCommandOptions& options, std::ostream& out);
 
+struct DevicesCommandOptions {
+  std::string library;  // the libk4a to load; empty: $KINMOCAP_K4A_LIBRARY, else libk4a.so.1.4
+  bool json = false;
+};
+// Lists the connected devices through the run-time loaded SDK (device/connected_devices.h); NotFound naming
+// the library and its variable when the SDK is missing. No device connected is not an error.
+Status RunDevicesImpl(const DevicesCommandOptions& options, std::ostream& out);
+
 struct ViewCommandOptions {
   // fused.jsonl, a `fuse` output folder (its fused.jsonl) or a `demo` folder (fused/fused.jsonl, the
   // calibration.json and the sim/ streams beside it).

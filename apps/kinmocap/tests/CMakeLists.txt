@@ -25,6 +25,13 @@ kinmocap_add_test(NAME cli/overlay_command_test SRCS overlay_command_test.cc
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
 kinmocap_add_cli_script_test(commands_test)
 
+# `kinmocap devices` against the stand-in libk4a (src/kinmocap/device/standin): roles from the sync jacks,
+# firmware, warnings, no device, no SDK.
+add_test(NAME cli/devices_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/devices_test.sh $<TARGET_FILE:kinmocap>
+                 $<TARGET_SONAME_FILE:kinmocap_k4a_standin>)
+set_tests_properties(cli/devices_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 300)
+
 # The board calibration commands (issue 5): simulate-board -> calibrate --board against the truth, real
 # stereo images, a real recording, bad input.
 kinmocap_add_cli_script_test(board_commands_test)

@@ -1,0 +1,17 @@
+# kinmocap_device: the vendors' SDKs loaded at run time (dlopen), behind a small C++ interface.
+file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
+kinmocap_add_library(NAME device
+  SRCS ${sources}
+  PUBLIC_LINK_LIBS kinmocap::camera
+  PRIVATE_LINK_LIBS ${CMAKE_DL_LIBS})
+
+# The stand-in libk4a (standin/k4a_standin.cc: kinmocap's own emulation, no hardware), built as
+# libk4a.so.1.4 with the real SONAME in a folder of its own; tests and `kinmocap devices` find it through
+# KINMOCAP_K4A_LIBRARY. Not installed.
+add_library(kinmocap_k4a_standin SHARED standin/k4a_standin.cc)
+target_include_directories(kinmocap_k4a_standin PRIVATE ${PROJECT_SOURCE_DIR}/src)
+set_target_properties(kinmocap_k4a_standin PROPERTIES
+  OUTPUT_NAME k4a VERSION 1.4.1 SOVERSION 1.4
+  LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"
+  CXX_VISIBILITY_PRESET hidden)
+kinmocap_set_flags(kinmocap_k4a_standin)
