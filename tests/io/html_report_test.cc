@@ -8,6 +8,8 @@
 
 #include "kinmocap/io/tables.h"
 
+#include "io/quoted_after.h"
+
 #include <cmath>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -144,18 +146,6 @@ std::string SummaryCell(const std::string& html, const std::string& id) {
   const std::size_t end = html.find('<', start);
   return end == std::string::npos || html.compare(end, 5, "</td>") != 0 ? "(no cell " + id + ")"
                                                                         : html.substr(start, end - start);
-}
-
-// The value of every `prefix"..."` in `text` (prefix ends with the opening quote).
-std::vector<std::string> QuotedAfter(const std::string& text, const std::string& prefix) {
-  std::vector<std::string> values;
-  for (std::size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at + 1)) {
-    const std::size_t start = at + prefix.size();
-    const std::size_t end = text.find('"', start);
-    if (end == std::string::npos) break;
-    values.push_back(text.substr(start, end - start));
-  }
-  return values;
 }
 
 TEST(FusedTimeline, CountsDevicesConfidenceAndBoneLengthsPerFrame) {

@@ -4,6 +4,8 @@
 // bar and heat-strip plots draw one bar / cells per value, and nothing refers to a URL.
 #include "kinmocap/io/svg_plot.h"
 
+#include "io/quoted_after.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -28,18 +30,6 @@ std::string Point(double x, double y) {
 }
 
 // The d attributes of the series paths, in order.
-// (std::string::find, not std::regex: GCC 12 warns inside <regex> under the sanitizers' -O1 and -Werror.)
-std::vector<std::string> QuotedAfter(const std::string& text, const std::string& prefix) {
-  std::vector<std::string> values;
-  for (std::size_t at = text.find(prefix); at != std::string::npos; at = text.find(prefix, at + 1)) {
-    const std::size_t start = at + prefix.size();
-    const std::size_t end = text.find('"', start);
-    if (end == std::string::npos) break;
-    values.push_back(text.substr(start, end - start));
-  }
-  return values;
-}
-
 std::vector<std::string> PathData(const std::string& svg) { return QuotedAfter(svg, "<path d=\""); }
 
 std::size_t Count(const std::string& text, const std::string& what) {
