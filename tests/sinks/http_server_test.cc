@@ -165,6 +165,17 @@ TEST(HttpServerOptionsTest, ExposingTheServerNeedsAToken) {
   EXPECT_FALSE(IsLoopbackAddress("0.0.0.0"));
 }
 
+TEST(HttpServerStartTest, AServerStartsOnce) {
+  HttpServer server;
+  HttpServerOptions options;
+  options.port = 0;
+  ASSERT_TRUE(server.Start(options).ok());
+  EXPECT_FALSE(server.Start(options).ok());
+  server.Stop();
+  server.Stop();  // idempotent
+  EXPECT_FALSE(server.Start(options).ok());
+}
+
 TEST(HttpServerStartTest, APortInUseIsAnErrorNamingIt) {
   HttpServer first;
   first.AddResource("/", {"text/plain", std::make_shared<const std::string>("x")});

@@ -73,7 +73,8 @@ StatusOr<ViewInputs> ResolveInputs(const ViewCommandOptions& command) {
         }
       }
     }
-    if (inputs.streams.empty() && !inputs.calib.empty() &&
+    // The demo's streams only with the demo's calibration (found beside the take, not named by --calib).
+    if (inputs.streams.empty() && command.calib.empty() && !inputs.calib.empty() &&
         fs::is_directory(inputs.calib.parent_path() / "sim")) {
       inputs.streams = StreamsIn(inputs.calib.parent_path() / "sim");
       if (!inputs.streams.empty()) {

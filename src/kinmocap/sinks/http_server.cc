@@ -81,6 +81,7 @@ struct HttpServer::Impl {
   std::atomic<int> connections{0};
   std::atomic<std::uint64_t> requests{0}, responses_ok{0}, responses_refused{0};
   bool started = false;
+  bool stopped = false;  // after Stop: a server starts once
   asio::io_context io{1};
   std::unique_ptr<tcp::acceptor> acceptor;  // destroyed before the io_context
   std::thread thread;
@@ -224,7 +225,9 @@ void HttpServer::AddResource(const std::string& path, HttpResource resource) {
 }
 
 StatusOr<std::uint16_t> HttpServer::Start(const HttpServerOptions& options) {
-  if (impl_->started) return FailedPreconditionError("the HTTP server is already started");
+  if (impl_->started || impl_->stopped) {
+    return FailedPreconditionError("the HTTP server is already started (a server starts once)");
+  }
   KINMOCAP_RETURN_IF_ERROR(options.Check());
   Impl& s = *impl_;
   s.options = options;
@@ -260,6 +263,7 @@ void HttpServer::Stop() {
   s.io.stop();
   if (s.thread.joinable()) s.thread.join();
   s.started = false;
+  s.stopped = true;
 }
 
 std::string HttpServer::Answer(std::string_view request_bytes, const HttpServerOptions& options) {

@@ -66,7 +66,7 @@ class HttpServer {
   // Adds or replaces a resource (before Start; the path starts with '/').
   void AddResource(const std::string& path, HttpResource resource);
 
-  // Binds and starts serving on a background thread; returns the bound port.
+  // Binds and starts serving on a background thread; returns the bound port. Once per server.
   StatusOr<std::uint16_t> Start(const HttpServerOptions& options);
   // Closes the listener and every connection, joins the thread. Idempotent.
   void Stop();

@@ -9,7 +9,7 @@
 // master camera, Y left) maps as x_json = y_w, y_json = z_w, z_json = x_w
 // (a cyclic permutation, right-handed; the same as the BVH export's).
 // Positions are integers in mm (1 mm is below what anyone sees on screen and
-// keeps a 1-minute 3-device take near 3 MB).
+// keeps a 1-minute 3-device take near 3.5 MB).
 //
 // Example:
 //   ViewerTake take;
