@@ -89,7 +89,21 @@ struct HttpServer::Impl {
   struct Session;
   void Accept();
   http::response<http::string_body> Respond(const http::request<http::string_body>& request);
+  // The one 400 for a request the parser refused (malformed, or over the limits); closes the connection.
+  http::response<http::string_body> BadRequest(const beast::error_code& error);
 };
+
+http::response<http::string_body> HttpServer::Impl::BadRequest(const beast::error_code& error) {
+  ++responses_refused;
+  http::response<http::string_body> response;
+  response.result(http::status::bad_request);
+  response.version(11);
+  response.set(http::field::content_type, "text/plain; charset=utf-8");
+  response.body() = "bad request: " + error.message() + "\n";
+  response.keep_alive(false);
+  response.prepare_payload();
+  return response;
+}
 
 struct HttpServer::Impl::Session : std::enable_shared_from_this<Session> {
   Session(Impl* server_in, tcp::socket socket) : server(server_in), stream(std::move(socket)) {}
@@ -121,14 +135,7 @@ struct HttpServer::Impl::Session : std::enable_shared_from_this<Session> {
     }
     if (error) {
       // A malformed or oversized request: one 400, then the connection is closed.
-      ++server->responses_refused;
-      response = {};
-      response.result(http::status::bad_request);
-      response.version(11);
-      response.set(http::field::content_type, "text/plain; charset=utf-8");
-      response.body() = "bad request: " + error.message() + "\n";
-      response.keep_alive(false);
-      response.prepare_payload();
+      response = server->BadRequest(error);
       Write(false);
       return;
     }
@@ -288,12 +295,7 @@ std::string HttpServer::Answer(std::string_view request_bytes, const HttpServerO
   }
   http::response<http::string_body> response;
   if (error && error != http::error::need_more) {
-    ++s.responses_refused;
-    response.result(http::status::bad_request);
-    response.version(11);
-    response.set(http::field::content_type, "text/plain; charset=utf-8");
-    response.body() = "bad request: " + error.message() + "\n";
-    response.prepare_payload();
+    response = s.BadRequest(error);
   } else if (!parser.is_done()) {
     return "";
   } else {
