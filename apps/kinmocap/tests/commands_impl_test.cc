@@ -51,6 +51,21 @@ class Commands : public ::testing::Test {
     return streams;
   }
 
+  // The take calibrated (dir_/calib.json) and fused into `out_dir`; the fuse options used.
+  FuseCommandOptions CalibrateAndFuse(const fs::path& out_dir) {
+    std::ostringstream out;
+    CalibrateCommandOptions calibrate;
+    calibrate.streams = Streams();
+    calibrate.out = dir_ / "calib.json";
+    EXPECT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
+    FuseCommandOptions fuse;
+    fuse.streams = Streams();
+    fuse.calib = calibrate.out;
+    fuse.out_dir = out_dir;
+    EXPECT_TRUE(RunFuseImpl(fuse, out).ok()) << out.str();
+    return fuse;
+  }
+
   static nlohmann::json ReadJson(const fs::path& path) {
     StatusOr<std::string> text = ReadFileToString(path);
     EXPECT_TRUE(text.ok()) << text.status().ToString();
@@ -171,16 +186,8 @@ TEST_F(Commands, CalibrateFuseAnglesEvalMeetTheTruth) {
 // The visual report of a fused take: every plot, the summary's numbers (those of the fused stream), the
 // inputs untouched; a demo-style folder (fused/ inside) works too; bad input is one error naming the file.
 TEST_F(Commands, ReportShowsTheFusedTake) {
-  std::ostringstream out;
-  CalibrateCommandOptions calibrate;
-  calibrate.streams = Streams();
-  calibrate.out = dir_ / "calib.json";
-  ASSERT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
-  FuseCommandOptions fuse;
-  fuse.streams = Streams();
-  fuse.calib = calibrate.out;
-  fuse.out_dir = dir_ / "take" / "fused";  // as demo lays it out
-  ASSERT_TRUE(RunFuseImpl(fuse, out).ok()) << out.str();
+  const FuseCommandOptions fuse = CalibrateAndFuse(dir_ / "take" / "fused");  // as demo lays it out
+  ASSERT_FALSE(HasFailure());
   auto digest = [&]() {
     std::string all;
     for (const char* name : {"fused.jsonl", "angles.csv", "sync_report.json", "quality.json"}) {
@@ -268,15 +275,8 @@ TEST_F(Commands, ReportShowsTheFusedTake) {
 // reader) holds the TRC's positions, kinmocap's sigma as residual, and the contributing devices.
 TEST_F(Commands, ExportsRoundTripThroughTheC3dReader) {
   std::ostringstream out;
-  CalibrateCommandOptions calibrate;
-  calibrate.streams = Streams();
-  calibrate.out = dir_ / "calib.json";
-  ASSERT_TRUE(RunCalibrateImpl(calibrate, out).ok()) << out.str();
-  FuseCommandOptions fuse;
-  fuse.streams = Streams();
-  fuse.calib = calibrate.out;
-  fuse.out_dir = dir_ / "fused";
-  ASSERT_TRUE(RunFuseImpl(fuse, out).ok());
+  const FuseCommandOptions fuse = CalibrateAndFuse(dir_ / "fused");
+  ASSERT_FALSE(HasFailure());
   const fs::path fused = fuse.out_dir / "fused.jsonl";
 
   ExportCommandOptions trc;
