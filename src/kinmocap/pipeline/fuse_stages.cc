@@ -282,7 +282,8 @@ class SetAssembler {
   std::vector<Cursor> cursors_;
 };
 
-// Angles and 2-D projections of one fused frame (one row per body each).
+}  // namespace
+
 void AnglesAndProjections(const FusedFrame& frame,
                           const std::optional<CameraIntrinsics>& intrinsics,
                           std::vector<AngleRow>* angles,
@@ -302,8 +303,6 @@ void AnglesAndProjections(const FusedFrame& frame,
     projections->push_back(row);
   }
 }
-
-}  // namespace
 
 // Synchronization from the timelines, reading the motion window only if an estimate needs it.
 StatusOr<SessionSync> SynchronizeSources(const std::vector<DeviceStream>& timelines,

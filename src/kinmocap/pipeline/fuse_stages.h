@@ -34,6 +34,7 @@
 
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -119,6 +120,13 @@ class FuseSink {
                      const std::vector<AngleRow>& angles,
                      const std::vector<ProjectionRow>& projections) = 0;
 };
+
+// Angles and 2-D projections of one fused frame, one row per body each (projections only with the master's
+// colour intrinsics): what every fuse sink gets with the frame.
+void AnglesAndProjections(const FusedFrame& frame,
+                          const std::optional<CameraIntrinsics>& intrinsics,
+                          std::vector<AngleRow>* angles,
+                          std::vector<ProjectionRow>* projections);
 
 // Keeps everything in memory (FuseSessionResult's fused, angles, projections).
 class MemoryFuseSink final : public FuseSink {

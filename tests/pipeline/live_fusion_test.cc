@@ -1,0 +1,113 @@
+// The live path's stages (OnlineSynchronizer -> LiveFusion) against the offline fuse with the causal filter:
+// on a rig whose frames all arrive, they must give the very same fused stream, bit for bit.
+#include "kinmocap/pipeline/live_fusion.h"
+
+#include "kinmocap/io/fused_stream.h"
+#include "kinmocap/pipeline/session.h"
+#include "kinmocap/sim/simulator.h"
+#include "kinmocap/sync/online_synchronizer.h"
+
+#include <algorithm>
+#include <gtest/gtest.h>
+#include <random>
+
+namespace kinmocap {
+namespace {
+
+RigCalibration TrueRig(const GroundTruth& truth) {
+  RigCalibration rig;
+  rig.master_color_from_master_depth = truth.master_color_from_master_depth;
+  for (const DeviceGroundTruth& device : truth.devices) {
+    DeviceExtrinsics extrinsics;
+    extrinsics.serial = device.serial;
+    extrinsics.role = device.role;
+    extrinsics.master_depth_from_device_depth = device.master_depth_from_device_depth;
+    rig.devices.push_back(extrinsics);
+  }
+  return rig;
+}
+
+TEST(LiveFusion, OnlineSetsFusedLiveEqualTheOfflineCausalFuse) {
+  SimulatorOptions options = *PresetByName("two_people");
+  options.duration_s = 6.0;
+  const SimulationResult sim = Simulate(options);
+  const RigCalibration rig = TrueRig(sim.truth);
+
+  const FuseSessionOptions fuse_options = LiveFuseOptions();
+  StatusOr<FuseSessionResult> offline = FuseSession(sim.streams, rig, fuse_options);
+  ASSERT_TRUE(offline.ok()) << offline.status().ToString();
+
+  // The same frames as a live rig delivers them: interleaved by host arrival (capture time + a tracker
+  // latency that differs per device, with noise).
+  struct Arrival {
+    LiveBodyFrame frame;
+    std::int64_t host_us;
+  };
+  std::vector<Arrival> arrivals;
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> noise(0, 6000);
+  std::vector<DeviceInfo> devices;
+  for (std::size_t d = 0; d < sim.streams.size(); ++d) {
+    devices.push_back(sim.streams[d].info);
+    std::int64_t sequence = 0;
+    for (const BodyFrame& frame : sim.streams[d].frames) {
+      Arrival a{{frame, sequence++, 0, 15000 + 3000 * static_cast<std::int64_t>(d)}, 0};
+      a.frame.frame.device_index = static_cast<int>(d);
+      a.host_us = frame.device_timestamp.count() + a.frame.tracker_latency_us + noise(rng);
+      a.frame.host_timestamp_us = a.host_us;
+      arrivals.push_back(std::move(a));
+    }
+  }
+  std::stable_sort(arrivals.begin(), arrivals.end(), [](const Arrival& a, const Arrival& b) {
+    return a.host_us < b.host_us;
+  });
+
+  OnlineSynchronizer sync(devices, OnlineSyncOptions());
+  StatusOr<std::unique_ptr<LiveFusion>> fusion = LiveFusion::Create(devices, rig, fuse_options);
+  ASSERT_TRUE(fusion.ok()) << fusion.status().ToString();
+  FusedSession live;
+  live.device_serials = offline->fused.device_serials;
+  std::vector<AngleRow> live_angles;
+  auto take = [&](std::vector<OnlineSet> sets) {
+    for (const OnlineSet& set : sets) {
+      const LiveFusion::Output& out = (*fusion)->Fuse(set.timestamp_us, set.BodyFrames());
+      live.frames.push_back(out.fused);
+      live_angles.insert(live_angles.end(), out.angles.begin(), out.angles.end());
+    }
+  };
+  for (const Arrival& a : arrivals) {
+    sync.Add(a.frame, a.host_us);
+    take(sync.Poll(a.host_us));
+  }
+  take(sync.Flush(arrivals.back().host_us + 1));
+
+  ASSERT_EQ(live.frames.size(), offline->fused.frames.size());
+  EXPECT_GT(live.frames.size(), 150u);
+  EXPECT_EQ(sync.stats().timed_out, 0);
+  // Bit for bit: the JSON lines print every float exactly.
+  EXPECT_EQ(FusedSessionToJsonLines(live), FusedSessionToJsonLines(offline->fused));
+  ASSERT_EQ(live_angles.size(), offline->angles.size());
+  for (std::size_t i = 0; i < live_angles.size(); ++i) {
+    EXPECT_EQ(live_angles[i].timestamp, offline->angles[i].timestamp);
+    EXPECT_EQ(live_angles[i].person_id, offline->angles[i].person_id);
+  }
+}
+
+TEST(LiveFusion, RefusesTheTwoSidedFilterAndUnknownDevices) {
+  SimulatorOptions options = DefaultPreset();
+  options.duration_s = 1.0;
+  const SimulationResult sim = Simulate(options);
+  std::vector<DeviceInfo> devices;
+  for (const DeviceStream& stream : sim.streams) devices.push_back(stream.info);
+  FuseSessionOptions offline_options;  // two-sided filter
+  StatusOr<std::unique_ptr<LiveFusion>> refused =
+      LiveFusion::Create(devices, TrueRig(sim.truth), offline_options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("causal"), std::string::npos);
+  RigCalibration partial = TrueRig(sim.truth);
+  partial.devices.pop_back();
+  EXPECT_FALSE(LiveFusion::Create(devices, partial, LiveFuseOptions()).ok());
+}
+
+}  // namespace
+}  // namespace kinmocap
