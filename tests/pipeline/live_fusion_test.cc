@@ -83,6 +83,10 @@ TEST(LiveFusion, OnlineSetsFusedLiveEqualTheOfflineCausalFuse) {
 
   ASSERT_EQ(live.frames.size(), offline->fused.frames.size());
   EXPECT_GT(live.frames.size(), 150u);
+  // Both people of the take, fused by kinmocap's rule (not the paper's one-person rule).
+  std::size_t bodies = 0;
+  for (const FusedFrame& frame : live.frames) bodies += frame.bodies.size();
+  EXPECT_GT(static_cast<double>(bodies) / static_cast<double>(live.frames.size()), 1.9);
   EXPECT_EQ(sync.stats().timed_out, 0);
   // Bit for bit: the JSON lines print every float exactly.
   EXPECT_EQ(FusedSessionToJsonLines(live), FusedSessionToJsonLines(offline->fused));

@@ -12,6 +12,7 @@ namespace kinmocap {
 
 FuseSessionOptions LiveFuseOptions() {
   FuseSessionOptions options;
+  options.fusion.method = FusionMethod::kKinmocap;
   options.causal_filter = true;
   options.filter = LiveFusedStreamFilterOptions();
   return options;

@@ -30,7 +30,8 @@
 
 namespace kinmocap {
 
-// FuseSessionOptions for a live stream: causal filter with LiveFusedStreamFilterOptions().
+// FuseSessionOptions for a live stream: kinmocap's robust fusion, then the causal filter with
+// LiveFusedStreamFilterOptions().
 FuseSessionOptions LiveFuseOptions();
 
 class LiveFusion {
