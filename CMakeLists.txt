@@ -14,6 +14,7 @@ option(BENCHMARKS_ENABLED "Build the Google Benchmark executables" ON)
 option(FUZZERS_ENABLED "Build libFuzzer targets (needs clang)" OFF)
 option(ASAN_ENABLED "Build with AddressSanitizer" OFF)
 option(UBSAN_ENABLED "Build with UndefinedBehaviorSanitizer" OFF)
+option(TSAN_ENABLED "Build with ThreadSanitizer (not together with ASAN_ENABLED)" OFF)
 option(WERROR_ENABLED "Treat compiler warnings as errors" OFF)
 option(CCACHE_ENABLED "Use ccache when it is installed" ON)
 

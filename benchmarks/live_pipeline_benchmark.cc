@@ -107,7 +107,8 @@ void BM_LiveAddedLatency(benchmark::State& state) {
   state.counters["max_us"] = *std::max_element(per_set_us.begin(), per_set_us.end());
   state.counters["bodies_per_set"] =
       static_cast<double>(bodies) / static_cast<double>(std::max<std::int64_t>(1, sets));
-  state.counters["devices_per_set"] = static_cast<double>(present) / static_cast<double>(std::max<std::int64_t>(1, sets));
+  state.counters["devices_per_set"] =
+      static_cast<double>(present) / static_cast<double>(std::max<std::int64_t>(1, sets));
   state.counters["sets_timed"] = static_cast<double>(per_set_us.size());
 }
 BENCHMARK(BM_LiveAddedLatency)->Arg(2)->Arg(4)->Arg(8)->Unit(benchmark::kMillisecond);

@@ -91,4 +91,9 @@ const RobustFusionStats& LiveFusion::robust_stats() const {
   return impl_->fuser ? impl_->fuser->stats() : kNone;
 }
 
+const TemporalFilterSummary& LiveFusion::filter_summary() const {
+  static const TemporalFilterSummary kNone;
+  return impl_->filter ? impl_->filter->summary() : kNone;
+}
+
 }  // namespace kinmocap

@@ -17,6 +17,7 @@
 #pragma once
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/filter/temporal_filter.h"
 #include "kinmocap/fusion/robust_fusion.h"
 #include "kinmocap/io/tables.h"
 #include "kinmocap/model/fused_body.h"
@@ -54,6 +55,7 @@ class LiveFusion {
   const Output& Fuse(std::int64_t timestamp_us, const std::vector<const BodyFrame*>& frames);
 
   const RobustFusionStats& robust_stats() const;
+  const TemporalFilterSummary& filter_summary() const;
   std::int64_t sets() const { return sets_; }
 
  private:
