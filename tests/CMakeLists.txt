@@ -23,6 +23,12 @@ if(TARGET device_connected_devices_test)
       KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>")
   add_dependencies(device_connected_devices_test kinmocap_k4a_standin)
 endif()
+if(TARGET device_live_rig_test)
+  target_compile_definitions(device_live_rig_test PRIVATE
+      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
+      KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>")
+  add_dependencies(device_live_rig_test kinmocap_k4a_standin kinmocap_k4abt_standin)
+endif()
 
 # End-to-end tests: simulator -> full pipeline -> ground truth.
 if(TARGET kinmocap_pipeline)

@@ -1,9 +1,8 @@
 #include "kinmocap/util/bounded_queue.h"
 
-#include <gtest/gtest.h>
-
 #include <atomic>
 #include <chrono>
+#include <gtest/gtest.h>
 #include <thread>
 #include <vector>
 

@@ -2,8 +2,8 @@
 file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cc")
 kinmocap_add_library(NAME device
   SRCS ${sources}
-  PUBLIC_LINK_LIBS kinmocap::camera
-  PRIVATE_LINK_LIBS ${CMAKE_DL_LIBS})
+  PUBLIC_LINK_LIBS kinmocap::camera kinmocap::model
+  PRIVATE_LINK_LIBS ${CMAKE_DL_LIBS} Threads::Threads)
 
 # The stand-in libk4a (standin/k4a_standin.cc: kinmocap's own emulation, no hardware), built as
 # libk4a.so.1.4 with the real SONAME in a folder of its own; tests and `kinmocap devices` find it through
@@ -15,3 +15,14 @@ set_target_properties(kinmocap_k4a_standin PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"
   CXX_VISIBILITY_PRESET hidden)
 kinmocap_set_flags(kinmocap_k4a_standin)
+
+# The stand-in libk4abt (standin/k4abt_standin.cc), built as libk4abt.so.1.1 with the real SONAME beside the
+# stand-in libk4a, and linked against it as the real tracker is linked against libk4a.so.1.4. Not installed.
+add_library(kinmocap_k4abt_standin SHARED standin/k4abt_standin.cc)
+target_include_directories(kinmocap_k4abt_standin PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(kinmocap_k4abt_standin PRIVATE kinmocap_k4a_standin)
+set_target_properties(kinmocap_k4abt_standin PROPERTIES
+  OUTPUT_NAME k4abt VERSION 1.1.2 SOVERSION 1.1
+  LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"
+  CXX_VISIBILITY_PRESET hidden)
+kinmocap_set_flags(kinmocap_k4abt_standin)

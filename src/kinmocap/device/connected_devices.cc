@@ -21,8 +21,9 @@ std::string SignatureName(k4a::k4a_firmware_signature_t signature) {
   return "unknown (" + std::to_string(static_cast<int>(signature)) + ")";
 }
 
-// Serial of an open device: the size first (the SDK reports it with the NUL), then the text.
-StatusOr<std::string> Serial(const K4aApi& api, k4a::k4a_device_t device, std::uint32_t index) {
+}  // namespace
+
+StatusOr<std::string> ReadDeviceSerial(const K4aApi& api, k4a::k4a_device_t device, std::uint32_t index) {
   std::size_t size = 0;
   const k4a::k4a_buffer_result_t probe = api.device_get_serialnum(device, nullptr, &size);
   if (probe != k4a::K4A_BUFFER_RESULT_TOO_SMALL || size == 0 || size > 256) {
@@ -35,8 +36,6 @@ StatusOr<std::string> Serial(const K4aApi& api, k4a::k4a_device_t device, std::u
   serial.resize(std::min(serial.size(), serial.find('\0')));
   return serial;
 }
-
-}  // namespace
 
 std::string FirmwareVersionText(const FirmwareVersion& version) {
   return std::to_string(version.major) + "." + std::to_string(version.minor) + "." +
@@ -62,7 +61,7 @@ StatusOr<std::vector<ConnectedDevice>> ListConnectedDevices(const K4aLibrary& k4
     ConnectedDevice info;
     info.index = index;
     Status status = Status::Ok();
-    if (StatusOr<std::string> serial = Serial(api, device, index); serial.ok()) {
+    if (StatusOr<std::string> serial = ReadDeviceSerial(api, device, index); serial.ok()) {
       info.serial = *serial;
     } else {
       status = serial.status();

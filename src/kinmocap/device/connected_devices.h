@@ -42,6 +42,9 @@ struct ConnectedDevice {
 // The role the jacks give (see the top of this file).
 DeviceRole RoleFromSyncJacks(bool sync_in, bool sync_out);
 
+// The serial of an open device (the SDK's size probe, then the text); errors name the k4a index.
+StatusOr<std::string> ReadDeviceSerial(const K4aApi& api, k4a::k4a_device_t device, std::uint32_t index);
+
 // Every device the SDK reports, opened one at a time and closed again. A device that cannot be opened (in use
 // by another program, or unplugged meanwhile) is an error naming its index.
 StatusOr<std::vector<ConnectedDevice>> ListConnectedDevices(const K4aLibrary& k4a);

@@ -1,8 +1,9 @@
 #include "kinmocap/device/k4a_library.h"
 
+#include "kinmocap/device/shared_library.h"
+
 #include <cstdlib>
 #include <dlfcn.h>
-#include <type_traits>
 
 namespace kinmocap {
 
@@ -12,25 +13,14 @@ StatusOr<std::shared_ptr<const K4aLibrary>> K4aLibrary::Load(const std::string& 
   if (name.empty()) name = variable != nullptr && *variable != '\0' ? variable : kK4aLibraryName;
   const std::string hint =
       std::string(" (install the SDK, docs/live.md, or set ") + kK4aLibraryVariable + " to its path)";
-  dlerror();
-  void* handle = dlopen(name.c_str(), RTLD_NOW | RTLD_LOCAL);
-  if (handle == nullptr) {
-    const char* why = dlerror();
-    return NotFoundError("cannot load the Azure Kinect Sensor SDK '" + name +
-                         "': " + (why ? why : "not found") + hint);
-  }
+  KINMOCAP_ASSIGN_OR_RETURN(void* handle,
+                            device_internal::OpenSharedLibrary(name, "the Azure Kinect Sensor SDK", hint));
   std::shared_ptr<K4aLibrary> loaded(new K4aLibrary());
   loaded->handle_ = handle;
   loaded->name_ = name;
-  const auto resolve = [&](const char* symbol, auto* function) -> Status {
-    dlerror();
-    void* address = dlsym(handle, symbol);
-    if (address == nullptr) {
-      return FailedPreconditionError(
-          "'" + name + "' is not a usable Azure Kinect Sensor SDK 1.4: it has no " + symbol + hint);
-    }
-    *function = reinterpret_cast<std::remove_pointer_t<decltype(function)>>(address);
-    return Status::Ok();
+  const std::string unusable = "'" + name + "' is not a usable Azure Kinect Sensor SDK 1.4: it has no ";
+  const auto resolve = [&](const char* symbol, auto* function) {
+    return device_internal::ResolveFunction(handle, symbol, unusable, hint, function);
   };
   K4aApi& api = loaded->api_;
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_installed_count", &api.device_get_installed_count));
@@ -39,13 +29,22 @@ StatusOr<std::shared_ptr<const K4aLibrary>> K4aLibrary::Load(const std::string& 
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_serialnum", &api.device_get_serialnum));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_version", &api.device_get_version));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_sync_jack", &api.device_get_sync_jack));
-  loaded->standin_ = dlsym(handle, "kinmocap_k4a_standin_marker") != nullptr;
-  Dl_info info{};
-  if (dladdr(reinterpret_cast<void*>(api.device_open), &info) != 0 && info.dli_fname != nullptr) {
-    loaded->path_ = info.dli_fname;
-  } else {
-    loaded->path_ = name;
-  }
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_raw_calibration", &api.device_get_raw_calibration));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_calibration", &api.device_get_calibration));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_start_cameras", &api.device_start_cameras));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_stop_cameras", &api.device_stop_cameras));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_start_imu", &api.device_start_imu));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_stop_imu", &api.device_stop_imu));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_capture", &api.device_get_capture));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_get_imu_sample", &api.device_get_imu_sample));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_device_set_color_control", &api.device_set_color_control));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_release", &api.capture_release));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_get_depth_image", &api.capture_get_depth_image));
+  KINMOCAP_RETURN_IF_ERROR(
+      resolve("k4a_image_get_device_timestamp_usec", &api.image_get_device_timestamp_usec));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_release", &api.image_release));
+  loaded->standin_ = device_internal::FindSymbol(handle, "kinmocap_k4a_standin_marker") != nullptr;
+  loaded->path_ = device_internal::LoadedPath(reinterpret_cast<const void*>(api.device_open), name);
   return std::shared_ptr<const K4aLibrary>(std::move(loaded));
 }
 

@@ -42,6 +42,19 @@ struct K4aApi {
   k4a::k4a_device_get_serialnum_fn device_get_serialnum = nullptr;
   k4a::k4a_device_get_version_fn device_get_version = nullptr;
   k4a::k4a_device_get_sync_jack_fn device_get_sync_jack = nullptr;
+  k4a::k4a_device_get_raw_calibration_fn device_get_raw_calibration = nullptr;
+  k4a::k4a_device_get_calibration_fn device_get_calibration = nullptr;
+  k4a::k4a_device_start_cameras_fn device_start_cameras = nullptr;
+  k4a::k4a_device_stop_cameras_fn device_stop_cameras = nullptr;
+  k4a::k4a_device_start_imu_fn device_start_imu = nullptr;
+  k4a::k4a_device_stop_imu_fn device_stop_imu = nullptr;
+  k4a::k4a_device_get_capture_fn device_get_capture = nullptr;
+  k4a::k4a_device_get_imu_sample_fn device_get_imu_sample = nullptr;
+  k4a::k4a_device_set_color_control_fn device_set_color_control = nullptr;
+  k4a::k4a_capture_release_fn capture_release = nullptr;
+  k4a::k4a_capture_get_depth_image_fn capture_get_depth_image = nullptr;
+  k4a::k4a_image_get_device_timestamp_usec_fn image_get_device_timestamp_usec = nullptr;
+  k4a::k4a_image_release_fn image_release = nullptr;
 };
 
 class K4aLibrary {

@@ -58,7 +58,8 @@ class BoundedQueue {
   template <typename Rep, typename Period>
   PopResult Pop(T* item, std::chrono::duration<Rep, Period> timeout) {
     std::unique_lock<std::mutex> lock(mutex_);
-    if (!ready_.wait_for(lock, timeout, [&] { return closed_ || !items_.empty(); })) return PopResult::kTimeout;
+    if (!ready_.wait_for(lock, timeout, [&] { return closed_ || !items_.empty(); }))
+      return PopResult::kTimeout;
     if (items_.empty()) return PopResult::kClosed;
     *item = std::move(items_.front());
     items_.pop_front();

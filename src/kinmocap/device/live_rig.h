@@ -1,0 +1,206 @@
+// File: live_rig.h
+// -----------------------------------------------------------------------------
+// The live rig: every connected Azure Kinect DK / Femto device of one daisy
+// chain driven through the run-time loaded SDKs (device/k4a_library.h,
+// device/k4abt_library.h), each with its own body tracker, delivering body
+// frames, IMU samples and events to bounded queues that never block a capture
+// thread (util/bounded_queue.h, model/live_frame.h).
+//
+// It follows Microsoft's multi-device synchronization rules (docs "Synchronize
+// multiple Azure Kinect DK devices", ../shared/reference/live-and-outputs.md,
+// docs/live.md "Live rig"): the master is the device with only its sync-out
+// cable connected, every other device is a subordinate with its sync-in cable
+// connected; every subordinate is started before the master; the master runs
+// its colour camera; every device uses manual colour exposure (set before the
+// start) and the same depth mode and frame rate; the depth captures of the
+// devices are offset from each other by delay_step_us (default 160 µs, the
+// minimum Microsoft recommends against laser interference), either through
+// depth_delay_off_color_usec or subordinate_delay_off_master_usec.
+//
+// Threads, per device: a capture thread (k4a_device_get_capture -> the
+// device's tracker; when the tracker's queue is full the capture is dropped and
+// counted, never waited for), a tracker thread (k4abt_tracker_pop_result ->
+// frames()), an IMU thread (-> imu()). A device that stops delivering
+// (K4A_WAIT_RESULT_FAILED, or silent for lost_after_s) is reported lost, closed,
+// reopened by its serial every 0.5 s and restarted in its role; its first
+// capture after that is a "rejoined" event (its clock alignment must then be
+// re-estimated: a restarted device's timestamps may jump).
+//
+// Example:
+//   KINMOCAP_ASSIGN_OR_RETURN(std::shared_ptr<const K4aLibrary> k4a, K4aLibrary::Load());
+//   KINMOCAP_ASSIGN_OR_RETURN(std::shared_ptr<const K4abtLibrary> k4abt, K4abtLibrary::Load(k4a));
+//   LiveRigOptions options;  options.delay_scheme = DelayScheme::kSubordinateDelay;
+//   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveRig> rig, LiveRig::Open(k4a, k4abt, options));
+//   KINMOCAP_RETURN_IF_ERROR(rig->Start());
+//   LiveBodyFrame frame;
+//   while (rig->frames().Pop(&frame, std::chrono::milliseconds(100)) != PopResult::kClosed) { ... }
+//   rig->Stop();
+#pragma once
+
+#include "kinmocap/camera/device.h"
+#include "kinmocap/device/connected_devices.h"
+#include "kinmocap/device/k4a_library.h"
+#include "kinmocap/device/k4abt_library.h"
+#include "kinmocap/model/live_frame.h"
+#include "kinmocap/util/bounded_queue.h"
+#include "kinmocap/util/status.h"
+
+#include <atomic>
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace kinmocap {
+
+// How the devices' depth captures are offset: device i (session order, master = 0) by i * delay_step_us,
+// through depth_delay_off_color_usec (every device, master included), or subordinate_delay_off_master_usec
+// (subordinates only; the master's depth stays at its colour).
+enum class DelayScheme { kDepthDelay, kSubordinateDelay };
+std::string_view DelaySchemeName(DelayScheme scheme);  // "depth", "subordinate"
+std::optional<DelayScheme> DelaySchemeFromName(std::string_view name);
+
+// K4ABT_TRACKER_PROCESSING_MODE_GPU / _CPU / _GPU_CUDA / _GPU_TENSORRT.
+enum class TrackerProcessingMode { kGpu, kCpu, kCuda, kTensorRt };
+std::string_view TrackerProcessingModeName(TrackerProcessingMode mode);  // "gpu", "cpu", "cuda", "tensorrt"
+std::optional<TrackerProcessingMode> TrackerProcessingModeFromName(
+    std::string_view name);  // case-insensitive
+
+// The body tracker's network: the SDK's default (full) model, or the lite one shipped beside it
+// (kLiteModelFile), faster and less accurate.
+enum class TrackerModel { kFull, kLite };
+std::string_view TrackerModelName(TrackerModel model);  // "full", "lite"
+std::optional<TrackerModel> TrackerModelFromName(std::string_view name);
+inline constexpr char kLiteModelFile[] = "dnn_model_2_0_lite_op11.onnx";
+
+// K4ABT_SENSOR_ORIENTATION_*: how the device is mounted.
+enum class SensorOrientation { kDefault, kClockwise90, kCounterClockwise90, kFlip180 };
+
+// The manual colour exposure used when color_exposure_us is 0: one half period of the mains (8330 µs at
+// 60 Hz, 10000 µs at 50 Hz), so that lights do not flicker in the images; kinmocap's choice, within the
+// values the SDK accepts.
+int DefaultColorExposureUs(int powerline_hz);
+
+struct LiveRigOptions {
+  std::string master_serial;  // empty: the device with only its sync-out cable connected
+  DepthMode depth_mode = DepthMode::kNfovUnbinned;
+  ColorResolution color_resolution = ColorResolution::k720p;  // the master needs it on (the SDK rejects OFF)
+  int fps = 30;                                               // 5, 15 or 30
+  DelayScheme delay_scheme = DelayScheme::kDepthDelay;
+  int delay_step_us =
+      160;                // between consecutive devices; (devices - 1) * step must stay below a frame period
+  int powerline_hz = 60;  // 50 or 60 (K4A_COLOR_CONTROL_POWERLINE_FREQUENCY)
+  int color_exposure_us = 0;  // manual exposure, µs; 0: DefaultColorExposureUs(powerline_hz)
+  SensorOrientation sensor_orientation = SensorOrientation::kDefault;
+  TrackerProcessingMode processing_mode = TrackerProcessingMode::kGpu;
+  TrackerModel model = TrackerModel::kFull;
+  int gpu_device_id = 0;
+  std::string model_path;  // non-empty: this model file, whatever `model` says
+  bool imu = true;
+  std::size_t frame_queue_capacity = 64;  // all devices' frames share one queue (drop-oldest)
+  std::size_t imu_queue_capacity = 16384;
+  std::size_t event_queue_capacity = 1024;
+  double no_sync_timeout_s =
+      2.0;                    // a subordinate without a capture this long after the master's start: error
+  double lost_after_s = 0.5;  // a delivering device silent this long is lost (and reopened every 0.5 s)
+  double reopen_interval_s = 0.5;  // how often a lost device is looked for
+  double tracker_stall_s = 0.5;    // a tracker with captures but no result this long: a warning event
+
+  void Check() const;  // throws std::invalid_argument naming the field
+};
+
+// One device of the session, as planned from the jacks and the options.
+struct RigDevicePlan {
+  std::uint32_t k4a_index = 0;
+  std::string serial;
+  DeviceRole role = DeviceRole::kStandalone;
+  std::int64_t depth_delay_off_color_us = 0;
+  std::int64_t subordinate_delay_off_master_us = 0;
+};
+
+// Pure: the session order (master first, then the subordinates in k4a index order; one device alone is
+// STANDALONE), the roles from the jacks (or options.master_serial), the delays of the scheme. Errors name the
+// devices and the cables: no device, more than 9, no master, two masters, master_serial not connected or
+// without a sync-out cable, a subordinate without a sync-in cable, delays beyond one frame period.
+StatusOr<std::vector<RigDevicePlan>> PlanRig(const std::vector<ConnectedDevice>& devices,
+                                             const LiveRigOptions& options);
+
+class LiveRig {
+ public:
+  // Lists the devices, plans the rig and opens every device (kept open until Stop), reading each one's raw
+  // factory calibration. `k4abt` must have been loaded over `k4a` (K4abtLibrary::Load(k4a)).
+  static StatusOr<std::unique_ptr<LiveRig>> Open(std::shared_ptr<const K4aLibrary> k4a,
+                                                 std::shared_ptr<const K4abtLibrary> k4abt,
+                                                 const LiveRigOptions& options);
+  ~LiveRig();  // Stop()
+  LiveRig(const LiveRig&) = delete;
+  LiveRig& operator=(const LiveRig&) = delete;
+
+  // Session order: serial, role, delays, modes, fps, factory calibration (when the device has one), source.
+  const std::vector<DeviceInfo>& devices() const { return infos_; }
+  const std::vector<RigDevicePlan>& plan() const { return plan_; }
+  // ChainWarnings (no master, firmware versions differ, ...) and the stand-in's note.
+  const std::vector<std::string>& warnings() const { return warnings_; }
+
+  // Creates the trackers, sets manual exposure and the powerline frequency on every device, starts every
+  // subordinate, then the master, then the IMUs and the threads. An error (a rejected configuration, a
+  // subordinate without a capture within no_sync_timeout_s of the master's start) stops everything again.
+  Status Start();
+
+  BoundedQueue<LiveBodyFrame>& frames() { return *frames_; }
+  BoundedQueue<LiveImuSample>& imu() { return *imu_; }
+  BoundedQueue<RigEvent>& events() { return *events_; }
+
+  struct DeviceHealth {
+    bool connected = false;
+    std::int64_t frames = 0;           // tracker results delivered
+    std::int64_t tracker_dropped = 0;  // captures dropped because the tracker's queue was full
+    double fps = 0;                    // tracker results in the last second
+    double tracker_latency_ms = 0;     // smoothed (capture received -> result)
+  };
+  std::vector<DeviceHealth> health() const;  // thread-safe snapshot, session order
+
+  // Idempotent: threads joined, IMUs and cameras stopped, trackers shut down and destroyed, devices closed,
+  // a kStopped event, the queues closed.
+  void Stop();
+
+ private:
+  struct Device;
+  LiveRig() = default;
+  k4a::k4a_device_configuration_t Configuration(const RigDevicePlan& plan) const;
+  Status Prepare(Device& device);  // colour controls
+  Status StartCameras(Device& device);
+  std::optional<k4a::k4a_device_t> Reopen(const std::string& serial);
+  void CaptureLoop(Device& device);
+  void TrackerLoop(Device& device);
+  void ImuLoop(Device& device);
+  void Post(int device_index, RigEventKind kind, std::string text, std::int64_t count = 0);
+  bool SleepUnlessStopped(double seconds);
+  void StopLocked();
+
+  std::shared_ptr<const K4aLibrary> k4a_;
+  std::shared_ptr<const K4abtLibrary> k4abt_;
+  LiveRigOptions options_;
+  std::vector<RigDevicePlan> plan_;
+  std::vector<DeviceInfo> infos_;
+  std::vector<std::string> warnings_;
+  std::vector<std::unique_ptr<Device>> devices_;
+  std::unique_ptr<BoundedQueue<LiveBodyFrame>> frames_;
+  std::unique_ptr<BoundedQueue<LiveImuSample>> imu_;
+  std::unique_ptr<BoundedQueue<RigEvent>> events_;
+  std::mutex lifecycle_mutex_;  // Start / Stop
+  bool started_ = false, stopped_ = false;
+  std::atomic<bool> stop_{false};
+  std::mutex stop_mutex_;
+  std::condition_variable stop_cv_;
+  std::mutex reopen_mutex_;
+  std::mutex queue_drops_mutex_;
+  std::int64_t queue_drops_posted_ = 0, queue_drops_posted_at_us_ = 0;
+};
+
+}  // namespace kinmocap
