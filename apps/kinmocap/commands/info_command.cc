@@ -1,6 +1,7 @@
 #include "kinmocap/io/calibration_file.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/recording_summary.h"
+#include "kinmocap/io/session_store.h"
 #include "kinmocap/pipeline/session.h"
 
 #include "commands/command_util.h"
@@ -106,6 +107,62 @@ Status DescribeRigCalibration(const fs::path& path, const RigCalibration& rig, b
   return Status::Ok();
 }
 
+// `kinmocap info take.kmsession`: state, devices (serial, role, frames), duration, IMU samples, events,
+// sets, fused frames, whether a rig calibration is stored.
+Status DescribeSession(const fs::path& path, bool json, std::ostream& out) {
+  KINMOCAP_ASSIGN_OR_RETURN(const std::unique_ptr<SessionReader> session, SessionReader::Open(path));
+  const SessionReader::Counts counts = session->counts();
+  std::int64_t first = 0, last = 0;
+  bool any = false;
+  for (std::size_t d = 0; d < session->devices().size(); ++d) {
+    if (counts.frames_per_device[d] == 0) continue;
+    first = any ? std::min(first, counts.timestamp_range_us[d].first) : counts.timestamp_range_us[d].first;
+    last = any ? std::max(last, counts.timestamp_range_us[d].second) : counts.timestamp_range_us[d].second;
+    any = true;
+  }
+  const double duration_s = (last - first) * 1e-6;
+  if (json) {
+    nlohmann::ordered_json devices = nlohmann::ordered_json::array();
+    for (std::size_t d = 0; d < session->devices().size(); ++d) {
+      const DeviceInfo& info = session->devices()[d];
+      devices.push_back({{"serial", info.serial},
+                         {"role", DeviceRoleName(info.role)},
+                         {"frames", counts.frames_per_device[d]},
+                         {"has_factory_calibration", info.calibration.has_value()}});
+    }
+    out << nlohmann::ordered_json{{"file", path.string()},
+                                  {"kind", "session"},
+                                  {"state", session->state()},
+                                  {"created_utc", session->header().created_utc},
+                                  {"source", session->header().source},
+                                  {"devices", devices},
+                                  {"duration_s", duration_s},
+                                  {"imu_samples", counts.imu_samples},
+                                  {"events", counts.events},
+                                  {"sets", counts.sets},
+                                  {"fused_frames", counts.fused},
+                                  {"has_rig_calibration", session->rig_calibration().has_value()}}
+               .dump(2)
+        << "\n";
+    return Status::Ok();
+  }
+  out << path.string() << " (session, " << session->devices().size() << " devices)\n";
+  out << "  state        " << session->state() << (session->recovered() ? " (writer killed: recovered)" : "")
+      << "\n";
+  out << "  created      " << session->header().created_utc << " from " << session->header().source << "\n";
+  for (std::size_t d = 0; d < session->devices().size(); ++d) {
+    const DeviceInfo& info = session->devices()[d];
+    out << "  device " << d << "     " << info.serial << " (" << DeviceRoleName(info.role) << "), "
+        << counts.frames_per_device[d] << " frames\n";
+  }
+  out << "  duration     " << Fixed(duration_s, 2) << " s\n";
+  out << "  IMU samples  " << counts.imu_samples << "\n";
+  out << "  events       " << counts.events << "\n";
+  out << "  sets         " << counts.sets << ", fused frames " << counts.fused << "\n";
+  out << "  rig calib.   " << (session->rig_calibration() ? "stored" : "none") << "\n";
+  return Status::Ok();
+}
+
 }  // namespace
 
 std::string VersionString() { return KINMOCAP_VERSION; }  // the CMake project version
@@ -118,6 +175,7 @@ Status RunInfoImpl(const InfoCommandOptions& command, std::ostream& out) {
     out << (command.json ? RecordingSummaryToJson(summary) + "\n" : FormatRecordingSummary(summary));
     return Status::Ok();
   }
+  if (IsSessionPath(command.file)) return DescribeSession(command.file, command.json, out);
   if (extension == ".json") {
     // A rig calibration (kinmocap calibrate), else an offline_processor body-tracking export.
     KINMOCAP_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(command.file));

@@ -6,6 +6,7 @@
 #include "kinmocap/io/c3d.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/io/fused_stream.h"
+#include "kinmocap/io/session_store.h"
 
 #include "commands/commands.h"
 #include "test_dir.h"
@@ -337,6 +338,53 @@ TEST_F(Commands, ExportsRoundTripThroughTheC3dReader) {
   const C3dPoint& knee_point = file->Point(0, Index(JointId::kKneeLeft));
   EXPECT_NEAR(knee_point.residual, knee.sigma_mm, 0.051);
   EXPECT_EQ(knee_point.camera_mask, knee.contributing_devices & 0x7Fu);
+}
+
+// `info SESSION.kmsession`: the state, the devices with their frames, IMU samples, events, sets, fused
+// frames and whether a rig calibration is stored.
+TEST(InfoCommand, SummarizesASessionFile) {
+  TestDir dir("info_session");
+  const std::filesystem::path path = dir.path() / "take.kmsession";
+  std::vector<DeviceInfo> devices(2);
+  devices[0].serial = "000111";
+  devices[0].role = DeviceRole::kMaster;
+  devices[1].serial = "000222";
+  devices[1].role = DeviceRole::kSubordinate;
+  StatusOr<std::unique_ptr<SessionWriter>> writer = SessionWriter::Create(path, {}, devices);
+  ASSERT_TRUE(writer.ok()) << writer.status().message();
+  for (int s = 0; s < 31; ++s) {
+    LiveBodyFrame frame;
+    frame.frame.device_index = s % 2;
+    frame.frame.device_timestamp = std::chrono::microseconds(1000000 + 33333 * (s / 2));
+    frame.sequence = s / 2;
+    (*writer)->AddFrame(frame);
+  }
+  (*writer)->AddImu(LiveImuSample{});
+  (*writer)->AddEvent(RigEvent{0, 1, RigEventKind::kLost, 0, "device lost"});
+  (*writer)->AddSet(SessionSet{0, 1000000, 160, {0, 0}, "complete", 0});
+  (*writer)->AddFused(0, FusedFrame{});
+  ASSERT_TRUE((*writer)->Finish("stopped: device lost").ok());
+
+  InfoCommandOptions info;
+  info.file = path;
+  std::ostringstream text;
+  ASSERT_TRUE(RunInfoImpl(info, text).ok());
+  EXPECT_THAT(text.str(), ::testing::HasSubstr("(session, 2 devices)"));
+  EXPECT_THAT(text.str(), ::testing::HasSubstr("state        stopped: device lost"));
+  EXPECT_THAT(text.str(), ::testing::HasSubstr("000111 (MASTER), 16 frames"));
+  EXPECT_THAT(text.str(), ::testing::HasSubstr("duration     0.50 s"));
+  EXPECT_THAT(text.str(), ::testing::HasSubstr("rig calib.   none"));
+  info.json = true;
+  std::ostringstream json;
+  ASSERT_TRUE(RunInfoImpl(info, json).ok());
+  const nlohmann::json described = nlohmann::json::parse(json.str());
+  EXPECT_EQ(described["kind"], "session");
+  EXPECT_EQ(described["devices"][1]["frames"], 15);
+  EXPECT_EQ(described["imu_samples"], 1);
+  EXPECT_EQ(described["events"], 1);
+  EXPECT_EQ(described["sets"], 1);
+  EXPECT_EQ(described["fused_frames"], 1);
+  EXPECT_EQ(described["has_rig_calibration"], false);
 }
 
 TEST_F(Commands, BadOptionsAreOneErrorNamingTheOption) {

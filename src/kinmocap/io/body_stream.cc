@@ -1,6 +1,7 @@
 #include "kinmocap/io/body_stream.h"
 
 #include "kinmocap/camera/physical_limits.h"
+#include "kinmocap/io/body_codec.h"
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/util/check.h"
 
@@ -21,10 +22,8 @@ constexpr std::string_view kMagic = "KMBS";
 constexpr std::string_view kEndMarker = "KMBE";
 constexpr std::size_t kPreambleBytes = 20;    // magic, version, frame count, header length
 constexpr std::size_t kFrameFixedBytes = 12;  // timestamp + body count
-constexpr std::size_t kJointBytes = 7 * 4 + 1;
 constexpr std::size_t kCrcBytes = 4;
 constexpr std::size_t kMinFrameBytes = kFrameFixedBytes + kCrcBytes;
-static_assert(kBodyStreamBodyBytes == 4 + kNumJoints * kJointBytes);
 
 // ----------------------------------------------------------------------------- CRC-32, slice-by-8.
 using CrcTables = std::array<std::array<std::uint32_t, 256>, 8>;
@@ -45,33 +44,8 @@ constexpr CrcTables MakeCrcTables() {
 }
 constexpr CrcTables kCrcTables = MakeCrcTables();
 
-// ----------------------------------------------------------------------------- little-endian access.
-template <typename T>
-T ByteSwap(T value) {
-  auto bytes = std::bit_cast<std::array<unsigned char, sizeof(T)>>(value);
-  std::reverse(bytes.begin(), bytes.end());
-  return std::bit_cast<T>(bytes);
-}
-
-template <typename T>
-T LoadLe(const unsigned char* p) {
-  T value;
-  std::memcpy(&value, p, sizeof(T));
-  if constexpr (std::endian::native == std::endian::big) value = ByteSwap(value);
-  return value;
-}
-
-template <typename T>
-unsigned char* StoreLe(unsigned char* p, T value) {
-  if constexpr (std::endian::native == std::endian::big) value = ByteSwap(value);
-  std::memcpy(p, &value, sizeof(T));
-  return p + sizeof(T);
-}
-
-float LoadF32(const unsigned char* p) { return std::bit_cast<float>(LoadLe<std::uint32_t>(p)); }
-unsigned char* StoreF32(unsigned char* p, float value) {
-  return StoreLe<std::uint32_t>(p, std::bit_cast<std::uint32_t>(value));
-}
+using internal::LoadLe;
+using internal::StoreLe;
 
 std::uint32_t Crc32Bytes(const unsigned char* p, std::size_t n) {
   std::uint32_t crc = 0xFFFFFFFFu;
@@ -322,19 +296,7 @@ std::string SerializeBodyStream(const DeviceStream& stream) {
     unsigned char* const record = p;
     p = StoreLe<std::int64_t>(p, frame.device_timestamp.count());
     p = StoreLe<std::uint32_t>(p, static_cast<std::uint32_t>(frame.bodies.size()));
-    for (const Body& body : frame.bodies) {
-      p = StoreLe<std::uint32_t>(p, body.id);
-      for (const Joint& joint : body.joints) {
-        p = StoreF32(p, joint.position_mm.x());
-        p = StoreF32(p, joint.position_mm.y());
-        p = StoreF32(p, joint.position_mm.z());
-        p = StoreF32(p, joint.orientation.w());
-        p = StoreF32(p, joint.orientation.x());
-        p = StoreF32(p, joint.orientation.y());
-        p = StoreF32(p, joint.orientation.z());
-        *p++ = static_cast<unsigned char>(joint.confidence);
-      }
-    }
+    for (const Body& body : frame.bodies) p = internal::EncodeBody(body, p);
     p = StoreLe<std::uint32_t>(p, Crc32Bytes(record, static_cast<std::size_t>(p - record)));
   }
   std::memcpy(p, kEndMarker.data(), kEndMarker.size());
@@ -438,30 +400,12 @@ StatusOr<bool> BodyStreamDecoder::Next(BodyFrame* frame) {
   frame->bodies.resize(body_count);
   const unsigned char* p = data + offset_ + kFrameFixedBytes;
   for (std::uint32_t b = 0; b < body_count; ++b) {
-    Body& body = frame->bodies[b];
-    body.id = LoadLe<std::uint32_t>(p);
-    p += 4;
-    for (int j = 0; j < kNumJoints; ++j) {
-      Joint& joint = body.joints[j];
-      joint.position_mm = Eigen::Vector3f(LoadF32(p), LoadF32(p + 4), LoadF32(p + 8));
-      joint.orientation =
-          Eigen::Quaternionf(LoadF32(p + 12), LoadF32(p + 16), LoadF32(p + 20), LoadF32(p + 24));
-      const unsigned char confidence = p[28];
-      if (confidence >= kNumConfidenceLevels) {
-        return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p + 28 - data) + "): body " +
-                                    std::to_string(b) + " joint " +
-                                    std::string(JointName(JointFromIndex(j))) + ": confidence " +
-                                    std::to_string(confidence) + " not in 0..3");
-      }
-      joint.confidence = static_cast<Confidence>(confidence);
-      if (!IsFinite(joint.position_mm) || !IsFinite(joint.orientation)) {
-        return InvalidArgumentError(prefix_ + where + " (byte " + std::to_string(p - data) + "): body " +
-                                    std::to_string(b) + " joint " +
-                                    std::string(JointName(JointFromIndex(j))) +
-                                    ": position or orientation is not finite");
-      }
-      p += kJointBytes;
+    if (const auto error = internal::DecodeBody(p, &frame->bodies[b])) {
+      return InvalidArgumentError(prefix_ + where + " (byte " +
+                                  std::to_string(p + error->byte_in_body - data) + "): body " +
+                                  std::to_string(b) + " " + error->message);
     }
+    p += kBodyStreamBodyBytes;
   }
   offset_ += record_bytes + kCrcBytes;
   previous_timestamp_us_ = timestamp_us;

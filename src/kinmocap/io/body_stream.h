@@ -44,6 +44,7 @@
 #pragma once
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/io/body_codec.h"  // kBodyStreamBodyBytes, the body record
 #include "kinmocap/io/file_util.h"
 #include "kinmocap/model/frame_source.h"
 #include "kinmocap/util/status.h"
@@ -60,8 +61,6 @@ namespace kinmocap {
 inline constexpr std::string_view kBodyStreamExtension = ".kmbs";
 inline constexpr std::uint32_t kBodyStreamFormatVersion = 1;
 inline constexpr int kBodyStreamMaxBodiesPerFrame = 32;
-// Bytes of one body record: u32 id + 32 x (7 x f32 + u8).
-inline constexpr std::size_t kBodyStreamBodyBytes = 4 + 32 * (7 * 4 + 1);
 
 // OK when `stream` can be written and read back: a non-empty serial, fps in [1, 240], delays
 // within one frame period (CheckDeviceInfoLimits), serial/source/notes valid UTF-8, per frame at most 32

@@ -6,6 +6,7 @@
 #include "kinmocap/filter/two_sided_filter.h"
 #include "kinmocap/io/body_stream.h"
 #include "kinmocap/io/file_util.h"
+#include "kinmocap/io/session_store.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/util/check.h"
 
@@ -15,12 +16,12 @@
 namespace kinmocap {
 namespace {
 
-// A .kmbs read frame by frame with the sanitizer's rules applied as it goes (camera/stream_sanitizer.h
-// FrameSanitizer; the reader guarantees non-decreasing timestamps, so the frames kept equal
-// SanitizeDeviceStream's).
+// A .kmbs (or one device of a .kmsession) read frame by frame with the sanitizer's rules applied as it
+// goes (camera/stream_sanitizer.h FrameSanitizer; the .kmbs reader guarantees non-decreasing timestamps, so
+// the frames kept equal SanitizeDeviceStream's).
 class SanitizedFileSource final : public BodyFrameSource {
  public:
-  SanitizedFileSource(std::unique_ptr<BodyStreamReader> reader, const std::filesystem::path& path)
+  SanitizedFileSource(std::unique_ptr<BodyFrameSource> reader, const std::filesystem::path& path)
       : reader_(std::move(reader)), info_(reader_->info()) {
     if (info_.source.empty()) info_.source = path.string();
   }
@@ -38,10 +39,9 @@ class SanitizedFileSource final : public BodyFrameSource {
   }
   std::optional<std::size_t> SizeHint() const override { return reader_->SizeHint(); }
   SanitizeReport report() const { return sanitizer_.Report(); }
-  std::uint64_t frames_in_file() const { return reader_->frame_count(); }
 
  private:
-  std::unique_ptr<BodyStreamReader> reader_;
+  std::unique_ptr<BodyFrameSource> reader_;
   DeviceInfo info_;
   FrameSanitizer sanitizer_;
 };
@@ -57,6 +57,28 @@ StatusOr<std::unique_ptr<BodyFrameSource>> OpenSource(const std::filesystem::pat
   return std::unique_ptr<BodyFrameSource>(std::make_unique<SanitizedFileSource>(std::move(reader), path));
 }
 
+// Opens one path's streams: a .kmbs as a file source, every device of a .kmsession as a source each
+// (named "<path>#<serial>" in *names), anything else through LoadDeviceStream.
+StatusOr<std::vector<std::unique_ptr<BodyFrameSource>>> OpenSources(
+    const std::filesystem::path& path,
+    const StreamLoadOptions& options,
+    std::vector<std::filesystem::path>* names) {
+  std::vector<std::unique_ptr<BodyFrameSource>> sources;
+  if (StreamFileKindOf(path) == StreamFileKind::kSession) {
+    KINMOCAP_ASSIGN_OR_RETURN(const std::unique_ptr<SessionReader> session, SessionReader::Open(path));
+    for (int d = 0; d < static_cast<int>(session->devices().size()); ++d) {
+      KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<BodyFrameSource> device, session->OpenDevice(d));
+      names->push_back(device->info().source);
+      sources.push_back(std::make_unique<SanitizedFileSource>(std::move(device), path));
+    }
+    return sources;
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<BodyFrameSource> source, OpenSource(path, options));
+  names->push_back(path);
+  sources.push_back(std::move(source));
+  return sources;
+}
+
 }  // namespace
 
 std::vector<BodyFrameSource*> SessionSources::pointers() const {
@@ -70,18 +92,20 @@ StatusOr<SessionSources> OpenSessionSources(const std::vector<std::filesystem::p
   options.Check();
   if (paths.empty()) return InvalidArgumentError("no body streams given");
   std::vector<std::unique_ptr<BodyFrameSource>> opened;
-  std::vector<const DeviceInfo*> devices;
+  std::vector<std::filesystem::path> names;
   for (const std::filesystem::path& path : paths) {
-    KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<BodyFrameSource> source, OpenSource(path, options));
-    devices.push_back(&source->info());
-    opened.push_back(std::move(source));
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<std::unique_ptr<BodyFrameSource>> sources,
+                              OpenSources(path, options, &names));
+    for (auto& source : sources) opened.push_back(std::move(source));
   }
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(paths, devices));
+  std::vector<const DeviceInfo*> devices;
+  for (const auto& source : opened) devices.push_back(&source->info());
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(names, devices));
   SessionSources ordered;
   ordered.strict = options.strict;
   for (const std::size_t i : order) {
     ordered.sources.push_back(std::move(opened[i]));
-    ordered.paths.push_back(paths[i]);
+    ordered.paths.push_back(names[i]);
   }
   return ordered;
 }

@@ -53,8 +53,10 @@ struct SessionSources {
 
 // Opens every body stream for reading frame by frame: a .kmbs is read straight from the file
 // (io/body_stream.h BodyStreamReader, checked and sanitized as it is read; impossible samples are
-// reported after the first pass); imports (.csv, .json) are loaded whole by LoadDeviceStream. The same
-// errors as LoadDeviceStreams: no paths, a serial twice, two masters.
+// reported after the first pass); a .kmsession gives every one of its devices, each read row by row from
+// the session (io/session_store.h SessionReader::OpenDevice, sanitized the same way; paths
+// "<session>#<serial>"); imports (.csv, .json) are loaded whole by LoadDeviceStream. The same errors as
+// LoadDeviceStreams: no paths, a serial twice, two masters.
 StatusOr<SessionSources> OpenSessionSources(const std::vector<std::filesystem::path>& paths,
                                             const StreamLoadOptions& options = {});
 

@@ -9,6 +9,7 @@
 #include "kinmocap/io/device_sidecar.h"
 #include "kinmocap/io/k4abt_csv_reader.h"
 #include "kinmocap/io/offline_processor_reader.h"
+#include "kinmocap/io/session_store.h"
 #include "kinmocap/kinematics/joint_angles.h"
 #include "kinmocap/pipeline/fuse_stages.h"
 #include "kinmocap/pipeline/world_frame_estimation.h"
@@ -27,6 +28,7 @@ StreamFileKind StreamFileKindOf(const std::filesystem::path& path) {
   if (extension == kBodyStreamExtension) return StreamFileKind::kBodyStream;
   if (extension == ".csv") return StreamFileKind::kK4abtCsv;
   if (extension == ".json") return StreamFileKind::kOfflineProcessorJson;
+  if (extension == kSessionExtension) return StreamFileKind::kSession;
   return StreamFileKind::kUnknown;
 }
 
@@ -68,12 +70,56 @@ StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::fil
   return order;
 }
 
+namespace {
+
+// Drops a stream's impossible samples (camera/stream_sanitizer.h) as LoadDeviceStream documents; `name`
+// starts the messages.
+Status SanitizeLoaded(const std::string& name, const StreamLoadOptions& options, DeviceStream* stream) {
+  StatusOr<SanitizeReport> report = SanitizeDeviceStream(stream, SanitizeOptions{.strict = options.strict});
+  if (!report.ok()) return report.status().WithPrefix(name);
+  for (const std::string& warning : report->warnings) {
+    spdlog::warn("{}: {}", name, warning);
+    stream->info.notes.push_back("warning: " + warning);
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<std::vector<DeviceStream>> LoadSessionStreams(const std::filesystem::path& path,
+                                                       const StreamLoadOptions& options) {
+  options.Check();
+  KINMOCAP_ASSIGN_OR_RETURN(const std::unique_ptr<SessionReader> reader, SessionReader::Open(path));
+  std::vector<DeviceStream> streams;
+  for (int d = 0; d < static_cast<int>(reader->devices().size()); ++d) {
+    DeviceStream& stream = streams.emplace_back();
+    stream.info = reader->devices()[d];
+    stream.info.source = path.string() + "#" + stream.info.serial;
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<LiveBodyFrame> frames, reader->ReadFrames(d));
+    stream.frames.reserve(frames.size());
+    for (LiveBodyFrame& frame : frames) stream.frames.push_back(std::move(frame.frame));
+    KINMOCAP_RETURN_IF_ERROR(SanitizeLoaded(stream.info.source, options, &stream));
+    for (BodyFrame& frame : stream.frames) frame.device_index = d;
+  }
+  return streams;
+}
+
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const StreamLoadOptions& options) {
   options.Check();
   StatusOr<DeviceStream> stream =
       InvalidArgumentError(path.string() + ": unknown body-stream type '" + path.extension().string() +
-                           "' (expected .kmbs, a k4abt .csv or an offline_processor .json)");
+                           "' (expected .kmbs, a k4abt .csv, an offline_processor .json or a .kmsession)");
   const StreamFileKind kind = StreamFileKindOf(path);
+  if (kind == StreamFileKind::kSession) {
+    KINMOCAP_ASSIGN_OR_RETURN(std::vector<DeviceStream> streams, LoadSessionStreams(path, options));
+    if (streams.size() != 1) {
+      return InvalidArgumentError(path.string() + ": a session of " + std::to_string(streams.size()) +
+                                  " devices, not one device's stream (give it where several streams are "
+                                  "accepted: calibrate, fuse, info)");
+    }
+    for (BodyFrame& frame : streams[0].frames) frame.device_index = 0;
+    return std::move(streams[0]);
+  }
   if (kind == StreamFileKind::kBodyStream) stream = ReadBodyStream(path);
   if (kind == StreamFileKind::kK4abtCsv) stream = ReadK4abtCsv(path);
   if (kind == StreamFileKind::kOfflineProcessorJson) stream = ReadOfflineProcessorJson(path);
@@ -93,12 +139,7 @@ StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path, const
                                  DeviceSidecarPathFor(path).string() + " can give it)");
   }
   if (stream->info.source.empty()) stream->info.source = path.string();
-  StatusOr<SanitizeReport> report = SanitizeDeviceStream(&*stream, SanitizeOptions{.strict = options.strict});
-  if (!report.ok()) return report.status().WithPrefix(path.string());
-  for (const std::string& warning : report->warnings) {
-    spdlog::warn("{}: {}", path.string(), warning);
-    stream->info.notes.push_back("warning: " + warning);
-  }
+  KINMOCAP_RETURN_IF_ERROR(SanitizeLoaded(path.string(), options, &*stream));
   return stream;
 }
 
@@ -115,18 +156,31 @@ StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::fil
                                                       const StreamLoadOptions& options) {
   if (paths.empty()) return InvalidArgumentError("no body streams given");
   std::vector<DeviceStream> loaded;
+  std::vector<std::filesystem::path> names;  // per stream: its path, "<session>#<serial>" for a session's
   for (const std::filesystem::path& path : paths) {
-    KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path, options));
-    spdlog::info("{}: device {} ({}), {} frames",
-                 path.string(),
-                 stream.info.serial,
-                 DeviceRoleName(stream.info.role),
-                 stream.frames.size());
-    loaded.push_back(std::move(stream));
+    std::vector<DeviceStream> from_path;
+    if (StreamFileKindOf(path) == StreamFileKind::kSession) {
+      KINMOCAP_ASSIGN_OR_RETURN(from_path, LoadSessionStreams(path, options));
+    } else {
+      KINMOCAP_ASSIGN_OR_RETURN(DeviceStream stream, LoadDeviceStream(path, options));
+      from_path.push_back(std::move(stream));
+    }
+    for (DeviceStream& stream : from_path) {
+      const std::filesystem::path name = StreamFileKindOf(path) == StreamFileKind::kSession
+                                             ? std::filesystem::path(stream.info.source)
+                                             : path;
+      spdlog::info("{}: device {} ({}), {} frames",
+                   name.string(),
+                   stream.info.serial,
+                   DeviceRoleName(stream.info.role),
+                   stream.frames.size());
+      names.push_back(name);
+      loaded.push_back(std::move(stream));
+    }
   }
   std::vector<const DeviceInfo*> devices;
   for (const DeviceStream& stream : loaded) devices.push_back(&stream.info);
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(paths, devices));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<std::size_t> order, SessionDeviceOrder(names, devices));
   std::vector<DeviceStream> streams;
   for (const std::size_t i : order) streams.push_back(std::move(loaded[i]));
   OrderSessionStreams(&streams);  // numbers the frames' device_index

@@ -42,8 +42,9 @@ struct StreamLoadOptions {
   void Check() const {}  // every value is valid
 };
 
-// What a body-stream path holds, by its extension (case-insensitive): .kmbs, .csv, .json.
-enum class StreamFileKind { kBodyStream, kK4abtCsv, kOfflineProcessorJson, kUnknown };
+// What a body-stream path holds, by its extension (case-insensitive): .kmbs, .csv, .json, .kmsession (a
+// session file, io/session_store.h: every device of a live capture).
+enum class StreamFileKind { kBodyStream, kK4abtCsv, kOfflineProcessorJson, kSession, kUnknown };
 StreamFileKind StreamFileKindOf(const std::filesystem::path& path);
 
 // The serial of an import whose file has none: the parent folder's name for the fixed file names of the
@@ -57,7 +58,8 @@ StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::fil
                                                       const std::vector<const DeviceInfo*>& devices);
 
 // Reads one device's body stream: .kmbs (kinmocap body stream), .csv (k4abt semicolon CSV with its
-// sibling orientations file), .json (Azure Kinect Samples offline_processor). Metadata for imports
+// sibling orientations file), .json (Azure Kinect Samples offline_processor); a .kmsession only when it
+// holds one device (else kInvalidArgument: LoadDeviceStreams takes all of them). Metadata for imports
 // comes from a sidecar `<file>.device.json` when present. An empty serial becomes DefaultSerial(path).
 // Then SanitizeDeviceStream (camera/stream_sanitizer.h) drops impossible samples: each kind of drop
 // is one spdlog::warn "<path>: <line>" and is kept in the stream's notes as "warning: <line>"
@@ -65,8 +67,14 @@ StatusOr<std::vector<std::size_t>> SessionDeviceOrder(const std::vector<std::fil
 // options.strict it is a kInvalidArgument error "<path>: impossible samples (strict): <lines>".
 StatusOr<DeviceStream> LoadDeviceStream(const std::filesystem::path& path,
                                         const StreamLoadOptions& options = {});
+// Every device of a session file (.kmsession, io/session_store.h) in session order (master first), each
+// sanitized as LoadDeviceStream does; each stream's source is "<path>#<serial>" and its frames'
+// device_index its index in the session.
+StatusOr<std::vector<DeviceStream>> LoadSessionStreams(const std::filesystem::path& path,
+                                                       const StreamLoadOptions& options = {});
 // Loads every stream and orders them by SessionDeviceOrder; device_index of every frame is set to the
-// session order.
+// session order. A .kmsession path expands into all its devices (LoadSessionStreams), named
+// "<path>#<serial>" in messages.
 StatusOr<std::vector<DeviceStream>> LoadDeviceStreams(const std::vector<std::filesystem::path>& paths,
                                                       const StreamLoadOptions& options = {});
 // Puts the MASTER first (stable) and renumbers BodyFrame::device_index.
