@@ -40,13 +40,7 @@ Take MakeTake(int num_devices) {
   options.seed = 9;
   const SimulationResult sim = Simulate(options);
   Take take;
-  take.rig.master_color_from_master_depth = sim.truth.master_color_from_master_depth;
-  for (const DeviceGroundTruth& device : sim.truth.devices) {
-    take.rig.devices.push_back({});
-    take.rig.devices.back().serial = device.serial;
-    take.rig.devices.back().role = device.role;
-    take.rig.devices.back().master_depth_from_device_depth = device.master_depth_from_device_depth;
-  }
+  take.rig = TrueRigCalibration(sim.truth);
   std::mt19937 rng(3);
   std::uniform_int_distribution<int> noise(0, 6000);
   for (std::size_t d = 0; d < sim.streams.size(); ++d) {

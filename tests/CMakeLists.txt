@@ -30,6 +30,15 @@ if(TARGET device_live_rig_test)
   add_dependencies(device_live_rig_test kinmocap_k4a_standin kinmocap_k4abt_standin)
 endif()
 
+# The live capture's pipeline test plays the stand-in SDK libraries too.
+if(TARGET pipeline_live_capture_test)
+  target_compile_definitions(pipeline_live_capture_test PRIVATE
+      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
+      KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>")
+  add_dependencies(pipeline_live_capture_test kinmocap_k4a_standin kinmocap_k4abt_standin)
+  set_tests_properties(pipeline/live_capture_test PROPERTIES LABELS "LIVE")
+endif()
+
 # End-to-end tests: simulator -> full pipeline -> ground truth.
 if(TARGET kinmocap_pipeline)
   file(GLOB integration_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/integration/*_test.cc")

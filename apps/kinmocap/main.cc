@@ -472,6 +472,104 @@ int main(int argc, char** argv) {
                       "else libk4a.so.1.4 from the loader's path)");
   devices->add_flag("--json", devices_options.json, "Print JSON");
 
+  // capture
+  kinmocap::CaptureCommandOptions capture_options;
+  CLI::App* capture = app.add_subcommand(
+      "capture",
+      "Capture from the live rig: every Azure Kinect DK / Orbbec Femto device on this PC on its sync chain "
+      "(master: the device with only sync-out connected; subordinates started first; depth captures 160 us "
+      "apart), each with its body tracker, synchronized and (with --calib) fused as it happens, into a "
+      "session file that survives a crash. Ctrl-C ends it cleanly. Without hardware:\n"
+      "  kinmocap capture --simulated-rig two_people --duration 10 --out take.kmsession\n"
+      "Loads the SDKs at run time (libk4a.so.1.4, libk4abt.so.1.1; KINMOCAP_K4A_LIBRARY / "
+      "KINMOCAP_K4ABT_LIBRARY name other files; docs/live.md)");
+  capture
+      ->add_option("--out", capture_options.out, "The session file to create (.kmsession; never overwritten)")
+      ->required();
+  capture
+      ->add_option(
+          "--calib",
+          capture_options.calib,
+          "Rig calibration (`kinmocap calibrate`): fuse live; without it the session is recorded only")
+      ->check(CLI::ExistingFile);
+  capture->add_option("--duration", capture_options.duration_s, "Seconds to capture (0: until Ctrl-C)")
+      ->capture_default_str();
+  capture->add_option(
+      "--simulated-rig",
+      capture_options.simulated_rig,
+      "No hardware: a simulator preset (e.g. two_people, walk_circle, calibration_walk) played in "
+      "real time by kinmocap's stand-in SDK libraries");
+  capture->add_option("--seed", capture_options.seed, "The simulated rig's seed (same seed, same rig)")
+      ->capture_default_str();
+  capture->add_option("--simulate-fault",
+                      capture_options.simulate_faults,
+                      "With --simulated-rig: unplug:DEVICE:AT_S:BACK_S (unplugged and plugged back), "
+                      "no-sync:DEVICE (its sync cable carries no signal), stall:DEVICE:AT_S:FOR_S (its "
+                      "tracker stalls); DEVICE 0 = master");
+  capture->add_option(
+      "--master", capture_options.master, "The master's serial (default: from the sync jacks)");
+  capture->add_option("--depth-mode", capture_options.depth_mode, "Depth mode of every device")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"NFOV_2X2BINNED", "NFOV_UNBINNED", "WFOV_2X2BINNED", "WFOV_UNBINNED"}));
+  capture
+      ->add_option("--color-resolution",
+                   capture_options.color_resolution,
+                   "Colour resolution (the master's colour camera must run for the sync signal)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"720P", "1080P", "1440P", "1536P", "2160P", "3072P"}));
+  capture->add_option("--fps", capture_options.fps, "Frame rate of every device")
+      ->capture_default_str()
+      ->check(CLI::IsMember({5, 15, 30}));
+  capture
+      ->add_option("--delay-scheme",
+                   capture_options.delay_scheme,
+                   "How the devices' depth captures are spread so their lasers do not interfere: depth "
+                   "(depth_delay_off_color_usec = step x device) or subordinate "
+                   "(subordinate_delay_off_master_usec = step x device)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"depth", "subordinate"}));
+  capture->add_option("--delay-step", capture_options.delay_step_us, "Delay between devices, us (>= 160)")
+      ->capture_default_str();
+  capture
+      ->add_option("--powerline", capture_options.powerline_hz, "Mains frequency for the colour exposure, Hz")
+      ->capture_default_str()
+      ->check(CLI::IsMember({50, 60}));
+  capture
+      ->add_option("--exposure",
+                   capture_options.exposure_us,
+                   "Manual colour exposure, us (manual exposure is required for sync; 0: 8330 at 60 Hz, "
+                   "10000 at 50 Hz)")
+      ->capture_default_str();
+  capture->add_option("--tracker-mode", capture_options.tracker_mode, "Body tracker processing mode")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"gpu", "cuda", "tensorrt", "cpu"}));
+  capture->add_option("--tracker-model", capture_options.tracker_model, "Body tracker model")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"full", "lite"}));
+  capture->add_option("--gpu", capture_options.gpu, "GPU index for the trackers")->capture_default_str();
+  capture->add_flag("--no-imu", capture_options.no_imu, "Do not record the IMU");
+  capture->add_option("--library", capture_options.library, "The libk4a to load");
+  capture->add_option("--tracker-library", capture_options.tracker_library, "The libk4abt to load");
+
+  // replay
+  kinmocap::ReplayCommandOptions replay_options;
+  CLI::App* replay = app.add_subcommand(
+      "replay",
+      "Fuse a captured session again, offline: the synchronized sets exactly as the live capture formed "
+      "them, "
+      "through the same causal fusion, into the files `kinmocap fuse` writes; says whether the result equals "
+      "the live output bit for bit");
+  replay->add_option("session", replay_options.session, "A session file from `kinmocap capture`")
+      ->required()
+      ->check(CLI::ExistingFile);
+  replay->add_option("--out", replay_options.out_dir, "Output folder")->required();
+  replay
+      ->add_option(
+          "--calib", replay_options.calib, "Rig calibration (default: the one the session was captured with)")
+      ->check(CLI::ExistingFile);
+  replay->add_flag("--realtime", replay_options.realtime, "At the recorded speed");
+  replay->add_flag("--no-filter", replay_options.no_filter, "Without the temporal filter");
+
   // view
   kinmocap::ViewCommandOptions view_options;
   CLI::App* view = app.add_subcommand(
@@ -701,6 +799,12 @@ int main(int argc, char** argv) {
     if (*export_command) return Finish(kinmocap::RunExportImpl(export_options, std::cout));
     if (*view) return Finish(kinmocap::RunViewImpl(view_options, std::cout));
     if (*devices) return Finish(kinmocap::RunDevicesImpl(devices_options, std::cout));
+    if (*capture) {
+      for (int i = 0; i < argc; ++i)
+        capture_options.command_line += (i > 0 ? " " : "") + std::string(argv[i]);
+      return Finish(kinmocap::RunCaptureImpl(capture_options, std::cout));
+    }
+    if (*replay) return Finish(kinmocap::RunReplayImpl(replay_options, std::cout));
     if (*overlay) return Finish(kinmocap::RunOverlayImpl(overlay_options, std::cout));
     if (*report) return Finish(kinmocap::RunReportImpl(report_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));

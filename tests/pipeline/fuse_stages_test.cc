@@ -135,15 +135,7 @@ TEST(FuseQuality, MirroredBodiesAreScoredWithTheLabelsFusionUses) {
   SimulatorOptions options = *PresetByName("turning");
   options.duration_s = 20.0;
   const SimulationResult sim = Simulate(options);
-  RigCalibration rig;
-  rig.master_color_from_master_depth = sim.truth.master_color_from_master_depth;
-  for (const DeviceGroundTruth& device : sim.truth.devices) {
-    DeviceExtrinsics extrinsics;
-    extrinsics.serial = device.serial;
-    extrinsics.role = device.role;
-    extrinsics.master_depth_from_device_depth = device.master_depth_from_device_depth;
-    rig.devices.push_back(extrinsics);
-  }
+  const RigCalibration rig = TrueRigCalibration(sim.truth);
   StatusOr<FuseSessionResult> fused = FuseSession(sim.streams, rig, {});
   ASSERT_TRUE(fused.ok()) << fused.status().ToString();
   bool swapped = false;

@@ -14,24 +14,11 @@
 namespace kinmocap {
 namespace {
 
-RigCalibration TrueRig(const GroundTruth& truth) {
-  RigCalibration rig;
-  rig.master_color_from_master_depth = truth.master_color_from_master_depth;
-  for (const DeviceGroundTruth& device : truth.devices) {
-    DeviceExtrinsics extrinsics;
-    extrinsics.serial = device.serial;
-    extrinsics.role = device.role;
-    extrinsics.master_depth_from_device_depth = device.master_depth_from_device_depth;
-    rig.devices.push_back(extrinsics);
-  }
-  return rig;
-}
-
 TEST(LiveFusion, OnlineSetsFusedLiveEqualTheOfflineCausalFuse) {
   SimulatorOptions options = *PresetByName("two_people");
   options.duration_s = 6.0;
   const SimulationResult sim = Simulate(options);
-  const RigCalibration rig = TrueRig(sim.truth);
+  const RigCalibration rig = TrueRigCalibration(sim.truth);
 
   const FuseSessionOptions fuse_options = LiveFuseOptions();
   StatusOr<FuseSessionResult> offline = FuseSession(sim.streams, rig, fuse_options);
@@ -105,10 +92,10 @@ TEST(LiveFusion, RefusesTheTwoSidedFilterAndUnknownDevices) {
   for (const DeviceStream& stream : sim.streams) devices.push_back(stream.info);
   FuseSessionOptions offline_options;  // two-sided filter
   StatusOr<std::unique_ptr<LiveFusion>> refused =
-      LiveFusion::Create(devices, TrueRig(sim.truth), offline_options);
+      LiveFusion::Create(devices, TrueRigCalibration(sim.truth), offline_options);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("causal"), std::string::npos);
-  RigCalibration partial = TrueRig(sim.truth);
+  RigCalibration partial = TrueRigCalibration(sim.truth);
   partial.devices.pop_back();
   EXPECT_FALSE(LiveFusion::Create(devices, partial, LiveFuseOptions()).ok());
 }

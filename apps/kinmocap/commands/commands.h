@@ -138,6 +138,41 @@ struct DevicesCommandOptions {
 // the library and its variable when the SDK is missing. No device connected is not an error.
 Status RunDevicesImpl(const DevicesCommandOptions& options, std::ostream& out);
 
+struct CaptureCommandOptions {
+  std::filesystem::path out;  // the session file to create (.kmsession); never overwritten
+  std::filesystem::path
+      calib;                // rig calibration: fuse live (optional; without it the session is recorded only)
+  double duration_s = 0.0;  // 0: until Ctrl-C
+  std::string simulated_rig;  // a simulator preset played by the stand-in SDK libraries (no hardware)
+  std::int64_t seed = 1;      // the simulated rig's seed
+  std::vector<std::string> simulate_faults;  // unplug:D:AT:BACK, no-sync:D, stall:D:AT:FOR (simulated rig)
+  std::string library;          // the libk4a to load; empty: $KINMOCAP_K4A_LIBRARY, else libk4a.so.1.4
+  std::string tracker_library;  // the libk4abt to load; empty: $KINMOCAP_K4ABT_LIBRARY, else libk4abt.so.1.1
+  std::string master;           // the master's serial; empty: the device with only sync-out connected
+  std::string depth_mode = "NFOV_UNBINNED";
+  std::string color_resolution = "720P";
+  int fps = 30;
+  std::string delay_scheme = "depth";  // "depth" (depth_delay_off_color_usec) or "subordinate"
+  int delay_step_us = 160;
+  int powerline_hz = 60;
+  int exposure_us = 0;  // 0: the default for the powerline frequency
+  std::string tracker_mode = "gpu";
+  std::string tracker_model = "full";
+  int gpu = 0;
+  bool no_imu = false;
+  std::string command_line;  // stored in the session
+};
+Status RunCaptureImpl(const CaptureCommandOptions& options, std::ostream& out);
+
+struct ReplayCommandOptions {
+  std::filesystem::path session;
+  std::filesystem::path out_dir;
+  std::filesystem::path calib;  // optional: another rig calibration than the one the session stored
+  bool realtime = false;        // at the recorded speed
+  bool no_filter = false;
+};
+Status RunReplayImpl(const ReplayCommandOptions& options, std::ostream& out);
+
 struct ViewCommandOptions {
   // fused.jsonl, a `fuse` output folder (its fused.jsonl) or a `demo` folder (fused/fused.jsonl, the
   // calibration.json and the sim/ streams beside it).

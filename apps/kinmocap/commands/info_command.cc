@@ -116,8 +116,9 @@ Status DescribeSession(const fs::path& path, bool json, std::ostream& out) {
   bool any = false;
   for (std::size_t d = 0; d < session->devices().size(); ++d) {
     if (counts.frames_per_device[d] == 0) continue;
-    first = any ? std::min(first, counts.timestamp_range_us[d].first) : counts.timestamp_range_us[d].first;
-    last = any ? std::max(last, counts.timestamp_range_us[d].second) : counts.timestamp_range_us[d].second;
+    // Host time: device clocks may restart within a session (a device unplugged and plugged back).
+    first = any ? std::min(first, counts.host_range_us[d].first) : counts.host_range_us[d].first;
+    last = any ? std::max(last, counts.host_range_us[d].second) : counts.host_range_us[d].second;
     any = true;
   }
   const double duration_s = (last - first) * 1e-6;

@@ -67,3 +67,9 @@ if(ASAN_ENABLED AND UBSAN_ENABLED AND CMAKE_BUILD_TYPE STREQUAL "RelWithDebInfo"
                    ${CMAKE_CURRENT_SOURCE_DIR}/output_digests.txt)
   set_tests_properties(cli/output_digests_test PROPERTIES LABELS "INTEGRATION" TIMEOUT 900)
 endif()
+
+# `kinmocap capture --simulated-rig` and `replay` against the stand-in SDK libraries (no hardware): real time,
+# about a minute.
+add_test(NAME cli/capture_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/capture_test.sh $<TARGET_FILE:kinmocap>)
+set_tests_properties(cli/capture_test PROPERTIES LABELS "INTEGRATION;LIVE" TIMEOUT 600)

@@ -1157,12 +1157,13 @@ class SessionReader::Impl {
     const fs::path& p = path();
     counts.frames_per_device.assign(devices.size(), 0);
     counts.timestamp_range_us.assign(devices.size(), {0, 0});
+    counts.host_range_us.assign(devices.size(), {0, 0});
     KINMOCAP_RETURN_IF_ERROR(ForEachRow(
         d,
         p,
         "the frames",
-        "SELECT device_index, COUNT(*), MIN(device_timestamp_us), MAX(device_timestamp_us) FROM frames "
-        "GROUP BY device_index",
+        "SELECT device_index, COUNT(*), MIN(device_timestamp_us), MAX(device_timestamp_us), "
+        "MIN(host_timestamp_us), MAX(host_timestamp_us) FROM frames GROUP BY device_index",
         [&](Statement& s) -> Status {
           const std::int64_t device = s.ColInt(0);
           if (device < 0 || device >= static_cast<std::int64_t>(devices.size())) {
@@ -1171,6 +1172,7 @@ class SessionReader::Impl {
           }
           counts.frames_per_device[device] = s.ColInt(1);
           counts.timestamp_range_us[device] = {s.ColInt(2), s.ColInt(3)};
+          counts.host_range_us[device] = {s.ColInt(4), s.ColInt(5)};
           counts.frames += s.ColInt(1);
           return Status::Ok();
         }));

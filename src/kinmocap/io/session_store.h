@@ -176,6 +176,9 @@ class SessionReader {
     std::vector<std::int64_t> frames_per_device;  // session order
     // Per device, the first and last device timestamp of its frames (0 when it has none).
     std::vector<std::pair<std::int64_t, std::int64_t>> timestamp_range_us;
+    // The same for the frames' host timestamps (this PC's steady clock, µs): a device whose clock restarted
+    // (unplugged and plugged back) jumps in device time, not in host time.
+    std::vector<std::pair<std::int64_t, std::int64_t>> host_range_us;
   };
   Counts counts() const;  // counted when the session is opened
 

@@ -73,4 +73,18 @@ JointPositions TrueJointsInMasterColor(const GroundTruth& truth, const JointPosi
   return Transform(master_color_from_world, joints_in_world_mm);
 }
 
+RigCalibration TrueRigCalibration(const GroundTruth& truth) {
+  RigCalibration rig;
+  rig.master_color_from_master_depth = truth.master_color_from_master_depth;
+  for (const DeviceGroundTruth& device : truth.devices) {
+    DeviceExtrinsics extrinsics;
+    extrinsics.serial = device.serial;
+    extrinsics.role = device.role;
+    extrinsics.master_depth_from_device_depth = device.master_depth_from_device_depth;
+    extrinsics.method = "truth";
+    rig.devices.push_back(extrinsics);
+  }
+  return rig;
+}
+
 }  // namespace kinmocap

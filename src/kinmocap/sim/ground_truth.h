@@ -20,6 +20,7 @@
 #pragma once
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/sim/body_model.h"
 #include "kinmocap/skeleton/rigid.h"
 
@@ -113,6 +114,11 @@ JointPositions TrueJointsInMasterColor(const GroundTruth& truth, size_t sample_i
 // ... the same for joints given in the world frame (a row of the truth read on its own); only the truth's
 // devices and master_color_from_master_depth are used.
 JointPositions TrueJointsInMasterColor(const GroundTruth& truth, const JointPositions& joints_in_world_mm);
+
+// The rig as it truly is: every device's true master_depth_from_device_depth and the master's factory
+// depth -> colour, no depth offsets (the trackers' ray biases stay in the joints) — what a perfect extrinsic
+// calibration gives.
+RigCalibration TrueRigCalibration(const GroundTruth& truth);
 // ... and in the world frame (as stored).
 const JointPositions& TrueJointsInWorld(const GroundTruth& truth, size_t sample_index, int person);
 

@@ -1,0 +1,328 @@
+// `kinmocap capture --out SESSION.kmsession`: the live rig (device/live_rig.h) through the live pipeline
+// (pipeline/live_capture.h) into a session file (io/session_store.h); `--simulated-rig PRESET` runs the same
+// path against kinmocap's stand-in SDK libraries, driven by the simulator, so it can be tried without
+// hardware.
+#include "kinmocap/device/k4a_library.h"
+#include "kinmocap/device/k4abt_library.h"
+#include "kinmocap/device/live_rig.h"
+#include "kinmocap/device/standin_rig.h"
+#include "kinmocap/io/calibration_file.h"
+#include "kinmocap/io/output_set.h"
+#include "kinmocap/io/session_store.h"
+#include "kinmocap/pipeline/live_capture.h"
+#include "kinmocap/sim/reference_calibration.h"
+#include "kinmocap/sim/simulator.h"
+
+#include "commands/command_util.h"
+#include "commands/commands.h"
+
+#include <atomic>
+#include <cstdlib>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+namespace kinmocap {
+namespace {
+
+using internal::Fixed;
+namespace fs = std::filesystem;
+
+// The folder of the stand-in libraries: $KINMOCAP_STANDIN_DIR, else beside the build tree's binary
+// (build/apps/kinmocap/kinmocap -> build/standin), else the installed lib/kinmocap/standin.
+StatusOr<fs::path> StandinDirectory() {
+  if (const char* dir = std::getenv("KINMOCAP_STANDIN_DIR"); dir != nullptr && *dir != '\0')
+    return fs::path(dir);
+  std::error_code error;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", error);
+  if (!error) {
+    for (const fs::path& candidate : {exe.parent_path() / ".." / ".." / "standin",
+                                      exe.parent_path() / ".." / "lib" / "kinmocap" / "standin"}) {
+      if (fs::exists(candidate / kK4aLibraryName)) return fs::weakly_canonical(candidate);
+    }
+  }
+  return NotFoundError(
+      "cannot find kinmocap's stand-in SDK libraries (libk4a.so.1.4, libk4abt.so.1.1 in the build's standin/ "
+      "folder or lib/kinmocap/standin); set KINMOCAP_STANDIN_DIR to their folder");
+}
+
+// A fault of the simulated rig: "unplug:DEVICE:AT_S:BACK_S", "no-sync:DEVICE", "stall:DEVICE:AT_S:FOR_S".
+Status ApplyFault(const std::string& text, StandinRig* rig) {
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t colon = text.find(':', start);
+    parts.push_back(text.substr(start, colon - start));
+    if (colon == std::string::npos) break;
+    start = colon + 1;
+  }
+  auto number = [&](std::size_t i) -> StatusOr<double> {
+    char* end = nullptr;
+    const double value = std::strtod(parts[i].c_str(), &end);
+    if (parts[i].empty() || *end != '\0' || !(value >= 0.0)) {
+      return InvalidArgumentError("--simulate-fault '" + text + "': '" + parts[i] + "' is not a number >= 0");
+    }
+    return value;
+  };
+  const std::size_t expected = parts[0] == "no-sync" ? 2 : 4;
+  if ((parts[0] != "unplug" && parts[0] != "no-sync" && parts[0] != "stall") || parts.size() != expected) {
+    return InvalidArgumentError(
+        "--simulate-fault '" + text +
+        "': expected unplug:DEVICE:AT_S:BACK_S, no-sync:DEVICE or stall:DEVICE:AT_S:FOR_S");
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const double device, number(1));
+  if (device != static_cast<int>(device) || device >= static_cast<double>(rig->devices.size())) {
+    return InvalidArgumentError("--simulate-fault '" + text + "': no device " + parts[1] + " (the rig has " +
+                                std::to_string(rig->devices.size()) + ", 0 = master)");
+  }
+  StandinDevice& d = rig->devices[static_cast<std::size_t>(device)];
+  if (parts[0] == "no-sync") {
+    d.no_sync_signal = true;
+  } else if (parts[0] == "unplug") {
+    KINMOCAP_ASSIGN_OR_RETURN(const double at, number(2));
+    KINMOCAP_ASSIGN_OR_RETURN(const double back, number(3));
+    if (back <= at)
+      return InvalidArgumentError("--simulate-fault '" + text + "': plugged back before unplugged");
+    d.unplug_at_s = at;
+    d.replug_at_s = back;
+    d.replug_clock_jump_us = 7'654'321;  // a restarted device's clock no longer matches the chain's
+  } else {
+    KINMOCAP_ASSIGN_OR_RETURN(const double at, number(2));
+    KINMOCAP_ASSIGN_OR_RETURN(const double seconds, number(3));
+    d.tracker_stall_at_s = at;
+    d.tracker_stall_s = seconds;
+  }
+  return Status::Ok();
+}
+
+// The simulated rig as the stand-in plays it: the simulator's frames are the tracker's output, the devices
+// cabled as a daisy chain (master: sync-out only; subordinates: sync-in, and sync-out but the last).
+StatusOr<StandinRig> SimulatedStandinRig(const CaptureCommandOptions& command, double duration_s) {
+  KINMOCAP_ASSIGN_OR_RETURN(SimulatorOptions options, PresetByName(command.simulated_rig));
+  options.duration_s = duration_s;
+  options.seed = command.seed;
+  spdlog::info("simulating the rig '{}' for {} s", command.simulated_rig, Fixed(duration_s, 1));
+  SimulationResult sim = Simulate(options);
+  StandinRig rig;
+  for (std::size_t d = 0; d < sim.streams.size(); ++d) {
+    StandinDevice device;
+    device.serial = sim.streams[d].info.serial;
+    device.sync_out = d + 1 < sim.streams.size() && sim.streams.size() > 1;
+    device.sync_in = d > 0;
+    device.calibration =
+        sim.streams[d].info.calibration ? *sim.streams[d].info.calibration : ReferenceFactoryCalibration();
+    device.stream = std::move(sim.streams[d]);
+    rig.devices.push_back(std::move(device));
+  }
+  for (const std::string& fault : command.simulate_faults) KINMOCAP_RETURN_IF_ERROR(ApplyFault(fault, &rig));
+  return rig;
+}
+
+// Redraws the progress block in place on a terminal; prints it as lines otherwise.
+class ProgressPrinter {
+ public:
+  ProgressPrinter() : tty_(::isatty(2) == 1) {}
+  void Print(const LiveProgress& progress) {
+    const std::string text = FormatLiveProgress(progress);
+    std::size_t lines = 1;
+    for (char c : text) lines += c == '\n' ? 1 : 0;
+    if (tty_ && lines_ > 0) std::cerr << "\x1b[" << lines_ << "F\x1b[J";
+    std::cerr << text << "\n" << std::flush;
+    lines_ = lines;
+  }
+
+ private:
+  bool tty_;
+  std::size_t lines_ = 0;
+};
+
+}  // namespace
+
+Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
+  if (command.duration_s < 0.0) return InvalidArgumentError("--duration must be >= 0 s");
+  std::error_code exists_error;
+  if (fs::exists(command.out, exists_error)) {
+    return InvalidArgumentError(command.out.string() +
+                                ": exists; a session is never overwritten (choose another --out)");
+  }
+  double capture_duration_s = command.duration_s;
+  std::optional<RigCalibration> calibration;
+  if (!command.calib.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(calibration, ReadRigCalibration(command.calib));
+  }
+  LiveRigOptions rig_options;
+  rig_options.master_serial = command.master;
+  if (const auto mode = DepthModeFromName(command.depth_mode)) {
+    rig_options.depth_mode = *mode;
+  } else {
+    return InvalidArgumentError("--depth-mode: unknown mode '" + command.depth_mode + "'");
+  }
+  if (const auto resolution = ColorResolutionFromName(command.color_resolution)) {
+    rig_options.color_resolution = *resolution;
+  } else {
+    return InvalidArgumentError("--color-resolution: unknown resolution '" + command.color_resolution + "'");
+  }
+  rig_options.fps = command.fps;
+  rig_options.delay_scheme =
+      command.delay_scheme == "subordinate" ? DelayScheme::kSubordinateDelay : DelayScheme::kDepthDelay;
+  rig_options.delay_step_us = command.delay_step_us;
+  rig_options.powerline_hz = command.powerline_hz;
+  rig_options.color_exposure_us = command.exposure_us;
+  if (const auto mode = TrackerProcessingModeFromName(command.tracker_mode)) {
+    rig_options.processing_mode = *mode;
+  } else {
+    return InvalidArgumentError("--tracker-mode: unknown mode '" + command.tracker_mode + "'");
+  }
+  rig_options.model = command.tracker_model == "lite" ? TrackerModel::kLite : TrackerModel::kFull;
+  rig_options.gpu_device_id = command.gpu;
+  rig_options.imu = !command.no_imu;
+  try {
+    rig_options.Check();
+  } catch (const std::invalid_argument& e) {
+    return InvalidArgumentError(e.what());
+  }
+
+  // The SDK: the real one, or the stand-ins playing a simulated rig.
+  std::string k4a_name = command.library, k4abt_name = command.tracker_library, source;
+  fs::path script_dir;
+  struct ScriptCleanup {
+    fs::path dir;
+    ~ScriptCleanup() {
+      std::error_code ignored;
+      if (!dir.empty()) fs::remove_all(dir, ignored);
+    }
+  } cleanup;
+  if (!command.simulated_rig.empty()) {
+    KINMOCAP_ASSIGN_OR_RETURN(const fs::path standin, StandinDirectory());
+    // The simulated take lasts the capture (+1 s for the start); without --duration, the preset's length.
+    KINMOCAP_ASSIGN_OR_RETURN(const SimulatorOptions preset, PresetByName(command.simulated_rig));
+    if (capture_duration_s == 0.0) capture_duration_s = preset.duration_s;
+    KINMOCAP_ASSIGN_OR_RETURN(const StandinRig rig, SimulatedStandinRig(command, capture_duration_s + 1.0));
+    char pattern[] = "/tmp/kinmocap-standin-XXXXXX";
+    if (::mkdtemp(pattern) == nullptr)
+      return InternalError("cannot make a temporary folder for the stand-in rig");
+    cleanup.dir = pattern;
+    KINMOCAP_RETURN_IF_ERROR(WriteStandinRig(cleanup.dir / "rig.bin", rig));
+    ::setenv("KINMOCAP_K4A_STANDIN_RIG", (cleanup.dir / "rig.bin").c_str(), 1);
+    if (k4a_name.empty()) k4a_name = (standin / kK4aLibraryName).string();
+    if (k4abt_name.empty()) k4abt_name = (standin / kK4abtLibraryName).string();
+    source = "simulated-rig:" + command.simulated_rig;
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(const std::shared_ptr<const K4aLibrary> k4a, K4aLibrary::Load(k4a_name));
+  KINMOCAP_ASSIGN_OR_RETURN(const std::shared_ptr<const K4abtLibrary> k4abt,
+                            K4abtLibrary::Load(k4a, k4abt_name));
+  if (source.empty()) source = "k4a:" + k4a->path();
+  out << "Azure Kinect Sensor SDK: " << k4a->path() << (k4a->is_standin() ? " (kinmocap's stand-in)" : "")
+      << "\n"
+      << "Body Tracking SDK: " << k4abt->path() << (k4abt->is_standin() ? " (kinmocap's stand-in)" : "")
+      << "\n";
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveRig> rig, LiveRig::Open(k4a, k4abt, rig_options));
+  const std::vector<DeviceInfo>& devices = rig->devices();
+  for (const DeviceInfo& info : devices) {
+    out << "  " << info.serial << "  " << DeviceRoleName(info.role) << ", depth delay "
+        << info.depth_delay_off_color_us << " us, subordinate delay " << info.subordinate_delay_off_master_us
+        << " us\n";
+  }
+  for (const std::string& warning : rig->warnings()) out << "warning: " << warning << "\n";
+  if (calibration) {
+    std::vector<const DeviceInfo*> infos;
+    for (const DeviceInfo& info : devices) infos.push_back(&info);
+    const StatusOr<std::vector<DeviceJointMap>> maps = DeviceJointMaps(*calibration, infos);
+    if (!maps.ok()) return maps.status().WithPrefix(command.calib.string());
+  }
+
+  nlohmann::ordered_json options_json = {{"fps", command.fps},
+                                         {"depth_mode", command.depth_mode},
+                                         {"color_resolution", command.color_resolution},
+                                         {"delay_scheme", command.delay_scheme},
+                                         {"delay_step_us", command.delay_step_us},
+                                         {"powerline_hz", command.powerline_hz},
+                                         {"exposure_us", command.exposure_us},
+                                         {"tracker_mode", command.tracker_mode},
+                                         {"tracker_model", command.tracker_model},
+                                         {"calib", command.calib.string()},
+                                         {"duration_s", command.duration_s}};
+  SessionHeader header{
+      VersionString(), CurrentUtcIso8601(), command.command_line, source, options_json.dump()};
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<SessionWriter> session,
+                            SessionWriter::Create(command.out, header, devices));
+  if (Status started = rig->Start(); !started.ok()) {
+    rig->Stop();
+    (void)session->Finish("stopped: " + started.message());
+    session.reset();
+    std::error_code ignored;
+    fs::remove(command.out, ignored);  // a session that never started holds nothing
+    return started;
+  }
+  std::atomic<bool> stop{false};
+  SetSignalStopHandler([&stop](int) { stop = true; });
+  struct RestoreSignals {
+    ~RestoreSignals() { SetSignalStopHandler({}); }
+  } restore;
+  out << "capturing " << devices.size() << " devices into " << command.out.string()
+      << (capture_duration_s > 0 ? " for " + Fixed(capture_duration_s, 1) + " s"
+                                 : std::string(" until Ctrl-C"))
+      << (calibration ? ", fusing with " + command.calib.string()
+                      : std::string(", recording only (no --calib)"))
+      << "\n"
+      << std::flush;
+  LiveInputs inputs{&rig->frames(), &rig->imu(), &rig->events(), [&rig] {
+                      std::vector<LiveDeviceHealth> out_health;
+                      for (const LiveRig::DeviceHealth& h : rig->health()) {
+                        out_health.push_back({h.connected, h.fps, h.tracker_latency_ms, h.tracker_dropped});
+                      }
+                      return out_health;
+                    }};
+  LiveCaptureOptions capture_options;
+  capture_options.duration_s = capture_duration_s;
+  ProgressPrinter printer;
+  StatusOr<LiveCaptureResult> result = RunLiveCapture(
+      devices,
+      inputs,
+      calibration ? &*calibration : nullptr,
+      session.get(),
+      nullptr,
+      capture_options,
+      stop,
+      [&](const LiveProgress& progress) { printer.Print(progress); },
+      [&rig] { rig->Stop(); });
+  rig->Stop();
+  if (!result.ok()) {
+    (void)session->Finish("stopped: " + result.status().message());
+    return result.status().WithPrefix("capture (the session holds what was captured before)");
+  }
+  KINMOCAP_RETURN_IF_ERROR(session->Finish("complete"));
+  const SessionWriter::Stats stats = session->stats();
+  out << "capture ended: " << result->stop_reason << "\n";
+  for (std::size_t d = 0; d < devices.size(); ++d) {
+    out << "  " << devices[d].serial << ": " << result->sync.frames_per_device[d] << " frames";
+    if (result->sync.late_per_device[d] > 0) out << ", " << result->sync.late_per_device[d] << " late";
+    if (result->sync.held_per_device[d] > 0)
+      out << ", " << result->sync.held_per_device[d] << " held while re-aligning its clock";
+    out << "\n";
+  }
+  out << "  " << result->sets << " synchronized sets (" << result->sync.complete << " complete, "
+      << result->sync.passed << " without every device (a frame dropped, or a device away), "
+      << result->sync.timed_out << " timed out)\n";
+  if (calibration) {
+    out << "  " << result->fused << " fused frames; latency fusion added: p50 "
+        << Fixed(result->added_latency_p50_ms, 2) << " ms, p99 " << Fixed(result->added_latency_p99_ms, 2)
+        << " ms\n";
+  }
+  if (result->queue_dropped > 0)
+    out << "  " << result->queue_dropped << " frames dropped: the pipeline fell behind\n";
+  out << "  " << result->imu_samples << " IMU samples, " << result->events << " events\n";
+  out << "wrote " << command.out.string() << " (" << Fixed(static_cast<double>(stats.bytes) / 1e6, 1)
+      << " MB)\n";
+  if (calibration) {
+    out << "next: kinmocap replay " << command.out.string()
+        << " --out DIR   (the fused files, as `fuse` writes them)\n";
+  } else {
+    out << "next: kinmocap calibrate " << command.out.string() << " --out rig.json, then kinmocap replay "
+        << command.out.string() << " --calib rig.json --out DIR\n";
+  }
+  return Status::Ok();
+}
+
+}  // namespace kinmocap
