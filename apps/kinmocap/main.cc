@@ -501,6 +501,9 @@ int main(int argc, char** argv) {
       "real time by kinmocap's stand-in SDK libraries");
   capture->add_option("--seed", capture_options.seed, "The simulated rig's seed (same seed, same rig)")
       ->capture_default_str();
+  capture->add_option("--devices",
+                      capture_options.devices,
+                      "The simulated rig's number of devices, 1-9 (default: the preset's, 3)");
   capture->add_option("--simulate-fault",
                       capture_options.simulate_faults,
                       "With --simulated-rig: unplug:DEVICE:AT_S:BACK_S (unplugged and plugged back), "
@@ -547,6 +550,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"full", "lite"}));
   capture->add_option("--gpu", capture_options.gpu, "GPU index for the trackers")->capture_default_str();
+  capture
+      ->add_option("--orientation",
+                   capture_options.orientation,
+                   "How the devices are mounted, for the body tracker (K4ABT_SENSOR_ORIENTATION_*)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "clockwise90", "counterclockwise90", "flip180"}));
   capture->add_flag("--no-imu", capture_options.no_imu, "Do not record the IMU");
   capture->add_option("--library", capture_options.library, "The libk4a to load");
   capture->add_option("--tracker-library", capture_options.tracker_library, "The libk4abt to load");

@@ -102,6 +102,13 @@ StatusOr<StandinRig> SimulatedStandinRig(const CaptureCommandOptions& command, d
   KINMOCAP_ASSIGN_OR_RETURN(SimulatorOptions options, PresetByName(command.simulated_rig));
   options.duration_s = duration_s;
   options.seed = command.seed;
+  if (command.devices != 0) {
+    if (command.devices < 1 || command.devices > 9) {
+      return InvalidArgumentError("--devices: a sync chain holds 1 to 9 devices, not " +
+                                  std::to_string(command.devices));
+    }
+    options.rig.num_devices = command.devices;
+  }
   spdlog::info("simulating the rig '{}' for {} s", command.simulated_rig, Fixed(duration_s, 1));
   SimulationResult sim = Simulate(options);
   StandinRig rig;
@@ -175,6 +182,15 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
     return InvalidArgumentError("--tracker-mode: unknown mode '" + command.tracker_mode + "'");
   }
   rig_options.model = command.tracker_model == "lite" ? TrackerModel::kLite : TrackerModel::kFull;
+  if (command.orientation == "clockwise90") {
+    rig_options.sensor_orientation = SensorOrientation::kClockwise90;
+  } else if (command.orientation == "counterclockwise90") {
+    rig_options.sensor_orientation = SensorOrientation::kCounterClockwise90;
+  } else if (command.orientation == "flip180") {
+    rig_options.sensor_orientation = SensorOrientation::kFlip180;
+  } else if (command.orientation != "default") {
+    return InvalidArgumentError("--orientation: unknown orientation '" + command.orientation + "'");
+  }
   rig_options.gpu_device_id = command.gpu;
   rig_options.imu = !command.no_imu;
   try {
@@ -241,6 +257,7 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
                                          {"exposure_us", command.exposure_us},
                                          {"tracker_mode", command.tracker_mode},
                                          {"tracker_model", command.tracker_model},
+                                         {"orientation", command.orientation},
                                          {"calib", command.calib.string()},
                                          {"duration_s", command.duration_s}};
   SessionHeader header{
@@ -285,7 +302,10 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
       nullptr,
       capture_options,
       stop,
-      [&](const LiveProgress& progress) { printer.Print(progress); },
+      [&](const LiveProgress& progress) {
+        // --quiet: errors only, no progress.
+        if (spdlog::should_log(spdlog::level::info)) printer.Print(progress);
+      },
       [&rig] { rig->Stop(); });
   rig->Stop();
   if (!result.ok()) {

@@ -145,6 +145,7 @@ struct CaptureCommandOptions {
   double duration_s = 0.0;  // 0: until Ctrl-C
   std::string simulated_rig;  // a simulator preset played by the stand-in SDK libraries (no hardware)
   std::int64_t seed = 1;      // the simulated rig's seed
+  int devices = 0;            // the simulated rig's device count (1..9); 0: the preset's
   std::vector<std::string> simulate_faults;  // unplug:D:AT:BACK, no-sync:D, stall:D:AT:FOR (simulated rig)
   std::string library;          // the libk4a to load; empty: $KINMOCAP_K4A_LIBRARY, else libk4a.so.1.4
   std::string tracker_library;  // the libk4abt to load; empty: $KINMOCAP_K4ABT_LIBRARY, else libk4abt.so.1.1
@@ -156,6 +157,8 @@ struct CaptureCommandOptions {
   int delay_step_us = 160;
   int powerline_hz = 60;
   int exposure_us = 0;  // 0: the default for the powerline frequency
+  std::string orientation =
+      "default";  // how the devices are mounted: default, clockwise90, counterclockwise90, flip180
   std::string tracker_mode = "gpu";
   std::string tracker_model = "full";
   int gpu = 0;
