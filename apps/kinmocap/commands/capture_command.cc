@@ -315,8 +315,12 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   KINMOCAP_RETURN_IF_ERROR(session->Finish("complete"));
   const SessionWriter::Stats stats = session->stats();
   out << "capture ended: " << result->stop_reason << "\n";
+  const std::vector<LiveRig::DeviceHealth> health = rig->health();
   for (std::size_t d = 0; d < devices.size(); ++d) {
     out << "  " << devices[d].serial << ": " << result->sync.frames_per_device[d] << " frames";
+    if (d < health.size() && health[d].tracker_dropped > 0) {
+      out << ", " << health[d].tracker_dropped << " captures dropped (its tracker's queue was full)";
+    }
     if (result->sync.late_per_device[d] > 0) out << ", " << result->sync.late_per_device[d] << " late";
     if (result->sync.held_per_device[d] > 0)
       out << ", " << result->sync.held_per_device[d] << " held while re-aligning its clock";
