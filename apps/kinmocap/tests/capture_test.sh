@@ -111,7 +111,23 @@ expect_ok "replay of the killed session (calibrated afterwards)" \
 grep -q "not marked complete" "$work/out.txt" && pass "replay says the killed session was not finished" \
   || fail "replay of a killed session"
 
-# 6. The SDK missing: one line, nothing written.
+# 6. Ctrl-C ends a capture cleanly: the session is complete, one file.
+"$kinmocap" capture --simulated-rig two_people --duration 30 --out "$work/interrupted.kmsession" > "$work/int_out.txt" 2> /dev/null &
+pid=$!
+for _ in $(seq 1 400); do grep -q "^capturing" "$work/int_out.txt" && break; sleep 0.05; done
+sleep 2
+kill -INT "$pid"
+wait "$pid"
+rc=$?
+state=$(python3 -c '
+import sqlite3, sys
+db = sqlite3.connect("file:" + sys.argv[1] + "?mode=ro&immutable=1", uri=True)
+print(dict(db.execute("SELECT key, value FROM meta").fetchall()).get("state"))' "$work/interrupted.kmsession")
+[ "$rc" -eq 0 ] && [ "$state" = "complete" ] && grep -q "^capture ended: stopped (Ctrl-C)" "$work/int_out.txt" \
+  && ! ls "$work"/interrupted.kmsession-* > /dev/null 2>&1 \
+  && pass "Ctrl-C: the capture ends cleanly, the session complete and one file" || fail "Ctrl-C (exit $rc, state $state)"
+
+# 7. The SDK missing: one line, nothing written.
 expect_error "capture: the SDK missing" "cannot load the Azure Kinect Sensor SDK '/nonexistent/libk4a.so.1.4'.*KINMOCAP_K4A_LIBRARY" \
   "$kinmocap" capture --library /nonexistent/libk4a.so.1.4 --out "$work/none.kmsession"
 [ ! -e "$work/none.kmsession" ] && pass "capture without the SDK writes nothing" || fail "capture without the SDK wrote"
