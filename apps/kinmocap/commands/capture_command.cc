@@ -148,6 +148,10 @@ class ProgressPrinter {
 
 Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   if (command.duration_s < 0.0) return InvalidArgumentError("--duration must be >= 0 s");
+  if (!command.simulate_faults.empty() && command.simulated_rig.empty()) {
+    return InvalidArgumentError(
+        "--simulate-fault needs --simulated-rig (faults are injected into the stand-in)");
+  }
   std::error_code exists_error;
   if (fs::exists(command.out, exists_error)) {
     return InvalidArgumentError(command.out.string() +
@@ -201,7 +205,6 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
 
   // The SDK: the real one, or the stand-ins playing a simulated rig.
   std::string k4a_name = command.library, k4abt_name = command.tracker_library, source;
-  fs::path script_dir;
   struct ScriptCleanup {
     fs::path dir;
     ~ScriptCleanup() {
@@ -219,8 +222,8 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
     if (::mkdtemp(pattern) == nullptr)
       return InternalError("cannot make a temporary folder for the stand-in rig");
     cleanup.dir = pattern;
-    KINMOCAP_RETURN_IF_ERROR(WriteStandinRig(cleanup.dir / "rig.bin", rig));
-    ::setenv("KINMOCAP_K4A_STANDIN_RIG", (cleanup.dir / "rig.bin").c_str(), 1);
+    KINMOCAP_RETURN_IF_ERROR(WriteStandinRig(cleanup.dir / "rig.kmsr", rig));
+    ::setenv("KINMOCAP_K4A_STANDIN_RIG", (cleanup.dir / "rig.kmsr").c_str(), 1);
     if (k4a_name.empty()) k4a_name = (standin / kK4aLibraryName).string();
     if (k4abt_name.empty()) k4abt_name = (standin / kK4abtLibraryName).string();
     source = "simulated-rig:" + command.simulated_rig;

@@ -340,8 +340,9 @@ TEST_F(Commands, ExportsRoundTripThroughTheC3dReader) {
   EXPECT_EQ(knee_point.camera_mask, knee.contributing_devices & 0x7Fu);
 }
 
-// `info SESSION.kmsession`: the state, the devices with their frames, IMU samples, events, sets, fused
-// frames and whether a rig calibration is stored.
+// `info SESSION.kmsession`: the state, the devices with their frames, the duration (host time: a device's
+// clock may restart within a session), IMU samples, events, sets, fused frames and whether a rig calibration
+// is stored.
 TEST(InfoCommand, SummarizesASessionFile) {
   TestDir dir("info_session");
   const std::filesystem::path path = dir.path() / "take.kmsession";
@@ -355,8 +356,11 @@ TEST(InfoCommand, SummarizesASessionFile) {
   for (int s = 0; s < 31; ++s) {
     LiveBodyFrame frame;
     frame.frame.device_index = s % 2;
-    frame.frame.device_timestamp = std::chrono::microseconds(1000000 + 33333 * (s / 2));
+    // Device 1's clock reads 10 s ahead (it restarted): the duration must not span the two clocks.
+    frame.frame.device_timestamp =
+        std::chrono::microseconds(1000000 + 33333 * (s / 2) + (s % 2) * 10'000'000);
     frame.sequence = s / 2;
+    frame.host_timestamp_us = 5'000'000 + 33333 * (s / 2) + 20000;  // arrival on this PC's clock
     (*writer)->AddFrame(frame);
   }
   (*writer)->AddImu(LiveImuSample{});
