@@ -227,6 +227,13 @@ TEST(LiveRigNames, RoundTrip) {
   EXPECT_FALSE(TrackerProcessingModeFromName("directml").has_value());
   EXPECT_EQ(TrackerModelFromName("lite"), TrackerModel::kLite);
   EXPECT_EQ(DelaySchemeFromName("subordinate"), DelayScheme::kSubordinateDelay);
+  for (SensorOrientation orientation : {SensorOrientation::kDefault,
+                                        SensorOrientation::kClockwise90,
+                                        SensorOrientation::kCounterClockwise90,
+                                        SensorOrientation::kFlip180}) {
+    EXPECT_EQ(SensorOrientationFromName(SensorOrientationName(orientation)), orientation);
+  }
+  EXPECT_FALSE(SensorOrientationFromName("upside-down").has_value());
   EXPECT_EQ(DefaultColorExposureUs(50), 10000);
   EXPECT_EQ(DefaultColorExposureUs(60), 8330);
 }

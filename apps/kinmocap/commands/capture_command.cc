@@ -175,8 +175,11 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
     return InvalidArgumentError("--color-resolution: unknown resolution '" + command.color_resolution + "'");
   }
   rig_options.fps = command.fps;
-  rig_options.delay_scheme =
-      command.delay_scheme == "subordinate" ? DelayScheme::kSubordinateDelay : DelayScheme::kDepthDelay;
+  if (const auto scheme = DelaySchemeFromName(command.delay_scheme)) {
+    rig_options.delay_scheme = *scheme;
+  } else {
+    return InvalidArgumentError("--delay-scheme: unknown scheme '" + command.delay_scheme + "'");
+  }
   rig_options.delay_step_us = command.delay_step_us;
   rig_options.powerline_hz = command.powerline_hz;
   rig_options.color_exposure_us = command.exposure_us;
@@ -185,14 +188,14 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   } else {
     return InvalidArgumentError("--tracker-mode: unknown mode '" + command.tracker_mode + "'");
   }
-  rig_options.model = command.tracker_model == "lite" ? TrackerModel::kLite : TrackerModel::kFull;
-  if (command.orientation == "clockwise90") {
-    rig_options.sensor_orientation = SensorOrientation::kClockwise90;
-  } else if (command.orientation == "counterclockwise90") {
-    rig_options.sensor_orientation = SensorOrientation::kCounterClockwise90;
-  } else if (command.orientation == "flip180") {
-    rig_options.sensor_orientation = SensorOrientation::kFlip180;
-  } else if (command.orientation != "default") {
+  if (const auto model = TrackerModelFromName(command.tracker_model)) {
+    rig_options.model = *model;
+  } else {
+    return InvalidArgumentError("--tracker-model: unknown model '" + command.tracker_model + "'");
+  }
+  if (const auto orientation = SensorOrientationFromName(command.orientation)) {
+    rig_options.sensor_orientation = *orientation;
+  } else {
     return InvalidArgumentError("--orientation: unknown orientation '" + command.orientation + "'");
   }
   rig_options.gpu_device_id = command.gpu;

@@ -193,6 +193,30 @@ std::optional<TrackerModel> TrackerModelFromName(std::string_view name) {
   return std::nullopt;
 }
 
+std::string_view SensorOrientationName(SensorOrientation orientation) {
+  switch (orientation) {
+    case SensorOrientation::kDefault:
+      return "default";
+    case SensorOrientation::kClockwise90:
+      return "clockwise90";
+    case SensorOrientation::kCounterClockwise90:
+      return "counterclockwise90";
+    case SensorOrientation::kFlip180:
+      return "flip180";
+  }
+  return "default";
+}
+std::optional<SensorOrientation> SensorOrientationFromName(std::string_view name) {
+  const std::string lower = Lower(name);
+  for (SensorOrientation orientation : {SensorOrientation::kDefault,
+                                        SensorOrientation::kClockwise90,
+                                        SensorOrientation::kCounterClockwise90,
+                                        SensorOrientation::kFlip180}) {
+    if (lower == SensorOrientationName(orientation)) return orientation;
+  }
+  return std::nullopt;
+}
+
 int DefaultColorExposureUs(int powerline_hz) { return powerline_hz == 50 ? 10000 : 8330; }
 
 void LiveRigOptions::Check() const {

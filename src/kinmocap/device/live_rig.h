@@ -80,6 +80,8 @@ inline constexpr char kLiteModelFile[] = "dnn_model_2_0_lite_op11.onnx";
 
 // K4ABT_SENSOR_ORIENTATION_*: how the device is mounted.
 enum class SensorOrientation { kDefault, kClockwise90, kCounterClockwise90, kFlip180 };
+std::string_view SensorOrientationName(SensorOrientation orientation);  // "default", "clockwise90", ...
+std::optional<SensorOrientation> SensorOrientationFromName(std::string_view name);  // case-insensitive
 
 // The manual colour exposure used when color_exposure_us is 0: one half period of the mains (8330 µs at
 // 60 Hz, 10000 µs at 50 Hz), so that lights do not flicker in the images; kinmocap's choice, within the
