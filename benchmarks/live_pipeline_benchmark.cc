@@ -12,25 +12,22 @@
 #include "kinmocap/pipeline/live_fusion.h"
 #include "kinmocap/sim/simulator.h"
 #include "kinmocap/sync/online_synchronizer.h"
+#include "kinmocap/util/statistics.h"
+
+#include "../tests/pipeline/live_arrivals.h"
 
 #include <algorithm>
 #include <benchmark/benchmark.h>
 #include <chrono>
-#include <random>
 #include <vector>
 
 namespace kinmocap {
 namespace {
 
-struct Arrival {
-  LiveBodyFrame frame;
-  std::int64_t host_us = 0;
-};
-
 struct Take {
   std::vector<DeviceInfo> devices;
   RigCalibration rig;
-  std::vector<Arrival> arrivals;
+  std::vector<testing::LiveArrival> arrivals;
 };
 
 Take MakeTake(int num_devices) {
@@ -41,33 +38,9 @@ Take MakeTake(int num_devices) {
   const SimulationResult sim = Simulate(options);
   Take take;
   take.rig = TrueRigCalibration(sim.truth);
-  std::mt19937 rng(3);
-  std::uniform_int_distribution<int> noise(0, 6000);
-  for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-    take.devices.push_back(sim.streams[d].info);
-    std::int64_t sequence = 0;
-    for (const BodyFrame& frame : sim.streams[d].frames) {
-      Arrival a;
-      a.frame.frame = frame;
-      a.frame.frame.device_index = static_cast<int>(d);
-      a.frame.sequence = sequence++;
-      a.frame.tracker_latency_us = 15000 + 3000 * static_cast<std::int64_t>(d);
-      a.host_us = frame.device_timestamp.count() + a.frame.tracker_latency_us + noise(rng);
-      a.frame.host_timestamp_us = a.host_us;
-      take.arrivals.push_back(std::move(a));
-    }
-  }
-  std::stable_sort(take.arrivals.begin(), take.arrivals.end(), [](const Arrival& a, const Arrival& b) {
-    return a.host_us < b.host_us;
-  });
+  for (const DeviceStream& stream : sim.streams) take.devices.push_back(stream.info);
+  take.arrivals = testing::LiveArrivals(sim.streams);
   return take;
-}
-
-double PercentileUs(std::vector<double> values, double fraction) {
-  if (values.empty()) return 0.0;
-  const auto k = static_cast<std::size_t>(fraction * static_cast<double>(values.size() - 1));
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
-  return values[k];
 }
 
 void BM_LiveAddedLatency(benchmark::State& state) {
@@ -77,7 +50,7 @@ void BM_LiveAddedLatency(benchmark::State& state) {
   for (auto _ : state) {
     OnlineSynchronizer sync(take.devices, OnlineSyncOptions());
     std::unique_ptr<LiveFusion> fusion = *LiveFusion::Create(take.devices, take.rig, LiveFuseOptions());
-    for (const Arrival& a : take.arrivals) {
+    for (const testing::LiveArrival& a : take.arrivals) {
       const auto start = std::chrono::steady_clock::now();
       sync.Add(a.frame, a.host_us);
       std::vector<OnlineSet> left = sync.Poll(a.host_us);
@@ -96,8 +69,8 @@ void BM_LiveAddedLatency(benchmark::State& state) {
     }
   }
   state.SetItemsProcessed(sets);
-  state.counters["p50_us"] = PercentileUs(per_set_us, 0.50);
-  state.counters["p99_us"] = PercentileUs(per_set_us, 0.99);
+  state.counters["p50_us"] = Percentile(per_set_us, 0.50);
+  state.counters["p99_us"] = Percentile(per_set_us, 0.99);
   state.counters["max_us"] = *std::max_element(per_set_us.begin(), per_set_us.end());
   state.counters["bodies_per_set"] =
       static_cast<double>(bodies) / static_cast<double>(std::max<std::int64_t>(1, sets));

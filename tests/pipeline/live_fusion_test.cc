@@ -7,9 +7,10 @@
 #include "kinmocap/sim/simulator.h"
 #include "kinmocap/sync/online_synchronizer.h"
 
+#include "pipeline/live_arrivals.h"
+
 #include <algorithm>
 #include <gtest/gtest.h>
-#include <random>
 
 namespace kinmocap {
 namespace {
@@ -26,28 +27,9 @@ TEST(LiveFusion, OnlineSetsFusedLiveEqualTheOfflineCausalFuse) {
 
   // The same frames as a live rig delivers them: interleaved by host arrival (capture time + a tracker
   // latency that differs per device, with noise).
-  struct Arrival {
-    LiveBodyFrame frame;
-    std::int64_t host_us;
-  };
-  std::vector<Arrival> arrivals;
-  std::mt19937 rng(3);
-  std::uniform_int_distribution<int> noise(0, 6000);
   std::vector<DeviceInfo> devices;
-  for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-    devices.push_back(sim.streams[d].info);
-    std::int64_t sequence = 0;
-    for (const BodyFrame& frame : sim.streams[d].frames) {
-      Arrival a{{frame, sequence++, 0, 15000 + 3000 * static_cast<std::int64_t>(d)}, 0};
-      a.frame.frame.device_index = static_cast<int>(d);
-      a.host_us = frame.device_timestamp.count() + a.frame.tracker_latency_us + noise(rng);
-      a.frame.host_timestamp_us = a.host_us;
-      arrivals.push_back(std::move(a));
-    }
-  }
-  std::stable_sort(arrivals.begin(), arrivals.end(), [](const Arrival& a, const Arrival& b) {
-    return a.host_us < b.host_us;
-  });
+  for (const DeviceStream& stream : sim.streams) devices.push_back(stream.info);
+  const std::vector<testing::LiveArrival> arrivals = testing::LiveArrivals(sim.streams);
 
   OnlineSynchronizer sync(devices, OnlineSyncOptions());
   StatusOr<std::unique_ptr<LiveFusion>> fusion = LiveFusion::Create(devices, rig, fuse_options);
@@ -62,7 +44,7 @@ TEST(LiveFusion, OnlineSetsFusedLiveEqualTheOfflineCausalFuse) {
       live_angles.insert(live_angles.end(), out.angles.begin(), out.angles.end());
     }
   };
-  for (const Arrival& a : arrivals) {
+  for (const testing::LiveArrival& a : arrivals) {
     sync.Add(a.frame, a.host_us);
     take(sync.Poll(a.host_us));
   }

@@ -18,6 +18,18 @@ TEST(Median, RobustToOneOutlierAndLeavesTheInputUntouched) {
 
 TEST(Median, NoValuesIsZero) { EXPECT_EQ(Median({}), 0.0); }
 
+TEST(Percentile, IsTheNearestRank) {
+  std::vector<double> values;
+  for (int i = 100; i >= 1; --i) values.push_back(i);
+  EXPECT_EQ(Percentile(values, 0.99), 99.0);
+  EXPECT_EQ(Percentile(values, 1.0), 100.0);
+  EXPECT_EQ(Percentile(values, 0.001), 1.0);
+  EXPECT_EQ(Percentile({4.0, 1.0, 3.0, 2.0}, 0.5), 2.0);  // the lower middle, not the mean
+  EXPECT_EQ(Percentile({}, 0.5), 0.0);
+  EXPECT_EQ(values.front(), 100.0);  // the input is untouched
+  EXPECT_THROW(Percentile(values, 0.0), std::invalid_argument);
+}
+
 TEST(BoundedSample, KeepsEveryValueUpToItsCapacity) {
   BoundedSample sample(100);
   std::vector<double> all;

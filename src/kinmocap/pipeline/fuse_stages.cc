@@ -420,11 +420,7 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   for (const SyncedSet& set : sets) set_times.push_back(set.timestamp.count());
   StreamQualityAccumulator fused_quality(QualityOptions(), MedianFrameSpacingUs(set_times));
   set_times = {};
-  // The cross-device residual matches labels as fusion does: a subordinate's body that fits the master's
-  // better left/right-swapped (a camera seeing the person's back, or the master doing so) is scored swapped.
-  QualityOptions residual_options;
-  residual_options.allow_mirror_swap = true;
-  ResidualAccumulator residual(static_cast<int>(sources.size()), residual_options);
+  ResidualAccumulator residual = FusedResidualAccumulator(static_cast<int>(sources.size()));
 
   // Pass 2: set by set.
   std::vector<std::string> serials;
@@ -479,13 +475,26 @@ StatusOr<FuseSessionResult> FuseSources(const SessionSources& session,
   }
   for (const std::string& serial : serials) out.fused.device_serials.push_back(serial);
 
+  SetFusedQuality(residual, device_quality, fused_quality, &out);
+  return out;
+}
+
+ResidualAccumulator FusedResidualAccumulator(int num_devices) {
+  QualityOptions options;
+  options.allow_mirror_swap = true;
+  return ResidualAccumulator(num_devices, options);
+}
+
+void SetFusedQuality(const ResidualAccumulator& residual,
+                     const std::vector<StreamQualityAccumulator>& devices,
+                     const StreamQualityAccumulator& fused,
+                     FuseSessionResult* out) {
   QualityReport quality;
   quality.residual = residual.Result();
-  for (const StreamQualityAccumulator& device : device_quality) quality.devices.push_back(device.Result());
-  quality.fused = fused_quality.Result();
-  out.quality = FormatQualityReport(quality);
-  out.quality_report = std::move(quality);
-  return out;
+  for (const StreamQualityAccumulator& device : devices) quality.devices.push_back(device.Result());
+  quality.fused = fused.Result();
+  out->quality = FormatQualityReport(quality);
+  out->quality_report = std::move(quality);
 }
 
 StatusOr<std::vector<DeviceStream>> ReadFramesOfSets(const SessionSources& session,

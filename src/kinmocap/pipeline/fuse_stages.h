@@ -25,6 +25,7 @@
 //   &sink)); KINMOCAP_RETURN_IF_ERROR(sink.Close());
 #pragma once
 
+#include "kinmocap/eval/quality.h"
 #include "kinmocap/io/fused_stream.h"
 #include "kinmocap/io/tables.h"
 #include "kinmocap/model/frame_source.h"
@@ -129,6 +130,17 @@ void AnglesAndProjections(const FusedFrame& frame,
                           const std::optional<CameraIntrinsics>& intrinsics,
                           std::vector<AngleRow>* angles,
                           std::vector<ProjectionRow>* projections);
+
+// The cross-device residual of a fused take, matched as fusion matches labels: a subordinate's body that fits
+// the master's better left/right-swapped (a camera seeing the person's back, or the master doing so) is
+// scored swapped. What FuseSources and the live replay (pipeline/live_capture.h) score.
+ResidualAccumulator FusedResidualAccumulator(int num_devices);
+// The quality figures of a fused take from its accumulators: FuseSessionResult::quality (the lines) and
+// quality_report (the same figures, quality.json).
+void SetFusedQuality(const ResidualAccumulator& residual,
+                     const std::vector<StreamQualityAccumulator>& devices,
+                     const StreamQualityAccumulator& fused,
+                     FuseSessionResult* out);
 
 // Keeps everything in memory (FuseSessionResult's fused, angles, projections).
 class MemoryFuseSink final : public FuseSink {

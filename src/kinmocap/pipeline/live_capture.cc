@@ -2,6 +2,7 @@
 
 #include "kinmocap/eval/quality.h"
 #include "kinmocap/util/check.h"
+#include "kinmocap/util/statistics.h"
 
 #include <algorithm>
 #include <chrono>
@@ -19,14 +20,6 @@ namespace {
 
 // Latency samples kept for the whole-capture percentiles: 10 hours at 30 sets/s.
 constexpr std::size_t kMaxLatencySamples = 1'100'000;
-
-double Percentile(std::vector<double> values, double fraction) {
-  if (values.empty()) return 0.0;
-  const std::size_t k =
-      std::min(values.size() - 1, static_cast<std::size_t>(std::ceil(fraction * values.size())) - 1);
-  std::nth_element(values.begin(), values.begin() + static_cast<std::ptrdiff_t>(k), values.end());
-  return values[k];
-}
 
 bool SameFloats(const float* a, const float* b, std::size_t n) {
   return std::memcmp(a, b, n * sizeof(float)) == 0;
@@ -197,6 +190,16 @@ StatusOr<LiveCaptureResult> RunLiveCapture(const std::vector<DeviceInfo>& device
       }
     }
   };
+  // Every frame the rig delivered, in the loop and after the stop: into the session, then the synchronizer.
+  auto take_frame = [&](LiveBodyFrame frame) -> Status {
+    const int d = frame.frame.device_index;
+    if (d < 0 || d >= num_devices) return InternalError("a frame of an unknown device " + std::to_string(d));
+    session->AddFrame(frame);
+    ++result.frames;
+    ++interval_frames[d];
+    sync.Add(std::move(frame), HostNowUs());
+    return Status::Ok();
+  };
   auto report_progress = [&](std::int64_t now_us) {
     LiveProgress p;
     p.elapsed_s = static_cast<double>(now_us - start_us) / 1e6;
@@ -246,15 +249,7 @@ StatusOr<LiveCaptureResult> RunLiveCapture(const std::vector<DeviceInfo>& device
       result.stop_reason = "the rig stopped";
       break;
     }
-    if (popped == PopResult::kItem) {
-      const int d = frame.frame.device_index;
-      if (d < 0 || d >= num_devices)
-        return InternalError("a frame of an unknown device " + std::to_string(d));
-      session->AddFrame(frame);
-      ++result.frames;
-      ++interval_frames[d];
-      sync.Add(std::move(frame), HostNowUs());
-    }
+    if (popped == PopResult::kItem) KINMOCAP_RETURN_IF_ERROR(take_frame(std::move(frame)));
     drain_side_queues();
     KINMOCAP_RETURN_IF_ERROR(emit_sets(sync.Poll(HostNowUs())));
     if (HostNowUs() >= next_progress_us) {
@@ -265,11 +260,7 @@ StatusOr<LiveCaptureResult> RunLiveCapture(const std::vector<DeviceInfo>& device
   // What is still queued arrived before the stop: it belongs to the session.
   if (stop_inputs) stop_inputs();
   LiveBodyFrame frame;
-  while (inputs.frames->TryPop(&frame)) {
-    session->AddFrame(frame);
-    ++result.frames;
-    sync.Add(std::move(frame), HostNowUs());
-  }
+  while (inputs.frames->TryPop(&frame)) KINMOCAP_RETURN_IF_ERROR(take_frame(std::move(frame)));
   drain_side_queues();
   KINMOCAP_RETURN_IF_ERROR(emit_sets(sync.Flush(HostNowUs())));
   session->AddEvent({HostNowUs(), -1, RigEventKind::kStopped, 0, result.stop_reason});
@@ -289,11 +280,7 @@ StatusOr<ReplayResult> ReplaySession(const SessionReader& session,
   const std::vector<DeviceInfo>& devices = session.devices();
   const std::size_t num_devices = devices.size();
   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveFusion> fusion, LiveFusion::Create(devices, rig, options));
-  std::vector<const DeviceInfo*> infos;
-  for (const DeviceInfo& info : devices) infos.push_back(&info);
-  KINMOCAP_ASSIGN_OR_RETURN(const std::vector<DeviceJointMap> maps, DeviceJointMaps(rig, infos));
-  std::vector<Rigid3d> transforms;
-  for (const DeviceJointMap& map : maps) transforms.push_back(map.master_color_from_device_depth());
+  const std::vector<DeviceJointMap>& maps = fusion->maps();
 
   // Every device's frames in sequence order, and where each sequence number sits.
   std::vector<std::vector<LiveBodyFrame>> frames(num_devices);
@@ -332,16 +319,12 @@ StatusOr<ReplayResult> ReplaySession(const SessionReader& session,
   std::vector<std::int64_t> set_times;
   for (const SessionSet& set : sets) set_times.push_back(set.timestamp_us);
   StreamQualityAccumulator fused_quality(QualityOptions(), MedianFrameSpacingUs(set_times));
-  QualityOptions residual_options;
-  residual_options.allow_mirror_swap = true;  // as FuseSources scores it
-  ResidualAccumulator residual(static_cast<int>(num_devices), residual_options);
+  ResidualAccumulator residual = FusedResidualAccumulator(static_cast<int>(num_devices));
 
   std::vector<std::string> serials;
   for (const DeviceInfo& info : devices) serials.push_back(info.serial);
   KINMOCAP_RETURN_IF_ERROR(sink->Begin(serials, sets.size()));
   std::vector<const BodyFrame*> members(num_devices);
-  std::vector<BodyFrame> corrected(num_devices);
-  std::vector<const BodyFrame*> corrected_members(num_devices);
   for (const SessionSet& set : sets) {
     if (set.sequence.size() != num_devices) {
       return DataLossError("set " + std::to_string(set.set_index) + " has " +
@@ -354,7 +337,7 @@ StatusOr<ReplayResult> ReplaySession(const SessionReader& session,
     synced.max_residual_us = set.max_residual_us;
     synced.frame_index.resize(num_devices);
     for (std::size_t d = 0; d < num_devices; ++d) {
-      members[d] = corrected_members[d] = nullptr;
+      members[d] = nullptr;
       if (set.sequence[d] < 0) continue;
       const auto it = position[d].find(set.sequence[d]);
       if (it == position[d].end()) {
@@ -362,13 +345,10 @@ StatusOr<ReplayResult> ReplaySession(const SessionReader& session,
         continue;
       }
       members[d] = &frames[d][it->second].frame;
-      corrected[d] = *members[d];
-      maps[d].CorrectFrame(&corrected[d]);
-      corrected_members[d] = &corrected[d];
       synced.frame_index[d] = it->second;
     }
-    residual.AddSet(corrected_members, transforms);
     const LiveFusion::Output& out = fusion->Fuse(set.timestamp_us, members);
+    residual.AddSet(fusion->corrected_frames(), fusion->transforms());
     fused_quality.Add(out.fused);
     KINMOCAP_RETURN_IF_ERROR(sink->Add(out.fused, out.angles, out.projections));
     ++result.sets;
@@ -394,12 +374,7 @@ StatusOr<ReplayResult> ReplaySession(const SessionReader& session,
   fuse.robust_stats = fusion->robust_stats();
   fuse.filter_summary = fusion->filter_summary();
   fuse.fused.device_serials = serials;
-  QualityReport quality;
-  quality.residual = residual.Result();
-  for (const StreamQualityAccumulator& device : device_quality) quality.devices.push_back(device.Result());
-  quality.fused = fused_quality.Result();
-  fuse.quality = FormatQualityReport(quality);
-  fuse.quality_report = std::move(quality);
+  SetFusedQuality(residual, device_quality, fused_quality, &fuse);
   if (result.missing_frames > 0) {
     fuse.warnings.push_back(std::to_string(result.missing_frames) +
                             " set members are not in the session (it ended before they were committed)");

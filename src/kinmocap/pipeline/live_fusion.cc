@@ -27,6 +27,7 @@ struct LiveFusion::Impl {
   std::unique_ptr<TemporalFilter> filter;  // kKinmocap
   FusionStats paper_stats;
   std::vector<BodyFrame> corrected;
+  std::vector<const BodyFrame*> corrected_pointers;  // into `corrected`, nullptr where missing
   Output output;
 };
 
@@ -60,6 +61,7 @@ StatusOr<std::unique_ptr<LiveFusion>> LiveFusion::Create(const std::vector<Devic
     impl->filter = std::make_unique<TemporalFilter>(options.filter);
   }
   impl->corrected.resize(devices.size());
+  impl->corrected_pointers.assign(devices.size(), nullptr);
   return std::unique_ptr<LiveFusion>(new LiveFusion(std::move(impl)));
 }
 
@@ -67,8 +69,9 @@ const LiveFusion::Output& LiveFusion::Fuse(std::int64_t timestamp_us,
                                            const std::vector<const BodyFrame*>& frames) {
   Impl& s = *impl_;
   THROW_CHECK(frames.size() == s.maps.size(), "LiveFusion::Fuse: one frame slot per device");
-  std::vector<const BodyFrame*> corrected(frames.size(), nullptr);
+  std::vector<const BodyFrame*>& corrected = s.corrected_pointers;
   for (std::size_t d = 0; d < frames.size(); ++d) {
+    corrected[d] = nullptr;
     if (frames[d] == nullptr) continue;
     s.corrected[d] = *frames[d];
     s.corrected[d].device_index = static_cast<int>(d);
@@ -84,6 +87,12 @@ const LiveFusion::Output& LiveFusion::Fuse(std::int64_t timestamp_us,
   AnglesAndProjections(s.output.fused, s.intrinsics, &s.output.angles, &s.output.projections);
   ++sets_;
   return s.output;
+}
+
+const std::vector<DeviceJointMap>& LiveFusion::maps() const { return impl_->maps; }
+const std::vector<Rigid3d>& LiveFusion::transforms() const { return impl_->transforms; }
+const std::vector<const BodyFrame*>& LiveFusion::corrected_frames() const {
+  return impl_->corrected_pointers;
 }
 
 const RobustFusionStats& LiveFusion::robust_stats() const {

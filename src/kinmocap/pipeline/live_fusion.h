@@ -54,6 +54,14 @@ class LiveFusion {
   // output is valid until the next call.
   const Output& Fuse(std::int64_t timestamp_us, const std::vector<const BodyFrame*>& frames);
 
+  // Each device's DeviceJointMap and master_color_from_device_depth (session order), and the frames of the
+  // last Fuse call as fusion used them (corrected by their maps; nullptr where missing; valid until the next
+  // call): what a consumer scoring the same sets (the cross-device residual) needs, without correcting them
+  // again.
+  const std::vector<DeviceJointMap>& maps() const;
+  const std::vector<Rigid3d>& transforms() const;
+  const std::vector<const BodyFrame*>& corrected_frames() const;
+
   const RobustFusionStats& robust_stats() const;
   const TemporalFilterSummary& filter_summary() const;
   std::int64_t sets() const { return sets_; }

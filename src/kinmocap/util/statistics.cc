@@ -1,6 +1,9 @@
 #include "kinmocap/util/statistics.h"
 
+#include "kinmocap/util/check.h"
+
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
 
 namespace kinmocap {
@@ -12,6 +15,15 @@ double Median(std::vector<double> values) {
   double median = *mid;
   if (values.size() % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), mid));
   return median;
+}
+
+double Percentile(std::vector<double> values, double fraction) {
+  THROW_CHECK(fraction > 0.0 && fraction <= 1.0, "a percentile's fraction must be in (0, 1]");
+  if (values.empty()) return 0.0;
+  const auto rank = static_cast<std::size_t>(std::ceil(fraction * static_cast<double>(values.size())));
+  const auto k = static_cast<std::ptrdiff_t>(std::min(values.size(), std::max<std::size_t>(rank, 1)) - 1);
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  return values[static_cast<std::size_t>(k)];
 }
 
 BoundedSample::BoundedSample(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {}

@@ -1,7 +1,7 @@
 // File: statistics.h
 // -----------------------------------------------------------------------------
 // Small order statistics shared by the modules (residual summaries, robust
-// offsets and spreads).
+// offsets and spreads, latency percentiles).
 //
 // Example:
 //   const double median_mm = Median(residuals_mm);  // residuals_mm unchanged (taken by value)
@@ -16,6 +16,10 @@ namespace kinmocap {
 // The median of `values`: the middle value, or the mean of the two middle values for an even count;
 // 0 for no values. O(n) (std::nth_element on the copy).
 double Median(std::vector<double> values);
+
+// The nearest-rank percentile of `values`: the smallest value that at least `fraction` of the values are at
+// or below (fraction in (0, 1]; 0.99 for p99); 0 for no values. O(n) (std::nth_element on the copy).
+double Percentile(std::vector<double> values, double fraction);
 
 // A bounded, deterministic sample of a stream of values, for medians over takes of any length: it
 // keeps every value while at most `capacity` have been added (the median is then exact), and beyond
