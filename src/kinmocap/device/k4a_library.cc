@@ -43,6 +43,21 @@ StatusOr<std::shared_ptr<const K4aLibrary>> K4aLibrary::Load(const std::string& 
   KINMOCAP_RETURN_IF_ERROR(
       resolve("k4a_image_get_device_timestamp_usec", &api.image_get_device_timestamp_usec));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_release", &api.image_release));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_create", &api.capture_create));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_get_ir_image", &api.capture_get_ir_image));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_get_color_image", &api.capture_get_color_image));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_set_depth_image", &api.capture_set_depth_image));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_set_ir_image", &api.capture_set_ir_image));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_create", &api.image_create));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_buffer", &api.image_get_buffer));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_size", &api.image_get_size));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_format", &api.image_get_format));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_width_pixels", &api.image_get_width_pixels));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_height_pixels", &api.image_get_height_pixels));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_stride_bytes", &api.image_get_stride_bytes));
+  KINMOCAP_RETURN_IF_ERROR(
+      resolve("k4a_image_set_device_timestamp_usec", &api.image_set_device_timestamp_usec));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_calibration_get_from_raw", &api.calibration_get_from_raw));
   loaded->standin_ = device_internal::FindSymbol(handle, "kinmocap_k4a_standin_marker") != nullptr;
   loaded->path_ = device_internal::LoadedPath(reinterpret_cast<const void*>(api.device_open), name);
   return std::shared_ptr<const K4aLibrary>(std::move(loaded));

@@ -55,6 +55,20 @@ struct K4aApi {
   k4a::k4a_capture_get_depth_image_fn capture_get_depth_image = nullptr;
   k4a::k4a_image_get_device_timestamp_usec_fn image_get_device_timestamp_usec = nullptr;
   k4a::k4a_image_release_fn image_release = nullptr;
+  k4a::k4a_capture_create_fn capture_create = nullptr;
+  k4a::k4a_capture_get_ir_image_fn capture_get_ir_image = nullptr;
+  k4a::k4a_capture_get_color_image_fn capture_get_color_image = nullptr;
+  k4a::k4a_capture_set_depth_image_fn capture_set_depth_image = nullptr;
+  k4a::k4a_capture_set_ir_image_fn capture_set_ir_image = nullptr;
+  k4a::k4a_image_create_fn image_create = nullptr;
+  k4a::k4a_image_get_buffer_fn image_get_buffer = nullptr;
+  k4a::k4a_image_get_size_fn image_get_size = nullptr;
+  k4a::k4a_image_get_format_fn image_get_format = nullptr;
+  k4a::k4a_image_get_width_pixels_fn image_get_width_pixels = nullptr;
+  k4a::k4a_image_get_height_pixels_fn image_get_height_pixels = nullptr;
+  k4a::k4a_image_get_stride_bytes_fn image_get_stride_bytes = nullptr;
+  k4a::k4a_image_set_device_timestamp_usec_fn image_set_device_timestamp_usec = nullptr;
+  k4a::k4a_calibration_get_from_raw_fn calibration_get_from_raw = nullptr;
 };
 
 class K4aLibrary {

@@ -262,6 +262,37 @@ using k4a_capture_get_depth_image_fn = k4a_image_t (*)(k4a_capture_t capture_han
 using k4a_image_get_device_timestamp_usec_fn = std::uint64_t (*)(k4a_image_t image_handle);
 using k4a_image_release_fn = void (*)(k4a_image_t image_handle);
 
+// Captures and images made by the caller (offline tracking of recordings, kinmocap track). A capture holds a
+// reference to each image set on it (k4a_capture_set_*_image; setting null removes one); a get returns a new
+// reference, which the caller releases. k4a_image_create allocates a zeroed buffer of stride * height bytes
+// (stride_bytes 0: the format's minimum for width_pixels, DEPTH16 / IR16 2 bytes per pixel).
+using k4a_capture_create_fn = k4a_result_t (*)(k4a_capture_t* capture_handle);
+using k4a_capture_get_ir_image_fn = k4a_image_t (*)(k4a_capture_t capture_handle);
+using k4a_capture_get_color_image_fn = k4a_image_t (*)(k4a_capture_t capture_handle);
+using k4a_capture_set_depth_image_fn = void (*)(k4a_capture_t capture_handle, k4a_image_t image_handle);
+using k4a_capture_set_ir_image_fn = void (*)(k4a_capture_t capture_handle, k4a_image_t image_handle);
+using k4a_capture_set_color_image_fn = void (*)(k4a_capture_t capture_handle, k4a_image_t image_handle);
+using k4a_image_create_fn = k4a_result_t (*)(k4a_image_format_t format,
+                                             int width_pixels,
+                                             int height_pixels,
+                                             int stride_bytes,
+                                             k4a_image_t* image_handle);
+using k4a_image_get_buffer_fn = std::uint8_t* (*)(k4a_image_t image_handle);
+using k4a_image_get_size_fn = std::size_t (*)(k4a_image_t image_handle);
+using k4a_image_get_format_fn = k4a_image_format_t (*)(k4a_image_t image_handle);
+using k4a_image_get_width_pixels_fn = int (*)(k4a_image_t image_handle);
+using k4a_image_get_height_pixels_fn = int (*)(k4a_image_t image_handle);
+using k4a_image_get_stride_bytes_fn = int (*)(k4a_image_t image_handle);
+using k4a_image_set_device_timestamp_usec_fn = void (*)(k4a_image_t image_handle,
+                                                        std::uint64_t timestamp_usec);
+// The calibration of a depth mode and colour resolution from a raw calibration blob (a recording's
+// calibration.json attachment, with its terminating NUL counted in raw_calibration_size).
+using k4a_calibration_get_from_raw_fn = k4a_result_t (*)(char* raw_calibration,
+                                                         std::size_t raw_calibration_size,
+                                                         k4a_depth_mode_t depth_mode,
+                                                         k4a_color_resolution_t color_resolution,
+                                                         k4a_calibration_t* calibration);
+
 }  // extern "C"
 
 // The documented layouts.

@@ -23,6 +23,14 @@
 //    rad/s, with small deterministic noise, timestamps on the device clock. k4a_device_get_calibration fills
 //    the mode, the image sizes and identity extrinsics only (zero intrinsics): kinmocap reads the raw
 //    calibration JSON itself.
+//    Images: a device's capture has a DEPTH16 and an IR16 image of its depth mode (PASSIVE_IR: IR only; no
+//    colour image), their pixels made on the first k4a_image_get_buffer: depth a plane 1.5-4 m away whose
+//    first pixels hold the depth tag (standin_rig_format.h: the script device and frame), IR a gradient.
+//    k4a_capture_create / k4a_image_create / k4a_capture_set_*_image make captures of the caller's images
+//    (reference counted as in the SDK); for such a capture the stand-in libk4abt returns the bodies of the
+//    script frame named by its depth image's tag, at its depth image's timestamp (kinmocap track).
+//    k4a_calibration_get_from_raw accepts a blob with "CalibrationInformation" and fills what
+//    k4a_device_get_calibration fills.
 // 2. Without a script, environment variables (what `kinmocap devices` is tried with):
 //      KINMOCAP_K4A_STANDIN_DEVICES   number of devices, 0..9 (default 3), serials SIM000000000,
 //      SIM000000001, ... KINMOCAP_K4A_STANDIN_CABLES    "daisy" (default: device 0 sync-out only, then
@@ -45,6 +53,7 @@
 #include "kinmocap/device/standin/standin_rig_format.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -71,20 +80,86 @@ struct kinmocap::k4a::k4a_device_s {
   std::uint32_t device;  // index in the rig
   std::uint64_t generation;
 };
-struct kinmocap::k4a::k4a_capture_s {
-  std::uint64_t device_timestamp_us;
-  std::uint32_t device;
-  std::vector<StandinBody> bodies;
-  double tracker_latency_ms;
-  std::int64_t stall_begin_host_us, stall_end_host_us;
-};
+// An image: reference counted (a capture holds one reference per image set on it). The images of a device's
+// capture are rendered on the first k4a_image_get_buffer (most callers only read the timestamp): depth a
+// tilted plane 1.5-4 m away with the depth tag (standin_rig_format.h) in its first pixels, IR a gradient.
 struct kinmocap::k4a::k4a_image_s {
-  std::uint64_t device_timestamp_us;
+  std::atomic<int> references{1};
+  k4a_image_format_t format = K4A_IMAGE_FORMAT_CUSTOM;
+  int width = 0, height = 0, stride = 0;
+  std::size_t size = 0;
+  std::uint64_t device_timestamp_us = 0;
+  bool rendered = true;  // false: a device image whose pixels are made on first access
+  std::uint32_t tag_device = 0, tag_frame = 0;
+  std::once_flag render_once;
+  std::vector<std::uint8_t> buffer;
+};
+// kCallerCapture in `device`: made by k4a_capture_create (no script behind it).
+struct kinmocap::k4a::k4a_capture_s {
+  std::uint64_t device_timestamp_us = 0;
+  std::uint32_t device = 0;
+  std::vector<StandinBody> bodies;
+  double tracker_latency_ms = 0;
+  std::int64_t stall_begin_host_us = 0, stall_end_host_us = 0;
+  k4a_image_t depth = nullptr, ir = nullptr, color = nullptr;
 };
 
 namespace {
 
 constexpr std::uint32_t kMaxDevices = 9;
+constexpr std::uint32_t kCallerCapture = 0xFFFFFFFFu;
+constexpr int kDepthSize[6][2] = {{0, 0}, {320, 288}, {640, 576}, {512, 512}, {1024, 1024}, {1024, 1024}};
+constexpr int kColorSize[7][2] = {
+    {0, 0}, {1280, 720}, {1920, 1080}, {2560, 1440}, {2048, 1536}, {3840, 2160}, {4096, 3072}};
+
+k4a_image_t NewImage(k4a_image_format_t format, int width, int height, int stride, std::size_t size) {
+  auto* image = new k4a_image_s();
+  image->format = format;
+  image->width = width;
+  image->height = height;
+  image->stride = stride;
+  image->size = size;
+  return image;
+}
+void Reference(k4a_image_t image) {
+  if (image != nullptr) image->references.fetch_add(1, std::memory_order_relaxed);
+}
+void Release(k4a_image_t image) {
+  if (image != nullptr && image->references.fetch_sub(1, std::memory_order_acq_rel) == 1) delete image;
+}
+void Render(k4a_image_s& image) {
+  image.buffer.assign(image.size, 0);
+  for (int y = 0; y < image.height; ++y) {
+    auto* row =
+        reinterpret_cast<std::uint16_t*>(image.buffer.data() + static_cast<std::size_t>(y) * image.stride);
+    for (int x = 0; x < image.width; ++x) {
+      row[x] = image.format == K4A_IMAGE_FORMAT_DEPTH16
+                   ? static_cast<std::uint16_t>(1500 + (2500 * x) / std::max(1, image.width))
+                   : static_cast<std::uint16_t>(200 + ((x + y + static_cast<int>(image.tag_frame)) & 0x3FF));
+    }
+  }
+  if (image.format == K4A_IMAGE_FORMAT_DEPTH16 && image.height > 0) {
+    kinmocap::standin::WriteDepthTag(reinterpret_cast<std::uint16_t*>(image.buffer.data()),
+                                     image.width,
+                                     image.tag_device,
+                                     image.tag_frame);
+  }
+}
+// A device's 16-bit image (DEPTH16 or IR16) of a depth mode, rendered on first access.
+k4a_image_t DeviceImage(k4a_image_format_t format,
+                        k4a_depth_mode_t mode,
+                        std::uint64_t timestamp_us,
+                        std::uint32_t device,
+                        std::uint32_t frame) {
+  const int width = kDepthSize[mode][0], height = kDepthSize[mode][1];
+  k4a_image_t image =
+      NewImage(format, width, height, 2 * width, static_cast<std::size_t>(2 * width) * height);
+  image->device_timestamp_us = timestamp_us;
+  image->rendered = false;
+  image->tag_device = device;
+  image->tag_frame = frame;
+  return image;
+}
 
 struct Device {
   StandinDeviceScript script;
@@ -265,6 +340,35 @@ k4a_result_t CheckConfiguration(const Device& d, const k4a_device_configuration_
   return K4A_RESULT_SUCCEEDED;
 }
 
+// What k4a_device_get_calibration and k4a_calibration_get_from_raw give: the modes, the image sizes, identity
+// extrinsics and zero intrinsics (kinmocap reads the raw calibration JSON itself).
+void FillCalibration(k4a_depth_mode_t depth_mode,
+                     k4a_color_resolution_t color_resolution,
+                     k4a_calibration_t* calibration) {
+  std::memset(calibration, 0, sizeof(*calibration));
+  for (k4a_calibration_extrinsics_t(&row)[K4A_CALIBRATION_TYPE_NUM] : calibration->extrinsics) {
+    for (k4a_calibration_extrinsics_t& e : row) e.rotation[0] = e.rotation[4] = e.rotation[8] = 1.0f;
+  }
+  for (k4a_calibration_camera_t* camera :
+       {&calibration->depth_camera_calibration, &calibration->color_camera_calibration}) {
+    camera->extrinsics.rotation[0] = camera->extrinsics.rotation[4] = camera->extrinsics.rotation[8] = 1.0f;
+    camera->intrinsics.type = K4A_CALIBRATION_LENS_DISTORTION_MODEL_BROWN_CONRADY;
+    camera->intrinsics.parameter_count = 14;
+    camera->metric_radius = 1.7f;
+  }
+  calibration->depth_camera_calibration.resolution_width = kDepthSize[depth_mode][0];
+  calibration->depth_camera_calibration.resolution_height = kDepthSize[depth_mode][1];
+  calibration->color_camera_calibration.resolution_width = kColorSize[color_resolution][0];
+  calibration->color_camera_calibration.resolution_height = kColorSize[color_resolution][1];
+  calibration->depth_mode = depth_mode;
+  calibration->color_resolution = color_resolution;
+}
+
+bool ValidModes(k4a_depth_mode_t depth_mode, k4a_color_resolution_t color_resolution) {
+  return depth_mode >= K4A_DEPTH_MODE_OFF && depth_mode <= K4A_DEPTH_MODE_PASSIVE_IR &&
+         color_resolution >= K4A_COLOR_RESOLUTION_OFF && color_resolution <= K4A_COLOR_RESOLUTION_3072P;
+}
+
 // The SDK's size probe: null or too small -> the size needed (with the NUL) and TOO_SMALL.
 template <typename Byte>
 k4a_buffer_result_t CopyOut(const std::string& text, Byte* out, std::size_t* size) {
@@ -304,6 +408,27 @@ k4a_wait_result_t WaitForItem(k4a_device_t handle, std::int32_t timeout_in_ms, b
   }
 }
 
+// A caller-made capture as the stand-in tracker sees it: its depth image's timestamp, and, when the image
+// carries the depth tag of a frame of the rig script ($KINMOCAP_K4A_STANDIN_RIG), that frame's bodies and the
+// device's tracker latency (no stall: stalls are scripted on the live chain's clock). No depth image or no
+// tag: no bodies.
+void CallerCaptureScript(k4a_capture_t capture) {
+  capture->bodies.clear();
+  capture->tracker_latency_ms = 0;
+  capture->device_timestamp_us = capture->depth != nullptr ? capture->depth->device_timestamp_us : 0;
+  if (capture->depth == nullptr) return;
+  k4a_image_s& depth = *capture->depth;
+  if (!depth.rendered) std::call_once(depth.render_once, [&] { Render(depth); });
+  std::uint32_t device = 0, frame = 0;
+  if (!kinmocap::standin::ReadDepthTag(depth.buffer.data(), depth.buffer.size(), &device, &frame)) return;
+  std::lock_guard<std::mutex> lock(Mutex());
+  Rig& rig = TheRig();
+  if (rig.handles == 0 && !rig.scripted) Reload(rig);
+  if (device >= rig.devices.size() || frame >= rig.devices[device].script.frames.size()) return;
+  capture->bodies = rig.devices[device].script.frames[frame].bodies;
+  capture->tracker_latency_ms = rig.devices[device].script.tracker_latency_ms;
+}
+
 }  // namespace
 
 extern "C" {
@@ -319,6 +444,7 @@ KINMOCAP_STANDIN_EXPORT void kinmocap_standin_log(const char* line) { LogLine(li
 KINMOCAP_STANDIN_EXPORT int kinmocap_standin_capture_script(k4a_capture_t capture,
                                                             StandinCaptureScript* out) {
   if (capture == nullptr || out == nullptr) return 1;
+  if (capture->device == kCallerCapture) CallerCaptureScript(capture);
   out->device_timestamp_us = capture->device_timestamp_us;
   out->device = capture->device;
   out->body_count = static_cast<std::uint32_t>(capture->bodies.size());
@@ -417,32 +543,10 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_device_get_calibration(k4a_device_t dev
                                                                 k4a_calibration_t* calibration) {
   std::lock_guard<std::mutex> lock(Mutex());
   Device* d = Live(TheRig(), device_handle, NowUs());
-  if (d == nullptr || calibration == nullptr || depth_mode < K4A_DEPTH_MODE_OFF ||
-      depth_mode > K4A_DEPTH_MODE_PASSIVE_IR || color_resolution < K4A_COLOR_RESOLUTION_OFF ||
-      color_resolution > K4A_COLOR_RESOLUTION_3072P) {
+  if (d == nullptr || calibration == nullptr || !ValidModes(depth_mode, color_resolution)) {
     return K4A_RESULT_FAILED;
   }
-  static constexpr int kDepthSize[6][2] = {
-      {0, 0}, {320, 288}, {640, 576}, {512, 512}, {1024, 1024}, {1024, 1024}};
-  static constexpr int kColorSize[7][2] = {
-      {0, 0}, {1280, 720}, {1920, 1080}, {2560, 1440}, {2048, 1536}, {3840, 2160}, {4096, 3072}};
-  std::memset(calibration, 0, sizeof(*calibration));
-  for (k4a_calibration_extrinsics_t(&row)[K4A_CALIBRATION_TYPE_NUM] : calibration->extrinsics) {
-    for (k4a_calibration_extrinsics_t& e : row) e.rotation[0] = e.rotation[4] = e.rotation[8] = 1.0f;
-  }
-  for (k4a_calibration_camera_t* camera :
-       {&calibration->depth_camera_calibration, &calibration->color_camera_calibration}) {
-    camera->extrinsics.rotation[0] = camera->extrinsics.rotation[4] = camera->extrinsics.rotation[8] = 1.0f;
-    camera->intrinsics.type = K4A_CALIBRATION_LENS_DISTORTION_MODEL_BROWN_CONRADY;
-    camera->intrinsics.parameter_count = 14;
-    camera->metric_radius = 1.7f;
-  }
-  calibration->depth_camera_calibration.resolution_width = kDepthSize[depth_mode][0];
-  calibration->depth_camera_calibration.resolution_height = kDepthSize[depth_mode][1];
-  calibration->color_camera_calibration.resolution_width = kColorSize[color_resolution][0];
-  calibration->color_camera_calibration.resolution_height = kColorSize[color_resolution][1];
-  calibration->depth_mode = depth_mode;
-  calibration->color_resolution = color_resolution;
+  FillCalibration(depth_mode, color_resolution, calibration);
   return K4A_RESULT_SUCCEEDED;
 }
 
@@ -562,13 +666,25 @@ KINMOCAP_STANDIN_EXPORT k4a_wait_result_t k4a_device_get_capture(k4a_device_t de
     const std::size_t i = d.next_capture++;
     const bool stall = !std::isnan(d.script.tracker_stall_at_s);
     const std::int64_t stall_begin = stall ? StallUs(rig, d.script.tracker_stall_at_s) : 0;
-    *capture_handle = new k4a_capture_s{
-        static_cast<std::uint64_t>(Timestamp(d, i)),
-        device_handle->device,
-        d.script.frames[i].bodies,
-        d.script.tracker_latency_ms,
-        stall_begin,
-        stall ? stall_begin + static_cast<std::int64_t>(std::llround(d.script.tracker_stall_s * 1e6)) : 0};
+    auto* capture = new k4a_capture_s();
+    capture->device_timestamp_us = static_cast<std::uint64_t>(Timestamp(d, i));
+    capture->device = device_handle->device;
+    capture->bodies = d.script.frames[i].bodies;
+    capture->tracker_latency_ms = d.script.tracker_latency_ms;
+    capture->stall_begin_host_us = stall_begin;
+    capture->stall_end_host_us =
+        stall ? stall_begin + static_cast<std::int64_t>(std::llround(d.script.tracker_stall_s * 1e6)) : 0;
+    const k4a_depth_mode_t mode = d.config.depth_mode;
+    const auto frame = static_cast<std::uint32_t>(i);
+    if (mode != K4A_DEPTH_MODE_OFF && mode != K4A_DEPTH_MODE_PASSIVE_IR) {
+      capture->depth =
+          DeviceImage(K4A_IMAGE_FORMAT_DEPTH16, mode, capture->device_timestamp_us, capture->device, frame);
+    }
+    if (mode != K4A_DEPTH_MODE_OFF) {
+      capture->ir =
+          DeviceImage(K4A_IMAGE_FORMAT_IR16, mode, capture->device_timestamp_us, capture->device, frame);
+    }
+    *capture_handle = capture;
     return due;
   });
 }
@@ -607,17 +723,145 @@ KINMOCAP_STANDIN_EXPORT k4a_wait_result_t k4a_device_get_imu_sample(k4a_device_t
   });
 }
 
-KINMOCAP_STANDIN_EXPORT void k4a_capture_release(k4a_capture_t capture_handle) { delete capture_handle; }
+KINMOCAP_STANDIN_EXPORT void k4a_capture_release(k4a_capture_t capture_handle) {
+  if (capture_handle == nullptr) return;
+  Release(capture_handle->depth);
+  Release(capture_handle->ir);
+  Release(capture_handle->color);
+  delete capture_handle;
+}
+
+KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_capture_create(k4a_capture_t* capture_handle) {
+  if (capture_handle == nullptr) return K4A_RESULT_FAILED;
+  auto* capture = new k4a_capture_s();
+  capture->device = kCallerCapture;
+  *capture_handle = capture;
+  return K4A_RESULT_SUCCEEDED;
+}
+
+namespace {
+k4a_image_t Get(k4a_image_t image) {
+  Reference(image);
+  return image;
+}
+void Set(k4a_image_t& slot, k4a_image_t image) {
+  Reference(image);
+  Release(slot);
+  slot = image;
+}
+}  // namespace
 
 KINMOCAP_STANDIN_EXPORT k4a_image_t k4a_capture_get_depth_image(k4a_capture_t capture_handle) {
-  if (capture_handle == nullptr) return nullptr;
-  return new k4a_image_s{capture_handle->device_timestamp_us};
+  return capture_handle == nullptr ? nullptr : Get(capture_handle->depth);
+}
+KINMOCAP_STANDIN_EXPORT k4a_image_t k4a_capture_get_ir_image(k4a_capture_t capture_handle) {
+  return capture_handle == nullptr ? nullptr : Get(capture_handle->ir);
+}
+KINMOCAP_STANDIN_EXPORT k4a_image_t k4a_capture_get_color_image(k4a_capture_t capture_handle) {
+  return capture_handle == nullptr ? nullptr : Get(capture_handle->color);
+}
+KINMOCAP_STANDIN_EXPORT void k4a_capture_set_depth_image(k4a_capture_t capture_handle,
+                                                         k4a_image_t image_handle) {
+  if (capture_handle != nullptr) Set(capture_handle->depth, image_handle);
+}
+KINMOCAP_STANDIN_EXPORT void k4a_capture_set_ir_image(k4a_capture_t capture_handle,
+                                                      k4a_image_t image_handle) {
+  if (capture_handle != nullptr) Set(capture_handle->ir, image_handle);
+}
+KINMOCAP_STANDIN_EXPORT void k4a_capture_set_color_image(k4a_capture_t capture_handle,
+                                                         k4a_image_t image_handle) {
+  if (capture_handle != nullptr) Set(capture_handle->color, image_handle);
+}
+
+// The SDK's formats with a fixed layout: bytes per pixel of the first plane (NV12: a half-height UV plane
+// follows); 0: no fixed layout (MJPG, CUSTOM: k4a_image_create_from_buffer only).
+KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_image_create(k4a_image_format_t format,
+                                                      int width_pixels,
+                                                      int height_pixels,
+                                                      int stride_bytes,
+                                                      k4a_image_t* image_handle) {
+  if (image_handle == nullptr || width_pixels <= 0 || height_pixels <= 0 || stride_bytes < 0 ||
+      width_pixels > 16384 || height_pixels > 16384) {
+    return K4A_RESULT_FAILED;
+  }
+  int pixel_bytes = 0;
+  switch (format) {
+    case K4A_IMAGE_FORMAT_COLOR_NV12:
+    case K4A_IMAGE_FORMAT_CUSTOM8:
+      pixel_bytes = 1;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_YUY2:
+    case K4A_IMAGE_FORMAT_DEPTH16:
+    case K4A_IMAGE_FORMAT_IR16:
+    case K4A_IMAGE_FORMAT_CUSTOM16:
+      pixel_bytes = 2;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_BGRA32:
+      pixel_bytes = 4;
+      break;
+    default:
+      return K4A_RESULT_FAILED;
+  }
+  const int stride = stride_bytes == 0 ? pixel_bytes * width_pixels : stride_bytes;
+  if (stride < pixel_bytes * width_pixels) return K4A_RESULT_FAILED;
+  std::size_t size = static_cast<std::size_t>(stride) * static_cast<std::size_t>(height_pixels);
+  if (format == K4A_IMAGE_FORMAT_COLOR_NV12) size += size / 2;
+  k4a_image_t image = NewImage(format, width_pixels, height_pixels, stride, size);
+  image->buffer.assign(size, 0);
+  *image_handle = image;
+  return K4A_RESULT_SUCCEEDED;
+}
+
+KINMOCAP_STANDIN_EXPORT std::uint8_t* k4a_image_get_buffer(k4a_image_t image_handle) {
+  if (image_handle == nullptr) return nullptr;
+  if (!image_handle->rendered) std::call_once(image_handle->render_once, [&] { Render(*image_handle); });
+  return image_handle->buffer.data();
+}
+KINMOCAP_STANDIN_EXPORT std::size_t k4a_image_get_size(k4a_image_t image_handle) {
+  return image_handle == nullptr ? 0 : image_handle->size;
+}
+KINMOCAP_STANDIN_EXPORT k4a_image_format_t k4a_image_get_format(k4a_image_t image_handle) {
+  return image_handle == nullptr ? K4A_IMAGE_FORMAT_CUSTOM : image_handle->format;
+}
+KINMOCAP_STANDIN_EXPORT int k4a_image_get_width_pixels(k4a_image_t image_handle) {
+  return image_handle == nullptr ? 0 : image_handle->width;
+}
+KINMOCAP_STANDIN_EXPORT int k4a_image_get_height_pixels(k4a_image_t image_handle) {
+  return image_handle == nullptr ? 0 : image_handle->height;
+}
+KINMOCAP_STANDIN_EXPORT int k4a_image_get_stride_bytes(k4a_image_t image_handle) {
+  return image_handle == nullptr ? 0 : image_handle->stride;
 }
 
 KINMOCAP_STANDIN_EXPORT std::uint64_t k4a_image_get_device_timestamp_usec(k4a_image_t image_handle) {
   return image_handle == nullptr ? 0 : image_handle->device_timestamp_us;
 }
+KINMOCAP_STANDIN_EXPORT void k4a_image_set_device_timestamp_usec(k4a_image_t image_handle,
+                                                                 std::uint64_t timestamp_usec) {
+  if (image_handle != nullptr) image_handle->device_timestamp_us = timestamp_usec;
+}
 
-KINMOCAP_STANDIN_EXPORT void k4a_image_release(k4a_image_t image_handle) { delete image_handle; }
+KINMOCAP_STANDIN_EXPORT void k4a_image_release(k4a_image_t image_handle) { Release(image_handle); }
+
+// Accepts a blob that looks like the SDK's calibration JSON (non-empty, with "CalibrationInformation");
+// fills what k4a_device_get_calibration fills.
+KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_calibration_get_from_raw(char* raw_calibration,
+                                                                  std::size_t raw_calibration_size,
+                                                                  k4a_depth_mode_t depth_mode,
+                                                                  k4a_color_resolution_t color_resolution,
+                                                                  k4a_calibration_t* calibration) {
+  if (raw_calibration == nullptr || raw_calibration_size == 0 || calibration == nullptr ||
+      !ValidModes(depth_mode, color_resolution)) {
+    return K4A_RESULT_FAILED;
+  }
+  const std::string raw(raw_calibration, strnlen(raw_calibration, raw_calibration_size));
+  const bool ok = raw.find("\"CalibrationInformation\"") != std::string::npos;
+  LogLine(std::string("k4a_calibration_get_from_raw size=") + std::to_string(raw_calibration_size) +
+          " depth_mode=" + std::to_string(depth_mode) + " color_resolution=" +
+          std::to_string(color_resolution) + " result=" + (ok ? "SUCCEEDED" : "FAILED"));
+  if (!ok) return K4A_RESULT_FAILED;
+  FillCalibration(depth_mode, color_resolution, calibration);
+  return K4A_RESULT_SUCCEEDED;
+}
 
 }  // extern "C"

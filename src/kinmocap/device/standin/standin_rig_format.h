@@ -273,12 +273,49 @@ namespace kinmocap::standin {
 // == end: none).
 struct StandinCaptureScript {
   std::uint64_t device_timestamp_us;
-  std::uint32_t device;  // index in the script
+  std::uint32_t device;  // index in the script (a caller-made capture: its depth tag's device)
   std::uint32_t body_count;
   const StandinBody* bodies;
   double tracker_latency_ms;
   std::int64_t stall_begin_host_us, stall_end_host_us;
 };
+
+// The stand-in's "scene" in a depth image: the stand-in libk4a writes, into the first kDepthTagWords pixels
+// of every depth image it delivers, which script device and which of its frames the image shows; the stand-in
+// libk4abt reads it back from a capture made by the caller (kinmocap track: depth images read from a
+// recording) to return that frame's bodies, the way a real tracker finds the person in the depth image. Words
+// (16-bit depth pixels): 'K' 'M' (0x4B4D), 'S' 'T' (0x5354), device, frame & 0xFFFF, frame >> 16, and the
+// XOR of the five and 0xA5A5. kinmocap's Matroska test writer puts the same tag into its depth frames.
+inline constexpr int kDepthTagWords = 6;
+inline void WriteDepthTag(std::uint16_t* first_row, int width, std::uint32_t device, std::uint32_t frame) {
+  if (first_row == nullptr || width < kDepthTagWords) return;
+  const std::uint16_t words[5] = {0x4B4D,
+                                  0x5354,
+                                  static_cast<std::uint16_t>(device),
+                                  static_cast<std::uint16_t>(frame & 0xFFFFu),
+                                  static_cast<std::uint16_t>(frame >> 16)};
+  std::uint16_t check = 0xA5A5;
+  for (int k = 0; k < 5; ++k) {
+    first_row[k] = words[k];
+    check = static_cast<std::uint16_t>(check ^ words[k]);
+  }
+  first_row[5] = check;
+}
+// True when the first row (at least kDepthTagWords pixels of `bytes`) holds a valid tag.
+inline bool ReadDepthTag(const std::uint8_t* bytes,
+                         std::size_t size,
+                         std::uint32_t* device,
+                         std::uint32_t* frame) {
+  if (bytes == nullptr || size < kDepthTagWords * sizeof(std::uint16_t)) return false;
+  std::uint16_t words[kDepthTagWords];
+  std::memcpy(words, bytes, sizeof(words));
+  std::uint16_t check = 0xA5A5;
+  for (int k = 0; k < 5; ++k) check = static_cast<std::uint16_t>(check ^ words[k]);
+  if (words[0] != 0x4B4D || words[1] != 0x5354 || words[5] != check) return false;
+  *device = words[2];
+  *frame = static_cast<std::uint32_t>(words[3]) | (static_cast<std::uint32_t>(words[4]) << 16);
+  return true;
+}
 
 // Both stand-ins' clock: the host's steady clock in µs (the clock of HostNowUs, model/live_frame.h).
 inline std::int64_t NowUs() {
