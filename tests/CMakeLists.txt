@@ -23,20 +23,24 @@ if(TARGET device_connected_devices_test)
       KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>")
   add_dependencies(device_connected_devices_test kinmocap_k4a_standin)
 endif()
-if(TARGET device_live_rig_test)
-  target_compile_definitions(device_live_rig_test PRIVATE
+# kinmocap_test_uses_standins(TARGET): the test loads the stand-in libk4a and libk4abt by their SONAME paths
+# (KINMOCAP_K4A_STANDIN, KINMOCAP_K4ABT_STANDIN) and is built after them.
+function(kinmocap_test_uses_standins target)
+  target_compile_definitions(${target} PRIVATE
       KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
       KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>")
-  add_dependencies(device_live_rig_test kinmocap_k4a_standin kinmocap_k4abt_standin)
+  add_dependencies(${target} kinmocap_k4a_standin kinmocap_k4abt_standin)
+endfunction()
+if(TARGET device_live_rig_test)
+  kinmocap_test_uses_standins(device_live_rig_test)
 endif()
 
-# The live capture's pipeline test plays the stand-in SDK libraries too.
+# The live capture's pipeline test plays the stand-in SDK libraries too; `kinmocap track`'s pipeline tracks
+# synthetic recordings with the stand-in tracker.
 if(TARGET pipeline_live_capture_test)
-  target_compile_definitions(pipeline_live_capture_test PRIVATE
-      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
-      KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>")
-  add_dependencies(pipeline_live_capture_test kinmocap_k4a_standin kinmocap_k4abt_standin)
+  kinmocap_test_uses_standins(pipeline_live_capture_test)
   set_tests_properties(pipeline/live_capture_test PROPERTIES LABELS "LIVE")
+  kinmocap_test_uses_standins(pipeline_offline_tracking_test)
 endif()
 
 # End-to-end tests: simulator -> full pipeline -> ground truth.

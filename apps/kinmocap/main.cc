@@ -579,6 +579,55 @@ int main(int argc, char** argv) {
   replay->add_flag("--realtime", replay_options.realtime, "At the recorded speed");
   replay->add_flag("--no-filter", replay_options.no_filter, "Without the temporal filter");
 
+  // track
+  kinmocap::TrackCommandOptions track_options;
+  CLI::App* track = app.add_subcommand(
+      "track",
+      "Run the Azure Kinect Body Tracking SDK on k4arecorder recordings (what the Azure Kinect Samples' "
+      "offline_processor does): kinmocap reads each .mkv itself (depth and IR images, device timestamps, the "
+      "calibration.json attachment) and writes one body stream per recording, DIR/<serial>.kmbs, with the "
+      "device's metadata, ready for `kinmocap calibrate` and `fuse`:\n"
+      "  kinmocap track master.mkv sub1.mkv sub2.mkv --out bodies/ --tracker-mode cuda\n"
+      "  kinmocap calibrate bodies/*.kmbs --out rig.json\n"
+      "Loads the SDKs at run time (libk4a.so.1.4, libk4abt.so.1.1; KINMOCAP_K4A_LIBRARY / "
+      "KINMOCAP_K4ABT_LIBRARY name other files; docs/live.md)");
+  track->add_option("recordings", track_options.recordings, "k4arecorder recordings (.mkv), one per device")
+      ->required()
+      ->check(CLI::ExistingFile);
+  track->add_option("--out", track_options.out_dir, "Output folder")->required();
+  track->add_option("--tracker-mode", track_options.tracker_mode, "Body tracker processing mode")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"gpu", "cuda", "tensorrt", "cpu"}));
+  track->add_option("--tracker-model", track_options.tracker_model, "Body tracker model")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"full", "lite"}));
+  track->add_option(
+      "--model-path", track_options.model_path, "The tracker's model file (overrides --tracker-model)");
+  track->add_option("--gpu", track_options.gpu, "GPU index for the tracker")->capture_default_str();
+  track
+      ->add_option("--orientation",
+                   track_options.orientation,
+                   "How the device was mounted, for the body tracker (K4ABT_SENSOR_ORIENTATION_*)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "clockwise90", "counterclockwise90", "flip180"}));
+  track
+      ->add_option("--smoothing",
+                   track_options.smoothing,
+                   "The tracker's temporal smoothing, 0-1 (0: none; kinmocap filters after fusion)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  track->add_flag("--no-ir", track_options.no_ir, "Hand the tracker depth images only");
+  track->add_flag("--offline-json",
+                  track_options.offline_json,
+                  "Also write DIR/<serial>.json in the offline_processor's JSON format");
+  track->add_option("--library", track_options.library, "The libk4a to load");
+  track->add_option("--tracker-library", track_options.tracker_library, "The libk4abt to load");
+  track
+      ->add_option("--standin-rig",
+                   track_options.standin_rig,
+                   "No SDK: kinmocap's stand-in tracker, answering from this stand-in rig script (tests)")
+      ->check(CLI::ExistingFile);
+
   // view
   kinmocap::ViewCommandOptions view_options;
   CLI::App* view = app.add_subcommand(
@@ -814,6 +863,7 @@ int main(int argc, char** argv) {
       return Finish(kinmocap::RunCaptureImpl(capture_options, std::cout));
     }
     if (*replay) return Finish(kinmocap::RunReplayImpl(replay_options, std::cout));
+    if (*track) return Finish(kinmocap::RunTrackImpl(track_options, std::cout));
     if (*overlay) return Finish(kinmocap::RunOverlayImpl(overlay_options, std::cout));
     if (*report) return Finish(kinmocap::RunReportImpl(report_options, std::cout));
     if (*eval) return Finish(kinmocap::RunEvalImpl(eval_options, std::cout));

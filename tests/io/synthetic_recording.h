@@ -27,6 +27,7 @@ extern "C" {
 }
 
 #include "kinmocap/camera/calibration.h"
+#include "kinmocap/device/standin/standin_rig_format.h"
 #include "kinmocap/io/mkv_reader.h"
 
 #include <algorithm>
@@ -111,6 +112,9 @@ struct SyntheticSpec {
   // color_height) encoded as `color` (MJPG or BGRA only), and there are color_images.size() frames.
   std::vector<cv::Mat> color_images;
   int jpeg_quality = 95;  // MJPG quality (cv::imencode), [1, 100]
+  // Set: frame i's depth image carries the stand-in's depth tag of (this script device, frame i)
+  // (device/standin/standin_rig_format.h), so the stand-in tracker returns that script frame's bodies.
+  std::optional<std::uint32_t> depth_tag_device;
 };
 
 inline std::uint16_t SyntheticDepth(int frame, int x, int y) {
@@ -365,6 +369,10 @@ inline bool WriteSyntheticRecording(const std::filesystem::path& path, const Syn
         depth.push_back(SyntheticDepth(i, x, y));
         ir.push_back(SyntheticIr(i, x, y));
       }
+    }
+    if (spec.depth_tag_device) {
+      standin::WriteDepthTag(
+          depth.data(), depth_size.width, *spec.depth_tag_device, static_cast<std::uint32_t>(i));
     }
     if (ok && depth_index >= 0)
       ok = WritePacket(format, depth_index, t + delay_ms, period_ms, BigEndian16(depth));

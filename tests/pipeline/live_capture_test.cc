@@ -8,6 +8,7 @@
 #include "kinmocap/device/live_rig.h"
 #include "kinmocap/device/standin_rig.h"
 #include "kinmocap/io/session_store.h"
+#include "kinmocap/pipeline/standin_rig_of_simulation.h"
 #include "kinmocap/sim/reference_calibration.h"
 #include "kinmocap/sim/simulator.h"
 
@@ -46,16 +47,8 @@ class LiveCapture : public ::testing::Test {
     options.duration_s = seconds;
     SimulationResult sim = Simulate(options);
     rig_ = TrueRigCalibration(sim.truth);
-    StandinRig rig;
-    for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-      StandinDevice& device = rig.devices.emplace_back();
-      device.serial = sim.streams[d].info.serial;
-      device.sync_in = d > 0;
-      device.sync_out = d + 1 < sim.streams.size();
-      device.calibration = sim.streams[d].info.calibration.value_or(ReferenceFactoryCalibration());
-      device.imu_rate_hz = 400;
-      device.stream = std::move(sim.streams[d]);
-    }
+    StandinRig rig = StandinRigOfSimulation(std::move(sim));
+    for (StandinDevice& device : rig.devices) device.imu_rate_hz = 400;
     return rig;
   }
 

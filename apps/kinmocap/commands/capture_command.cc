@@ -10,6 +10,7 @@
 #include "kinmocap/io/output_set.h"
 #include "kinmocap/io/session_store.h"
 #include "kinmocap/pipeline/live_capture.h"
+#include "kinmocap/pipeline/standin_rig_of_simulation.h"
 #include "kinmocap/sim/reference_calibration.h"
 #include "kinmocap/sim/simulator.h"
 
@@ -27,25 +28,8 @@ namespace kinmocap {
 namespace {
 
 using internal::Fixed;
+using internal::StandinDirectory;
 namespace fs = std::filesystem;
-
-// The folder of the stand-in libraries: $KINMOCAP_STANDIN_DIR, else beside the build tree's binary
-// (build/apps/kinmocap/kinmocap -> build/standin), else the installed lib/kinmocap/standin.
-StatusOr<fs::path> StandinDirectory() {
-  if (const char* dir = std::getenv("KINMOCAP_STANDIN_DIR"); dir != nullptr && *dir != '\0')
-    return fs::path(dir);
-  std::error_code error;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", error);
-  if (!error) {
-    for (const fs::path& candidate : {exe.parent_path() / ".." / ".." / "standin",
-                                      exe.parent_path() / ".." / "lib" / "kinmocap" / "standin"}) {
-      if (fs::exists(candidate / kK4aLibraryName)) return fs::weakly_canonical(candidate);
-    }
-  }
-  return NotFoundError(
-      "cannot find kinmocap's stand-in SDK libraries (libk4a.so.1.4, libk4abt.so.1.1 in the build's standin/ "
-      "folder or lib/kinmocap/standin); set KINMOCAP_STANDIN_DIR to their folder");
-}
 
 // A fault of the simulated rig: "unplug:DEVICE:AT_S:BACK_S", "no-sync:DEVICE", "stall:DEVICE:AT_S:FOR_S".
 Status ApplyFault(const std::string& text, StandinRig* rig) {
@@ -110,18 +94,7 @@ StatusOr<StandinRig> SimulatedStandinRig(const CaptureCommandOptions& command, d
     options.rig.num_devices = command.devices;
   }
   spdlog::info("simulating the rig '{}' for {} s", command.simulated_rig, Fixed(duration_s, 1));
-  SimulationResult sim = Simulate(options);
-  StandinRig rig;
-  for (std::size_t d = 0; d < sim.streams.size(); ++d) {
-    StandinDevice device;
-    device.serial = sim.streams[d].info.serial;
-    device.sync_out = d + 1 < sim.streams.size() && sim.streams.size() > 1;
-    device.sync_in = d > 0;
-    device.calibration =
-        sim.streams[d].info.calibration ? *sim.streams[d].info.calibration : ReferenceFactoryCalibration();
-    device.stream = std::move(sim.streams[d]);
-    rig.devices.push_back(std::move(device));
-  }
+  StandinRig rig = StandinRigOfSimulation(Simulate(options));
   for (const std::string& fault : command.simulate_faults) KINMOCAP_RETURN_IF_ERROR(ApplyFault(fault, &rig));
   return rig;
 }

@@ -1,9 +1,11 @@
 #include "commands/command_util.h"
 
+#include "kinmocap/device/k4a_library.h"
 #include "kinmocap/io/output_set.h"
 
 #include <algorithm>
 #include <cctype>
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <spdlog/spdlog.h>
@@ -92,6 +94,25 @@ Status ExpandTakeArguments(const std::vector<fs::path>& arguments,
 
 nlohmann::ordered_json SyncOptionsJson(const SessionSyncOptions& options) {
   return {{"match_tolerance_us", options.sync.match_tolerance_us}, {"clock", ClockModeName(options.clock)}};
+}
+
+// The folder of the stand-in libraries: $KINMOCAP_STANDIN_DIR, else beside the build tree's binary
+// (build/apps/kinmocap/kinmocap -> build/standin), else the installed lib/kinmocap/standin.
+StatusOr<std::filesystem::path> StandinDirectory() {
+  namespace fs = std::filesystem;
+  if (const char* dir = std::getenv("KINMOCAP_STANDIN_DIR"); dir != nullptr && *dir != '\0')
+    return fs::path(dir);
+  std::error_code error;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", error);
+  if (!error) {
+    for (const fs::path& candidate : {exe.parent_path() / ".." / ".." / "standin",
+                                      exe.parent_path() / ".." / "lib" / "kinmocap" / "standin"}) {
+      if (fs::exists(candidate / kK4aLibraryName)) return fs::weakly_canonical(candidate);
+    }
+  }
+  return NotFoundError(
+      "cannot find kinmocap's stand-in SDK libraries (libk4a.so.1.4, libk4abt.so.1.1 in the build's standin/ "
+      "folder or lib/kinmocap/standin); set KINMOCAP_STANDIN_DIR to their folder");
 }
 
 }  // namespace kinmocap::internal

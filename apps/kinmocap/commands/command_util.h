@@ -65,6 +65,11 @@ nlohmann::ordered_json SyncOptionsJson(const SessionSyncOptions& options);
 // A progress callback (fraction 0..1) that logs "<what>: N%" every 10 %.
 std::function<void(double)> ProgressLogger(std::string what);
 
+// The folder of kinmocap's stand-in SDK libraries (device/standin): $KINMOCAP_STANDIN_DIR, else beside the
+// build tree's binary (build/apps/kinmocap/kinmocap -> build/standin), else the installed
+// lib/kinmocap/standin. kNotFound naming the variable otherwise.
+StatusOr<std::filesystem::path> StandinDirectory();
+
 // The folder a file is written in ("." for a bare name).
 std::filesystem::path FolderOf(const std::filesystem::path& file);
 

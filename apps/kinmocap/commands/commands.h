@@ -176,6 +176,23 @@ struct ReplayCommandOptions {
 };
 Status RunReplayImpl(const ReplayCommandOptions& options, std::ostream& out);
 
+struct TrackCommandOptions {
+  std::vector<std::filesystem::path> recordings;  // k4arecorder .mkv files
+  std::filesystem::path out_dir;
+  std::string tracker_mode = "gpu";     // gpu, cuda, tensorrt, cpu
+  std::string tracker_model = "full";   // full, lite
+  std::string orientation = "default";  // K4ABT_SENSOR_ORIENTATION_*
+  int gpu = 0;
+  std::string model_path;             // non-empty: this model file
+  double smoothing = 0.0;             // k4abt temporal smoothing, [0, 1]
+  bool no_ir = false;                 // depth only
+  bool offline_json = false;          // also <serial>.json in offline_processor's format
+  std::string library;                // the libk4a to load
+  std::string tracker_library;        // the libk4abt to load
+  std::filesystem::path standin_rig;  // non-empty: kinmocap's stand-ins with this rig script
+};
+Status RunTrackImpl(const TrackCommandOptions& options, std::ostream& out);
+
 struct ViewCommandOptions {
   // fused.jsonl, a `fuse` output folder (its fused.jsonl) or a `demo` folder (fused/fused.jsonl, the
   // calibration.json and the sim/ streams beside it).

@@ -22,6 +22,13 @@ kinmocap_add_test(NAME cli/board_recording_test SRCS board_recording_test.cc
 kinmocap_add_test(NAME cli/overlay_command_test SRCS overlay_command_test.cc
                   LINK_LIBS kinmocap::commands ${OpenCV_LIBS} PkgConfig::FFMPEG LABELS INTEGRATION)
 
+# track on synthetic recordings of a simulated rig with the stand-in SDK libraries (device/standin).
+kinmocap_add_test(NAME cli/track_command_test SRCS track_command_test.cc
+                  LINK_LIBS kinmocap::commands ${OpenCV_LIBS} PkgConfig::FFMPEG LABELS INTEGRATION)
+target_compile_definitions(cli_track_command_test PRIVATE
+    KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>")
+add_dependencies(cli_track_command_test kinmocap_k4a_standin kinmocap_k4abt_standin)
+
 # Drives the built `kinmocap` binary end to end: happy paths and bad input (one error line, non-zero exit).
 kinmocap_add_cli_script_test(commands_test)
 

@@ -51,58 +51,6 @@ std::string Lower(std::string_view text) {
   return lower;
 }
 
-k4a::k4a_depth_mode_t ToK4a(DepthMode mode) {
-  switch (mode) {
-    case DepthMode::kOff:
-      return k4a::K4A_DEPTH_MODE_OFF;
-    case DepthMode::kNfov2x2Binned:
-      return k4a::K4A_DEPTH_MODE_NFOV_2X2BINNED;
-    case DepthMode::kNfovUnbinned:
-      return k4a::K4A_DEPTH_MODE_NFOV_UNBINNED;
-    case DepthMode::kWfov2x2Binned:
-      return k4a::K4A_DEPTH_MODE_WFOV_2X2BINNED;
-    case DepthMode::kWfovUnbinned:
-      return k4a::K4A_DEPTH_MODE_WFOV_UNBINNED;
-    case DepthMode::kPassiveIr:
-      return k4a::K4A_DEPTH_MODE_PASSIVE_IR;
-  }
-  return k4a::K4A_DEPTH_MODE_OFF;
-}
-
-k4a::k4a_color_resolution_t ToK4a(ColorResolution resolution) {
-  switch (resolution) {
-    case ColorResolution::kOff:
-      return k4a::K4A_COLOR_RESOLUTION_OFF;
-    case ColorResolution::k720p:
-      return k4a::K4A_COLOR_RESOLUTION_720P;
-    case ColorResolution::k1080p:
-      return k4a::K4A_COLOR_RESOLUTION_1080P;
-    case ColorResolution::k1440p:
-      return k4a::K4A_COLOR_RESOLUTION_1440P;
-    case ColorResolution::k1536p:
-      return k4a::K4A_COLOR_RESOLUTION_1536P;
-    case ColorResolution::k2160p:
-      return k4a::K4A_COLOR_RESOLUTION_2160P;
-    case ColorResolution::k3072p:
-      return k4a::K4A_COLOR_RESOLUTION_3072P;
-  }
-  return k4a::K4A_COLOR_RESOLUTION_OFF;
-}
-
-k4a::k4abt_tracker_processing_mode_t ToK4a(TrackerProcessingMode mode) {
-  switch (mode) {
-    case TrackerProcessingMode::kGpu:
-      return k4a::K4ABT_TRACKER_PROCESSING_MODE_GPU;
-    case TrackerProcessingMode::kCpu:
-      return k4a::K4ABT_TRACKER_PROCESSING_MODE_CPU;
-    case TrackerProcessingMode::kCuda:
-      return k4a::K4ABT_TRACKER_PROCESSING_MODE_GPU_CUDA;
-    case TrackerProcessingMode::kTensorRt:
-      return k4a::K4ABT_TRACKER_PROCESSING_MODE_GPU_TENSORRT;
-  }
-  return k4a::K4ABT_TRACKER_PROCESSING_MODE_GPU;
-}
-
 std::string DeviceName(int index, const std::string& serial) {
   return "device " + std::to_string(index) + " (" + serial + ")";
 }
@@ -134,20 +82,6 @@ std::string JackText(const ConnectedDevice& d) {
          (d.sync_out ? "connected" : "free") + ")";
 }
 
-Body ToBody(const k4a::k4abt_skeleton_t& skeleton, std::uint32_t id) {
-  Body body;
-  body.id = id;
-  for (int j = 0; j < kNumJoints; ++j) {
-    const k4a::k4abt_joint_t& from = skeleton.joints[j];
-    Joint& joint = body.joints[static_cast<std::size_t>(j)];
-    joint.position_mm = {from.position.xyz.x, from.position.xyz.y, from.position.xyz.z};
-    joint.orientation = Eigen::Quaternionf(
-        from.orientation.wxyz.w, from.orientation.wxyz.x, from.orientation.wxyz.y, from.orientation.wxyz.z);
-    joint.confidence = static_cast<Confidence>(std::clamp<int>(from.confidence_level, 0, 3));
-  }
-  return body;
-}
-
 }  // namespace
 
 std::string_view DelaySchemeName(DelayScheme scheme) {
@@ -157,63 +91,6 @@ std::optional<DelayScheme> DelaySchemeFromName(std::string_view name) {
   const std::string lower = Lower(name);
   if (lower == "depth") return DelayScheme::kDepthDelay;
   if (lower == "subordinate") return DelayScheme::kSubordinateDelay;
-  return std::nullopt;
-}
-
-std::string_view TrackerProcessingModeName(TrackerProcessingMode mode) {
-  switch (mode) {
-    case TrackerProcessingMode::kGpu:
-      return "gpu";
-    case TrackerProcessingMode::kCpu:
-      return "cpu";
-    case TrackerProcessingMode::kCuda:
-      return "cuda";
-    case TrackerProcessingMode::kTensorRt:
-      return "tensorrt";
-  }
-  return "gpu";
-}
-std::optional<TrackerProcessingMode> TrackerProcessingModeFromName(std::string_view name) {
-  for (TrackerProcessingMode mode : {TrackerProcessingMode::kGpu,
-                                     TrackerProcessingMode::kCpu,
-                                     TrackerProcessingMode::kCuda,
-                                     TrackerProcessingMode::kTensorRt}) {
-    if (Lower(name) == TrackerProcessingModeName(mode)) return mode;
-  }
-  return std::nullopt;
-}
-
-std::string_view TrackerModelName(TrackerModel model) {
-  return model == TrackerModel::kFull ? "full" : "lite";
-}
-std::optional<TrackerModel> TrackerModelFromName(std::string_view name) {
-  const std::string lower = Lower(name);
-  if (lower == "full") return TrackerModel::kFull;
-  if (lower == "lite") return TrackerModel::kLite;
-  return std::nullopt;
-}
-
-std::string_view SensorOrientationName(SensorOrientation orientation) {
-  switch (orientation) {
-    case SensorOrientation::kDefault:
-      return "default";
-    case SensorOrientation::kClockwise90:
-      return "clockwise90";
-    case SensorOrientation::kCounterClockwise90:
-      return "counterclockwise90";
-    case SensorOrientation::kFlip180:
-      return "flip180";
-  }
-  return "default";
-}
-std::optional<SensorOrientation> SensorOrientationFromName(std::string_view name) {
-  const std::string lower = Lower(name);
-  for (SensorOrientation orientation : {SensorOrientation::kDefault,
-                                        SensorOrientation::kClockwise90,
-                                        SensorOrientation::kCounterClockwise90,
-                                        SensorOrientation::kFlip180}) {
-    if (lower == SensorOrientationName(orientation)) return orientation;
-  }
   return std::nullopt;
 }
 
@@ -416,8 +293,8 @@ LiveRig::~LiveRig() { Stop(); }
 k4a::k4a_device_configuration_t LiveRig::Configuration(const RigDevicePlan& plan) const {
   k4a::k4a_device_configuration_t c{};
   c.color_format = k4a::K4A_IMAGE_FORMAT_COLOR_MJPG;
-  c.color_resolution = ToK4a(options_.color_resolution);
-  c.depth_mode = ToK4a(options_.depth_mode);
+  c.color_resolution = ToK4aColorResolution(options_.color_resolution);
+  c.depth_mode = ToK4aDepthMode(options_.depth_mode);
   c.camera_fps = options_.fps == 5    ? k4a::K4A_FRAMES_PER_SECOND_5
                  : options_.fps == 15 ? k4a::K4A_FRAMES_PER_SECOND_15
                                       : k4a::K4A_FRAMES_PER_SECOND_30;
@@ -482,21 +359,16 @@ Status LiveRig::Start() {
     return status;
   };
   for (const std::unique_ptr<Device>& device : devices_) {
-    k4a::k4abt_tracker_configuration_t config{};
-    config.sensor_orientation = static_cast<k4a::k4abt_sensor_orientation_t>(options_.sensor_orientation);
-    config.processing_mode = ToK4a(options_.processing_mode);
-    config.gpu_device_id = options_.gpu_device_id;
-    config.model_path = !options_.model_path.empty()            ? options_.model_path.c_str()
-                        : options_.model == TrackerModel::kLite ? kLiteModelFile
-                                                                : nullptr;
+    const k4a::k4abt_tracker_configuration_t config = TrackerConfiguration(options_.sensor_orientation,
+                                                                           options_.processing_mode,
+                                                                           options_.model,
+                                                                           options_.gpu_device_id,
+                                                                           options_.model_path);
     if (bt.tracker_create(&device->calibration, config, &device->tracker) != k4a::K4A_RESULT_SUCCEEDED) {
       device->tracker = nullptr;
-      return fail(FailedPreconditionError(
-          DeviceName(device->index, device->plan.serial) + ": k4abt_tracker_create failed (processing mode " +
-          std::string(TrackerProcessingModeName(options_.processing_mode)) + ", GPU " +
-          std::to_string(options_.gpu_device_id) + ", model " +
-          (config.model_path ? std::string(config.model_path) : std::string("default")) +
-          "; the GPU modes need CUDA / TensorRT and the model files beside libk4abt)"));
+      return fail(FailedPreconditionError(DeviceName(device->index, device->plan.serial) +
+                                          ": k4abt_tracker_create failed " +
+                                          TrackerCreateHint(config, options_.processing_mode)));
     }
     if (Status status = Prepare(*device); !status.ok()) return fail(status);
   }
@@ -745,12 +617,7 @@ void LiveRig::TrackerLoop(Device& device) {
     live.frame.device_index = device.index;
     const std::uint64_t timestamp_us = bt.frame_get_device_timestamp_usec(result);
     live.frame.device_timestamp = std::chrono::microseconds(static_cast<std::int64_t>(timestamp_us));
-    const std::uint32_t count = bt.frame_get_num_bodies(result);
-    for (std::uint32_t b = 0; b < count; ++b) {
-      k4a::k4abt_skeleton_t skeleton{};
-      if (bt.frame_get_body_skeleton(result, b, &skeleton) != k4a::K4A_RESULT_SUCCEEDED) continue;
-      live.frame.bodies.push_back(ToBody(skeleton, bt.frame_get_body_id(result, b)));
-    }
+    live.frame.bodies = BodiesOfResult(bt, result);
     bt.frame_release(result);
     live.host_timestamp_us = now;
     {

@@ -38,6 +38,7 @@
 #pragma once
 
 #include "kinmocap/camera/device.h"
+#include "kinmocap/device/body_tracker.h"
 #include "kinmocap/device/connected_devices.h"
 #include "kinmocap/device/k4a_library.h"
 #include "kinmocap/device/k4abt_library.h"
@@ -64,24 +65,6 @@ namespace kinmocap {
 enum class DelayScheme { kDepthDelay, kSubordinateDelay };
 std::string_view DelaySchemeName(DelayScheme scheme);  // "depth", "subordinate"
 std::optional<DelayScheme> DelaySchemeFromName(std::string_view name);
-
-// K4ABT_TRACKER_PROCESSING_MODE_GPU / _CPU / _GPU_CUDA / _GPU_TENSORRT.
-enum class TrackerProcessingMode { kGpu, kCpu, kCuda, kTensorRt };
-std::string_view TrackerProcessingModeName(TrackerProcessingMode mode);  // "gpu", "cpu", "cuda", "tensorrt"
-std::optional<TrackerProcessingMode> TrackerProcessingModeFromName(
-    std::string_view name);  // case-insensitive
-
-// The body tracker's network: the SDK's default (full) model, or the lite one shipped beside it
-// (kLiteModelFile), faster and less accurate.
-enum class TrackerModel { kFull, kLite };
-std::string_view TrackerModelName(TrackerModel model);  // "full", "lite"
-std::optional<TrackerModel> TrackerModelFromName(std::string_view name);
-inline constexpr char kLiteModelFile[] = "dnn_model_2_0_lite_op11.onnx";
-
-// K4ABT_SENSOR_ORIENTATION_*: how the device is mounted.
-enum class SensorOrientation { kDefault, kClockwise90, kCounterClockwise90, kFlip180 };
-std::string_view SensorOrientationName(SensorOrientation orientation);  // "default", "clockwise90", ...
-std::optional<SensorOrientation> SensorOrientationFromName(std::string_view name);  // case-insensitive
 
 // The manual colour exposure used when color_exposure_us is 0: one half period of the mains (8330 µs at
 // 60 Hz, 10000 µs at 50 Hz), so that lights do not flicker in the images; kinmocap's choice, within the
