@@ -20,3 +20,11 @@ foreach(source IN LISTS benchmark_sources)
     kinmocap_add_benchmark(NAME ${stem} SRCS ${source} LINK_LIBS ${links})
   endif()
 endforeach()
+
+# The offline tracker's benchmark runs against the stand-in SDK libraries (device/standin).
+if(TARGET offline_tracker_benchmark)
+  target_compile_definitions(offline_tracker_benchmark PRIVATE
+      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
+      KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>")
+  add_dependencies(offline_tracker_benchmark kinmocap_k4a_standin kinmocap_k4abt_standin)
+endif()

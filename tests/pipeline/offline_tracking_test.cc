@@ -141,6 +141,39 @@ TEST_F(OfflineTracking, DepthOnlyAndTheLiteModelAndAnOrientationReachTheTracker)
       << log;
 }
 
+TEST_F(OfflineTracking, CopiedAndSharedPixelsBothReachTheTracker) {
+  // The tracker directly: a padded depth image (stride > 2 x width) carrying frame 7's tag of device 2, once
+  // copied (no owner: k4a_image_create) and once shared (owner: k4a_image_create_from_buffer).
+  auto tracker = OfflineTracker::Create(k4abt_,
+                                        FactoryCalibrationToJson(rig_.devices[2].calibration),
+                                        DepthMode::kNfov2x2Binned,
+                                        ColorResolution::kOff,
+                                        {},
+                                        "direct");
+  ASSERT_TRUE(tracker.ok()) << tracker.status().message();
+  constexpr int kWidth = 320, kHeight = 288, kStride = 2 * kWidth + 64;
+  auto pixels = std::make_shared<std::vector<std::uint16_t>>(kStride / 2 * kHeight, 1234);
+  standin::WriteDepthTag(pixels->data(), kWidth, 2, 7);
+  std::vector<BodyFrame> frames;
+  for (const bool shared : {false, true}) {
+    Image16View depth{
+        pixels->data(), kWidth, kHeight, kStride, std::chrono::microseconds(shared ? 2000 : 1000), nullptr};
+    if (shared) depth.owner = pixels;
+    ASSERT_TRUE((*tracker)->Enqueue(depth, nullptr, &frames).ok());
+  }
+  pixels.reset();  // the shared image keeps its pixels alive until the tracker releases it
+  ASSERT_TRUE((*tracker)->Finish(&frames).ok());
+  ASSERT_EQ(frames.size(), 2u);
+  for (const BodyFrame& frame : frames) {
+    ASSERT_EQ(frame.bodies.size(), sim_.streams[2].frames[7].bodies.size());
+    EXPECT_EQ(frame.bodies[0].joints[0].position_mm.cast<float>(),
+              sim_.streams[2].frames[7].bodies[0].joints[0].position_mm.cast<float>());
+  }
+  EXPECT_EQ(frames[0].device_timestamp.count(), 1000);
+  EXPECT_EQ(frames[1].device_timestamp.count(), 2000);
+  EXPECT_EQ((*tracker)->in_flight(), 0);
+}
+
 TEST_F(OfflineTracking, ARecordingWithoutTheTagGivesFramesWithoutBodies) {
   // A real recording (the pyk4a sample, tests/data) has real depth images: the stand-in sees nobody in them.
   const fs::path real = testing::PyK4aRecordingDir() / "recording.mkv";

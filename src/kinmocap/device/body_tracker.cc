@@ -239,6 +239,31 @@ StatusOr<k4a::k4a_image_t> OfflineTracker::MakeImage(k4a::k4a_image_format_t for
                                 std::to_string(view.height) + " pixels cannot be tracked");
   }
   k4a::k4a_image_t image = nullptr;
+  if (view.owner != nullptr) {
+    // No copy: the image keeps a reference to the owner until its last release.
+    auto* keep = new std::shared_ptr<const void>(view.owner);
+    const auto release = [](void*, void* context) {
+      delete static_cast<std::shared_ptr<const void>*>(context);
+    };
+    const std::size_t bytes =
+        static_cast<std::size_t>(view.stride_bytes) * static_cast<std::size_t>(view.height);
+    if (api.image_create_from_buffer(
+            format,
+            view.width,
+            view.height,
+            view.stride_bytes,
+            const_cast<std::uint8_t*>(reinterpret_cast<const std::uint8_t*>(view.pixels)),
+            bytes,
+            release,
+            keep,
+            &image) != k4a::K4A_RESULT_SUCCEEDED) {
+      delete keep;
+      return InternalError(name_ + ": k4a_image_create_from_buffer failed for a " +
+                           std::to_string(view.width) + " x " + std::to_string(view.height) + " image");
+    }
+    api.image_set_device_timestamp_usec(image, static_cast<std::uint64_t>(view.device_timestamp.count()));
+    return image;
+  }
   if (api.image_create(format, view.width, view.height, 2 * view.width, &image) !=
       k4a::K4A_RESULT_SUCCEEDED) {
     return InternalError(name_ + ": k4a_image_create failed for a " + std::to_string(view.width) + " x " +

@@ -81,12 +81,16 @@ std::string TrackerCreateHint(const k4a::k4abt_tracker_configuration_t& config, 
 // The bodies of a tracker result (positions mm in the depth camera's frame, orientations, confidences).
 std::vector<Body> BodiesOfResult(const K4abtApi& bt, k4a::k4abt_frame_t result);
 
-// A 16-bit image (DEPTH16 in mm, or IR16), row-major, `stride_bytes` per row.
+// A 16-bit image (DEPTH16 in mm, or IR16), row-major, `stride_bytes` per row. With `owner` (whatever keeps
+// the pixels alive, e.g. a cv::Mat) the SDK's image is made over these pixels without a copy
+// (k4a_image_create_from_buffer; the tracker only reads them, and holds `owner` until it releases the
+// image); without, the pixels are copied into an image the SDK allocates (k4a_image_create).
 struct Image16View {
   const std::uint16_t* pixels = nullptr;
   int width = 0, height = 0;
   int stride_bytes = 0;
   std::chrono::microseconds device_timestamp{0};
+  std::shared_ptr<const void> owner;
 };
 
 class OfflineTracker {

@@ -49,6 +49,7 @@ StatusOr<std::shared_ptr<const K4aLibrary>> K4aLibrary::Load(const std::string& 
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_set_depth_image", &api.capture_set_depth_image));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_capture_set_ir_image", &api.capture_set_ir_image));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_create", &api.image_create));
+  KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_create_from_buffer", &api.image_create_from_buffer));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_buffer", &api.image_get_buffer));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_size", &api.image_get_size));
   KINMOCAP_RETURN_IF_ERROR(resolve("k4a_image_get_format", &api.image_get_format));

@@ -61,6 +61,7 @@ struct K4aApi {
   k4a::k4a_capture_set_depth_image_fn capture_set_depth_image = nullptr;
   k4a::k4a_capture_set_ir_image_fn capture_set_ir_image = nullptr;
   k4a::k4a_image_create_fn image_create = nullptr;
+  k4a::k4a_image_create_from_buffer_fn image_create_from_buffer = nullptr;
   k4a::k4a_image_get_buffer_fn image_get_buffer = nullptr;
   k4a::k4a_image_get_size_fn image_get_size = nullptr;
   k4a::k4a_image_get_format_fn image_get_format = nullptr;

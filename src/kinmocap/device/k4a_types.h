@@ -264,7 +264,7 @@ using k4a_image_release_fn = void (*)(k4a_image_t image_handle);
 
 // Captures and images made by the caller (offline tracking of recordings, kinmocap track). A capture holds a
 // reference to each image set on it (k4a_capture_set_*_image; setting null removes one); a get returns a new
-// reference, which the caller releases. k4a_image_create allocates a zeroed buffer of stride * height bytes
+// reference, which the caller releases. k4a_image_create allocates a buffer of stride * height bytes
 // (stride_bytes 0: the format's minimum for width_pixels, DEPTH16 / IR16 2 bytes per pixel).
 using k4a_capture_create_fn = k4a_result_t (*)(k4a_capture_t* capture_handle);
 using k4a_capture_get_ir_image_fn = k4a_image_t (*)(k4a_capture_t capture_handle);
@@ -277,6 +277,18 @@ using k4a_image_create_fn = k4a_result_t (*)(k4a_image_format_t format,
                                              int height_pixels,
                                              int stride_bytes,
                                              k4a_image_t* image_handle);
+// An image over the caller's memory (no copy): buffer_release_cb(buffer, context) is called when the
+// image's last reference goes (the tracker may hold one after k4abt_tracker_enqueue_capture returns).
+using k4a_memory_destroy_cb_t = void(void* buffer, void* context);
+using k4a_image_create_from_buffer_fn = k4a_result_t (*)(k4a_image_format_t format,
+                                                         int width_pixels,
+                                                         int height_pixels,
+                                                         int stride_bytes,
+                                                         std::uint8_t* buffer,
+                                                         std::size_t buffer_size,
+                                                         k4a_memory_destroy_cb_t* buffer_release_cb,
+                                                         void* buffer_release_cb_context,
+                                                         k4a_image_t* image_handle);
 using k4a_image_get_buffer_fn = std::uint8_t* (*)(k4a_image_t image_handle);
 using k4a_image_get_size_fn = std::size_t (*)(k4a_image_t image_handle);
 using k4a_image_get_format_fn = k4a_image_format_t (*)(k4a_image_t image_handle);

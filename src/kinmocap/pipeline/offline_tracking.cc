@@ -15,6 +15,7 @@ Image16View ViewOf(const RecordingImage& image) {
   view.height = image.image.rows;
   view.stride_bytes = static_cast<int>(image.image.step[0]);
   view.device_timestamp = image.device_timestamp;
+  view.owner = std::make_shared<const cv::Mat>(image.image);  // shares the pixels: no copy
   return view;
 }
 

@@ -93,6 +93,10 @@ struct kinmocap::k4a::k4a_image_s {
   std::uint32_t tag_device = 0, tag_frame = 0;
   std::once_flag render_once;
   std::vector<std::uint8_t> buffer;
+  // k4a_image_create_from_buffer: the caller's memory, handed back through the callback at the last release.
+  std::uint8_t* external = nullptr;
+  k4a_memory_destroy_cb_t* release_cb = nullptr;
+  void* release_context = nullptr;
 };
 // kCallerCapture in `device`: made by k4a_capture_create (no script behind it).
 struct kinmocap::k4a::k4a_capture_s {
@@ -125,7 +129,9 @@ void Reference(k4a_image_t image) {
   if (image != nullptr) image->references.fetch_add(1, std::memory_order_relaxed);
 }
 void Release(k4a_image_t image) {
-  if (image != nullptr && image->references.fetch_sub(1, std::memory_order_acq_rel) == 1) delete image;
+  if (image == nullptr || image->references.fetch_sub(1, std::memory_order_acq_rel) != 1) return;
+  if (image->release_cb != nullptr) image->release_cb(image->external, image->release_context);
+  delete image;
 }
 void Render(k4a_image_s& image) {
   image.buffer.assign(image.size, 0);
@@ -144,6 +150,12 @@ void Render(k4a_image_s& image) {
                                      image.tag_device,
                                      image.tag_frame);
   }
+}
+// The image's pixels: the caller's memory, or its own buffer (a device image's rendered on first access).
+std::uint8_t* Pixels(k4a_image_s& image) {
+  if (image.external != nullptr) return image.external;
+  if (!image.rendered) std::call_once(image.render_once, [&] { Render(image); });
+  return image.buffer.data();
 }
 // A device's 16-bit image (DEPTH16 or IR16) of a depth mode, rendered on first access.
 k4a_image_t DeviceImage(k4a_image_format_t format,
@@ -418,9 +430,8 @@ void CallerCaptureScript(k4a_capture_t capture) {
   capture->device_timestamp_us = capture->depth != nullptr ? capture->depth->device_timestamp_us : 0;
   if (capture->depth == nullptr) return;
   k4a_image_s& depth = *capture->depth;
-  if (!depth.rendered) std::call_once(depth.render_once, [&] { Render(depth); });
   std::uint32_t device = 0, frame = 0;
-  if (!kinmocap::standin::ReadDepthTag(depth.buffer.data(), depth.buffer.size(), &device, &frame)) return;
+  if (!kinmocap::standin::ReadDepthTag(Pixels(depth), depth.size, &device, &frame)) return;
   std::lock_guard<std::mutex> lock(Mutex());
   Rig& rig = TheRig();
   if (rig.handles == 0 && !rig.scripted) Reload(rig);
@@ -807,15 +818,37 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_image_create(k4a_image_format_t format,
   std::size_t size = static_cast<std::size_t>(stride) * static_cast<std::size_t>(height_pixels);
   if (format == K4A_IMAGE_FORMAT_COLOR_NV12) size += size / 2;
   k4a_image_t image = NewImage(format, width_pixels, height_pixels, stride, size);
-  image->buffer.assign(size, 0);
+  image->buffer.resize(size);
+  *image_handle = image;
+  return K4A_RESULT_SUCCEEDED;
+}
+
+// Any format; the buffer must hold stride * height bytes when the stride is given.
+KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_image_create_from_buffer(k4a_image_format_t format,
+                                                                  int width_pixels,
+                                                                  int height_pixels,
+                                                                  int stride_bytes,
+                                                                  std::uint8_t* buffer,
+                                                                  std::size_t buffer_size,
+                                                                  k4a_memory_destroy_cb_t* buffer_release_cb,
+                                                                  void* buffer_release_cb_context,
+                                                                  k4a_image_t* image_handle) {
+  if (image_handle == nullptr || buffer == nullptr || buffer_size == 0 || width_pixels <= 0 ||
+      height_pixels <= 0 || stride_bytes < 0 || format < K4A_IMAGE_FORMAT_COLOR_MJPG ||
+      format > K4A_IMAGE_FORMAT_CUSTOM ||
+      static_cast<std::size_t>(stride_bytes) * static_cast<std::size_t>(height_pixels) > buffer_size) {
+    return K4A_RESULT_FAILED;
+  }
+  k4a_image_t image = NewImage(format, width_pixels, height_pixels, stride_bytes, buffer_size);
+  image->external = buffer;
+  image->release_cb = buffer_release_cb;
+  image->release_context = buffer_release_cb_context;
   *image_handle = image;
   return K4A_RESULT_SUCCEEDED;
 }
 
 KINMOCAP_STANDIN_EXPORT std::uint8_t* k4a_image_get_buffer(k4a_image_t image_handle) {
-  if (image_handle == nullptr) return nullptr;
-  if (!image_handle->rendered) std::call_once(image_handle->render_once, [&] { Render(*image_handle); });
-  return image_handle->buffer.data();
+  return image_handle == nullptr ? nullptr : Pixels(*image_handle);
 }
 KINMOCAP_STANDIN_EXPORT std::size_t k4a_image_get_size(k4a_image_t image_handle) {
   return image_handle == nullptr ? 0 : image_handle->size;
