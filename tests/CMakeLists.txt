@@ -30,6 +30,16 @@ if(TARGET device_live_rig_test)
   add_dependencies(device_live_rig_test kinmocap_k4a_standin kinmocap_k4abt_standin)
 endif()
 
+# Raw recording: the three stand-ins, and kinmocap's own Matroska reader (io) to read the files back.
+if(TARGET device_record_raw_test)
+  target_compile_definitions(device_record_raw_test PRIVATE
+      KINMOCAP_K4A_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4a_standin>"
+      KINMOCAP_K4ABT_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4abt_standin>"
+      KINMOCAP_K4ARECORD_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4arecord_standin>")
+  target_link_libraries(device_record_raw_test PRIVATE kinmocap::io)
+  add_dependencies(device_record_raw_test kinmocap_k4a_standin kinmocap_k4abt_standin kinmocap_k4arecord_standin)
+endif()
+
 # The live capture's pipeline test plays the stand-in SDK libraries too.
 if(TARGET pipeline_live_capture_test)
   target_compile_definitions(pipeline_live_capture_test PRIVATE

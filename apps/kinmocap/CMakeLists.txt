@@ -15,7 +15,7 @@ target_link_libraries(kinmocap PRIVATE kinmocap::commands CLI11::CLI11 spdlog::s
 kinmocap_set_flags(kinmocap)
 # The stand-in libk4a and libk4abt come with every build of the program (no hardware: `kinmocap devices` and
 # `kinmocap capture --simulated-rig` against them).
-add_dependencies(kinmocap kinmocap_k4a_standin kinmocap_k4abt_standin)
+add_dependencies(kinmocap kinmocap_k4a_standin kinmocap_k4abt_standin kinmocap_k4arecord_standin)
 install(TARGETS kinmocap RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT kinmocap_runtime)
 
 if(TESTS_ENABLED)

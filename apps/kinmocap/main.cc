@@ -559,6 +559,20 @@ int main(int argc, char** argv) {
   capture->add_flag("--no-imu", capture_options.no_imu, "Do not record the IMU");
   capture->add_option("--library", capture_options.library, "The libk4a to load");
   capture->add_option("--tracker-library", capture_options.tracker_library, "The libk4abt to load");
+  capture
+      ->add_option(
+          "--record-raw",
+          capture_options.record_raw,
+          "Also write each device's raw depth / IR / IMU to DIR/<serial>.mkv in k4arecorder's format through "
+          "the "
+          "SDK's libk4arecord.so.1.4 (with --simulated-rig: kinmocap's stand-in, which records no colour); "
+          "files "
+          "are renamed into place when complete; after an unplug a device continues in <serial>.part2.mkv")
+      ->type_name("DIR");
+  capture->add_option("--record-library",
+                      capture_options.record_library,
+                      "The libk4arecord to load for --record-raw (default: $KINMOCAP_K4ARECORD_LIBRARY, else "
+                      "libk4arecord.so.1.4)");
 
   // replay
   kinmocap::ReplayCommandOptions replay_options;

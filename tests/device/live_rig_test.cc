@@ -7,6 +7,8 @@
 
 #include "kinmocap/device/standin_rig.h"
 
+#include "device/standin_test_rig.h"
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -27,23 +29,6 @@ const std::string kK4aStandin = KINMOCAP_K4A_STANDIN;      // build/standin/libk
 const std::string kK4abtStandin = KINMOCAP_K4ABT_STANDIN;  // build/standin/libk4abt.so.1.1
 constexpr std::int64_t kPeriodUs = 33333;
 
-FactoryCalibration Calibration(const std::string& serial) {
-  FactoryCalibration c;
-  c.serial = serial;
-  c.depth.sensor_width = c.depth.sensor_height = 1024;
-  c.depth.cx = c.depth.cy = 0.5;
-  c.depth.fx = c.depth.fy = 0.49;
-  c.color.sensor_width = 4096;
-  c.color.sensor_height = 3072;
-  c.color.cx = 0.5;
-  c.color.cy = 0.5;
-  c.color.fx = 0.47;
-  c.color.fy = 0.63;
-  c.color_from_depth.translation_mm = Eigen::Vector3d(-32.0, -2.0, 4.0);
-  c.color.camera_from_depth = c.color_from_depth;
-  return c;
-}
-
 // Device d's frame i: timestamp base + i * period (+ 160 µs per device, as the delays would), one body whose
 // pelvis says (d, i).
 BodyFrame ScriptFrame(int d, int i) {
@@ -59,44 +44,10 @@ BodyFrame ScriptFrame(int d, int i) {
 }
 
 // A daisy chain: device 0 master (sync-out only), then in+out, the last sync-in only.
-StandinRig Chain(int devices, double seconds) {
-  StandinRig rig;
-  for (int d = 0; d < devices; ++d) {
-    StandinDevice& device = rig.devices.emplace_back();
-    device.serial = "SIM00000000" + std::to_string(d);
-    device.sync_in = d > 0;
-    device.sync_out = d + 1 < devices;
-    device.calibration = Calibration(device.serial);
-    device.imu_rate_hz = 200;
-    for (int i = 0; i < static_cast<int>(seconds * 30); ++i)
-      device.stream.frames.push_back(ScriptFrame(d, i));
-  }
-  return rig;
-}
+StandinRig Chain(int devices, double seconds) { return testing::StandinChain(devices, seconds, ScriptFrame); }
 
-class LiveRigTest : public ::testing::Test {
+class LiveRigTest : public testing::StandinRigTest {
  protected:
-  void SetUp() override {
-    const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
-    dir_ = fs::temp_directory_path() / ("kinmocap_live_rig_" + std::to_string(::getpid()) + "_" + name);
-    fs::create_directories(dir_);
-    log_ = dir_ / "standin.log";
-    setenv(kStandinLogVariable, log_.c_str(), 1);
-  }
-  void TearDown() override {
-    unsetenv(kStandinRigVariable);
-    unsetenv(kStandinLogVariable);
-    unsetenv(kK4abtLibraryVariable);
-    std::error_code ignored;
-    fs::remove_all(dir_, ignored);
-  }
-
-  void Script(const StandinRig& rig) {
-    const fs::path path = dir_ / "rig.kmsr";
-    ASSERT_TRUE(WriteStandinRig(path, rig).ok());
-    setenv(kStandinRigVariable, path.c_str(), 1);
-  }
-
   std::unique_ptr<LiveRig> OpenRig(const LiveRigOptions& options) {
     StatusOr<std::shared_ptr<const K4aLibrary>> k4a = K4aLibrary::Load(kK4aStandin);
     EXPECT_TRUE(k4a.ok()) << k4a.status().message();
@@ -109,15 +60,6 @@ class LiveRigTest : public ::testing::Test {
     EXPECT_TRUE(rig.ok()) << rig.status().message();
     return rig.ok() ? std::move(*rig) : nullptr;
   }
-
-  std::vector<std::string> LogLines() const {
-    std::ifstream in(log_);
-    std::vector<std::string> lines;
-    for (std::string line; std::getline(in, line);) lines.push_back(line);
-    return lines;
-  }
-
-  fs::path dir_, log_;
 };
 
 // "key=value" of a log line.

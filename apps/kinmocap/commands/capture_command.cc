@@ -1,9 +1,11 @@
 // `kinmocap capture --out SESSION.kmsession`: the live rig (device/live_rig.h) through the live pipeline
 // (pipeline/live_capture.h) into a session file (io/session_store.h); `--simulated-rig PRESET` runs the same
 // path against kinmocap's stand-in SDK libraries, driven by the simulator, so it can be tried without
-// hardware.
+// hardware. `--record-raw DIR` also writes each device's raw captures to DIR/<serial>.mkv through
+// libk4arecord (device/k4arecord_library.h; docs/live.md "Raw recording").
 #include "kinmocap/device/k4a_library.h"
 #include "kinmocap/device/k4abt_library.h"
+#include "kinmocap/device/k4arecord_library.h"
 #include "kinmocap/device/live_rig.h"
 #include "kinmocap/device/standin_rig.h"
 #include "kinmocap/io/calibration_file.h"
@@ -239,8 +241,39 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
       << "\n"
       << "Body Tracking SDK: " << k4abt->path() << (k4abt->is_standin() ? " (kinmocap's stand-in)" : "")
       << "\n";
-  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveRig> rig, LiveRig::Open(k4a, k4abt, rig_options));
+  // --record-raw: libk4arecord, loaded only then (after libk4a, which it links); nothing is written without
+  // it.
+  std::shared_ptr<const K4aRecordLibrary> record;
+  if (!command.record_raw.empty()) {
+    std::string record_name = command.record_library;
+    const char* variable = std::getenv(kK4aRecordLibraryVariable);
+    if (record_name.empty() && !command.simulated_rig.empty() && (variable == nullptr || *variable == '\0')) {
+      KINMOCAP_ASSIGN_OR_RETURN(const fs::path standin, StandinDirectory());
+      record_name = (standin / kK4aRecordLibraryName).string();
+    }
+    KINMOCAP_ASSIGN_OR_RETURN(record, K4aRecordLibrary::Load(k4a, record_name));
+    out << "Azure Kinect record library: " << record->path()
+        << (record->is_standin() ? " (kinmocap's stand-in)" : "") << "\n";
+    std::error_code error;
+    fs::create_directories(command.record_raw, error);
+    if (error) {
+      return InvalidArgumentError("--record-raw " + command.record_raw.string() +
+                                  ": cannot make the folder: " + error.message());
+    }
+    rig_options.record_raw_dir = command.record_raw.string();
+  }
+  KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveRig> rig, LiveRig::Open(k4a, k4abt, rig_options, record));
   const std::vector<DeviceInfo>& devices = rig->devices();
+  if (record != nullptr) {
+    for (const DeviceInfo& info : devices) {
+      const fs::path path = command.record_raw / (info.serial + ".mkv");
+      std::error_code error;
+      if (fs::exists(path, error)) {
+        return InvalidArgumentError(
+            path.string() + ": exists; a raw recording is never overwritten (choose another --record-raw)");
+      }
+    }
+  }
   for (const DeviceInfo& info : devices) {
     out << "  " << info.serial << "  " << DeviceRoleName(info.role) << ", depth delay "
         << info.depth_delay_off_color_us << " us, subordinate delay " << info.subordinate_delay_off_master_us
@@ -343,6 +376,9 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   if (result->queue_dropped > 0)
     out << "  " << result->queue_dropped << " frames dropped: the pipeline fell behind\n";
   out << "  " << result->imu_samples << " IMU samples, " << result->events << " events\n";
+  for (const LiveRig::RawRecording& raw : rig->raw_recordings()) {
+    out << "  raw recording: " << raw.path << " (" << raw.captures << " captures)\n";
+  }
   out << "wrote " << command.out.string() << " (" << Fixed(static_cast<double>(stats.bytes) / 1e6, 1)
       << " MB)\n";
   if (calibration) {

@@ -163,7 +163,12 @@ struct CaptureCommandOptions {
   std::string tracker_model = "full";
   int gpu = 0;
   bool no_imu = false;
-  std::string command_line;  // stored in the session
+  // Non-empty: also each device's raw colour / depth / IR / IMU into <record_raw>/<serial>.mkv (k4arecorder's
+  // format) through libk4arecord, loaded only then.
+  std::filesystem::path record_raw;
+  std::string record_library;  // the libk4arecord to load; empty: $KINMOCAP_K4ARECORD_LIBRARY, else
+                               // libk4arecord.so.1.4 (with --simulated-rig: the stand-in)
+  std::string command_line;    // stored in the session
 };
 Status RunCaptureImpl(const CaptureCommandOptions& options, std::ostream& out);
 

@@ -2,11 +2,12 @@
 # `kinmocap capture --simulated-rig` and `kinmocap replay` end to end, against kinmocap's stand-in SDK libraries
 # (src/kinmocap/device/standin: a simulated rig played in real time; no hardware): a calibration walk recorded
 # and calibrated from the session, a take fused live and replayed bit for bit, a device unplugged and plugged
-# back, a subordinate without sync signal, kill -9 in the middle of a capture, a missing SDK.
+# back, a subordinate without sync signal, kill -9 in the middle of a capture, a missing SDK, raw recording
+# (--record-raw) and a missing libk4arecord.
 # Usage: capture_test.sh KINMOCAP
 kinmocap="$1"
 source "$(dirname "$0")/cli_lib.sh"
-unset KINMOCAP_K4A_LIBRARY KINMOCAP_K4ABT_LIBRARY KINMOCAP_K4A_STANDIN_RIG KINMOCAP_K4A_STANDIN_LOG
+unset KINMOCAP_K4A_LIBRARY KINMOCAP_K4ABT_LIBRARY KINMOCAP_K4ARECORD_LIBRARY KINMOCAP_K4A_STANDIN_RIG KINMOCAP_K4A_STANDIN_LOG
 
 # Counts of a session's tables, read-only (the session must not change: no -wal / -shm beside it after).
 session_counts() {
@@ -131,4 +132,22 @@ print(dict(db.execute("SELECT key, value FROM meta").fetchall()).get("state"))' 
 expect_error "capture: the SDK missing" "cannot load the Azure Kinect Sensor SDK '/nonexistent/libk4a.so.1.4'.*KINMOCAP_K4A_LIBRARY" \
   "$kinmocap" capture --library /nonexistent/libk4a.so.1.4 --out "$work/none.kmsession"
 [ ! -e "$work/none.kmsession" ] && pass "capture without the SDK writes nothing" || fail "capture without the SDK wrote"
+# 8. --record-raw: each device's raw depth / IR / IMU also in k4arecorder's format (the stand-in libk4arecord),
+# complete files only, which `kinmocap info` reads back.
+expect_ok "capture --record-raw: raw recordings beside the session" \
+  "$kinmocap" capture --simulated-rig two_people --duration 2 --out "$work/raw.kmsession" --record-raw "$work/raw"
+grep -q "^Azure Kinect record library: .*libk4arecord.so.1.4 (kinmocap's stand-in)" "$work/out.txt" \
+  && grep -Eq "^  raw recording: $work/raw/SIM000000001.mkv \([1-9][0-9]* captures\)" "$work/out.txt" \
+  && pass "capture --record-raw: names the record library and each file" || { fail "record-raw summary"; cat "$work/out.txt"; }
+[ "$(ls -A "$work/raw" | tr '\n' ' ')" = "SIM000000000.mkv SIM000000001.mkv SIM000000002.mkv " ] \
+  && pass "capture --record-raw: one complete file per device, no temporary left" || { fail "raw files"; ls -A "$work/raw"; }
+expect_ok "kinmocap info reads a raw recording" "$kinmocap" info "$work/raw/SIM000000001.mkv"
+grep -q "serial SIM000000001, SUBORDINATE" "$work/out.txt" && grep -Eq "DEPTH +b16g +[1-9][0-9]* frames" "$work/out.txt" \
+  && grep -Eq "IMU +S_K4A/IMU +[1-9][0-9]* samples" "$work/out.txt" && grep -q "Calibration: calibration.json (serial SIM000000001)" "$work/out.txt" \
+  && pass "the raw recording: serial, role, depth frames, IMU samples, calibration" || { fail "info of a raw recording"; cat "$work/out.txt"; }
+KINMOCAP_K4ARECORD_LIBRARY=/nonexistent/libk4arecord.so.1.4 expect_error "capture --record-raw: libk4arecord missing" \
+  "cannot load the Azure Kinect record library '/nonexistent/libk4arecord.so.1.4'.*KINMOCAP_K4ARECORD_LIBRARY" \
+  "$kinmocap" capture --simulated-rig two_people --duration 1 --out "$work/norec.kmsession" --record-raw "$work/norec"
+[ ! -e "$work/norec.kmsession" ] && [ ! -e "$work/norec" ] \
+  && pass "capture without libk4arecord writes nothing" || fail "capture without libk4arecord wrote"
 finish

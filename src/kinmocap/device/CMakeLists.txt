@@ -26,3 +26,19 @@ set_target_properties(kinmocap_k4abt_standin PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"
   CXX_VISIBILITY_PRESET hidden)
 kinmocap_set_flags(kinmocap_k4abt_standin)
+
+# The stand-in libk4arecord (standin/k4arecord_standin.cc), built as libk4arecord.so.1.4 with the real SONAME
+# beside the stand-in libk4a and linked against it, as the SDK's record library is linked against
+# libk4a.so.1.4; it writes Matroska through FFmpeg's shared libraries (never kinmocap's static libraries).
+# `kinmocap capture --record-raw` and the device tests load it by path. Not installed.
+pkg_check_modules(KINMOCAP_RECORD_FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil)
+add_library(kinmocap_k4arecord_standin SHARED standin/k4arecord_standin.cc)
+target_include_directories(kinmocap_k4arecord_standin PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(kinmocap_k4arecord_standin PRIVATE kinmocap_k4a_standin PkgConfig::KINMOCAP_RECORD_FFMPEG)
+set_target_properties(kinmocap_k4arecord_standin PROPERTIES
+  OUTPUT_NAME k4arecord VERSION 1.4.1 SOVERSION 1.4
+  LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"
+  CXX_VISIBILITY_PRESET hidden)
+kinmocap_set_flags(kinmocap_k4arecord_standin)
+# Optimized whatever the build type: it converts every depth and IR pixel of every capture it records.
+target_compile_options(kinmocap_k4arecord_standin PRIVATE -O2)

@@ -2,15 +2,12 @@
 
 #include "kinmocap/device/shared_library.h"
 
-#include <cstdlib>
 #include <dlfcn.h>
 
 namespace kinmocap {
 
 StatusOr<std::shared_ptr<const K4aLibrary>> K4aLibrary::Load(const std::string& library) {
-  std::string name = library;
-  const char* variable = std::getenv(kK4aLibraryVariable);
-  if (name.empty()) name = variable != nullptr && *variable != '\0' ? variable : kK4aLibraryName;
+  const std::string name = device_internal::LibraryName(library, kK4aLibraryVariable, kK4aLibraryName);
   const std::string hint =
       std::string(" (install the SDK, docs/live.md, or set ") + kK4aLibraryVariable + " to its path)";
   KINMOCAP_ASSIGN_OR_RETURN(void* handle,

@@ -3,7 +3,6 @@
 #include "kinmocap/device/shared_library.h"
 #include "kinmocap/util/check.h"
 
-#include <cstdlib>
 #include <dlfcn.h>
 
 namespace kinmocap {
@@ -11,9 +10,7 @@ namespace kinmocap {
 StatusOr<std::shared_ptr<const K4abtLibrary>> K4abtLibrary::Load(std::shared_ptr<const K4aLibrary> k4a,
                                                                  const std::string& library) {
   THROW_CHECK(k4a != nullptr, "K4abtLibrary::Load needs the loaded sensor SDK (K4aLibrary::Load) first");
-  std::string name = library;
-  const char* variable = std::getenv(kK4abtLibraryVariable);
-  if (name.empty()) name = variable != nullptr && *variable != '\0' ? variable : kK4abtLibraryName;
+  const std::string name = device_internal::LibraryName(library, kK4abtLibraryVariable, kK4abtLibraryName);
   const std::string hint = std::string(" (install the Body Tracking SDK 1.1, ") + kK4abtLibraryName +
                            ", docs/live.md, or set " + kK4abtLibraryVariable + " to its path)";
   KINMOCAP_ASSIGN_OR_RETURN(

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <shared_mutex>
 #include <thread>
 
@@ -27,6 +28,13 @@ struct LiveRig::Device {
   k4a::k4abt_tracker_t tracker = nullptr;
   std::thread capture_thread, tracker_thread, imu_thread;
   std::atomic<bool> got_capture{false};
+
+  // The raw recording (record_raw_dir): every call on `record` (and its replacement) under record_mutex.
+  std::mutex record_mutex;
+  k4a::k4a_record_t record = nullptr;
+  std::string record_temp, record_path;  // written as record_temp, renamed to record_path at the close
+  int record_part = 0;                   // 1: <serial>.mkv, 2: <serial>.part2.mkv, ...
+  std::int64_t record_captures = 0;
 
   // Captures handed to the tracker and not yet returned: device timestamp, sequence, host time received.
   struct Pending {
@@ -336,14 +344,26 @@ StatusOr<std::vector<RigDevicePlan>> PlanRig(const std::vector<ConnectedDevice>&
 
 StatusOr<std::unique_ptr<LiveRig>> LiveRig::Open(std::shared_ptr<const K4aLibrary> k4a,
                                                  std::shared_ptr<const K4abtLibrary> k4abt,
-                                                 const LiveRigOptions& options) {
+                                                 const LiveRigOptions& options,
+                                                 std::shared_ptr<const K4aRecordLibrary> record) {
   THROW_CHECK(k4a != nullptr && k4abt != nullptr, "LiveRig::Open needs both SDKs loaded");
   options.Check();
+  if (!options.record_raw_dir.empty()) {
+    if (record == nullptr) {
+      return InvalidArgumentError("raw recording into " + options.record_raw_dir +
+                                  " needs the record library (K4aRecordLibrary::Load)");
+    }
+    std::error_code error;
+    if (!std::filesystem::is_directory(options.record_raw_dir, error)) {
+      return InvalidArgumentError(options.record_raw_dir + ": not a folder (for the raw recordings)");
+    }
+  }
   KINMOCAP_ASSIGN_OR_RETURN(std::vector<ConnectedDevice> connected, ListConnectedDevices(*k4a));
   KINMOCAP_ASSIGN_OR_RETURN(std::vector<RigDevicePlan> plan, PlanRig(connected, options));
   std::unique_ptr<LiveRig> rig(new LiveRig());
   rig->k4a_ = std::move(k4a);
   rig->k4abt_ = std::move(k4abt);
+  if (!options.record_raw_dir.empty()) rig->record_ = std::move(record);
   rig->options_ = options;
   rig->plan_ = plan;
   rig->warnings_ = ChainWarnings(connected);
@@ -499,6 +519,9 @@ Status LiveRig::Start() {
           "; the GPU modes need CUDA / TensorRT and the model files beside libk4abt)"));
     }
     if (Status status = Prepare(*device); !status.ok()) return fail(status);
+    if (record_ != nullptr) {
+      if (Status status = OpenRecording(*device); !status.ok()) return fail(status);
+    }
   }
   // Every subordinate first, then the master (Microsoft's rule: otherwise their timestamps do not align).
   for (const std::unique_ptr<Device>& device : devices_) {
@@ -556,6 +579,7 @@ Status LiveRig::Start() {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
+  start_succeeded_ = true;
   return Status::Ok();
 }
 
@@ -604,7 +628,20 @@ void LiveRig::CaptureLoop(Device& device) {
       if (!handle) continue;
       std::unique_lock<std::shared_mutex> lock(device.handle_mutex);
       device.handle = *handle;
-      if (!Prepare(device).ok() || !StartCameras(device).ok()) {
+      if (!Prepare(device).ok()) {
+        api.device_close(device.handle);
+        device.handle = nullptr;
+        continue;
+      }
+      if (record_ != nullptr) {
+        if (Status status = OpenRecording(device); !status.ok()) {
+          Post(device.index,
+               RigEventKind::kError,
+               name + ": its raw recording does not continue after the reopen: " + status.message());
+        }
+      }
+      if (!StartCameras(device).ok()) {
+        CloseRecording(device, false);
         api.device_close(device.handle);
         device.handle = nullptr;
         continue;
@@ -630,6 +667,7 @@ void LiveRig::CaptureLoop(Device& device) {
         timestamp_us = api.image_get_device_timestamp_usec(depth);
         api.image_release(depth);
       }
+      if (record_ != nullptr) WriteCapture(device, capture);
       last_capture_us = now;
       delivering = true;
       device.got_capture = true;
@@ -678,6 +716,19 @@ void LiveRig::CaptureLoop(Device& device) {
         device.health.connected = false;
       }
       device.imu_paused = true;
+      if (record_ != nullptr) {
+        std::lock_guard<std::mutex> record_lock(device.record_mutex);
+        if (device.record != nullptr) {
+          const std::string path = device.record_path;
+          const std::int64_t captures = device.record_captures;
+          CloseRecordingLocked(device, true);
+          Post(device.index,
+               RigEventKind::kWarning,
+               name + ": its raw recording " + path + " closed at the loss (" + std::to_string(captures) +
+                   " captures); it continues in " + device.plan.serial + ".part" +
+                   std::to_string(device.record_part + 1) + ".mkv if the device rejoins");
+        }
+      }
       std::unique_lock<std::shared_mutex> lock(device.handle_mutex);
       if (device.imu) api.device_stop_imu(device.handle);
       if (device.cameras) api.device_stop_cameras(device.handle);
@@ -823,10 +874,118 @@ void LiveRig::ImuLoop(Device& device) {
       live.gyro_radps = {sample.gyro_sample.xyz.x, sample.gyro_sample.xyz.y, sample.gyro_sample.xyz.z};
       live.temperature_c = sample.temperature;
       imu_->Push(std::move(live));
+      if (record_ != nullptr) WriteImuSample(device, sample);
     } else if (result == k4a::K4A_WAIT_RESULT_FAILED) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the capture thread handles a lost device
     }
   }
+}
+
+Status LiveRig::OpenRecording(Device& device) {
+  namespace fs = std::filesystem;
+  const K4aRecordApi& api = record_->api();
+  const std::string name = DeviceName(device.index, device.plan.serial);
+  std::lock_guard<std::mutex> lock(device.record_mutex);
+  const int part = device.record_part + 1;
+  const std::string file =
+      device.plan.serial + (part == 1 ? std::string() : ".part" + std::to_string(part)) + ".mkv";
+  const fs::path path = fs::path(options_.record_raw_dir) / file;
+  const fs::path temp = fs::path(options_.record_raw_dir) / ("." + file + ".partial");
+  std::error_code error;
+  if (fs::exists(path, error)) {
+    return FailedPreconditionError(path.string() + ": exists; a raw recording is never overwritten");
+  }
+  k4a::k4a_record_t record = nullptr;
+  const auto failed = [&](const std::string& call) {
+    if (record != nullptr) api.record_close(record);
+    fs::remove(temp, error);
+    return InternalError(name + ": " + call + " failed for its raw recording " + path.string() + " (" +
+                         record_->path() + ")");
+  };
+  if (api.record_create(temp.c_str(), device.handle, device.config, &record) != k4a::K4A_RESULT_SUCCEEDED ||
+      record == nullptr) {
+    record = nullptr;
+    return failed("k4a_record_create");
+  }
+  if (options_.imu && api.record_add_imu_track(record) != k4a::K4A_RESULT_SUCCEEDED)
+    return failed("k4a_record_add_imu_track");
+  if (api.record_write_header(record) != k4a::K4A_RESULT_SUCCEEDED) return failed("k4a_record_write_header");
+  device.record = record;
+  device.record_part = part;
+  device.record_temp = temp.string();
+  device.record_path = path.string();
+  device.record_captures = 0;
+  return Status::Ok();
+}
+
+void LiveRig::WriteCapture(Device& device, k4a::k4a_capture_t capture) {
+  std::lock_guard<std::mutex> lock(device.record_mutex);
+  if (device.record == nullptr) return;
+  if (record_->api().record_write_capture(device.record, capture) == k4a::K4A_RESULT_SUCCEEDED) {
+    ++device.record_captures;
+    return;
+  }
+  const std::string path = device.record_path;
+  const std::int64_t captures = device.record_captures;
+  CloseRecordingLocked(device, captures > 0);  // a file without a capture holds nothing: not kept
+  Post(device.index,
+       RigEventKind::kError,
+       DeviceName(device.index, device.plan.serial) +
+           ": k4a_record_write_capture failed: its raw recording " + path + " ends after " +
+           std::to_string(captures) + " captures (disk full?); the capture goes on");
+}
+
+void LiveRig::WriteImuSample(Device& device, const k4a::k4a_imu_sample_t& sample) {
+  std::lock_guard<std::mutex> lock(device.record_mutex);
+  if (device.record == nullptr) return;
+  if (record_->api().record_write_imu_sample(device.record, sample) == k4a::K4A_RESULT_SUCCEEDED) return;
+  const std::string path = device.record_path;
+  CloseRecordingLocked(device, true);
+  Post(device.index,
+       RigEventKind::kError,
+       DeviceName(device.index, device.plan.serial) +
+           ": k4a_record_write_imu_sample failed: its raw recording " + path +
+           " ends here; the capture goes on");
+}
+
+void LiveRig::CloseRecording(Device& device, bool keep) {
+  std::lock_guard<std::mutex> lock(device.record_mutex);
+  CloseRecordingLocked(device, keep);
+}
+
+void LiveRig::CloseRecordingLocked(Device& device, bool keep) {
+  if (device.record == nullptr) return;
+  const K4aRecordApi& api = record_->api();
+  const bool flushed = api.record_flush(device.record) == k4a::K4A_RESULT_SUCCEEDED;
+  api.record_close(device.record);
+  device.record = nullptr;
+  std::error_code error;
+  if (!keep) {
+    std::filesystem::remove(device.record_temp, error);
+    --device.record_part;  // its name is free again
+    return;
+  }
+  std::filesystem::rename(device.record_temp, device.record_path, error);
+  if (error) {
+    Post(device.index,
+         RigEventKind::kError,
+         DeviceName(device.index, device.plan.serial) + ": its raw recording cannot be renamed from " +
+             device.record_temp + " to " + device.record_path + ": " + error.message());
+    return;
+  }
+  if (!flushed) {
+    Post(device.index,
+         RigEventKind::kWarning,
+         DeviceName(device.index, device.plan.serial) + ": k4a_record_flush failed before closing " +
+             device.record_path);
+  }
+  std::lock_guard<std::mutex> raw_lock(raw_mutex_);
+  raw_recordings_.push_back({device.index, device.record_path, device.record_captures});
+}
+
+std::vector<LiveRig::RawRecording> LiveRig::raw_recordings() const {
+  std::lock_guard<std::mutex> lock(raw_mutex_);
+  return raw_recordings_;
 }
 
 std::vector<LiveRig::DeviceHealth> LiveRig::health() const {
@@ -862,6 +1021,7 @@ void LiveRig::StopLocked() {
     if (device->capture_thread.joinable()) device->capture_thread.join();
     if (device->imu_thread.joinable()) device->imu_thread.join();
   }
+  for (const std::unique_ptr<Device>& device : devices_) CloseRecording(*device, start_succeeded_);
   for (const std::unique_ptr<Device>& device : devices_) {
     if (device->handle != nullptr) {
       if (device->imu) api.device_stop_imu(device->handle);

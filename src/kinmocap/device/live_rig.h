@@ -26,6 +26,20 @@
 // capture after that is a "rejoined" event (its clock alignment must then be
 // re-estimated: a restarted device's timestamps may jump).
 //
+// Raw recording (LiveRigOptions::record_raw_dir, `kinmocap capture --record-raw`, docs/live.md): each
+// device's captures and IMU samples also go to DIR/<serial>.mkv through libk4arecord
+// (device/k4arecord_library.h), in k4arecorder's format. Start creates each recording before the cameras
+// start (k4a_record_create with the device's handle and configuration, k4a_record_add_imu_track when the IMU
+// is on, k4a_record_write_header); the capture thread writes every capture it receives (before it is offered
+// to the tracker, so a capture the tracker drops is still recorded), the IMU thread every IMU sample, one
+// caller at a time per recording (a mutex each: the SDK requires the caller to serialize). A file is written
+// under a temporary name in DIR
+// (".<name>.partial") and renamed when it is closed: a file named <serial>.mkv is complete. A write failure
+// is an error event and closes that device's recording (it keeps what was written). An unplug closes the
+// device's recording (its handle is dead); when the device rejoins, its recording continues in a new file,
+// <serial>.part2.mkv (part3, ...), said in an event: its clock may have jumped. Stop flushes and closes every
+// recording; a Start that fails leaves no recording behind.
+//
 // Example:
 //   KINMOCAP_ASSIGN_OR_RETURN(std::shared_ptr<const K4aLibrary> k4a, K4aLibrary::Load());
 //   KINMOCAP_ASSIGN_OR_RETURN(std::shared_ptr<const K4abtLibrary> k4abt, K4abtLibrary::Load(k4a));
@@ -41,6 +55,7 @@
 #include "kinmocap/device/connected_devices.h"
 #include "kinmocap/device/k4a_library.h"
 #include "kinmocap/device/k4abt_library.h"
+#include "kinmocap/device/k4arecord_library.h"
 #include "kinmocap/model/live_frame.h"
 #include "kinmocap/util/bounded_queue.h"
 #include "kinmocap/util/status.h"
@@ -112,6 +127,9 @@ struct LiveRigOptions {
   double lost_after_s = 0.5;  // a delivering device silent this long is lost (and reopened every 0.5 s)
   double reopen_interval_s = 0.5;  // how often a lost device is looked for
   double tracker_stall_s = 0.5;    // a tracker with captures but no result this long: a warning event
+  // Non-empty: an existing folder; each device's raw capture also goes to <record_raw_dir>/<serial>.mkv
+  // through libk4arecord (Open's `record`; see the top of this file). An existing file is never overwritten.
+  std::string record_raw_dir;
 
   void Check() const;  // throws std::invalid_argument naming the field
 };
@@ -135,10 +153,12 @@ StatusOr<std::vector<RigDevicePlan>> PlanRig(const std::vector<ConnectedDevice>&
 class LiveRig {
  public:
   // Lists the devices, plans the rig and opens every device (kept open until Stop), reading each one's raw
-  // factory calibration. `k4abt` must have been loaded over `k4a` (K4abtLibrary::Load(k4a)).
+  // factory calibration. `k4abt` must have been loaded over `k4a` (K4abtLibrary::Load(k4a)), and so must
+  // `record` (K4aRecordLibrary::Load(k4a)), which options.record_raw_dir needs (kInvalidArgument without it).
   static StatusOr<std::unique_ptr<LiveRig>> Open(std::shared_ptr<const K4aLibrary> k4a,
                                                  std::shared_ptr<const K4abtLibrary> k4abt,
-                                                 const LiveRigOptions& options);
+                                                 const LiveRigOptions& options,
+                                                 std::shared_ptr<const K4aRecordLibrary> record = nullptr);
   ~LiveRig();  // Stop()
   LiveRig(const LiveRig&) = delete;
   LiveRig& operator=(const LiveRig&) = delete;
@@ -167,6 +187,14 @@ class LiveRig {
   };
   std::vector<DeviceHealth> health() const;  // thread-safe snapshot, session order
 
+  // The raw recordings closed so far (complete files, in the order they were closed): path and captures.
+  struct RawRecording {
+    int device_index = 0;
+    std::string path;
+    std::int64_t captures = 0;
+  };
+  std::vector<RawRecording> raw_recordings() const;  // thread-safe
+
   // Idempotent: threads joined, IMUs and cameras stopped, trackers shut down and destroyed, devices closed,
   // a kStopped event, the queues closed.
   void Stop();
@@ -181,12 +209,20 @@ class LiveRig {
   void CaptureLoop(Device& device);
   void TrackerLoop(Device& device);
   void ImuLoop(Device& device);
+  // The raw recording of a device (record_raw_dir): created with its handle and configuration (the next part
+  // after an unplug), written under its record_mutex, closed (kept: renamed to its name; else removed).
+  Status OpenRecording(Device& device);
+  void WriteCapture(Device& device, k4a::k4a_capture_t capture);
+  void WriteImuSample(Device& device, const k4a::k4a_imu_sample_t& sample);
+  void CloseRecording(Device& device, bool keep);
+  void CloseRecordingLocked(Device& device, bool keep);
   void Post(int device_index, RigEventKind kind, std::string text, std::int64_t count = 0);
   bool SleepUnlessStopped(double seconds);
   void StopLocked();
 
   std::shared_ptr<const K4aLibrary> k4a_;
   std::shared_ptr<const K4abtLibrary> k4abt_;
+  std::shared_ptr<const K4aRecordLibrary> record_;  // null: no raw recording
   LiveRigOptions options_;
   std::vector<RigDevicePlan> plan_;
   std::vector<DeviceInfo> infos_;
@@ -197,6 +233,9 @@ class LiveRig {
   std::unique_ptr<BoundedQueue<RigEvent>> events_;
   std::mutex lifecycle_mutex_;  // Start / Stop
   bool started_ = false, stopped_ = false;
+  bool start_succeeded_ = false;  // Stop keeps the raw recordings only after a successful Start
+  mutable std::mutex raw_mutex_;
+  std::vector<RawRecording> raw_recordings_;
   std::atomic<bool> stop_{false};
   std::mutex stop_mutex_;
   std::condition_variable stop_cv_;

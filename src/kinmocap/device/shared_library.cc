@@ -1,8 +1,15 @@
 #include "kinmocap/device/shared_library.h"
 
+#include <cstdlib>
 #include <dlfcn.h>
 
 namespace kinmocap::device_internal {
+
+std::string LibraryName(const std::string& library, const char* variable, const char* fallback) {
+  if (!library.empty()) return library;
+  const char* value = std::getenv(variable);
+  return value != nullptr && *value != '\0' ? value : fallback;
+}
 
 StatusOr<void*> OpenSharedLibrary(const std::string& name, const std::string& what, const std::string& hint) {
   dlerror();

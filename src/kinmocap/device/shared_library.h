@@ -1,9 +1,9 @@
 // File: shared_library.h
 // -----------------------------------------------------------------------------
-// What K4aLibrary and K4abtLibrary (device/k4a_library.h, device/k4abt_library.h)
-// share to open a vendor SDK at run time: dlopen with one-line errors, dlsym into
-// typed function pointers, the marker of kinmocap's stand-ins, and the file the
-// loader found. Internal to the device module.
+// What K4aLibrary, K4abtLibrary and K4aRecordLibrary (device/k4a_library.h, k4abt_library.h,
+// k4arecord_library.h) share to open a vendor SDK at run time: dlopen with one-line errors, dlsym into typed
+// function pointers, the marker of kinmocap's stand-ins, and the file the loader found. Internal to the
+// device module.
 //
 // Example:
 //   KINMOCAP_ASSIGN_OR_RETURN(void* handle, OpenSharedLibrary(name, "the Azure Kinect Sensor SDK", hint));
@@ -16,6 +16,9 @@
 #include <type_traits>
 
 namespace kinmocap::device_internal {
+
+// What to dlopen: `library` when given, else $<variable> when set and non-empty, else `fallback`.
+std::string LibraryName(const std::string& library, const char* variable, const char* fallback);
 
 // dlopen(name, RTLD_NOW | RTLD_LOCAL); kNotFound "cannot load <what> '<name>': <loader's message><hint>".
 StatusOr<void*> OpenSharedLibrary(const std::string& name, const std::string& what, const std::string& hint);

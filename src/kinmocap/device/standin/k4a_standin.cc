@@ -47,7 +47,8 @@
 //   "123456789 k4a_device_start_cameras serial=SIM000000001 color_format=0 color_resolution=1 depth_mode=2
 //    camera_fps=2 synchronized_images_only=0 depth_delay_off_color_usec=160 wired_sync_mode=2
 //    subordinate_delay_off_master_usec=0 disable_streaming_indicator=0 result=SUCCEEDED"
-// The stand-in libk4abt writes k4abt_tracker_create lines to the same file (kinmocap_standin_log).
+// The stand-in libk4abt writes k4abt_tracker_create lines to the same file (kinmocap_standin_log), and the
+// stand-in libk4arecord its k4a_record_* calls.
 // Built as libk4a.so.1.4 (the real SONAME) in its own folder, never installed over an SDK (docs/live.md).
 #include "kinmocap/device/k4a_types.h"
 #include "kinmocap/device/standin/standin_rig_format.h"
@@ -127,16 +128,22 @@ void Reference(k4a_image_t image) {
 void Release(k4a_image_t image) {
   if (image != nullptr && image->references.fetch_sub(1, std::memory_order_acq_rel) == 1) delete image;
 }
+// Row by row from one precomputed line (raw recording renders every image: kept cheap): depth depends on x
+// only, IR on (x + y + frame) mod 1024, so IR row y is the line from offset (y + frame) mod 1024.
 void Render(k4a_image_s& image) {
   image.buffer.assign(image.size, 0);
+  const bool depth = image.format == K4A_IMAGE_FORMAT_DEPTH16;
+  const int width = image.width;
+  std::vector<std::uint16_t> line(static_cast<std::size_t>(width) + (depth ? 0 : 1024));
+  for (int x = 0; x < static_cast<int>(line.size()); ++x) {
+    line[x] = depth ? static_cast<std::uint16_t>(1500 + (2500 * x) / std::max(1, width))
+                    : static_cast<std::uint16_t>(200 + (x & 0x3FF));
+  }
   for (int y = 0; y < image.height; ++y) {
-    auto* row =
-        reinterpret_cast<std::uint16_t*>(image.buffer.data() + static_cast<std::size_t>(y) * image.stride);
-    for (int x = 0; x < image.width; ++x) {
-      row[x] = image.format == K4A_IMAGE_FORMAT_DEPTH16
-                   ? static_cast<std::uint16_t>(1500 + (2500 * x) / std::max(1, image.width))
-                   : static_cast<std::uint16_t>(200 + ((x + y + static_cast<int>(image.tag_frame)) & 0x3FF));
-    }
+    const int offset = depth ? 0 : (y + static_cast<int>(image.tag_frame)) & 0x3FF;
+    std::memcpy(image.buffer.data() + static_cast<std::size_t>(y) * image.stride,
+                line.data() + offset,
+                static_cast<std::size_t>(width) * sizeof(std::uint16_t));
   }
   if (image.format == K4A_IMAGE_FORMAT_DEPTH16 && image.height > 0) {
     kinmocap::standin::WriteDepthTag(reinterpret_cast<std::uint16_t*>(image.buffer.data()),
