@@ -35,6 +35,15 @@ if(TARGET device_live_rig_test)
   kinmocap_test_uses_standins(device_live_rig_test)
 endif()
 
+# Raw recording: the three stand-ins, and kinmocap's own Matroska reader (io) to read the files back.
+if(TARGET device_record_raw_test)
+  kinmocap_test_uses_standins(device_record_raw_test)
+  target_compile_definitions(device_record_raw_test PRIVATE
+      KINMOCAP_K4ARECORD_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4arecord_standin>")
+  target_link_libraries(device_record_raw_test PRIVATE kinmocap::io)
+  add_dependencies(device_record_raw_test kinmocap_k4arecord_standin)
+endif()
+
 # The live capture's pipeline test plays the stand-in SDK libraries too; `kinmocap track`'s pipeline tracks
 # synthetic recordings with the stand-in tracker.
 if(TARGET pipeline_live_capture_test)
