@@ -50,6 +50,12 @@ if(TARGET pipeline_live_capture_test)
   kinmocap_test_uses_standins(pipeline_live_capture_test)
   set_tests_properties(pipeline/live_capture_test PROPERTIES LABELS "LIVE")
   kinmocap_test_uses_standins(pipeline_offline_tracking_test)
+  # The live rig recording raw, then tracked offline: the record stand-in too.
+  kinmocap_test_uses_standins(pipeline_record_and_track_test)
+  target_compile_definitions(pipeline_record_and_track_test PRIVATE
+      KINMOCAP_K4ARECORD_STANDIN="$<TARGET_SONAME_FILE:kinmocap_k4arecord_standin>")
+  add_dependencies(pipeline_record_and_track_test kinmocap_k4arecord_standin)
+  set_tests_properties(pipeline/record_and_track_test PROPERTIES LABELS "LIVE")
 endif()
 
 # End-to-end tests: simulator -> full pipeline -> ground truth.

@@ -352,6 +352,18 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   for (const LiveRig::RawRecording& raw : rig->raw_recordings()) {
     out << "  raw recording: " << raw.path << " (" << raw.captures << " captures)\n";
   }
+  if (record != nullptr && !cleanup.dir.empty()) {
+    // The simulated rig's script beside its recordings: what the stand-in tracker answers `kinmocap track
+    // --standin-rig` from (the recordings' depth tags name its devices and frames).
+    const fs::path script = command.record_raw / kStandinRigScriptName;
+    const fs::path partial = command.record_raw / (std::string(".") + kStandinRigScriptName + ".partial");
+    std::error_code error;
+    fs::copy_file(cleanup.dir / "rig.kmsr", partial, fs::copy_options::overwrite_existing, error);
+    if (!error) fs::rename(partial, script, error);
+    if (error) return InternalError("cannot write " + script.string() + ": " + error.message());
+    out << "  stand-in rig script: " << script.string() << "   (kinmocap track "
+        << command.record_raw.string() << "/*.mkv --standin-rig " << script.string() << " --out DIR)\n";
+  }
   out << "wrote " << command.out.string() << " (" << Fixed(static_cast<double>(stats.bytes) / 1e6, 1)
       << " MB)\n";
   if (calibration) {

@@ -139,12 +139,24 @@ expect_ok "capture --record-raw: raw recordings beside the session" \
 grep -q "^Azure Kinect record library: .*libk4arecord.so.1.4 (kinmocap's stand-in)" "$work/out.txt" \
   && grep -Eq "^  raw recording: $work/raw/SIM000000001.mkv \([1-9][0-9]* captures\)" "$work/out.txt" \
   && pass "capture --record-raw: names the record library and each file" || { fail "record-raw summary"; cat "$work/out.txt"; }
-[ "$(ls -A "$work/raw" | tr '\n' ' ')" = "SIM000000000.mkv SIM000000001.mkv SIM000000002.mkv " ] \
-  && pass "capture --record-raw: one complete file per device, no temporary left" || { fail "raw files"; ls -A "$work/raw"; }
+[ "$(ls -A "$work/raw" | tr '\n' ' ')" = "SIM000000000.mkv SIM000000001.mkv SIM000000002.mkv standin-rig.kmsr " ] \
+  && pass "capture --record-raw: one complete file per device and the stand-in's script, no temporary left" \
+  || { fail "raw files"; ls -A "$work/raw"; }
+captures1="$(sed -nE "s|^  raw recording: $work/raw/SIM000000001.mkv \(([0-9]+) captures\)|\1|p" "$work/out.txt")"
 expect_ok "kinmocap info reads a raw recording" "$kinmocap" info "$work/raw/SIM000000001.mkv"
 grep -q "serial SIM000000001, SUBORDINATE" "$work/out.txt" && grep -Eq "DEPTH +b16g +[1-9][0-9]* frames" "$work/out.txt" \
   && grep -Eq "IMU +S_K4A/IMU +[1-9][0-9]* samples" "$work/out.txt" && grep -q "Calibration: calibration.json (serial SIM000000001)" "$work/out.txt" \
   && pass "the raw recording: serial, role, depth frames, IMU samples, calibration" || { fail "info of a raw recording"; cat "$work/out.txt"; }
+# 9. track: the raw recordings back into body streams by the stand-in tracker (their depth tags name the
+# script's frames), one .kmbs per recording with a body frame per recorded capture; then calibrated.
+expect_ok "track the raw recordings" \
+  "$kinmocap" track "$work"/raw/SIM00000000{0,1,2}.mkv --standin-rig "$work/raw/standin-rig.kmsr" --out "$work/bodies"
+grep -Eq "^$work/raw/SIM000000001.mkv \(SIM000000001, SUBORDINATE\): $captures1 body frames of $captures1 captures, [1-9][0-9]* with a body" "$work/out.txt" \
+  && pass "track: a body frame with bodies for every recorded capture ($captures1)" || { fail "track summary"; cat "$work/out.txt"; }
+expect_ok "calibrate from the tracked recordings" "$kinmocap" calibrate "$work"/bodies/SIM00000000{0,1,2}.kmbs --out "$work/rig_tracked.json"
+expect_error "track without an SDK" "cannot load the Azure Kinect Sensor SDK '/nonexistent/libk4a.so.1.4'" \
+  "$kinmocap" track "$work/raw/SIM000000000.mkv" --library /nonexistent/libk4a.so.1.4 --out "$work/nobodies"
+[ ! -e "$work/nobodies" ] && pass "track without the SDK writes nothing" || fail "track without the SDK wrote"
 KINMOCAP_K4ARECORD_LIBRARY=/nonexistent/libk4arecord.so.1.4 expect_error "capture --record-raw: libk4arecord missing" \
   "cannot load the Azure Kinect record library '/nonexistent/libk4arecord.so.1.4'.*KINMOCAP_K4ARECORD_LIBRARY" \
   "$kinmocap" capture --simulated-rig two_people --duration 1 --out "$work/norec.kmsession" --record-raw "$work/norec"

@@ -34,6 +34,8 @@ namespace kinmocap {
 
 inline constexpr char kStandinRigVariable[] = "KINMOCAP_K4A_STANDIN_RIG";
 inline constexpr char kStandinLogVariable[] = "KINMOCAP_K4A_STANDIN_LOG";
+// The script's name beside a simulated rig's raw recordings (`capture --simulated-rig --record-raw DIR`).
+inline constexpr char kStandinRigScriptName[] = "standin-rig.kmsr";
 
 struct StandinDevice {
   std::string serial;
