@@ -2,7 +2,8 @@
 // SDK libraries (device/standin: libk4a.so.1.4, libk4abt.so.1.1 and libk4arecord.so.1.4, which writes
 // Matroska with libavformat), every file read back with kinmocap's own MkvReader (io/mkv_reader.h) and
 // compared with what is known: the rig script (serials, roles, delays, calibration, timestamps), the
-// stand-in's depth tag and pixel pattern in every depth / IR image, the IMU rate; the stand-in recorder's SDK
+// stand-in's depth tag and pixel pattern in every depth / IR image, its colour image (720p MJPG, one grey per
+// device) in every capture, the IMU rate; the stand-in recorder's SDK
 // rules; an unplugged device continuing in <serial>.part2.mkv; a failed start leaving nothing. Real time:
 // each rig runs 1-3 s.
 #include "kinmocap/device/k4arecord_library.h"
@@ -15,6 +16,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <dlfcn.h>
 #include <filesystem>
 #include <gtest/gtest.h>
 #include <map>
@@ -97,10 +99,11 @@ class RecordRawTest : public testing::StandinRigTest {
 
 struct ReadBack {
   RecordingInfo info;
-  std::vector<std::int64_t> depth_us, ir_us;  // device timestamps
+  std::vector<std::int64_t> depth_us, ir_us, color_us;  // device timestamps
   std::vector<std::uint32_t> tag_devices, tag_frames;
   std::vector<ImuSample> imu;
   int pixel_mismatches = 0;
+  int color_mismatches = 0;  // colour images not 1280x720 BGR of the device's grey (k4a_standin.cc)
 };
 
 // Reads a whole recording; checks every depth image's pattern (the stand-in libk4a's: depth 1500 + 2500 x /
@@ -116,9 +119,8 @@ ReadBack Read(const fs::path& path) {
     EXPECT_TRUE(capture.ok()) << capture.status().message();
     if (!capture.ok() || !*capture) break;
     const Capture& c = **capture;
-    EXPECT_TRUE(c.depth && c.ir) << path << " capture " << c.index;
-    EXPECT_FALSE(c.color) << "the stand-in records no colour";
-    if (!c.depth || !c.ir) continue;
+    EXPECT_TRUE(c.depth && c.ir && c.color) << path << " capture " << c.index;
+    if (!c.depth || !c.ir || !c.color) continue;
     const cv::Mat& depth = c.depth->image;
     const cv::Mat& ir = c.ir->image;
     back.depth_us.push_back(c.depth->device_timestamp.count());
@@ -128,6 +130,21 @@ ReadBack Read(const fs::path& path) {
         << path << " capture " << c.index << ": no depth tag";
     back.tag_devices.push_back(device);
     back.tag_frames.push_back(frame);
+    // The stand-in's colour: one JPEG per device, uniform grey 40 + 20 * device (JPEG: within 2).
+    const cv::Mat& color = c.color->image;
+    back.color_us.push_back(c.color->device_timestamp.count());
+    if (color.cols != 1280 || color.rows != 720 || color.type() != CV_8UC3) {
+      ++back.color_mismatches;
+    } else {
+      const int grey = 40 + 20 * static_cast<int>(device % 10);
+      for (int y = 0; y < color.rows; y += 97) {
+        for (int x = 0; x < color.cols; x += 131) {
+          const cv::Vec3b p = color.at<cv::Vec3b>(y, x);
+          back.color_mismatches +=
+              std::abs(p[0] - grey) > 2 || std::abs(p[1] - grey) > 2 || std::abs(p[2] - grey) > 2;
+        }
+      }
+    }
     for (int y = 1; y < depth.rows; y += 37) {
       for (int x = 0; x < depth.cols; x += 29) {
         back.pixel_mismatches += depth.at<std::uint16_t>(y, x) != 1500 + (2500 * x) / depth.cols;
@@ -186,8 +203,13 @@ TEST_F(RecordRawTest, EachDeviceIsRecordedAndReadsBackAsTheScriptSaysWithinHalfA
     EXPECT_EQ(info.depth_mode, DepthMode::kNfov2x2Binned);
     EXPECT_EQ(info.ir_mode, "ACTIVE");
     EXPECT_EQ(info.imu_mode, "ON");
-    EXPECT_EQ(info.color_mode, "OFF");
-    EXPECT_FALSE(info.color_track.present);
+    EXPECT_EQ(info.color_mode, "MJPG_720P");  // the LiveRig's default colour
+    ASSERT_TRUE(info.color_format.has_value());
+    EXPECT_EQ(*info.color_format, ColorFormat::kMjpg);
+    EXPECT_EQ(info.color_resolution, ColorResolution::k720p);
+    EXPECT_TRUE(info.color_track.present && info.color_track.found_by_tag);
+    EXPECT_EQ(info.color_track.width, 1280);
+    EXPECT_EQ(info.color_track.height, 720);
     EXPECT_TRUE(info.depth_track.found_by_tag && info.ir_track.found_by_tag && info.imu_track.found_by_tag);
     EXPECT_NEAR(info.fps, 30.0, 0.01);
     EXPECT_EQ(info.color_firmware_version, "1.6.110");
@@ -204,6 +226,8 @@ TEST_F(RecordRawTest, EachDeviceIsRecordedAndReadsBackAsTheScriptSaysWithinHalfA
     EXPECT_EQ(Count(log, "k4a_record_write_capture serial=" + device.serial + " "), recording.captures);
     EXPECT_EQ(Count(log, "k4a_record_create path=" + (dir_ / "raw" / ("." + device.serial)).string()), 1);
     EXPECT_EQ(back.pixel_mismatches, 0);
+    EXPECT_EQ(back.color_mismatches, 0);
+    ASSERT_EQ(back.color_us.size(), back.depth_us.size()) << "a colour image in every capture";
     EXPECT_EQ(info.start_offset.count(), back.depth_us.front() * 1000) << "start offset = first capture";
     for (std::size_t k = 0; k < back.depth_us.size(); ++k) {
       EXPECT_EQ(back.tag_devices[k], static_cast<std::uint32_t>(d));
@@ -211,8 +235,12 @@ TEST_F(RecordRawTest, EachDeviceIsRecordedAndReadsBackAsTheScriptSaysWithinHalfA
       const std::int64_t truth = ScriptTimestampUs(d, static_cast<int>(back.tag_frames[k]));
       EXPECT_LE(std::abs(back.depth_us[k] - truth), 500) << "capture " << k;
       EXPECT_LE(std::abs(back.ir_us[k] - truth), 500) << "capture " << k;
+      // Colour: the depth timestamp minus the depth delay, as on the device.
+      const std::int64_t color_truth = truth - device.depth_delay_off_color_us;
+      EXPECT_LE(std::abs(back.color_us[k] - color_truth), 500) << "capture " << k;
       if (k == 0) {
         EXPECT_EQ(back.depth_us[k], truth) << "the first capture is exact";
+        EXPECT_EQ(back.color_us[k], color_truth) << "the first capture is exact";
       }
     }
     // Every body frame of the live rig came from a recorded capture (within 0.5 ms).
@@ -347,6 +375,109 @@ TEST_F(RecordRawTest, TheStandinRecorderRejectsWhatTheSdkRejects) {
   EXPECT_EQ(Count(log, "k4a_record_close serial=SIM000000000 captures=2 imu_samples=1"), 1);
 }
 
+// BGRA32 colour from the stand-in's device captures, raw in the file: its timestamp the depth one minus the
+// depth delay (colour first: the start offset), its pixels the device's grey exactly; a colour image of the
+// wrong size fails the write.
+TEST_F(RecordRawTest, BgraColourIsRecordedRawAndAMismatchingColourImageFails) {
+  StandinRig rig = Chain(1, 1.0);
+  rig.devices[0].sync_out = false;
+  Script(rig);
+  Load();
+  ASSERT_NE(record_, nullptr);
+  const K4aApi& k4a = k4a_->api();
+  const K4aRecordApi& api = record_->api();
+  k4a::k4a_device_t device = nullptr;
+  ASSERT_EQ(k4a.device_open(0, &device), k4a::K4A_RESULT_SUCCEEDED);
+  k4a::k4a_device_configuration_t config{};
+  config.color_format = k4a::K4A_IMAGE_FORMAT_COLOR_BGRA32;
+  config.color_resolution = k4a::K4A_COLOR_RESOLUTION_720P;
+  config.depth_mode = k4a::K4A_DEPTH_MODE_NFOV_2X2BINNED;
+  config.camera_fps = k4a::K4A_FRAMES_PER_SECOND_30;
+  config.depth_delay_off_color_usec = 300;
+  ASSERT_EQ(k4a.device_start_cameras(device, &config), k4a::K4A_RESULT_SUCCEEDED);
+  const std::string path = (dir_ / "raw" / "bgra.mkv").string();
+  k4a::k4a_record_t r = nullptr;
+  ASSERT_EQ(api.record_create(path.c_str(), device, config, &r), k4a::K4A_RESULT_SUCCEEDED);
+  ASSERT_EQ(api.record_write_header(r), k4a::K4A_RESULT_SUCCEEDED);
+  std::vector<std::int64_t> depth_us;
+  k4a::k4a_capture_t last = nullptr;
+  for (int i = 0; i < 5; ++i) {
+    k4a::k4a_capture_t capture = nullptr;
+    ASSERT_EQ(k4a.device_get_capture(device, &capture, 2000), k4a::K4A_WAIT_RESULT_SUCCEEDED);
+    k4a::k4a_image_t color = k4a.capture_get_color_image(capture);
+    k4a::k4a_image_t depth = k4a.capture_get_depth_image(capture);
+    ASSERT_NE(color, nullptr);
+    ASSERT_NE(depth, nullptr);
+    EXPECT_EQ(k4a.image_get_format(color), k4a::K4A_IMAGE_FORMAT_COLOR_BGRA32);
+    EXPECT_EQ(k4a.image_get_width_pixels(color), 1280);
+    EXPECT_EQ(k4a.image_get_height_pixels(color), 720);
+    EXPECT_EQ(k4a.image_get_stride_bytes(color), 4 * 1280);
+    EXPECT_EQ(k4a.image_get_size(color), 4u * 1280 * 720);
+    const auto t = static_cast<std::int64_t>(k4a.image_get_device_timestamp_usec(depth));
+    EXPECT_EQ(static_cast<std::int64_t>(k4a.image_get_device_timestamp_usec(color)), t - 300);
+    depth_us.push_back(t);
+    k4a.image_release(color);
+    k4a.image_release(depth);
+    EXPECT_EQ(api.record_write_capture(r, capture), k4a::K4A_RESULT_SUCCEEDED);
+    if (last != nullptr) k4a.capture_release(last);
+    last = capture;
+  }
+  // The last capture's depth and IR with a colour image of the wrong size (the stand-in's
+  // k4a_capture_set_color_image: not in K4aApi).
+  void* library = dlopen(kK4aStandin.c_str(), RTLD_NOW | RTLD_NOLOAD);
+  ASSERT_NE(library, nullptr);
+  auto* set_color = reinterpret_cast<void (*)(k4a::k4a_capture_t, k4a::k4a_image_t)>(
+      dlsym(library, "k4a_capture_set_color_image"));
+  dlclose(library);  // K4aLibrary keeps it loaded
+  ASSERT_NE(set_color, nullptr);
+  k4a::k4a_capture_t wrong = nullptr;
+  ASSERT_EQ(k4a.capture_create(&wrong), k4a::K4A_RESULT_SUCCEEDED);
+  k4a::k4a_image_t depth = k4a.capture_get_depth_image(last), ir = k4a.capture_get_ir_image(last),
+                   small = nullptr;
+  ASSERT_EQ(k4a.image_create(k4a::K4A_IMAGE_FORMAT_COLOR_BGRA32, 640, 480, 0, &small),
+            k4a::K4A_RESULT_SUCCEEDED);
+  k4a.capture_set_depth_image(wrong, depth);
+  k4a.capture_set_ir_image(wrong, ir);
+  set_color(wrong, small);
+  EXPECT_EQ(api.record_write_capture(r, wrong), k4a::K4A_RESULT_FAILED) << "colour not the resolution's size";
+  for (k4a::k4a_image_t image : {depth, ir, small}) k4a.image_release(image);
+  k4a.capture_release(wrong);
+  k4a.capture_release(last);
+  api.record_close(r);
+  k4a.device_stop_cameras(device);
+  k4a.device_close(device);
+
+  StatusOr<std::unique_ptr<MkvReader>> reader = MkvReader::Open(path);
+  ASSERT_TRUE(reader.ok()) << reader.status().message();
+  const RecordingInfo& info = (*reader)->info();
+  ASSERT_TRUE(info.color_format.has_value());
+  EXPECT_EQ(*info.color_format, ColorFormat::kBgra);
+  EXPECT_EQ(info.color_mode, "BGRA_720P");
+  EXPECT_EQ(info.color_track.codec, "BGRA");
+  EXPECT_EQ(info.depth_delay_off_color.count(), 300000);
+  EXPECT_EQ(info.start_offset.count(), (depth_us.front() - 300) * 1000) << "colour first: the start";
+  std::size_t k = 0;
+  for (;; ++k) {
+    StatusOr<std::optional<Capture>> capture = (*reader)->NextCapture();
+    ASSERT_TRUE(capture.ok()) << capture.status().message();
+    if (!*capture) break;
+    const Capture& c = **capture;
+    ASSERT_TRUE(c.color && c.depth) << "capture " << k;
+    ASSERT_LT(k, depth_us.size());
+    EXPECT_LE(std::abs(c.depth->device_timestamp.count() - depth_us[k]), 500) << "capture " << k;
+    EXPECT_LE(std::abs(c.color->device_timestamp.count() - (depth_us[k] - 300)), 500) << "capture " << k;
+    if (k == 0) {
+      EXPECT_EQ(c.color->device_timestamp.count(), depth_us[k] - 300) << "the first colour image is exact";
+    }
+    ASSERT_EQ(c.color->image.type(), CV_8UC3);
+    EXPECT_EQ(c.color->image.cols, 1280);
+    EXPECT_EQ(c.color->image.rows, 720);
+    EXPECT_EQ(c.color->image.at<cv::Vec3b>(359, 640), cv::Vec3b(40, 40, 40)) << "device 0's grey";
+  }
+  EXPECT_EQ(k, depth_us.size());
+  EXPECT_EQ(Count(LogLines(), "(colour image 640x480, the resolution is 1280x720) result=FAILED"), 1);
+}
+
 TEST_F(RecordRawTest, AnUnpluggedDeviceContinuesInASecondFileAndAFailedStartLeavesNothing) {
   StandinRig script = Chain(2, 3.0);
   script.devices[1].unplug_at_s = 0.5;
@@ -381,6 +512,13 @@ TEST_F(RecordRawTest, AnUnpluggedDeviceContinuesInASecondFileAndAFailedStartLeav
   EXPECT_GT(after.depth_us.front(), 5000000) << "after the replug: its clock jumped";
   EXPECT_GT(after.tag_frames.front(), before.tag_frames.back());
   EXPECT_EQ(before.pixel_mismatches + after.pixel_mismatches, 0);
+  EXPECT_EQ(before.color_mismatches + after.color_mismatches, 0);
+  EXPECT_EQ(after.color_us.size(), after.depth_us.size());
+  // The default delay scheme: device 1's depth 160 µs after its colour.
+  EXPECT_EQ(after.info.depth_delay_off_color.count(), 160000);
+  for (std::size_t k = 0; k < after.color_us.size() && k < after.depth_us.size(); ++k)
+    EXPECT_LE(std::abs(after.color_us[k] - (after.depth_us[k] - 160)), 500) << "capture " << k;
+  EXPECT_EQ(after.info.start_offset.count(), after.color_us.front() * 1000) << "colour first: the start";
   EXPECT_EQ(after.info.serial, "SIM000000001");
 
   // A subordinate without sync signal: Start fails, and no recording is left behind.

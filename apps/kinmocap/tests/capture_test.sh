@@ -132,8 +132,8 @@ print(dict(db.execute("SELECT key, value FROM meta").fetchall()).get("state"))' 
 expect_error "capture: the SDK missing" "cannot load the Azure Kinect Sensor SDK '/nonexistent/libk4a.so.1.4'.*KINMOCAP_K4A_LIBRARY" \
   "$kinmocap" capture --library /nonexistent/libk4a.so.1.4 --out "$work/none.kmsession"
 [ ! -e "$work/none.kmsession" ] && pass "capture without the SDK writes nothing" || fail "capture without the SDK wrote"
-# 8. --record-raw: each device's raw depth / IR / IMU also in k4arecorder's format (the stand-in libk4arecord),
-# complete files only, which `kinmocap info` reads back.
+# 8. --record-raw: each device's raw colour (the stand-in's one cached JPEG per device) / depth / IR / IMU also
+# in k4arecorder's format (the stand-in libk4arecord), complete files only, which `kinmocap info` reads back.
 expect_ok "capture --record-raw: raw recordings beside the session" \
   "$kinmocap" capture --simulated-rig two_people --duration 2 --out "$work/raw.kmsession" --record-raw "$work/raw"
 grep -q "^Azure Kinect record library: .*libk4arecord.so.1.4 (kinmocap's stand-in)" "$work/out.txt" \
@@ -147,6 +147,8 @@ expect_ok "kinmocap info reads a raw recording" "$kinmocap" info "$work/raw/SIM0
 grep -q "serial SIM000000001, SUBORDINATE" "$work/out.txt" && grep -Eq "DEPTH +b16g +[1-9][0-9]* frames" "$work/out.txt" \
   && grep -Eq "IMU +S_K4A/IMU +[1-9][0-9]* samples" "$work/out.txt" && grep -q "Calibration: calibration.json (serial SIM000000001)" "$work/out.txt" \
   && pass "the raw recording: serial, role, depth frames, IMU samples, calibration" || { fail "info of a raw recording"; cat "$work/out.txt"; }
+grep -q "colour MJPG 720P (1280x720)" "$work/out.txt" && grep -Eq "COLOR +MJPG +[1-9][0-9]* frames" "$work/out.txt" \
+  && pass "the raw recording: a COLOR MJPG 720P track with frames" || { fail "colour of a raw recording"; cat "$work/out.txt"; }
 # 9. track: the raw recordings back into body streams by the stand-in tracker (their depth tags name the
 # script's frames), one .kmbs per recording with a body frame per recorded capture; then calibrated.
 expect_ok "track the raw recordings" \

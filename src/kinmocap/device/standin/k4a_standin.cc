@@ -17,15 +17,21 @@
 //    libk4abt). k4a_device_start_cameras rejects (K4A_RESULT_FAILED) what the SDK rejects: SUBORDINATE
 //    without a sync-in cable, MASTER without a sync-out cable or with the colour camera off,
 //    depth_delay_off_color_usec or subordinate_delay_off_master_usec beyond one frame period, a subordinate
-//    delay outside SUBORDINATE mode, both cameras off, 30 fps with WFOV unbinned or 3072p, and a second
+//    delay outside SUBORDINATE mode, both cameras off, the colour camera on with a format other than MJPG,
+//    BGRA32, NV12 or YUY2 (NV12 and YUY2: 720p only), 30 fps with WFOV unbinned or 3072p, and a second
 //    start. IMU: after k4a_device_start_imu (cameras running), samples at the script's rate, at rest: about
 //    (-9.81, 0, 0) m/s² (the stand-in's choice of gravity along the IMU's x axis for an upright device) and 0
 //    rad/s, with small deterministic noise, timestamps on the device clock. k4a_device_get_calibration fills
 //    the mode, the image sizes and identity extrinsics only (zero intrinsics): kinmocap reads the raw
 //    calibration JSON itself.
-//    Images: a device's capture has a DEPTH16 and an IR16 image of its depth mode (PASSIVE_IR: IR only; no
-//    colour image), their pixels made on the first k4a_image_get_buffer: depth a plane 1.5-4 m away whose
-//    first pixels hold the depth tag (standin_rig_format.h: the script device and frame), IR a gradient.
+//    Images: a device's capture has a DEPTH16 and an IR16 image of its depth mode (PASSIVE_IR: IR only),
+//    their pixels made on the first k4a_image_get_buffer: depth a plane 1.5-4 m away whose first pixels hold
+//    the depth tag (standin_rig_format.h: the script device and frame), IR a gradient. With the colour camera
+//    on, also a colour image of the configured resolution and format (MJPG, BGRA32, NV12 or YUY2) at the
+//    depth timestamp minus depth_delay_off_color_usec: not a real picture but one uniform grey image per
+//    device (its grey level from the device index), made on the first k4a_image_get_buffer /
+//    k4a_image_get_size and shared by all of the device's colour images of that resolution and format (MJPG:
+//    one JPEG encoded with OpenCV, its size the JPEG's, stride 0), so that colour costs no work per frame.
 //    k4a_capture_create / k4a_image_create / k4a_capture_set_*_image make captures of the caller's images
 //    (reference counted as in the SDK); for such a capture the stand-in libk4abt returns the bodies of the
 //    script frame named by its depth image's tag, at its depth image's timestamp (kinmocap track).
@@ -63,9 +69,14 @@
 #include <cstring>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <memory>
 #include <mutex>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <vector>
 
 using namespace kinmocap::k4a;
@@ -94,6 +105,8 @@ struct kinmocap::k4a::k4a_image_s {
   std::uint32_t tag_device = 0, tag_frame = 0;
   std::once_flag render_once;
   std::vector<std::uint8_t> buffer;
+  // A device's colour image: the pixels shared by all its colour images (SharedColor), set at rendering.
+  std::shared_ptr<const std::vector<std::uint8_t>> shared;
   // k4a_image_create_from_buffer: the caller's memory, handed back through the callback at the last release.
   std::uint8_t* external = nullptr;
   k4a_memory_destroy_cb_t* release_cb = nullptr;
@@ -134,9 +147,63 @@ void Release(k4a_image_t image) {
   if (image->release_cb != nullptr) image->release_cb(image->external, image->release_context);
   delete image;
 }
+bool IsColor(k4a_image_format_t format) {
+  return format == K4A_IMAGE_FORMAT_COLOR_MJPG || format == K4A_IMAGE_FORMAT_COLOR_NV12 ||
+         format == K4A_IMAGE_FORMAT_COLOR_YUY2 || format == K4A_IMAGE_FORMAT_COLOR_BGRA32;
+}
+// The grey level of device `device`'s colour images.
+std::uint8_t ColorGrey(std::uint32_t device) { return static_cast<std::uint8_t>(40 + 20 * (device % 10)); }
+// The pixels of device `device`'s colour images of a format and size, made once and shared: a uniform grey
+// (MJPG: its JPEG; BGRA32: B = G = R = grey, A = 255; NV12 / YUY2: Y = grey, U = V = 128).
+std::shared_ptr<const std::vector<std::uint8_t>> SharedColor(k4a_image_format_t format,
+                                                             std::uint32_t device,
+                                                             int width,
+                                                             int height) {
+  static std::mutex mutex;
+  static std::map<std::tuple<int, std::uint32_t, int, int>, std::shared_ptr<const std::vector<std::uint8_t>>>
+      cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& slot = cache[{static_cast<int>(format), device, width, height}];
+  if (slot != nullptr) return slot;
+  const std::uint8_t grey = ColorGrey(device);
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  auto bytes = std::make_shared<std::vector<std::uint8_t>>();
+  switch (format) {
+    case K4A_IMAGE_FORMAT_COLOR_MJPG: {
+      const cv::Mat bgr(height, width, CV_8UC3, cv::Scalar(grey, grey, grey));
+      if (!cv::imencode(".jpg", bgr, *bytes, {cv::IMWRITE_JPEG_QUALITY, 90})) bytes->clear();
+      break;
+    }
+    case K4A_IMAGE_FORMAT_COLOR_BGRA32:
+      bytes->resize(pixels * 4);
+      for (std::size_t i = 0; i < pixels; ++i) {
+        std::uint8_t* p = bytes->data() + 4 * i;
+        p[0] = p[1] = p[2] = grey;
+        p[3] = 255;
+      }
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_NV12:
+      bytes->assign(pixels + pixels / 2, 128);
+      std::fill(bytes->begin(), bytes->begin() + static_cast<std::ptrdiff_t>(pixels), grey);
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_YUY2:
+      bytes->assign(pixels * 2, 128);
+      for (std::size_t i = 0; i < pixels; ++i) (*bytes)[2 * i] = grey;
+      break;
+    default:
+      break;
+  }
+  slot = std::move(bytes);
+  return slot;
+}
 // Row by row from one precomputed line (raw recording renders every image: kept cheap): depth depends on x
 // only, IR on (x + y + frame) mod 1024, so IR row y is the line from offset (y + frame) mod 1024.
 void Render(k4a_image_s& image) {
+  if (IsColor(image.format)) {
+    image.shared = SharedColor(image.format, image.tag_device, image.width, image.height);
+    image.size = image.shared->size();
+    return;
+  }
   image.buffer.assign(image.size, 0);
   const bool depth = image.format == K4A_IMAGE_FORMAT_DEPTH16;
   const int width = image.width;
@@ -162,6 +229,8 @@ void Render(k4a_image_s& image) {
 std::uint8_t* Pixels(k4a_image_s& image) {
   if (image.external != nullptr) return image.external;
   if (!image.rendered) std::call_once(image.render_once, [&] { Render(image); });
+  // A shared colour image's pixels are read-only in fact (the SDK hands out a non-const pointer).
+  if (image.shared != nullptr) return const_cast<std::uint8_t*>(image.shared->data());
   return image.buffer.data();
 }
 // A device's 16-bit image (DEPTH16 or IR16) of a depth mode, rendered on first access.
@@ -177,6 +246,39 @@ k4a_image_t DeviceImage(k4a_image_format_t format,
   image->rendered = false;
   image->tag_device = device;
   image->tag_frame = frame;
+  return image;
+}
+
+// A device's colour image of a resolution and format, rendered on first access (see SharedColor); its
+// size is known then only for MJPG (the JPEG's).
+k4a_image_t DeviceColorImage(k4a_image_format_t format,
+                             k4a_color_resolution_t resolution,
+                             std::uint64_t timestamp_us,
+                             std::uint32_t device) {
+  const int width = kColorSize[resolution][0], height = kColorSize[resolution][1];
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  int stride = 0;
+  std::size_t size = 0;
+  switch (format) {
+    case K4A_IMAGE_FORMAT_COLOR_NV12:
+      stride = width;
+      size = pixels + pixels / 2;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_YUY2:
+      stride = 2 * width;
+      size = 2 * pixels;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_BGRA32:
+      stride = 4 * width;
+      size = 4 * pixels;
+      break;
+    default:  // MJPG: stride 0, the size the JPEG's once rendered
+      break;
+  }
+  k4a_image_t image = NewImage(format, width, height, stride, size);
+  image->device_timestamp_us = timestamp_us;
+  image->rendered = false;
+  image->tag_device = device;
   return image;
 }
 
@@ -333,6 +435,13 @@ k4a_result_t CheckConfiguration(const Device& d, const k4a_device_configuration_
     return K4A_RESULT_FAILED;
   }
   if (c.depth_mode == K4A_DEPTH_MODE_OFF && c.color_resolution == K4A_COLOR_RESOLUTION_OFF) {
+    return K4A_RESULT_FAILED;
+  }
+  // Colour on: a colour format, NV12 and YUY2 at 720p only (as the SDK).
+  if (c.color_resolution != K4A_COLOR_RESOLUTION_OFF &&
+      (!IsColor(c.color_format) ||
+       ((c.color_format == K4A_IMAGE_FORMAT_COLOR_NV12 || c.color_format == K4A_IMAGE_FORMAT_COLOR_YUY2) &&
+        c.color_resolution != K4A_COLOR_RESOLUTION_720P))) {
     return K4A_RESULT_FAILED;
   }
   if (c.camera_fps == K4A_FRAMES_PER_SECOND_30 &&
@@ -702,6 +811,15 @@ KINMOCAP_STANDIN_EXPORT k4a_wait_result_t k4a_device_get_capture(k4a_device_t de
       capture->ir =
           DeviceImage(K4A_IMAGE_FORMAT_IR16, mode, capture->device_timestamp_us, capture->device, frame);
     }
+    if (d.config.color_resolution != K4A_COLOR_RESOLUTION_OFF) {
+      // Colour and depth of one capture differ by the depth delay, as on the device.
+      const std::int64_t color_us = static_cast<std::int64_t>(capture->device_timestamp_us) -
+                                    static_cast<std::int64_t>(d.config.depth_delay_off_color_usec);
+      capture->color = DeviceColorImage(d.config.color_format,
+                                        d.config.color_resolution,
+                                        static_cast<std::uint64_t>(std::max<std::int64_t>(color_us, 0)),
+                                        capture->device);
+    }
     *capture_handle = capture;
     return due;
   });
@@ -858,7 +976,10 @@ KINMOCAP_STANDIN_EXPORT std::uint8_t* k4a_image_get_buffer(k4a_image_t image_han
   return image_handle == nullptr ? nullptr : Pixels(*image_handle);
 }
 KINMOCAP_STANDIN_EXPORT std::size_t k4a_image_get_size(k4a_image_t image_handle) {
-  return image_handle == nullptr ? 0 : image_handle->size;
+  if (image_handle == nullptr) return 0;
+  // A device's MJPG image: its size is the JPEG's, known once made.
+  if (!image_handle->rendered && image_handle->format == K4A_IMAGE_FORMAT_COLOR_MJPG) Pixels(*image_handle);
+  return image_handle->size;
 }
 KINMOCAP_STANDIN_EXPORT k4a_image_format_t k4a_image_get_format(k4a_image_t image_handle) {
   return image_handle == nullptr ? K4A_IMAGE_FORMAT_CUSTOM : image_handle->format;

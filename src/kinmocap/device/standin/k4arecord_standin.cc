@@ -6,10 +6,13 @@
 //   - global tags K4A_DEVICE_SERIAL_NUMBER (k4a_device_get_serialnum), K4A_WIRED_SYNC_MODE,
 //   K4A_DEPTH_DELAY_NS
 //     (colour and depth on, as the SDK), K4A_SUBORDINATE_DELAY_NS (subordinates), K4A_COLOR_FIRMWARE_VERSION
-//     / K4A_DEPTH_FIRMWARE_VERSION (k4a_device_get_version), K4A_COLOR_MODE "OFF" (see below),
-//     K4A_START_OFFSET_NS, and every k4a_record_add_tag tag;
+//     / K4A_DEPTH_FIRMWARE_VERSION (k4a_device_get_version), K4A_COLOR_MODE ("<FORMAT>_<RES>", e.g.
+//     "MJPG_720P", or "OFF"), K4A_START_OFFSET_NS, and every k4a_record_add_tag tag;
 //   - the calibration.json attachment (k4a_device_get_raw_calibration without its NUL), tag
 //   K4A_CALIBRATION_FILE;
+//   - with the colour camera on, a COLOR track (tag K4A_COLOR_TRACK) of the configured resolution: MJPG as
+//     an MJPEG track, one JPEG per block; BGRA32, NV12, YUY2 raw with their FourCC "BGRA", "NV12", "YUY2"
+//     (packed rows), one block per capture with a colour image, at the colour image's timestamp;
 //   - DEPTH and IR tracks ("b16g": 16-bit big-endian, as k4arecorder stores them; the API's images are
 //     little-endian) of the configured depth mode, tagged K4A_DEPTH_TRACK / K4A_IR_TRACK, K4A_DEPTH_MODE,
 //     K4A_IR_MODE (PASSIVE_IR: IR only, K4A_DEPTH_MODE global);
@@ -18,29 +21,33 @@
 //     f32 gyro[3].
 // Differences from the real library, by design:
 //   - Block times are whole milliseconds (libavformat's Matroska muxer uses a TimecodeScale of 1 ms; the SDK
-//     uses 1 µs). K4A_START_OFFSET_NS is the first capture's device timestamp exactly, so that capture reads
-//     back exactly and every later image's timestamp within 0.5 ms (rounded to the ms). IMU samples keep
-//     their exact timestamps in their payload.
+//     uses 1 µs). K4A_START_OFFSET_NS is the first capture's earliest image timestamp exactly (its depth
+//     timestamp, or its colour timestamp when the depth delay puts colour first), so that image reads back
+//     exactly and every other image's timestamp within 0.5 ms (rounded to the ms). IMU samples keep their
+//     exact timestamps in their payload.
 //   - The Matroska header is written when the first capture arrives (k4a_record_write_header only checks and
 //     changes the state), because K4A_START_OFFSET_NS must be known then. IMU samples before the first
 //     capture are not kept; an IMU sample that arrives after a later capture was written gets that block time
 //     (its own timestamp is in its payload); IMU samples more than one frame period after the last capture
 //     are not kept at k4a_record_close, so that the file's duration ends with its video, as a reader expects.
-//   - No COLOR track: the stand-in libk4a delivers no colour images, so none are recorded (K4A_COLOR_MODE
-//     "OFF"); a colour image in a capture is ignored.
+//   - The colour images of the stand-in libk4a are one uniform grey image per device (its MJPG one cached
+//     JPEG), not real pictures: the recorder writes whatever colour image a capture has.
 //   - The IMU track's CodecID is "S_TEXT/UTF8" (libavformat writes no other codec for a subtitle track; the
 //     SDK writes "S_K4A/IMU"); MkvReader finds it by its K4A_IMU_TRACK tag.
 // Validation as the SDK: a null path, device or handle fails; k4a_record_create fails for a dead device
-// handle, a depth mode out of range or a file it cannot create; tags and the IMU track only before the header
+// handle, a depth mode or colour resolution out of range, the colour camera on with a format that is not a
+// colour format, or a file it cannot create; tags and the IMU track only before the header
 // (and the IMU track once); captures and IMU samples only after it (IMU samples only with the IMU track); a
-// capture without a depth or IR image of the configured mode, an image whose format, size or stride do not
-// match the configured depth mode, or a capture earlier than the first one fails; a write after a failed
-// muxer write fails. The caller serializes the calls on one handle (as the SDK requires); no threads here.
-// Every call is appended to $KINMOCAP_K4A_STANDIN_LOG through the stand-in libk4a's kinmocap_standin_log, one
-// line with its arguments and result, except successful k4a_record_write_imu_sample calls (up to 1600 a
-// second), which k4a_record_close counts in its line.
-// Built as libk4arecord.so.1.4 (the real SONAME) in build/standin/, linked against the stand-in libk4a as the
-// real one is linked against libk4a.so.1.4, and against FFmpeg's shared libraries; never installed.
+// capture without a depth or IR image of the configured mode, a depth / IR image whose format, size or stride
+// do not match the configured depth mode, a colour image whose format or size do not match the configured
+// colour format and resolution (or an empty one), or a capture earlier than the first one fails (a capture
+// without a colour image is written without one); a write after a failed muxer write fails. The caller
+// serializes the calls on one handle (as the SDK requires); no threads here. Every call is appended to
+// $KINMOCAP_K4A_STANDIN_LOG through the stand-in libk4a's kinmocap_standin_log, one line with its arguments
+// and result, except successful k4a_record_write_imu_sample calls (up to 1600 a second), which
+// k4a_record_close counts in its line. Built as libk4arecord.so.1.4 (the real SONAME) in build/standin/,
+// linked against the stand-in libk4a as the real one is linked against libk4a.so.1.4, and against FFmpeg's
+// shared libraries; never installed.
 #include "kinmocap/device/k4arecord_types.h"
 
 extern "C" {
@@ -71,6 +78,7 @@ k4a_result_t k4a_device_get_version(k4a_device_t, k4a_hardware_version_t*);
 k4a_buffer_result_t k4a_device_get_raw_calibration(k4a_device_t, std::uint8_t*, std::size_t*);
 k4a_image_t k4a_capture_get_depth_image(k4a_capture_t);
 k4a_image_t k4a_capture_get_ir_image(k4a_capture_t);
+k4a_image_t k4a_capture_get_color_image(k4a_capture_t);
 std::uint8_t* k4a_image_get_buffer(k4a_image_t);
 std::size_t k4a_image_get_size(k4a_image_t);
 k4a_image_format_t k4a_image_get_format(k4a_image_t);
@@ -87,7 +95,7 @@ struct kinmocap::k4a::k4a_record_s {
   std::vector<std::pair<std::string, std::string>> tags;
   bool imu_track = false, header = false, muxing = false, failed = false;
   AVFormatContext* format = nullptr;
-  int depth_stream = -1, ir_stream = -1, imu_stream = -1;
+  int color_stream = -1, depth_stream = -1, ir_stream = -1, imu_stream = -1;
   std::int64_t start_us = -1;        // the first capture's device timestamp; -1: none yet
   std::int64_t last_video_ms = -1;   // block time of the last capture written
   std::int64_t last_written_ms = 0;  // block time of the last block written (blocks go in time order)
@@ -98,6 +106,8 @@ struct kinmocap::k4a::k4a_record_s {
 namespace {
 
 constexpr int kDepthSize[6][2] = {{0, 0}, {320, 288}, {640, 576}, {512, 512}, {1024, 1024}, {1024, 1024}};
+constexpr int kColorSize[7][2] = {
+    {0, 0}, {1280, 720}, {1920, 1080}, {2560, 1440}, {2048, 1536}, {3840, 2160}, {4096, 3072}};
 constexpr std::size_t kImuSampleBytes = 40;
 constexpr std::size_t kMaxPendingImu = 16384;
 
@@ -116,6 +126,65 @@ bool HasDepthTrack(const k4a_device_configuration_t& c) {
   return c.depth_mode != K4A_DEPTH_MODE_OFF && c.depth_mode != K4A_DEPTH_MODE_PASSIVE_IR;
 }
 bool HasIrTrack(const k4a_device_configuration_t& c) { return c.depth_mode != K4A_DEPTH_MODE_OFF; }
+bool HasColorTrack(const k4a_device_configuration_t& c) {
+  return c.color_resolution != K4A_COLOR_RESOLUTION_OFF;
+}
+
+// The colour format's name in K4A_COLOR_MODE (the FourCC of the raw ones); null: not a colour format.
+const char* ColorFormatTag(k4a_image_format_t format) {
+  switch (format) {
+    case K4A_IMAGE_FORMAT_COLOR_MJPG:
+      return "MJPG";
+    case K4A_IMAGE_FORMAT_COLOR_NV12:
+      return "NV12";
+    case K4A_IMAGE_FORMAT_COLOR_YUY2:
+      return "YUY2";
+    case K4A_IMAGE_FORMAT_COLOR_BGRA32:
+      return "BGRA";
+    default:
+      return nullptr;
+  }
+}
+
+const char* ColorResolutionTag(k4a_color_resolution_t resolution) {
+  switch (resolution) {
+    case K4A_COLOR_RESOLUTION_720P:
+      return "720P";
+    case K4A_COLOR_RESOLUTION_1080P:
+      return "1080P";
+    case K4A_COLOR_RESOLUTION_1440P:
+      return "1440P";
+    case K4A_COLOR_RESOLUTION_1536P:
+      return "1536P";
+    case K4A_COLOR_RESOLUTION_2160P:
+      return "2160P";
+    case K4A_COLOR_RESOLUTION_3072P:
+      return "3072P";
+    default:
+      return "OFF";
+  }
+}
+
+// K4A_COLOR_MODE: "<FORMAT>_<RES>" ("MJPG_720P"), "OFF" without colour.
+std::string ColorModeTag(const k4a_device_configuration_t& c) {
+  if (!HasColorTrack(c)) return "OFF";
+  return std::string(ColorFormatTag(c.color_format)) + "_" + ColorResolutionTag(c.color_resolution);
+}
+
+// Bytes of a raw colour block, rows packed (0 for MJPG: the JPEG's size).
+std::size_t RawColorBytes(k4a_image_format_t format, int width, int height) {
+  const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
+  return format == K4A_IMAGE_FORMAT_COLOR_NV12     ? pixels + pixels / 2
+         : format == K4A_IMAGE_FORMAT_COLOR_YUY2   ? 2 * pixels
+         : format == K4A_IMAGE_FORMAT_COLOR_BGRA32 ? 4 * pixels
+                                                   : 0;
+}
+// Bytes of one packed row of a raw colour format (NV12: of either plane).
+int RawColorRowBytes(k4a_image_format_t format, int width) {
+  return format == K4A_IMAGE_FORMAT_COLOR_YUY2     ? 2 * width
+         : format == K4A_IMAGE_FORMAT_COLOR_BGRA32 ? 4 * width
+                                                   : width;
+}
 
 const char* DepthModeTag(k4a_depth_mode_t mode) {
   switch (mode) {
@@ -179,6 +248,41 @@ AVStream* AddB16gTrack(AVFormatContext* format, const k4a_device_configuration_t
   return stream;
 }
 
+// The COLOR track as k4arecorder stores each format: MJPG as MJPEG, the others raw with their FourCC.
+AVStream* AddColorTrack(AVFormatContext* format, const k4a_device_configuration_t& c) {
+  AVStream* stream = avformat_new_stream(format, nullptr);
+  if (stream == nullptr) return nullptr;
+  AVCodecParameters* par = stream->codecpar;
+  par->codec_type = AVMEDIA_TYPE_VIDEO;
+  switch (c.color_format) {
+    case K4A_IMAGE_FORMAT_COLOR_MJPG:
+      par->codec_id = AV_CODEC_ID_MJPEG;
+      par->format = AV_PIX_FMT_YUVJ420P;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_NV12:
+      par->codec_id = AV_CODEC_ID_RAWVIDEO;
+      par->codec_tag = MKTAG('N', 'V', '1', '2');
+      par->format = AV_PIX_FMT_NV12;
+      break;
+    case K4A_IMAGE_FORMAT_COLOR_YUY2:
+      par->codec_id = AV_CODEC_ID_RAWVIDEO;
+      par->codec_tag = MKTAG('Y', 'U', 'Y', '2');
+      par->format = AV_PIX_FMT_YUYV422;
+      break;
+    default:
+      par->codec_id = AV_CODEC_ID_RAWVIDEO;
+      par->codec_tag = MKTAG('B', 'G', 'R', 'A');
+      par->format = AV_PIX_FMT_BGRA;
+      break;
+  }
+  par->width = kColorSize[c.color_resolution][0];
+  par->height = kColorSize[c.color_resolution][1];
+  stream->time_base = AVRational{1, 1000};
+  stream->avg_frame_rate = AVRational{Fps(c.camera_fps), 1};
+  av_dict_set(&stream->metadata, "title", "COLOR", 0);
+  return stream;
+}
+
 // The Matroska header: tracks, tags, the attachment; K4A_START_OFFSET_NS = start_us.
 bool BeginMuxing(k4a_record_s& r) {
   AVFormatContext* f = r.format;
@@ -199,10 +303,16 @@ bool BeginMuxing(k4a_record_s& r) {
   }
   SetTag(&f->metadata, "K4A_COLOR_FIRMWARE_VERSION", r.color_firmware);
   SetTag(&f->metadata, "K4A_DEPTH_FIRMWARE_VERSION", r.depth_firmware);
-  SetTag(&f->metadata, "K4A_COLOR_MODE", "OFF");  // no colour images from the stand-in libk4a
+  SetTag(&f->metadata, "K4A_COLOR_MODE", ColorModeTag(c));
   SetTag(&f->metadata, "K4A_START_OFFSET_NS", std::to_string(r.start_us * 1000));
   for (const auto& [name, value] : r.tags) SetTag(&f->metadata, name.c_str(), value);
   int uid = 0;
+  if (HasColorTrack(c)) {
+    AVStream* s = AddColorTrack(f, c);
+    if (s == nullptr) return false;
+    SetTag(&s->metadata, "K4A_COLOR_TRACK", std::to_string(++uid));
+    r.color_stream = s->index;
+  }
   if (HasDepthTrack(c)) {
     AVStream* s = AddB16gTrack(f, c, "DEPTH");
     if (s == nullptr) return false;
@@ -322,6 +432,43 @@ std::string ImageProblem(k4a_image_t image, k4a_image_format_t format, const k4a
   return "";
 }
 
+// Why a colour image does not fit the configured colour format and resolution ("" when it fits).
+std::string ColorImageProblem(k4a_image_t image, const k4a_device_configuration_t& c) {
+  const int width = kColorSize[c.color_resolution][0], height = kColorSize[c.color_resolution][1];
+  const k4a_image_format_t format = k4a_image_get_format(image);
+  if (format != c.color_format) return "format " + std::to_string(format);
+  const int w = k4a_image_get_width_pixels(image), h = k4a_image_get_height_pixels(image);
+  if (w != width || h != height) {
+    return std::to_string(w) + "x" + std::to_string(h) + ", the resolution is " + std::to_string(width) +
+           "x" + std::to_string(height);
+  }
+  const std::size_t size = k4a_image_get_size(image);
+  if (format == K4A_IMAGE_FORMAT_COLOR_MJPG) return size == 0 ? "empty" : "";
+  const int stride = k4a_image_get_stride_bytes(image);
+  const std::size_t rows = format == K4A_IMAGE_FORMAT_COLOR_NV12 ? static_cast<std::size_t>(h) * 3 / 2 : h;
+  if (stride < RawColorRowBytes(format, w) || size < static_cast<std::size_t>(stride) * rows)
+    return "stride or size too small";
+  return "";
+}
+
+// A colour image's bytes into its block: the JPEG as it is, raw formats with packed rows.
+void ToColorBlock(k4a_image_t image, std::uint8_t* out) {
+  const k4a_image_format_t format = k4a_image_get_format(image);
+  const std::uint8_t* pixels = k4a_image_get_buffer(image);
+  if (format == K4A_IMAGE_FORMAT_COLOR_MJPG) {
+    std::memcpy(out, pixels, k4a_image_get_size(image));
+    return;
+  }
+  const int w = k4a_image_get_width_pixels(image), h = k4a_image_get_height_pixels(image);
+  const int stride = k4a_image_get_stride_bytes(image);
+  const auto row_bytes = static_cast<std::size_t>(RawColorRowBytes(format, w));
+  const int rows = format == K4A_IMAGE_FORMAT_COLOR_NV12 ? h + h / 2 : h;
+  for (int y = 0; y < rows; ++y)
+    std::memcpy(out + static_cast<std::size_t>(y) * row_bytes,
+                pixels + static_cast<std::size_t>(y) * stride,
+                row_bytes);
+}
+
 // A 16-bit image's pixels into its big-endian b16g block (width * height * 2 bytes at `out`).
 void ToB16g(k4a_image_t image, std::uint8_t* out) {
   const int w = k4a_image_get_width_pixels(image), h = k4a_image_get_height_pixels(image);
@@ -366,7 +513,10 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_record_create(const char* path,
   k4a_hardware_version_t version{};
   const bool valid = read && k4a_device_get_version(device, &version) == K4A_RESULT_SUCCEEDED &&
                      c.depth_mode >= K4A_DEPTH_MODE_OFF && c.depth_mode <= K4A_DEPTH_MODE_PASSIVE_IR &&
-                     c.camera_fps >= K4A_FRAMES_PER_SECOND_5 && c.camera_fps <= K4A_FRAMES_PER_SECOND_30;
+                     c.camera_fps >= K4A_FRAMES_PER_SECOND_5 && c.camera_fps <= K4A_FRAMES_PER_SECOND_30 &&
+                     c.color_resolution >= K4A_COLOR_RESOLUTION_OFF &&
+                     c.color_resolution <= K4A_COLOR_RESOLUTION_3072P &&
+                     (!HasColorTrack(c) || ColorFormatTag(c.color_format) != nullptr);
   if (valid) {
     r->color_firmware = Version(version.rgb);
     r->depth_firmware = Version(version.depth);
@@ -425,9 +575,11 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_record_write_capture(k4a_record_t recor
   k4a_record_s& r = *recording_handle;
   k4a_image_t depth = HasDepthTrack(r.config) ? k4a_capture_get_depth_image(capture_handle) : nullptr;
   k4a_image_t ir = HasIrTrack(r.config) ? k4a_capture_get_ir_image(capture_handle) : nullptr;
+  k4a_image_t color = HasColorTrack(r.config) ? k4a_capture_get_color_image(capture_handle) : nullptr;
   const auto release = [&] {
     k4a_image_release(depth);
     k4a_image_release(ir);
+    k4a_image_release(color);
   };
   std::string problem;
   if (depth == nullptr && ir == nullptr) problem = "no depth or IR image";
@@ -439,37 +591,64 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_record_write_capture(k4a_record_t recor
     if (std::string why = ImageProblem(ir, K4A_IMAGE_FORMAT_IR16, r.config); !why.empty())
       problem = "IR image " + why;
   }
+  if (problem.empty() && color != nullptr) {
+    if (std::string why = ColorImageProblem(color, r.config); !why.empty()) problem = "colour image " + why;
+  }
   const std::int64_t timestamp_us =
-      static_cast<std::int64_t>(k4a_image_get_device_timestamp_usec(depth != nullptr ? depth : ir));
+      depth == nullptr && ir == nullptr
+          ? 0
+          : static_cast<std::int64_t>(k4a_image_get_device_timestamp_usec(depth != nullptr ? depth : ir));
+  const std::int64_t color_us =
+      color != nullptr ? static_cast<std::int64_t>(k4a_image_get_device_timestamp_usec(color)) : timestamp_us;
   line += " device_timestamp_usec=" + std::to_string(timestamp_us);
-  if (problem.empty() && r.start_us >= 0 && timestamp_us < r.start_us) problem = "before the first capture";
+  if (color != nullptr) line += " color_timestamp_usec=" + std::to_string(color_us);
+  if (problem.empty() && r.start_us >= 0 && std::min(timestamp_us, color_us) < r.start_us)
+    problem = "before the first capture";
   if (!problem.empty()) {
     release();
     return Logged(K4A_RESULT_FAILED, line + " (" + problem + ")");
   }
   if (r.start_us < 0) {
-    r.start_us = timestamp_us;
+    r.start_us = std::min(timestamp_us, color_us);  // the first capture's earliest image
     if (!BeginMuxing(r)) {
       release();
       r.failed = true;
       return Logged(K4A_RESULT_FAILED, line + " (the Matroska header could not be written)");
     }
   }
-  const std::int64_t ms = std::max(BlockMs(r, timestamp_us), r.last_written_ms);
+  // Blocks in time order: the colour block before or after depth and IR, as the depth delay puts it.
+  const std::int64_t depth_ms = BlockMs(r, timestamp_us), color_ms = BlockMs(r, color_us);
   const std::int64_t period_ms = 1000 / Fps(r.config.camera_fps);
-  bool ok = WriteImu(r, ms);
+  const bool color_first = color != nullptr && color_ms < depth_ms;
+  bool ok =
+      WriteImu(r, std::max(color != nullptr ? std::min(depth_ms, color_ms) : depth_ms, r.last_written_ms));
+  const auto write_color = [&] {
+    if (!ok || color == nullptr || r.color_stream < 0) return;
+    const std::size_t size = k4a_image_get_format(color) == K4A_IMAGE_FORMAT_COLOR_MJPG
+                                 ? k4a_image_get_size(color)
+                                 : RawColorBytes(k4a_image_get_format(color),
+                                                 k4a_image_get_width_pixels(color),
+                                                 k4a_image_get_height_pixels(color));
+    ok = WriteBlock(
+        r, r.color_stream, std::max(color_ms, r.last_written_ms), period_ms, size, [&](std::uint8_t* block) {
+          ToColorBlock(color, block);
+        });
+  };
+  if (color_first) write_color();
+  const std::int64_t ms = std::max(depth_ms, r.last_written_ms);
   for (auto [image, stream] : {std::pair{depth, r.depth_stream}, std::pair{ir, r.ir_stream}}) {
     if (!ok || image == nullptr || stream < 0) continue;
     const std::size_t size = static_cast<std::size_t>(k4a_image_get_width_pixels(image)) *
                              static_cast<std::size_t>(k4a_image_get_height_pixels(image)) * 2;
     ok = WriteBlock(r, stream, ms, period_ms, size, [&](std::uint8_t* block) { ToB16g(image, block); });
   }
+  if (!color_first) write_color();
   release();
   if (!ok) {
     r.failed = true;
     return Logged(K4A_RESULT_FAILED, line + " (the muxer failed)");
   }
-  r.last_video_ms = ms;
+  r.last_video_ms = r.last_written_ms;
   ++r.captures;
   return Logged(K4A_RESULT_SUCCEEDED, line);
 }
