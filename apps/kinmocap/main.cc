@@ -603,6 +603,8 @@ int main(int argc, char** argv) {
       "device's metadata, ready for `kinmocap calibrate` and `fuse`:\n"
       "  kinmocap track master.mkv sub1.mkv sub2.mkv --out bodies/ --tracker-mode cuda\n"
       "  kinmocap calibrate bodies/*.kmbs --out rig.json\n"
+      "Without hardware, on a simulated rig's raw recordings:\n"
+      "  kinmocap track raw/SIM*.mkv --standin-rig raw/standin-rig.kmsr --out bodies/\n"
       "Loads the SDKs at run time (libk4a.so.1.4, libk4abt.so.1.1; KINMOCAP_K4A_LIBRARY / "
       "KINMOCAP_K4ABT_LIBRARY name other files; docs/live.md)");
   track->add_option("recordings", track_options.recordings, "k4arecorder recordings (.mkv), one per device")
@@ -639,7 +641,8 @@ int main(int argc, char** argv) {
   track
       ->add_option("--standin-rig",
                    track_options.standin_rig,
-                   "No SDK: kinmocap's stand-in tracker, answering from this stand-in rig script (tests)")
+                   "No SDK: kinmocap's stand-in tracker, answering from this simulated rig's script (the "
+                   "standin-rig.kmsr that `capture --simulated-rig ... --record-raw DIR` leaves in DIR)")
       ->check(CLI::ExistingFile);
 
   // view
