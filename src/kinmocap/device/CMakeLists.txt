@@ -7,11 +7,13 @@ kinmocap_add_library(NAME device
 
 # The stand-in libk4a (standin/k4a_standin.cc: kinmocap's own emulation, no hardware), built as
 # libk4a.so.1.4 with the real SONAME in a folder of its own; tests and `kinmocap devices` find it through
-# KINMOCAP_K4A_LIBRARY. Its colour images' JPEG is encoded with OpenCV's shared libraries (never kinmocap's
-# static libraries). Not installed.
+# KINMOCAP_K4A_LIBRARY. Its colour images' JPEG is encoded with FFmpeg's shared libavcodec (never kinmocap's
+# static libraries; not OpenCV, whose codec registry pulls in GDAL's locks, which ThreadSanitizer reports).
+# Not installed.
+pkg_check_modules(KINMOCAP_STANDIN_FFMPEG REQUIRED IMPORTED_TARGET libavcodec libavutil)
 add_library(kinmocap_k4a_standin SHARED standin/k4a_standin.cc)
 target_include_directories(kinmocap_k4a_standin PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(kinmocap_k4a_standin PRIVATE opencv_core opencv_imgproc opencv_imgcodecs)
+target_link_libraries(kinmocap_k4a_standin PRIVATE PkgConfig::KINMOCAP_STANDIN_FFMPEG)
 set_target_properties(kinmocap_k4a_standin PROPERTIES
   OUTPUT_NAME k4a VERSION 1.4.1 SOVERSION 1.4
   LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/standin"

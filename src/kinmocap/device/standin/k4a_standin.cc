@@ -31,10 +31,10 @@
 //    depth timestamp minus depth_delay_off_color_usec: not a real picture but one uniform grey image per
 //    device (its grey level from the device index), made on the first k4a_image_get_buffer /
 //    k4a_image_get_size and shared by all of the device's colour images of that resolution and format (MJPG:
-//    one JPEG encoded with OpenCV, its size the JPEG's, stride 0), so that colour costs no work per frame.
-//    k4a_capture_create / k4a_image_create / k4a_capture_set_*_image make captures of the caller's images
-//    (reference counted as in the SDK); for such a capture the stand-in libk4abt returns the bodies of the
-//    script frame named by its depth image's tag, at its depth image's timestamp (kinmocap track).
+//    one JPEG encoded with FFmpeg's libavcodec, its size the JPEG's, stride 0), so that colour costs no work
+//    per frame. k4a_capture_create / k4a_image_create / k4a_capture_set_*_image make captures of the caller's
+//    images (reference counted as in the SDK); for such a capture the stand-in libk4abt returns the bodies of
+//    the script frame named by its depth image's tag, at its depth image's timestamp (kinmocap track).
 //    k4a_calibration_get_from_raw accepts a blob with "CalibrationInformation" and fills what
 //    k4a_device_get_calibration fills.
 // 2. Without a script, environment variables (what `kinmocap devices` is tried with):
@@ -59,6 +59,11 @@
 #include "kinmocap/device/k4a_types.h"
 #include "kinmocap/device/standin/standin_rig_format.h"
 
+extern "C" {
+#include <libavcodec/avcodec.h>
+#include <libavutil/frame.h>
+}
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -72,8 +77,6 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
 #include <tuple>
@@ -153,6 +156,42 @@ bool IsColor(k4a_image_format_t format) {
 }
 // The grey level of device `device`'s colour images.
 std::uint8_t ColorGrey(std::uint32_t device) { return static_cast<std::uint8_t>(40 + 20 * (device % 10)); }
+
+// One JPEG of a uniform grey image (full-range YUV 4:2:0, the MJPEG encoder of FFmpeg's libavcodec); empty
+// when it cannot be encoded.
+std::vector<std::uint8_t> UniformGreyJpeg(std::uint8_t grey, int width, int height) {
+  std::vector<std::uint8_t> jpeg;
+  const AVCodec* codec = avcodec_find_encoder(AV_CODEC_ID_MJPEG);
+  AVCodecContext* context = codec != nullptr ? avcodec_alloc_context3(codec) : nullptr;
+  AVFrame* frame = av_frame_alloc();
+  AVPacket* packet = av_packet_alloc();
+  if (context != nullptr && frame != nullptr && packet != nullptr) {
+    context->width = width;
+    context->height = height;
+    context->pix_fmt = AV_PIX_FMT_YUVJ420P;
+    context->time_base = AVRational{1, 30};
+    frame->format = context->pix_fmt;
+    frame->width = width;
+    frame->height = height;
+    if (avcodec_open2(context, codec, nullptr) >= 0 && av_frame_get_buffer(frame, 0) >= 0) {
+      for (int plane = 0; plane < 3; ++plane) {
+        const int rows = plane == 0 ? height : (height + 1) / 2;
+        for (int y = 0; y < rows; ++y) {
+          std::memset(frame->data[plane] + static_cast<std::ptrdiff_t>(y) * frame->linesize[plane],
+                      plane == 0 ? grey : 128,
+                      static_cast<std::size_t>(plane == 0 ? width : (width + 1) / 2));
+        }
+      }
+      if (avcodec_send_frame(context, frame) >= 0 && avcodec_receive_packet(context, packet) >= 0) {
+        jpeg.assign(packet->data, packet->data + packet->size);
+      }
+    }
+  }
+  av_packet_free(&packet);
+  av_frame_free(&frame);
+  avcodec_free_context(&context);
+  return jpeg;
+}
 // The pixels of device `device`'s colour images of a format and size, made once and shared: a uniform grey
 // (MJPG: its JPEG; BGRA32: B = G = R = grey, A = 255; NV12 / YUY2: Y = grey, U = V = 128).
 std::shared_ptr<const std::vector<std::uint8_t>> SharedColor(k4a_image_format_t format,
@@ -169,11 +208,9 @@ std::shared_ptr<const std::vector<std::uint8_t>> SharedColor(k4a_image_format_t 
   const std::size_t pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height);
   auto bytes = std::make_shared<std::vector<std::uint8_t>>();
   switch (format) {
-    case K4A_IMAGE_FORMAT_COLOR_MJPG: {
-      const cv::Mat bgr(height, width, CV_8UC3, cv::Scalar(grey, grey, grey));
-      if (!cv::imencode(".jpg", bgr, *bytes, {cv::IMWRITE_JPEG_QUALITY, 90})) bytes->clear();
+    case K4A_IMAGE_FORMAT_COLOR_MJPG:
+      *bytes = UniformGreyJpeg(grey, width, height);
       break;
-    }
     case K4A_IMAGE_FORMAT_COLOR_BGRA32:
       bytes->resize(pixels * 4);
       for (std::size_t i = 0; i < pixels; ++i) {
