@@ -1,5 +1,7 @@
 #include "kinmocap/sinks/http_server.h"
 
+#include "kinmocap/util/latency_window.h"
+
 #include <algorithm>
 #include <atomic>
 #include <boost/asio/ip/address.hpp>
@@ -105,18 +107,8 @@ struct HttpServer::Impl {
     std::uint64_t next_id = 0;                                  // server thread only
     std::atomic<int> connected{0};
     std::atomic<std::uint64_t> accepted{0}, refused{0}, published{0}, sent{0}, dropped{0};
-    mutable std::mutex latency_mutex;
-    std::vector<double> latency_ms;  // ring of kLatencyWindow
-    std::size_t latency_next = 0;
-    void AddLatency(double ms) {
-      std::lock_guard<std::mutex> lock(latency_mutex);
-      if (latency_ms.size() < kLatencyWindow) {
-        latency_ms.push_back(ms);
-      } else {
-        latency_ms[latency_next] = ms;
-        latency_next = (latency_next + 1) % kLatencyWindow;
-      }
-    }
+    LatencyWindow latency{kLatencyWindow};
+    void AddLatency(double ms) { latency.Add(ms); }
   };
 
   // Declared before the io_context: its destructor destroys pending sessions, which count down here.
@@ -606,21 +598,10 @@ WebSocketStats HttpServer::websocket_stats(const std::string& path) const {
   stats.published = e.published.load();
   stats.sent = e.sent.load();
   stats.dropped = e.dropped.load();
-  std::vector<double> latency;
-  {
-    std::lock_guard<std::mutex> lock(e.latency_mutex);
-    latency = e.latency_ms;
-  }
-  if (!latency.empty()) {
-    std::sort(latency.begin(), latency.end());
-    const auto at = [&](double q) {
-      return latency[std::min(latency.size() - 1,
-                              static_cast<std::size_t>(q * static_cast<double>(latency.size())))];
-    };
-    stats.latency_p50_ms = at(0.5);
-    stats.latency_p99_ms = at(0.99);
-    stats.latency_max_ms = latency.back();
-  }
+  const LatencyWindow::Summary latency = e.latency.Summarize();
+  stats.latency_p50_ms = latency.p50_ms;
+  stats.latency_p99_ms = latency.p99_ms;
+  stats.latency_max_ms = latency.max_ms;
   return stats;
 }
 

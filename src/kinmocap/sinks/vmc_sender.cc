@@ -53,9 +53,7 @@ StatusOr<std::unique_ptr<VmcSender>> VmcSender::Create(const VmcSenderOptions& o
 }
 
 VmcSender::VmcSender(const VmcSenderOptions& options, void* address)
-    : options_(options), address_(address), queue_(options.queue_frames) {
-  latency_ms_.reserve(options_.latency_window);
-}
+    : options_(options), address_(address), queue_(options.queue_frames), latency_(options.latency_window) {}
 
 VmcSender::~VmcSender() {
   Stop();
@@ -168,15 +166,7 @@ void VmcSender::Send(const Item& item) {
   RecordLatency(static_cast<double>(sent_us - item.offered_us) * 1e-3);
 }
 
-void VmcSender::RecordLatency(double ms) {
-  std::lock_guard<std::mutex> lock(latency_mutex_);
-  if (latency_ms_.size() < options_.latency_window) {
-    latency_ms_.push_back(ms);
-  } else {
-    latency_ms_[latency_next_] = ms;
-    latency_next_ = (latency_next_ + 1) % options_.latency_window;
-  }
-}
+void VmcSender::RecordLatency(double ms) { latency_.Add(ms); }
 
 LiveSinkStats VmcSender::Stats() const {
   LiveSinkStats stats;
@@ -185,13 +175,9 @@ LiveSinkStats VmcSender::Stats() const {
   stats.offered = offered_.load();
   stats.sent = sent_.load();
   stats.dropped = queue_.dropped() + refused_.load() + send_errors_.load();
-  std::vector<double> latencies;
-  {
-    std::lock_guard<std::mutex> lock(latency_mutex_);
-    latencies = latency_ms_;
-  }
-  stats.latency_p50_ms = Percentile(latencies, 0.50);
-  stats.latency_p99_ms = Percentile(std::move(latencies), 0.99);
+  const LatencyWindow::Summary latency = latency_.Summarize();
+  stats.latency_p50_ms = latency.p50_ms;
+  stats.latency_p99_ms = latency.p99_ms;
   return stats;
 }
 

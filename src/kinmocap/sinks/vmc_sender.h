@@ -44,6 +44,7 @@
 #include "kinmocap/kinematics/humanoid_pose.h"
 #include "kinmocap/sinks/live_sink.h"
 #include "kinmocap/util/bounded_queue.h"
+#include "kinmocap/util/latency_window.h"
 #include "kinmocap/util/status.h"
 
 #include <atomic>
@@ -131,9 +132,7 @@ class VmcSender final : public LiveSink {
   std::atomic<std::int64_t> sent_{0};
   std::atomic<std::int64_t> bodies_sent_{0};
   std::atomic<std::int64_t> send_errors_{0};
-  mutable std::mutex latency_mutex_;
-  std::vector<double> latency_ms_;  // ring of the last options_.latency_window
-  std::size_t latency_next_ = 0;
+  LatencyWindow latency_;  // the last options_.latency_window
 };
 
 }  // namespace kinmocap
