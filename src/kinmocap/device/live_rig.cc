@@ -134,6 +134,33 @@ StatusOr<std::vector<RigDevicePlan>> PlanRig(const std::vector<ConnectedDevice>&
   }
   std::vector<std::size_t> order;
   std::vector<DeviceRole> roles(devices.size(), DeviceRole::kSubordinate);
+  if (options.chain_part) {
+    // Part of a chain over several PCs: the master (only its sync-out connected) first, if it is here.
+    int masters = 0;
+    for (std::size_t i = 0; i < devices.size(); ++i) {
+      if (devices[i].sync_out && !devices[i].sync_in) {
+        roles[i] = DeviceRole::kMaster;
+        ++masters;
+        order.insert(order.begin(), i);
+      } else if (devices[i].sync_in) {
+        order.push_back(i);
+      } else {
+        return FailedPreconditionError(
+            JackText(devices[i]) +
+            " has no sync cable: every device of a chain over several PCs is in the "
+            "chain (the master's sync-out to the next device's sync-in)");
+      }
+    }
+    if (masters > 1) return FailedPreconditionError("two masters on this PC: a chain has one master");
+    std::vector<RigDevicePlan> plan;
+    for (std::size_t i : order) {
+      RigDevicePlan& p = plan.emplace_back();
+      p.k4a_index = devices[i].index;
+      p.serial = devices[i].serial;
+      p.role = roles[i];
+    }
+    return plan;
+  }
   if (devices.size() == 1) {
     if (!options.master_serial.empty() && options.master_serial != devices[0].serial) {
       return NotFoundError("master " + options.master_serial +
@@ -243,7 +270,8 @@ StatusOr<std::unique_ptr<LiveRig>> LiveRig::Open(std::shared_ptr<const K4aLibrar
   if (!options.record_raw_dir.empty()) rig->record_ = std::move(record);
   rig->options_ = options;
   rig->plan_ = plan;
-  rig->warnings_ = ChainWarnings(connected);
+  // Part of a chain: this PC's devices alone need not look like a whole chain.
+  if (!options.chain_part) rig->warnings_ = ChainWarnings(connected);
   if (rig->k4a_->is_standin() || rig->k4abt_->is_standin()) {
     rig->warnings_.push_back("kinmocap's stand-in SDK (" + rig->k4a_->path() + ", " + rig->k4abt_->path() +
                              "): no camera and no body tracker behind it");
@@ -367,6 +395,36 @@ Status LiveRig::StartCameras(Device& device) {
   return Status::Ok();
 }
 
+Status LiveRig::ApplyChainPlan(const std::vector<RigDevicePlan>& chain) {
+  std::lock_guard<std::mutex> lock(lifecycle_mutex_);
+  if (!options_.chain_part) return FailedPreconditionError("ApplyChainPlan: the rig is not part of a chain");
+  if (started_ || stopped_) return FailedPreconditionError("ApplyChainPlan: the rig already started");
+  std::vector<const RigDevicePlan*> planned(devices_.size(), nullptr);
+  for (std::size_t s = 0; s < devices_.size(); ++s) {
+    const Device& device = *devices_[s];
+    for (const RigDevicePlan& p : chain) {
+      if (p.serial == device.plan.serial) planned[s] = &p;
+    }
+    const std::string name = DeviceName(device.index, device.plan.serial);
+    if (planned[s] == nullptr) return FailedPreconditionError(name + " is not in the server's chain plan");
+    if (planned[s]->role != device.plan.role) {
+      return FailedPreconditionError(name + ": the server planned it as " +
+                                     std::string(DeviceRoleName(planned[s]->role)) + ", its cables make it " +
+                                     std::string(DeviceRoleName(device.plan.role)));
+    }
+  }
+  for (std::size_t s = 0; s < devices_.size(); ++s) {
+    Device& device = *devices_[s];
+    device.plan.depth_delay_off_color_us = planned[s]->depth_delay_off_color_us;
+    device.plan.subordinate_delay_off_master_us = planned[s]->subordinate_delay_off_master_us;
+    device.config = Configuration(device.plan);
+    plan_[s] = device.plan;
+    infos_[s].depth_delay_off_color_us = device.plan.depth_delay_off_color_us;
+    infos_[s].subordinate_delay_off_master_us = device.plan.subordinate_delay_off_master_us;
+  }
+  return Status::Ok();
+}
+
 Status LiveRig::Start() {
   std::lock_guard<std::mutex> lock(lifecycle_mutex_);
   if (started_ || stopped_) return FailedPreconditionError("LiveRig::Start: already started (or stopped)");
@@ -432,7 +490,12 @@ Status LiveRig::Start() {
     d->tracker_thread = std::thread([this, d] { TrackerLoop(*d); });
     if (options_.imu) d->imu_thread = std::thread([this, d] { ImuLoop(*d); });
   }
-  // A subordinate whose sync cable carries no signal starts but never delivers.
+  // A subordinate whose sync cable carries no signal starts but never delivers. Part of a chain without its
+  // master here: the master starts on another PC after this one has started (the server's barrier), so there
+  // is nothing to wait for here; the server sees a silent device in its health and its sets.
+  bool master_here = false;
+  for (const std::unique_ptr<Device>& device : devices_)
+    master_here |= device->plan.role != DeviceRole::kSubordinate;
   const std::int64_t deadline_us =
       master_start_us + static_cast<std::int64_t>(options_.no_sync_timeout_s * 1e6);
   for (;;) {
@@ -440,7 +503,7 @@ Status LiveRig::Start() {
     for (const std::unique_ptr<Device>& device : devices_) {
       if (device->plan.role == DeviceRole::kSubordinate && !device->got_capture.load()) silent = device.get();
     }
-    if (silent == nullptr) break;
+    if (silent == nullptr || (!master_here && options_.chain_part)) break;
     if (HostNowUs() >= deadline_us) {
       return fail(UnavailableError(DeviceName(silent->index, silent->plan.serial) +
                                    " is a subordinate and got no capture " +

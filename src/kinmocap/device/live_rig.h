@@ -113,6 +113,11 @@ struct LiveRigOptions {
   // Non-empty: an existing folder; each device's raw capture also goes to <record_raw_dir>/<serial>.mkv
   // through libk4arecord (Open's `record`; see the top of this file). An existing file is never overwritten.
   std::string record_raw_dir;
+  // This PC holds part of a chain spread over several PCs (`kinmocap node`, docs/live.md "A rig over several
+  // PCs"): each device's role comes from its jacks alone (sync-in: subordinate; only sync-out: master), the
+  // master may be on another PC, and the chain's roles and delays come from the server (ApplyChainPlan,
+  // before Start).
+  bool chain_part = false;
 
   void Check() const;  // throws std::invalid_argument naming the field
 };
@@ -129,7 +134,9 @@ struct RigDevicePlan {
 // Pure: the session order (master first, then the subordinates in k4a index order; one device alone is
 // STANDALONE), the roles from the jacks (or options.master_serial), the delays of the scheme. Errors name the
 // devices and the cables: no device, more than 9, no master, two masters, master_serial not connected or
-// without a sync-out cable, a subordinate without a sync-in cable, delays beyond one frame period.
+// without a sync-out cable, a subordinate without a sync-in cable, delays beyond one frame period. With
+// options.chain_part: roles from the jacks only, no master needed, a device without a sync cable is an error,
+// delays 0 (the server's plan sets them).
 StatusOr<std::vector<RigDevicePlan>> PlanRig(const std::vector<ConnectedDevice>& devices,
                                              const LiveRigOptions& options);
 
@@ -155,6 +162,10 @@ class LiveRig {
   // Creates the trackers, sets manual exposure and the powerline frequency on every device, starts every
   // subordinate, then the master, then the IMUs and the threads. An error (a rejected configuration, a
   // subordinate without a capture within no_sync_timeout_s of the master's start) stops everything again.
+  // Part of a chain (LiveRigOptions::chain_part): the roles and delays the server planned for the whole chain
+  // (every device of every PC). Before Start. Errors: a device of this PC missing from the plan, or planned
+  // in a role its jacks do not allow.
+  Status ApplyChainPlan(const std::vector<RigDevicePlan>& chain);
   Status Start();
 
   BoundedQueue<LiveBodyFrame>& frames() { return *frames_; }

@@ -48,6 +48,13 @@
 // Every device reports depth 1.6.79, audio 1.6.14 (unless scripted), depth sensor 6109.7, release build,
 // Microsoft signed (the figures of a real 2019 Azure Kinect DK).
 //
+// $KINMOCAP_K4A_STANDIN_CHAIN names a file through which stand-in processes on one host share one sync chain,
+// as a rig spread over several PCs (kinmocap node) shares the chain's cables: the process whose device starts
+// the chain (its MASTER) writes "<pid> <chain start, host µs> <the master's first device timestamp, µs>" into
+// it (a temporary file renamed over it); a process whose chain has not started reads it while its devices
+// wait, and joins that chain while the writing process is alive (so a file left by an earlier run is
+// ignored). The host time is the steady clock (CLOCK_MONOTONIC), which every process of a host shares. Each
+// process's script then holds only its own devices, with the device timestamps of the whole rig's simulation.
 // $KINMOCAP_K4A_STANDIN_LOG names a file to which every configuration call is appended as one line: the host
 // time (steady clock, µs), the function, the device's serial and every argument, and the result, e.g.
 //   "123456789 k4a_device_start_cameras serial=SIM000000001 color_format=0 color_resolution=1 depth_mode=2
@@ -77,9 +84,11 @@ extern "C" {
 #include <map>
 #include <memory>
 #include <mutex>
+#include <signal.h>
 #include <sstream>
 #include <string>
 #include <tuple>
+#include <unistd.h>
 #include <vector>
 
 using namespace kinmocap::k4a;
@@ -405,6 +414,36 @@ void Reload(Rig& rig) {
   }
 }
 
+const char* SharedChainPath() {
+  const char* path = std::getenv("KINMOCAP_K4A_STANDIN_CHAIN");
+  return path != nullptr && *path != '\0' ? path : nullptr;
+}
+
+// The chain this process started, for the other processes of the host ($KINMOCAP_K4A_STANDIN_CHAIN).
+void PublishSharedChain(const Rig& rig) {
+  const char* path = SharedChainPath();
+  if (path == nullptr) return;
+  const std::string partial = std::string(path) + ".partial." + std::to_string(::getpid());
+  {
+    std::ofstream out(partial, std::ios::trunc);
+    out << ::getpid() << ' ' << rig.chain_start_us << ' ' << rig.chain_first_ts_us << '\n';
+    if (!out.good()) return;
+  }
+  std::rename(partial.c_str(), path);
+}
+
+// Joins the chain another process of this host started, if there is one and its process lives.
+void AdoptSharedChain(Rig& rig) {
+  const char* path = SharedChainPath();
+  if (path == nullptr || rig.chain_start_us >= 0) return;
+  std::ifstream in(path);
+  long long pid = 0, start_us = -1, first_ts_us = 0;
+  if (!(in >> pid >> start_us >> first_ts_us) || pid <= 0 || start_us < 0) return;
+  if (pid != ::getpid() && ::kill(static_cast<pid_t>(pid), 0) != 0) return;  // left by a process now gone
+  rig.chain_start_us = start_us;
+  rig.chain_first_ts_us = first_ts_us;
+}
+
 bool Unplugged(const Rig& rig, const Device& d, std::int64_t now) {
   if (rig.chain_start_us < 0 || std::isnan(d.script.unplug_at_s)) return false;
   const double t = static_cast<double>(now - rig.chain_start_us) * 1e-6;
@@ -566,6 +605,7 @@ k4a_wait_result_t WaitForItem(k4a_device_t handle, std::int32_t timeout_in_ms, b
     const std::int64_t now = NowUs();
     Device* d = Live(rig, handle, now);
     if (d == nullptr || !d->cameras || (imu && !d->imu)) return K4A_WAIT_RESULT_FAILED;
+    if (rig.chain_start_us < 0) AdoptSharedChain(rig);  // checked again every WaitUntil (<= 20 ms)
     const std::int64_t due = next(rig, *d, now);
     if (due <= now) return K4A_WAIT_RESULT_SUCCEEDED;
     if (now >= deadline) return K4A_WAIT_RESULT_TIMEOUT;
@@ -771,6 +811,7 @@ KINMOCAP_STANDIN_EXPORT k4a_result_t k4a_device_start_cameras(k4a_device_t devic
   if (starts_chain && rig.chain_start_us < 0) {
     rig.chain_start_us = now;
     rig.chain_first_ts_us = d->script.frames.empty() ? 0 : d->script.frames.front().device_timestamp_us;
+    PublishSharedChain(rig);
   }
   Changed().notify_all();
   return K4A_RESULT_SUCCEEDED;
