@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.25)
-project(kinmocap VERSION 0.1.0 LANGUAGES CXX)
+# C: the DDS message code that Cyclone DDS's idlc generates (src/kinmocap/net) is C.
+project(kinmocap VERSION 0.1.0 LANGUAGES CXX C)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -17,11 +18,16 @@ option(UBSAN_ENABLED "Build with UndefinedBehaviorSanitizer" OFF)
 option(TSAN_ENABLED "Build with ThreadSanitizer (not together with ASAN_ENABLED)" OFF)
 option(WERROR_ENABLED "Treat compiler warnings as errors" OFF)
 option(CCACHE_ENABLED "Use ccache when it is installed" ON)
+# The optimization of the test executables' own code, e.g. -O0 (scripts/run-tests: under the sanitizers a
+# test file at -O0 compiles in about half the time of -O1, and the library it tests keeps the build type's
+# level). Empty: the build type's.
+set(KINMOCAP_TEST_OPTIMIZATION "" CACHE STRING "Compiler flags for the test executables' own code (e.g. -O0)")
 
 if(CCACHE_ENABLED)
   find_program(CCACHE_PROGRAM ccache)
   if(CCACHE_PROGRAM)
     set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+    set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
   endif()
 endif()
 
@@ -47,6 +53,9 @@ find_package(Boost 1.74 REQUIRED)  # Boost.Beast / Asio (header-only) for the se
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)  # OSC over UDP for the VMC sender (sinks/vmc_sender.h)
+# Eclipse Cyclone DDS (C API, and its idlc for the message types) for the capture nodes and the fusion server
+# (src/kinmocap/net); Debian 12: 0.10.2.
+find_package(CycloneDDS 0.10 REQUIRED)
 
 if(TESTS_ENABLED)
   find_package(GTest REQUIRED)
@@ -57,7 +66,7 @@ if(BENCHMARKS_ENABLED)
 endif()
 
 # Modules in dependency order (docs/architecture.md). A module folder that does not exist yet is skipped.
-set(KINMOCAP_MODULES util skeleton camera model device sim sync calib fusion filter kinematics eval io sinks pipeline)
+set(KINMOCAP_MODULES util skeleton camera model device sim sync calib fusion filter kinematics eval io net sinks pipeline)
 foreach(module IN LISTS KINMOCAP_MODULES)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/src/kinmocap/${module}/CMakeLists.txt")
     add_subdirectory(src/kinmocap/${module})
@@ -122,7 +131,7 @@ string(STRIP "${KINMOCAP_PC_LIBS}" KINMOCAP_PC_LIBS)
 # CeresTargets.cmake), then FFmpeg as pkg-config gives it for shared linking (FFMPEG_LDFLAGS, without the
 # compiler's own library directories), then liblo (the VMC sender) the same way.
 set(KINMOCAP_PC_LIBS_PRIVATE
-    "-lceres -lglog -lgflags -lspqr -lcholmod -lcxsparse -llapack -lblas -lf77blas -latlas -pthread")
+    "-lceres -lglog -lgflags -lspqr -lcholmod -lcxsparse -llapack -lblas -lf77blas -latlas -pthread -lddsc")
 foreach(flag IN LISTS FFMPEG_LDFLAGS LIBLO_LDFLAGS)
   if(flag MATCHES "^-L(.*)$" AND CMAKE_MATCH_1 IN_LIST CMAKE_CXX_IMPLICIT_LINK_DIRECTORIES)
     continue()

@@ -33,8 +33,9 @@ function(kinmocap_install_library target module)
 endfunction()
 
 function(kinmocap_set_flags target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
-                                           -Wno-deprecated-enum-enum-conversion)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow
+                                           $<$<COMPILE_LANGUAGE:CXX>:-Wnon-virtual-dtor>
+                                           $<$<COMPILE_LANGUAGE:CXX>:-Wno-deprecated-enum-enum-conversion>)
   if(WERROR_ENABLED)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
@@ -86,6 +87,11 @@ function(kinmocap_add_test)
       KINMOCAP_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
       KINMOCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   kinmocap_set_flags(${target})
+  if(KINMOCAP_TEST_OPTIMIZATION)
+    # Appended after CMAKE_CXX_FLAGS_<CONFIG>, so it wins: the test code itself (the library it tests keeps
+    # the build type's level).
+    target_compile_options(${target} PRIVATE ${KINMOCAP_TEST_OPTIMIZATION})
+  endif()
   add_test(NAME ${ARG_NAME} COMMAND ${target})
   if(NOT ARG_LABELS)
     set(ARG_LABELS UNIT)

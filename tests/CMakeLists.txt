@@ -17,6 +17,12 @@ foreach(module IN LISTS KINMOCAP_MODULES)
   endforeach()
 endforeach()
 
+# Tests whose own code must keep up with a real-time stream (the fast WebSocket client parses ~1000 frames of
+# 12 kB JSON a second) keep -O1 when KINMOCAP_TEST_OPTIMIZATION lowers the tests' (the last -O wins).
+if(KINMOCAP_TEST_OPTIMIZATION AND TARGET sinks_live_stream_server_test)
+  target_compile_options(sinks_live_stream_server_test PRIVATE -O1)
+endif()
+
 # The device tests load the stand-in libk4a (src/kinmocap/device/standin) by its SONAME path.
 if(TARGET device_connected_devices_test)
   target_compile_definitions(device_connected_devices_test PRIVATE
@@ -57,6 +63,20 @@ if(TARGET pipeline_live_capture_test)
   add_dependencies(pipeline_record_and_track_test kinmocap_k4arecord_standin)
   set_tests_properties(pipeline/record_and_track_test PROPERTIES LABELS "LIVE")
 endif()
+
+# An independent DDS participant in C on Cyclone's own API, with its own idlc build of the message IDL
+# (tests/net/dds_peer.c): it reads the fused topic of `kinmocap serve` and sends malformed messages
+# (apps/kinmocap/tests/distributed_test.sh).
+if(TARGET kinmocap_net)
+  idlc_generate(TARGET kinmocap_peer_msgs FILES "${PROJECT_SOURCE_DIR}/src/kinmocap/net/msg/kinmocap_msgs.idl"
+                DEFAULT_EXTENSIBILITY final)
+  add_executable(kinmocap_dds_peer net/dds_peer.c)
+  target_link_libraries(kinmocap_dds_peer PRIVATE kinmocap_peer_msgs CycloneDDS::ddsc)
+endif()
+
+# The ROS 2 messages shipped beside the IDL say what the IDL says.
+add_test(NAME net/ros2_msgs_test COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/net/ros2_msgs_test.py ${PROJECT_SOURCE_DIR})
+set_tests_properties(net/ros2_msgs_test PROPERTIES LABELS UNIT TIMEOUT 60)
 
 # End-to-end tests: simulator -> full pipeline -> ground truth.
 if(TARGET kinmocap_pipeline)

@@ -18,8 +18,9 @@ declare -A allowed=(
   [sync]="$base" [calib]="$base" [fusion]="$base" [filter]="$base fusion" [kinematics]="$base"
   [eval]="$base sim $peers"
   [io]="$base sim $peers eval"
-  [sinks]="$base sim $peers eval io"
-  [pipeline]="$base device sim $peers eval io sinks"
+  [net]="$base device sim $peers eval io"
+  [sinks]="$base sim $peers eval io net"
+  [pipeline]="$base device sim $peers eval io net sinks"
 )
 failures=0 checked=0
 for dir in "$src"/*/; do

@@ -53,6 +53,101 @@ void AddStrictFlag(CLI::App* command, bool* strict) {
       "counted and reported in one warning per kind");
 }
 
+// The live rig's device flags of `capture` and `node` (`whole_chain`: also the master and the delays, which a
+// node of a rig over several PCs gets from the server).
+void AddLiveRigFlags(CLI::App* command, kinmocap::CaptureCommandOptions* o, bool whole_chain) {
+  command->add_option(
+      "--simulated-rig",
+      o->simulated_rig,
+      "No hardware: a simulator preset (e.g. two_people, walk_circle, calibration_walk) played in "
+      "real time by kinmocap's stand-in SDK libraries");
+  command->add_option("--seed", o->seed, "The simulated rig's seed (same seed, same rig)")
+      ->capture_default_str();
+  command->add_option(
+      "--devices", o->devices, "The simulated rig's number of devices, 1-9 (default: the preset's, 3)");
+  command->add_option("--simulate-fault",
+                      o->simulate_faults,
+                      "With --simulated-rig: unplug:DEVICE:AT_S:BACK_S (unplugged and plugged back), "
+                      "no-sync:DEVICE (its sync cable carries no signal), stall:DEVICE:AT_S:FOR_S (its "
+                      "tracker stalls); DEVICE 0 = master");
+  if (whole_chain) {
+    command->add_option("--master", o->master, "The master's serial (default: from the sync jacks)");
+  }
+  command->add_option("--depth-mode", o->depth_mode, "Depth mode of every device")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"NFOV_2X2BINNED", "NFOV_UNBINNED", "WFOV_2X2BINNED", "WFOV_UNBINNED"}));
+  command
+      ->add_option("--color-resolution",
+                   o->color_resolution,
+                   "Colour resolution (the master's colour camera must run for the sync signal)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"720P", "1080P", "1440P", "1536P", "2160P", "3072P"}));
+  command->add_option("--fps", o->fps, "Frame rate of every device")
+      ->capture_default_str()
+      ->check(CLI::IsMember({5, 15, 30}));
+  if (whole_chain) {
+    command
+        ->add_option("--delay-scheme",
+                     o->delay_scheme,
+                     "How the devices' depth captures are spread so their lasers do not interfere: depth "
+                     "(depth_delay_off_color_usec = step x device) or subordinate "
+                     "(subordinate_delay_off_master_usec = step x device)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"depth", "subordinate"}));
+    command->add_option("--delay-step", o->delay_step_us, "Delay between devices, us (>= 160)")
+        ->capture_default_str();
+  }
+  command->add_option("--powerline", o->powerline_hz, "Mains frequency for the colour exposure, Hz")
+      ->capture_default_str()
+      ->check(CLI::IsMember({50, 60}));
+  command
+      ->add_option("--exposure",
+                   o->exposure_us,
+                   "Manual colour exposure, us (manual exposure is required for sync; 0: 8330 at 60 Hz, "
+                   "10000 at 50 Hz)")
+      ->capture_default_str();
+  command->add_option("--tracker-mode", o->tracker_mode, "Body tracker processing mode")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"gpu", "cuda", "tensorrt", "cpu"}));
+  command->add_option("--tracker-model", o->tracker_model, "Body tracker model")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"full", "lite"}));
+  command->add_option("--gpu", o->gpu, "GPU index for the trackers")->capture_default_str();
+  command
+      ->add_option("--orientation",
+                   o->orientation,
+                   "How the devices are mounted, for the body tracker (K4ABT_SENSOR_ORIENTATION_*)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"default", "clockwise90", "counterclockwise90", "flip180"}));
+  command->add_flag("--no-imu", o->no_imu, "Do not record the IMU");
+  command->add_option("--library", o->library, "The libk4a to load");
+  command->add_option("--tracker-library", o->tracker_library, "The libk4abt to load");
+}
+
+// The DDS flags of `node` and `serve`.
+void AddDdsFlags(CLI::App* command, kinmocap::DdsCommandOptions* o) {
+  command
+      ->add_option(
+          "--rig",
+          o->rig,
+          "The rig's name: its DDS topics are rt/kinmocap/<rig>/... ([A-Za-z][A-Za-z0-9_]*; two rigs "
+          "of different names never mix)")
+      ->capture_default_str();
+  command->add_option("--domain", o->domain, "DDS domain id (0-230)")->capture_default_str();
+  command
+      ->add_option("--lease",
+                   o->lease_s,
+                   "How long a silent participant still counts as alive, s: a killed or paused node is seen "
+                   "lost after this")
+      ->capture_default_str();
+  command->add_option(
+      "--interface",
+      o->interface_name,
+      "Expose DDS on this network interface (default: loopback only). Needs DDS Security, which "
+      "this version does not have yet: refused (docs/live.md \"Security\")");
+  command->add_flag("--secure", o->secure, "DDS Security (not in this version: refused)");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -98,6 +193,9 @@ int main(int argc, char** argv) {
       "calibrations, truth, options that this run would not replace); without it such a folder is "
       "refused. Other files are never touched");
   simulate->add_option("--seed", simulate_options.seed, "Override the scenario's random seed");
+  simulate->add_option("--devices",
+                       simulate_options.devices,
+                       "Override the rig's number of devices (1-9; the cameras stay on the preset's circle)");
   simulate->add_option("--duration", simulate_options.duration_s, "Override the duration, seconds")
       ->check(CLI::PositiveNumber);
 
@@ -497,71 +595,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   capture->add_option("--duration", capture_options.duration_s, "Seconds to capture (0: until Ctrl-C)")
       ->capture_default_str();
-  capture->add_option(
-      "--simulated-rig",
-      capture_options.simulated_rig,
-      "No hardware: a simulator preset (e.g. two_people, walk_circle, calibration_walk) played in "
-      "real time by kinmocap's stand-in SDK libraries");
-  capture->add_option("--seed", capture_options.seed, "The simulated rig's seed (same seed, same rig)")
-      ->capture_default_str();
-  capture->add_option("--devices",
-                      capture_options.devices,
-                      "The simulated rig's number of devices, 1-9 (default: the preset's, 3)");
-  capture->add_option("--simulate-fault",
-                      capture_options.simulate_faults,
-                      "With --simulated-rig: unplug:DEVICE:AT_S:BACK_S (unplugged and plugged back), "
-                      "no-sync:DEVICE (its sync cable carries no signal), stall:DEVICE:AT_S:FOR_S (its "
-                      "tracker stalls); DEVICE 0 = master");
-  capture->add_option(
-      "--master", capture_options.master, "The master's serial (default: from the sync jacks)");
-  capture->add_option("--depth-mode", capture_options.depth_mode, "Depth mode of every device")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"NFOV_2X2BINNED", "NFOV_UNBINNED", "WFOV_2X2BINNED", "WFOV_UNBINNED"}));
-  capture
-      ->add_option("--color-resolution",
-                   capture_options.color_resolution,
-                   "Colour resolution (the master's colour camera must run for the sync signal)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"720P", "1080P", "1440P", "1536P", "2160P", "3072P"}));
-  capture->add_option("--fps", capture_options.fps, "Frame rate of every device")
-      ->capture_default_str()
-      ->check(CLI::IsMember({5, 15, 30}));
-  capture
-      ->add_option("--delay-scheme",
-                   capture_options.delay_scheme,
-                   "How the devices' depth captures are spread so their lasers do not interfere: depth "
-                   "(depth_delay_off_color_usec = step x device) or subordinate "
-                   "(subordinate_delay_off_master_usec = step x device)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"depth", "subordinate"}));
-  capture->add_option("--delay-step", capture_options.delay_step_us, "Delay between devices, us (>= 160)")
-      ->capture_default_str();
-  capture
-      ->add_option("--powerline", capture_options.powerline_hz, "Mains frequency for the colour exposure, Hz")
-      ->capture_default_str()
-      ->check(CLI::IsMember({50, 60}));
-  capture
-      ->add_option("--exposure",
-                   capture_options.exposure_us,
-                   "Manual colour exposure, us (manual exposure is required for sync; 0: 8330 at 60 Hz, "
-                   "10000 at 50 Hz)")
-      ->capture_default_str();
-  capture->add_option("--tracker-mode", capture_options.tracker_mode, "Body tracker processing mode")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"gpu", "cuda", "tensorrt", "cpu"}));
-  capture->add_option("--tracker-model", capture_options.tracker_model, "Body tracker model")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"full", "lite"}));
-  capture->add_option("--gpu", capture_options.gpu, "GPU index for the trackers")->capture_default_str();
-  capture
-      ->add_option("--orientation",
-                   capture_options.orientation,
-                   "How the devices are mounted, for the body tracker (K4ABT_SENSOR_ORIENTATION_*)")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"default", "clockwise90", "counterclockwise90", "flip180"}));
-  capture->add_flag("--no-imu", capture_options.no_imu, "Do not record the IMU");
-  capture->add_option("--library", capture_options.library, "The libk4a to load");
-  capture->add_option("--tracker-library", capture_options.tracker_library, "The libk4abt to load");
+  AddLiveRigFlags(capture, &capture_options, true);
   capture
       ->add_option(
           "--record-raw",
@@ -577,6 +611,87 @@ int main(int argc, char** argv) {
                       "The libk4arecord to load for --record-raw (default: $KINMOCAP_K4ARECORD_LIBRARY, else "
                       "libk4arecord.so.1.4)");
   kinmocap::internal::AddStreamOptions(capture, &capture_options.streams);
+
+  // node
+  kinmocap::NodeCommandOptions node_options;
+  CLI::App* node = app.add_subcommand(
+      "node",
+      "One PC's devices as a capture node of a rig spread over several PCs: the live rig of `capture` (each "
+      "device with its body tracker), published on DDS (Eclipse Cyclone DDS) for `kinmocap serve`, which "
+      "starts "
+      "the chain (this node's subordinates before the master's node) and fuses. Loopback only in this "
+      "version. "
+      "Without hardware, three nodes of one simulated rig on this PC:\n"
+      "  kinmocap node --rig lab --name pc0 --simulated-rig walk --node-devices 0 --standin-chain "
+      "/tmp/lab.chain\n"
+      "  kinmocap node --rig lab --name pc1 --simulated-rig walk --node-devices 1 --standin-chain "
+      "/tmp/lab.chain\n"
+      "  kinmocap node --rig lab --name pc2 --simulated-rig walk --node-devices 2 --standin-chain "
+      "/tmp/lab.chain\n"
+      "(docs/live.md \"A rig over several PCs\")");
+  AddDdsFlags(node, &node_options.dds);
+  node->add_option("--name", node_options.name, "This node's name in the rig (default: the host name)");
+  node->add_option("--duration",
+                   node_options.rig.duration_s,
+                   "Seconds to capture after the start (0: until Ctrl-C; a simulated rig: its length)")
+      ->capture_default_str();
+  AddLiveRigFlags(node, &node_options.rig, false);
+  node->add_option(
+          "--node-devices",
+          node_options.node_devices,
+          "With --simulated-rig: the devices of the simulated rig this node plays (0 = master), e.g. 1,2")
+      ->delimiter(',');
+  node->add_option(
+      "--standin-chain",
+      node_options.standin_chain,
+      "With --simulated-rig: a file the simulated nodes of this PC share their sync chain through "
+      "(the same for every node of the rig)");
+  node->add_option(
+      "--simulated-length",
+      node_options.simulated_length_s,
+      "With --simulated-rig: the simulated take's length, s (default: --duration; a node started "
+      "late in a take needs its later frames)");
+
+  // serve
+  kinmocap::ServeCommandOptions serve_options;
+  CLI::App* serve = app.add_subcommand(
+      "serve",
+      "The fusion server of a rig spread over several PCs: waits for the rig's nodes (`kinmocap node`), "
+      "starts "
+      "the chain (subordinates' nodes first, then the master's), synchronizes by device timestamp and fuses "
+      "as `capture` does, into a crash-safe session file; publishes the fused bodies on DDS "
+      "(rt/kinmocap/<rig>/fused) and, with --serve / --vmc, the live streams. A node lost (killed, paused) "
+      "is "
+      "noticed within --lease and the others go on; it rejoins when it comes back. Example:\n"
+      "  kinmocap serve --rig lab --calib rig.json --out take.kmsession --duration 30");
+  AddDdsFlags(serve, &serve_options.dds);
+  serve->add_option("--out", serve_options.out, "The session file to create (.kmsession; never overwritten)")
+      ->required();
+  serve
+      ->add_option(
+          "--calib",
+          serve_options.calib,
+          "Rig calibration: the devices to wait for, and fuse with (without it: --devices N, recorded "
+          "only)")
+      ->check(CLI::ExistingFile);
+  serve->add_option(
+      "--devices", serve_options.devices, "Without --calib: how many devices to wait for (1-9)");
+  serve->add_option("--duration", serve_options.duration_s, "Seconds to run (0: until Ctrl-C)")
+      ->capture_default_str();
+  serve->add_option("--wait", serve_options.wait_s, "Seconds to wait for the nodes")->capture_default_str();
+  serve
+      ->add_option("--delay-scheme",
+                   serve_options.delay_scheme,
+                   "How the chain's depth captures are spread: depth (depth_delay_off_color_usec = step x "
+                   "device) or subordinate (subordinate_delay_off_master_usec = step x device)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"depth", "subordinate"}));
+  serve->add_option("--delay-step", serve_options.delay_step_us, "Delay between devices, us (>= 160)")
+      ->capture_default_str();
+  serve->add_flag("--no-dds-output",
+                  serve_options.no_dds_output,
+                  "Do not publish the fused bodies on rt/kinmocap/<rig>/fused");
+  kinmocap::internal::AddStreamOptions(serve, &serve_options.streams);
 
   // replay
   kinmocap::ReplayCommandOptions replay_options;
@@ -883,6 +998,11 @@ int main(int argc, char** argv) {
       for (int i = 0; i < argc; ++i)
         capture_options.command_line += (i > 0 ? " " : "") + std::string(argv[i]);
       return Finish(kinmocap::RunCaptureImpl(capture_options, std::cout));
+    }
+    if (*node) return Finish(kinmocap::RunNodeImpl(node_options, std::cout));
+    if (*serve) {
+      for (int i = 0; i < argc; ++i) serve_options.command_line += (i > 0 ? " " : "") + std::string(argv[i]);
+      return Finish(kinmocap::RunServeImpl(serve_options, std::cout));
     }
     if (*replay) return Finish(kinmocap::RunReplayImpl(replay_options, std::cout));
     if (*track) return Finish(kinmocap::RunTrackImpl(track_options, std::cout));

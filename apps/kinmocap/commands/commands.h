@@ -43,6 +43,7 @@ struct SimulateCommandOptions {
   bool force = false;  // remove another simulated take's files from out_dir (else refused)
   std::optional<int> seed;
   std::optional<double> duration_s;
+  std::optional<int> devices;  // override the rig's device count (as capture --simulated-rig --devices)
 };
 Status RunSimulateImpl(const SimulateCommandOptions& options, std::ostream& out);
 
@@ -183,6 +184,40 @@ struct CaptureCommandOptions {
   std::string command_line;      // stored in the session
 };
 Status RunCaptureImpl(const CaptureCommandOptions& options, std::ostream& out);
+
+// The DDS settings of `node` and `serve` (net/dds_participant.h DdsOptions).
+struct DdsCommandOptions {
+  std::string rig = "rig";     // the rig's name: topics rt/kinmocap/<rig>/...
+  int domain = 0;              // DDS domain id
+  std::string interface_name;  // --interface: beyond loopback (needs DDS Security: refused in this version)
+  bool secure = false;         // --secure: DDS Security (refused in this version)
+  double lease_s = 0.5;        // how long a silent node counts as alive
+};
+
+struct NodeCommandOptions {
+  CaptureCommandOptions rig;  // the devices' flags, as `capture` has them (--out, --calib unused)
+  DdsCommandOptions dds;
+  std::string name;               // the node's name in the rig; empty: the host name
+  std::vector<int> node_devices;  // --node-devices: the simulated rig's devices this node plays (0 = master)
+  std::filesystem::path standin_chain;  // --standin-chain: the file the simulated nodes share the chain by
+  double simulated_length_s = 0.0;      // --simulated-length: the simulated take's length; 0: --duration's
+};
+Status RunNodeImpl(const NodeCommandOptions& options, std::ostream& out);
+
+struct ServeCommandOptions {
+  std::filesystem::path out;    // the session file to create (.kmsession)
+  std::filesystem::path calib;  // rig calibration: the devices to wait for, and fuse
+  int devices = 0;              // without --calib: wait for this many devices and record only
+  double duration_s = 0.0;      // 0: until Ctrl-C
+  double wait_s = 60.0;         // for the nodes
+  std::string delay_scheme = "depth";
+  int delay_step_us = 160;
+  DdsCommandOptions dds;
+  bool no_dds_output = false;    // do not publish rt/kinmocap/<rig>/fused
+  StreamCommandOptions streams;  // --serve, --vmc
+  std::string command_line;
+};
+Status RunServeImpl(const ServeCommandOptions& options, std::ostream& out);
 
 struct ReplayCommandOptions {
   std::filesystem::path session;

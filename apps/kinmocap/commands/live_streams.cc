@@ -82,10 +82,11 @@ LiveOutputs* CommandStreams::outputs() { return impl_->outputs.get(); }
 StatusOr<std::unique_ptr<CommandStreams>> CommandStreams::Start(const StreamCommandOptions& options,
                                                                 const LiveStreamInfo& info,
                                                                 FuseSink* next,
-                                                                std::ostream& out) {
-  if (!options.any()) return std::unique_ptr<CommandStreams>();
+                                                                std::ostream& out,
+                                                                const std::vector<LiveSink*>& extra) {
+  if (!options.any() && extra.empty()) return std::unique_ptr<CommandStreams>();
   auto impl = std::make_unique<Impl>();
-  std::vector<LiveSink*> sinks;
+  std::vector<LiveSink*> sinks = extra;
   if (!options.vmc.empty()) {
     const std::size_t colon = options.vmc.rfind(':');
     if (colon == std::string::npos || colon == 0 || colon + 1 == options.vmc.size()) {

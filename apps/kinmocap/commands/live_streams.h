@@ -44,12 +44,14 @@ LiveStreamInfo MakeLiveStreamInfo(const std::vector<DeviceInfo>& devices,
 
 class CommandStreams {
  public:
-  // Starts what `options` asks for (nullptr when nothing) and prints where it serves / sends. `next`
-  // (optional) gets every frame after the streams.
+  // Starts what `options` asks for (nullptr when nothing, and no `extra`) and prints where it serves / sends.
+  // `next` (optional) gets every frame after the streams; `extra`: further live sinks the caller owns
+  // (serve's DDS publisher), fed first.
   static StatusOr<std::unique_ptr<CommandStreams>> Start(const StreamCommandOptions& options,
                                                          const LiveStreamInfo& info,
                                                          FuseSink* next,
-                                                         std::ostream& out);
+                                                         std::ostream& out,
+                                                         const std::vector<LiveSink*>& extra = {});
   ~CommandStreams();
   LiveOutputs* outputs();
   // "streams: websocket ..., vmc ..." and, for the server, its request counts.

@@ -38,6 +38,7 @@ Status RunSimulateImpl(const SimulateCommandOptions& command, std::ostream& out)
     options = *preset;
   }
   if (command.seed) options.seed = *command.seed;
+  if (command.devices) options.rig.num_devices = *command.devices;  // checked by options.Check()
   if (command.duration_s) {
     const double scale = *command.duration_s / options.duration_s;
     options.duration_s = *command.duration_s;

@@ -80,3 +80,10 @@ endif()
 add_test(NAME cli/capture_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/capture_test.sh $<TARGET_FILE:kinmocap>)
 set_tests_properties(cli/capture_test PROPERTIES LABELS "INTEGRATION;LIVE" TIMEOUT 600)
+
+# A rig over several PCs (`kinmocap node` x 3, `kinmocap serve`, an independent DDS participant in C) as
+# processes on loopback, with a node killed and restarted, a node paused and the server restarted: about 2 min.
+add_test(NAME cli/distributed_test
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/distributed_test.sh $<TARGET_FILE:kinmocap>
+                 $<TARGET_FILE:kinmocap_dds_peer>)
+set_tests_properties(cli/distributed_test PROPERTIES LABELS "INTEGRATION;LIVE" TIMEOUT 600)

@@ -60,6 +60,6 @@ endif()
 
 kinmocap_add_library(NAME sinks
   SRCS ${sources} "${assets_cc}"
-  PUBLIC_LINK_LIBS kinmocap::io kinmocap::skeleton kinmocap::camera
+  PUBLIC_LINK_LIBS kinmocap::io kinmocap::net kinmocap::skeleton kinmocap::camera
   PRIVATE_LINK_LIBS nlohmann_json::nlohmann_json $<BUILD_INTERFACE:Boost::headers> Threads::Threads
                     PkgConfig::LIBLO spdlog::spdlog)

@@ -1,0 +1,2 @@
+uint32 person_id
+FusedJoint[32] joints
