@@ -93,7 +93,7 @@ kill_us=$(now_us)
 kill -9 "$pc2"
 sleep 2.5
 restart_us=$(now_us)
-start_node pc2 2 40; pc2=$last_pid
+start_node pc2 2 55; pc2=$last_pid
 # Its DDS is up once it says it waits (after simulating its take): rejoining is measured from there.
 wait_for "$work/pc2.out" "waiting for" 60 || fail "the restarted node did not come up"
 sleep 3
