@@ -120,6 +120,33 @@ TEST(PlanRig, MasterFirstRolesFromTheJacksAndDelaysPerScheme) {
   EXPECT_EQ((*plan)[0].role, DeviceRole::kStandalone);
 }
 
+TEST(PlanRig, PartOfAChainTakesRolesFromTheJacksAlone) {
+  LiveRigOptions options;
+  options.chain_part = true;
+  // Two subordinates of a chain whose master is on another PC: no master needed, delays left to the server.
+  StatusOr<std::vector<RigDevicePlan>> plan =
+      PlanRig({Connected(0, "S1", true, true), Connected(1, "S2", true, false)}, options);
+  ASSERT_TRUE(plan.ok()) << plan.status().message();
+  ASSERT_EQ(plan->size(), 2u);
+  EXPECT_EQ((*plan)[0].role, DeviceRole::kSubordinate);
+  EXPECT_EQ((*plan)[1].role, DeviceRole::kSubordinate);
+  EXPECT_EQ((*plan)[1].depth_delay_off_color_us, 0);
+  // The same two as a whole chain: no master.
+  EXPECT_FALSE(
+      PlanRig({Connected(0, "S1", true, true), Connected(1, "S2", true, false)}, LiveRigOptions()).ok());
+  // The master, when it is here, first.
+  plan = PlanRig({Connected(0, "S1", true, false), Connected(1, "M", false, true)}, options);
+  ASSERT_TRUE(plan.ok());
+  EXPECT_EQ((*plan)[0].serial, "M");
+  EXPECT_EQ((*plan)[0].role, DeviceRole::kMaster);
+  EXPECT_EQ((*plan)[0].k4a_index, 1u);
+  // A device without any sync cable is not in a chain; two masters are not one chain.
+  plan = PlanRig({Connected(0, "X", false, false)}, options);
+  ASSERT_FALSE(plan.ok());
+  EXPECT_NE(plan.status().message().find("has no sync cable"), std::string::npos);
+  EXPECT_FALSE(PlanRig({Connected(0, "M1", false, true), Connected(1, "M2", false, true)}, options).ok());
+}
+
 TEST(PlanRig, ErrorsNameTheDevicesAndTheCables) {
   const auto message = [](const std::vector<ConnectedDevice>& devices, const LiveRigOptions& options) {
     StatusOr<std::vector<RigDevicePlan>> plan = PlanRig(devices, options);
