@@ -274,6 +274,22 @@ TEST(K4abtCsv, OrientationLinesMatchedByTimestampAndId) {
               ::testing::Contains(HasSubstr("1 bodies without a line in 'small_orientations.csv'")));
 }
 
+TEST(K4abtCsv, AQuaternionWhoseSquaredNormOverflowsAFloatIsStillNormalized) {
+  // Found by fuzz/k4abt_csv_fuzzer.cc: a finite component of 4.4e33 made the float norm infinite, and the
+  // quaternion was kept unnormalized.
+  const DeviceStream original = MakeSmallStream();
+  const K4abtCsvText text = FormatK4abtCsv(original);
+  std::vector<std::string> lines = SplitLines(text.orientations);
+  std::vector<std::string> cells = SplitCells(lines[1]);
+  cells[2 + 4 * 5 + 3] = "4444444444444444444444444444444444.0";  // joint 5, z
+  lines[1] = JoinCells(cells);
+  const StatusOr<DeviceStream> back = ParseK4abtCsv(text.positions, JoinLines(lines), "small_positions.csv");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  const Eigen::Quaternionf& q = back->frames[0].bodies[0].joints[5].orientation;
+  EXPECT_NEAR(q.norm(), 1.0f, 1e-6f);
+  EXPECT_NEAR(std::abs(q.z()), 1.0f, 1e-6f);
+}
+
 // ---- bad input: one clear error naming file, line and column; never a crash ----
 
 Status ParsePositions(const std::string& text) {

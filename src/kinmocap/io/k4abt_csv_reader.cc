@@ -321,9 +321,10 @@ StatusOr<std::vector<OrientationRow>> ParseOrientations(std::string_view text, s
       const std::array<float, 4>& v = row.values[j];
       Eigen::Quaternionf q(v[0], v[1], v[2], v[3]);
       // A zero or non-finite quaternion is kept as it is: SanitizeDeviceStream (LoadDeviceStream) makes that
-      // joint NONE and counts it, one bad sample does not reject the file.
-      const float norm = q.norm();
-      if (norm > 1e-3f && std::isfinite(norm)) q.coeffs() /= norm;
+      // joint NONE and counts it, one bad sample does not reject the file. The norm in double: a finite
+      // component beyond ~1.8e19 overflows a float's square (found by fuzz/k4abt_csv_fuzzer.cc).
+      const double norm = q.coeffs().cast<double>().norm();
+      if (norm > 1e-3 && std::isfinite(norm)) q.coeffs() = (q.coeffs().cast<double>() / norm).cast<float>();
       out.orientation[j] = q;
     }
   }
