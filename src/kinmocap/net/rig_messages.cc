@@ -43,6 +43,10 @@ void Borrow(Sequence* sequence, auto* data, std::size_t n) {
   sequence->_release = false;
 }
 
+// A received boolean read as its byte: Cyclone's deserializer makes it 0 or 1, and a sample made some other
+// way (a fuzzer's) must not be undefined behaviour to read.
+bool Flag(const bool& value) { return reinterpret_cast<const unsigned char&>(value) != 0; }
+
 // A received sequence within its bound (the IDL's; Cyclone's deserializer enforces it too) and with its data.
 template <typename Sequence>
 Status CheckSequence(const Sequence& sequence, std::size_t most, const std::string& what) {
@@ -180,8 +184,8 @@ StatusOr<NodeState> DecodeNodeState(const kinmocap_msgs_msg_dds__NodeState_& msg
     NodeDevice& device = out.devices.emplace_back();
     KINMOCAP_ASSIGN_OR_RETURN(device.serial,
                               GetName(in.serial, what + ": device " + std::to_string(d) + " serial"));
-    device.sync_in = in.sync_in;
-    device.sync_out = in.sync_out;
+    device.sync_in = Flag(in.sync_in);
+    device.sync_out = Flag(in.sync_out);
     const std::string name = what + ": device " + device.serial + " metadata";
     if (in.info_json == nullptr) return InvalidArgumentError(name + ": missing");
     KINMOCAP_ASSIGN_OR_RETURN(const DeviceSidecar sidecar, ParseDeviceSidecar(in.info_json, name));
@@ -248,7 +252,7 @@ StatusOr<NodeHealth> DecodeNodeHealth(const kinmocap_msgs_msg_dds__NodeHealth_& 
       return InvalidArgumentError(what + ": device " + h.serial +
                                   ": fps or tracker latency not a number >= 0");
     }
-    h.connected = in.connected;
+    h.connected = Flag(in.connected);
     h.fps = in.fps;
     h.tracker_latency_ms = in.tracker_latency_ms;
     h.tracker_dropped = in.tracker_dropped;
@@ -412,7 +416,7 @@ StatusOr<FusedFrame> DecodeFusedFrame(const kinmocap_msgs_msg_dds__FusedFrame_& 
       joint.confidence = static_cast<Confidence>(i.confidence);
       joint.sigma_mm = i.sigma_mm;
       joint.contributing_devices = i.contributing_devices;
-      joint.predicted = i.predicted;
+      joint.predicted = Flag(i.predicted);
     }
   }
   return out;
