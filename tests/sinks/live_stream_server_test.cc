@@ -5,6 +5,7 @@
 
 #include "kinmocap/sinks/http_server.h"
 
+#include <atomic>
 #include <boost/asio/connect.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/beast/core.hpp>
@@ -273,15 +274,22 @@ TEST_F(LiveStreamServerTest, ASlowClientDropsItsOwnOldestFramesOnly) {
   ASSERT_TRUE(slow.ReadType("hello"));
   ASSERT_TRUE(fast.ReadType("hello"));
   WaitForClients(2);
-  // ~12 kB per frame (5 bodies); 2000 frames over ~2 s: far more than the slow client's socket buffers hold.
+  // ~12 kB per frame (5 bodies); 2000 frames: far more than the slow client's socket buffers hold.
+  // The producer never runs more than kWindow frames ahead of the fast client (fewer than its queue
+  // holds), so the fast client loses nothing however slow this machine or a sanitizer makes the
+  // server, while the slow client, which reads nothing until the end, must lose frames.
   constexpr int kFrames = 2000;
+  constexpr int kWindow = 4;
+  std::atomic<int> received{0};
+  std::atomic<bool> reader_done{false};
   std::thread producer([&] {
-    for (int k = 0; k < kFrames; ++k) {
+    for (int k = 0; k < kFrames && !reader_done; ++k) {
+      while (k - received.load() > kWindow && !reader_done) {
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+      }
       stream_->Offer(FrameWithBody(k, 1, 5));
-      std::this_thread::sleep_for(std::chrono::microseconds(1000));
     }
   });
-  int received = 0;
   std::int64_t last_seq = 0, gaps = 0;
   while (received < kFrames) {
     const std::optional<nlohmann::json> frame = fast.Read();
@@ -291,8 +299,9 @@ TEST_F(LiveStreamServerTest, ASlowClientDropsItsOwnOldestFramesOnly) {
     last_seq = seq;
     ++received;
   }
+  reader_done = true;
   producer.join();
-  EXPECT_EQ(received, kFrames);
+  EXPECT_EQ(received.load(), kFrames);
   EXPECT_EQ(gaps, 0);
   const LiveSinkStats stats = stream_->Stats();
   EXPECT_GT(stats.dropped, 0);  // the slow client's
