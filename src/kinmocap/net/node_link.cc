@@ -1,6 +1,7 @@
 #include "kinmocap/net/node_link.h"
 
 #include "kinmocap/model/live_frame.h"
+#include "kinmocap/net/dds_take.h"
 
 #include <unistd.h>
 
@@ -97,13 +98,12 @@ Status NodeLink::PublishState(const NodeState& state) {
   return Written(dds_write(state_writer_, &msg), "node state");
 }
 
-Status NodeLink::PublishFrame(const BodyFrameMessage& message) {
-  BodyFrameMessage copy = message;
-  copy.node = node_;
-  copy.publish_host_us = HostNowUs();
+Status NodeLink::PublishFrame(BodyFrameMessage message) {
+  message.node = node_;
+  message.publish_host_us = HostNowUs();
   BodyFrameStorage storage;
   kinmocap_msgs_msg_dds__BodyFrame_ msg{};
-  EncodeBodyFrame(copy, &storage, &msg);
+  EncodeBodyFrame(message, &storage, &msg);
   return Written(dds_write(frame_writer_, &msg), "body frame");
 }
 
@@ -115,24 +115,18 @@ Status NodeLink::PublishImu(const std::string& serial, const std::vector<LiveImu
 }
 
 void NodeLink::TakeClock() {
-  for (;;) {
-    void* samples[1] = {nullptr};
-    dds_sample_info_t info[1];
-    const dds_return_t n = dds_take(clock_reader_, samples, info, 1, 1);
-    if (n <= 0) return;
+  internal::TakeAll(clock_reader_, [&](void* sample, const dds_sample_info_t& info) {
     const std::int64_t received = HostNowUs();
-    if (info[0].valid_data) {
-      const auto& msg = *static_cast<const kinmocap_msgs_msg_dds__Clock_*>(samples[0]);
-      if (msg.version == kRigMessageVersion && msg.server_host_us > 0) {
-        std::lock_guard<std::mutex> lock(probe_mutex_);
-        probe_server_us_ = msg.server_host_us;
-        probe_received_us_ = received;
-      } else {
-        ++bad_messages_;
-      }
+    if (!info.valid_data) return;
+    const auto& msg = *static_cast<const kinmocap_msgs_msg_dds__Clock_*>(sample);
+    if (msg.version == kRigMessageVersion && msg.server_host_us > 0) {
+      std::lock_guard<std::mutex> lock(probe_mutex_);
+      probe_server_us_ = msg.server_host_us;
+      probe_received_us_ = received;
+    } else {
+      ++bad_messages_;
     }
-    dds_return_loan(clock_reader_, samples, n);
-  }
+  });
 }
 
 Status NodeLink::PublishHealth(const NodeHealth& health) {
@@ -153,22 +147,16 @@ Status NodeLink::PublishHealth(const NodeHealth& health) {
 
 std::optional<ChainControl> NodeLink::TakeControl() {
   std::optional<ChainControl> newest;
-  for (;;) {
-    void* samples[1] = {nullptr};
-    dds_sample_info_t info[1];
-    const dds_return_t n = dds_take(control_reader_, samples, info, 1, 1);
-    if (n <= 0) break;
-    if (info[0].valid_data) {
-      StatusOr<ChainControl> control =
-          DecodeChainControl(*static_cast<const kinmocap_msgs_msg_dds__Control_*>(samples[0]));
-      if (control.ok()) {
-        newest = std::move(*control);
-      } else {
-        ++bad_messages_;
-      }
+  internal::TakeAll(control_reader_, [&](void* sample, const dds_sample_info_t& info) {
+    if (!info.valid_data) return;
+    StatusOr<ChainControl> control =
+        DecodeChainControl(*static_cast<const kinmocap_msgs_msg_dds__Control_*>(sample));
+    if (control.ok()) {
+      newest = std::move(*control);
+    } else {
+      ++bad_messages_;
     }
-    dds_return_loan(control_reader_, samples, n);
-  }
+  });
   return newest;
 }
 

@@ -47,8 +47,8 @@ class NodeLink {
   // New for every run of a node (host clock and process id): the server tells a restarted node apart.
   std::int64_t boot_id() const { return boot_id_; }
 
-  Status PublishState(const NodeState& state);  // state.node / boot_id are set here
-  Status PublishFrame(const BodyFrameMessage& message);
+  Status PublishState(const NodeState& state);    // state.node / boot_id are set here
+  Status PublishFrame(BodyFrameMessage message);  // by value: the caller moves its frame in
   Status PublishImu(const std::string& serial, const std::vector<LiveImuSample>& samples);
   // With the answer to the newest clock probe (health.echo_* are set here).
   Status PublishHealth(const NodeHealth& health);

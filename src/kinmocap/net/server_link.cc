@@ -1,6 +1,7 @@
 #include "kinmocap/net/server_link.h"
 
 #include "kinmocap/model/live_frame.h"
+#include "kinmocap/net/dds_take.h"
 
 #include <cstring>
 #include <unistd.h>
@@ -18,22 +19,6 @@ StatusOr<dds_entity_t> MakeReader(DdsParticipant& dds,
   dds_delete_qos(qos);
   if (reader < 0) return InternalError(std::string("DDS reader of ") + name + ": " + DdsError(reader));
   return reader;
-}
-
-// Takes up to `batch` samples at a time from `reader` and hands each (with its info) to `use`, until none
-// is left.
-template <typename Use>
-void TakeAll(dds_entity_t reader, Use use) {
-  constexpr std::size_t kBatch = 32;
-  for (;;) {
-    void* samples[kBatch] = {};
-    dds_sample_info_t info[kBatch];
-    const dds_return_t n = dds_take(reader, samples, info, kBatch, kBatch);
-    if (n <= 0) return;
-    for (dds_return_t i = 0; i < n; ++i) use(samples[i], info[i]);
-    dds_return_loan(reader, samples, n);
-    if (static_cast<std::size_t>(n) < kBatch) return;
-  }
 }
 
 }  // namespace
@@ -122,7 +107,7 @@ void ServerLink::Poll(std::chrono::milliseconds timeout, Received* out) {
 }
 
 void ServerLink::TakeStates(Received* out) {
-  TakeAll(state_reader_, [&](void* sample, const dds_sample_info_t& info) {
+  internal::TakeAll(state_reader_, [&](void* sample, const dds_sample_info_t& info) {
     const auto& msg = *static_cast<const kinmocap_msgs_msg_dds__NodeState_*>(sample);
     if (!info.valid_data) {
       if (info.instance_state != DDS_IST_ALIVE) {
@@ -144,7 +129,7 @@ void ServerLink::TakeStates(Received* out) {
 }
 
 void ServerLink::TakeFrames(Received* out) {
-  TakeAll(frame_reader_, [&](void* sample, const dds_sample_info_t& info) {
+  internal::TakeAll(frame_reader_, [&](void* sample, const dds_sample_info_t& info) {
     if (!info.valid_data) return;
     StatusOr<BodyFrameMessage> frame =
         DecodeBodyFrame(*static_cast<const kinmocap_msgs_msg_dds__BodyFrame_*>(sample));
@@ -159,7 +144,7 @@ void ServerLink::TakeFrames(Received* out) {
 }
 
 void ServerLink::TakeImu(Received* out) {
-  TakeAll(imu_reader_, [&](void* sample, const dds_sample_info_t& info) {
+  internal::TakeAll(imu_reader_, [&](void* sample, const dds_sample_info_t& info) {
     if (!info.valid_data) return;
     std::string serial;
     StatusOr<std::vector<LiveImuSample>> samples =
@@ -175,7 +160,7 @@ void ServerLink::TakeImu(Received* out) {
 }
 
 void ServerLink::TakeHealth(Received* out) {
-  TakeAll(health_reader_, [&](void* sample, const dds_sample_info_t& info) {
+  internal::TakeAll(health_reader_, [&](void* sample, const dds_sample_info_t& info) {
     if (!info.valid_data) return;
     StatusOr<NodeHealth> health =
         DecodeNodeHealth(*static_cast<const kinmocap_msgs_msg_dds__NodeHealth_*>(sample));

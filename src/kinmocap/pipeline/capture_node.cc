@@ -108,18 +108,19 @@ StatusOr<CaptureNodeResult> RunCaptureNode(LiveRig* rig,
     }
     progress(p);
   };
+  const auto publish_frame = [&](LiveBodyFrame&& frame) {
+    const std::size_t d = static_cast<std::size_t>(frame.frame.device_index);
+    if (d >= devices.size()) return;
+    BodyFrameMessage message;
+    message.serial = devices[d].serial;
+    message.frame = std::move(frame);
+    publish_error(link->PublishFrame(std::move(message)));
+    ++published[d];
+    ++result.frames;
+  };
   const auto drain = [&](bool flush_imu) {
     LiveBodyFrame frame;
-    while (rig->frames().TryPop(&frame)) {
-      const std::size_t d = static_cast<std::size_t>(frame.frame.device_index);
-      if (d >= devices.size()) continue;
-      BodyFrameMessage message;
-      message.serial = devices[d].serial;
-      message.frame = std::move(frame);
-      publish_error(link->PublishFrame(message));
-      ++published[d];
-      ++result.frames;
-    }
+    while (rig->frames().TryPop(&frame)) publish_frame(std::move(frame));
     LiveImuSample sample;
     while (rig->imu().TryPop(&sample)) {
       const std::size_t d = static_cast<std::size_t>(sample.device_index);
@@ -172,17 +173,7 @@ StatusOr<CaptureNodeResult> RunCaptureNode(LiveRig* rig,
     // Capturing: wait for the next frame (at most 10 ms, for the IMU batches and the clock).
     LiveBodyFrame frame;
     const PopResult popped = rig->frames().Pop(&frame, std::chrono::milliseconds(10));
-    if (popped == PopResult::kItem) {
-      const std::size_t d = static_cast<std::size_t>(frame.frame.device_index);
-      if (d < devices.size()) {
-        BodyFrameMessage message;
-        message.serial = devices[d].serial;
-        message.frame = std::move(frame);
-        publish_error(link->PublishFrame(message));
-        ++published[d];
-        ++result.frames;
-      }
-    }
+    if (popped == PopResult::kItem) publish_frame(std::move(frame));
     drain(false);
     if (popped == PopResult::kClosed) {
       result.stop_reason = "the rig stopped";
