@@ -56,6 +56,8 @@ pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)  # OSC over UDP for the 
 # Eclipse Cyclone DDS (C API, and its idlc for the message types) for the capture nodes and the fusion server
 # (src/kinmocap/net); Debian 12: 0.10.2.
 find_package(CycloneDDS 0.10 REQUIRED)
+# OpenSSL's libcrypto makes the keys of a secure rig (net/rig_keys.h, `kinmocap rig-keys`); Debian 12: 3.0.
+find_package(OpenSSL 3 REQUIRED COMPONENTS Crypto)
 
 if(TESTS_ENABLED)
   find_package(GTest REQUIRED)
@@ -131,7 +133,7 @@ string(STRIP "${KINMOCAP_PC_LIBS}" KINMOCAP_PC_LIBS)
 # CeresTargets.cmake), then FFmpeg as pkg-config gives it for shared linking (FFMPEG_LDFLAGS, without the
 # compiler's own library directories), then liblo (the VMC sender) the same way.
 set(KINMOCAP_PC_LIBS_PRIVATE
-    "-lceres -lglog -lgflags -lspqr -lcholmod -lcxsparse -llapack -lblas -lf77blas -latlas -pthread -lddsc")
+    "-lceres -lglog -lgflags -lspqr -lcholmod -lcxsparse -llapack -lblas -lf77blas -latlas -pthread -lddsc -lcrypto")
 foreach(flag IN LISTS FFMPEG_LDFLAGS LIBLO_LDFLAGS)
   if(flag MATCHES "^-L(.*)$" AND CMAKE_MATCH_1 IN_LIST CMAKE_CXX_IMPLICIT_LINK_DIRECTORIES)
     continue()

@@ -4,6 +4,7 @@
 # `kinmocap serve` fusing them for SECONDS. Bounded in count (at most 9 devices: one sync chain) and in time.
 # Prints the server's summary, its CPU share and its memory over the run (resident set, sampled every second:
 # first quarter against the end, for "memory flat"), and the sets that did not have every device.
+# SECURE=1: the same with DDS Security (keys by `kinmocap rig-keys`; every node and the server --keys).
 #   benchmarks/distributed_load.sh build-release/apps/kinmocap/kinmocap [NODES] [DEVICES_PER_NODE] [SECONDS]
 set -euo pipefail
 kinmocap="$1"
@@ -22,15 +23,23 @@ rig="load$$"
 "$kinmocap" --quiet simulate --preset calibration_walk --devices "$devices" --out "$work/walk" > /dev/null
 "$kinmocap" --quiet calibrate "$work/walk" --out "$work/rig.json" > /dev/null
 length=$((seconds + 30))
+node_keys=() server_keys=()
+if [ "${SECURE:-0}" = "1" ]; then
+  names=""
+  for ((n = 0; n < nodes; n++)); do names+="${names:+,}n$n"; done
+  "$kinmocap" --quiet rig-keys --rig "$rig" --out "$work/keys" --nodes "$names" > /dev/null
+  node_keys=(--keys "$work/keys") server_keys=(--keys "$work/keys")
+  echo "DDS Security on (keys for $names and server)"
+fi
 for ((n = 0; n < nodes; n++)); do
   list=""
   for ((k = 0; k < per_node; k++)); do list+="${list:+,}$((n * per_node + k))"; done
   "$kinmocap" --quiet node --rig "$rig" --name "n$n" --simulated-rig two_people --devices "$devices" \
-    --node-devices "$list" --standin-chain "$work/chain" --duration "$length" > "$work/n$n.out" 2>&1 &
+    --node-devices "$list" --standin-chain "$work/chain" --duration "$length" "${node_keys[@]}" > "$work/n$n.out" 2>&1 &
   pids+=($!)
 done
 "$kinmocap" --quiet serve --rig "$rig" --calib "$work/rig.json" --out "$work/load.kmsession" --duration "$seconds" \
-  --wait 120 > "$work/serve.out" 2>&1 &
+  --wait 120 "${server_keys[@]}" > "$work/serve.out" 2>&1 &
 server=$!
 pids+=("$server")
 ticks=$(getconf CLK_TCK)

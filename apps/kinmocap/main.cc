@@ -143,9 +143,22 @@ void AddDdsFlags(CLI::App* command, kinmocap::DdsCommandOptions* o) {
   command->add_option(
       "--interface",
       o->interface_name,
-      "Expose DDS on this network interface (default: loopback only). Needs DDS Security, which "
-      "this version does not have yet: refused (docs/live.md \"Security\")");
-  command->add_flag("--secure", o->secure, "DDS Security (not in this version: refused)");
+      "Expose DDS on this network interface, e.g. eth0 (default: loopback only; discovery by "
+      "multicast there). Needs DDS Security: --secure --keys DIR (docs/live.md \"Security\")");
+  command->add_flag("--secure",
+                    o->secure,
+                    "DDS Security (authentication by the rig's CA, encrypted payloads, access control per "
+                    "topic), on loopback too; needs --keys");
+  command
+      ->add_option("--keys",
+                   o->keys,
+                   "The rig's keys folder, made by `kinmocap rig-keys` (on this PC: its public files and "
+                   "this participant's folder); turns on --secure")
+      ->type_name("DIR");
+  command->add_option(
+      "--identity",
+      o->identity,
+      "This participant's identity in --keys (default: the node's --name; for serve: server)");
 }
 
 }  // namespace
@@ -619,8 +632,8 @@ int main(int argc, char** argv) {
       "One PC's devices as a capture node of a rig spread over several PCs: the live rig of `capture` (each "
       "device with its body tracker), published on DDS (Eclipse Cyclone DDS) for `kinmocap serve`, which "
       "starts "
-      "the chain (this node's subordinates before the master's node) and fuses. Loopback only in this "
-      "version. "
+      "the chain (this node's subordinates before the master's node) and fuses. Loopback only unless "
+      "--interface (with --secure). "
       "Without hardware, three nodes of one simulated rig on this PC:\n"
       "  kinmocap node --rig lab --name pc0 --simulated-rig walk --node-devices 0 --standin-chain "
       "/tmp/lab.chain\n"
@@ -692,6 +705,37 @@ int main(int argc, char** argv) {
                   serve_options.no_dds_output,
                   "Do not publish the fused bodies on rt/kinmocap/<rig>/fused");
   kinmocap::internal::AddStreamOptions(serve, &serve_options.streams);
+
+  // rig-keys
+  kinmocap::RigKeysCommandOptions rig_keys_options;
+  CLI::App* rig_keys = app.add_subcommand(
+      "rig-keys",
+      "Make the keys of a secure rig (`node` / `serve` --secure --keys DIR): two CAs (identities, "
+      "permissions), a certificate and signed permissions per node, server and reader, and the signed "
+      "governance (DDS Security 1.1; docs/live.md \"Certificates\"). Example:\n"
+      "  kinmocap rig-keys --rig lab --out lab-keys --nodes pc1,pc2,pc3 --readers viewer");
+  rig_keys->add_option("--rig", rig_keys_options.rig, "The rig's name (as --rig of node and serve)")
+      ->required();
+  rig_keys->add_option("--out", rig_keys_options.out, "The keys folder to create (never overwritten)")
+      ->required()
+      ->type_name("DIR");
+  rig_keys
+      ->add_option("--nodes",
+                   rig_keys_options.nodes,
+                   "The capture nodes' identities (their `node --name`), e.g. pc1,pc2,pc3")
+      ->required()
+      ->delimiter(',');
+  rig_keys->add_option("--server", rig_keys_options.server, "The fusion server's identity")
+      ->capture_default_str();
+  rig_keys
+      ->add_option("--readers",
+                   rig_keys_options.readers,
+                   "Identities that may only read the fused bodies (a viewer, a ROS 2 bridge), e.g. viewer")
+      ->delimiter(',');
+  rig_keys->add_option("--days", rig_keys_options.days, "How long the identities are valid, days")
+      ->capture_default_str();
+  rig_keys->add_option("--ca-days", rig_keys_options.ca_days, "How long the CAs are valid, days")
+      ->capture_default_str();
 
   // replay
   kinmocap::ReplayCommandOptions replay_options;
@@ -1004,6 +1048,7 @@ int main(int argc, char** argv) {
       for (int i = 0; i < argc; ++i) serve_options.command_line += (i > 0 ? " " : "") + std::string(argv[i]);
       return Finish(kinmocap::RunServeImpl(serve_options, std::cout));
     }
+    if (*rig_keys) return Finish(kinmocap::RunRigKeysImpl(rig_keys_options, std::cout));
     if (*replay) return Finish(kinmocap::RunReplayImpl(replay_options, std::cout));
     if (*track) return Finish(kinmocap::RunTrackImpl(track_options, std::cout));
     if (*overlay) return Finish(kinmocap::RunOverlayImpl(overlay_options, std::cout));

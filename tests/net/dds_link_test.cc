@@ -53,14 +53,79 @@ TEST(DdsLinkTest, OptionsAreChecked) {
   StatusOr<std::unique_ptr<DdsParticipant>> exposed = DdsParticipant::Create(options);
   ASSERT_FALSE(exposed.ok());
   EXPECT_NE(exposed.status().message().find("needs DDS Security"), std::string::npos);
+  options.network_interface = "lo";  // loopback by its name: no security needed
+  EXPECT_NE(CycloneConfigXml(options).find("<Peers><Peer address=\"127.0.0.1\"/></Peers>"),
+            std::string::npos);
   options.network_interface.clear();
-  options.secure = true;
-  EXPECT_FALSE(DdsParticipant::Create(options).ok());
+  options.secure = true;  // without keys
+  StatusOr<std::unique_ptr<DdsParticipant>> keyless = DdsParticipant::Create(options);
+  ASSERT_FALSE(keyless.ok());
+  EXPECT_NE(keyless.status().message().find("needs the rig's keys folder"), std::string::npos);
+  options.keys = "/nonexistent";
+  options.identity = "pc1";
+  StatusOr<std::unique_ptr<DdsParticipant>> no_keys = DdsParticipant::Create(options);
+  ASSERT_FALSE(no_keys.ok());
+  EXPECT_NE(no_keys.status().message().find("/nonexistent/identity_ca.pem: the rig's identity CA is missing"),
+            std::string::npos)
+      << no_keys.status().message();
   EXPECT_EQ(RigTopicName("lab", "fused"), "rt/kinmocap/lab/fused");
   const std::string xml = CycloneConfigXml(DdsOptions());
   EXPECT_NE(xml.find("<NetworkInterface name=\"lo\"/>"), std::string::npos);
   EXPECT_NE(xml.find("<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex>"), std::string::npos);
   EXPECT_FALSE(NodeLink::Create(DdsOptions(), "bad name").ok());
+}
+
+// The QoS of docs/live.md "DDS topics and QoS", read back from the QoS objects.
+TEST(DdsLinkTest, TopicQosAsDocumented) {
+  struct Row {
+    TopicKind kind;
+    dds_reliability_kind_t reliability;
+    dds_durability_kind_t durability;
+    int32_t depth;
+  };
+  const Row rows[] = {
+      {TopicKind::kNodeState, DDS_RELIABILITY_RELIABLE, DDS_DURABILITY_TRANSIENT_LOCAL, 1},
+      {TopicKind::kControl, DDS_RELIABILITY_RELIABLE, DDS_DURABILITY_TRANSIENT_LOCAL, 1},
+      {TopicKind::kBodyFrames, DDS_RELIABILITY_RELIABLE, DDS_DURABILITY_VOLATILE, 64},
+      {TopicKind::kImu, DDS_RELIABILITY_BEST_EFFORT, DDS_DURABILITY_VOLATILE, 8},
+      {TopicKind::kHealth, DDS_RELIABILITY_RELIABLE, DDS_DURABILITY_VOLATILE, 4},
+      {TopicKind::kClock, DDS_RELIABILITY_BEST_EFFORT, DDS_DURABILITY_VOLATILE, 1},
+      {TopicKind::kFused, DDS_RELIABILITY_RELIABLE, DDS_DURABILITY_VOLATILE, 32},
+  };
+  for (const Row& row : rows) {
+    dds_qos_t* qos = TopicQos(row.kind);
+    dds_reliability_kind_t reliability{};
+    dds_duration_t blocking = 0;
+    dds_durability_kind_t durability{};
+    dds_history_kind_t history{};
+    int32_t depth = 0;
+    ASSERT_TRUE(dds_qget_reliability(qos, &reliability, &blocking));
+    ASSERT_TRUE(dds_qget_durability(qos, &durability));
+    ASSERT_TRUE(dds_qget_history(qos, &history, &depth));
+    dds_delete_qos(qos);
+    const int k = static_cast<int>(row.kind);
+    EXPECT_EQ(reliability, row.reliability) << k;
+    EXPECT_EQ(durability, row.durability) << k;
+    EXPECT_EQ(history, DDS_HISTORY_KEEP_LAST) << k;
+    EXPECT_EQ(depth, row.depth) << k;
+  }
+}
+
+TEST(DdsLinkTest, AParticipantRefusedForItsDomainLeavesTheOthersWorking) {
+  DdsOptions options = TestOptions("r");
+  options.domain_id = 21;
+  StatusOr<std::unique_ptr<NodeLink>> first = NodeLink::Create(options, "pc1");
+  ASSERT_TRUE(first.ok()) << first.status().message();
+  DdsOptions other = options;
+  other.max_participants = 20;  // another configuration of the same domain in this process
+  EXPECT_FALSE(NodeLink::Create(other, "pc2").ok());
+  // The refused one did not release the domain the first one uses.
+  EXPECT_TRUE((*first)->PublishState(Waiting()).ok());
+  StatusOr<std::unique_ptr<ServerLink>> server = ServerLink::Create(options);
+  ASSERT_TRUE(server.ok()) << server.status().message();
+  ServerLink::Received received;
+  EXPECT_TRUE(
+      PollUntil(server->get(), &received, [](const ServerLink::Received& r) { return !r.states.empty(); }));
 }
 
 TEST(DdsLinkTest, ALateServerGetsTheStateAndFramesFlow) {

@@ -10,6 +10,8 @@
  *       with confidence 9, one of message version 99, a node state whose device metadata is not JSON; prints
  *       "sent 3 bad messages"
  * Loopback only, as kinmocap (the same Cyclone settings: interface lo, no multicast, up to 40 participants).
+ * With $KINMOCAP_DDS_PEER_CONFIG naming a file, that file is the Cyclone XML configuration instead: how a
+ * test gives the peer a <Security> section (Cyclone's own way to configure DDS Security, not kinmocap's).
  */
 #include "kinmocap_msgs.h"
 
@@ -163,7 +165,18 @@ int main(int argc, char** argv) {
   const int fused = strcmp(argv[1], "fused") == 0;
   const int domain_arg = fused ? 4 : 3;
   const dds_domainid_t domain_id = argc > domain_arg ? (dds_domainid_t)atoi(argv[domain_arg]) : 0;
-  dds_entity_t domain = dds_create_domain(domain_id, kConfig);
+  const char* config = kConfig;
+  char config_text[16384];
+  const char* config_file = getenv("KINMOCAP_DDS_PEER_CONFIG");
+  if (config_file != NULL && config_file[0] != '\0') {
+    FILE* file = fopen(config_file, "rb");
+    if (file == NULL) return fprintf(stderr, "cannot read %s\n", config_file), 1;
+    const size_t size = fread(config_text, 1, sizeof(config_text) - 1, file);
+    fclose(file);
+    config_text[size] = '\0';
+    config = config_text;
+  }
+  dds_entity_t domain = dds_create_domain(domain_id, config);
   if (domain < 0) return fprintf(stderr, "domain: %s\n", dds_strretcode(domain)), 1;
   dds_entity_t participant = dds_create_participant(domain_id, NULL, NULL);
   if (participant < 0) return fprintf(stderr, "participant: %s\n", dds_strretcode(participant)), 1;

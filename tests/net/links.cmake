@@ -1,2 +1,3 @@
 # The DDS tests build bodies with the simulator's body model and read factory calibrations from the test data.
-list(APPEND KINMOCAP_TEST_EXTRA_LIBS kinmocap::sim Threads::Threads nlohmann_json::nlohmann_json)
+# rig_keys_test checks the keys with OpenSSL itself.
+list(APPEND KINMOCAP_TEST_EXTRA_LIBS kinmocap::sim Threads::Threads nlohmann_json::nlohmann_json OpenSSL::Crypto)

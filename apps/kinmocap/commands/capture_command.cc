@@ -194,24 +194,14 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   const SessionWriter::Stats stats = session->stats();
   out << "capture ended: " << result->stop_reason << "\n";
   const std::vector<LiveRig::DeviceHealth> health = rig->health();
-  for (std::size_t d = 0; d < devices.size(); ++d) {
-    out << "  " << devices[d].serial << ": " << result->sync.frames_per_device[d] << " frames";
-    if (d < health.size() && health[d].tracker_dropped > 0) {
-      out << ", " << health[d].tracker_dropped << " captures dropped (its tracker's queue was full)";
+  std::vector<std::string> notes(devices.size());
+  for (std::size_t d = 0; d < devices.size() && d < health.size(); ++d) {
+    if (health[d].tracker_dropped > 0) {
+      notes[d] =
+          std::to_string(health[d].tracker_dropped) + " captures dropped (its tracker's queue was full)";
     }
-    if (result->sync.late_per_device[d] > 0) out << ", " << result->sync.late_per_device[d] << " late";
-    if (result->sync.held_per_device[d] > 0)
-      out << ", " << result->sync.held_per_device[d] << " held while re-aligning its clock";
-    out << "\n";
   }
-  out << "  " << result->sets << " synchronized sets (" << result->sync.complete << " complete, "
-      << result->sync.passed << " without every device (a frame dropped, or a device away), "
-      << result->sync.timed_out << " timed out)\n";
-  if (calibration) {
-    out << "  " << result->fused << " fused frames; latency fusion added: p50 "
-        << Fixed(result->added_latency_p50_ms, 2) << " ms, p99 " << Fixed(result->added_latency_p99_ms, 2)
-        << " ms\n";
-  }
+  internal::PrintLiveSyncSummary(*result, devices, notes, calibration.has_value(), "fusion added", out);
   if (result->queue_dropped > 0)
     out << "  " << result->queue_dropped << " frames dropped: the pipeline fell behind\n";
   out << "  " << result->imu_samples << " IMU samples, " << result->events << " events\n";

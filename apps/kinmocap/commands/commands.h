@@ -189,10 +189,24 @@ Status RunCaptureImpl(const CaptureCommandOptions& options, std::ostream& out);
 struct DdsCommandOptions {
   std::string rig = "rig";     // the rig's name: topics rt/kinmocap/<rig>/...
   int domain = 0;              // DDS domain id
-  std::string interface_name;  // --interface: beyond loopback (needs DDS Security: refused in this version)
-  bool secure = false;         // --secure: DDS Security (refused in this version)
-  double lease_s = 0.5;        // how long a silent node counts as alive
+  std::string interface_name;  // --interface: beyond loopback (needs DDS Security)
+  bool secure = false;         // --secure: DDS Security (needs --keys)
+  std::filesystem::path keys;  // --keys: the rig's keys folder (kinmocap rig-keys); turns security on
+  std::string identity;  // --identity: this participant's identity in it (default: node name / "server")
+  double lease_s = 0.5;  // how long a silent node counts as alive
 };
+
+// `kinmocap rig-keys`: the CAs, certificates and signed documents of a secure rig (net/rig_keys.h).
+struct RigKeysCommandOptions {
+  std::string rig;
+  std::filesystem::path out;  // the keys folder to create (never overwritten)
+  std::vector<std::string> nodes;
+  std::string server = "server";
+  std::vector<std::string> readers;
+  int days = 365;      // identities' validity
+  int ca_days = 3650;  // the CAs' validity
+};
+Status RunRigKeysImpl(const RigKeysCommandOptions& options, std::ostream& out);
 
 struct NodeCommandOptions {
   CaptureCommandOptions rig;  // the devices' flags, as `capture` has them (--out, --calib unused)

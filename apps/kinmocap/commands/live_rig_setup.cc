@@ -86,14 +86,62 @@ StatusOr<StandinRig> SimulatedStandinRig(const CaptureCommandOptions& command, d
 
 }  // namespace
 
-DdsOptions DdsOptionsOf(const DdsCommandOptions& command) {
+StatusOr<DdsOptions> DdsOptionsOf(const DdsCommandOptions& command, const std::string& default_identity) {
   DdsOptions options;
   options.rig = command.rig;
   options.domain_id = command.domain;
   options.network_interface = command.interface_name;
-  options.secure = command.secure;
+  options.secure = command.secure || !command.keys.empty();
+  options.keys = command.keys.string();
+  options.identity = command.identity.empty() ? default_identity : command.identity;
   options.lease_s = command.lease_s;
+  if (options.secure && command.keys.empty()) {
+    return InvalidArgumentError(
+        "--secure needs --keys DIR, the rig's keys (made by: kinmocap rig-keys --rig " + command.rig +
+        " --out DIR --nodes ...)");
+  }
+  if (!command.identity.empty() && command.keys.empty()) {
+    return InvalidArgumentError("--identity names an identity in the rig's keys: it needs --keys DIR");
+  }
+  if (!options.secure && !options.network_interface.empty() && options.network_interface != "lo") {
+    return InvalidArgumentError("--interface " + options.network_interface +
+                                " exposes DDS beyond this PC: that needs DDS Security (--secure --keys DIR, "
+                                "docs/live.md \"Security\")");
+  }
   return options;
+}
+
+void PrintLiveSyncSummary(const LiveCaptureResult& result,
+                          const std::vector<DeviceInfo>& devices,
+                          const std::vector<std::string>& device_notes,
+                          bool fused,
+                          const std::string& latency_what,
+                          std::ostream& out) {
+  for (std::size_t d = 0; d < devices.size(); ++d) {
+    out << "  " << devices[d].serial << ": " << result.sync.frames_per_device[d] << " frames";
+    if (d < device_notes.size() && !device_notes[d].empty()) out << ", " << device_notes[d];
+    if (result.sync.late_per_device[d] > 0) out << ", " << result.sync.late_per_device[d] << " late";
+    if (result.sync.held_per_device[d] > 0)
+      out << ", " << result.sync.held_per_device[d] << " held while re-aligning its clock";
+    out << "\n";
+  }
+  out << "  " << result.sets << " synchronized sets (" << result.sync.complete << " complete, "
+      << result.sync.passed << " without every device (a frame dropped, or a device away), "
+      << result.sync.timed_out << " timed out)\n";
+  if (fused) {
+    out << "  " << result.fused << " fused frames; latency " << latency_what << ": p50 "
+        << Fixed(result.added_latency_p50_ms, 2) << " ms, p99 " << Fixed(result.added_latency_p99_ms, 2)
+        << " ms\n";
+  }
+}
+
+std::string DdsTransportText(const DdsOptions& options) {
+  std::string text = options.network_interface.empty() || options.network_interface == "lo"
+                         ? "loopback only"
+                         : "interface " + options.network_interface;
+  text += options.secure ? ", DDS Security as '" + options.identity + "' (keys " + options.keys + ")"
+                         : ", open (no DDS Security)";
+  return text;
 }
 
 StatusOr<LiveRigOptions> LiveRigOptionsOf(const CaptureCommandOptions& command) {

@@ -3,7 +3,8 @@
 // What `capture` and `node` share to open the live rig: the rig options from
 // the command's flags, the SDK libraries (the real ones, or kinmocap's stand-ins
 // playing a simulated rig: the whole rig, or the devices one node holds of it),
-// and the progress block on the terminal. Internal to the CLI.
+// the progress block on the terminal, and (with `serve`) the DDS flags and the
+// end summary. Internal to the CLI.
 //
 // Example:
 //   KINMOCAP_ASSIGN_OR_RETURN(LiveRigOptions options, LiveRigOptionsOf(command));
@@ -15,6 +16,7 @@
 #include "kinmocap/device/k4abt_library.h"
 #include "kinmocap/device/live_rig.h"
 #include "kinmocap/net/dds_participant.h"
+#include "kinmocap/pipeline/live_capture.h"
 #include "kinmocap/util/status.h"
 
 #include "commands/commands.h"
@@ -28,8 +30,21 @@
 
 namespace kinmocap::internal {
 
-// The DDS options of `node` / `serve` (--rig, --domain, --interface, --secure, --lease).
-DdsOptions DdsOptionsOf(const DdsCommandOptions& command);
+// The DDS options of `node` / `serve` (--rig, --domain, --interface, --secure, --keys, --identity, --lease);
+// `default_identity`: the identity without --identity. Errors in the flags' terms.
+StatusOr<DdsOptions> DdsOptionsOf(const DdsCommandOptions& command, const std::string& default_identity);
+// The end summary `capture` and `serve` share: per device its frames (with `device_notes[d]` when not
+// empty), late and held ones; the sets; with `fused` the fused frames and their latency (`latency_what`:
+// from where it is measured).
+void PrintLiveSyncSummary(const LiveCaptureResult& result,
+                          const std::vector<DeviceInfo>& devices,
+                          const std::vector<std::string>& device_notes,
+                          bool fused,
+                          const std::string& latency_what,
+                          std::ostream& out);
+
+// "loopback only, open" / "interface eth0, DDS Security as 'pc1' (keys/)": for the start line.
+std::string DdsTransportText(const DdsOptions& options);
 
 // The rig options of the command's flags (depth mode, colour, fps, delays, exposure, tracker, IMU), checked.
 StatusOr<LiveRigOptions> LiveRigOptionsOf(const CaptureCommandOptions& command);

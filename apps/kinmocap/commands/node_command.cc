@@ -48,7 +48,8 @@ Status RunNodeImpl(const NodeCommandOptions& command, std::ostream& out) {
     if (command.simulated_length_s != 0)
       return InvalidArgumentError("--simulated-length needs --simulated-rig");
   }
-  const DdsOptions dds = internal::DdsOptionsOf(command.dds);
+  const std::string name = command.name.empty() ? HostNodeName() : command.name;
+  KINMOCAP_ASSIGN_OR_RETURN(const DdsOptions dds, internal::DdsOptionsOf(command.dds, name));
   KINMOCAP_RETURN_IF_ERROR(internal::Guard("node", [&] {
     dds.Check();
     return Status::Ok();
@@ -64,10 +65,9 @@ Status RunNodeImpl(const NodeCommandOptions& command, std::ostream& out) {
           rig_command, command.node_devices, command.standin_chain, out, command.simulated_length_s));
   KINMOCAP_ASSIGN_OR_RETURN(const std::vector<ConnectedDevice> jacks, ListConnectedDevices(*sdk->k4a));
   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<LiveRig> rig, LiveRig::Open(sdk->k4a, sdk->k4abt, rig_options));
-  const std::string name = command.name.empty() ? HostNodeName() : command.name;
   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<NodeLink> link, NodeLink::Create(dds, name));
-  out << "node " << name << " of rig " << dds.rig << ": DDS domain " << dds.domain_id
-      << ", loopback only, topics " << RigTopicName(dds.rig, "...") << "\n";
+  out << "node " << name << " of rig " << dds.rig << ": DDS domain " << dds.domain_id << ", "
+      << internal::DdsTransportText(dds) << ", topics " << RigTopicName(dds.rig, "...") << "\n";
   for (const DeviceInfo& info : rig->devices()) {
     out << "  " << info.serial << "  " << DeviceRoleName(info.role) << " (from its sync jacks)\n";
   }

@@ -60,7 +60,7 @@ Status RunServeImpl(const ServeCommandOptions& command, std::ostream& out) {
   if (command.streams.any() && !calibration) {
     return InvalidArgumentError("--serve / --vmc stream the fused skeletons: they need --calib");
   }
-  const DdsOptions dds = internal::DdsOptionsOf(command.dds);
+  KINMOCAP_ASSIGN_OR_RETURN(const DdsOptions dds, internal::DdsOptionsOf(command.dds, "server"));
   RigServerOptions server_options;
   server_options.wait_for_nodes_s = command.wait_s;
   if (const auto scheme = DelaySchemeFromName(command.delay_scheme)) {
@@ -75,7 +75,8 @@ Status RunServeImpl(const ServeCommandOptions& command, std::ostream& out) {
     return Status::Ok();
   }));
   KINMOCAP_ASSIGN_OR_RETURN(std::unique_ptr<ServerLink> link, ServerLink::Create(dds));
-  out << "server of rig " << dds.rig << ": DDS domain " << dds.domain_id << ", loopback only; waiting for "
+  out << "server of rig " << dds.rig << ": DDS domain " << dds.domain_id << ", "
+      << internal::DdsTransportText(dds) << "; waiting for "
       << (calibration ? std::to_string(serials.size()) + " devices of " + command.calib.string()
                       : std::to_string(command.devices) + " devices")
       << "\n"
@@ -176,21 +177,8 @@ Status RunServeImpl(const ServeCommandOptions& command, std::ostream& out) {
   }
   KINMOCAP_RETURN_IF_ERROR(session->Finish("complete"));
   out << "serve ended: " << result->stop_reason << "\n";
-  for (std::size_t d = 0; d < devices.size(); ++d) {
-    out << "  " << devices[d].serial << ": " << result->sync.frames_per_device[d] << " frames";
-    if (result->sync.late_per_device[d] > 0) out << ", " << result->sync.late_per_device[d] << " late";
-    if (result->sync.held_per_device[d] > 0)
-      out << ", " << result->sync.held_per_device[d] << " held while re-aligning its clock";
-    out << "\n";
-  }
-  out << "  " << result->sets << " synchronized sets (" << result->sync.complete << " complete, "
-      << result->sync.passed << " without every device, " << result->sync.timed_out << " timed out)\n";
-  if (calibration) {
-    out << "  " << result->fused
-        << " fused frames; latency from the last device's frame published to fused: p50 "
-        << Fixed(result->added_latency_p50_ms, 2) << " ms, p99 " << Fixed(result->added_latency_p99_ms, 2)
-        << " ms\n";
-  }
+  internal::PrintLiveSyncSummary(
+      *result, devices, {}, calibration.has_value(), "from the last device's frame published to fused", out);
   for (const RigServer::NodeStats& n : server->node_stats()) {
     out << "  node " << n.node << ": " << n.frames << " frames";
     if (n.lost > 0) out << ", lost " << n.lost << "x, back " << n.rejoined << "x";

@@ -83,7 +83,9 @@ set_tests_properties(cli/capture_test PROPERTIES LABELS "INTEGRATION;LIVE" TIMEO
 
 # A rig over several PCs (`kinmocap node` x 3, `kinmocap serve`, an independent DDS participant in C) as
 # processes on loopback, with a node killed and restarted, a node paused and the server restarted: about 2 min.
+# The secure run's C peer configures DDS Security by Cyclone's XML, naming the plugins' folder.
+get_filename_component(dds_security_dir "${KINMOCAP_DDS_SECURITY_AUTH_PLUGIN}" DIRECTORY)
 add_test(NAME cli/distributed_test
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/distributed_test.sh $<TARGET_FILE:kinmocap>
-                 $<TARGET_FILE:kinmocap_dds_peer>)
+                 $<TARGET_FILE:kinmocap_dds_peer> ${dds_security_dir})
 set_tests_properties(cli/distributed_test PROPERTIES LABELS "INTEGRATION;LIVE" TIMEOUT 600)

@@ -8,7 +8,10 @@
 # devices, takes the node back without a restart; the fused output equals the single-process live fusion of
 # the same sets (replay, bit for bit); the peer got every fused frame; bad messages are dropped and counted;
 # the server's session after kill -9 is intact and a new server picks the running chain up.
-# Usage: distributed_test.sh KINMOCAP DDS_PEER
+# Then a secure rig (DDS Security over loopback, keys by `kinmocap rig-keys`): a node whose certificate is of
+# another CA is refused, the secure rig fuses, a reader with the rig's certificate reads the fused topic and
+# an open participant reads nothing.
+# Usage: distributed_test.sh KINMOCAP DDS_PEER DDS_SECURITY_PLUGIN_DIR
 kinmocap="$1"
 peer="$2"
 source "$(dirname "$0")/cli_lib.sh"
@@ -182,4 +185,81 @@ for name in pc0 pc1; do
   wait_for "$work/$name.out" "node ended" 30 && pass "$name stopped on Ctrl-C: $(grep -Eo '[0-9]+ body frames' "$work/$name.out")" \
     || { fail "$name did not end"; tail -5 "$work/$name.out" "$work/$name.err"; }
 done
+wait "$pc0" "$pc1" "$pc2" 2> /dev/null
+
+# 3. A secure rig (DDS Security over loopback): the rig's keys; a node whose certificate is of another CA is
+# refused; the secure nodes and server fuse; a reader with the rig's certificate gets the fused frames, an
+# open participant nothing.
+rig="s$$"
+chain="$work/secure.chain"
+keys="$work/keys"
+expect_ok "rig-keys makes the rig's keys" "$kinmocap" rig-keys --rig "$rig" --out "$keys" --nodes pc0,pc1,pc2 --readers viewer
+modes="$(stat -c %a "$keys/pc1/identity.key" "$keys/ca/identity_ca.key" "$keys/ca/permissions_ca.key" "$keys/pc1" | tr '\n' ' ')"
+[ "$modes" = "600 600 600 700 " ] && pass "private keys 0600 in 0700 folders" || fail "key modes: $modes"
+openssl verify -CAfile "$keys/identity_ca.pem" "$keys/pc1/identity.pem" > /dev/null 2>&1 \
+  && pass "openssl verifies pc1's certificate against the rig's identity CA" || fail "openssl verify"
+openssl smime -verify -in "$keys/pc1/permissions.p7s" -CAfile "$keys/permissions_ca.pem" -text 2> /dev/null \
+  | grep -q "<topic>rt/kinmocap/$rig/body_frames</topic>" \
+  && pass "openssl verifies pc1's signed permissions (its topics)" || fail "openssl smime -verify of the permissions"
+expect_error "rig-keys never replaces keys" "never replaces keys" \
+  "$kinmocap" rig-keys --rig "$rig" --out "$keys" --nodes pc0
+expect_ok "keys of another CA" "$kinmocap" rig-keys --rig "$rig" --out "$work/other-keys" --nodes pc1
+expect_error "--secure needs --keys" "needs --keys" \
+  "$kinmocap" serve --rig "$rig" --devices 1 --secure --out "$work/x.kmsession"
+expect_error "keys of another rig" "not of rig 'other'" \
+  "$kinmocap" serve --rig other --devices 1 --keys "$keys" --out "$work/x.kmsession"
+expect_error "an identity the keys do not hold" "is missing" \
+  "$kinmocap" serve --rig "$rig" --devices 1 --keys "$keys" --identity pc9 --out "$work/x.kmsession"
+
+start_node pc0 0 40 --keys "$keys"; pc0=$last_pid
+start_node pc1 1 40 --keys "$work/other-keys"; bad1=$last_pid
+start_node pc2 2 40 --keys "$keys"; pc2=$last_pid
+wait_for "$work/pc1.out" "waiting for" 60 || fail "the node with the other CA's keys did not come up"
+"$kinmocap" serve --rig "$rig" --keys "$keys" --calib "$work/rig.json" --out "$work/x.kmsession" --wait 8 \
+  > "$work/x.out" 2> "$work/x.err"
+rc=$?
+[ "$rc" -ne 0 ] && grep -q "nodes missing after .*SIM000000001" "$work/x.err" \
+  && ! grep -o "nodes here: [^;]*" "$work/x.err" | grep -q pc1 \
+  && pass "a node whose certificate is not of the rig's CA is refused: $(grep -o 'nodes missing.*nodes here: [^;]*' "$work/x.err")" \
+  || { fail "the node of another CA was not refused (exit $rc)"; cat "$work/x.out" "$work/x.err"; }
+kill -9 "$bad1"; wait "$bad1" 2> /dev/null
+start_node pc1 1 40 --keys "$keys"; pc1=$last_pid
+cat > "$work/peer-secure.xml" << XML
+<CycloneDDS><Domain Id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces>
+<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>
+<MaxAutoParticipantIndex>40</MaxAutoParticipantIndex><Peers><Peer address="127.0.0.1"/></Peers></Discovery>
+<Security><Authentication>
+<Library path="$3/libdds_security_auth.so" initFunction="init_authentication" finalizeFunction="finalize_authentication"/>
+<IdentityCA>file:$keys/identity_ca.pem</IdentityCA><IdentityCertificate>file:$keys/viewer/identity.pem</IdentityCertificate>
+<PrivateKey>file:$keys/viewer/identity.key</PrivateKey></Authentication><AccessControl>
+<Library path="$3/libdds_security_ac.so" initFunction="init_access_control" finalizeFunction="finalize_access_control"/>
+<PermissionsCA>file:$keys/permissions_ca.pem</PermissionsCA><Governance>file:$keys/governance.p7s</Governance>
+<Permissions>file:$keys/viewer/permissions.p7s</Permissions></AccessControl><Cryptographic>
+<Library path="$3/libdds_security_crypto.so" initFunction="init_crypto" finalizeFunction="finalize_crypto"/>
+</Cryptographic></Security></Domain></CycloneDDS>
+XML
+KINMOCAP_DDS_PEER_CONFIG="$work/peer-secure.xml" "$peer" fused "$rig" 200 > "$work/speer.txt" 2> "$work/speer.err" &
+speer=$!
+"$peer" fused "$rig" 200 > "$work/opeer.txt" 2> "$work/opeer.err" &
+opeer=$!
+pids+=("$speer" "$opeer")
+"$kinmocap" serve --rig "$rig" --keys "$keys" --calib "$work/rig.json" --out "$work/secure.kmsession" --duration 6 \
+  --wait 60 > "$work/secure.out" 2> "$work/secure.err"
+rc=$?
+[ "$rc" -eq 0 ] && grep -q "DDS Security as 'server'" "$work/secure.out" \
+  && pass "a secure rig fused: $(grep -Eo '[0-9]+ fused frames' "$work/secure.out")" \
+  || { fail "the secure server (exit $rc)"; cat "$work/secure.out" "$work/secure.err" | tail -20; }
+sleep 1
+kill -INT "$speer" "$opeer"
+wait "$speer" "$opeer" 2> /dev/null
+sent=$(grep -Eo "dds rt/kinmocap/$rig/fused: [0-9]+ frames sent" "$work/secure.out" | grep -Eo '[0-9]+ frames' | grep -Eo '[0-9]+')
+# The fused topic is volatile: a reader gets the frames from its match on, which the security handshake
+# delays by a few hundred ms; from there, every frame in order.
+read -r _ got _ first _ last _ gaps _ < "$work/speer.txt"
+[ -n "$sent" ] && [ "${got:-0}" -ge $(( sent - 30 )) ] && [ "$last" = "$(( sent - 1 ))" ] && [ "$gaps" = "0" ] \
+  && pass "a reader with the rig's certificate (Cyclone's XML <Security>) read $got of $sent fused frames, every one from its match on (frame $first)" \
+  || { fail "the secure peer: '$(cat "$work/speer.txt")' vs ${sent:-?} sent"; tail -5 "$work/speer.err"; }
+read -r _ ogot _ < "$work/opeer.txt"
+[ "$ogot" = "0" ] && pass "an open participant read nothing of the secure rig" || fail "the open peer: '$(cat "$work/opeer.txt")'"
+for pid in "$pc0" "$pc1" "$pc2"; do kill -INT "$pid" 2> /dev/null; done
 finish

@@ -13,8 +13,15 @@
 // Network: by default DDS runs on the loopback interface only (Cyclone's
 // General/Interfaces, multicast off, unicast discovery of the host's own
 // participants): nothing leaves the machine. `network_interface` names another
-// interface, which kinmocap only allows together with DDS Security (`secure`;
-// not in this version: such options are refused, see docs/live.md).
+// interface (discovery by multicast there), which kinmocap only allows together
+// with DDS Security (`secure`).
+//
+// Security (`secure`, docs/live.md "Security"): DDS Security's builtin plugins
+// (net/rig_keys.h), loaded by Cyclone from KINMOCAP_DDS_SECURITY_DIR, with this
+// participant's identity (`identity`) from the rig's keys folder (`keys`, made by
+// `kinmocap rig-keys`): only participants with a certificate of the rig's CA
+// are matched, payloads are encrypted, and each identity may use only its
+// role's topics.
 //
 // Liveliness: the participant's lease (lease_s, default 0.5 s; Cyclone's default
 // is 10 s) is how long a silent participant (killed, paused) still counts as
@@ -45,13 +52,18 @@ namespace kinmocap {
 struct DdsOptions {
   std::string rig = "rig";        // [A-Za-z][A-Za-z0-9_]{0,31}
   int domain_id = 0;              // 0..230 (DDSI's port mapping)
-  std::string network_interface;  // empty: loopback only; else an interface name (requires secure)
-  bool secure = false;            // DDS Security: not in this version (refused)
+  std::string network_interface;  // empty or "lo": loopback only; else an interface name (requires secure)
+  bool secure = false;            // DDS Security (requires keys and identity)
+  std::string keys;               // secure: the rig's keys folder (net/rig_keys.h)
+  std::string identity;           // secure: this participant's identity in it
   double lease_s = 0.5;           // participant lease, s: > 0.05, <= 60
   int max_participants = 40;      // per host on loopback (Cyclone's MaxAutoParticipantIndex): 1..120
 
   void Check() const;  // throws std::invalid_argument naming the field
 };
+
+// A rig's name: [A-Za-z][A-Za-z0-9_]{0,31} (a ROS 2 name token).
+bool ValidRigName(std::string_view rig);
 
 // "rt/kinmocap/<rig>/<topic>".
 std::string RigTopicName(std::string_view rig, std::string_view topic);
@@ -63,8 +75,9 @@ std::string CycloneConfigXml(const DdsOptions& options);
 // One participant in the rig's domain, and the entities made from it (deleted with it).
 class DdsParticipant {
  public:
-  // Errors: options not allowed (Check, an interface without security, security), the domain cannot be
-  // made (another configuration of the same domain id in this process), Cyclone's own errors (named).
+  // Errors: options not allowed (Check), keys missing, of another rig or identity, or expired
+  // (CheckRigSecurityFiles), the domain cannot be made (another configuration of the same domain id in
+  // this process), Cyclone's own errors (named).
   static StatusOr<std::unique_ptr<DdsParticipant>> Create(const DdsOptions& options);
   ~DdsParticipant();
   DdsParticipant(const DdsParticipant&) = delete;
@@ -80,6 +93,7 @@ class DdsParticipant {
   DdsParticipant() = default;
   DdsOptions options_;
   dds_entity_t domain_ = 0;  // the domain this participant made (0: it existed)
+  bool registered_ = false;  // counted as a user of its domain (DomainRegistry)
   dds_entity_t participant_ = 0;
   std::mutex mutex_;
   struct Topics;

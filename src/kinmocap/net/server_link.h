@@ -42,6 +42,7 @@ class ServerLink {
 
   std::int64_t boot_id() const { return boot_id_; }
   const std::string& rig() const { return dds_->options().rig; }
+  bool secure() const { return dds_->options().secure; }
   Status PublishControl(const ChainControl& control);  // server_boot_id set here
   // A clock probe (rt/kinmocap/<rig>/clock) stamped now; nodes answer it in their health (net/host_clock.h).
   Status PublishClockProbe();

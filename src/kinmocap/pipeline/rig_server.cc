@@ -107,12 +107,13 @@ StatusOr<std::unique_ptr<RigServer>> RigServer::Start(std::unique_ptr<ServerLink
           std::to_string(expected_devices - std::min(expected_devices, node_of.size())) + " more devices";
     }
     if (now >= wait_until) {
-      return UnavailableError("nodes missing after " + SecondsText(options.wait_for_nodes_s) +
-                              " s: waiting for " + missing_text +
-                              " (nodes here: " + (have.empty() ? "none" : have) +
-                              "; is `kinmocap node --rig " + server->link_->rig() +
-                              "` running on each PC, in the "
-                              "same DDS domain?)");
+      return UnavailableError(
+          "nodes missing after " + SecondsText(options.wait_for_nodes_s) + " s: waiting for " + missing_text +
+          " (nodes here: " + (have.empty() ? "none" : have) + "; is `kinmocap node --rig " +
+          server->link_->rig() + "` running on each PC, in the same DDS domain" +
+          (server->link_->secure() ? ", with --keys of this rig's keys (a node whose certificate is not of "
+                                     "the rig's CA is refused)?)"
+                                   : "?)"));
     }
     if (now >= next_say) {
       tell("waiting for " + missing_text + " (nodes here: " + (have.empty() ? "none" : have) + ")");
