@@ -51,7 +51,9 @@ while kill -0 "$server" 2> /dev/null; do
     [ -z "$start_cpu" ] && start_cpu=$cpu && start_s=$(date +%s.%N)
     end_cpu=$cpu
     end_s=$(date +%s.%N)
-    samples+=("$(awk '/VmRSS/ {print $2}' "/proc/$server/status")")
+    # The server may end between the two reads: stop sampling then (set -e would end the script).
+    rss=$(awk '/VmRSS/ {print $2}' "/proc/$server/status" 2> /dev/null) || break
+    samples+=("$rss")
   fi
   sleep 1
 done

@@ -9,6 +9,12 @@ target_link_libraries(kinmocap_commands PUBLIC kinmocap::pipeline kinmocap::sink
                                         PRIVATE spdlog::spdlog)
 target_compile_definitions(kinmocap_commands PRIVATE KINMOCAP_VERSION="${PROJECT_VERSION}")
 kinmocap_set_flags(kinmocap_commands)
+# The commands compiled a few per unit: each file parses the same heavy headers (CLI11, nlohmann-json, Eigen,
+# spdlog, the pipeline), which dominates their compile time (docs/benchmarks.md "Build time").
+option(KINMOCAP_UNITY_COMMANDS "Compile the CLI's commands as unity builds (batches of files)" ON)
+if(KINMOCAP_UNITY_COMMANDS)
+  set_target_properties(kinmocap_commands PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+endif()
 
 add_executable(kinmocap main.cc)
 target_link_libraries(kinmocap PRIVATE kinmocap::commands CLI11::CLI11 spdlog::spdlog)
