@@ -188,7 +188,13 @@ TEST_F(LiveStreamServerTest, SendsHelloThenEveryFrameInTheWorldFrame) {
     EXPECT_TRUE(body["a"][1].is_null());                   // an angle not measured
     EXPECT_GT((*frame)["wall_ms"].get<double>(), 1.6e12);
   }
-  const LiveSinkStats stats = stream_->Stats();
+  // A frame counts as sent when its write completes on the server's thread, which may come just after the
+  // client has read it (CI's ASan run once read the stats at 4 of 5).
+  LiveSinkStats stats = stream_->Stats();
+  for (int i = 0; i < 200 && stats.sent < 5; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    stats = stream_->Stats();
+  }
   EXPECT_EQ(stats.name, "websocket");
   EXPECT_EQ(stats.offered, 5);
   EXPECT_EQ(stats.sent, 5);
