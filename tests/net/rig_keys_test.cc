@@ -101,7 +101,7 @@ TEST(RigKeysTest, OptionsAreChecked) {
   EXPECT_THROW(options.Check(), std::invalid_argument);  // twice
   options.nodes = {"server"};
   EXPECT_THROW(options.Check(), std::invalid_argument);  // the server's name
-  for (const char* bad : {"../x", ".hidden", "ca", "a b", ""}) {
+  for (const char* bad : {"../x", ".hidden", "ca", "rig-keys.json", "governance.p7s", "a b", ""}) {
     options.nodes = {bad};
     EXPECT_THROW(options.Check(), std::invalid_argument) << bad;
   }

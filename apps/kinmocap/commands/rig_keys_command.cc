@@ -69,9 +69,11 @@ Status RunRigKeysImpl(const RigKeysCommandOptions& command, std::ostream& out) {
   std::set<std::string> names;
   const auto check_name = [&](const std::string& name, const char* flag) -> Status {
     if (!ValidIdentityName(name)) {
-      return InvalidArgumentError(std::string(flag) + ": '" + name +
-                                  "' is not an identity name (1-64 characters of A-Z a-z 0-9 _ . -, not "
-                                  "starting with '.', not 'ca')");
+      return InvalidArgumentError(
+          std::string(flag) + ": '" + name +
+          "' is not an identity name (1-64 characters of A-Z a-z 0-9 _ . -, not "
+          "starting with '.', not one of the keys folder's own names: ca, identity_ca.pem, "
+          "permissions_ca.pem, governance.p7s, rig-keys.json)");
     }
     if (!names.insert(name).second) {
       return InvalidArgumentError(std::string(flag) + ": '" + name + "' names two identities of the rig");

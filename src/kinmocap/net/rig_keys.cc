@@ -261,7 +261,12 @@ std::string_view RigRoleName(RigRole role) {
 }
 
 bool ValidIdentityName(std::string_view name) {
-  if (name.empty() || name.size() > 64 || name[0] == '.' || name == "ca") return false;
+  if (name.empty() || name.size() > 64 || name[0] == '.') return false;
+  // The keys folder's own entries.
+  for (const char* reserved :
+       {"ca", "identity_ca.pem", "permissions_ca.pem", "governance.p7s", "rig-keys.json"}) {
+    if (name == reserved) return false;
+  }
   for (char c : name) {
     const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_' ||
                     c == '.' || c == '-';
@@ -280,7 +285,9 @@ void RigKeysOptions::Check() const {
     THROW_CHECK(ValidIdentityName(name),
                 std::string(field) + ": '" + name +
                     "' is not an identity name (1-64 characters of A-Z a-z 0-9 _ . -, not starting with "
-                    "'.', not 'ca')");
+                    "'.', not a name of the keys folder's own: ca, identity_ca.pem, permissions_ca.pem, "
+                    "governance.p7s, "
+                    "rig-keys.json)");
     THROW_CHECK(names.insert(name).second, std::string(field) + ": '" + name + "' is named twice");
   };
   for (const std::string& node : nodes) add(node, "nodes");

@@ -59,7 +59,8 @@ struct RigKeysOptions {
   void Check() const;  // throws std::invalid_argument naming the field
 };
 
-// An identity's name: 1..64 characters of [A-Za-z0-9_.-], not starting with '.', not "ca".
+// An identity's name: 1..64 characters of [A-Za-z0-9_.-], not starting with '.', not one of the keys
+// folder's own entries (ca, identity_ca.pem, permissions_ca.pem, governance.p7s, rig-keys.json).
 bool ValidIdentityName(std::string_view name);
 
 struct RigKeyFile {
