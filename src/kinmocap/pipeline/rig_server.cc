@@ -281,7 +281,16 @@ void RigServer::Receive() {
 
 void RigServer::Apply(ServerLink::Received& received, bool running) {
   const std::int64_t now = HostNowUs();
-  std::vector<std::function<void()>> posts;  // events, posted after the lock
+  // Events, posted after the lock.
+  struct Pending {
+    int device_index;
+    RigEventKind kind;
+    std::string text;
+  };
+  std::vector<Pending> posts;
+  const auto later = [&posts](int d, RigEventKind kind, std::string text) {
+    posts.push_back({d, kind, std::move(text)});
+  };
   {
     std::lock_guard<std::mutex> lock(mutex_);
     const auto devices_of = [&](const NodeState& state) {
@@ -302,12 +311,10 @@ void RigServer::Apply(ServerLink::Received& received, bool running) {
       if (!running) continue;
       const double silent_s = static_cast<double>(now - node.last_heard_us) * 1e-6;
       for (int d : devices_of(node.state)) {
-        posts.push_back([this, d, name, silent_s] {
-          Post(d,
-               RigEventKind::kLost,
-               "node " + name + " lost (nothing from it for " + SecondsText(silent_s) +
-                   " s: killed, paused or cut off); fusing the other devices");
-        });
+        later(d,
+              RigEventKind::kLost,
+              "node " + name + " lost (nothing from it for " + SecondsText(silent_s) +
+                  " s: killed, paused or cut off); fusing the other devices");
       }
     }
     for (NodeState& state : received.states) {
@@ -326,17 +333,15 @@ void RigServer::Apply(ServerLink::Received& received, bool running) {
           const std::string text = "node " + name + (new_run ? " restarted" : " back") + " after " +
                                    SecondsText(static_cast<double>(now - node.lost_us) * 1e-6) + " s (" +
                                    node.state.state + ")";
-          posts.push_back([this, d, text] { Post(d, RigEventKind::kRejoined, text); });
+          later(d, RigEventKind::kRejoined, text);
         }
       } else if (!was_alive && node.lost == 0 && previous.empty()) {
-        posts.push_back([this, name] { Post(-1, RigEventKind::kWarning, "node " + name + " appeared"); });
+        later(-1, RigEventKind::kWarning, "node " + name + " appeared");
       }
       if (node.state.state == "failed" && previous != "failed") {
-        const std::string text = "node " + name + " failed: " + node.state.text;
-        posts.push_back([this, text] { Post(-1, RigEventKind::kError, text); });
+        later(-1, RigEventKind::kError, "node " + name + " failed: " + node.state.text);
       } else if (node.state.state == "stopped" && previous != "stopped") {
-        const std::string text = "node " + name + " stopped (" + node.state.text + ")";
-        posts.push_back([this, text] { Post(-1, RigEventKind::kWarning, text); });
+        later(-1, RigEventKind::kWarning, "node " + name + " stopped (" + node.state.text + ")");
       }
     }
     // A lost node heard from again without a new state (a paused process resumed: DDS does not send its
@@ -350,8 +355,7 @@ void RigServer::Apply(ServerLink::Received& received, bool running) {
       const std::string text = "node " + name + " back after " +
                                SecondsText(static_cast<double>(now - node.lost_us) * 1e-6) + " s (" +
                                node.state.state + ")";
-      for (int d : devices_of(node.state))
-        posts.push_back([this, d, text] { Post(d, RigEventKind::kRejoined, text); });
+      for (int d : devices_of(node.state)) later(d, RigEventKind::kRejoined, text);
     };
     for (std::size_t h = 0; h < received.health.size(); ++h) {
       NodeHealth& health = received.health[h];
@@ -407,12 +411,11 @@ void RigServer::Apply(ServerLink::Received& received, bool running) {
     for (const std::string& bad : received.bad) {
       ++bad_messages_;
       if (running && bad_messages_ <= options_.bad_message_events) {
-        posts.push_back(
-            [this, bad] { Post(-1, RigEventKind::kWarning, "dropped a bad DDS message: " + bad); });
+        later(-1, RigEventKind::kWarning, "dropped a bad DDS message: " + bad);
       }
     }
   }
-  for (const auto& post : posts) post();
+  for (Pending& post : posts) Post(post.device_index, post.kind, std::move(post.text));
 }
 
 std::vector<std::string> RigServer::node_of_device() const {
