@@ -99,10 +99,7 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
   }
   for (const std::string& warning : rig->warnings()) out << "warning: " << warning << "\n";
   if (calibration) {
-    std::vector<const DeviceInfo*> infos;
-    for (const DeviceInfo& info : devices) infos.push_back(&info);
-    const StatusOr<std::vector<DeviceJointMap>> maps = DeviceJointMaps(*calibration, infos);
-    if (!maps.ok()) return maps.status().WithPrefix(command.calib.string());
+    KINMOCAP_RETURN_IF_ERROR(internal::CheckCalibrationCovers(*calibration, devices, command.calib));
   }
 
   if (command.streams.any() && !calibration) {
@@ -146,11 +143,8 @@ Status RunCaptureImpl(const CaptureCommandOptions& command, std::ostream& out) {
     fs::remove(command.out, ignored);  // a session that never started holds nothing
     return started;
   }
-  std::atomic<bool> stop{false};
-  SetSignalStopHandler([&stop](int) { stop = true; });
-  struct RestoreSignals {
-    ~RestoreSignals() { SetSignalStopHandler({}); }
-  } restore;
+  const internal::StopOnSignals stop_on_signals;
+  const std::atomic<bool>& stop = stop_on_signals.requested();
   out << "capturing " << devices.size() << " devices into " << command.out.string()
       << (capture_duration_s > 0 ? " for " + Fixed(capture_duration_s, 1) + " s"
                                  : std::string(" until Ctrl-C"))

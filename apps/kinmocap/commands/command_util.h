@@ -4,7 +4,8 @@
 // wall-clock timing, fixed-point formatting, Guard() (which turns a
 // precondition violation, THROW_CHECK in an options' Check(), into the Status
 // the CLI prints as its one error line), progress logging, the --sync options,
-// and the output checks every command makes before its work. Internal to the
+// the output checks every command makes before its work, and Ctrl-C as a
+// request to stop (StopOnSignals). Internal to the
 // CLI; not installed.
 //
 // Example:
@@ -16,11 +17,13 @@
 //   });
 #pragma once
 
+#include "kinmocap/io/output_set.h"
 #include "kinmocap/pipeline/session.h"
 #include "kinmocap/util/status.h"
 
 #include "commands/commands.h"
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -34,6 +37,22 @@
 namespace kinmocap::internal {
 
 using Clock = std::chrono::steady_clock;
+
+// While it lives, SIGINT / SIGTERM / SIGHUP set requested() instead of ending the process (io/output_set.h
+// SetSignalStopHandler): a live command stops cleanly on Ctrl-C and writes its summary.
+class StopOnSignals {
+ public:
+  StopOnSignals() {
+    SetSignalStopHandler([this](int) { requested_ = true; });
+  }
+  ~StopOnSignals() { SetSignalStopHandler({}); }
+  StopOnSignals(const StopOnSignals&) = delete;
+  StopOnSignals& operator=(const StopOnSignals&) = delete;
+  const std::atomic<bool>& requested() const { return requested_; }
+
+ private:
+  std::atomic<bool> requested_{false};
+};
 
 inline double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();

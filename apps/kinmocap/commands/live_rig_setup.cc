@@ -111,6 +111,14 @@ StatusOr<DdsOptions> DdsOptionsOf(const DdsCommandOptions& command, const std::s
   return options;
 }
 
+Status CheckCalibrationCovers(const RigCalibration& calibration,
+                              const std::vector<DeviceInfo>& devices,
+                              const std::filesystem::path& calib) {
+  std::vector<const DeviceInfo*> infos;
+  for (const DeviceInfo& info : devices) infos.push_back(&info);
+  return DeviceJointMaps(calibration, infos).status().WithPrefix(calib.string());
+}
+
 void PrintLiveSyncSummary(const LiveCaptureResult& result,
                           const std::vector<DeviceInfo>& devices,
                           const std::vector<std::string>& device_notes,

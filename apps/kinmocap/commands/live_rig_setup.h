@@ -15,6 +15,7 @@
 #include "kinmocap/device/k4a_library.h"
 #include "kinmocap/device/k4abt_library.h"
 #include "kinmocap/device/live_rig.h"
+#include "kinmocap/model/rig_calibration.h"
 #include "kinmocap/net/dds_participant.h"
 #include "kinmocap/pipeline/live_capture.h"
 #include "kinmocap/util/status.h"
@@ -33,6 +34,12 @@ namespace kinmocap::internal {
 // The DDS options of `node` / `serve` (--rig, --domain, --interface, --secure, --keys, --identity, --lease);
 // `default_identity`: the identity without --identity. Errors in the flags' terms.
 StatusOr<DdsOptions> DdsOptionsOf(const DdsCommandOptions& command, const std::string& default_identity);
+// Whether `calibration` (read from `calib`) covers these devices, as fusion will map them (DeviceJointMaps);
+// the error is prefixed with the file.
+Status CheckCalibrationCovers(const RigCalibration& calibration,
+                              const std::vector<DeviceInfo>& devices,
+                              const std::filesystem::path& calib);
+
 // The end summary `capture` and `serve` share: per device its frames (with `device_notes[d]` when not
 // empty), late and held ones; the sets; with `fused` the fused frames and their latency (`latency_what`:
 // from where it is measured).

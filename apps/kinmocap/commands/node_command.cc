@@ -74,11 +74,8 @@ Status RunNodeImpl(const NodeCommandOptions& command, std::ostream& out) {
   for (const std::string& warning : rig->warnings()) out << "warning: " << warning << "\n";
   out << "waiting for `kinmocap serve --rig " << dds.rig << "` to start the chain\n" << std::flush;
 
-  std::atomic<bool> stop{false};
-  SetSignalStopHandler([&stop](int) { stop = true; });
-  struct RestoreSignals {
-    ~RestoreSignals() { SetSignalStopHandler({}); }
-  } restore;
+  const internal::StopOnSignals stop_on_signals;
+  const std::atomic<bool>& stop = stop_on_signals.requested();
   CaptureNodeOptions options;
   options.duration_s = sdk->duration_s;
   internal::ProgressPrinter printer;

@@ -82,11 +82,8 @@ Status RunServeImpl(const ServeCommandOptions& command, std::ostream& out) {
       << "\n"
       << std::flush;
 
-  std::atomic<bool> stop{false};
-  SetSignalStopHandler([&stop](int) { stop = true; });
-  struct RestoreSignals {
-    ~RestoreSignals() { SetSignalStopHandler({}); }
-  } restore;
+  const internal::StopOnSignals stop_on_signals;
+  const std::atomic<bool>& stop = stop_on_signals.requested();
   KINMOCAP_ASSIGN_OR_RETURN(
       std::unique_ptr<RigServer> server,
       RigServer::Start(std::move(link),
@@ -98,10 +95,7 @@ Status RunServeImpl(const ServeCommandOptions& command, std::ostream& out) {
                                                           << std::flush; }));
   const std::vector<DeviceInfo>& devices = server->devices();
   if (calibration) {
-    std::vector<const DeviceInfo*> infos;
-    for (const DeviceInfo& info : devices) infos.push_back(&info);
-    const StatusOr<std::vector<DeviceJointMap>> maps = DeviceJointMaps(*calibration, infos);
-    if (!maps.ok()) return maps.status().WithPrefix(command.calib.string());
+    KINMOCAP_RETURN_IF_ERROR(internal::CheckCalibrationCovers(*calibration, devices, command.calib));
   }
   const std::vector<std::string> node_of = server->node_of_device();
   for (std::size_t d = 0; d < devices.size(); ++d) {
